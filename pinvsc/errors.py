@@ -1,0 +1,83 @@
+"""Exceptions raised by pinvsc.
+
+Every error the library raises on bad input is a :class:`PinvscError`. Each
+subclass names the element at fault (a file, a joint, a frame, a parameter)
+and, where there is a closed set of valid choices, lists them.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+
+
+class PinvscError(Exception):
+    """Base class of every error pinvsc raises on purpose."""
+
+
+def _choices(valid: Iterable[object]) -> str:
+    return ", ".join(repr(v) for v in valid)
+
+
+class RobotFileError(PinvscError):
+    """A robot description file is missing, unreadable or malformed."""
+
+
+class JointLimitError(PinvscError):
+    """A joint has no (or an invalid) position, velocity or effort limit."""
+
+
+class FrameNotFound(PinvscError):
+    """A frame name does not exist in the model.
+
+    Args:
+        name: the frame asked for.
+        frames: the frames that do exist.
+    """
+
+    def __init__(self, name: str, frames: Iterable[str]):
+        self.name = name
+        self.frames = list(frames)
+        super().__init__(
+            f"frame {name!r} does not exist in the model; "
+            f"frames that exist: {_choices(self.frames)}"
+        )
+
+
+class JointNotFound(PinvscError):
+    """A joint name does not exist (or is not actuated) in the model."""
+
+    def __init__(self, name: str, joints: Iterable[str], what: str = "joint"):
+        self.name = name
+        self.joints = list(joints)
+        super().__init__(
+            f"{what} {name!r} does not exist in the model; "
+            f"joints that exist: {_choices(self.joints)}"
+        )
+
+
+class DriveError(PinvscError):
+    """Drive (DC motor and gear) data is missing or physically impossible."""
+
+
+class ParameterError(PinvscError):
+    """A parameter has a value outside its valid range."""
+
+
+class ChoiceError(ParameterError):
+    """A parameter takes one of a closed set of values and got another."""
+
+    def __init__(self, parameter: str, value: object, valid: Iterable[object]):
+        self.parameter = parameter
+        self.value = value
+        self.valid = list(valid)
+        super().__init__(
+            f"{parameter}={value!r} is not valid; valid choices: {_choices(self.valid)}"
+        )
+
+
+class TrajectoryError(PinvscError):
+    """A reference trajectory cannot be followed (limits, workspace, singularity)."""
+
+
+class OptimizationError(PinvscError):
+    """An optimisation problem is ill-posed (bounds, layout, start point)."""

@@ -1,0 +1,310 @@
+"""Tool-space references: a straight tool-tip line, its timing, and IK.
+
+A reference is built in two steps, as in textbook trajectory planning:
+
+1. the *path*: the tool tip on the segment ``x(s) = start + s (end - start)``,
+   ``s`` in [0, 1], with a constant tool orientation, solved by inverse
+   kinematics at ``n_knots`` values of ``s`` (Pinocchio's frame Jacobian,
+   damped least squares, warm-started along the path), with the path
+   tangent ``q'(s) = J^+ x'(s)``;
+2. the *timing*: ``s = s(t / T)`` with a trapezoidal-velocity or quintic
+   profile over the duration ``T``.
+
+Joint references follow by the chain rule, ``q_r(t) = q(s(t))``,
+``qd_r = q'(s) ds/dt``, ``qdd_r = q''(s) (ds/dt)^2 + q'(s) d2s/dt2``, and the
+motor references are ``theta_r = N q_r``. Because velocity scales with
+``1/T`` and acceleration with ``1/T^2``, the shortest duration the joint
+limits allow is found in closed form (:func:`shortest_duration`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+from scipy.interpolate import CubicHermiteSpline
+
+from .errors import ChoiceError, ParameterError, TrajectoryError
+from .robot import Robot
+
+PROFILES = ("trapezoid", "quintic")
+
+# Paper values (NOTES.md): A -> B in the vertical plane, Ts = 4.44 s.
+PAPER_START = (0.2, 0.0, 0.0)  # world (x, y, z) [m]; paper (x, y) = world (x, z)
+PAPER_END = (0.2, 0.0, 0.4)
+PAPER_DURATION = 4.44  # [s]
+# Elbow-up start guess and a tool pointing straight down (phi = -pi/2).
+PAPER_Q0 = (1.23, -2.46, -0.34)
+PAPER_TOOL_ANGLE = -np.pi / 2  # q1 + q2 + q3, kept constant along the path [rad]
+
+
+def time_scaling(tau: np.ndarray, profile: str, blend: float = 0.25):
+    """Normalised timing ``s(tau)``, ``ds/dtau``, ``d2s/dtau2`` for tau in [0, 1].
+
+    ``trapezoid``: constant acceleration for the first ``blend`` of the time,
+    constant velocity, constant deceleration for the last ``blend``.
+    ``quintic``: ``s = 10 tau^3 - 15 tau^4 + 6 tau^5`` (zero velocity and
+    acceleration at both ends).
+    """
+    tau = np.clip(np.asarray(tau, dtype=float), 0.0, 1.0)
+    if profile == "quintic":
+        s = tau**3 * (10 - 15 * tau + 6 * tau**2)
+        sd = 30 * tau**2 * (1 - tau) ** 2
+        sdd = 60 * tau * (1 - tau) * (1 - 2 * tau)
+        return s, sd, sdd
+    if profile == "trapezoid":
+        if not 0 < blend <= 0.5:
+            raise ParameterError(f"blend={blend!r} must be in (0, 0.5] (fraction of the duration)")
+        vmax = 1.0 / (1.0 - blend)
+        amax = vmax / blend
+        s = np.where(
+            tau < blend,
+            0.5 * amax * tau**2,
+            np.where(tau <= 1 - blend, 0.5 * amax * blend**2 + vmax * (tau - blend),
+                     1.0 - 0.5 * amax * (1 - tau) ** 2),
+        )
+        sd = np.where(tau < blend, amax * tau, np.where(tau <= 1 - blend, vmax, amax * (1 - tau)))
+        sdd = np.where(tau < blend, amax, np.where(tau <= 1 - blend, 0.0, -amax))
+        return s, sd, sdd
+    raise ChoiceError("profile", profile, PROFILES)
+
+
+def _solve_ik(arm: Robot, target: pin.SE3, q_start: np.ndarray, position_only: bool,
+              tol: float = 1e-10, iters: int = 200, damping: float = 1e-8):
+    """Damped least squares IK of the tool frame; returns (q, residual norm)."""
+    model, data, fid = arm.model, arm.model.createData(), arm.tool_frame_id
+    q = q_start.copy()
+    err = np.inf
+    for _ in range(iters):
+        pin.forwardKinematics(model, data, q)
+        oMf = pin.updateFramePlacement(model, data, fid)
+        J = pin.computeFrameJacobian(model, data, q, fid, pin.LOCAL_WORLD_ALIGNED)
+        e = np.concatenate([target.translation - oMf.translation,
+                            pin.log3(target.rotation @ oMf.rotation.T)])
+        if position_only:
+            e, J = e[:3], J[:3]
+        err = np.linalg.norm(e)
+        if err < tol:
+            break
+        dq = J.T @ np.linalg.solve(J @ J.T + damping * np.eye(J.shape[0]), e)
+        step = np.linalg.norm(dq)
+        if step > 0.5:  # keep Newton steps local: the path is followed, not jumped
+            dq *= 0.5 / step
+        q = pin.integrate(model, q, dq)
+    return q, err
+
+
+@dataclass(frozen=True)
+class Reference:
+    """A timed tool-tip reference with its joint and motor references.
+
+    Attributes:
+        start, end: tool-tip line end points in the world [m], ``(3,)``.
+        duration: T [s].
+        profile: ``"trapezoid"`` or ``"quintic"``; ``blend`` for trapezoid.
+        rotation: the constant tool orientation, ``(3, 3)``.
+        s_knots: path parameter at the IK knots, ``(S,)``.
+        q_knots, dq_ds_knots: joint path and its tangent at the knots, ``(S, n)``.
+        gear_ratio: N per joint, for motor references ``theta = N q``.
+    """
+
+    start: np.ndarray
+    end: np.ndarray
+    duration: float
+    profile: str
+    blend: float
+    rotation: np.ndarray
+    s_knots: np.ndarray
+    q_knots: np.ndarray
+    dq_ds_knots: np.ndarray
+    gear_ratio: np.ndarray
+
+    def _spline(self):
+        return CubicHermiteSpline(self.s_knots, self.q_knots, self.dq_ds_knots, axis=0)
+
+    def sample(self, t: np.ndarray):
+        """Reference at times ``t`` (``(T,)``), held at the end after ``duration``.
+
+        Returns:
+            dict with ``t`` ``(T,)``, ``x`` tool position ``(T, 3)``, ``xd``
+            ``(T, 3)``, ``q``, ``qd``, ``qdd`` ``(T, n)``, ``theta``,
+            ``theta_d`` (motor angles and speeds, ``(T, n)``).
+        """
+        t = np.asarray(t, dtype=float)
+        tau = t / self.duration
+        s, sd, sdd = time_scaling(tau, self.profile, self.blend)
+        after = tau > 1.0
+        sd = np.where(after, 0.0, sd) / self.duration
+        sdd = np.where(after, 0.0, sdd) / self.duration**2
+        spl = self._spline()
+        q = spl(s)
+        dq = spl(s, 1)
+        ddq = spl(s, 2)
+        qd = dq * sd[:, None]
+        qdd = ddq * sd[:, None] ** 2 + dq * sdd[:, None]
+        delta = self.end - self.start
+        return {
+            "t": t,
+            "x": self.start + s[:, None] * delta,
+            "xd": sd[:, None] * delta,
+            "q": q,
+            "qd": qd,
+            "qdd": qdd,
+            "theta": q * self.gear_ratio,
+            "theta_d": qd * self.gear_ratio,
+        }
+
+    def normalized_peaks(self, n: int = 2001):
+        """Per-joint peaks of |dq/dtau| and |d2q/dtau2| for T = 1 (see module doc)."""
+        tau = np.linspace(0.0, 1.0, n)
+        s, sd, sdd = time_scaling(tau, self.profile, self.blend)
+        spl = self._spline()
+        dq, ddq = spl(s, 1), spl(s, 2)
+        vel = np.abs(dq * sd[:, None]).max(axis=0)
+        acc = np.abs(ddq * sd[:, None] ** 2 + dq * sdd[:, None]).max(axis=0)
+        return vel, acc
+
+    def check_limits(self, arm: Robot, acceleration_limits=None, n: int = 2001) -> None:
+        """Raise :class:`TrajectoryError` naming the joint and time of a violated limit."""
+        t = np.linspace(0.0, self.duration, n)
+        r = self.sample(t)
+        checks = [("position", r["q"], arm.lower_limits, arm.upper_limits)]
+        vl = arm.velocity_limits
+        checks.append(("velocity", r["qd"], -vl, vl))
+        if acceleration_limits is not None:
+            al = np.broadcast_to(np.asarray(acceleration_limits, float), (arm.nv,))
+            checks.append(("acceleration", r["qdd"], -al, al))
+        for what, values, lo, hi in checks:
+            bad = (values < lo - 1e-12) | (values > hi + 1e-12)
+            if bad.any():
+                k, j = np.argwhere(bad)[0]
+                raise TrajectoryError(
+                    f"joint {arm.joint_names[j]!r} exceeds its {what} limit "
+                    f"[{lo[j]:.4g}, {hi[j]:.4g}] at t = {t[k]:.3f} s (value {values[k, j]:.4g}); "
+                    f"a longer duration (see pinvsc.shortest_duration) or another path is needed"
+                )
+
+
+def _joint_path(arm: Robot, start, end, q0, rotation, n_knots):
+    """IK along the line: joint knots, tangents and the orientation used."""
+    start, end = np.asarray(start, float), np.asarray(end, float)
+    q_guess = arm.neutral() if q0 is None else np.asarray(q0, dtype=float)
+    if q_guess.shape != (arm.model.nq,):
+        raise ParameterError(f"q0 has shape {q_guess.shape}, expected ({arm.model.nq},)")
+    if rotation is None:
+        q_first, err = _solve_ik(arm, pin.SE3(np.eye(3), start), q_guess, position_only=True)
+        if err > 1e-8:
+            raise TrajectoryError(
+                f"the start point {start.tolist()} is not reachable by the tool frame "
+                f"{arm.tool_frame!r} (IK residual {err:.3g} m at t = 0)"
+            )
+        rotation = arm.tool_pose(q_first).rotation
+    rotation = np.asarray(rotation, dtype=float)
+    s_knots = np.linspace(0.0, 1.0, n_knots)
+    q_knots = np.empty((n_knots, arm.nv))
+    dq_knots = np.empty((n_knots, arm.nv))
+    twist = np.concatenate([end - start, np.zeros(3)])
+    q = q_guess
+    sigma_ref = None
+    for i, s in enumerate(s_knots):
+        point = start + s * (end - start)
+        q, err = _solve_ik(arm, pin.SE3(rotation, point), q, position_only=False)
+        if err > 1e-8:
+            raise TrajectoryError(
+                f"the tool path leaves the workspace: point {np.round(point, 6).tolist()} "
+                f"(s = {s:.3f} along the line) is not reachable with the tool orientation "
+                f"kept constant (IK residual {err:.3g})"
+            )
+        J = arm.tool_jacobian(q)
+        sv = np.linalg.svd(J, compute_uv=False)
+        rank = int(np.sum(sv > 1e-9 * sv[0]))
+        if sigma_ref is None:
+            sigma_ref = (rank, sv[rank - 1] / sv[0])
+        elif rank < sigma_ref[0] or sv[sigma_ref[0] - 1] / sv[0] < 1e-3 * sigma_ref[1]:
+            raise TrajectoryError(
+                f"the tool path crosses a singularity near point {np.round(point, 6).tolist()} "
+                f"(s = {s:.3f} along the line): the tool Jacobian loses rank there"
+            )
+        q_knots[i] = q
+        dq_knots[i] = np.linalg.lstsq(J, twist, rcond=None)[0]
+    return s_knots, q_knots, dq_knots, rotation
+
+
+def line_reference(
+    arm: Robot,
+    start,
+    end,
+    duration: float,
+    profile: str = "trapezoid",
+    blend: float = 0.25,
+    q0=None,
+    rotation=None,
+    n_knots: int = 201,
+    acceleration_limits=None,
+    check: bool = True,
+) -> Reference:
+    """A straight tool-tip line from ``start`` to ``end`` [m] in ``duration`` [s].
+
+    Args:
+        arm: the robot.
+        start, end: world positions of the tool tip, ``(3,)`` [m].
+        duration: T [s], > 0.
+        profile: ``"trapezoid"`` (``blend``: accelerating fraction of T) or
+            ``"quintic"``.
+        q0: IK start guess (selects the arm's posture, e.g. elbow up).
+        rotation: constant tool orientation (3x3); default: the orientation
+            the tool has at the start point reached from ``q0``.
+        n_knots: IK knots along the line.
+        acceleration_limits: joint acceleration limits [rad/s^2] to check
+            (URDF has none); velocity and position limits are always checked.
+        check: check the joint limits (raises :class:`TrajectoryError`).
+    """
+    if profile not in PROFILES:
+        raise ChoiceError("profile", profile, PROFILES)
+    try:
+        duration = float(duration)
+    except (TypeError, ValueError):
+        raise ParameterError(f"duration={duration!r} is not a number") from None
+    if not (np.isfinite(duration) and duration > 0):
+        raise ParameterError(f"duration={duration!r} must be a finite time > 0 [s]")
+    start_a, end_a = np.asarray(start, float), np.asarray(end, float)
+    if start_a.shape != (3,) or end_a.shape != (3,):
+        raise ParameterError(f"start and end must be 3D points [m]; got shapes {start_a.shape}, {end_a.shape}")
+    if np.linalg.norm(end_a - start_a) == 0:
+        raise ParameterError("start and end are the same point; the line has zero length")
+    time_scaling(np.array([0.0]), profile, blend)  # validates blend
+    s_knots, q_knots, dq_knots, rot = _joint_path(arm, start_a, end_a, q0, rotation, n_knots)
+    ref = Reference(start_a, end_a, duration, profile, blend, rot, s_knots, q_knots, dq_knots,
+                    arm.gear_ratios.copy())
+    if check:
+        ref.check_limits(arm, acceleration_limits)
+    return ref
+
+
+def shortest_duration(arm: Robot, start, end, profile: str = "trapezoid", blend: float = 0.25,
+                      acceleration_limits=None, **kwargs) -> float:
+    """The shortest duration [s] for which the line respects the joint limits.
+
+    With ``q(t) = q(s(t / T))`` the joint velocity scales as ``1/T`` and the
+    acceleration as ``1/T^2``, so ``T_min = max_i max(v_i / vmax_i,
+    sqrt(a_i / amax_i))`` where ``v_i, a_i`` are the peaks for T = 1.
+    """
+    ref = line_reference(arm, start, end, 1.0, profile, blend, check=False, **kwargs)
+    vel, acc = ref.normalized_peaks()
+    t_min = np.max(vel / arm.velocity_limits)
+    if acceleration_limits is not None:
+        al = np.broadcast_to(np.asarray(acceleration_limits, float), (arm.nv,))
+        t_min = max(t_min, float(np.max(np.sqrt(acc / al))))
+    return float(t_min)
+
+
+def paper_reference(arm: Robot, duration: float = PAPER_DURATION, profile: str = "trapezoid",
+                    **kwargs) -> Reference:
+    """The paper's line A = (0.2, 0) m -> B = (0.2, 0.4) m in Ts = 4.44 s.
+
+    Elbow up, tool pointing down (``q1 + q2 + q3 = -pi/2``) all along.
+    """
+    rot = pin.utils.rotate("y", -PAPER_TOOL_ANGLE)  # joint axes are -y
+    return line_reference(arm, PAPER_START, PAPER_END, duration, profile,
+                          q0=np.array(PAPER_Q0), rotation=rot, **kwargs)

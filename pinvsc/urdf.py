@@ -1,0 +1,189 @@
+"""Reading (and writing) drive data kept in a URDF.
+
+Neither Pinocchio nor yourdfpy reads ``<transmission>`` (yourdfpy 0.0.60
+skips it entirely), so pinvsc parses it here with the standard library.
+
+Format (see docs/urdf-drive-format.md)::
+
+    <robot xmlns:drake="http://drake.mit.edu"
+           xmlns:pinvsc="https://github.com/pinvsc/pinvsc/xmlns/drive/1">
+      <joint name="joint1" type="revolute">
+        ...
+        <dynamics damping="0.05" friction="0.2"/>           <!-- b_v, F_c -->
+        <pinvsc:friction static="0.3" stribeck_velocity="0.05"/>
+      </joint>
+      <transmission name="t1">
+        <joint name="joint1"/>
+        <actuator name="motor1">
+          <drake:gear_ratio value="300"/>                   <!-- N -->
+          <drake:rotor_inertia value="3e-6"/>               <!-- J_m -->
+          <pinvsc:motor resistance=".." inductance=".." torque_constant=".."
+                        back_emf_constant=".." voltage_limit=".."/>
+        </actuator>
+      </transmission>
+    </robot>
+"""
+
+from __future__ import annotations
+
+import xml.etree.ElementTree as ET
+from dataclasses import dataclass
+from pathlib import Path
+
+from .drives import DCMotor, Friction
+from .errors import DriveError, RobotFileError
+
+DRAKE_NS = "http://drake.mit.edu"
+PINVSC_NS = "https://github.com/pinvsc/pinvsc/xmlns/drive/1"
+
+MOTOR_ATTRIBUTES = (
+    "resistance",
+    "inductance",
+    "torque_constant",
+    "back_emf_constant",
+    "voltage_limit",
+)
+
+
+@dataclass(frozen=True)
+class UrdfJoint:
+    """What pinvsc reads of one URDF ``<joint>`` element."""
+
+    name: str
+    type: str
+    friction: Friction
+    has_limit: bool
+
+
+def read_xml(path: Path) -> ET.Element:
+    """Parse a URDF file, raising :class:`RobotFileError` with the reason."""
+    path = Path(path)
+    if not path.is_file():
+        raise RobotFileError(f"URDF file {str(path)!r} does not exist or is not a file")
+    try:
+        root = ET.parse(path).getroot()
+    except ET.ParseError as exc:
+        raise RobotFileError(f"URDF file {str(path)!r} is not well-formed XML: {exc}") from None
+    if root.tag != "robot":
+        raise RobotFileError(
+            f"URDF file {str(path)!r}: root element is <{root.tag}>, expected <robot>"
+        )
+    return root
+
+
+def _float_attr(element: ET.Element, attr: str, where: str, default: float | None = None) -> float:
+    raw = element.get(attr)
+    if raw is None:
+        if default is not None:
+            return default
+        raise DriveError(f"{where}: attribute {attr!r} is missing")
+    try:
+        return float(raw)
+    except ValueError:
+        raise DriveError(f"{where}: attribute {attr}={raw!r} is not a number") from None
+
+
+def read_joints(root: ET.Element) -> dict[str, UrdfJoint]:
+    """Joint types, friction data and whether a ``<limit>`` exists."""
+    joints = {}
+    for j in root.findall("joint"):
+        name = j.get("name", "")
+        dyn = j.find("dynamics")
+        viscous = coulomb = 0.0
+        if dyn is not None:
+            viscous = _float_attr(dyn, "damping", f"joint {name!r} <dynamics>", 0.0)
+            coulomb = _float_attr(dyn, "friction", f"joint {name!r} <dynamics>", 0.0)
+        extra = {}
+        pf = j.find(f"{{{PINVSC_NS}}}friction")
+        if pf is not None:
+            where = f"joint {name!r} <pinvsc:friction>"
+            for key in ("static", "stribeck_velocity", "regularization_velocity"):
+                if pf.get(key) is not None:
+                    extra[key] = _float_attr(pf, key, where)
+        try:
+            friction = Friction(viscous=viscous, coulomb=coulomb, **extra)
+        except DriveError as exc:
+            raise DriveError(f"joint {name!r}: {exc}") from None
+        joints[name] = UrdfJoint(name, j.get("type", ""), friction, j.find("limit") is not None)
+    return joints
+
+
+def read_drives(root: ET.Element) -> dict[str, DCMotor]:
+    """Drives found in ``<transmission>`` elements, keyed by joint name.
+
+    A transmission without Drake's gear ratio/rotor inertia and pinvsc's
+    motor element is not a drive pinvsc can use and is skipped; one that has
+    some but not all of them is an error naming it.
+    """
+    drives = {}
+    for t in root.findall("transmission"):
+        tname = t.get("name", "?")
+        joint = t.find("joint")
+        actuator = t.find("actuator")
+        if joint is None or actuator is None:
+            continue
+        gear = actuator.find(f"{{{DRAKE_NS}}}gear_ratio")
+        rotor = actuator.find(f"{{{DRAKE_NS}}}rotor_inertia")
+        motor = actuator.find(f"{{{PINVSC_NS}}}motor")
+        present = [e is not None for e in (gear, rotor, motor)]
+        if not any(present):
+            continue
+        where = f"transmission {tname!r} (joint {joint.get('name')!r})"
+        if not all(present):
+            missing = [
+                n
+                for n, p in zip(("drake:gear_ratio", "drake:rotor_inertia", "pinvsc:motor"), present)
+                if not p
+            ]
+            raise DriveError(f"{where}: incomplete drive data, missing {', '.join(missing)}")
+        values = {
+            "gear_ratio": _float_attr(gear, "value", f"{where} <drake:gear_ratio>"),
+            "rotor_inertia": _float_attr(rotor, "value", f"{where} <drake:rotor_inertia>"),
+        }
+        for attr in MOTOR_ATTRIBUTES:
+            values[attr] = _float_attr(motor, attr, f"{where} <pinvsc:motor>")
+        try:
+            drives[joint.get("name")] = DCMotor(**values)
+        except DriveError as exc:
+            raise DriveError(f"{where}: {exc}") from None
+    return drives
+
+
+def drive_elements(joint_name: str, drive: DCMotor, index: int = 1) -> str:
+    """The ``<transmission>`` XML text for one drive (for writing URDFs)."""
+    attrs = " ".join(f'{a}="{getattr(drive, a)!r}"' for a in MOTOR_ATTRIBUTES)
+    return (
+        f'  <transmission name="transmission_{joint_name}">\n'
+        "    <type>transmission_interface/SimpleTransmission</type>\n"
+        f'    <joint name="{joint_name}"><hardwareInterface>EffortJointInterface'
+        "</hardwareInterface></joint>\n"
+        f'    <actuator name="motor_{joint_name}">\n'
+        f'      <drake:gear_ratio value="{drive.gear_ratio!r}"/>\n'
+        f'      <drake:rotor_inertia value="{drive.rotor_inertia!r}"/>\n'
+        f"      <pinvsc:motor {attrs}/>\n"
+        "    </actuator>\n"
+        "  </transmission>\n"
+    )
+
+
+def add_drives_to_urdf(urdf_text: str, drives: dict[str, DCMotor]) -> str:
+    """Return URDF text with a transmission for each drive, namespaces declared.
+
+    Used to give a public URDF (one without drive data) the drives of an
+    explicit spec, so that the file alone describes the electrically driven
+    arm. Round trip: ``read_drives(parse(add_drives_to_urdf(t, d))) == d``.
+    """
+    head, sep, tail = urdf_text.rpartition("</robot>")
+    if not sep:
+        raise RobotFileError("URDF text has no closing </robot> element")
+    body = "".join(drive_elements(j, d) for j, d in drives.items())
+    text = head + body + sep + tail
+    start = text.find("<robot")
+    end = text.find(">", start)
+    tag = text[start:end]
+    extra = ""
+    if "xmlns:drake" not in tag:
+        extra += f' xmlns:drake="{DRAKE_NS}"'
+    if "xmlns:pinvsc" not in tag:
+        extra += f' xmlns:pinvsc="{PINVSC_NS}"'
+    return text[:end] + extra + text[end:]

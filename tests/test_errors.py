@@ -1,0 +1,201 @@
+"""Tests of pinvsc.errors: each bad input raises the documented PinvscError
+subclass, and its message names the culprit."""
+
+from __future__ import annotations
+
+import inspect
+import re
+from pathlib import Path
+
+import pytest
+
+import pinvsc
+from pinvsc import DCMotor, Robot
+from pinvsc import errors
+from pinvsc.errors import (
+    ChoiceError,
+    DriveError,
+    FrameNotFound,
+    JointLimitError,
+    JointNotFound,
+    PinvscError,
+    RobotFileError,
+)
+
+PAPER_TEXT = pinvsc.paper_arm_urdf().read_text()
+PAPER_JOINTS = ["joint1", "joint2", "joint3"]
+MOTOR = DCMotor(100.0, 1e-5, 1.0, 1e-4, 0.05, 0.05, 24.0)
+
+
+def write(tmp_path: Path, text: str, name: str = "arm.urdf") -> Path:
+    path = tmp_path / name
+    path.write_text(text)
+    return path
+
+
+def edit(old: str, new: str, count: int = 1) -> str:
+    assert PAPER_TEXT.count(old) >= count, old
+    return PAPER_TEXT.replace(old, new, count)
+
+
+def test_all_errors_subclass_pinvsc_error():
+    classes = [c for _, c in inspect.getmembers(errors, inspect.isclass) if issubclass(c, Exception)]
+    assert len(classes) >= 9
+    for cls in classes:
+        assert issubclass(cls, PinvscError), cls
+    assert issubclass(ChoiceError, errors.ParameterError)
+
+
+def test_missing_file(tmp_path):
+    path = tmp_path / "no_such_arm.urdf"
+    with pytest.raises(RobotFileError) as info:
+        Robot.from_urdf(path)
+    assert str(path) in str(info.value)
+
+
+def test_directory_instead_of_file(tmp_path):
+    with pytest.raises(RobotFileError, match=re.escape(str(tmp_path))):
+        Robot.from_urdf(tmp_path)
+
+
+def test_malformed_xml(tmp_path):
+    path = write(tmp_path, PAPER_TEXT.replace("</robot>", ""), "broken.urdf")
+    with pytest.raises(RobotFileError) as info:
+        Robot.from_urdf(path)
+    assert "broken.urdf" in str(info.value)
+    assert "XML" in str(info.value)
+
+
+def test_wrong_root_element(tmp_path):
+    path = write(tmp_path, "<?xml version='1.0'?><sdf version='1.7'><model name='m'/></sdf>")
+    with pytest.raises(RobotFileError, match="sdf"):
+        Robot.from_urdf(path)
+
+
+def test_invalid_urdf_model_is_robot_file_error(tmp_path):
+    # well-formed XML that urdfdom rejects: a joint whose child link does not exist
+    path = write(tmp_path, edit('<child link="link2"/>', '<child link="no_such_link"/>'))
+    with pytest.raises(RobotFileError, match="could not be loaded"):
+        Robot.from_urdf(path)
+
+
+def test_revolute_joint_without_limit(tmp_path):
+    path = write(tmp_path, edit('<limit lower="-3.1416" upper="3.1416" velocity="2.0" effort="25.0"/>', ""))
+    with pytest.raises(JointLimitError) as info:
+        Robot.from_urdf(path)
+    assert "'joint2'" in str(info.value)
+    assert "<limit>" in str(info.value)
+
+
+def test_zero_velocity_limit(tmp_path):
+    path = write(tmp_path, edit('velocity="3.0" effort="10.0"', 'velocity="0" effort="10.0"'))
+    with pytest.raises(JointLimitError, match="'joint3'.*velocity"):
+        Robot.from_urdf(path)
+
+
+def test_unknown_tool_frame():
+    with pytest.raises(FrameNotFound) as info:
+        Robot.from_urdf(pinvsc.paper_arm_urdf(), tool_frame="gripper_tip")
+    err = info.value
+    assert "'gripper_tip'" in str(err)
+    assert "'tool'" in str(err) and "'link2'" in str(err)
+    assert err.name == "gripper_tip"
+    assert "tool" in err.frames
+
+
+@pytest.mark.parametrize(
+    "element, old, new, field",
+    [
+        ("gear_ratio", '<drake:gear_ratio value="300"/>', '<drake:gear_ratio value="0"/>', "gear_ratio"),
+        ("gear_ratio", '<drake:gear_ratio value="300"/>', '<drake:gear_ratio value="-300"/>', "gear_ratio"),
+        ("rotor_inertia", '<drake:rotor_inertia value="3.0e-6"/>', '<drake:rotor_inertia value="0"/>', "rotor_inertia"),
+        ("rotor_inertia", '<drake:rotor_inertia value="3.0e-6"/>', '<drake:rotor_inertia value="-1e-6"/>', "rotor_inertia"),
+        ("resistance", 'resistance="1.0"', 'resistance="0.0"', "resistance"),
+        ("resistance", 'resistance="1.0"', 'resistance="-2"', "resistance"),
+    ],
+)
+def test_non_positive_drive_value_in_transmission(tmp_path, element, old, new, field):
+    path = write(tmp_path, edit(old, new))  # first occurrence: transmission1 / joint1
+    with pytest.raises(DriveError) as info:
+        Robot.from_urdf(path)
+    msg = str(info.value)
+    assert field in msg
+    assert "'transmission1'" in msg
+    assert "'joint1'" in msg
+
+
+def test_non_numeric_drive_value_in_transmission(tmp_path):
+    path = write(tmp_path, edit('<drake:gear_ratio value="300"/>', '<drake:gear_ratio value="lots"/>'))
+    with pytest.raises(DriveError, match="transmission1.*value='lots'"):
+        Robot.from_urdf(path)
+
+
+def test_incomplete_transmission(tmp_path):
+    path = write(tmp_path, edit('<drake:rotor_inertia value="3.0e-6"/>', ""))
+    with pytest.raises(DriveError) as info:
+        Robot.from_urdf(path)
+    assert "'transmission1'" in str(info.value) and "drake:rotor_inertia" in str(info.value)
+
+
+def test_missing_motor_attribute(tmp_path):
+    path = write(tmp_path, edit('torque_constant="0.012"', ""))
+    with pytest.raises(DriveError, match="transmission1.*torque_constant"):
+        Robot.from_urdf(path)
+
+
+def test_bad_friction_in_urdf(tmp_path):
+    path = write(tmp_path, edit('static="0.3"', 'static="0.1"'))  # below coulomb 0.2
+    with pytest.raises(DriveError, match="'joint1'.*static"):
+        Robot.from_urdf(path)
+
+
+def test_drive_spec_for_unknown_joint():
+    with pytest.raises(JointNotFound) as info:
+        pinvsc.load_paper_arm(drives={"joint7": MOTOR})
+    msg = str(info.value)
+    assert "'joint7'" in msg
+    for j in PAPER_JOINTS:
+        assert repr(j) in msg
+    assert info.value.joints == PAPER_JOINTS
+
+
+def test_drive_spec_for_locked_joint():
+    with pytest.raises(JointNotFound, match="locked.*'joint3'"):
+        pinvsc.load_paper_arm(locked_joints=["joint3"], drives={"joint3": MOTOR})
+
+
+def test_drive_spec_of_wrong_type():
+    with pytest.raises(DriveError, match="drives="):
+        pinvsc.load_paper_arm(drives=[MOTOR, MOTOR, MOTOR])
+    with pytest.raises(DriveError, match="'joint1'"):
+        pinvsc.load_paper_arm(drives={"joint1": 42})
+
+
+def test_drive_spec_field_dict_with_bad_value():
+    with pytest.raises(DriveError, match="'joint2'.*missing keys"):
+        pinvsc.load_paper_arm(drives={"joint2": {"gear_ratio": 100.0}})
+
+
+def test_locked_joint_that_does_not_exist():
+    with pytest.raises(JointNotFound) as info:
+        pinvsc.load_paper_arm(locked_joints=["elbow"])
+    msg = str(info.value)
+    assert "'elbow'" in msg and "locked joint" in msg
+    for j in PAPER_JOINTS:
+        assert repr(j) in msg
+
+
+def test_friction_spec_for_unknown_joint():
+    with pytest.raises(JointNotFound, match="friction spec joint 'joint9'"):
+        pinvsc.load_paper_arm(friction={"joint9": pinvsc.Friction()})
+
+
+def test_errors_are_catchable_as_pinvsc_error(tmp_path):
+    for call in (
+        lambda: Robot.from_urdf(tmp_path / "missing.urdf"),
+        lambda: pinvsc.load_paper_arm(locked_joints=["nope"]),
+        lambda: Robot.from_urdf(pinvsc.paper_arm_urdf(), tool_frame="nope"),
+        lambda: DCMotor(0, 1, 1, 1, 1, 1, 1),
+    ):
+        with pytest.raises(PinvscError):
+            call()

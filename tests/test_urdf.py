@@ -1,0 +1,141 @@
+"""Tests of pinvsc.urdf: reading drive/friction data and writing it back."""
+
+from __future__ import annotations
+
+import xml.etree.ElementTree as ET
+from dataclasses import asdict
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+import pinvsc
+from pinvsc import DCMotor, Robot
+from pinvsc.urdf import add_drives_to_urdf, read_drives, read_joints, read_xml
+from pinvsc.errors import RobotFileError
+
+
+def _robots_dir() -> Path:
+    import example_robot_data as erd
+
+    return Path(erd.getModelPath("ur_description/urdf/ur5_robot.urdf"))
+
+
+UR5_URDF = _robots_dir() / "ur_description" / "urdf" / "ur5_robot.urdf"
+UR5_JOINTS = ["shoulder_pan_joint", "shoulder_lift_joint", "elbow_joint", "wrist_1_joint", "wrist_2_joint", "wrist_3_joint"]
+
+PAPER_DRIVES = {
+    "joint1": DCMotor(300.0, 3.0e-6, 1.0, 2.0e-4, 0.012, 0.012, 24.0),
+    "joint2": DCMotor(300.0, 3.0e-6, 1.0, 2.0e-4, 0.012, 0.012, 24.0),
+    "joint3": DCMotor(100.0, 1.0e-6, 2.0, 2.0e-4, 0.01, 0.01, 24.0),
+}
+
+
+def test_read_drives_paper_arm():
+    drives = read_drives(read_xml(pinvsc.paper_arm_urdf()))
+    assert drives == PAPER_DRIVES
+    assert pinvsc.load_paper_arm().drives == [PAPER_DRIVES[j] for j in ("joint1", "joint2", "joint3")]
+
+
+def test_read_joints_paper_arm():
+    joints = read_joints(read_xml(pinvsc.paper_arm_urdf()))
+    assert {n: j.type for n, j in joints.items()} == {
+        "joint1": "revolute", "joint2": "revolute", "wrist_mass_joint": "fixed",
+        "joint3": "revolute", "tool_joint": "fixed",
+    }
+    assert all(joints[n].has_limit for n in ("joint1", "joint2", "joint3"))
+    assert joints["joint2"].friction.static == 0.2
+
+
+def test_ur5_has_no_pinvsc_drives():
+    # the UR5 file has ros_control transmissions, which are not pinvsc drives
+    assert "<transmission" in UR5_URDF.read_text()
+    assert read_drives(read_xml(UR5_URDF)) == {}
+
+
+def test_drive_round_trip_ur5(tmp_path):
+    motors = {
+        j: DCMotor(50.0 + 10 * i, 1e-5 * (i + 1), 0.5 + i, 1e-4, 0.04 + 0.001 * i, 0.04 + 0.001 * i, 48.0)
+        for i, j in enumerate(UR5_JOINTS)
+    }
+    text = add_drives_to_urdf(UR5_URDF.read_text(), motors)
+    path = tmp_path / "ur5_driven.urdf"
+    path.write_text(text)
+    assert read_drives(read_xml(path)) == motors
+    robot = Robot.from_urdf(path, tool_frame="tool0")
+    assert robot.drives == [motors[j] for j in robot.joint_names]
+    np.testing.assert_allclose(robot.model.armature, [motors[j].armature for j in robot.joint_names])
+    # the original ros_control transmissions are still there
+    root = ET.parse(path).getroot()
+    assert len(root.findall("transmission")) == len(ET.parse(UR5_URDF).getroot().findall("transmission")) + 6
+
+
+def test_drive_round_trip_small_urdf_without_namespaces(tmp_path):
+    # the paper arm stripped of its drive data and namespace declarations
+    text = pinvsc.paper_arm_urdf().read_text()
+    text = text[: text.index("  <!-- Drives:")] + "</robot>\n"
+    text = text.replace(' xmlns:drake="http://drake.mit.edu"', "")
+    text = text.replace(' xmlns:pinvsc="https://github.com/pinvsc/pinvsc/xmlns/drive/1"', "")
+    text = "\n".join(l for l in text.splitlines() if "pinvsc:friction" not in l)
+    bare = tmp_path / "bare.urdf"
+    bare.write_text(text)
+    assert read_drives(read_xml(bare)) == {}
+    with pytest.raises(pinvsc.errors.DriveError):
+        Robot.from_urdf(bare)
+
+    driven = tmp_path / "driven.urdf"
+    driven.write_text(add_drives_to_urdf(text, PAPER_DRIVES))
+    robot = Robot.from_urdf(driven)
+    assert robot.drives == list(PAPER_DRIVES.values())
+    np.testing.assert_array_equal(robot.model.armature, pinvsc.load_paper_arm().model.armature)
+
+
+motor_values = st.floats(1e-6, 1e4, allow_nan=False, allow_infinity=False)
+
+
+@settings(max_examples=50, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(values=st.lists(st.tuples(*[motor_values] * 7), min_size=3, max_size=3))
+def test_drive_round_trip_exact_floats(tmp_path, values):
+    drives = {j: DCMotor(*v) for j, v in zip(("joint1", "joint2", "joint3"), values)}
+    text = pinvsc.paper_arm_urdf().read_text()
+    text = text[: text.index("  <!-- Drives:")] + "</robot>\n"
+    path = tmp_path / "rt.urdf"
+    path.write_text(add_drives_to_urdf(text, drives))
+    assert read_drives(read_xml(path)) == drives  # repr() round trip is exact
+
+
+def test_add_drives_requires_closing_robot_tag():
+    with pytest.raises(RobotFileError, match="</robot>"):
+        add_drives_to_urdf("<robot name='x'>", {"j": PAPER_DRIVES["joint1"]})
+
+
+def test_add_drives_does_not_duplicate_namespaces():
+    text = add_drives_to_urdf(pinvsc.paper_arm_urdf().read_text(), {})
+    assert text.count("xmlns:drake=") == 1
+    assert text.count("xmlns:pinvsc=") == 1
+
+
+def test_yourdfpy_loads_paper_arm():
+    yourdfpy = pytest.importorskip("yourdfpy")
+    urdf = yourdfpy.URDF.load(str(pinvsc.paper_arm_urdf()))
+    assert urdf.actuated_joint_names == ["joint1", "joint2", "joint3"]
+    assert {l.name for l in urdf.robot.links} >= {"base_link", "link1", "link2", "wrist_mass", "link3", "tool"}
+    urdf.update_cfg(np.zeros(3))
+    tool = urdf.get_transform("tool", "base_link")
+    np.testing.assert_allclose(tool[:3, 3], [0.6, 0.0, 0.0], atol=1e-12)
+    # and its forward kinematics agrees with Pinocchio's
+    arm = pinvsc.load_paper_arm()
+    q = np.array([0.3, -0.7, 1.1])
+    urdf.update_cfg(q)
+    np.testing.assert_allclose(urdf.get_transform("tool", "base_link")[:3, 3], arm.tool_position(q), atol=1e-12)
+
+
+def test_yourdfpy_loads_round_tripped_ur5(tmp_path):
+    yourdfpy = pytest.importorskip("yourdfpy")
+    motor = DCMotor(100.0, 1e-5, 1.0, 1e-4, 0.05, 0.05, 48.0)
+    path = tmp_path / "ur5_driven.urdf"
+    path.write_text(add_drives_to_urdf(UR5_URDF.read_text(), {j: motor for j in UR5_JOINTS}))
+    urdf = yourdfpy.URDF.load(str(path), load_meshes=False, build_scene_graph=False)
+    assert urdf.actuated_joint_names == UR5_JOINTS

@@ -5,9 +5,18 @@ friction, tool-space references, sliding-mode controllers, batched
 simulation, integral criteria, motor energy and gain optimisation.
 """
 
+from . import errors
+from .controllers import PD, VSC, paper_vsc
 from .drives import DCMotor, Friction
 from .errors import PinvscError
+from .reference import Reference, line_reference, paper_reference, shortest_duration
+from .results import SimResult
 from .robot import Robot, load_paper_arm, paper_arm_urdf
+from .simulate import SimSettings, simulate
 
-__all__ = ["DCMotor", "Friction", "PinvscError", "Robot", "load_paper_arm", "paper_arm_urdf"]
+__all__ = [
+    "DCMotor", "Friction", "PD", "PinvscError", "Reference", "Robot", "SimResult",
+    "SimSettings", "VSC", "errors", "line_reference", "load_paper_arm", "paper_arm_urdf",
+    "paper_reference", "paper_vsc", "shortest_duration", "simulate",
+]
 __version__ = "0.1.0"

@@ -1,10 +1,14 @@
 """Compiled inner loops of the simulation (numba), one call per stage.
 
-Arrays are batch-first ``(K, n)``; per-joint parameters are ``(n,)``. The
-rigid-body dynamics are not here: Pinocchio's ``abaInParallel`` is called
-between these stages (see :mod:`pinvsc.simulate`). Each function loops over
-the K x n entries once, so a stage costs well under a microsecond for the
-paper arm, and Pinocchio's ABA stays the dominant cost.
+The rigid-body dynamics are not here: Pinocchio's ``abaInParallel`` is
+called between these stages (see :mod:`pinvsc.simulate`). Arrays are packed
+so that a call passes few arguments (numba's per-argument cost dominates a
+3-joint arm):
+
+* ``P (13, n)`` per-joint parameters, rows ``P_*`` below;
+* ``G (4, K, n)`` controller gains; ``X (3, K, n)`` state q, v, I;
+* ``S (7, K, n)`` stage buffers; ``C (6, K, n)`` controller outputs;
+* ``A (7, K, n)`` accumulators (energy, losses, voltage statistics).
 """
 
 from __future__ import annotations
@@ -16,132 +20,194 @@ from numba import njit
 
 MODE_SIGN, MODE_SAT, MODE_PD = 0, 1, 2
 
+# rows of P: E = exp(-h/tau_e), TAUH = tau_e / h, OME = (1 - E) tau_e / h, tau_e = L / R
+P_N, P_KT, P_KE, P_R, P_E, P_TAUH, P_BV, P_FC, P_FS, P_VS, P_VEPS, P_UMAX, P_OME = range(13)
+# rows of X
+X_Q, X_V, X_I = range(3)
+# rows of S
+S_TAU0, S_A0, S_QS, S_VS, S_TAU1, S_A1, S_IBAR = range(7)
+# rows of C
+C_U, C_E, C_ED, C_SIGMA, C_U1, C_U2 = range(6)
+# rows of A
+A_EPOS, A_ESIGNED, A_LOSSR, A_LOSSF, A_PEAK, A_SATTIME, A_REV = range(7)
+
 
 @njit(cache=True, inline="always")
-def _friction(v, bv, fc, fs, vs, veps):
-    x = v / vs
-    return bv * v + (fc + (fs - fc) * math.exp(-x * x)) * math.tanh(v / veps)
+def _friction(v, P, j):
+    x = v / P[P_VS, j]
+    stribeck = P[P_FC, j] + (P[P_FS, j] - P[P_FC, j]) * math.exp(-x * x)
+    return P[P_BV, j] * v + stribeck * math.tanh(v / P[P_VEPS, j])
 
 
 @njit(cache=True)
-def control(theta_r, theta_rd, q, v, N, mode, p1, p2, p3, p4, umax, alive,
-            U, e_out, ed_out, sigma, u1, u2):
-    """Armature voltage of every loop (eqs. 1-6), clipped to +-umax.
+def control(theta_r, theta_rd, X, P, mode, G, alive, C, A, period):
+    """Armature voltage of every loop (eqs. 1-6), clipped to +-U_max.
 
-    VSC (mode 0 sign, 1 sat): p1 = lambda, p2 = gamma, p3 = K_sigma, p4 = delta,
+    VSC (mode 0 sign, 1 sat): G = (lambda, gamma, K_sigma, delta),
     ``sigma = K_sigma (lambda e + ed)``, ``u1 = gamma sgn(sigma)`` or
     ``gamma sat(sigma / delta)``, ``u2 = K_sigma lambda ed``.
-    PD (mode 2): p1 = K_p, p2 = K_d, ``u1 = K_p e``, ``u2 = K_d ed``.
+    PD (mode 2): G = (K_p, K_d, -, -), ``u1 = K_p e``, ``u2 = K_d ed``.
+
+    Also accumulates, per loop, the peak |U|, the time at the voltage limit
+    and the number of sign reversals of U (reading the previous sample's U).
     """
-    K, n = q.shape
+    K, n = X.shape[1], X.shape[2]
     for k in range(K):
         for j in range(n):
-            e = theta_r[j] - N[j] * q[k, j]
-            ed = theta_rd[j] - N[j] * v[k, j]
+            N = P[P_N, j]
+            e = theta_r[j] - N * X[X_Q, k, j]
+            ed = theta_rd[j] - N * X[X_V, k, j]
             if mode == MODE_PD:
                 s = 0.0
-                a1 = p1[k, j] * e
-                a2 = p2[k, j] * ed
+                a1 = G[0, k, j] * e
+                a2 = G[1, k, j] * ed
             else:
-                s = p3[k, j] * (p1[k, j] * e + ed)
+                s = G[2, k, j] * (G[0, k, j] * e + ed)
                 if mode == MODE_SIGN:
-                    a1 = p2[k, j] * ((s > 0.0) - (s < 0.0))
+                    a1 = G[1, k, j] * ((s > 0.0) - (s < 0.0))
                 else:
-                    x = s / p4[k, j]
+                    x = s / G[3, k, j]
                     if x > 1.0:
                         x = 1.0
                     elif x < -1.0:
                         x = -1.0
-                    a1 = p2[k, j] * x
-                a2 = p3[k, j] * p1[k, j] * ed
+                    a1 = G[1, k, j] * x
+                a2 = G[2, k, j] * G[0, k, j] * ed
             u = a1 + a2
-            if u > umax[j]:
-                u = umax[j]
-            elif u < -umax[j]:
-                u = -umax[j]
+            umax = P[P_UMAX, j]
+            if u > umax:
+                u = umax
+            elif u < -umax:
+                u = -umax
             if not alive[k]:
                 u = 0.0
-            U[k, j] = u
-            e_out[k, j] = e
-            ed_out[k, j] = ed
-            sigma[k, j] = s
-            u1[k, j] = a1
-            u2[k, j] = a2
+            prev = C[C_U, k, j]
+            if (u > 0.0 and prev < 0.0) or (u < 0.0 and prev > 0.0):
+                A[A_REV, k, j] += 1.0
+            if abs(u) > A[A_PEAK, k, j]:
+                A[A_PEAK, k, j] = abs(u)
+            if abs(u) >= umax:
+                A[A_SATTIME, k, j] += period
+            C[C_U, k, j] = u
+            C[C_E, k, j] = e
+            C[C_ED, k, j] = ed
+            C[C_SIGMA, k, j] = s
+            C[C_U1, k, j] = a1
+            C[C_U2, k, j] = a2
 
 
 @njit(cache=True)
-def joint_torque(I, v, N, Kt, bv, fc, fs, vs, veps, tau):
-    """Joint torque of the drives minus friction: ``N K_t I - b(v)``."""
-    K, n = I.shape
-    for k in range(K):
-        for j in range(n):
-            tau[k, j] = N[j] * Kt[j] * I[k, j] - _friction(v[k, j], bv[j], fc[j], fs[j], vs[j], veps[j])
+def stage0(X, C, P, S):
+    """First-stage joint torque ``N K_t Ibar0 - b(v)`` into ``S[S_TAU0]``.
 
-
-@njit(cache=True)
-def predictor(h, q, v, I, a0, U, E, N, Kt, Ke, R, bv, fc, fs, vs, veps, qs, vs_, Is, tau1):
-    """Heun predictor for (q, v), exponential (ETD1) step for the current."""
-    K, n = q.shape
-    for k in range(K):
-        for j in range(n):
-            qs[k, j] = q[k, j] + h * v[k, j]
-            vs_[k, j] = v[k, j] + h * a0[k, j]
-            f0 = U[k, j] - Ke[j] * N[j] * v[k, j]
-            Is[k, j] = E[j] * I[k, j] + (1.0 - E[j]) * f0 / R[j]
-            tau1[k, j] = N[j] * Kt[j] * Is[k, j] - _friction(vs_[k, j], bv[j], fc[j], fs[j], vs[j], veps[j])
-
-
-@njit(cache=True)
-def corrector(h, q, v, I, a0, vs_, a1, U, E, phi, N, Kt, Ke, R, bv, fc, fs, vs, veps,
-              e_pos, e_signed, loss_r, loss_f, tau_next):
-    """Heun corrector for (q, v), ETD2 for the current, energy bookkeeping.
-
-    The current solves ``L dI/dt = f(t) - R I`` exactly for ``f = U - K_e N v``
-    linear over the step (Cox-Matthews ETD2); ``phi = 1 - (1 - E) / (h R / L)``.
-    Power and losses are integrated with the trapezoidal rule. Updates
-    q, v, I in place and writes the torque for the next step's first stage.
+    ``Ibar0`` is the mean current over the step for a back-EMF frozen at the
+    step's start (ETD1), ``f0/R + (I0 - f0/R) (1 - E) tau_e / h``.
     """
-    K, n = q.shape
+    K, n = X.shape[1], X.shape[2]
     for k in range(K):
         for j in range(n):
-            v0 = v[k, j]
-            i0 = I[k, j]
-            f0 = U[k, j] - Ke[j] * N[j] * v0
-            f1 = U[k, j] - Ke[j] * N[j] * vs_[k, j]
-            i1 = E[j] * i0 + (1.0 - E[j]) * f0 / R[j] + (f1 - f0) / R[j] * phi[j]
-            v1 = v0 + 0.5 * h * (a0[k, j] + a1[k, j])
-            q[k, j] = q[k, j] + 0.5 * h * (v0 + vs_[k, j])
-            v[k, j] = v1
-            I[k, j] = i1
-            p0 = U[k, j] * i0
-            p1 = U[k, j] * i1
-            e_signed[k, j] += 0.5 * h * (p0 + p1)
-            e_pos[k, j] += 0.5 * h * (max(p0, 0.0) + max(p1, 0.0))
-            loss_r[k, j] += 0.5 * h * R[j] * (i0 * i0 + i1 * i1)
-            b0 = _friction(v0, bv[j], fc[j], fs[j], vs[j], veps[j])
-            b1 = _friction(v1, bv[j], fc[j], fs[j], vs[j], veps[j])
-            loss_f[k, j] += 0.5 * h * (b0 * v0 + b1 * v1)
-            tau_next[k, j] = N[j] * Kt[j] * i1 - b1
+            v = X[X_V, k, j]
+            f0 = C[C_U, k, j] - P[P_KE, j] * P[P_N, j] * v
+            i_ss = f0 / P[P_R, j]
+            ibar = i_ss + (X[X_I, k, j] - i_ss) * P[P_OME, j]
+            S[S_TAU0, k, j] = P[P_N, j] * P[P_KT, j] * ibar - _friction(v, P, j)
+
+
+@njit(cache=True, inline="always")
+def _current_shape(i0, f0, f1, R, tauh, h):
+    """Coefficients of ``I(s) = alpha + beta s + c exp(-s / tau_e)`` over a step."""
+    df = (f1 - f0) / R
+    alpha = f0 / R - df * tauh
+    beta = df / h
+    c = i0 - f0 / R + df * tauh
+    return alpha, beta, c
 
 
 @njit(cache=True)
-def check_alive(q, v, I, lower, upper, margin, alive):
+def predictor(h, X, C, P, S):
+    """Heun predictor for (q, v); mean current over the step for the second stage.
+
+    With the back-EMF linear between the step's start and the predicted end,
+    the current is ``I(s) = alpha + beta s + c exp(-s / tau_e)`` (ETD2) and
+    the second stage uses its exact mean ``Ibar``.
+    """
+    K, n = X.shape[1], X.shape[2]
+    for k in range(K):
+        for j in range(n):
+            v = X[X_V, k, j]
+            S[S_QS, k, j] = X[X_Q, k, j] + h * v
+            vs = v + h * S[S_A0, k, j]
+            S[S_VS, k, j] = vs
+            U = C[C_U, k, j]
+            f0 = U - P[P_KE, j] * P[P_N, j] * v
+            f1 = U - P[P_KE, j] * P[P_N, j] * vs
+            alpha, beta, c = _current_shape(X[X_I, k, j], f0, f1, P[P_R, j], P[P_TAUH, j], h)
+            ibar = alpha + 0.5 * beta * h + c * P[P_OME, j]
+            S[S_IBAR, k, j] = ibar
+            S[S_TAU1, k, j] = P[P_N, j] * P[P_KT, j] * ibar - _friction(vs, P, j)
+
+
+@njit(cache=True)
+def corrector(h, X, C, P, S, A):
+    """Heun corrector for (q, v), ETD2 end current, exact energy integrals.
+
+    ``int U I ds = U h Ibar`` and ``int R I^2 ds`` are integrated exactly for
+    the current's shape over the step (so fast current ripple under sign
+    control is counted right); eq. (12) counts ``U h Ibar`` when it is
+    positive and the current keeps its sign over the step, else the
+    trapezoidal rule of the positive part. Friction loss: trapezoidal rule.
+    Updates X in place.
+    """
+    K, n = X.shape[1], X.shape[2]
+    for k in range(K):
+        for j in range(n):
+            N, R, E, tauh = P[P_N, j], P[P_R, j], P[P_E, j], P[P_TAUH, j]
+            U = C[C_U, k, j]
+            v0 = X[X_V, k, j]
+            i0 = X[X_I, k, j]
+            vs = S[S_VS, k, j]
+            f0 = U - P[P_KE, j] * N * v0
+            f1 = U - P[P_KE, j] * N * vs
+            alpha, beta, c = _current_shape(i0, f0, f1, R, tauh, h)
+            i1 = alpha + beta * h + c * E
+            v1 = v0 + 0.5 * h * (S[S_A0, k, j] + S[S_A1, k, j])
+            X[X_Q, k, j] += 0.5 * h * (v0 + vs)
+            X[X_V, k, j] = v1
+            X[X_I, k, j] = i1
+            ome = P[P_OME, j]  # (1 - E) tau_e / h
+            tau = tauh * h
+            int_i = h * S[S_IBAR, k, j]
+            int_i2 = (alpha * alpha * h + alpha * beta * h * h + beta * beta * h * h * h / 3.0
+                      + 2.0 * c * (alpha * ome * h + beta * (tau * ome * h - tau * h * E))
+                      + c * c * 0.5 * tau * (1.0 - E * E))
+            work = U * int_i
+            A[A_ESIGNED, k, j] += work
+            if i0 * i1 >= 0.0:
+                A[A_EPOS, k, j] += max(work, 0.0)
+            else:
+                A[A_EPOS, k, j] += 0.5 * h * (max(U * i0, 0.0) + max(U * i1, 0.0))
+            A[A_LOSSR, k, j] += R * int_i2
+            b0 = _friction(v0, P, j)
+            b1 = _friction(v1, P, j)
+            A[A_LOSSF, k, j] += 0.5 * h * (b0 * v0 + b1 * v1)
+
+
+@njit(cache=True)
+def check_alive(X, lower, upper, margin, alive):
     """Flag runs whose state is not finite or left the joint limits by ``margin``.
 
     A dead run is frozen: velocity and current zeroed, position kept finite.
     Returns the number of runs that died in this call.
     """
-    K, n = q.shape
+    K, n = X.shape[1], X.shape[2]
     died = 0
     for k in range(K):
         if not alive[k]:
-            v[k, :] = 0.0
-            I[k, :] = 0.0
             continue
         bad = False
         for j in range(n):
-            x = q[k, j]
-            if not (math.isfinite(x) and math.isfinite(v[k, j]) and math.isfinite(I[k, j])):
+            x = X[X_Q, k, j]
+            if not (math.isfinite(x) and math.isfinite(X[X_V, k, j]) and math.isfinite(X[X_I, k, j])):
                 bad = True
             elif x < lower[j] - margin or x > upper[j] + margin:
                 bad = True
@@ -149,23 +215,39 @@ def check_alive(q, v, I, lower, upper, margin, alive):
             alive[k] = False
             died += 1
             for j in range(n):
-                if not math.isfinite(q[k, j]):
-                    q[k, j] = 0.0
-                v[k, j] = 0.0
-                I[k, j] = 0.0
+                if not math.isfinite(X[X_Q, k, j]):
+                    X[X_Q, k, j] = 0.0
+                X[X_V, k, j] = 0.0
+                X[X_I, k, j] = 0.0
     return died
+
+
+@njit(cache=True)
+def freeze_dead(X, alive):
+    """Hold dead runs still (zero velocity and current) after a step."""
+    K, n = X.shape[1], X.shape[2]
+    for k in range(K):
+        if not alive[k]:
+            for j in range(n):
+                X[X_V, k, j] = 0.0
+                X[X_I, k, j] = 0.0
 
 
 def warm_up() -> None:
     """Compile every kernel once (numba caches the machine code on disk)."""
     K, n = 1, 1
-    z = np.zeros((K, n))
-    p = np.ones(n)
+    X = np.zeros((3, K, n))
+    P = np.ones((13, n))
+    G = np.ones((4, K, n))
+    S = np.zeros((7, K, n))
+    C = np.zeros((6, K, n))
+    A = np.zeros((7, K, n))
     alive = np.ones(K, dtype=np.bool_)
-    control(p, p, z, z, p, 1, z + 1, z + 1, z + 1, z + 1, p, alive, z.copy(), z.copy(),
-            z.copy(), z.copy(), z.copy(), z.copy())
-    joint_torque(z, z, p, p, p, p, p, p, p, z.copy())
-    predictor(1e-4, z, z, z, z, z, p, p, p, p, p, p, p, p, p, p, z.copy(), z.copy(), z.copy(), z.copy())
-    corrector(1e-4, z.copy(), z.copy(), z.copy(), z, z, z, z, p, p, p, p, p, p, p, p, p, p, p,
-              z.copy(), z.copy(), z.copy(), z.copy(), z.copy())
-    check_alive(z.copy(), z.copy(), z.copy(), p - 2, p, 0.1, alive)
+    r = np.zeros(n)
+    for mode in (MODE_SIGN, MODE_SAT, MODE_PD):
+        control(r, r, X, P, mode, G, alive, C, A, 1e-4)
+    stage0(X, C, P, S)
+    predictor(1e-4, X, C, P, S)
+    corrector(1e-4, X, C, P, S, A)
+    check_alive(X, r - 1, r + 1, 0.1, alive)
+    freeze_dead(X, alive)

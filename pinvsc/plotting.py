@@ -1,0 +1,93 @@
+"""Figures an engineer expects from a run (the paper's Figures 3-5).
+
+* tool-tip path, reference and actual, with the tool-tip error e_w(t);
+* motor-shaft angle errors e_i(t) [motor rad];
+* armature (control) voltages U_i(t) [V].
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+# Sub-millimetre errors are invisible on a 0.4 m path: the path plot shows
+# the deviation from the reference magnified by this factor.
+PATH_MAGNIFICATION = 100.0
+
+
+def _pyplot():
+    import matplotlib
+
+    if matplotlib.get_backend().lower() not in ("agg", "module://matplotlib_inline.backend_inline"):
+        try:
+            matplotlib.use("Agg")
+        except Exception:  # pragma: no cover - a GUI backend already in use
+            pass
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def plot_result(res, k: int = 0, fig=None, label: str | None = None):
+    """Figures 3-5 of the paper for run ``k`` of ``res`` in one 2 x 2 figure."""
+    plt = _pyplot()
+    if fig is None:
+        fig, axes = plt.subplots(2, 2, figsize=(11, 7.5), layout="constrained")
+    else:
+        axes = np.array(fig.axes).reshape(2, 2)
+    t = res.t
+    tool, ref = res.tool[k], res.tool_ref
+    ctl = res.controller.describe()
+    title = label or f"{ctl['type']} {ctl.get('switch', '')}".strip()
+
+    ax = axes[0, 0]
+    magnified = ref + PATH_MAGNIFICATION * (tool - ref)
+    ax.plot(ref[:, 0], ref[:, 2], "k--", lw=1, label="reference")
+    ax.plot(magnified[:, 0], magnified[:, 2], lw=1.2, label=f"{title} (error x{PATH_MAGNIFICATION:g})")
+    ax.set(xlabel="x [m]", ylabel="z [m] (paper y)", title="Tool-tip path (Fig. 3)")
+    ax.axis("equal")
+    ax.legend(loc="best", fontsize=8)
+
+    ax = axes[0, 1]
+    ax.plot(t, res.ew[k] * 1e3, lw=1, label=title)
+    ax.axhline(0.5, color="r", lw=0.8, ls=":", label="0.5 mm demand")
+    ax.set(xlabel="t [s]", ylabel="e_w [mm]", title="Tool-tip error (eq. 11)")
+    ax.legend(loc="best", fontsize=8)
+
+    ax = axes[1, 0]
+    for j, name in enumerate(res.arm.joint_names):
+        ax.plot(t, res.traces["e"][k, :, j], lw=0.8, label=f"e_{j + 1} ({name})")
+    ax.set(xlabel="t [s]", ylabel="motor error [rad]", title="Motor angle errors (Fig. 4)")
+    ax.legend(loc="best", fontsize=8)
+
+    ax = axes[1, 1]
+    for j, name in enumerate(res.arm.joint_names):
+        ax.plot(t, res.traces["voltage"][k, :, j], lw=0.6, label=f"U_{j + 1}")
+    ax.set(xlabel="t [s]", ylabel="U_a [V]", title="Control voltages (Fig. 5)")
+    ax.legend(loc="best", fontsize=8)
+    m = res.metrics(k)
+    fig.suptitle(
+        f"{title}: e_wmax = {m['ew_max_mm']:.4f} mm, E = {m['energy_J']:.2f} J, "
+        f"chattering {m['chattering_hz']:.0f} reversals/s"
+    )
+    return fig
+
+
+def plot_comparison(results: dict, path=None):
+    """Overlay several K = 1 results (e.g. sign vs sat): e_w, errors, voltages."""
+    plt = _pyplot()
+    fig, axes = plt.subplots(3, 1, figsize=(10, 9), layout="constrained", sharex=True)
+    for label, res in results.items():
+        axes[0].plot(res.t, res.ew[0] * 1e3, lw=1, label=label)
+        axes[1].plot(res.t, res.traces["e"][0, :, 0], lw=0.8, label=f"{label}: e_1")
+        axes[2].plot(res.t, res.traces["voltage"][0, :, 0], lw=0.5, label=f"{label}: U_1")
+    axes[0].axhline(0.5, color="r", lw=0.8, ls=":", label="0.5 mm")
+    axes[0].set(ylabel="e_w [mm]", title="Tool-tip error")
+    axes[1].set(ylabel="e_1 [motor rad]", title="Motor 1 angle error")
+    axes[2].set(ylabel="U_1 [V]", xlabel="t [s]", title="Motor 1 voltage")
+    for ax in axes:
+        ax.legend(loc="best", fontsize=8)
+    if path is not None:
+        from .io import save_figure
+
+        save_figure(fig, path)
+    return fig

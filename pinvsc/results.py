@@ -1,0 +1,212 @@
+"""Simulation results: traces of K runs, the paper's indices, and plots.
+
+Shapes are batch-first: ``(K, T, n)`` for runs x recorded instants x joints,
+``(K, T, 3)`` for tool positions, ``(K,)`` for per-run scalars.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from functools import cached_property
+
+import numpy as np
+import pinocchio as pin
+
+from .controllers import Controller
+from .reference import Reference
+from .robot import Robot
+
+CRITERIA = ("IAE", "ISE", "ITAE", "ITSE")
+
+# Beyond this joint deviation from the reference [rad], the tool position is
+# computed by exact forward kinematics instead of the second-order expansion
+# (truncation error ~ lever * dq^3 / 6, i.e. < 1e-7 m for a 0.6 m arm).
+TAYLOR_LIMIT = 1e-2
+
+
+def criterion(err: np.ndarray, t: np.ndarray, name: str) -> np.ndarray:
+    """Integral criterion (eqs. 7-10) of ``err`` (``(..., T)``) over ``t`` (``(T,)``).
+
+    IAE = int |e| dt, ISE = int e^2 dt, ITAE = int t |e| dt, ITSE = int t e^2 dt,
+    by the trapezoidal rule over the recorded instants.
+    """
+    a = np.abs(err)
+    integrand = {"IAE": a, "ISE": a**2, "ITAE": t * a, "ITSE": t * a**2}[name]
+    return np.trapezoid(integrand, t, axis=-1)
+
+
+def tool_expansion(arm: Robot, q_ref: np.ndarray):
+    """FK of the tool at the reference, its Jacobian and Hessian (position rows).
+
+    Returns ``p (T, 3)``, ``J (T, 3, n)``, ``H (T, 3, n, n)``; H by central
+    differences of Pinocchio's frame Jacobian (step 1e-5 rad).
+    """
+    model, data, fid = arm.model, arm.model.createData(), arm.tool_frame_id
+    T, n = q_ref.shape
+    p = np.empty((T, 3))
+    J = np.empty((T, 3, n))
+    H = np.empty((T, 3, n, n))
+    eps = 1e-5
+    for i, q in enumerate(q_ref):
+        pin.forwardKinematics(model, data, q)
+        p[i] = pin.updateFramePlacement(model, data, fid).translation
+        J[i] = pin.computeFrameJacobian(model, data, q, fid, pin.LOCAL_WORLD_ALIGNED)[:3]
+        for j in range(n):
+            dq = np.zeros(n)
+            dq[j] = eps
+            jp = pin.computeFrameJacobian(model, data, q + dq, fid, pin.LOCAL_WORLD_ALIGNED)[:3]
+            jm = pin.computeFrameJacobian(model, data, q - dq, fid, pin.LOCAL_WORLD_ALIGNED)[:3]
+            H[i, :, :, j] = (jp - jm) / (2 * eps)
+    return p, J, H
+
+
+@dataclass
+class SimResult:
+    """K simulated runs of one arm, reference and controller.
+
+    Attributes:
+        t: recorded instants [s], ``(T,)``.
+        ref: reference at ``t``: ``q``, ``qd``, ``theta``, ``x`` ... ``(T, .)``.
+        traces: ``q`` [rad], ``e`` motor error [rad], ``voltage`` U_a [V]
+            and, with ``record="full"``, ``qd``, ``current`` I_a [A], ``ed``,
+            ``sigma``, ``u1``, ``u2``; each ``(K, T, n)``.
+        diverged: ``(K,)`` runs whose state left the limits or became NaN.
+        energy_per_motor: eq. (12) per motor [J], ``(K, n)``.
+        signed_energy_per_motor: int U I dt per motor [J], ``(K, n)``.
+        resistive_loss, friction_loss: int R I^2 dt, int b(qd) qd dt [J], ``(K, n)``.
+        peak_voltage [V], saturation_time [s], reversals [-]: ``(K, n)``.
+        settings: the simulation settings (sample period, step, horizon ...).
+    """
+
+    arm: Robot
+    reference: Reference
+    controller: Controller
+    settings: dict
+    t: np.ndarray
+    ref: dict
+    traces: dict
+    diverged: np.ndarray
+    diverged_at: np.ndarray
+    energy_per_motor: np.ndarray
+    signed_energy_per_motor: np.ndarray
+    resistive_loss: np.ndarray
+    friction_loss: np.ndarray
+    peak_voltage: np.ndarray
+    saturation_time: np.ndarray
+    reversals: np.ndarray
+    final_state: dict
+    initial_state: dict
+    wall_time: float
+    _cache: dict = field(default_factory=dict, repr=False)
+
+    # --------------------------------------------------------------- access
+    @property
+    def K(self) -> int:
+        return self.diverged.shape[0]
+
+    def __getattr__(self, name):
+        traces = self.__dict__.get("traces", {})
+        if name in traces:
+            return traces[name]
+        raise AttributeError(name)
+
+    @property
+    def energy_J(self) -> np.ndarray:
+        """Eq. (12): motoring energy summed over motors [J], ``(K,)``."""
+        return self.energy_per_motor.sum(axis=1)
+
+    @cached_property
+    def tool(self) -> np.ndarray:
+        """Tool-tip positions [m], ``(K, T, 3)``.
+
+        Second-order expansion of the forward kinematics about the reference
+        (exact FK for runs that stray more than ``TAYLOR_LIMIT`` rad).
+        """
+        q = self.traces["q"]
+        q_ref = self.ref["q"]
+        p, J, H = tool_expansion(self.arm, q_ref)
+        dq = q - q_ref[None]
+        lin = np.einsum("tij,ktj->kti", J, dq)
+        quad = 0.5 * np.einsum("ktj,tijl,ktl->kti", dq, H, dq)
+        out = p[None] + lin + quad
+        far = np.abs(dq).max(axis=(1, 2)) > TAYLOR_LIMIT
+        for k in np.flatnonzero(far):
+            out[k] = self.arm.tool_position(q[k])
+        return out
+
+    @property
+    def tool_ref(self) -> np.ndarray:
+        """Reference tool-tip positions [m], ``(T, 3)``."""
+        return self.ref["x"]
+
+    @cached_property
+    def ew(self) -> np.ndarray:
+        """Eq. (11): tool-tip distance error [m], ``(K, T)``."""
+        return np.linalg.norm(self.tool_ref[None] - self.tool, axis=-1)
+
+    def select(self, k: int) -> "SimResult":
+        """Run k of the batch as a K = 1 result."""
+        sl = slice(k, k + 1)
+        per_run = {nm: getattr(self, nm)[sl] for nm in (
+            "diverged", "diverged_at", "energy_per_motor", "signed_energy_per_motor",
+            "resistive_loss", "friction_loss", "peak_voltage", "saturation_time", "reversals")}
+        return SimResult(
+            arm=self.arm, reference=self.reference,
+            controller=self.controller.select(k, self.arm.nv), settings=self.settings,
+            t=self.t, ref=self.ref, traces={nm: a[sl] for nm, a in self.traces.items()},
+            final_state={nm: a[sl] for nm, a in self.final_state.items()},
+            initial_state={nm: a[sl] for nm, a in self.initial_state.items()},
+            wall_time=self.wall_time, **per_run,
+        )
+
+    # -------------------------------------------------------------- metrics
+    def metrics_arrays(self) -> dict:
+        """Every index as arrays over the batch (``(K,)`` or ``(K, n)``)."""
+        t = self.t
+        ew = self.ew
+        e = self.traces["e"]
+        dead = self.diverged
+        horizon = self.settings["horizon"]
+        out = {}
+        for c in CRITERIA:
+            out[c] = np.where(dead, np.inf, criterion(ew, t, c))
+            out[f"{c}_joint"] = np.where(dead[:, None], np.inf, criterion(np.moveaxis(e, 1, 2), t, c))
+        out["ew_max_mm"] = np.where(dead, np.inf, ew.max(axis=1) * 1e3)
+        out["ew_rms_mm"] = np.where(dead, np.inf, np.sqrt(criterion(ew, t, "ISE") / horizon) * 1e3)
+        out["energy_J"] = np.where(dead, np.inf, self.energy_J)
+        out["energy_per_motor_J"] = self.energy_per_motor
+        out["signed_energy_J"] = self.signed_energy_per_motor.sum(axis=1)
+        out["peak_voltage_V"] = self.peak_voltage.max(axis=1)
+        out["voltage_saturation_s"] = self.saturation_time.max(axis=1)
+        out["chattering_hz"] = self.reversals.mean(axis=1) / horizon
+        out["e_max_rad"] = np.abs(e).max(axis=1)
+        out["diverged"] = dead.copy()
+        return out
+
+    def metrics(self, k: int | None = None) -> dict:
+        """The paper's indices of run ``k`` (default: the only run, or all runs).
+
+        Keys: ``IAE ISE ITAE ITSE`` of e_w (tool space, [m s], [m^2 s],
+        [m s^2], [m^2 s^2]); ``IAE_joint`` ... of each motor error e_i (joint
+        space, motor rad), lists per joint; ``ew_max_mm``; ``ew_rms_mm``;
+        ``energy_J`` (eq. 12); ``energy_per_motor_J``; ``signed_energy_J``;
+        ``peak_voltage_V``; ``voltage_saturation_s`` (longest time a motor
+        spent at U_max); ``chattering_hz`` (sign reversals of U per second,
+        mean over motors); ``e_max_rad`` (motor error peaks); ``diverged``.
+        A diverged run scores ``inf``. With K > 1 and ``k=None``, every value
+        is a list over runs.
+        """
+        arrays = self.metrics_arrays()
+        if k is None and self.K == 1:
+            k = 0
+        if k is None:
+            return {key: val.tolist() for key, val in arrays.items()}
+        return {key: (val[k].tolist() if np.ndim(val[k]) else val[k].item())
+                for key, val in arrays.items()}
+
+    # ----------------------------------------------------------------- plots
+    def plot(self, k: int = 0, fig=None):
+        """The paper's Figures 3-5 for run k: tool path, motor errors, voltages."""
+        from .plotting import plot_result
+
+        return plot_result(self, k, fig=fig)

@@ -1,0 +1,165 @@
+"""Closed-loop simulation: batching, convergence, energy, the paper's figures."""
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+import pinvsc
+from pinvsc.errors import ChoiceError, ParameterError
+
+
+def test_paper_nonoptimal_sat_tracks_and_sign_costs_more(paper_runs):
+    sat, sign = paper_runs["sat"].metrics(), paper_runs["sign"].metrics()
+    assert not sat["diverged"] and not sign["diverged"]
+    assert sat["ew_max_mm"] < 0.5
+    # no chattering with the boundary layer; sign switches at the sample rate
+    assert sat["chattering_hz"] < 5
+    assert sign["chattering_hz"] > 1000
+    assert sign["energy_J"] > 1.5 * sat["energy_J"]
+
+
+def test_batched_equals_single_runs(arm, ref):
+    lam = np.array([[10.0], [13.74], [25.0]])
+    gamma = np.array([[3.0], [3.837], [5.0]])
+    for switch in ("sat", "sign"):
+        batch = pinvsc.simulate(arm, ref, pinvsc.VSC(lam=lam, gamma=gamma, switch=switch), horizon=1.0)
+        mb = batch.metrics_arrays()
+        for k in range(3):
+            single = pinvsc.simulate(arm, ref, pinvsc.VSC(lam=lam[k, 0], gamma=gamma[k, 0], switch=switch),
+                                     horizon=1.0)
+            for name in ("q", "current", "voltage", "e"):
+                np.testing.assert_allclose(batch.traces[name][k], single.traces[name][0], rtol=0, atol=1e-12)
+            ms = single.metrics()
+            for key in ("ew_max_mm", "energy_J", "IAE", "ITSE"):
+                assert abs(mb[key][k] - ms[key]) <= 1e-12 * max(1.0, abs(ms[key]))
+        # and select(k) is the same run
+        np.testing.assert_array_equal(batch.select(1).traces["q"][0], batch.traces["q"][1])
+
+
+def test_per_joint_gains_broadcast(arm, ref):
+    a = pinvsc.simulate(arm, ref, pinvsc.VSC(lam=[13.74] * 3, gamma=3.837), horizon=0.3)
+    b = pinvsc.simulate(arm, ref, pinvsc.VSC(lam=13.74, gamma=[3.837] * 3), horizon=0.3)
+    np.testing.assert_array_equal(a.traces["q"], b.traces["q"])
+
+
+def test_step_convergence_saturation(arm, ref):
+    coarse = pinvsc.simulate(arm, ref, pinvsc.paper_vsc("sat"), substeps=1, record="metrics").metrics()
+    fine = pinvsc.simulate(arm, ref, pinvsc.paper_vsc("sat"), substeps=2, record="metrics").metrics()
+    for key in ("ew_max_mm", "energy_J"):
+        assert abs(fine[key] - coarse[key]) < 0.01 * abs(fine[key]), key
+
+
+def _mechanical_energy(arm, q, v):
+    data = arm.model.createData()
+    ke = 0.5 * v @ arm.mass_matrix(q) @ v
+    pe = pin.computePotentialEnergy(arm.model, data, q)
+    return ke + pe
+
+
+@pytest.mark.parametrize("switch", ["sat", "sign"])
+def test_energy_bookkeeping(arm, ref, switch):
+    """int U I dt = d(KE + PE + L I^2 / 2) + int R I^2 dt + int b(v) v dt."""
+    assert np.allclose(arm.drive_arrays.torque_constant, arm.drive_arrays.back_emf_constant)
+    res = pinvsc.simulate(arm, ref, pinvsc.paper_vsc(switch))
+    L = arm.drive_arrays.inductance
+    i0, i1 = res.initial_state, res.final_state
+    d_mech = (_mechanical_energy(arm, i1["q"][0], i1["qd"][0])
+              - _mechanical_energy(arm, i0["q"][0], i0["qd"][0]))
+    d_mag = 0.5 * np.sum(L * (i1["current"][0] ** 2 - i0["current"][0] ** 2))
+    supplied = res.signed_energy_per_motor.sum()
+    dissipated = res.resistive_loss.sum() + res.friction_loss.sum()
+    balance = supplied - (d_mech + d_mag + dissipated)
+    scale = res.resistive_loss.sum() + abs(d_mech)
+    # Heun + ETD2 + trapezoidal quadrature: second order; stated tolerance 0.5 %
+    assert abs(balance) < 5e-3 * scale, (balance, scale)
+    # eq. (12) counts only the motoring part
+    assert res.energy_J[0] >= supplied - 1e-12
+    assert np.all(res.energy_per_motor >= res.signed_energy_per_motor - 1e-12)
+
+
+def test_energy_positive_part_excludes_regeneration(arm, ref):
+    res = pinvsc.simulate(arm, ref, pinvsc.paper_vsc("sign"), horizon=1.0)
+    # sign control regenerates half the time: the positive part is well above the net
+    assert res.energy_J[0] > 1.2 * res.signed_energy_per_motor.sum()
+
+
+def test_pd_baseline_runs(arm, ref):
+    res = pinvsc.simulate(arm, ref, pinvsc.PD(kp=10.5, kd=0.9))
+    m = res.metrics()
+    assert not m["diverged"] and np.isfinite(m["ew_max_mm"])
+
+
+def test_divergence_is_flagged_not_raised(tmp_path):
+    # joint 1 limited to [1.0, 2.5] rad; with zero gains the arm falls out of it
+    text = pinvsc.paper_arm_urdf().read_text().replace(
+        '<limit lower="-3.1416" upper="3.1416" velocity="2.0" effort="40.0"/>',
+        '<limit lower="1.0" upper="2.5" velocity="2.0" effort="40.0"/>', 1)
+    path = tmp_path / "tight.urdf"
+    path.write_text(text)
+    tight = pinvsc.Robot.from_urdf(path)
+    ref = pinvsc.paper_reference(tight)
+    ctl = pinvsc.VSC(lam=np.array([[13.74], [0.0]]), gamma=np.array([[3.837], [0.0]]), switch="sat")
+    res = pinvsc.simulate(tight, ref, ctl, horizon=2.0, initial="reference")
+    m = res.metrics_arrays()
+    assert not m["diverged"][0]
+    assert m["diverged"][1] and np.isinf(m["ITAE"][1]) and np.isinf(m["energy_J"][1])
+    assert 0 < res.diverged_at[1] < 2.0 and np.isnan(res.diverged_at[0])
+    assert np.all(np.isfinite(res.traces["q"]))
+
+
+def test_initial_equilibrium_holds_still(arm, ref):
+    """At rest at A with the equilibrium initial state, the arm does not move."""
+    still = pinvsc.line_reference(arm, (0.2, 0, 0), (0.2, 0, 0.4), 4.44, q0=pinvsc.reference.PAPER_Q0,
+                                  rotation=ref.rotation)
+    res = pinvsc.simulate(arm, still, pinvsc.paper_vsc("sat"), horizon=0.2,
+                          initial="equilibrium")
+    q = res.traces["q"][0]
+    # the reference itself starts with zero velocity; over 20 ms the arm drifts < 1e-6 rad
+    assert np.abs(q[:20] - q[0]).max() < 1e-4
+
+
+def test_settings_recorded(paper_runs):
+    s = paper_runs["sat"].settings
+    assert s["sample_period"] == 1e-4 and s["substeps"] == 1 and s["horizon"] == pytest.approx(4.44)
+
+
+@pytest.mark.parametrize("kwargs, err", [
+    ({"sample_period": 0.0}, ParameterError),
+    ({"sample_period": -1e-3}, ParameterError),
+    ({"substeps": 0}, ParameterError),
+    ({"record_period": 1.5e-4}, ParameterError),
+    ({"initial": "hover"}, ChoiceError),
+    ({"record": "some"}, ChoiceError),
+    ({"horizon": -1.0}, ParameterError),
+])
+def test_bad_settings(arm, ref, kwargs, err):
+    with pytest.raises(err) as info:
+        pinvsc.simulate(arm, ref, pinvsc.paper_vsc(), **kwargs)
+    assert next(iter(kwargs)) in str(info.value)
+
+
+def test_not_a_controller(arm, ref):
+    with pytest.raises(ParameterError, match="controller"):
+        pinvsc.simulate(arm, ref, {"lam": 1})
+
+
+def test_panda_follows_a_10cm_line():
+    import example_robot_data as erd
+    from pathlib import Path
+
+    urdf = Path(erd.getModelPath("panda_description/urdf/panda.urdf")) / "panda_description/urdf/panda.urdf"
+    if not urdf.exists():  # layout differs between releases
+        urdf = next(Path(erd.getModelPath("panda_description/urdf/panda.urdf")).rglob("panda.urdf"))
+    motor = pinvsc.DCMotor(gear_ratio=160, rotor_inertia=5e-5, resistance=0.3, inductance=3e-4,
+                           torque_constant=0.07, back_emf_constant=0.07, voltage_limit=48)
+    panda = pinvsc.Robot.from_urdf(urdf, tool_frame="panda_hand", drives=motor,
+                                   locked_joints=["panda_finger_joint1", "panda_finger_joint2"])
+    q0 = np.array([0.0, -0.4, 0.0, -2.2, 0.0, 1.8, 0.8])
+    start = panda.tool_position(q0)
+    ref = pinvsc.line_reference(panda, start, start + np.array([0.0, 0.1, 0.0]), 2.0, q0=q0)
+    res = pinvsc.simulate(panda, ref, pinvsc.VSC(lam=20.0, gamma=6.0, k_sigma=0.01, delta=0.05))
+    m = res.metrics()
+    assert not m["diverged"]
+    assert m["ew_max_mm"] < 2.0
+    assert m["energy_J"] > 0 and np.isfinite(m["ITAE"])
+    assert len(m["IAE_joint"]) == 7

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+import time
 from pathlib import Path
 
 from .errors import PinvscError
@@ -63,6 +64,41 @@ def cmd_simulate(args) -> int:
     return 0
 
 
+def cmd_paper(args) -> int:
+    from .study import run_study
+
+    t0 = time.perf_counter()
+    results = run_study(args.out, quick=args.quick, resume=args.resume, max_workers=args.workers)
+    for c in results.get("claims", []):
+        print(f"{c['id']}: {'holds' if c['holds'] else 'does NOT hold'}")
+    print(f"report: {Path(args.out) / 'report.md'} ({time.perf_counter() - t0:.0f} s)")
+    return 0
+
+
+def cmd_optimize(args) -> int:
+    from .io import write_json
+    from .optimize import optimize
+    from .reference import paper_reference
+
+    arm = _load_arm(args)
+    ref = paper_reference(arm)
+    opt = optimize(arm, ref, criterion=args.criterion, space=args.space, switch=args.switch,
+                   layout=args.layout, method=args.method, seed=args.seed, maxiter=args.maxiter,
+                   ew_max_limit=args.ew_max_limit, sample_period=args.sample_period,
+                   progress=not args.quiet)
+    m = opt.metrics
+    print(f"{opt.layout} {opt.criterion} ({opt.space} space) {opt.switch}: "
+          + ", ".join(f"{n} = {v:.4f}" for n, v in zip(opt.x_names, opt.x)))
+    print(f"criterion {opt.fun:.5g}, e_wmax {m['ew_max_mm']:.4f} mm, E {m['energy_J']:.2f} J, "
+          f"{opt.nfev} runs, {opt.wall_time:.1f} s; {opt.message}")
+    if args.out:
+        from .study import _summary
+
+        write_json(Path(args.out), _summary(opt))
+        print(f"wrote {args.out}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     from .controllers import PAPER_DELTA, PAPER_GAMMA, PAPER_K_SIGMA, PAPER_LAMBDA
 
@@ -83,6 +119,31 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--sample-period", type=float, default=1e-4, help="controller period [s]")
     p.add_argument("--out", default="report", help="output folder (default: report)")
     p.set_defaults(func=cmd_simulate)
+
+    p = sub.add_parser("paper", help="the paper's whole study: Tables 1-6, claims, figures")
+    p.add_argument("--quick", action="store_true", help="quick mode (under 2 minutes)")
+    p.add_argument("--out", default="report", help="output folder (default: report)")
+    p.add_argument("--resume", action="store_true", help="continue from OUT/results.json")
+    p.add_argument("--workers", type=int, default=None, help="parallel optimisations (default: cores)")
+    p.set_defaults(func=cmd_paper)
+
+    from .optimize import LAYOUTS, METHODS, SPACES
+    from .results import CRITERIA
+
+    p = sub.add_parser("optimize", help="tune the gains on the paper scenario")
+    _add_arm_args(p)
+    p.add_argument("--criterion", choices=CRITERIA, default="ITAE")
+    p.add_argument("--space", choices=SPACES, default=None)
+    p.add_argument("--switch", choices=["sat", "sign"], default="sat")
+    p.add_argument("--layout", choices=LAYOUTS, default="shared")
+    p.add_argument("--method", choices=METHODS, default="nelder-mead")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--maxiter", type=int, default=None)
+    p.add_argument("--ew-max-limit", type=float, default=None, help="constraint e_wmax <= limit [mm]")
+    p.add_argument("--sample-period", type=float, default=1e-4)
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument("--out", default=None, help="write the result as JSON to this file")
+    p.set_defaults(func=cmd_optimize)
     return parser
 
 

@@ -74,3 +74,18 @@ def save_figure(fig, path, dpi: int = 120) -> Path:
     finally:
         plt.close(fig)
     return path
+
+
+def read_json(path):
+    """Read JSON written by :func:`write_json` ("inf" strings back to floats)."""
+
+    def back(obj):
+        if isinstance(obj, dict):
+            return {k: back(v) for k, v in obj.items()}
+        if isinstance(obj, list):
+            return [back(v) for v in obj]
+        if obj in ("inf", "-inf", "nan"):
+            return float(obj)
+        return obj
+
+    return back(json.loads(Path(path).read_text(encoding="utf-8")))

@@ -19,7 +19,7 @@ limits allow is found in closed form (:func:`shortest_duration`).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import pinocchio as pin
@@ -119,6 +119,18 @@ class Reference:
     q_knots: np.ndarray
     dq_ds_knots: np.ndarray
     gear_ratio: np.ndarray
+    # Derived arrays keyed by what they depend on (e.g. the tool-position
+    # expansion at the recorded instants), so that repeated simulations of
+    # one reference, as an optimiser makes, compute them once.
+    cache: dict = field(default_factory=dict, compare=False, repr=False)
+
+    def __getstate__(self):
+        state = dict(self.__dict__)
+        state["cache"] = {}
+        return state
+
+    def __setstate__(self, state):
+        self.__dict__.update(state)
 
     def _spline(self):
         return CubicHermiteSpline(self.s_knots, self.q_knots, self.dq_ds_knots, axis=0)

@@ -124,7 +124,12 @@ class SimResult:
         """
         q = self.traces["q"]
         q_ref = self.ref["q"]
-        p, J, H = tool_expansion(self.arm, q_ref)
+        key = ("tool_expansion", id(self.arm.model), self.arm.tool_frame_id, q_ref.shape,
+               hash(q_ref.tobytes()))
+        cache = self.reference.cache
+        if key not in cache:
+            cache[key] = tool_expansion(self.arm, q_ref)
+        p, J, H = cache[key]
         dq = q - q_ref[None]
         lin = np.einsum("tij,ktj->kti", J, dq)
         quad = 0.5 * np.einsum("ktj,tijl,ktl->kti", dq, H, dq)

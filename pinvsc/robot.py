@@ -65,6 +65,15 @@ class Robot:
         self.drive_arrays = DriveArrays.stack(self.drives)
         self.friction_arrays = FrictionArrays.stack(self.frictions)
 
+    def __reduce__(self):
+        # Pickled as the recipe (URDF path + specs), rebuilt in the receiving
+        # process: what process pools and dask workers need.
+        return (_rebuild_robot, (str(self.urdf_path), self.tool_frame,
+                                 dict(zip(self.joint_names, self.drives)),
+                                 dict(self.locked_joints),
+                                 dict(zip(self.joint_names, self.frictions)),
+                                 list(self.package_dirs)))
+
     # ------------------------------------------------------------------ build
     @classmethod
     def from_urdf(
@@ -323,6 +332,11 @@ class Robot:
         lines.append(f"gravity torque at q = 0 [N m]: {np.array2string(self.gravity(q), precision=4)}")
         lines.append(f"tool position at q = 0 [m]: {np.array2string(self.tool_position(q), precision=4)}")
         return "\n".join(lines)
+
+
+def _rebuild_robot(path, tool_frame, drives, locked, frictions, package_dirs) -> Robot:
+    return Robot.from_urdf(path, tool_frame=tool_frame, drives=drives, locked_joints=locked or None,
+                           friction=frictions, package_dirs=package_dirs)
 
 
 def load_paper_arm(**kwargs) -> Robot:

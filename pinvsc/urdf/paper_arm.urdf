@@ -82,7 +82,7 @@
     </visual>
   </link>
 
-  <!-- m3 = 0.5 kg: a point mass at the wrist (the end of link 2) -->
+  <!-- m3 = 0.7 kg: a point mass at the wrist (the end of link 2) -->
   <joint name="wrist_mass_joint" type="fixed">
     <parent link="link2"/>
     <child link="wrist_mass"/>
@@ -91,7 +91,7 @@
   <link name="wrist_mass">
     <inertial>
       <origin xyz="0 0 0" rpy="0 0 0"/>
-      <mass value="0.5"/>
+      <mass value="0.7"/>
       <inertia ixx="0" ixy="0" ixz="0" iyy="0" iyz="0" izz="0"/>
     </inertial>
     <visual>
@@ -126,15 +126,17 @@
   </joint>
   <link name="tool"/>
 
-  <!-- Drives: a DC motor with gearhead per joint -->
+  <!-- Drives: a DC motor with gearhead per joint. R, L, K_t = K_e of motors 1-2,
+       L of motor 3 and the wrist mass m3 are calibrated on the paper's
+       non-optimal figures by tools/calibrate_paper_arm.py (docs/paper-arm.md) -->
   <transmission name="transmission1">
     <type>transmission_interface/SimpleTransmission</type>
     <joint name="joint1"><hardwareInterface>EffortJointInterface</hardwareInterface></joint>
     <actuator name="motor1">
       <drake:gear_ratio value="300"/>
       <drake:rotor_inertia value="3.0e-6"/>
-      <pinvsc:motor resistance="1.0" inductance="2.0e-4" torque_constant="0.012"
-                    back_emf_constant="0.012" voltage_limit="24"/>
+      <pinvsc:motor resistance="1.2" inductance="2.8e-4" torque_constant="0.0079"
+                    back_emf_constant="0.0079" voltage_limit="24"/>
     </actuator>
   </transmission>
   <transmission name="transmission2">
@@ -143,8 +145,8 @@
     <actuator name="motor2">
       <drake:gear_ratio value="300"/>
       <drake:rotor_inertia value="3.0e-6"/>
-      <pinvsc:motor resistance="1.0" inductance="2.0e-4" torque_constant="0.012"
-                    back_emf_constant="0.012" voltage_limit="24"/>
+      <pinvsc:motor resistance="1.2" inductance="2.8e-4" torque_constant="0.0079"
+                    back_emf_constant="0.0079" voltage_limit="24"/>
     </actuator>
   </transmission>
   <transmission name="transmission3">
@@ -153,7 +155,7 @@
     <actuator name="motor3">
       <drake:gear_ratio value="100"/>
       <drake:rotor_inertia value="1.0e-6"/>
-      <pinvsc:motor resistance="2.0" inductance="2.0e-4" torque_constant="0.01"
+      <pinvsc:motor resistance="2.0" inductance="4.5e-4" torque_constant="0.01"
                     back_emf_constant="0.01" voltage_limit="24"/>
     </actuator>
   </transmission>

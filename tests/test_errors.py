@@ -34,8 +34,17 @@ def write(tmp_path: Path, text: str, name: str = "arm.urdf") -> Path:
 
 
 def edit(old: str, new: str, count: int = 1) -> str:
-    assert PAPER_TEXT.count(old) >= count, old
-    return PAPER_TEXT.replace(old, new, count)
+    """Replace the first ``count`` matches of ``old`` in the paper arm's text.
+
+    If ``old`` is not in the text literally, its quoted numbers match any
+    quoted value, so the tests do not depend on calibrated parameter values.
+    """
+    if PAPER_TEXT.count(old) >= count:
+        return PAPER_TEXT.replace(old, new, count)
+    pattern = re.sub(r'"[-+0-9.eE\\]+"', '"[^"]*"', re.escape(old))
+    found = len(re.findall(pattern, PAPER_TEXT))
+    assert found >= count, old
+    return re.sub(pattern, lambda m: new, PAPER_TEXT, count=count)
 
 
 def test_all_errors_subclass_pinvsc_error():
@@ -144,7 +153,7 @@ def test_missing_motor_attribute(tmp_path):
 
 
 def test_bad_friction_in_urdf(tmp_path):
-    path = write(tmp_path, edit('static="0.3"', 'static="0.1"'))  # below coulomb 0.2
+    path = write(tmp_path, edit('static="0.3"', 'static="0.00001"'))  # below coulomb
     with pytest.raises(DriveError, match="'joint1'.*static"):
         Robot.from_urdf(path)
 

@@ -132,7 +132,16 @@ def test_paper_parameters_read_from_urdf(paper_params, arm):
     # sanity: the parsed values are the documented ones and gravity is g0 along -z
     assert paper_params["a1"] == pytest.approx(0.30)
     assert paper_params["a2"] == pytest.approx(0.30)
-    assert (paper_params["m1"], paper_params["m2"], paper_params["m3"]) == pytest.approx((1.5, 1.0, 0.5))
+    assert min(paper_params["m1"], paper_params["m2"], paper_params["m3"]) > 0
+    # links 1 and 2 are uniform rods: CoM at a/2, inertia m a^2 / 12 about the CoM
+    import xml.etree.ElementTree as ET
+
+    root = ET.parse(pinvsc.paper_arm_urdf()).getroot()
+    for link, a in (("link1", paper_params["a1"]), ("link2", paper_params["a2"])):
+        inertial = root.find(f"link[@name='{link}']/inertial")
+        m = float(inertial.find("mass").get("value"))
+        assert float(inertial.find("origin").get("xyz").split()[0]) == pytest.approx(a / 2)
+        assert float(inertial.find("inertia").get("iyy")) == pytest.approx(m * a**2 / 12, rel=1e-3)
     np.testing.assert_allclose(arm.model.gravity.linear, [0.0, 0.0, -G0])
     np.testing.assert_allclose(arm.model.gravity.angular, 0.0)
 

@@ -26,15 +26,29 @@ def _robots_dir() -> Path:
 UR5_URDF = _robots_dir() / "ur_description" / "urdf" / "ur5_robot.urdf"
 UR5_JOINTS = ["shoulder_pan_joint", "shoulder_lift_joint", "elbow_joint", "wrist_1_joint", "wrist_2_joint", "wrist_3_joint"]
 
-PAPER_DRIVES = {
-    "joint1": DCMotor(300.0, 3.0e-6, 1.0, 2.0e-4, 0.012, 0.012, 24.0),
-    "joint2": DCMotor(300.0, 3.0e-6, 1.0, 2.0e-4, 0.012, 0.012, 24.0),
-    "joint3": DCMotor(100.0, 1.0e-6, 2.0, 2.0e-4, 0.01, 0.01, 24.0),
-}
+def _paper_drives_by_regex() -> dict:
+    """The paper arm's drive values, read with regular expressions (not the parser under test)."""
+    import re
+
+    text = pinvsc.paper_arm_urdf().read_text()
+    out = {}
+    for block in re.findall(r"<transmission.*?</transmission>", text, flags=re.S):
+        joint = re.search(r'<joint name="([^"]+)"', block).group(1)
+        num = lambda pat: float(re.search(pat, block, flags=re.S).group(1))  # noqa: E731
+        out[joint] = DCMotor(
+            num(r'gear_ratio value="([^"]+)"'), num(r'rotor_inertia value="([^"]+)"'),
+            num(r'resistance="([^"]+)"'), num(r'inductance="([^"]+)"'),
+            num(r'torque_constant="([^"]+)"'), num(r'back_emf_constant="([^"]+)"'),
+            num(r'voltage_limit="([^"]+)"'))
+    return out
+
+
+PAPER_DRIVES = _paper_drives_by_regex()
 
 
 def test_read_drives_paper_arm():
     drives = read_drives(read_xml(pinvsc.paper_arm_urdf()))
+    assert set(PAPER_DRIVES) == {"joint1", "joint2", "joint3"}
     assert drives == PAPER_DRIVES
     assert pinvsc.load_paper_arm().drives == [PAPER_DRIVES[j] for j in ("joint1", "joint2", "joint3")]
 
@@ -46,7 +60,10 @@ def test_read_joints_paper_arm():
         "joint3": "revolute", "tool_joint": "fixed",
     }
     assert all(joints[n].has_limit for n in ("joint1", "joint2", "joint3"))
-    assert joints["joint2"].friction.static == 0.2
+    import re
+
+    block = re.search(r'<joint name="joint2".*?</joint>', pinvsc.paper_arm_urdf().read_text(), flags=re.S).group(0)
+    assert joints["joint2"].friction.static == float(re.search(r'static="([^"]+)"', block).group(1))
 
 
 def test_ur5_has_no_pinvsc_drives():

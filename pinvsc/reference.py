@@ -79,7 +79,7 @@ def _solve_ik(arm: Robot, target: pin.SE3, q_start: np.ndarray, position_only: b
     for _ in range(iters):
         pin.forwardKinematics(model, data, q)
         oMf = pin.updateFramePlacement(model, data, fid)
-        J = pin.computeFrameJacobian(model, data, q, fid, pin.LOCAL_WORLD_ALIGNED)
+        J = np.reshape(pin.computeFrameJacobian(model, data, q, fid, pin.LOCAL_WORLD_ALIGNED), (6, model.nv))
         e = np.concatenate([target.translation - oMf.translation,
                             pin.log3(target.rotation @ oMf.rotation.T)])
         if position_only:

@@ -257,8 +257,7 @@ def write_report(out: Path, results: dict, arm, ref, config) -> Path:
     files = _figures(out, results, arm, ref, config)
     T = results["tasks"]
     crit = list(results["config"]["criteria"])
-    claims = check_claims(results)
-    results["claims"] = claims
+    claims = results.get("claims") or check_claims(results)
     lines = ["# Reproduction of the VSC criteria study on the paper arm", ""]
     if config.quick:
         lines += ["> **Quick mode**: coarse sample period and truncated searches. The numbers show that the "

@@ -50,12 +50,12 @@ def tool_expansion(arm: Robot, q_ref: np.ndarray):
     for i, q in enumerate(q_ref):
         pin.forwardKinematics(model, data, q)
         p[i] = pin.updateFramePlacement(model, data, fid).translation
-        J[i] = pin.computeFrameJacobian(model, data, q, fid, pin.LOCAL_WORLD_ALIGNED)[:3]
+        J[i] = np.reshape(pin.computeFrameJacobian(model, data, q, fid, pin.LOCAL_WORLD_ALIGNED), (6, n))[:3]
         for j in range(n):
             dq = np.zeros(n)
             dq[j] = eps
-            jp = pin.computeFrameJacobian(model, data, q + dq, fid, pin.LOCAL_WORLD_ALIGNED)[:3]
-            jm = pin.computeFrameJacobian(model, data, q - dq, fid, pin.LOCAL_WORLD_ALIGNED)[:3]
+            jp = np.reshape(pin.computeFrameJacobian(model, data, q + dq, fid, pin.LOCAL_WORLD_ALIGNED), (6, n))[:3]
+            jm = np.reshape(pin.computeFrameJacobian(model, data, q - dq, fid, pin.LOCAL_WORLD_ALIGNED), (6, n))[:3]
             H[i, :, :, j] = (jp - jm) / (2 * eps)
     return p, J, H
 

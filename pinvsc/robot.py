@@ -309,9 +309,8 @@ class Robot:
     def tool_jacobian(self, q) -> np.ndarray:
         """6 x n Jacobian of the tool frame, LOCAL_WORLD_ALIGNED (linear rows first)."""
         q = np.asarray(q, dtype=float)
-        return pin.computeFrameJacobian(
-            self.model, self.data, q, self.tool_frame_id, pin.LOCAL_WORLD_ALIGNED
-        )
+        J = pin.computeFrameJacobian(self.model, self.data, q, self.tool_frame_id, pin.LOCAL_WORLD_ALIGNED)
+        return np.reshape(J, (6, self.model.nv))  # eigenpy returns a 6x1 Jacobian as (6,)
 
     def neutral(self) -> np.ndarray:
         return pin.neutral(self.model)

@@ -8,6 +8,7 @@ report (:mod:`pinvsc.report`) and figures.
 
 from __future__ import annotations
 
+import json
 import platform
 import time
 from dataclasses import asdict, dataclass
@@ -120,13 +121,14 @@ def run_study(out_dir, quick: bool = False, resume: bool = False, executor=None,
     Returns:
         the results dictionary written to ``results.json``.
     """
-    from .report import write_report
+    from .report import check_claims, write_report
 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     config = StudyConfig.make(quick)
     path = out / "results.json"
-    results = {"config": asdict(config), "versions": _versions(), "baseline": {}, "tasks": {},
+    # the config as it reads back from JSON (tuples become lists), to compare on resume
+    results = {"config": json.loads(json.dumps(asdict(config))), "versions": _versions(), "baseline": {}, "tasks": {},
                "started": time.strftime("%Y-%m-%d %H:%M:%S")}
     if resume and path.exists():
         old = read_json(path)
@@ -176,6 +178,7 @@ def run_study(out_dir, quick: bool = False, resume: bool = False, executor=None,
         raise
     results["wall_time_s"] = time.perf_counter() - t_start + results.get("wall_time_s_before", 0.0)
     results.pop("interrupted", None)
+    results["claims"] = check_claims(results)
     write_json(path, results)
     write_report(out, results, arm, ref, config)
     return results

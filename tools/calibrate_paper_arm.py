@@ -97,7 +97,7 @@ def fmt(x: float) -> str:
 
 def sci(x: float) -> str:
     """Small values in the file's style, e.g. 2.8e-4, 3.0e-6."""
-    mant, exp = f"{x:.3e}".split("e")
+    mant, exp = f"{x:.6e}".split("e")
     mant = mant.rstrip("0")
     if mant.endswith("."):
         mant += "0"
@@ -332,7 +332,8 @@ def verify() -> int:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--workers", type=int, default=os.cpu_count() or 1)
-    ap.add_argument("--maxfev", type=int, default=160, help="Nelder-Mead evaluations")
+    ap.add_argument("--maxfev", type=int, default=300,
+                    help="Nelder-Mead evaluations (60 %% first run, 40 %% restart)")
     ap.add_argument("--write", action="store_true",
                     help="write the rounded values into pinvsc/urdf/paper_arm.urdf")
     ap.add_argument("--verify", action="store_true",
@@ -394,12 +395,20 @@ def main(argv=None) -> int:
             return cache[key][0]
 
         x0 = np.log([best[k] for k in NAMES])
-        simplex = [x0] + [x0 + np.eye(4)[i] * 0.12 for i in range(4)]
-        opt = minimize(f, x0, method="Nelder-Mead",
-                       options=dict(initial_simplex=np.array(simplex), maxfev=args.maxfev,
-                                    xatol=2e-3, fatol=1e-6))
+        # Nelder-Mead, then one restart from its best point with a fresh,
+        # smaller simplex (the E_sign surface is slightly noisy: chattering).
+        nfev, msgs = 0, []
+        for step, share in ((0.12, 0.6), (0.04, 0.4)):
+            simplex = [x0] + [x0 + np.eye(4)[i] * step for i in range(4)]
+            opt = minimize(f, x0, method="Nelder-Mead",
+                           options=dict(initial_simplex=np.array(simplex),
+                                        maxfev=int(args.maxfev * share), xatol=2e-3, fatol=1e-6))
+            nfev += opt.nfev
+            msgs.append(opt.message)
+            x0 = np.log([min(cache.values(), key=lambda x: x[0])[1][k] for k in NAMES])
+        opt.message = "; ".join(msgs)
         polished = sorted(cache.values(), key=lambda x: x[0])
-        print(f"\nstage 3: Nelder-Mead in log-parameters, {len(cache)} evaluations "
+        print(f"\nstage 3: Nelder-Mead in log-parameters plus one restart, {len(cache)} evaluations "
               f"({time.perf_counter() - t2:.0f} s), {opt.message}; best 5:")
         print(HEADER)
         for c, th, s, g in polished[:5]:

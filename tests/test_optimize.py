@@ -1,0 +1,117 @@
+"""Gain optimisation: the paper's C3 on a quick setting, reproducibility,
+batched evaluation, executors, and bad input."""
+
+import numpy as np
+import pytest
+
+import pinvsc
+from pinvsc.errors import ChoiceError, OptimizationError, ParameterError
+from pinvsc.optimize import Objective, Stage, optimize, optimize_many
+from pinvsc.results import CRITERIA
+
+
+@pytest.mark.parametrize("switch", ["sat", "sign"])
+def test_tool_space_shared_meets_demand_all_criteria(arm, ref, switch):
+    """C3 on a quick setting: every criterion's optimum meets e_wmax <= 0.5 mm."""
+    for criterion in CRITERIA:
+        opt = optimize(arm, ref, criterion=criterion, space="tool", switch=switch, layout="shared",
+                       maxiter=8)
+        assert opt.metrics["ew_max_mm"] <= 0.5, (criterion, opt.metrics["ew_max_mm"])
+        # the search improved on (or kept) the start
+        assert opt.fun <= opt.history[0][1] * (1 + 1e-12)
+        assert opt.x_names == ["lam", "gamma"] and opt.nfev >= 8
+
+
+def test_same_seed_same_optimum(arm, ref):
+    kw = dict(criterion="ITAE", switch="sat", layout="shared", method="differential-evolution",
+              popsize=3, maxiter=2, horizon=0.5)
+    a = optimize(arm, ref, seed=7, **kw)
+    b = optimize(arm, ref, seed=7, **kw)
+    np.testing.assert_array_equal(a.x, b.x)
+    assert a.fun == b.fun and a.nfev == b.nfev
+    c = optimize(arm, ref, seed=8, **kw)
+    assert not np.array_equal(a.x, c.x)
+
+
+def test_batched_costs_equal_one_by_one(arm, ref):
+    stage = Stage((0, 1, 2), True, "tool", (0, 1, 2))
+    obj = Objective(arm, ref, stage, "ISE", "sat", np.full(3, 13.74), np.full(3, 3.837), 0.01, 0.05,
+                    None, {"horizon": 0.5})
+    X = np.array([[13.74, 3.837], [20.0, 4.0], [40.0, 5.5], [8.0, 2.0]])
+    batched = obj(X)
+    single = np.array([obj(x[None])[0] for x in X])
+    np.testing.assert_array_equal(batched, single)
+
+
+def test_joint_per_loop_and_mixed_layouts(arm, ref):
+    jpl = optimize(arm, ref, criterion="IAE", switch="sat", layout="joint-per-loop", maxiter=5,
+                   horizon=0.5)
+    assert len(jpl.stages) == 3 and jpl.space == "joint" and len(jpl.x) == 6
+    for i, st in enumerate(jpl.stages):
+        assert st.loops == [i + 1] and st.space == "joint"
+        np.testing.assert_allclose(jpl.x[2 * i:2 * i + 2], st.x)
+    mixed = optimize(arm, ref, criterion="ITAE", switch="sat", layout="mixed", maxiter=5, horizon=0.5,
+                     joint_gains={2: tuple(jpl.x[4:6])})
+    assert len(mixed.stages) == 1 and mixed.stages[0].loops == [1, 2]
+    np.testing.assert_allclose(mixed.x[4:6], jpl.x[4:6])
+
+
+def test_ew_max_limit_penalises(arm, ref):
+    stage = Stage((0, 1, 2), True, "tool", (0, 1, 2))
+    free = Objective(arm, ref, stage, "IAE", "sat", np.full(3, 13.74), np.full(3, 3.837), 0.01, 0.05,
+                     None, {"horizon": 0.5})
+    tight = Objective(arm, ref, stage, "IAE", "sat", np.full(3, 13.74), np.full(3, 3.837), 0.01, 0.05,
+                      1e-3, {"horizon": 0.5})
+    x = np.array([[13.74, 3.837]])
+    assert tight(x)[0] > free(x)[0]
+
+
+def test_two_optimisations_through_dask():
+    distributed = pytest.importorskip("dask.distributed")
+    arm = pinvsc.load_paper_arm()
+    ref = pinvsc.paper_reference(arm)
+    tasks = [dict(arm=arm, ref=ref, criterion=c, switch="sat", layout="shared", maxiter=4, horizon=0.3)
+             for c in ("IAE", "ITSE")]
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                  dashboard_address=None) as cluster, distributed.Client(cluster) as client:
+        results = optimize_many(tasks, executor=client.get_executor(), progress=False)
+    assert [r.criterion for r in results] == ["IAE", "ITSE"]
+    local = optimize(**tasks[0], progress=False)
+    np.testing.assert_array_equal(results[0].x, local.x)
+
+
+def test_default_process_pool():
+    arm = pinvsc.load_paper_arm()
+    ref = pinvsc.paper_reference(arm)
+    tasks = [dict(arm=arm, ref=ref, criterion="IAE", switch=sw, maxiter=3, horizon=0.2) for sw in ("sat", "sign")]
+    results = optimize_many(tasks, max_workers=2, progress=False)
+    assert [r.switch for r in results] == ["sat", "sign"]
+
+
+@pytest.mark.parametrize("kwargs, err, words", [
+    ({"criterion": "MSE"}, ChoiceError, ["'IAE'", "'ITSE'"]),
+    ({"space": "task"}, ChoiceError, ["'tool'", "'joint'"]),
+    ({"layout": "diagonal"}, ChoiceError, ["'shared'", "'mixed'"]),
+    ({"method": "bfgs"}, ChoiceError, ["'nelder-mead'", "'differential-evolution'"]),
+    ({"bounds": {"lam": (20.0, 50.0)}}, OptimizationError, ["lam=13.74", "bounds"]),
+    ({"bounds": {"kappa": (1, 2)}}, OptimizationError, ["kappa", "'lam'"]),
+    ({"layout": "joint-per-loop", "space": "tool"}, ParameterError, ["joint-per-loop", "space"]),
+    ({"ew_max_limit": -1.0}, ParameterError, ["ew_max_limit"]),
+])
+def test_bad_input(arm, ref, kwargs, err, words):
+    with pytest.raises(err) as info:
+        optimize(arm, ref, **kwargs)
+    for w in words:
+        assert w in str(info.value)
+
+
+def test_mixed_needs_two_loops(tmp_path):
+    """A one-joint arm cannot have tool loops and joint loops."""
+    arm1 = pinvsc.Robot.from_urdf(pinvsc.paper_arm_urdf(), locked_joints={"joint2": -2.0, "joint3": 0.0})
+    assert arm1.nv == 1
+    # a 1-joint arm cannot hold the tool orientation along a line, and the layout
+    # is checked before any simulation: any reference serves here
+    ref = pinvsc.paper_reference(pinvsc.load_paper_arm())
+    with pytest.raises(OptimizationError) as info:
+        optimize(arm1, ref, layout="mixed")
+    assert "at least 2 loops" in str(info.value) and "'shared'" in str(info.value)

@@ -9,6 +9,7 @@ from . import errors
 from .controllers import PD, VSC, paper_vsc
 from .drives import DCMotor, Friction
 from .errors import PinvscError
+from .optimize import optimize, optimize_many
 from .reference import Reference, line_reference, paper_reference, shortest_duration
 from .results import SimResult
 from .robot import Robot, load_paper_arm, paper_arm_urdf
@@ -17,6 +18,6 @@ from .simulate import SimSettings, simulate
 __all__ = [
     "DCMotor", "Friction", "PD", "PinvscError", "Reference", "Robot", "SimResult",
     "SimSettings", "VSC", "errors", "line_reference", "load_paper_arm", "paper_arm_urdf",
-    "paper_reference", "paper_vsc", "shortest_duration", "simulate",
+    "optimize", "optimize_many", "paper_reference", "paper_vsc", "shortest_duration", "simulate",
 ]
 __version__ = "0.1.0"

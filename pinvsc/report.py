@@ -175,6 +175,8 @@ def _joint_table(task, paper):
     for key, label in (("ew_max_mm", "e_wmax [mm]"), ("energy_J", "E [J]")):
         rows.append([label] + [_cell(s["metrics"][key], paper[key][i]) for i, s in enumerate(stages)]
                     + [_f(task["metrics"][key])])
+    rows.append(["chattering [1/s]"] + [_f(s["metrics"]["chattering_hz"], 3) for s in stages]
+                + [_f(task["metrics"]["chattering_hz"], 3)])
     rows.append(["IAE of e_i [rad s]"] + [_f(s["fun"]) for s in stages] + [""])
     rows.append(["runs simulated"] + [str(s["nfev"]) for s in stages] + [str(task["nfev"])])
     return _table(header, rows)
@@ -187,10 +189,11 @@ def _shared_table(tasks, paper, crit):
         rows.append([label] + [_cell(tasks[c]["x"][0 if key == "lam" else 1], paper[c][key]) for c in crit])
     for key, label in (("ew_max_mm", "e_wmax [mm]"), ("energy_J", "E [J]")):
         rows.append([label] + [_cell(tasks[c]["metrics"][key], paper[c][key]) for c in crit])
+    rows.append(["chattering [1/s]"] + [_f(tasks[c]["metrics"]["chattering_hz"], 3) for c in crit])
     rows.append(["criterion value"] + [_f(tasks[c]["fun"]) for c in crit])
     rows.append(["runs simulated"] + [str(tasks[c]["nfev"]) for c in crit])
     rows.append(["search time [s]"] + [f"{tasks[c]['wall_time_s']:.1f}" for c in crit])
-    return _table(header, rows)
+    return _table(header, rows) + f"\n\nTable search time {sum(tasks[c]['wall_time_s'] for c in crit):.1f} s (sum over its optimisations)."
 
 
 def _mixed_table(tasks, paper, crit):
@@ -201,10 +204,11 @@ def _mixed_table(tasks, paper, crit):
             rows.append([label] + [_cell(tasks[c]["controller"][key][i], paper[c][key][i]) for c in crit])
     for key, label in (("ew_max_mm", "e_wmax [mm]"), ("energy_J", "E [J]")):
         rows.append([label] + [_cell(tasks[c]["metrics"][key], paper[c][key]) for c in crit])
+    rows.append(["chattering [1/s]"] + [_f(tasks[c]["metrics"]["chattering_hz"], 3) for c in crit])
     rows.append(["criterion value"] + [_f(tasks[c]["fun"]) for c in crit])
     rows.append(["runs simulated"] + [str(tasks[c]["nfev"]) for c in crit])
     rows.append(["search time [s]"] + [f"{tasks[c]['wall_time_s']:.1f}" for c in crit])
-    return _table(header, rows)
+    return _table(header, rows) + f"\n\nTable search time {sum(tasks[c]['wall_time_s'] for c in crit):.1f} s (sum over its optimisations)."
 
 
 # ----------------------------------------------------------------- figures

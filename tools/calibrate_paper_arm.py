@@ -12,10 +12,13 @@ validation, never targets):
 Procedure: URDF variants are made from the bundled paper_arm.urdf by text
 substitution inside its <link>/<transmission> blocks, written to a temp
 file, loaded with Robot.from_urdf, and simulated with the default settings
-(T_s = 0.1 ms, horizon Ts = 4.44 s, equilibrium start). A coarse grid over
-the fitted parameters is followed by a Nelder-Mead polish (log-parameters,
-box-clipped) of the best grid point, then the result is rounded to
-datasheet precision and re-verified.
+(T_s = 0.1 ms, horizon Ts = 4.44 s, equilibrium start). Fitted: the wrist
+mass m3, R and K_t = K_e of motors 1-2, and one electrical time constant
+tau_e = L/R of all motors. Stage 1 screens a coarse (m3, R, K_t) grid on the
+saturation run; stage 2 runs sat and sign for its best points times a tau_e
+grid; stage 3 polishes the best point by Nelder-Mead (log-parameters,
+box-clipped, one restart). The result is rounded to datasheet precision and
+re-verified. Cost, ranges and results: docs/paper-arm.md.
 
 Run:  .venv/bin/python tools/calibrate_paper_arm.py [--workers 2] [--write]
       (--write puts the rounded values into pinvsc/urdf/paper_arm.urdf)
@@ -187,7 +190,6 @@ FIXED = dict(m1=1.5, m2=1.0, N1=300, N2=300, N3=100, Jm1=3.0e-6, Jm2=3.0e-6, Jm3
 #   tau_e electrical time constant L/R of all three motors [s]; L_i = tau_e R_i
 #         (one motor family; L_i must stay in 0.05 .. 5 mH)
 NAMES = ("m3", "R12", "Kt12", "tau_e")
-UNITS = ("kg", "Ohm", "N m/A", "s")
 # First-guess datasheet-typical values (the pre-calibration URDF): the centre
 # of the weak prior that picks one point of the fit's solution manifold.
 NOMINAL = dict(m3=0.5, R12=1.0, Kt12=0.012, tau_e=2.0e-4)
@@ -279,15 +281,14 @@ HEADER = (f"{'m3':>6} {'R12':>6} {'Kt12':>7} {'L12':>6} {'L3':>6} | {'E_sat':>7}
 
 
 def round_theta(theta: dict) -> dict:
-    """Datasheet precision: m3 to 0.05 kg, R to 2 significant digits,
-    K_t to 0.1 mN m/A, L to 2 significant digits in mH."""
-    def sig(x, n=2):
+    """Datasheet precision: m3 to 10 g, R and K_t to 3 significant digits,
+    L to 2 significant digits (as DC-motor datasheets print them)."""
+    def sig(x, n):
         return float(f"{x:.{n}g}")
 
     p = urdf_params(theta)
-    return dict(m3=round(theta["m3"] / 0.05) * 0.05, R12=sig(theta["R12"]),
-                Kt12=round(theta["Kt12"] * 1e4) / 1e4, L12=sig(p["L1"] * 1e3) * 1e-3,
-                L3=sig(p["L3"] * 1e3) * 1e-3)
+    return dict(m3=round(theta["m3"], 2), R12=sig(theta["R12"], 3), Kt12=sig(theta["Kt12"], 3),
+                L12=sig(p["L1"], 2), L3=sig(p["L3"], 2))
 
 
 def write_urdf(theta: dict, path: Path = URDF_PATH) -> None:
@@ -332,7 +333,7 @@ def verify() -> int:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--workers", type=int, default=os.cpu_count() or 1)
-    ap.add_argument("--maxfev", type=int, default=300,
+    ap.add_argument("--maxfev", type=int, default=240,
                     help="Nelder-Mead evaluations (60 %% first run, 40 %% restart)")
     ap.add_argument("--write", action="store_true",
                     help="write the rounded values into pinvsc/urdf/paper_arm.urdf")
@@ -421,7 +422,7 @@ def main(argv=None) -> int:
     c_r = cost(s_r, g_r, th_r)
     p_r = urdf_params(th_r)
     print("\nchosen (rounded to datasheet precision) and re-verified:")
-    print(f"  m3 = {th_r['m3']:.2f} kg (wrist point mass); m1 = {FIXED['m1']} kg, m2 = {FIXED['m2']} kg fixed")
+    print(f"  m3 = {th_r['m3']:g} kg (wrist point mass); m1 = {FIXED['m1']} kg, m2 = {FIXED['m2']} kg fixed")
     print(f"  motors 1, 2: R = {th_r['R12']:g} Ohm, L = {th_r['L12'] * 1e3:g} mH, "
           f"K_t = K_e = {th_r['Kt12']:g} N m/A (tau_e = {th_r['L12'] / th_r['R12'] * 1e3:.3g} ms)")
     print(f"  motor 3:     R = {FIXED['R3']:g} Ohm (fixed), L = {th_r['L3'] * 1e3:g} mH, "

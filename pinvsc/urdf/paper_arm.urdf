@@ -82,7 +82,7 @@
     </visual>
   </link>
 
-  <!-- m3 = 0.65 kg: a point mass at the wrist (the end of link 2) -->
+  <!-- m3 = 0.62 kg: a point mass at the wrist (the end of link 2) -->
   <joint name="wrist_mass_joint" type="fixed">
     <parent link="link2"/>
     <child link="wrist_mass"/>
@@ -91,7 +91,7 @@
   <link name="wrist_mass">
     <inertial>
       <origin xyz="0 0 0" rpy="0 0 0"/>
-      <mass value="0.65"/>
+      <mass value="0.62"/>
       <inertia ixx="0" ixy="0" ixz="0" iyy="0" iyz="0" izz="0"/>
     </inertial>
     <visual>
@@ -135,8 +135,8 @@
     <actuator name="motor1">
       <drake:gear_ratio value="300"/>
       <drake:rotor_inertia value="3.0e-6"/>
-      <pinvsc:motor resistance="1.1" inductance="3.0e-4" torque_constant="0.0072"
-                    back_emf_constant="0.0072" voltage_limit="24"/>
+      <pinvsc:motor resistance="1.25" inductance="2.7e-4" torque_constant="0.00746"
+                    back_emf_constant="0.00746" voltage_limit="24"/>
     </actuator>
   </transmission>
   <transmission name="transmission2">
@@ -145,8 +145,8 @@
     <actuator name="motor2">
       <drake:gear_ratio value="300"/>
       <drake:rotor_inertia value="3.0e-6"/>
-      <pinvsc:motor resistance="1.1" inductance="3.0e-4" torque_constant="0.0072"
-                    back_emf_constant="0.0072" voltage_limit="24"/>
+      <pinvsc:motor resistance="1.25" inductance="2.7e-4" torque_constant="0.00746"
+                    back_emf_constant="0.00746" voltage_limit="24"/>
     </actuator>
   </transmission>
   <transmission name="transmission3">
@@ -155,7 +155,7 @@
     <actuator name="motor3">
       <drake:gear_ratio value="100"/>
       <drake:rotor_inertia value="1.0e-6"/>
-      <pinvsc:motor resistance="2.0" inductance="5.3e-4" torque_constant="0.01"
+      <pinvsc:motor resistance="2.0" inductance="4.3e-4" torque_constant="0.01"
                     back_emf_constant="0.01" voltage_limit="24"/>
     </actuator>
   </transmission>

@@ -1,0 +1,26 @@
+"""Tune the paper arm's VSC in tool space: one (lambda, gamma) for all loops.
+
+A simplex search from the paper's non-optimal gains (as MATLAB's fminsearch),
+then a global differential evolution whose every generation is ONE batched
+simulation of the whole population.
+
+    python examples/paper_arm_optimize.py
+"""
+
+import pinvsc
+
+arm = pinvsc.load_paper_arm()
+ref = pinvsc.paper_reference(arm)
+
+local = pinvsc.optimize(arm, ref, criterion="ITAE", space="tool", switch="sat", layout="shared",
+                        method="nelder-mead", maxiter=60)
+print(f"Nelder-Mead: lam = {local.x[0]:.3f}, gamma = {local.x[1]:.3f} V, ITAE = {local.fun:.4e}, "
+      f"e_wmax = {local.metrics['ew_max_mm']:.4f} mm, E = {local.metrics['energy_J']:.2f} J, "
+      f"{local.nfev} runs in {local.wall_time:.1f} s")
+
+glob = pinvsc.optimize(arm, ref, criterion="ITAE", space="tool", switch="sat", layout="shared",
+                       method="differential-evolution", popsize=8, maxiter=8, seed=1,
+                       ew_max_limit=0.5)
+print(f"DE: lam = {glob.x[0]:.3f}, gamma = {glob.x[1]:.3f} V, ITAE = {glob.fun:.4e}, "
+      f"e_wmax = {glob.metrics['ew_max_mm']:.4f} mm, E = {glob.metrics['energy_J']:.2f} J, "
+      f"{glob.nfev} runs in {glob.wall_time:.1f} s")

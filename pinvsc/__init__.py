@@ -6,6 +6,7 @@ simulation, integral criteria, motor energy and gain optimisation.
 """
 
 from . import errors
+from .animate import export_html
 from .controllers import PD, VSC, paper_vsc
 from .drives import DCMotor, Friction
 from .errors import PinvscError
@@ -16,7 +17,7 @@ from .robot import Robot, load_paper_arm, paper_arm_urdf
 from .simulate import SimSettings, simulate
 
 __all__ = [
-    "DCMotor", "Friction", "PD", "PinvscError", "Reference", "Robot", "SimResult",
+    "DCMotor", "Friction", "export_html", "PD", "PinvscError", "Reference", "Robot", "SimResult",
     "SimSettings", "VSC", "errors", "line_reference", "load_paper_arm", "paper_arm_urdf",
     "optimize", "optimize_many", "paper_reference", "paper_vsc", "shortest_duration", "simulate",
 ]

@@ -2,7 +2,10 @@
 
 ``pinvsc info``      the arm's drives, friction and dynamics summary;
 ``pinvsc simulate``  the paper arm (or any URDF) with the paper's gains,
-                     writing metrics JSON and the Figures 3-5.
+                     writing metrics JSON and the Figures 3-5;
+``pinvsc optimize``  tune the gains (criterion, space, layout, method);
+``pinvsc paper``     the paper's whole study (Tables 1-6, claims, figures);
+``pinvsc animate``   the paper arm as a static browser animation (HTML).
 """
 
 from __future__ import annotations
@@ -99,6 +102,23 @@ def cmd_optimize(args) -> int:
     return 0
 
 
+def cmd_animate(args) -> int:
+    from .animate import export_html
+    from .controllers import paper_vsc
+    from .reference import paper_reference
+    from .robot import load_paper_arm
+    from .simulate import simulate
+
+    arm = load_paper_arm()
+    res = simulate(arm, paper_reference(arm), paper_vsc(args.switch))
+    out = export_html(res, args.out, fps=args.fps, speed=args.speed, magnify=args.magnify,
+                      loop=args.loop)
+    m = res.metrics()
+    print(f"{args.switch}: e_wmax = {m['ew_max_mm']:.4f} mm; wrote {out} "
+          f"(a static page: open it in any browser, no server needed)")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     from .controllers import PAPER_DELTA, PAPER_GAMMA, PAPER_K_SIGMA, PAPER_LAMBDA
 
@@ -144,6 +164,16 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.add_argument("--out", default=None, help="write the result as JSON to this file")
     p.set_defaults(func=cmd_optimize)
+
+    p = sub.add_parser("animate", help="animate the paper scenario in a static HTML page (Meshcat)")
+    p.add_argument("--switch", choices=["sat", "sign"], default="sat")
+    p.add_argument("--out", default="arm.html", help="HTML file to write (default: arm.html)")
+    p.add_argument("--fps", type=float, default=30.0, help="animation frames per second (default: 30)")
+    p.add_argument("--speed", type=float, default=1.0, help="playback speed, 1 = real time (default: 1)")
+    p.add_argument("--magnify", type=float, default=100.0,
+                   help="draw the tool-path deviation from the reference x this (default: 100; 1 = true path)")
+    p.add_argument("--loop", action="store_true", help="replay the animation endlessly")
+    p.set_defaults(func=cmd_animate)
     return parser
 
 

@@ -17,6 +17,10 @@ import numpy as np
 def _tmp_beside(path: Path, suffix: str):
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=suffix, dir=path.parent)
+    # mkstemp makes the file 0600; results are for sharing: the usual 0644 (less the umask)
+    umask = os.umask(0)
+    os.umask(umask)
+    os.chmod(tmp, 0o666 & ~umask)
     return fd, Path(tmp)
 
 

@@ -96,7 +96,9 @@ def _summary(opt) -> dict:
 def _versions() -> dict:
     import importlib.metadata as md
 
-    out = {"python": platform.python_version(), "platform": platform.platform()}
+    import os
+
+    out = {"python": platform.python_version(), "platform": platform.platform(), "cpus": os.cpu_count()}
     for pkg in ("pinvsc", "pin", "numpy", "scipy", "numba", "matplotlib", "meshcat"):
         try:
             out[pkg] = md.version(pkg)
@@ -135,6 +137,7 @@ def run_study(out_dir, quick: bool = False, resume: bool = False, executor=None,
         if old.get("config") == results["config"]:
             results["tasks"] = old.get("tasks", {})
             results["baseline"] = old.get("baseline", {})
+            results["wall_time_before_s"] = old.get("wall_time_s", old.get("wall_time_before_s", 0.0))
             log(f"resuming: {len(results['tasks'])} optimisations already in {path}")
         else:
             log(f"not resuming: {path} was made with other settings; starting afresh")
@@ -172,11 +175,13 @@ def run_study(out_dir, quick: bool = False, resume: bool = False, executor=None,
             log(f"phase {phase} done in {time.perf_counter() - t0:.1f} s")
     except KeyboardInterrupt:
         results["interrupted"] = True
+        results["wall_time_s"] = time.perf_counter() - t_start + results.get("wall_time_before_s", 0.0)
         write_json(path, results)
         log(f"interrupted: {len(results['tasks'])} optimisations kept in {path}; "
             "rerun with --resume to continue")
         raise
-    results["wall_time_s"] = time.perf_counter() - t_start + results.get("wall_time_s_before", 0.0)
+    # total over this run and the runs it resumed
+    results["wall_time_s"] = time.perf_counter() - t_start + results.get("wall_time_before_s", 0.0)
     results.pop("interrupted", None)
     results["claims"] = check_claims(results)
     write_json(path, results)

@@ -143,12 +143,7 @@ class FrictionArrays:
 
     @classmethod
     def stack(cls, frictions: list[Friction]) -> "FrictionArrays":
-        return cls(
-            **{
-                f.name: np.array([getattr(fr, f.name) for fr in frictions], dtype=float)
-                for f in fields(cls)
-            }
-        )
+        return _stack(cls, frictions)
 
 
 @dataclass(frozen=True)
@@ -165,9 +160,10 @@ class DriveArrays:
 
     @classmethod
     def stack(cls, drives: list[DCMotor]) -> "DriveArrays":
-        return cls(
-            **{
-                f.name: np.array([getattr(d, f.name) for d in drives], dtype=float)
-                for f in fields(cls)
-            }
-        )
+        return _stack(cls, drives)
+
+
+def _stack(cls, items):
+    """Build the arrays dataclass ``cls`` with one ``(n,)`` array per field of ``items``."""
+    return cls(**{f.name: np.array([getattr(it, f.name) for it in items], dtype=float)
+                  for f in fields(cls)})

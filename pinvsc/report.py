@@ -182,11 +182,8 @@ def _joint_table(task, paper):
     return _table(header, rows)
 
 
-def _shared_table(tasks, paper, crit):
-    header = [""] + list(crit)
-    rows = []
-    for key, label in (("lam", "λ"), ("gamma", "γ")):
-        rows.append([label] + [_cell(tasks[c]["x"][0 if key == "lam" else 1], paper[c][key]) for c in crit])
+def _criteria_footer(header, rows, tasks, paper, crit):
+    """The rows Tables 3-6 share (results, cost, effort), and the table itself."""
     for key, label in (("ew_max_mm", "e_wmax [mm]"), ("energy_J", "E [J]")):
         rows.append([label] + [_cell(tasks[c]["metrics"][key], paper[c][key]) for c in crit])
     rows.append(["chattering [1/s]"] + [_f(tasks[c]["metrics"]["chattering_hz"], 3) for c in crit])
@@ -194,6 +191,14 @@ def _shared_table(tasks, paper, crit):
     rows.append(["runs simulated"] + [str(tasks[c]["nfev"]) for c in crit])
     rows.append(["search time [s]"] + [f"{tasks[c]['wall_time_s']:.1f}" for c in crit])
     return _table(header, rows) + f"\n\nTable search time {sum(tasks[c]['wall_time_s'] for c in crit):.1f} s (sum over its optimisations)."
+
+
+def _shared_table(tasks, paper, crit):
+    header = [""] + list(crit)
+    rows = []
+    for key, label in (("lam", "λ"), ("gamma", "γ")):
+        rows.append([label] + [_cell(tasks[c]["x"][0 if key == "lam" else 1], paper[c][key]) for c in crit])
+    return _criteria_footer(header, rows, tasks, paper, crit)
 
 
 def _mixed_table(tasks, paper, crit):
@@ -202,13 +207,7 @@ def _mixed_table(tasks, paper, crit):
     for i in range(3):
         for key, label in (("lam", f"λ_{i + 1}"), ("gamma", f"γ_{i + 1}")):
             rows.append([label] + [_cell(tasks[c]["controller"][key][i], paper[c][key][i]) for c in crit])
-    for key, label in (("ew_max_mm", "e_wmax [mm]"), ("energy_J", "E [J]")):
-        rows.append([label] + [_cell(tasks[c]["metrics"][key], paper[c][key]) for c in crit])
-    rows.append(["chattering [1/s]"] + [_f(tasks[c]["metrics"]["chattering_hz"], 3) for c in crit])
-    rows.append(["criterion value"] + [_f(tasks[c]["fun"]) for c in crit])
-    rows.append(["runs simulated"] + [str(tasks[c]["nfev"]) for c in crit])
-    rows.append(["search time [s]"] + [f"{tasks[c]['wall_time_s']:.1f}" for c in crit])
-    return _table(header, rows) + f"\n\nTable search time {sum(tasks[c]['wall_time_s'] for c in crit):.1f} s (sum over its optimisations)."
+    return _criteria_footer(header, rows, tasks, paper, crit)
 
 
 # ----------------------------------------------------------------- figures
@@ -245,8 +244,14 @@ def _figures(out: Path, results, arm, ref, config) -> list[str]:
             if tid.split("-")[0] != table:
                 continue
             h = np.array(task["history"])
-            if h.size:
-                ax.semilogy(h[:, 0], h[:, 1] / h[0, 1], lw=1, label=tid.split("-")[-1])
+            if not h.size:
+                continue
+            # a multi-stage search (one per loop) restarts its count at each stage
+            starts = [0] + [i + 1 for i in np.flatnonzero(np.diff(h[:, 0]) < 0)] + [len(h)]
+            for si, (a, z) in enumerate(zip(starts[:-1], starts[1:])):
+                seg = h[a:z]
+                label = tid.split("-")[-1] if len(starts) == 2 else f"{tid} stage {si + 1}"
+                ax.semilogy(seg[:, 0], seg[:, 1] / seg[0, 1], lw=1, label=label)
         ax.set(title=f"Table {table[1]} convergence", xlabel="runs simulated",
                ylabel="best criterion / start value")
         ax.legend(fontsize=8)

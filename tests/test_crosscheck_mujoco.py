@@ -73,7 +73,10 @@ def test_mass_matrix_and_bias_match_mujoco(engines, q, v):
     data.qvel[:] = v
     mujoco.mj_forward(model, data)
     M_mj = np.zeros((3, 3))
-    mujoco.mj_fullM(model, data, M_mj)  # MuJoCo 4 signature
+    if hasattr(data, "qM"):  # MuJoCo 3: mj_fullM(m, dst, qM)
+        mujoco.mj_fullM(model, M_mj, data.qM)
+    else:  # MuJoCo 4: mj_fullM(m, d, dst)
+        mujoco.mj_fullM(model, data, M_mj)
     M_pin = arm.mass_matrix(q)
     np.testing.assert_allclose(M_pin, M_mj, rtol=1e-7, atol=1e-8)
     bias_pin = pin.nonLinearEffects(arm.model, arm.model.createData(), q, v)

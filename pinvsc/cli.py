@@ -87,7 +87,8 @@ def cmd_optimize(args) -> int:
     ref = paper_reference(arm)
     opt = optimize(arm, ref, criterion=args.criterion, space=args.space, switch=args.switch,
                    layout=args.layout, method=args.method, seed=args.seed, maxiter=args.maxiter,
-                   ew_max_limit=args.ew_max_limit, sample_period=args.sample_period,
+                   ew_max_limit=args.ew_max_limit, chattering_limit=args.chattering_limit,
+                   sample_period=args.sample_period,
                    progress=not args.quiet)
     m = opt.metrics
     print(f"{opt.layout} {opt.criterion} ({opt.space} space) {opt.switch}: "
@@ -160,6 +161,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--maxiter", type=int, default=None)
     p.add_argument("--ew-max-limit", type=float, default=None, help="constraint e_wmax <= limit [mm]")
+    p.add_argument("--chattering-limit", type=float, default=None,
+                   help="constraint: every motor's voltage reverses sign at most this often [1/s]")
     p.add_argument("--sample-period", type=float, default=1e-4)
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.add_argument("--out", default=None, help="write the result as JSON to this file")

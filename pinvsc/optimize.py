@@ -132,12 +132,13 @@ class Objective:
     """Batched cost of gain populations: one :func:`simulate` call per population."""
 
     def __init__(self, arm, ref, stage: Stage, criterion: str, switch: str, lam0, gamma0,
-                 k_sigma, delta, ew_max_limit, sim_kwargs):
+                 k_sigma, delta, ew_max_limit, sim_kwargs, chattering_limit=None):
         self.arm, self.ref, self.stage = arm, ref, stage
         self.criterion, self.switch = criterion, switch
         self.lam0, self.gamma0 = lam0, gamma0
         self.k_sigma, self.delta = k_sigma, delta
         self.ew_max_limit = ew_max_limit
+        self.chattering_limit = chattering_limit
         self.sim_kwargs = {"record": "metrics", **sim_kwargs}
         self.nfev = 0
         self.best = (np.inf, None)
@@ -151,7 +152,7 @@ class Objective:
                    np.broadcast_to(self.delta, (lam.shape[0], n)).copy(), self.switch)
 
     def raw(self, X: np.ndarray):
-        """Criterion values (inf when diverged) and e_wmax [mm] of a population."""
+        """Criterion values (inf when diverged) and the metrics arrays of a population."""
         X = np.atleast_2d(X)
         res = simulate(self.arm, self.ref, self.controller(X), **self.sim_kwargs)
         m = res.metrics_arrays()
@@ -160,14 +161,17 @@ class Objective:
             cost = m[self.criterion]
         else:
             cost = m[f"{self.criterion}_joint"][:, list(self.stage.score_loops)].sum(axis=1)
-        return cost, m["ew_max_mm"]
+        return cost, m
 
     def __call__(self, X: np.ndarray) -> np.ndarray:
-        cost, ew = self.raw(X)
+        cost, m = self.raw(X)
         out = cost / self.scale
-        if self.ew_max_limit is not None:
-            over = np.maximum(ew / self.ew_max_limit - 1.0, 0.0)
-            out = out + 10.0 * over * (1.0 + out)
+        # constraints as penalties growing with the relative violation
+        for limit, value in ((self.ew_max_limit, m["ew_max_mm"]),
+                             (self.chattering_limit, m["chattering_max_hz"])):
+            if limit is not None:
+                over = np.maximum(value / limit - 1.0, 0.0)
+                out = out + 10.0 * over * (1.0 + out)
         out = np.where(np.isfinite(out), out, DIVERGED_COST)
         for x, c, f in zip(np.atleast_2d(X), out, cost):
             if c < self.best[0]:
@@ -251,6 +255,7 @@ def optimize(
     x0=None,
     seed=None,
     ew_max_limit: float | None = None,
+    chattering_limit: float | None = None,
     k_sigma: float = PAPER_K_SIGMA,
     delta: float = PAPER_DELTA,
     lam0: float = PAPER_LAMBDA,
@@ -283,6 +288,9 @@ def optimize(
         x0: start point of each stage (default: the start gains lam0, gamma0).
         seed: for differential evolution (bit-identical reruns).
         ew_max_limit: optional constraint e_wmax <= limit [mm] (a penalty).
+        chattering_limit: optional constraint: every motor's voltage reverses
+            sign at most this often [1/s] (a penalty), e.g. 5 for "no
+            chattering" with saturation.
         k_sigma, delta: fixed at the paper's values unless given.
         lam0, gamma0: the start (and, for loops a stage leaves free, the
             fixed) gains: the paper's non-optimal values.
@@ -329,6 +337,8 @@ def optimize(
                 "widen the bounds or give another start")
     if ew_max_limit is not None and not ew_max_limit > 0:
         raise ParameterError(f"ew_max_limit={ew_max_limit!r} must be > 0 [mm]")
+    if chattering_limit is not None and not chattering_limit > 0:
+        raise ParameterError(f"chattering_limit={chattering_limit!r} must be > 0 [reversals/s]")
     VSC(lam0, gamma0, k_sigma, delta, switch)  # validates the fixed gains
     stages = _stages(layout, space, n, tool_loops, joint_loops)
     lam = np.full(n, float(lam0))
@@ -352,7 +362,7 @@ def optimize(
     success, messages = True, []
     for si, stage in enumerate(stages):
         obj = Objective(arm, ref, stage, criterion, switch, lam.copy(), gamma.copy(), k_sigma, delta,
-                        ew_max_limit, sim_kwargs)
+                        ew_max_limit, sim_kwargs, chattering_limit)
         pair_bounds = [b["lam"], b["gamma"]]
         sb = np.array(pair_bounds * (stage.dim // 2), dtype=float)
         start = np.array([lam0, gamma0] * (stage.dim // 2), dtype=float) if x0 is None else \
@@ -410,7 +420,8 @@ def optimize(
         criterion=criterion, space=final_space, switch=switch, method=method,
         settings={"k_sigma": k_sigma, "delta": delta, "lam0": lam0, "gamma0": gamma0,
                   "bounds": b, "seed": seed, "maxiter": maxiter, "popsize": popsize,
-                  "ew_max_limit": ew_max_limit, "simulation": final.settings},
+                  "ew_max_limit": ew_max_limit, "chattering_limit": chattering_limit,
+                  "simulation": final.settings},
         wall_time=time.perf_counter() - t0,
     )
 

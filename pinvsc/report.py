@@ -42,15 +42,19 @@ def _gains(task, loop):
 
 
 # ------------------------------------------------------------------ claims
-def check_claims(results: dict) -> list[dict]:
-    """Each claim C1-C7 with a verdict computed from our numbers and its evidence."""
+def check_claims(results: dict, sat_table: str = "T4", suffix: str = "") -> list[dict]:
+    """Each claim C1-C7 with a verdict computed from our numbers and its evidence.
+
+    ``sat_table`` names the tasks that stand for Table 4 (``"T4c"``: the
+    no-chattering variant); ``suffix`` marks the claim ids of such a variant.
+    """
     b = results["baseline"]
     T = results["tasks"]
     crit = [c for c in results["config"]["criteria"]]
     claims = []
 
     def add(cid, text, holds, evidence):
-        claims.append({"id": cid, "claim": text, "holds": bool(holds), "evidence": evidence})
+        claims.append({"id": cid + suffix, "claim": text, "holds": bool(holds), "evidence": evidence})
 
     sat, sign = b["sat"]["metrics"], b["sign"]["metrics"]
     ratio = sign["energy_J"] / sat["energy_J"]
@@ -78,7 +82,7 @@ def check_claims(results: dict) -> list[dict]:
             "energy; saturation helps only a little there.", ok, "; ".join(parts))
 
     t3 = [T.get(f"T3-{c}") for c in crit]
-    t4 = [T.get(f"T4-{c}") for c in crit]
+    t4 = [T.get(f"{sat_table}-{c}") for c in crit]
     if all(t3) and all(t4):
         ews = {sw: [t["metrics"]["ew_max_mm"] for t in tt] for sw, tt in (("sign", t3), ("sat", t4))}
         es = {sw: [t["metrics"]["energy_J"] for t in tt] for sw, tt in (("sign", t3), ("sat", t4))}
@@ -240,8 +244,9 @@ def _figures(out: Path, results, arm, ref, config) -> list[str]:
 
     fig, axes = plt.subplots(2, 3, figsize=(14, 7.5), layout="constrained")
     for ax, table in zip(axes.ravel(), ("T1", "T3", "T5", "T2", "T4", "T6")):
+        # T4c (the no-chattering variant) is drawn with Table 4
         for tid, task in T.items():
-            if tid.split("-")[0] != table:
+            if tid.split("-")[0].rstrip("c") != table:
                 continue
             h = np.array(task["history"])
             if not h.size:
@@ -250,7 +255,8 @@ def _figures(out: Path, results, arm, ref, config) -> list[str]:
             starts = [0] + [i + 1 for i in np.flatnonzero(np.diff(h[:, 0]) < 0)] + [len(h)]
             for si, (a, z) in enumerate(zip(starts[:-1], starts[1:])):
                 seg = h[a:z]
-                label = tid.split("-")[-1] if len(starts) == 2 else f"{tid} stage {si + 1}"
+                label = (tid.split("-")[-1] + (" no-chattering" if tid.startswith("T4c") else "")
+                         if len(starts) == 2 else f"{tid} stage {si + 1}")
                 ax.semilogy(seg[:, 0], seg[:, 1] / seg[0, 1], lw=1, label=label)
         ax.set(title=f"Table {table[1]} convergence", xlabel="runs simulated",
                ylabel="best criterion / start value")
@@ -326,6 +332,19 @@ def write_report(out: Path, results: dict, arm, ref, config) -> Path:
                       "Loop 3 keeps its joint-space IAE optimum (Table " + ("1" if table == "T5" else "2")
                       + "); (λ_1, γ_1, λ_2, γ_2) minimise the criterion of e_w.", "",
                       _mixed_table(tasks, paper, crit), ""]
+    tasks_c = {c: T.get(f"T4c-{c}") for c in crit}
+    if all(tasks_c.values()):
+        lines += ["## Beyond the paper: Table 4 with a no-chattering constraint", "",
+                  "Table 4 again, with the constraint that no motor's voltage reverses sign more than "
+                  "5 times per second (`optimize(chattering_limit=5)`), as the paper's saturation "
+                  "results show no chattering. The claims that rest on Table 4, re-checked with it "
+                  "(marked *), follow.", "",
+                  _shared_table(tasks_c, P.TABLE4, crit), ""]
+        alt = results.get("claims_no_chattering") or []
+        if alt:
+            lines += [_table(["claim", "verdict", "our figures"],
+                             [[f"**{c['id']}** {c['claim']}", "holds" if c["holds"] else "**does not hold**",
+                               c["evidence"]] for c in alt]), ""]
     on_bound = _on_bounds(T)
     if on_bound:
         lines += ["## Optima on the search bounds", "",

@@ -184,6 +184,7 @@ class SimResult:
         out["peak_voltage_V"] = self.peak_voltage.max(axis=1)
         out["voltage_saturation_s"] = self.saturation_time.max(axis=1)
         out["chattering_hz"] = self.reversals.mean(axis=1) / horizon
+        out["chattering_max_hz"] = self.reversals.max(axis=1) / horizon
         out["e_max_rad"] = np.abs(e).max(axis=1)
         out["diverged"] = dead.copy()
         return out
@@ -197,7 +198,8 @@ class SimResult:
         ``energy_J`` (eq. 12); ``energy_per_motor_J``; ``signed_energy_J``;
         ``peak_voltage_V``; ``voltage_saturation_s`` (longest time a motor
         spent at U_max); ``chattering_hz`` (sign reversals of U per second,
-        mean over motors); ``e_max_rad`` (motor error peaks); ``diverged``.
+        mean over motors) and ``chattering_max_hz`` (the worst motor);
+        ``e_max_rad`` (motor error peaks); ``diverged``.
         A diverged run scores ``inf``. With K > 1 and ``k=None``, every value
         is a list over runs.
         """

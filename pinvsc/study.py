@@ -26,6 +26,10 @@ from .robot import load_paper_arm
 from .simulate import simulate
 
 
+# "No chattering": no motor's voltage reverses sign more than this often [1/s]
+NO_CHATTERING_HZ = 5.0
+
+
 @dataclass(frozen=True)
 class StudyConfig:
     """Settings of a study run (stored in results.json).
@@ -66,6 +70,10 @@ def _tasks(config: StudyConfig, arm, ref, done: dict) -> dict[str, dict]:
         for c in config.criteria:
             tasks[f"{table}-{c}"] = {**common, "criterion": c, "switch": switch, "layout": "shared",
                                      "space": "tool", "maxiter": config.maxfev_2d}
+    # Beyond the paper: Table 4 again with a no-chattering constraint
+    for c in config.criteria:
+        tasks[f"T4c-{c}"] = {**common, "criterion": c, "switch": "sat", "layout": "shared", "space": "tool",
+                             "maxiter": config.maxfev_2d, "chattering_limit": NO_CHATTERING_HZ}
     for table, joint_table, switch in (("T5", "T1", "sign"), ("T6", "T2", "sat")):
         if joint_table not in done:
             continue
@@ -184,6 +192,10 @@ def run_study(out_dir, quick: bool = False, resume: bool = False, executor=None,
     results["wall_time_s"] = time.perf_counter() - t_start + results.get("wall_time_before_s", 0.0)
     results.pop("interrupted", None)
     results["claims"] = check_claims(results)
+    if all(f"T4c-{c}" in results["tasks"] for c in config.criteria):
+        results["claims_no_chattering"] = [
+            c for c in check_claims(results, sat_table="T4c", suffix="*")
+            if c["id"] in ("C3*", "C4*", "C5*", "C6*", "C7*")]
     write_json(path, results)
     write_report(out, results, arm, ref, config)
     return results

@@ -56,6 +56,18 @@ def test_joint_per_loop_and_mixed_layouts(arm, ref):
     np.testing.assert_allclose(mixed.x[4:6], jpl.x[4:6])
 
 
+def test_chattering_limit_keeps_saturation_smooth(arm, ref):
+    kw = dict(criterion="ITAE", switch="sat", layout="shared", maxiter=30, horizon=1.0)
+    free = optimize(arm, ref, **kw)
+    smooth = optimize(arm, ref, chattering_limit=5.0, **kw)
+    # unconstrained, the gains run to where the sampled tool-roll loop chatters
+    assert free.metrics["chattering_max_hz"] > 100
+    assert smooth.metrics["chattering_max_hz"] <= 5.0
+    assert smooth.metrics["energy_J"] < free.metrics["energy_J"]
+    with pytest.raises(ParameterError, match="chattering_limit"):
+        optimize(arm, ref, chattering_limit=0.0, **kw)
+
+
 def test_ew_max_limit_penalises(arm, ref):
     stage = Stage((0, 1, 2), True, "tool", (0, 1, 2))
     free = Objective(arm, ref, stage, "IAE", "sat", np.full(3, 13.74), np.full(3, 3.837), 0.01, 0.05,

@@ -22,8 +22,9 @@ def test_quick_report_is_complete(quick_study):
     for heading in ("## Claims", "## Non-optimal gains", "## Table 1", "## Table 2", "## Table 3",
                     "## Table 4", "## Table 5", "## Table 6", "## Figures", "## Versions"):
         assert heading in report, heading
-    for cid in ("C1", "C2", "C3", "C4", "C5", "C6", "C7"):
+    for cid in ("C1", "C2", "C3", "C4", "C5", "C6", "C7", "C4*", "C7*"):
         assert f"**{cid}**" in report
+    assert "no-chattering constraint" in report
     assert "Quick mode" in report
     for png in ("baseline_sign_vs_sat.png", "convergence.png", "fig3-5_nonoptimal_sat.png"):
         assert (quick_study / png).stat().st_size > 10_000
@@ -32,7 +33,7 @@ def test_quick_report_is_complete(quick_study):
 
 def test_results_json_holds_everything(quick_study):
     results = read_json(quick_study / "results.json")
-    assert len(results["tasks"]) == 2 + 8 + 8
+    assert len(results["tasks"]) == 2 + 8 + 4 + 8  # Tables 1-6 and Table 4 without chattering
     assert results["config"]["quick"] is True and results["config"]["seed"] == 0
     assert results["versions"]["pin"] and results["versions"]["numpy"]
     assert {c["id"] for c in results["claims"]} == {f"C{i}" for i in range(1, 8)}
@@ -62,7 +63,7 @@ def test_resume_skips_done_work(quick_study, capsys):
     before = json.loads((quick_study / "results.json").read_text())
     assert main(["paper", "--quick", "--out", str(quick_study), "--resume"]) == 0
     out = capsys.readouterr().out
-    assert "resuming: 18 optimisations" in out
+    assert "resuming: 22 optimisations" in out
     assert "phase 1" not in out
     after = json.loads((quick_study / "results.json").read_text())
     assert after["tasks"] == before["tasks"]

@@ -338,7 +338,7 @@ def _check_args(res, k, fps, speed, magnify):
               and math.isfinite(float(value)) and float(value) > 0
               and (upper is None or float(value) <= upper))
         if not ok:
-            rng = f"0 < {name} <= {upper:g}" if upper is not None else f"a finite number > 0"
+            rng = f"0 < {name} <= {upper:g}" if upper is not None else "a finite number > 0"
             raise ParameterError(f"{name}={value!r} is not valid; valid range: {rng}")
         return float(value)
 

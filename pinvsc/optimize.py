@@ -386,7 +386,7 @@ def optimize(
         sub_results.append(OptimizeResult(
             x=xb, x_names=stage.names(), fun=float(stage_fun), nfev=obj.nfev, nit=it, success=ok,
             message=msg, history=obj.history, loops=[i + 1 for i in stage.loops], space=stage.space,
-            controller=stage_ctl.select(0, n), metrics=stage_metrics,
+            controller=stage_ctl.select(0, n), metrics=stage_metrics, settings=stage_run.settings,
             wall_time=time.perf_counter() - ts0))
         nfev += obj.nfev
         nit += it
@@ -399,9 +399,13 @@ def optimize(
             i = stage.loops[0]
             lam[i], gamma[i] = sr.x
     controller = VSC(lam.copy(), gamma.copy(), k_sigma, delta, switch)
-    final = simulate(arm, ref, controller, **{k: v for k, v in sim_kwargs.items() if k != "record"},
-                     record="metrics")
-    metrics = final.metrics()
+    if layout == "joint-per-loop":  # every loop at its own optimum: a run no stage made
+        final_settings = simulate(arm, ref, controller, **{**sim_kwargs, "record": "metrics"})
+        metrics = final_settings.metrics()
+        final_settings = final_settings.settings
+    else:  # the last stage's run already is the tuned controller's
+        metrics = sub_results[-1].metrics
+        final_settings = sub_results[-1].settings
     if layout == "shared":
         x = np.array([lam[0], gamma[0]])
         x_names = ["lam", "gamma"]
@@ -421,7 +425,7 @@ def optimize(
         settings={"k_sigma": k_sigma, "delta": delta, "lam0": lam0, "gamma0": gamma0,
                   "bounds": b, "seed": seed, "maxiter": maxiter, "popsize": popsize,
                   "ew_max_limit": ew_max_limit, "chattering_limit": chattering_limit,
-                  "simulation": final.settings},
+                  "simulation": final_settings},
         wall_time=time.perf_counter() - t0,
     )
 

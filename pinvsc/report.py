@@ -10,7 +10,6 @@ import numpy as np
 from . import paper_data as P
 from .controllers import VSC, paper_vsc
 from .io import save_figure, write_text
-from .results import CRITERIA
 from .simulate import simulate
 
 DEMAND = P.EW_MAX_DEMAND_MM
@@ -139,7 +138,7 @@ def check_claims(results: dict, sat_table: str = "T4", suffix: str = "") -> list
                 f"{e_ratio:.2f} ('about doubles' taken as 1.5-3)")
 
             others = [("non-optimal sign", b["sign"]["metrics"]), ("non-optimal sat", b["sat"]["metrics"])]
-            others += [(f"Table 1", T["T1"]["metrics"]), ("Table 2", T["T2"]["metrics"])] if "T1" in T and "T2" in T else []
+            others += [("Table 1", T["T1"]["metrics"]), ("Table 2", T["T2"]["metrics"])] if "T1" in T and "T2" in T else []
             others += [(f"Table 3 {c}", t["metrics"]) for c, t in zip(crit, t3)]
             others += [(f"Table 5 {c}", t["metrics"]) for c, t in zip(crit, t5)]
             others += [(f"Table 6 {c}", t["metrics"]) for c, t in zip(crit, t6)]

@@ -98,9 +98,9 @@ def _initial_state(arm: Robot, ref0: dict, controller: Controller, gains, initia
     scale = D.gear_ratio * D.torque_constant  # joint torque per amp
     I = np.zeros((K, n))
     for it in range(50 if initial == "equilibrium" else 1):
-        g = arm.gravity(q) + 0.0
+        g = arm.gravity(q)
         I = g / scale
-        if initial != "equilibrium" or isinstance(controller, VSC) and controller.switch == "sign":
+        if initial != "equilibrium" or (isinstance(controller, VSC) and controller.switch == "sign"):
             break
         u_need = D.resistance * I  # at rest: U = R I
         p1, p2, p3, p4 = gains

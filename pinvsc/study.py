@@ -16,7 +16,6 @@ from pathlib import Path
 
 import numpy as np
 
-from . import paper_data as P
 from .controllers import paper_vsc
 from .io import read_json, write_json
 from .optimize import optimize_many

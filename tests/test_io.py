@@ -15,10 +15,6 @@ def test_write_json_round_trip(tmp_path):
 def test_failed_write_keeps_old_file(tmp_path):
     p = write_text(tmp_path / "x.txt", "old")
 
-    class Boom:
-        def __str__(self):
-            raise RuntimeError("boom")
-
     with pytest.raises(TypeError):
         write_json(p, {"x": object()})  # not JSON-serialisable: fails before the rename
     assert p.read_text() == "old"

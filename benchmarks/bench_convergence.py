@@ -1,28 +1,70 @@
-"""Convergence of the paper scenario in the sample period and the plant step.
+"""Convergence of the paper scenario in the plant step, at the arm's own digital controller.
 
-Prints e_wmax, E and chattering for saturation and sign with the paper's
-non-optimal gains over sample periods and substeps; asserts nothing.
+For saturation and sign, at the paper's non-optimal gains and at every
+tool-space shared-gain optimum of a study's results.json (Tables 3-4), runs
+the arm with its own controller period and delay and the plant step h, h/2
+and h/4, and prints e_wmax, E and their change against the finest step;
+then, for scale, the non-optimal runs over other controller periods.
+Asserts nothing.
 
-    python benchmarks/bench_convergence.py
+    python benchmarks/bench_convergence.py [--results docs/paper-reproduction/results.json]
 """
 
 from __future__ import annotations
 
+import argparse
+import json
+from pathlib import Path
+
 import pinvsc
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _cases(results: Path):
+    cases = [(f"non-optimal {sw}", pinvsc.paper_vsc(sw)) for sw in ("sat", "sign")]
+    if results.is_file():
+        tasks = json.loads(results.read_text())["tasks"]
+        for tid in sorted(tasks):
+            if tid.split("-")[0] in ("T3", "T4"):
+                c = tasks[tid]["controller"]
+                cases.append((f"{tid} optimum {c['switch']}",
+                              pinvsc.VSC(c["lam"], c["gamma"], c["k_sigma"], c["delta"], c["switch"])))
+    return cases
 
 
 def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--results", type=Path, default=ROOT / "docs" / "paper-reproduction" / "results.json")
+    args = ap.parse_args()
     arm = pinvsc.load_paper_arm()
     ref = pinvsc.paper_reference(arm)
-    print(f"{'switch':<6} {'T_s [ms]':>8} {'substeps':>8} {'e_wmax [mm]':>12} {'E [J]':>9} "
-          f"{'chatter [1/s]':>13} {'wall [s]':>8}")
-    for switch in ("sat", "sign"):
-        for ts, sub in ((1e-3, 1), (5e-4, 1), (2e-4, 1), (1e-4, 1), (1e-4, 2), (1e-4, 4), (5e-5, 1)):
-            res = pinvsc.simulate(arm, ref, pinvsc.paper_vsc(switch), sample_period=ts, substeps=sub,
-                                  record="metrics")
-            m = res.metrics()
-            print(f"{switch:<6} {ts * 1e3:>8g} {sub:>8d} {m['ew_max_mm']:>12.5f} {m['energy_J']:>9.3f} "
-                  f"{m['chattering_hz']:>13.1f} {res.wall_time:>8.2f}")
+    st = arm.sim_settings
+    print(f"paper arm's digital controller: T_s = {st.sample_period * 1e3:g} ms, delay {st.delay} samples, "
+          f"plant step h = {st.plant_step * 1e3:g} ms")
+    print(f"{'run':<24} {'h [ms]':>7} {'e_wmax [mm]':>12} {'E [J]':>9} {'chatter [1/s]':>13} "
+          f"{'d e_wmax vs h/4':>15} {'d E vs h/4':>11}")
+    for label, ctl in _cases(args.results):
+        rows = []
+        for f in (1, 2, 4):
+            res = pinvsc.simulate(arm, ref, ctl, substeps=st.substeps * f, record="metrics")
+            rows.append((st.plant_step / f, res.metrics()))
+        ref_m = rows[-1][1]
+        for h, m in rows:
+            dew = 100 * (m["ew_max_mm"] / ref_m["ew_max_mm"] - 1)
+            de = 100 * (m["energy_J"] / ref_m["energy_J"] - 1)
+            print(f"{label:<24} {h * 1e3:>7.4g} {m['ew_max_mm']:>12.5f} {m['energy_J']:>9.3f} "
+                  f"{m['chattering_max_hz']:>13.1f} {dew:>14.2f}% {de:>10.2f}%")
+    print("\nnon-optimal gains over controller periods (plant step kept at "
+          f"{st.plant_step * 1e3:g} ms, delay {st.delay}):")
+    print(f"{'switch':<6} {'T_s [ms]':>8} {'e_wmax [mm]':>12} {'E [J]':>9} {'chatter [1/s]':>13}")
+    for sw in ("sat", "sign"):
+        for ts in (1e-4, 2.5e-4, 5e-4, 1e-3, 2e-3):
+            sub = max(1, int(round(ts / st.plant_step)))
+            m = pinvsc.simulate(arm, ref, pinvsc.paper_vsc(sw), sample_period=ts, substeps=sub,
+                                record="metrics").metrics()
+            print(f"{sw:<6} {ts * 1e3:>8g} {m['ew_max_mm']:>12.5f} {m['energy_J']:>9.3f} "
+                  f"{m['chattering_max_hz']:>13.1f}")
 
 
 if __name__ == "__main__":

@@ -40,8 +40,13 @@ def _friction(v, P, j):
 
 
 @njit(cache=True)
-def control(theta_r, theta_rd, X, P, mode, G, alive, C, A, period):
+def control(theta_r, theta_rd, X, P, mode, G, alive, C, A, period, B, slot):
     """Armature voltage of every loop (eqs. 1-6), clipped to +-U_max.
+
+    Computation delay: with ``B`` of shape ``(d, K, n)`` (d >= 1 samples),
+    the voltage computed now is stored in ``B[slot]`` and the one computed
+    d samples ago (read from the same slot) is applied; ``d = 0`` (an empty
+    ``B``) applies it at once. ``C[C_U]`` is always the applied voltage.
 
     VSC (mode 0 sign, 1 sat): G = (lambda, gamma, K_sigma, delta),
     ``sigma = K_sigma (lambda e + ed)``, ``u1 = gamma sgn(sigma)`` or
@@ -81,6 +86,10 @@ def control(theta_r, theta_rd, X, P, mode, G, alive, C, A, period):
                 u = -umax
             if not alive[k]:
                 u = 0.0
+            if B.shape[0] > 0:
+                applied = B[slot, k, j]
+                B[slot, k, j] = u
+                u = applied if alive[k] else 0.0
             prev = C[C_U, k, j]
             if (u > 0.0 and prev < 0.0) or (u < 0.0 and prev > 0.0):
                 A[A_REV, k, j] += 1.0
@@ -245,7 +254,8 @@ def warm_up() -> None:
     alive = np.ones(K, dtype=np.bool_)
     r = np.zeros(n)
     for mode in (MODE_SIGN, MODE_SAT, MODE_PD):
-        control(r, r, X, P, mode, G, alive, C, A, 1e-4)
+        for B in (np.zeros((0, K, n)), np.zeros((1, K, n))):
+            control(r, r, X, P, mode, G, alive, C, A, 1e-4, B, 0)
     stage0(X, C, P, S)
     predictor(1e-4, X, C, P, S)
     corrector(1e-4, X, C, P, S, A)

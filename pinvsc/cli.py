@@ -51,7 +51,7 @@ def cmd_simulate(args) -> int:
     results, summary = {}, {}
     for sw in switches:
         ctl = VSC(args.lam, args.gamma, args.k_sigma, args.delta, switch=sw)
-        res = simulate(arm, ref, ctl, sample_period=args.sample_period)
+        res = simulate(arm, ref, ctl, sample_period=args.sample_period, delay=args.delay)
         m = res.metrics()
         results[sw] = res
         summary[sw] = {"metrics": m, "controller": ctl.describe(), "settings": res.settings,
@@ -85,12 +85,22 @@ def cmd_optimize(args) -> int:
 
     arm = _load_arm(args)
     ref = paper_reference(arm)
+    bounds = {k: tuple(v) for k, v in (("lam", args.lam_bounds), ("gamma", args.gamma_bounds)) if v}
     opt = optimize(arm, ref, criterion=args.criterion, space=args.space, switch=args.switch,
+                   bounds=bounds or None, horizon=args.horizon,
                    layout=args.layout, method=args.method, seed=args.seed, maxiter=args.maxiter,
                    ew_max_limit=args.ew_max_limit, chattering_limit=args.chattering_limit,
-                   sample_period=args.sample_period,
+                   sample_period=args.sample_period, delay=args.delay,
                    progress=not args.quiet)
     m = opt.metrics
+    if opt.on_bounds:
+        print(f"pinvsc: warning: the optimum has {', '.join(opt.on_bounds)} on a search bound: the "
+              "answer is set by the box, not by the arm. Widen the bounds, or model what limits the "
+              "gains (the controller's --sample-period and --delay)", file=sys.stderr)
+    if opt.basin is not None and opt.basin["better_elsewhere"]:
+        print(f"pinvsc: warning: a coarse scan found a lower cost at {opt.basin['grid_best_x']}"
+              + (" in another basin" if opt.basin["other_basin"] else "")
+              + "; try --method differential-evolution", file=sys.stderr)
     print(f"{opt.layout} {opt.criterion} ({opt.space} space) {opt.switch}: "
           + ", ".join(f"{n} = {v:.4f}" for n, v in zip(opt.x_names, opt.x)))
     print(f"criterion {opt.fun:.5g}, e_wmax {m['ew_max_mm']:.4f} mm, E {m['energy_J']:.2f} J, "
@@ -100,6 +110,44 @@ def cmd_optimize(args) -> int:
 
         write_json(Path(args.out), _summary(opt))
         print(f"wrote {args.out}")
+    return 0
+
+
+def _grid(text: str, name: str):
+    """``lo:hi:n`` (log-spaced) or a comma list of values."""
+    import numpy as np
+
+    from .errors import ParameterError
+
+    try:
+        if ":" in text:
+            lo, hi, n = text.split(":")
+            return np.geomspace(float(lo), float(hi), int(n))
+        return np.array([float(v) for v in text.split(",")])
+    except ValueError:
+        raise ParameterError(f"--{name} {text!r}: give lo:hi:n (log-spaced) or v1,v2,...") from None
+
+
+def cmd_landscape(args) -> int:
+    from .io import save_figure, write_json
+    from .landscape import landscape
+    from .reference import paper_reference
+
+    arm = _load_arm(args)
+    ref = paper_reference(arm)
+    out = Path(args.out)
+    for sw in (["sat", "sign"] if args.switch == "both" else [args.switch]):
+        land = landscape(arm, ref, x="lam", y="gamma", x_values=_grid(args.lam, "lam"),
+                         y_values=_grid(args.gamma, "gamma"), switch=sw,
+                         sample_period=args.sample_period, delay=args.delay)
+        lx, ly = land.argmin(args.criterion)
+        where = "on the grid's edge" if land.min_on_edge(args.criterion) else "inside the grid"
+        print(f"{sw:>4}: {land.x.size} x {land.y.size} = {land.x.size * land.y.size} runs in "
+              f"{land.wall_time:.1f} s; smallest {args.criterion} at lam = {lx:.4g}, gamma = {ly:.4g} ({where})")
+        land.marks = {"non-optimal (paper)": (13.74, 3.837)}
+        write_json(out / f"landscape_{sw}.json", land.to_json())
+        save_figure(land.plot(args.criterion), out / f"landscape_{sw}.png")
+    print(f"wrote landscape_*.json and landscape_*.png in {out}/")
     return 0
 
 
@@ -137,7 +185,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--gamma", type=float, default=PAPER_GAMMA, help="gamma [V] (all loops)")
     p.add_argument("--k-sigma", type=float, default=PAPER_K_SIGMA, help="K_sigma (all loops)")
     p.add_argument("--delta", type=float, default=PAPER_DELTA, help="boundary layer delta")
-    p.add_argument("--sample-period", type=float, default=1e-4, help="controller period [s]")
+    p.add_argument("--sample-period", type=float, default=None, help="controller period [s] (default: the arm's)")
+    p.add_argument("--delay", type=int, default=None, help="computation delay [samples] (default: the arm's)")
     p.add_argument("--out", default="report", help="output folder (default: report)")
     p.set_defaults(func=cmd_simulate)
 
@@ -163,10 +212,27 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--ew-max-limit", type=float, default=None, help="constraint e_wmax <= limit [mm]")
     p.add_argument("--chattering-limit", type=float, default=None,
                    help="constraint: every motor's voltage reverses sign at most this often [1/s]")
-    p.add_argument("--sample-period", type=float, default=1e-4)
+    p.add_argument("--sample-period", type=float, default=None, help="controller period [s] (default: the arm's)")
+    p.add_argument("--delay", type=int, default=None, help="computation delay [samples] (default: the arm's)")
+    p.add_argument("--lam-bounds", type=float, nargs=2, metavar=("LO", "HI"), default=None,
+                   help="search bounds of lambda [1/s] (default 1 200)")
+    p.add_argument("--gamma-bounds", type=float, nargs=2, metavar=("LO", "HI"), default=None,
+                   help="search bounds of gamma [V] (default 0.2 12)")
+    p.add_argument("--horizon", type=float, default=None, help="simulated time [s] (default: the path's duration)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.add_argument("--out", default=None, help="write the result as JSON to this file")
     p.set_defaults(func=cmd_optimize)
+
+    p = sub.add_parser("landscape", help="a criterion over a grid of (lambda, gamma): where the optimum sits")
+    _add_arm_args(p)
+    p.add_argument("--switch", choices=["sat", "sign", "both"], default="both")
+    p.add_argument("--criterion", choices=CRITERIA, default="ITAE")
+    p.add_argument("--lam", default="5:200:14", help="lambda grid, lo:hi:n log-spaced or a list (default 5:200:14)")
+    p.add_argument("--gamma", default="1:12:10", help="gamma grid [V] (default 1:12:10)")
+    p.add_argument("--sample-period", type=float, default=None, help="controller period [s] (default: the arm's)")
+    p.add_argument("--delay", type=int, default=None, help="computation delay [samples] (default: the arm's)")
+    p.add_argument("--out", default="landscape", help="output folder (default: landscape)")
+    p.set_defaults(func=cmd_landscape)
 
     p = sub.add_parser("animate", help="animate the paper scenario in a static HTML page (Meshcat)")
     p.add_argument("--switch", choices=["sat", "sign"], default="sat")

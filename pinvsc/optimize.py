@@ -164,6 +164,16 @@ class Objective:
         return cost, m
 
     def __call__(self, X: np.ndarray) -> np.ndarray:
+        """Scaled, penalised costs of a population, recorded in ``best`` and ``history``."""
+        out, cost = self.cost(X)
+        for x, c, f in zip(np.atleast_2d(X), out, cost):
+            if c < self.best[0]:
+                self.best = (c, np.array(x, dtype=float))
+        self.history.append((self.nfev, float(self.best[0] * self.scale)))
+        return out
+
+    def cost(self, X: np.ndarray):
+        """Scaled, penalised costs (not recorded) and the raw criterion values."""
         cost, m = self.raw(X)
         out = cost / self.scale
         # constraints as penalties growing with the relative violation
@@ -172,12 +182,7 @@ class Objective:
             if limit is not None:
                 over = np.maximum(value / limit - 1.0, 0.0)
                 out = out + 10.0 * over * (1.0 + out)
-        out = np.where(np.isfinite(out), out, DIVERGED_COST)
-        for x, c, f in zip(np.atleast_2d(X), out, cost):
-            if c < self.best[0]:
-                self.best = (c, np.array(x, dtype=float))
-        self.history.append((self.nfev, float(self.best[0] * self.scale)))
-        return out
+        return np.where(np.isfinite(out), out, DIVERGED_COST), cost
 
 
 def _progress(enabled, total, desc):
@@ -243,6 +248,70 @@ def _run_stage(obj: Objective, x0, bounds, method, seed, maxiter, popsize, xatol
     return x_best, nit, bool(success), str(message)
 
 
+# A gain within this share of its search range of a bound counts as on it.
+BOUND_TOLERANCE = 5e-3
+
+
+def gains_on_bounds(x, names, bounds) -> list[str]:
+    """Names of the gains in ``x`` that lie on a bound (``"lam_1 = 200 (upper)"`` style entries
+    are made by :func:`_bounds_message`; this returns the bare names).
+
+    Args:
+        x: gain values, ``(dim,)``.
+        names: their names (``lam``, ``gamma_2`` ...).
+        bounds: ``(dim, 2)`` lower and upper bounds.
+    """
+    out = []
+    for name, v, (lo, hi) in zip(names, np.asarray(x, dtype=float), np.asarray(bounds, dtype=float)):
+        tol = BOUND_TOLERANCE * (hi - lo)
+        if v - lo <= tol or hi - v <= tol:
+            out.append(name)
+    return out
+
+
+def _bounds_message(x, names, bounds) -> str:
+    parts = []
+    for name, v, (lo, hi) in zip(names, np.asarray(x, dtype=float), np.asarray(bounds, dtype=float)):
+        if name in gains_on_bounds([v], [name], [(lo, hi)]):
+            parts.append(f"{name} = {v:.4g} on its {'lower' if v - lo < hi - v else 'upper'} bound "
+                         f"[{lo:g}, {hi:g}]")
+    return ("optimum on a search bound: " + ", ".join(parts) + ". The criterion still falls beyond "
+            "the box: the answer is set by the bounds, not by the arm. Widen bounds={...} or model what "
+            "limits the gains (the controller period, delay and plant step: pinvsc.SimSettings)")
+
+
+def _basin_check(obj: "Objective", x_opt, bounds, n_points: int, seed) -> dict:
+    """Does a coarse scan of the box find a better point in another basin than ``x_opt``?
+
+    A scrambled Sobol sample of ``n_points`` gain sets (log-uniform in each
+    gain; one batched run) is scored; if its best point beats ``x_opt``, the
+    cost is sampled along the straight (log) line between the two (one more
+    batched run of 9 points): a rise above both ends means a ridge between
+    them, i.e. another basin.
+
+    Returns:
+        ``{"grid_best_x", "grid_best_fun", "fun", "better_elsewhere",
+        "other_basin", "n_points"}`` (costs as the search saw them).
+    """
+    from scipy.stats import qmc
+
+    lo, hi = np.log(bounds[:, 0].clip(1e-12)), np.log(bounds[:, 1])
+    u = qmc.Sobol(d=len(lo), scramble=True, seed=seed if seed is not None else 0).random(n_points)
+    X = np.exp(lo + u * (hi - lo))
+    f_all, _ = obj.cost(np.vstack([X, np.asarray(x_opt, dtype=float)[None]]))
+    f_grid, f_opt = f_all[:-1], float(f_all[-1])
+    i = int(np.argmin(f_grid))
+    out = {"grid_best_x": X[i].tolist(), "grid_best_fun": float(f_grid[i] * obj.scale),
+           "fun": f_opt * obj.scale, "better_elsewhere": bool(f_grid[i] < f_opt), "other_basin": False,
+           "n_points": int(n_points)}
+    if f_grid[i] < f_opt:
+        s = np.linspace(0.0, 1.0, 11)[1:-1, None]
+        a, b = np.log(np.asarray(x_opt, dtype=float)), np.log(X[i])
+        f_line, _ = obj.cost(np.exp(a + s * (b - a)))
+        out["other_basin"] = bool(np.max(f_line) > max(f_opt, f_grid[i]) * 1.001)
+    return out
+
+
 def optimize(
     arm: Robot,
     ref: Reference,
@@ -269,6 +338,7 @@ def optimize(
     joint_gains=None,
     progress: bool | None = None,
     callback=None,
+    basin_check: int | None = None,
     **sim_kwargs,
 ) -> OptimizeResult:
     """Tune lambda and gamma of a VSC by minimising an integral criterion.
@@ -304,14 +374,23 @@ def optimize(
             joint stages are then skipped.
         progress: a tqdm bar per stage with the best value so far (default:
             when stderr is a terminal).
-        **sim_kwargs: passed to :func:`pinvsc.simulate` (sample_period, ...).
+        basin_check: Nelder-Mead only: after the search, score this many
+            gain sets spread over the box (one batched run) and report in
+            ``basin`` whether a better point lies in another basin (default
+            32 for Nelder-Mead, 0 to skip; the landscape of a sampled VSC has
+            a second basin of chattering high-gain points).
+        **sim_kwargs: passed to :func:`pinvsc.simulate` (``settings``,
+            ``sample_period``, ``delay``, ``substeps`` ...; default the arm's own).
 
     Returns:
         ``OptimizeResult`` with ``x`` (the free gains, named in ``x_names``),
         ``fun`` (criterion at x), ``nfev`` (simulated runs), ``nit``,
         ``success``, ``message``, ``history`` (``(nfev, best)`` pairs),
         ``controller`` (the tuned :class:`VSC`), ``metrics`` (its run),
-        ``stages`` (one sub-result per search), ``wall_time``.
+        ``stages`` (one sub-result per search), ``wall_time``,
+        ``on_bounds`` (names of the tuned gains that lie on a search bound;
+        the ``message`` says so and what to do) and ``basin`` (see
+        ``basin_check``; None when skipped).
     """
     _check_choice("criterion", criterion, CRITERIA)
     if space is not None:
@@ -375,6 +454,15 @@ def optimize(
         ts0 = time.perf_counter()
         xb, it, ok, msg = _run_stage(obj, start, sb, method, rng, maxiter, popsize, xatol, fatol,
                                      progress, desc, callback)
+        n_basin = (32 if method == "nelder-mead" else 0) if basin_check is None else int(basin_check)
+        basin = _basin_check(obj, xb, sb, n_basin, seed if isinstance(seed, int) else None) if n_basin > 0 else None
+        if basin is not None and basin["better_elsewhere"]:
+            msg += (f"; a coarse scan of the box found a lower cost ({basin['grid_best_fun']:.4g} against "
+                    f"{basin['fun']:.4g}) at {np.round(basin['grid_best_x'], 4).tolist()}"
+                    + (", in another basin" if basin["other_basin"] else ""))
+        on_b = gains_on_bounds(xb, stage.names(), sb)
+        if on_b:
+            msg += "; " + _bounds_message(xb, stage.names(), sb)
         lam_b, gamma_b = stage.apply(xb[None], lam, gamma)
         stage_ctl = obj.controller(xb[None])
         stage_run = simulate(arm, ref, stage_ctl, **{**sim_kwargs, "record": "metrics"})
@@ -387,7 +475,7 @@ def optimize(
             x=xb, x_names=stage.names(), fun=float(stage_fun), nfev=obj.nfev, nit=it, success=ok,
             message=msg, history=obj.history, loops=[i + 1 for i in stage.loops], space=stage.space,
             controller=stage_ctl.select(0, n), metrics=stage_metrics, settings=stage_run.settings,
-            wall_time=time.perf_counter() - ts0))
+            wall_time=time.perf_counter() - ts0, on_bounds=on_b, basin=basin))
         nfev += obj.nfev
         nit += it
         success &= ok
@@ -417,8 +505,11 @@ def optimize(
         fun = metrics[criterion]
     else:
         fun = float(np.sum(metrics[f"{criterion}_joint"]))
+    on_bounds = list(dict.fromkeys(nm for sr in sub_results for nm in sr.on_bounds))
+    basins = [sr.basin for sr in sub_results if sr.basin is not None]
     return OptimizeResult(
         x=x, x_names=x_names, fun=float(fun), nfev=nfev, nit=nit, success=success,
+        on_bounds=on_bounds, basin=basins[-1] if basins else None,
         message="; ".join(messages), history=[h for sr in sub_results for h in sr.history],
         controller=controller, metrics=metrics, stages=sub_results, layout=layout,
         criterion=criterion, space=final_space, switch=switch, method=method,

@@ -91,3 +91,52 @@ def plot_comparison(results: dict, path=None):
 
         save_figure(fig, path)
     return fig
+
+
+def plot_landscape(land, metric: str = "ITAE", marks: dict | None = None, ax=None, title: str | None = None):
+    """Heat map of ``metric`` over a :class:`pinvsc.landscape.Landscape` (log colour).
+
+    Drawn on top: the e_wmax = 0.5 mm contour (the paper's demand), the
+    chattering onset (the contour where the busiest motor's voltage starts
+    reversing sign more than 5 times a second), diverged runs hatched, the
+    grid's minimum, and ``marks`` (``label -> (x, y)``).
+    """
+    from matplotlib.colors import LogNorm
+
+    from .landscape import CHATTERING_ONSET_HZ
+
+    plt = _pyplot()
+    if ax is None:
+        fig, ax = plt.subplots(figsize=(7.2, 5.4), layout="constrained")
+    else:
+        fig = ax.figure
+    Z = np.asarray(land.metrics[metric], dtype=float)
+    finite = np.isfinite(Z) & (Z > 0)
+    Zm = np.ma.masked_where(~finite, Z)
+    norm = LogNorm(vmin=Z[finite].min(), vmax=Z[finite].max()) if finite.any() else None
+    X, Y = np.meshgrid(land.x, land.y, indexing="ij")
+    pc = ax.pcolormesh(X, Y, Zm, norm=norm, shading="nearest", cmap="viridis")
+    fig.colorbar(pc, ax=ax, label=f"{metric} (log scale)")
+    if (~finite).any():
+        ax.scatter(X[~finite], Y[~finite], marker="x", color="0.4", s=14, label="diverged")
+    ew = np.where(np.isfinite(land.metrics["ew_max_mm"]), land.metrics["ew_max_mm"], 1e9)
+    if ew.min() < 0.5 < ew.max():
+        ax.contour(X, Y, ew, levels=[0.5], colors="cyan", linewidths=1.5)
+        ax.plot([], [], color="cyan", lw=1.5, label="e_wmax = 0.5 mm")
+    ch = np.where(np.isfinite(land.metrics["chattering_max_hz"]), land.metrics["chattering_max_hz"], 1e9)
+    if ch.min() < CHATTERING_ONSET_HZ < ch.max():
+        ax.contour(X, Y, ch, levels=[CHATTERING_ONSET_HZ], colors="red", linewidths=1.5, linestyles="--")
+        ax.plot([], [], color="red", lw=1.5, ls="--", label=f"chattering onset ({CHATTERING_ONSET_HZ:g} reversals/s)")
+    i, j = np.unravel_index(np.argmin(np.where(finite, Z, np.inf)), Z.shape)
+    ax.plot(land.x[i], land.y[j], "s", mfc="none", mec="white", ms=11, mew=1.5, label="grid minimum")
+    styles = ["o", "*", "^", "D", "v", "P"]
+    colors = ["black", "gold", "magenta", "cyan", "orange", "lime"]
+    for n, (label, (mx, my)) in enumerate((marks or {}).items()):
+        ax.plot(mx, my, styles[n % len(styles)], color=colors[n % len(colors)], mec="black", ms=10, label=label)
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    units = {"lam": "λ [1/s]", "gamma": "γ [V]", "k_sigma": "K_σ", "delta": "δ"}
+    ax.set(xlabel=units.get(land.x_name, land.x_name), ylabel=units.get(land.y_name, land.y_name),
+           title=title or f"{metric} of e_w over ({land.x_name}, {land.y_name}), {land.switch}")
+    ax.legend(fontsize=7, loc="lower left", framealpha=0.8)
+    return fig

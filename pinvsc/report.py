@@ -26,7 +26,11 @@ def _f(v, digits=4):
 
 
 def _cell(ours, paper, digits=4):
-    return f"{_f(ours, digits)} ({_f(paper, digits)})"
+    """``ours (paper; ours/paper)``: the ratio where both are numbers."""
+    ratio = ""
+    if isinstance(ours, (int, float)) and isinstance(paper, (int, float)) and paper and np.isfinite(ours):
+        ratio = f"; {ours / paper:.2f}×"
+    return f"{_f(ours, digits)} ({_f(paper, digits)}{ratio})"
 
 
 def _table(header, rows):
@@ -196,11 +200,23 @@ def _criteria_footer(header, rows, tasks, paper, crit):
     return _table(header, rows) + f"\n\nTable search time {sum(tasks[c]['wall_time_s'] for c in crit):.1f} s (sum over its optimisations)."
 
 
+def _basin_text(task) -> str:
+    b = task.get("basin")
+    if not b:
+        return "–"
+    if not b["better_elsewhere"]:
+        return f"no lower point in {b['n_points']}"
+    x = ", ".join(f"{v:.3g}" for v in b["grid_best_x"])
+    return f"lower at ({x}){', other basin' if b['other_basin'] else ''}"
+
+
 def _shared_table(tasks, paper, crit):
     header = [""] + list(crit)
     rows = []
     for key, label in (("lam", "λ"), ("gamma", "γ")):
         rows.append([label] + [_cell(tasks[c]["x"][0 if key == "lam" else 1], paper[c][key]) for c in crit])
+    rows.append(["on a search bound"] + [", ".join(tasks[c].get("on_bounds") or []) or "no" for c in crit])
+    rows.append(["coarse scan of the box"] + [_basin_text(tasks[c]) for c in crit])
     return _criteria_footer(header, rows, tasks, paper, crit)
 
 
@@ -219,7 +235,7 @@ def _figures(out: Path, results, arm, ref, config) -> list[str]:
 
     plt = _pyplot()
     files = []
-    sp = config.sample_period
+    sp = config.sample_period  # None: the arm's own digital controller
     base = {sw: simulate(arm, ref, paper_vsc(sw), sample_period=sp) for sw in ("sign", "sat")}
     plot_comparison({f"non-optimal {sw}": r for sw, r in base.items()}, out / "baseline_sign_vs_sat.png")
     files.append("baseline_sign_vs_sat.png")
@@ -280,6 +296,74 @@ def _on_bounds(tasks: dict) -> dict:
     return out
 
 
+def _landscape_section(out: Path, results: dict) -> tuple[list[str], list[str]]:
+    """The maps of Tables 3-4 (figures written here) and what they say, in words."""
+    from .landscape import CHATTERING_ONSET_HZ, Landscape
+
+    lines, files = [], []
+    for table, data in (results.get("landscapes") or {}).items():
+        land = Landscape.from_json(data)
+        name = f"landscape_{table}_{land.switch}.png"
+        save_figure(land.plot("ITAE", title=f"Table {table[1]} ({land.switch}): ITAE of e_w over (λ, γ)"),
+                    out / name)
+        files.append(name)
+        lx, ly = land.argmin("ITAE")
+        i, j = int(np.argmin(np.abs(land.x - lx))), int(np.argmin(np.abs(land.y - ly)))
+        ch = land.metrics["chattering_max_hz"]
+        ew = land.metrics["ew_max_mm"]
+        edge = land.min_on_edge("ITAE")
+        smooth = [land.x[k] for k in range(len(land.x)) if ch[k, j] <= CHATTERING_ONSET_HZ]
+        rough = [land.x[k] for k in range(len(land.x)) if ch[k, j] > CHATTERING_ONSET_HZ]
+        if edge:
+            words += ("The grid does not bound the optimum: the criterion still falls towards the grid's "
+                      "edge, so the map says only that the optimum lies beyond it.")
+        elif rough and smooth and max(smooth) < min(rough):
+            words += (f"Along γ = {ly:.3g} V the motors run smooth up to λ ≈ {max(smooth):.3g} 1/s and "
+                      f"chatter (more than {CHATTERING_ONSET_HZ:g} reversals/s) from λ ≈ {min(rough):.3g} 1/s "
+                      "on; the optimum sits at that onset. Beyond it the sampled loops limit-cycle at the "
+                      "controller period and the criterion rises again: what bounds the gains is the lag of "
+                      "the digital controller (zero-order hold at its sample period) with the drives' "
+                      "electrical time constant.")
+        elif rough:
+            words += (f"Along γ = {ly:.3g} V the busiest motor reverses its voltage more than "
+                      f"{CHATTERING_ONSET_HZ:g} times a second for λ in {min(rough):.3g}-{max(rough):.3g} 1/s; "
+                      "the criterion rises where the sampled loops limit-cycle, which is what bounds the gains.")
+        else:
+            words += f"No run along γ = {ly:.3g} V chatters."
+        share = float(np.mean(ew <= 0.5))
+        words += f" {100 * share:.0f} % of the grid meets e_wmax ≤ 0.5 mm."
+        lines += [words, "", f"![{name}]({name})", ""]
+    return lines, files
+
+
+def _sensitivity_section(results: dict) -> list[str]:
+    from .study import SENSITIVITY
+
+    T = results["tasks"]
+    rows = []
+    for name in ["nominal"] + list(SENSITIVITY):
+        row = [name]
+        for table in ("T4", "T3"):
+            t = T.get(f"{table}-ITAE") if name == "nominal" else T.get(f"S-{table}-{name}")
+            if t is None:
+                row += ["–"] * 4
+                continue
+            bound = " (on a bound)" if t.get("on_bounds") else ""
+            row += [f"{t['x'][0]:.3g}, {t['x'][1]:.3g}{bound}", _f(t["metrics"]["ew_max_mm"]),
+                    _f(t["metrics"]["energy_J"]), _f(t["metrics"]["chattering_max_hz"], 3)]
+        rows.append(row)
+    if all(r[1] == "–" for r in rows[1:]):
+        return []
+    sim = T.get("T4-ITAE", {}).get("settings", {}).get("simulation", {})
+    return ["## Beyond the paper: how the tool-space optima move with the digital controller", "",
+            "The ITAE optimum of Tables 3-4 (shared gains, Nelder-Mead from the non-optimal gains) when one "
+            "thing of the paper arm changes: the controller period (the plant step kept), the computation "
+            "delay, or every drive's electrical time constant τ_e = L/R. Nominal: "
+            f"T_s = {sim.get('sample_period', float('nan')) * 1e3:g} ms, delay {sim.get('delay', '?')} samples.", "",
+            _table(["variant", "sat λ, γ", "sat e_wmax [mm]", "sat E [J]", "sat chattering [1/s]",
+                    "sign λ, γ", "sign e_wmax [mm]", "sign E [J]", "sign chattering [1/s]"], rows), ""]
+
+
 def write_report(out: Path, results: dict, arm, ref, config) -> Path:
     """Write ``report.md`` and the figures into ``out``."""
     out = Path(out)
@@ -287,16 +371,19 @@ def write_report(out: Path, results: dict, arm, ref, config) -> Path:
     T = results["tasks"]
     crit = list(results["config"]["criteria"])
     claims = results.get("claims") or check_claims(results)
+    sim = results["baseline"]["sat"]["settings"]
     lines = ["# Reproduction of the VSC criteria study on the paper arm", ""]
     if config.quick:
-        lines += ["> **Quick mode**: coarse sample period and truncated searches. The numbers show that the "
+        lines += ["> **Quick mode**: truncated searches, coarse maps. The numbers show that the "
                   "pipeline works end to end; they are not the study's results.", ""]
     lines += [
         "Produced by `pinvsc paper" + (" --quick" if config.quick else "") + "`. Each cell gives **ours "
-        "(paper)**. The arm's parameters are not in the paper; ours are documented and calibrated on the "
+        "(paper; ours/paper)**. The arm's parameters are not in the paper; ours are documented and calibrated on the "
         "non-optimal run only (docs/paper-arm.md). Tables 1-6 are validation, not targets.", "",
-        f"Settings: sample period {config.sample_period * 1e3:g} ms (zero-order hold), Heun + ETD2 plant "
-        f"step = sample period, horizon [0, 4.44] s, method {config.method}, at most "
+        f"Settings (the paper arm's digital controller, docs/paper-arm.md): sample period "
+        f"{sim['sample_period'] * 1e3:g} ms (zero-order hold), computation delay {sim['delay']} samples, "
+        f"Heun + ETD2 plant step {sim['sample_period'] / sim['substeps'] * 1e3:g} ms, horizon "
+        f"[0, {sim['horizon']:g}] s, method {config.method}, at most "
         f"{config.maxfev_2d} runs per 2-gain search and {config.maxfev_4d} per 4-gain search, start at the "
         "paper's non-optimal gains (K_σ 0.01, λ 13.74, γ 3.837, δ 0.05), bounds λ ∈ [1, 200], γ ∈ [0.2, 12] V.",
         f"Total wall time {results.get('wall_time_s', float('nan')):.0f} s on "
@@ -344,7 +431,14 @@ def write_report(out: Path, results: dict, arm, ref, config) -> Path:
             lines += [_table(["claim", "verdict", "our figures"],
                              [[f"**{c['id']}** {c['claim']}", "holds" if c["holds"] else "**does not hold**",
                                c["evidence"]] for c in alt]), ""]
-    on_bound = _on_bounds(T)
+    land_lines, land_files = _landscape_section(out, results)
+    if land_lines:
+        lines += ["## Where the tool-space optimum sits", "",
+                  "The ITAE of e_w over a grid of shared gains, sign and saturation: log colour, the "
+                  "0.5 mm contour of e_wmax (cyan), the chattering onset (red dashes), the non-optimal "
+                  "gains, our optimum and the paper's.", ""] + land_lines
+    lines += _sensitivity_section(results)
+    on_bound = _on_bounds({k: v for k, v in T.items()})
     if on_bound:
         lines += ["## Optima on the search bounds", "",
                   "These optima lie on a bound of the search box (λ ∈ [1, 200], γ ∈ [0.2, 12] V): the "

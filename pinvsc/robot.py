@@ -18,7 +18,8 @@ import pinocchio as pin
 
 from .drives import DCMotor, DriveArrays, Friction, FrictionArrays, friction_torque
 from .errors import DriveError, FrameNotFound, JointLimitError, JointNotFound, RobotFileError
-from .urdf import read_drives, read_joints, read_xml
+from .settings import SimSettings
+from .urdf import read_controller, read_drives, read_joints, read_xml
 
 def paper_arm_urdf() -> Path:
     """Path of the bundled paper-arm URDF (``urdf/paper_arm.urdf`` in the source tree)."""
@@ -48,6 +49,10 @@ class Robot:
         tool_frame_id: its Pinocchio frame index.
         urdf_path: the file the model came from (for visual geometry).
         package_dirs: where ``package://`` meshes are looked up.
+        sim_settings: the arm's digital controller (sample period, delay,
+            plant substeps), from the URDF's ``<pinvsc:controller>`` or
+            :class:`SimSettings`' defaults; :func:`pinvsc.simulate` starts
+            from it.
     """
 
     model: pin.Model
@@ -58,6 +63,7 @@ class Robot:
     urdf_path: Path
     package_dirs: list[str] = field(default_factory=list)
     locked_joints: dict[str, float] = field(default_factory=dict)
+    sim_settings: SimSettings = field(default_factory=SimSettings)
 
     def __post_init__(self) -> None:
         self.tool_frame_id = self.model.getFrameId(self.tool_frame)
@@ -72,7 +78,7 @@ class Robot:
                                  dict(zip(self.joint_names, self.drives)),
                                  dict(self.locked_joints),
                                  dict(zip(self.joint_names, self.frictions)),
-                                 list(self.package_dirs)))
+                                 list(self.package_dirs), self.sim_settings))
 
     # ------------------------------------------------------------------ build
     @classmethod
@@ -84,6 +90,7 @@ class Robot:
         locked_joints: Sequence[str] | Mapping[str, float] | None = None,
         friction: Friction | Mapping[str, Friction] | None = None,
         package_dirs: Sequence[str] | None = None,
+        sim_settings: SimSettings | None = None,
     ) -> "Robot":
         """Load an arm from a URDF file.
 
@@ -101,11 +108,18 @@ class Robot:
             friction: friction overriding the file's ``<dynamics>``: one
                 :class:`Friction` for every joint, or a mapping per joint.
             package_dirs: folders where ``package://`` URIs are resolved.
+            sim_settings: the arm's digital controller, overriding the file's
+                ``<pinvsc:controller>`` (default: the file's, else
+                :class:`SimSettings`' defaults).
         """
         path = Path(path)
         root = read_xml(path)
         urdf_joints = read_joints(root)
         file_drives = read_drives(root)
+        file_settings = read_controller(root)
+        if sim_settings is not None and not isinstance(sim_settings, SimSettings):
+            raise RobotFileError(f"sim_settings must be a pinvsc.SimSettings, got {type(sim_settings).__name__}")
+        settings = sim_settings or file_settings or SimSettings()
         # urdfdom rejects a revolute/prismatic joint without <limit> with a
         # generic "not a valid URDF model" (the joint name only goes to
         # stderr), so check here first to name the joint.
@@ -153,7 +167,7 @@ class Robot:
         if not model.existFrame(tool_frame):
             raise FrameNotFound(tool_frame, [f.name for f in model.frames])
         dirs = list(package_dirs or [])
-        return cls(model, joint_names, motors, frictions, tool_frame, path, dirs, locked)
+        return cls(model, joint_names, motors, frictions, tool_frame, path, dirs, locked, settings)
 
     @staticmethod
     def _locked_positions(model: pin.Model, locked) -> dict[str, float]:
@@ -333,9 +347,9 @@ class Robot:
         return "\n".join(lines)
 
 
-def _rebuild_robot(path, tool_frame, drives, locked, frictions, package_dirs) -> Robot:
+def _rebuild_robot(path, tool_frame, drives, locked, frictions, package_dirs, sim_settings=None) -> Robot:
     return Robot.from_urdf(path, tool_frame=tool_frame, drives=drives, locked_joints=locked or None,
-                           friction=frictions, package_dirs=package_dirs)
+                           friction=frictions, package_dirs=package_dirs, sim_settings=sim_settings)
 
 
 def load_paper_arm(**kwargs) -> Robot:

@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import os
 import time
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, replace
 
 import numpy as np
 import pinocchio as pin
@@ -31,37 +31,24 @@ from .controllers import PD, VSC, Controller
 from .errors import ChoiceError, ParameterError
 from .reference import Reference
 from .results import SimResult
+from .settings import SETTINGS_FIELDS, SimSettings
 from .robot import Robot
 
 INITIAL_STATES = ("equilibrium", "holding", "reference")
 RECORDS = ("full", "metrics")
+RECORD_PERIOD = 1e-3  # [s] default spacing of recorded traces (rounded to a multiple of T_s)
 
 
-@dataclass(frozen=True)
-class SimSettings:
-    """How a simulation was made (stored in every :class:`SimResult`).
-
-    Attributes:
-        sample_period: T_s, controller period, zero-order hold [s].
-        substeps: plant steps per sample; step h = T_s / substeps [s].
-        record_period: spacing of the recorded traces [s] (a multiple of T_s).
-        horizon: simulated time [s]; criteria integrate over [0, horizon].
-        initial: ``"equilibrium"`` (arm at rest at the start point, holding
-            itself against gravity with the error the controller needs),
-            ``"holding"`` (zero error, holding current), ``"reference"``
-            (zero error, zero current).
-        threads: threads of ``pin.abaInParallel``.
-        divergence_margin: a run whose joint leaves its limits by more than
-            this [rad or m], or whose state is not finite, is flagged diverged.
-    """
-
-    sample_period: float = 1e-4
-    substeps: int = 1
-    record_period: float = 1e-3
-    horizon: float | None = None
-    initial: str = "equilibrium"
-    threads: int = 1
-    divergence_margin: float = 0.1
+def resolve_settings(arm: Robot, settings: SimSettings | None = None, **overrides) -> SimSettings:
+    """The arm's settings, replaced by ``settings`` if given, then by the non-None ``overrides``."""
+    base = settings if settings is not None else getattr(arm, "sim_settings", None) or SimSettings()
+    if not isinstance(base, SimSettings):
+        raise ParameterError(f"settings must be a pinvsc.SimSettings, got {type(base).__name__}")
+    unknown = set(overrides) - set(SETTINGS_FIELDS)
+    if unknown:
+        raise ParameterError(f"unknown simulation settings {sorted(unknown)}; valid: {', '.join(SETTINGS_FIELDS)}")
+    given = {k: v for k, v in overrides.items() if v is not None}
+    return replace(base, **given) if given else base
 
 
 def _validate(settings: SimSettings, ref: Reference) -> tuple[int, int, float]:
@@ -70,6 +57,8 @@ def _validate(settings: SimSettings, ref: Reference) -> tuple[int, int, float]:
         raise ParameterError(f"sample_period={ts!r} must be > 0 [s]")
     if int(settings.substeps) != settings.substeps or settings.substeps < 1:
         raise ParameterError(f"substeps={settings.substeps!r} must be an integer >= 1")
+    if int(settings.delay) != settings.delay or settings.delay < 0:
+        raise ParameterError(f"delay={settings.delay!r} must be a whole number of samples >= 0")
     if settings.initial not in INITIAL_STATES:
         raise ChoiceError("initial", settings.initial, INITIAL_STATES)
     horizon = ref.duration if settings.horizon is None else float(settings.horizon)
@@ -78,8 +67,12 @@ def _validate(settings: SimSettings, ref: Reference) -> tuple[int, int, float]:
     M = int(round(horizon / ts))
     if M < 1:
         raise ParameterError(f"horizon {horizon} s is shorter than one sample period {ts} s")
-    every = int(round(settings.record_period / ts))
-    if every < 1 or abs(every * ts - settings.record_period) > 1e-9 * settings.record_period:
+    if settings.record_period is None:
+        every = max(1, int(round(RECORD_PERIOD / ts)))
+    else:
+        every = int(round(settings.record_period / ts))
+    if settings.record_period is not None and (
+            every < 1 or abs(every * ts - settings.record_period) > 1e-9 * settings.record_period):
         raise ParameterError(
             f"record_period={settings.record_period!r} must be a positive multiple of "
             f"sample_period={ts!r}"
@@ -124,11 +117,14 @@ def simulate(
     arm: Robot,
     ref: Reference,
     controller: Controller,
-    sample_period: float = 1e-4,
-    substeps: int = 1,
-    record_period: float = 1e-3,
+    settings: SimSettings | None = None,
+    *,
+    sample_period: float | None = None,
+    substeps: int | None = None,
+    delay: int | None = None,
+    record_period: float | None = None,
     horizon: float | None = None,
-    initial: str = "equilibrium",
+    initial: str | None = None,
     threads: int | None = None,
     record: str = "full",
 ) -> SimResult:
@@ -139,17 +135,12 @@ def simulate(
         ref: the reference (tool line, joint and motor references).
         controller: a :class:`VSC` or :class:`PD`; a batch of K gain sets runs
             K arms in lock-step, a single gain set is K = 1.
-        sample_period: controller period T_s [s], zero-order hold. The
-            default 0.1 ms (10 kHz, a digital drive's usual rate) is chosen
-            in docs/simulation.md: the paper simulated in continuous time,
-            and its gains make the motor-shaft loops too fast for 1 ms.
-        substeps: plant steps per sample (step h = T_s / substeps).
-        record_period: spacing of the recorded traces and of the criteria's
-            quadrature [s]; energy is integrated at every plant step.
-        horizon: simulated time [s], default the reference's duration.
-        initial: initial state, see :class:`SimSettings`.
-        threads: threads for ``pin.abaInParallel`` (default: 1 for K < 32,
-            else all cores; never more than K).
+        settings: a :class:`SimSettings`; default the arm's own
+            (``arm.sim_settings``: for the paper arm its digital
+            controller's period, delay and plant step, docs/paper-arm.md).
+        sample_period, substeps, delay, record_period, horizon, initial,
+            threads: override the field of that name of ``settings`` (None
+            keeps it); see :class:`SimSettings`.
         record: ``"full"`` records every trace; ``"metrics"`` only those the
             metrics need (q, e, U), for optimisation.
 
@@ -163,14 +154,19 @@ def simulate(
     n = arm.nv
     gains = controller.kernel_gains(n)
     K = gains[0].shape[0]
+    settings = resolve_settings(arm, settings, sample_period=sample_period, substeps=substeps,
+                                delay=delay, record_period=record_period, horizon=horizon,
+                                initial=initial, threads=threads)
+    threads = settings.threads
     if threads is None:
         # Small batches do not repay OpenMP's start-up, and OpenMP threads
         # spin-wait: on a busy machine extra threads can cost far more than
         # they give (see docs/simulation.md).
         threads = 1 if K < 32 else (os.cpu_count() or 1)
     threads = int(max(1, min(threads, K)))
-    settings = SimSettings(sample_period, int(substeps), record_period, horizon, initial, threads)
     M, every, horizon = _validate(settings, ref)
+    settings = replace(settings, threads=threads, substeps=int(settings.substeps), delay=int(settings.delay),
+                       record_period=every * settings.sample_period)
     ts = settings.sample_period
     h = ts / settings.substeps
     wall0 = time.perf_counter()
@@ -195,6 +191,9 @@ def simulate(
         arm, {"q": r["q"][0], "qd": r["qd"][0]}, controller, gains, settings.initial, K)
     q, v, I = X[kern.X_Q], X[kern.X_V], X[kern.X_I]
     initial_state = {"q": q.copy(), "qd": v.copy(), "current": I.copy()}
+    # computation delay: the last `delay` computed voltages, oldest first in
+    # slot order; at rest they are the holding voltage R I
+    B = np.repeat((D.resistance * I)[None], settings.delay, axis=0)
     S = np.zeros((7, K, n))
     C = np.zeros((6, K, n))
     A = np.zeros((7, K, n))
@@ -225,9 +224,10 @@ def simulate(
     margin = settings.divergence_margin
     substeps_range = range(settings.substeps)
     rec_at = {idx: i for i, idx in enumerate(rec_idx)}
+    n_slots = max(settings.delay, 1)
     any_dead = False
     for k in range(M + 1):
-        control(theta_r[k], theta_rd[k], X, P, mode, G, alive, C, A, ts)
+        control(theta_r[k], theta_rd[k], X, P, mode, G, alive, C, A, ts, B, k % n_slots)
         ri = rec_at.get(k)
         if ri is not None:
             for nm in names:

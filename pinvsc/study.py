@@ -35,33 +35,80 @@ class StudyConfig:
 
     Attributes:
         quick: the quick mode (short searches: a smoke run of the whole pipeline).
-        sample_period: controller period [s].
+        sample_period: controller period [s]; None: the paper arm's own
+            digital controller (period, delay and plant step from its URDF).
         maxfev_2d, maxfev_4d: Nelder-Mead evaluations per 2- and 4-gain search.
         method: optimisation method (the paper's simplex search by default).
         seed: seed of stochastic methods.
         criteria: the criteria of Tables 3-6.
+        sensitivity_maxfev: Nelder-Mead evaluations of each search of the
+            sensitivity table (beyond the paper), 0 to skip it.
+        landscape_shape: (lambda, gamma) grid points of the maps of Tables 3-4.
+        basin_points: gain sets of the coarse scan after each search
+            (``optimize(basin_check=...)``).
     """
 
     quick: bool = False
-    sample_period: float = 1e-4
+    sample_period: float | None = None
     maxfev_2d: int = 150
     maxfev_4d: int = 300
     method: str = "nelder-mead"
     seed: int = 0
     criteria: tuple = CRITERIA
+    sensitivity_maxfev: int = 60
+    landscape_shape: tuple = (14, 10)
+    basin_points: int = 32
 
     @classmethod
     def make(cls, quick: bool) -> "StudyConfig":
         if quick:
-            return cls(quick=True, sample_period=1e-4, maxfev_2d=12, maxfev_4d=16)
+            return cls(quick=True, maxfev_2d=12, maxfev_4d=16, sensitivity_maxfev=6, landscape_shape=(5, 4),
+                       basin_points=4)
         return cls()
+
+
+# Beyond the paper: how the tool-space optima move with the digital
+# controller and the drives' electrical time constant. Each variant changes
+# one thing of the paper arm: name -> (sample-period factor, delay [samples]
+# or None to keep, inductance factor).
+SENSITIVITY = {
+    "T_s / 2": (0.5, None, 1.0),
+    "T_s x 2": (2.0, None, 1.0),
+    "delay +1 sample": (1.0, 1, 1.0),
+    "tau_e / 2": (1.0, None, 0.5),
+    "tau_e x 2": (1.0, None, 2.0),
+}
+
+
+def variant_arm(arm, name: str):
+    """The paper arm with one sensitivity change (see ``SENSITIVITY``)."""
+    from dataclasses import replace
+
+    from .robot import Robot
+
+    period_factor, delay, l_factor = SENSITIVITY[name]
+    st = arm.sim_settings
+    plant_step = st.sample_period / st.substeps
+    period = st.sample_period * period_factor
+    settings = replace(st, sample_period=period, substeps=max(1, int(round(period / plant_step))),
+                       delay=st.delay + delay if delay is not None else st.delay)
+    drives = {j: replace(d, inductance=d.inductance * l_factor) for j, d in zip(arm.joint_names, arm.drives)}
+    return Robot.from_urdf(arm.urdf_path, tool_frame=arm.tool_frame, drives=drives, sim_settings=settings)
 
 
 def _tasks(config: StudyConfig, arm, ref, done: dict) -> dict[str, dict]:
     """Optimisation tasks keyed by id; mixed tasks need T1/T2's loop-3 result."""
-    common = {"arm": arm, "ref": ref, "method": config.method, "seed": config.seed,
-              "sample_period": config.sample_period}
     tasks = {}
+    common = {"arm": arm, "ref": ref, "method": config.method, "seed": config.seed,
+              "sample_period": config.sample_period, "basin_check": config.basin_points}
+    if config.sensitivity_maxfev:
+        for name in SENSITIVITY:
+            v_arm = variant_arm(arm, name)
+            for table, switch in (("T3", "sign"), ("T4", "sat")):
+                tasks[f"S-{table}-{name}"] = {**common, "arm": v_arm, "ref": paper_reference(v_arm),
+                                              "criterion": "ITAE", "switch": switch, "layout": "shared",
+                                              "space": "tool", "maxiter": config.sensitivity_maxfev,
+                                              "basin_check": 0}
     for table, switch in (("T1", "sign"), ("T2", "sat")):
         tasks[table] = {**common, "criterion": "IAE", "switch": switch, "layout": "joint-per-loop",
                         "maxiter": config.maxfev_2d}
@@ -92,12 +139,35 @@ def _summary(opt) -> dict:
         "controller": opt.controller.describe(), "metrics": opt.metrics,
         "layout": opt.layout, "criterion": opt.criterion, "space": opt.space, "switch": opt.switch,
         "method": opt.method, "wall_time_s": opt.wall_time, "history": hist.tolist(),
+        "on_bounds": list(opt.on_bounds), "basin": opt.basin,
         "stages": [{"x": [float(v) for v in s.x], "x_names": s.x_names, "loops": s.loops,
                     "space": s.space, "fun": s.fun, "nfev": int(s.nfev), "success": bool(s.success),
                     "controller": s.controller.describe(), "metrics": s.metrics,
+                    "on_bounds": list(s.on_bounds), "basin": s.basin,
                     "wall_time_s": s.wall_time} for s in opt.stages],
         "settings": opt.settings,
     }
+
+
+def _landscapes(config: StudyConfig, arm, ref, tasks: dict, log) -> dict:
+    """The ITAE maps of Tables 3 (sign) and 4 (sat) over (lambda, gamma), one batched run each."""
+    from . import paper_data as P
+    from .landscape import DEFAULT_GRID, landscape
+
+    nl, ng = config.landscape_shape
+    lam = np.geomspace(DEFAULT_GRID["lam"][0], DEFAULT_GRID["lam"][-1], nl)
+    gam = np.geomspace(DEFAULT_GRID["gamma"][0], DEFAULT_GRID["gamma"][-1], ng)
+    out = {}
+    for table, switch, paper in (("T3", "sign", P.TABLE3), ("T4", "sat", P.TABLE4)):
+        land = landscape(arm, ref, "lam", "gamma", lam, gam, switch=switch, sample_period=config.sample_period)
+        land.marks = {"non-optimal": (P.NONOPTIMAL["gains"]["lam"], P.NONOPTIMAL["gains"]["gamma"])}
+        opt = tasks.get(f"{table}-ITAE")
+        if opt is not None:
+            land.marks["our ITAE optimum"] = tuple(opt["x"])
+        land.marks["paper's ITAE optimum"] = (paper["ITAE"]["lam"], paper["ITAE"]["gamma"])
+        log(f"  landscape {table} ({switch}): {lam.size * gam.size} runs in {land.wall_time:.1f} s")
+        out[table] = land.to_json()
+    return out
 
 
 def _versions() -> dict:
@@ -187,6 +257,9 @@ def run_study(out_dir, quick: bool = False, resume: bool = False, executor=None,
         log(f"interrupted: {len(results['tasks'])} optimisations kept in {path}; "
             "rerun with --resume to continue")
         raise
+    if not results.get("landscapes"):
+        results["landscapes"] = _landscapes(config, arm, ref, results["tasks"], log)
+        write_json(path, results)
     # total over this run and the runs it resumed
     results["wall_time_s"] = time.perf_counter() - t_start + results.get("wall_time_before_s", 0.0)
     results.pop("interrupted", None)

@@ -31,6 +31,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from .drives import DCMotor, Friction
+from .settings import SimSettings
 from .errors import DriveError, RobotFileError
 
 DRAKE_NS = "http://drake.mit.edu"
@@ -147,6 +148,38 @@ def read_drives(root: ET.Element) -> dict[str, DCMotor]:
         except DriveError as exc:
             raise DriveError(f"{where}: {exc}") from None
     return drives
+
+
+CONTROLLER_ATTRIBUTES = ("sample_period", "delay", "substeps")
+
+
+def read_controller(root: ET.Element) -> SimSettings | None:
+    """The arm's digital controller, ``<pinvsc:controller sample_period=".." delay=".." substeps=".."/>``.
+
+    ``sample_period`` [s] is required; ``delay`` [samples] defaults to 0 and
+    ``substeps`` (plant steps per sample) to 1. None when the file has no
+    such element (the arm then uses :class:`SimSettings`' defaults).
+    """
+    found = root.findall(f"{{{PINVSC_NS}}}controller")
+    if not found:
+        return None
+    if len(found) > 1:
+        raise RobotFileError(f"the URDF has {len(found)} <pinvsc:controller> elements; give one")
+    el = found[0]
+    where = "<pinvsc:controller>"
+    unknown = set(el.attrib) - set(CONTROLLER_ATTRIBUTES)
+    if unknown:
+        raise RobotFileError(f"{where}: unknown attributes {sorted(unknown)}; valid: "
+                             f"{', '.join(CONTROLLER_ATTRIBUTES)}")
+    period = _float_attr(el, "sample_period", where)
+    delay = _float_attr(el, "delay", where, 0.0)
+    substeps = _float_attr(el, "substeps", where, 1.0)
+    if not (period > 0 and period < 1.0):
+        raise RobotFileError(f"{where}: sample_period={period!r} must be in (0, 1) s")
+    for name, value, lo in (("delay", delay, 0), ("substeps", substeps, 1)):
+        if value != int(value) or value < lo or value > 1000:
+            raise RobotFileError(f"{where}: {name}={value!r} must be a whole number in [{lo}, 1000]")
+    return SimSettings(sample_period=period, substeps=int(substeps), delay=int(delay))
 
 
 def drive_elements(joint_name: str, drive: DCMotor, index: int = 1) -> str:

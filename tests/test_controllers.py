@@ -61,12 +61,12 @@ def test_control_law_matches_equations():
                      (kern.MODE_SAT, gamma * np.clip(sigma / delta, -1, 1))):
         C = np.zeros((6, K, n))
         A = np.zeros((7, K, n))
-        kern.control(theta_r, theta_rd, X, P, mode, G, np.ones(1, bool), C, A, 1e-4)
+        kern.control(theta_r, theta_rd, X, P, mode, G, np.ones(1, bool), C, A, 1e-4, np.zeros((0, K, n)), 0)
         assert C[kern.C_SIGMA, 0, 0] == pytest.approx(sigma)
         assert C[kern.C_U1, 0, 0] == pytest.approx(u1)
         assert C[kern.C_U, 0, 0] == pytest.approx(u1 + ks * lam * ed)
     P[kern.P_UMAX] = 0.5
-    kern.control(theta_r, theta_rd, X, P, kern.MODE_SIGN, G, np.ones(1, bool), C, A, 1e-4)
+    kern.control(theta_r, theta_rd, X, P, kern.MODE_SIGN, G, np.ones(1, bool), C, A, 1e-4, np.zeros((0, K, n)), 0)
     assert C[kern.C_U, 0, 0] == pytest.approx(0.5)
     assert A[kern.A_SATTIME, 0, 0] == pytest.approx(1e-4)
 

@@ -127,3 +127,47 @@ def test_mixed_needs_two_loops(tmp_path):
     with pytest.raises(OptimizationError) as info:
         optimize(arm1, ref, layout="mixed")
     assert "at least 2 loops" in str(info.value) and "'shared'" in str(info.value)
+
+
+def test_optimum_on_a_bound_is_never_silent(arm, ref):
+    """A box too small for the arm: the optimum sits on the bound, and the result says so."""
+    opt = optimize(arm, ref, criterion="ITAE", switch="sat", layout="shared", maxiter=20, horizon=0.5,
+                   bounds={"lam": (10.0, 14.0), "gamma": (3.5, 4.0)}, basin_check=0)
+    assert "lam" in opt.on_bounds
+    assert "search bound" in opt.message and "Widen bounds" in opt.message
+    assert opt.stages[0].on_bounds == opt.on_bounds
+    inside = optimize(arm, ref, criterion="ITAE", switch="sat", layout="shared", maxiter=3, horizon=0.5,
+                      basin_check=0)
+    assert inside.on_bounds == [] and "search bound" not in inside.message
+
+
+def test_gains_on_bounds_helper():
+    from pinvsc.optimize import gains_on_bounds
+
+    b = [(1.0, 200.0), (0.2, 12.0)]
+    assert gains_on_bounds([200.0, 5.0], ["lam", "gamma"], b) == ["lam"]
+    assert gains_on_bounds([50.0, 0.2], ["lam", "gamma"], b) == ["gamma"]
+    assert gains_on_bounds([50.0, 5.0], ["lam", "gamma"], b) == []
+
+
+def test_basin_check_reports_a_better_point_elsewhere(arm, ref):
+    """Stopped at the start (two evaluations), the local search has not found the grid's best."""
+    opt = optimize(arm, ref, criterion="ITAE", switch="sat", layout="shared", maxiter=2, horizon=0.3,
+                   basin_check=16, seed=3)
+    b = opt.basin
+    assert b is not None and b["n_points"] == 16 and len(b["grid_best_x"]) == 2
+    assert b["better_elsewhere"] == (b["grid_best_fun"] < b["fun"])
+    if b["better_elsewhere"]:
+        assert "coarse scan" in opt.message
+    # the scan's costs are not mixed into the search's own history
+    assert opt.history[-1][1] >= min(h[1] for h in opt.history)
+    assert optimize(arm, ref, maxiter=2, horizon=0.3, basin_check=0).basin is None
+
+
+def test_cli_warns_on_a_bound(capsys):
+    from pinvsc.cli import main
+
+    assert main(["optimize", "--maxiter", "4", "--quiet", "--lam-bounds", "10", "14",
+                 "--horizon", "0.3"]) == 0
+    err = capsys.readouterr().err
+    assert "warning" in err and "search bound" in err

@@ -12,9 +12,9 @@ def test_paper_nonoptimal_sat_tracks_and_sign_costs_more(paper_runs):
     sat, sign = paper_runs["sat"].metrics(), paper_runs["sign"].metrics()
     assert not sat["diverged"] and not sign["diverged"]
     assert sat["ew_max_mm"] < 0.5
-    # no chattering with the boundary layer; sign switches at the sample rate
+    # no chattering with the boundary layer; sign switches on the scale of the sampler
     assert sat["chattering_hz"] < 5
-    assert sign["chattering_hz"] > 1000
+    assert sign["chattering_hz"] > 0.1 / paper_runs["sign"].settings["sample_period"]
     assert sign["energy_J"] > 1.5 * sat["energy_J"]
 
 
@@ -42,9 +42,12 @@ def test_per_joint_gains_broadcast(arm, ref):
     np.testing.assert_array_equal(a.traces["q"], b.traces["q"])
 
 
-def test_step_convergence_saturation(arm, ref):
-    coarse = pinvsc.simulate(arm, ref, pinvsc.paper_vsc("sat"), substeps=1, record="metrics").metrics()
-    fine = pinvsc.simulate(arm, ref, pinvsc.paper_vsc("sat"), substeps=2, record="metrics").metrics()
+@pytest.mark.parametrize("switch", ["sat", "sign"])
+def test_step_convergence_nonoptimal(arm, ref, switch):
+    """Halving the plant step (controller period kept) changes e_wmax and E by < 1 %."""
+    sub = arm.sim_settings.substeps
+    coarse = pinvsc.simulate(arm, ref, pinvsc.paper_vsc(switch), record="metrics").metrics()
+    fine = pinvsc.simulate(arm, ref, pinvsc.paper_vsc(switch), substeps=2 * sub, record="metrics").metrics()
     for key in ("ew_max_mm", "energy_J"):
         assert abs(fine[key] - coarse[key]) < 0.01 * abs(fine[key]), key
 
@@ -118,15 +121,48 @@ def test_initial_equilibrium_holds_still(arm, ref):
     assert np.abs(q[:20] - q[0]).max() < 1e-4
 
 
-def test_settings_recorded(paper_runs):
+def test_settings_recorded(arm, paper_runs):
+    """A run on the paper arm uses (and stores) the arm's own digital controller."""
     s = paper_runs["sat"].settings
-    assert s["sample_period"] == 1e-4 and s["substeps"] == 1 and s["horizon"] == pytest.approx(4.44)
+    own = arm.sim_settings
+    assert (s["sample_period"], s["substeps"], s["delay"]) == (own.sample_period, own.substeps, own.delay)
+    assert s["horizon"] == pytest.approx(4.44)
+    assert s["record_period"] == pytest.approx(own.sample_period * round(1e-3 / own.sample_period))
+
+
+def test_settings_object_and_overrides(arm, ref):
+    st = pinvsc.SimSettings(sample_period=2e-4, substeps=2, delay=1, horizon=0.2)
+    a = pinvsc.simulate(arm, ref, pinvsc.paper_vsc(), st)
+    assert (a.settings["sample_period"], a.settings["substeps"], a.settings["delay"]) == (2e-4, 2, 1)
+    b = pinvsc.simulate(arm, ref, pinvsc.paper_vsc(), st, delay=0)
+    assert b.settings["delay"] == 0 and b.settings["sample_period"] == 2e-4
+    assert not np.array_equal(a.traces["voltage"], b.traces["voltage"])
+    with pytest.raises(ParameterError, match="settings"):
+        pinvsc.simulate(arm, ref, pinvsc.paper_vsc(), settings={"sample_period": 1e-3})
+
+
+@pytest.mark.parametrize("delay", [1, 3])
+def test_delay_applies_the_voltage_computed_delay_samples_earlier(arm, ref, delay):
+    """With a delay of d samples, U applied at sample k is the law's output at sample k - d."""
+    ts = arm.sim_settings.sample_period
+    res = pinvsc.simulate(arm, ref, pinvsc.paper_vsc("sat"), delay=delay, record_period=ts, horizon=0.2)
+    computed = np.clip(res.traces["u1"] + res.traces["u2"], -24.0, 24.0)[0]
+    applied = res.traces["voltage"][0]
+    np.testing.assert_array_equal(applied[delay:], computed[:-delay])
+    # before the first computed voltage arrives, the holding voltage R I0 is applied
+    R = arm.drive_arrays.resistance
+    np.testing.assert_allclose(applied[0], R * res.initial_state["current"][0])
+    # and the lag shows in the run: the arm moves differently
+    undelayed = pinvsc.simulate(arm, ref, pinvsc.paper_vsc("sat"), record_period=ts, horizon=0.2)
+    assert not np.allclose(undelayed.traces["q"], res.traces["q"], rtol=0, atol=1e-12)
 
 
 @pytest.mark.parametrize("kwargs, err", [
     ({"sample_period": 0.0}, ParameterError),
     ({"sample_period": -1e-3}, ParameterError),
     ({"substeps": 0}, ParameterError),
+    ({"delay": -1}, ParameterError),
+    ({"delay": 1.5}, ParameterError),
     ({"record_period": 1.5e-4}, ParameterError),
     ({"initial": "hover"}, ChoiceError),
     ({"record": "some"}, ChoiceError),

@@ -13,7 +13,7 @@ from hypothesis import strategies as st
 import pinvsc
 from pinvsc import DCMotor, Robot
 from pinvsc.urdf import add_drives_to_urdf, read_drives, read_joints, read_xml
-from pinvsc.errors import RobotFileError
+from pinvsc.errors import PinvscError, RobotFileError
 
 
 def _robots_dir() -> Path:
@@ -94,7 +94,7 @@ def test_drive_round_trip_small_urdf_without_namespaces(tmp_path):
     text = text[: text.index("  <!-- Drives:")] + "</robot>\n"
     text = text.replace(' xmlns:drake="http://drake.mit.edu"', "")
     text = text.replace(' xmlns:pinvsc="https://github.com/pinvsc/pinvsc/xmlns/drive/1"', "")
-    text = "\n".join(l for l in text.splitlines() if "pinvsc:friction" not in l)
+    text = "\n".join(l for l in text.splitlines() if "<pinvsc:" not in l)
     bare = tmp_path / "bare.urdf"
     bare.write_text(text)
     assert read_drives(read_xml(bare)) == {}
@@ -155,3 +155,45 @@ def test_yourdfpy_loads_round_tripped_ur5(tmp_path):
     path.write_text(add_drives_to_urdf(UR5_URDF.read_text(), {j: motor for j in UR5_JOINTS}))
     urdf = yourdfpy.URDF.load(str(path), load_meshes=False, build_scene_graph=False)
     assert urdf.actuated_joint_names == UR5_JOINTS
+
+
+# ------------------------------------------------------------ <pinvsc:controller>
+def _with_controller(tmp_path, element: str):
+    text = pinvsc.paper_arm_urdf().read_text()
+    start = text.index("<pinvsc:controller")
+    end = text.index("/>", start) + 2
+    path = tmp_path / "arm.urdf"
+    path.write_text(text[:start] + element + text[end:])
+    return path
+
+
+def test_paper_arm_reads_its_digital_controller():
+    from pinvsc.urdf import read_controller, read_xml
+
+    arm = pinvsc.load_paper_arm()
+    st = read_controller(read_xml(pinvsc.paper_arm_urdf()))
+    assert st is not None and arm.sim_settings == st
+    assert st.sample_period > 0 and st.substeps >= 1 and st.delay >= 0
+
+
+def test_controller_element_values_and_defaults(tmp_path):
+    arm = pinvsc.Robot.from_urdf(_with_controller(tmp_path, '<pinvsc:controller sample_period="1e-3"/>'))
+    assert (arm.sim_settings.sample_period, arm.sim_settings.delay, arm.sim_settings.substeps) == (1e-3, 0, 1)
+    arm = pinvsc.Robot.from_urdf(_with_controller(tmp_path, "<!-- none -->"))
+    assert arm.sim_settings == pinvsc.SimSettings()
+    own = pinvsc.SimSettings(sample_period=2e-4, delay=2)
+    assert pinvsc.load_paper_arm(sim_settings=own).sim_settings == own
+
+
+@pytest.mark.parametrize("element, culprit", [
+    ('<pinvsc:controller delay="1"/>', "sample_period"),
+    ('<pinvsc:controller sample_period="fast"/>', "sample_period"),
+    ('<pinvsc:controller sample_period="0"/>', "sample_period"),
+    ('<pinvsc:controller sample_period="1e-3" delay="0.5"/>', "delay"),
+    ('<pinvsc:controller sample_period="1e-3" substeps="0"/>', "substeps"),
+    ('<pinvsc:controller sample_period="1e-3" period="2"/>', "period"),
+])
+def test_bad_controller_element(tmp_path, element, culprit):
+    with pytest.raises(PinvscError) as info:
+        pinvsc.Robot.from_urdf(_with_controller(tmp_path, element))
+    assert culprit in str(info.value)

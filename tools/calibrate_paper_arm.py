@@ -6,19 +6,26 @@ delta 0.05 in all loops, i.e. ``paper_vsc``), and ONLY these (Tables 1-6 are
 validation, never targets):
 
 * saturation: e_wmax < 0.5 mm (we demand <= 0.45 mm), no chattering,
-  E_sat = 19.023 J;
-* sign: E_sign = 51.193 J (at least > 1.5 E_sat).
+  E_sat = 19.023 J (within 5 %);
+* sign: E_sign = 51.193 J (within 10 %).
+
+and one structural demand, a fact of the paper's Tables 3-4 (not their
+values): the tool-space shared-gain ITAE optimum, sign and saturation, lies
+inside the search box (checked on a 14 x 10 (lambda, gamma) grid).
 
 Procedure: URDF variants are made from the bundled paper_arm.urdf by text
-substitution inside its <link>/<transmission> blocks, written to a temp
-file, loaded with Robot.from_urdf, and simulated with the default settings
-(T_s = 0.1 ms, horizon Ts = 4.44 s, equilibrium start). Fitted: the wrist
-mass m3, R and K_t = K_e of motors 1-2, and one electrical time constant
-tau_e = L/R of all motors. Stage 1 screens a coarse (m3, R, K_t) grid on the
-saturation run; stage 2 runs sat and sign for its best points times a tau_e
-grid; stage 3 polishes the best point by Nelder-Mead (log-parameters,
-box-clipped, one restart). The result is rounded to datasheet precision and
-re-verified. Cost, ranges and results: docs/paper-arm.md.
+substitution (<link>, <transmission> and <pinvsc:controller> elements),
+written to a temp file, loaded with Robot.from_urdf and simulated with the
+arm's own digital controller. Fitted here: the controller period T_s and
+delay (a grid of digital position-loop rates), the electrical time constants
+tau_e = L/R of motors 1-2 and of motor 3, and the rotor inertias J_m of
+motors 1-2 and of motor 3. The wrist mass m3, R and K_t of motors 1-2 keep
+the values of the first calibration (they set E_sat and e_wmax, which the
+new parameters leave unchanged: the saturation run's current is slow).
+Stage 1 screens a grid on the energies; stage 2 maps (lambda, gamma) for
+the best points and keeps those with interior optima; stage 3 polishes
+(tau_12, tau_3) by Nelder-Mead. The result is rounded to datasheet
+precision and re-verified. Cost, ranges and results: docs/paper-arm.md.
 
 Run:  .venv/bin/python tools/calibrate_paper_arm.py [--workers 2] [--write]
       (--write puts the rounded values into pinvsc/urdf/paper_arm.urdf)
@@ -45,6 +52,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 import pinvsc  # noqa: E402
+from pinvsc import paper_data  # noqa: E402
 from pinvsc.controllers import paper_vsc  # noqa: E402
 from pinvsc.reference import paper_reference  # noqa: E402
 from pinvsc.robot import Robot  # noqa: E402
@@ -53,10 +61,10 @@ from pinvsc.simulate import simulate  # noqa: E402
 URDF_PATH = pinvsc.paper_arm_urdf()
 BASE_TEXT = URDF_PATH.read_text()
 
-# Paper targets (non-optimal gains)
-E_SAT_TARGET = 19.023  # [J]
-E_SIGN_TARGET = 51.193  # [J]
-EW_LIMIT_MM = 0.5  # paper's demand
+# Paper targets (non-optimal gains), from pinvsc.paper_data
+E_SAT_TARGET = paper_data.NONOPTIMAL["sat"]["energy_J"]  # [J]
+E_SIGN_TARGET = paper_data.NONOPTIMAL["sign"]["energy_J"]  # [J]
+EW_LIMIT_MM = paper_data.EW_MAX_DEMAND_MM  # paper's demand
 EW_AIM_MM = 0.45  # our margin
 CHATTER_LIMIT_HZ = 5.0  # sat must not flip U at the sample rate
 LINK_LENGTH = 0.30  # [m], fixed: the path geometry depends on it
@@ -115,8 +123,16 @@ def urdf_text(p: dict, text: str = BASE_TEXT) -> str:
     """The URDF text with the parameters ``p`` substituted.
 
     Keys (all optional): m1, m2, m3 [kg]; per motor i in 1..3: N{i}, Jm{i}
-    [kg m^2], R{i} [Ohm], L{i} [H], Kt{i} [N m/A] (K_e = K_t).
+    [kg m^2], R{i} [Ohm], L{i} [H], Kt{i} [N m/A] (K_e = K_t); the digital
+    controller: T [s] (sample period), d [samples] (delay), sub (plant
+    steps per sample).
     """
+    if "T" in p:
+        text = _set_attr(text, "pinvsc:controller", "sample_period", sci(p["T"]))
+    if "d" in p:
+        text = _set_attr(text, "pinvsc:controller", "delay", str(int(p["d"])))
+    if "sub" in p:
+        text = _set_attr(text, "pinvsc:controller", "substeps", str(int(p["sub"])))
     for i, link in ((1, "link1"), (2, "link2")):
         if f"m{i}" in p:
             m = p[f"m{i}"]
@@ -153,188 +169,183 @@ def urdf_text(p: dict, text: str = BASE_TEXT) -> str:
 
 
 # ----------------------------------------------------------------- evaluation
-def evaluate(p: dict, switches=("sat", "sign")) -> dict:
-    """Simulate the URDF variant ``p`` with the paper's non-optimal gains."""
+def load_variant(p: dict) -> Robot:
     with tempfile.NamedTemporaryFile("w", suffix=".urdf", delete=False) as f:
         f.write(urdf_text(p))
         path = f.name
     try:
-        arm = Robot.from_urdf(path, tool_frame="tool")
+        return Robot.from_urdf(path, tool_frame="tool")
     finally:
         os.unlink(path)
+
+
+def evaluate(p: dict) -> dict:
+    """Sat and sign runs of the URDF variant ``p`` with the paper's non-optimal gains."""
+    arm = load_variant(p)
     ref = paper_reference(arm)
     out = {}
-    for sw in switches:
+    for sw in ("sat", "sign"):
         res = simulate(arm, ref, paper_vsc(sw), record="metrics", threads=1)
         m = res.metrics()
-        out[sw] = {
-            "E": m["energy_J"], "ew": m["ew_max_mm"], "chat": m["chattering_hz"],
-            "Epm": m["energy_per_motor_J"], "Upk": m["peak_voltage_V"],
-            "div": bool(m["diverged"]), "rev": res.reversals[0].tolist(),
-            "ew_rms": m["ew_rms_mm"],
-        }
+        out[sw] = {"E": m["energy_J"], "ew": m["ew_max_mm"], "chat": m["chattering_max_hz"],
+                   "Epm": m["energy_per_motor_J"], "div": bool(m["diverged"])}
+    return out
+
+
+# The (lambda, gamma) grid of the structural demand: the box of the
+# measurements that showed the degeneracy (issue 7), log-spaced.
+GRID_LAM = np.geomspace(5.0, 200.0, 14)
+GRID_GAMMA = np.geomspace(1.0, 12.0, 10)
+
+
+def interior(p: dict, threads: int = 1) -> dict:
+    """Where the ITAE of e_w is smallest on the (lambda, gamma) grid, sign and sat."""
+    from pinvsc.landscape import landscape
+
+    arm = load_variant(p)
+    ref = paper_reference(arm)
+    out = {}
+    for sw in ("sat", "sign"):
+        land = landscape(arm, ref, x_values=GRID_LAM, y_values=GRID_GAMMA, switch=sw, threads=threads)
+        lx, ly = land.argmin("ITAE")
+        i, j = int(np.argmin(np.abs(GRID_LAM - lx))), int(np.argmin(np.abs(GRID_GAMMA - ly)))
+        out[sw] = {"lam": lx, "gamma": ly, "edge": land.min_on_edge("ITAE"),
+                   "ew": float(land.metrics["ew_max_mm"][i, j]), "E": float(land.metrics["energy_J"][i, j]),
+                   "chat": float(land.metrics["chattering_max_hz"][i, j])}
     return out
 
 
 # ---------------------------------------------------------------- the fit
-# Parameters held fixed at their datasheet-typical / geometric values (they
-# are written into every variant, so the fit does not depend on the file's
-# current state).
-FIXED = dict(m1=1.5, m2=1.0, N1=300, N2=300, N3=100, Jm1=3.0e-6, Jm2=3.0e-6, Jm3=1.0e-6,
-             R3=2.0, Kt3=0.010)
+# Held fixed: geometry and masses of links 1-2, gear ratios, motor 3's R and
+# K_t (datasheet-typical), and the first calibration's m3, R_12, K_t12 (they
+# set E_sat and e_wmax; see docs/paper-arm.md).
+FIXED = dict(m1=1.5, m2=1.0, m3=0.62, N1=300, N2=300, N3=100, R1=1.25, R2=1.25, R3=2.0,
+             Kt1=0.00746, Kt2=0.00746, Kt3=0.010)
+PLANT_STEP = 1e-4  # [s]: the plant step stays fine while the controller period grows
 
-# The fitted parameters theta:
-#   m3    wrist point mass [kg]                  (datasheet/lab range 0.2 .. 2)
-#   R12   armature resistance of motors 1, 2 [Ohm] (0.3 .. 10)
-#   Kt12  torque constant = back-EMF constant of motors 1, 2 [N m/A] (0.005 .. 0.06)
-#   tau_e electrical time constant L/R of all three motors [s]; L_i = tau_e R_i
-#         (one motor family; L_i must stay in 0.05 .. 5 mH)
-NAMES = ("m3", "R12", "Kt12", "tau_e")
-# First-guess datasheet-typical values (the pre-calibration URDF): the centre
-# of the weak prior that picks one point of the fit's solution manifold.
-NOMINAL = dict(m3=0.5, R12=1.0, Kt12=0.012, tau_e=2.0e-4)
-BOUNDS = dict(m3=(0.2, 2.0), R12=(0.3, 10.0), Kt12=(0.005, 0.06), tau_e=(2.5e-5, 2.5e-3))
-L_RANGE = (0.05e-3, 5e-3)  # [H]
-
-W_SIGN = 1.0  # weight of the sign-energy term
-W_PRIOR = 1e-3  # weight of sum ln(theta / nominal)^2
-
-# Coarse grids. Stage 1 screens (m3, R12, Kt12) on the saturation run alone
-# (that is where e_wmax, chattering and E_sat are decided); stage 2 runs
-# both controllers for the best stage-1 points times a tau_e grid.
-GRID1 = dict(m3=[0.2, 0.3, 0.45, 0.65, 0.9, 1.3, 1.8],
-             R12=[0.35, 0.5, 0.7, 1.0, 1.4, 2.0, 2.8, 4.0],
-             Kt12=[0.005, 0.007, 0.010, 0.014, 0.020, 0.028, 0.040, 0.056])
-GRID_TAU = [1.0e-4, 1.5e-4, 2.0e-4, 3.0e-4, 4.5e-4, 7.0e-4, 1.0e-3]
-STAGE1_KEEP = 12
+# The digital controller: (sample period [s], delay [samples]) of common
+# digital position loops: 4 kHz with a one-sample computation delay, 2 kHz
+# with and without it, 1.25 kHz and 1 kHz without.
+DIGITAL = [(2.5e-4, 1), (5e-4, 0), (5e-4, 1), (8e-4, 0), (1e-3, 0)]
+# Continuous parameters, ranges for small iron-core DC motors with gearheads:
+#   tau12, tau3: electrical time constant L/R of motors 1-2 and 3 [s] (0.3-5 ms)
+#   Jm12, Jm3:   rotor inertia of motors 1-2 and 3 [kg m^2] (1e-6 - 2e-5)
+NAMES = ("tau12", "tau3", "Jm12", "Jm3")
+NOMINAL = dict(tau12=2e-3, tau3=2e-3, Jm12=3e-6, Jm3=3e-6)  # prior centre (datasheet-typical)
+BOUNDS = dict(tau12=(3e-4, 5e-3), tau3=(3e-4, 5e-3), Jm12=(1e-6, 2e-5), Jm3=(1e-6, 2e-5))
+GRID = dict(tau12=[7e-4, 1e-3, 1.4e-3, 2e-3, 2.8e-3], tau3=[1e-3, 2e-3, 4e-3],
+            Jm12=[2e-6, 3e-6, 6e-6], Jm3=[2.5e-6, 5e-6, 1e-5])
+W_PRIOR = 1e-3
+STAGE2_KEEP = 8
+E_SAT_TOL, E_SIGN_TOL = 0.05, 0.10  # acceptance: within 5 % and 10 %
 
 
 def urdf_params(theta: dict) -> dict:
-    """URDF parameters (see :func:`urdf_text`) of a fit point ``theta``."""
     p = dict(FIXED)
-    p.update(m3=theta["m3"], R1=theta["R12"], R2=theta["R12"], Kt1=theta["Kt12"], Kt2=theta["Kt12"])
-    if "L12" in theta:  # rounded values carry their own inductances
-        p.update(L1=theta["L12"], L2=theta["L12"], L3=theta["L3"])
-    else:
-        tau = theta.get("tau_e", NOMINAL["tau_e"])
-        p.update(L1=tau * theta["R12"], L2=tau * theta["R12"], L3=tau * FIXED["R3"])
+    T, d = theta["T"], theta["d"]
+    p.update(T=T, d=d, sub=max(1, int(round(T / PLANT_STEP))), Jm1=theta["Jm12"], Jm2=theta["Jm12"],
+             Jm3=theta["Jm3"])
+    p.update(L1=theta["tau12"] * p["R1"], L2=theta["tau12"] * p["R2"], L3=theta["tau3"] * p["R3"])
     return p
 
 
-def _worker(job):
-    theta, switch = job
+def _worker(theta):
     try:
-        return evaluate(urdf_params(theta), (switch,))[switch]
+        return evaluate(urdf_params(theta))
     except Exception as exc:  # a broken variant scores as diverged
-        return {"E": math.inf, "ew": math.inf, "chat": math.inf, "Epm": [math.inf] * 3,
-                "Upk": math.inf, "div": True, "rev": [math.inf] * 3, "ew_rms": math.inf,
-                "error": repr(exc)}
+        bad = {"E": math.inf, "ew": math.inf, "chat": math.inf, "Epm": [math.inf] * 3, "div": True}
+        return {"sat": bad, "sign": dict(bad), "error": repr(exc)}
 
 
-def chat_hz(r: dict) -> float:
-    """Largest per-motor sign-reversal rate of U [1/s] (stricter than the mean)."""
-    return max(r["rev"]) / HORIZON
-
-
-HORIZON = 4.44  # [s], paper Ts; the simulations' default horizon
+def _interior_worker(theta):
+    return interior(urdf_params(theta))
 
 
 def prior(theta: dict) -> float:
-    return sum(math.log(theta[k] / NOMINAL[k]) ** 2 for k in NAMES if k in theta)
+    return sum(math.log(theta[k] / NOMINAL[k]) ** 2 for k in NAMES)
 
 
-def penalties(sat: dict, sign: dict | None, theta: dict) -> float:
-    if sat["div"] or (sign is not None and sign["div"]) or not math.isfinite(sat["E"]):
+def cost(r: dict, theta: dict) -> float:
+    sat, sign = r["sat"], r["sign"]
+    if sat["div"] or sign["div"] or not (math.isfinite(sat["E"]) and math.isfinite(sign["E"])):
         return 1e3
-    pen = 10.0 * max(0.0, sat["ew"] - EW_AIM_MM) / EW_AIM_MM
-    pen += 10.0 * max(0.0, chat_hz(sat) - CHATTER_LIMIT_HZ) / CHATTER_LIMIT_HZ
-    if sign is not None:
-        pen += 10.0 * max(0.0, 1.5 - sign["E"] / sat["E"])
-    p = urdf_params(theta)
-    for k in ("L1", "L3"):
-        lo, hi = L_RANGE
-        pen += 10.0 * (max(0.0, math.log(lo / p[k])) + max(0.0, math.log(p[k] / hi)))
-    return pen
+    c = ((sat["E"] - E_SAT_TARGET) / E_SAT_TARGET) ** 2 + ((sign["E"] - E_SIGN_TARGET) / E_SIGN_TARGET) ** 2
+    c += 10.0 * max(0.0, sat["ew"] - EW_AIM_MM) / EW_AIM_MM
+    c += 10.0 * max(0.0, sat["chat"] - CHATTER_LIMIT_HZ) / CHATTER_LIMIT_HZ
+    return c + W_PRIOR * prior(theta)
 
 
-def cost(sat: dict, sign: dict | None, theta: dict) -> float:
-    c = ((sat["E"] - E_SAT_TARGET) / E_SAT_TARGET) ** 2 if math.isfinite(sat["E"]) else 1e3
-    if sign is not None:
-        c += W_SIGN * ((sign["E"] - E_SIGN_TARGET) / E_SIGN_TARGET) ** 2 if math.isfinite(sign["E"]) else 1e3
-    return c + penalties(sat, sign, theta) + W_PRIOR * prior(theta)
+def describe(theta: dict) -> str:
+    return (f"T {theta['T'] * 1e3:.3g} ms d {theta['d']} tau12 {theta['tau12'] * 1e3:.3g} ms "
+            f"tau3 {theta['tau3'] * 1e3:.3g} ms Jm12 {theta['Jm12']:.2e} Jm3 {theta['Jm3']:.2e}")
 
 
-def row(theta: dict, sat: dict, sign: dict | None, c: float) -> str:
-    p = urdf_params(theta)
-    s = (f"{theta['m3']:6.3f} {theta['R12']:6.3f} {theta['Kt12'] * 1e3:7.3f} "
-         f"{p['L1'] * 1e3:6.3f} {p['L3'] * 1e3:6.3f} | {sat['E']:7.2f} {sat['ew']:6.3f} "
-         f"{chat_hz(sat):5.1f} {sat['Upk']:5.2f}")
-    if sign is not None:
-        s += f" | {sign['E']:7.2f} {sign['ew']:6.3f}"
-    return s + f" | {c:9.5f}"
-
-
-HEADER = (f"{'m3':>6} {'R12':>6} {'Kt12':>7} {'L12':>6} {'L3':>6} | {'E_sat':>7} {'ew':>6} "
-          f"{'chat':>5} {'Upk':>5} | {'E_sign':>7} {'ew_sg':>6} | {'cost':>9}\n"
-          f"{'kg':>6} {'Ohm':>6} {'mNm/A':>7} {'mH':>6} {'mH':>6} | {'J':>7} {'mm':>6} "
-          f"{'Hz':>5} {'V':>5} | {'J':>7} {'mm':>6} |")
+def row(theta, r, c) -> str:
+    return (f"{describe(theta)} | sat E {r['sat']['E']:6.2f} ew {r['sat']['ew']:.3f} chat "
+            f"{r['sat']['chat']:4.1f} | sign E {r['sign']['E']:6.2f} | cost {c:.5f}")
 
 
 def round_theta(theta: dict) -> dict:
-    """Datasheet precision: m3 to 10 g, R and K_t to 3 significant digits,
-    L to 2 significant digits (as DC-motor datasheets print them)."""
+    """Datasheet precision: L to 2 significant digits, J_m to 2."""
     def sig(x, n):
         return float(f"{x:.{n}g}")
 
-    p = urdf_params(theta)
-    return dict(m3=round(theta["m3"], 2), R12=sig(theta["R12"], 3), Kt12=sig(theta["Kt12"], 3),
-                L12=sig(p["L1"], 2), L3=sig(p["L3"], 2))
+    out = dict(theta)
+    out.update(tau12=sig(theta["tau12"] * FIXED["R1"], 2) / FIXED["R1"],
+               tau3=sig(theta["tau3"] * FIXED["R3"], 2) / FIXED["R3"],
+               Jm12=sig(theta["Jm12"], 2), Jm3=sig(theta["Jm3"], 2))
+    return out
 
 
 def write_urdf(theta: dict, path: Path = URDF_PATH) -> None:
     """Write the rounded values into the bundled URDF (structure and comments kept)."""
-    text = urdf_text(urdf_params(theta), path.read_text())
-    note = "<!-- Drives: a DC motor with gearhead per joint -->"
-    new_note = ("<!-- Drives: a DC motor with gearhead per joint. R, L, K_t = K_e of motors 1-2,\n"
-                "       L of motor 3 and the wrist mass m3 are calibrated on the paper's\n"
-                "       non-optimal figures by tools/calibrate_paper_arm.py (docs/paper-arm.md) -->")
-    if note in text:
-        text = text.replace(note, new_note)
-    path.write_text(text)
+    path.write_text(urdf_text(urdf_params(theta), path.read_text()))
+
+
+def checks(r: dict, inside: dict) -> dict:
+    return {
+        f"sat e_wmax < {EW_LIMIT_MM} mm (aim {EW_AIM_MM})": r["sat"]["ew"] < EW_LIMIT_MM,
+        f"sat no chattering (< {CHATTER_LIMIT_HZ} Hz every motor)": r["sat"]["chat"] < CHATTER_LIMIT_HZ,
+        f"E_sat within {E_SAT_TOL:.0%} of {E_SAT_TARGET} J": abs(r["sat"]["E"] / E_SAT_TARGET - 1) <= E_SAT_TOL,
+        f"E_sign within {E_SIGN_TOL:.0%} of {E_SIGN_TARGET} J": abs(r["sign"]["E"] / E_SIGN_TARGET - 1) <= E_SIGN_TOL,
+        "tool-space ITAE optimum inside the box, sat": not inside["sat"]["edge"],
+        "tool-space ITAE optimum inside the box, sign": not inside["sign"]["edge"],
+    }
+
+
+def report(r: dict, inside: dict) -> bool:
+    for sw in ("sat", "sign"):
+        x = r[sw]
+        print(f"  {sw:4}: E = {x['E']:.3f} J ({100 * (x['E'] / (E_SAT_TARGET if sw == 'sat' else E_SIGN_TARGET) - 1):+.2f} %), "
+              f"per motor [{', '.join(f'{e:.3f}' for e in x['Epm'])}] J, e_wmax = {x['ew']:.4f} mm, "
+              f"chattering (busiest motor) {x['chat']:.1f} /s")
+        o = inside[sw]
+        print(f"        grid ITAE optimum lam = {o['lam']:.4g}, gamma = {o['gamma']:.4g} "
+              f"({'ON THE EDGE' if o['edge'] else 'inside'}), e_wmax {o['ew']:.4f} mm, E {o['E']:.2f} J, "
+              f"chattering {o['chat']:.0f} /s")
+    ok = checks(r, inside)
+    for k, v in ok.items():
+        print(f"  [{'ok' if v else 'FAILED'}] {k}")
+    return all(ok.values())
 
 
 def verify() -> int:
     """Simulate the bundled paper_arm.urdf as it is, through the public API."""
     t0 = time.perf_counter()
     arm = pinvsc.load_paper_arm()
-    ref = paper_reference(arm)
-    ok = True
-    E = {}
-    for sw in ("sat", "sign"):
-        res = simulate(arm, ref, paper_vsc(sw), record="metrics")
-        m = res.metrics()
-        E[sw] = m["energy_J"]
-        print(f"{sw:4}: energy_J = {m['energy_J']:.3f}, energy_per_motor_J = "
-              f"[{', '.join(f'{e:.3f}' for e in m['energy_per_motor_J'])}], "
-              f"ew_max_mm = {m['ew_max_mm']:.4f}, ew_rms_mm = {m['ew_rms_mm']:.4f}, "
-              f"chattering_hz = {m['chattering_hz']:.2f} (per motor "
-              f"{[round(float(r) / HORIZON, 1) for r in res.reversals[0]]}), "
-              f"peak_voltage_V = {m['peak_voltage_V']:.3f}, diverged = {m['diverged']}")
-        if sw == "sat":
-            ok &= m["ew_max_mm"] < EW_LIMIT_MM and max(res.reversals[0]) / HORIZON < CHATTER_LIMIT_HZ
-    ok &= E["sign"] > 1.5 * E["sat"] and abs(E["sat"] / E_SAT_TARGET - 1) <= 0.25
-    print(f"E_sat {100 * (E['sat'] / E_SAT_TARGET - 1):+.2f} % and E_sign "
-          f"{100 * (E['sign'] / E_SIGN_TARGET - 1):+.2f} % off the paper's 19.023 J / 51.193 J; "
-          f"E_sign / E_sat = {E['sign'] / E['sat']:.2f}; {'ok' if ok else 'TARGET NOT MET'} "
-          f"({time.perf_counter() - t0:.1f} s)")
+    print(f"paper arm: {arm.sim_settings}")
+    p = {}
+    r = evaluate(p)
+    inside = interior(p, threads=None)
+    ok = report(r, inside)
+    print(f"{'ok' if ok else 'TARGET NOT MET'} ({time.perf_counter() - t0:.1f} s)")
     return 0 if ok else 1
 
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--workers", type=int, default=os.cpu_count() or 1)
-    ap.add_argument("--maxfev", type=int, default=240,
-                    help="Nelder-Mead evaluations (60 %% first run, 40 %% restart)")
+    ap.add_argument("--maxfev", type=int, default=30, help="Nelder-Mead evaluations of stage 3")
     ap.add_argument("--write", action="store_true",
                     help="write the rounded values into pinvsc/urdf/paper_arm.urdf")
     ap.add_argument("--verify", action="store_true",
@@ -346,110 +357,79 @@ def main(argv=None) -> int:
     from scipy.optimize import minimize
 
     with Pool(args.workers) as pool:
-        # ------------------------------------------------ stage 1: sat screen
-        grid1 = [dict(zip(("m3", "R12", "Kt12"), v), tau_e=NOMINAL["tau_e"])
-                 for v in itertools.product(GRID1["m3"], GRID1["R12"], GRID1["Kt12"])]
-        sats = pool.map(_worker, [(th, "sat") for th in grid1], chunksize=4)
-        scored = sorted(((cost(s, None, th), th, s) for th, s in zip(grid1, sats)), key=lambda x: x[0])
-        ok = [x for x in scored if x[0] < 1.0]
-        feasible = sum(1 for th, s in zip(grid1, sats) if penalties(s, None, th) == 0)
-        print(f"stage 1: {len(grid1)} saturation runs over m3 x R12 x Kt12 "
-              f"({time.perf_counter() - t0:.0f} s); {feasible} meet e_wmax <= {EW_AIM_MM} mm "
-              f"and no chattering; best {STAGE1_KEEP} by sat cost:")
-        print(HEADER)
-        for c, th, s in scored[:STAGE1_KEEP]:
-            print(row(th, s, None, c))
-        keep = [th for _, th, _ in (ok or scored)[:STAGE1_KEEP]]
+        # -------------------------------------- stage 1: energies on a grid
+        grid = [dict(T=T, d=d, **dict(zip(NAMES, v))) for T, d in DIGITAL
+                for v in itertools.product(*(GRID[k] for k in NAMES))]
+        res1 = pool.map(_worker, grid, chunksize=4)
+        scored = sorted(((cost(r, th), th, r) for th, r in zip(grid, res1)), key=lambda x: x[0])
+        print(f"stage 1: {len(grid)} points x (sat, sign) ({time.perf_counter() - t0:.0f} s); best 12:")
+        for c, th, r in scored[:12]:
+            print("  " + row(th, r, c))
+        # at most two points per digital controller, so that stage 2 sees several
+        keep, per = [], {}
+        for c, th, r in scored:
+            key = (th["T"], th["d"])
+            if per.get(key, 0) < 2:
+                keep.append((c, th, r))
+                per[key] = per.get(key, 0) + 1
+            if len(keep) == STAGE2_KEEP:
+                break
 
-        # --------------------------------------- stage 2: both, times tau_e
+        # ------------------------------- stage 2: the structural demand
         t1 = time.perf_counter()
-        grid2 = [dict(th, tau_e=tau) for th in keep for tau in GRID_TAU]
-        jobs = [(th, sw) for th in grid2 for sw in ("sat", "sign")]
-        out = pool.map(_worker, jobs, chunksize=2)
-        results = [(cost(out[2 * i], out[2 * i + 1], th), th, out[2 * i], out[2 * i + 1])
-                   for i, th in enumerate(grid2)]
-        results.sort(key=lambda x: x[0])
-        print(f"\nstage 2: {len(grid2)} points x (sat, sign) ({time.perf_counter() - t1:.0f} s); "
-              "best 15 by full cost:")
-        print(HEADER)
-        for c, th, s, g in results[:15]:
-            print(row(th, s, g, c))
+        inside = pool.map(_interior_worker, [th for _, th, _ in keep])
+        print(f"\nstage 2: (lambda, gamma) maps of the best {len(keep)} ({time.perf_counter() - t1:.0f} s):")
+        ok2 = []
+        for (c, th, r), ins in zip(keep, inside):
+            flag = "interior" if not (ins["sat"]["edge"] or ins["sign"]["edge"]) else "ON EDGE"
+            print(f"  {row(th, r, c)} | sat opt ({ins['sat']['lam']:.3g}, {ins['sat']['gamma']:.3g}) "
+                  f"sign opt ({ins['sign']['lam']:.3g}, {ins['sign']['gamma']:.3g}) {flag}")
+            if flag == "interior":
+                ok2.append((c, th))
+        if not ok2:
+            print("no candidate has interior optima")
+            return 1
+        best = min(ok2, key=lambda x: x[0])[1]
 
-        # ----------------------------------- stage 3: Nelder-Mead polish
+        # -------------------------- stage 3: polish (tau12, tau3) by simplex
         t2 = time.perf_counter()
-        best = results[0][1]
-        lo = np.log([BOUNDS[k][0] for k in NAMES])
-        hi = np.log([BOUNDS[k][1] for k in NAMES])
-        cache: dict = {}
+        free = ("tau12", "tau3")
+        lo = np.log([BOUNDS[k][0] for k in free])
+        hi = np.log([BOUNDS[k][1] for k in free])
+        cache = {}
 
         def theta_of(x):
-            x = np.clip(x, lo, hi)
-            return {k: float(math.exp(v)) for k, v in zip(NAMES, x)}
+            return dict(best, **{k: float(math.exp(v)) for k, v in zip(free, np.clip(x, lo, hi))})
 
         def f(x):
             th = theta_of(x)
-            key = tuple(round(v, 12) for v in th.values())
+            key = tuple(round(th[k], 12) for k in free)
             if key not in cache:
-                s, g = pool.map(_worker, [(th, "sat"), (th, "sign")])
-                oob = float(np.sum(np.maximum(0, lo - x) + np.maximum(0, x - hi)))
-                cache[key] = (cost(s, g, th) + 10 * oob, th, s, g)
+                r = _worker(th)
+                cache[key] = (cost(r, th) + 10 * float(np.sum(np.maximum(0, lo - x) + np.maximum(0, x - hi))), th, r)
             return cache[key][0]
 
-        x0 = np.log([best[k] for k in NAMES])
-        # Nelder-Mead, then one restart from its best point with a fresh,
-        # smaller simplex (the E_sign surface is slightly noisy: chattering).
-        nfev, msgs = 0, []
-        for step, share in ((0.12, 0.6), (0.04, 0.4)):
-            simplex = [x0] + [x0 + np.eye(4)[i] * step for i in range(4)]
-            opt = minimize(f, x0, method="Nelder-Mead",
-                           options=dict(initial_simplex=np.array(simplex),
-                                        maxfev=int(args.maxfev * share), xatol=2e-3, fatol=1e-6))
-            nfev += opt.nfev
-            msgs.append(opt.message)
-            x0 = np.log([min(cache.values(), key=lambda x: x[0])[1][k] for k in NAMES])
-        opt.message = "; ".join(msgs)
-        polished = sorted(cache.values(), key=lambda x: x[0])
-        print(f"\nstage 3: Nelder-Mead in log-parameters plus one restart, {len(cache)} evaluations "
-              f"({time.perf_counter() - t2:.0f} s), {opt.message}; best 5:")
-        print(HEADER)
-        for c, th, s, g in polished[:5]:
-            print(row(th, s, g, c))
-        c_opt, th_opt, s_opt, g_opt = polished[0]
+        x0 = np.log([best[k] for k in free])
+        opt = minimize(f, x0, method="Nelder-Mead",
+                       options=dict(initial_simplex=np.array([x0, x0 + [0.15, 0], x0 + [0, 0.15]]),
+                                    maxfev=args.maxfev, xatol=5e-3, fatol=1e-6))
+        c3, th3, r3 = min(cache.values(), key=lambda x: x[0])
+        print(f"\nstage 3: Nelder-Mead on (tau12, tau3), {len(cache)} evaluations "
+              f"({time.perf_counter() - t2:.0f} s), {opt.message}; best:\n  {row(th3, r3, c3)}")
 
         # ------------------------------------------- round and re-verify
-        th_r = round_theta(th_opt)
-        s_r, g_r = pool.map(_worker, [(th_r, "sat"), (th_r, "sign")])
-    c_r = cost(s_r, g_r, th_r)
-    p_r = urdf_params(th_r)
-    print("\nchosen (rounded to datasheet precision) and re-verified:")
-    print(f"  m3 = {th_r['m3']:g} kg (wrist point mass); m1 = {FIXED['m1']} kg, m2 = {FIXED['m2']} kg fixed")
-    print(f"  motors 1, 2: R = {th_r['R12']:g} Ohm, L = {th_r['L12'] * 1e3:g} mH, "
-          f"K_t = K_e = {th_r['Kt12']:g} N m/A (tau_e = {th_r['L12'] / th_r['R12'] * 1e3:.3g} ms)")
-    print(f"  motor 3:     R = {FIXED['R3']:g} Ohm (fixed), L = {th_r['L3'] * 1e3:g} mH, "
-          f"K_t = K_e = {FIXED['Kt3']:g} N m/A (fixed) (tau_e = {th_r['L3'] / FIXED['R3'] * 1e3:.3g} ms)")
-    print(HEADER)
-    print(row(th_r, s_r, g_r, c_r))
-    for name, r in (("sat ", s_r), ("sign", g_r)):
-        print(f"  {name}: E = {r['E']:.3f} J, per motor [{', '.join(f'{e:.3f}' for e in r['Epm'])}] J, "
-              f"e_wmax = {r['ew']:.4f} mm, e_w rms = {r['ew_rms']:.4f} mm, "
-              f"U sign reversals per motor {[int(v) for v in r['rev']]} "
-              f"(max {chat_hz(r):.1f} Hz, mean {r['chat']:.1f} Hz), peak |U| = {r['Upk']:.3f} V")
-    checks = {
-        f"sat e_wmax < {EW_LIMIT_MM} mm (aim {EW_AIM_MM})": s_r["ew"] < EW_LIMIT_MM,
-        f"sat no chattering (< {CHATTER_LIMIT_HZ} Hz every motor)": chat_hz(s_r) < CHATTER_LIMIT_HZ,
-        "E_sat within +-25 % of 19.023 J": abs(s_r["E"] / E_SAT_TARGET - 1) <= 0.25,
-        "E_sign > 1.5 E_sat": g_r["E"] > 1.5 * s_r["E"],
-        "every L in 0.05..5 mH": all(L_RANGE[0] <= p_r[k] <= L_RANGE[1] for k in ("L1", "L3")),
-    }
-    for k, v in checks.items():
-        print(f"  [{'ok' if v else 'FAILED'}] {k}")
-    print(f"  E_sat off target by {100 * (s_r['E'] / E_SAT_TARGET - 1):+.2f} %, "
-          f"E_sign by {100 * (g_r['E'] / E_SIGN_TARGET - 1):+.2f} %")
+        th_r = round_theta(th3)
+        r_r, ins_r = pool.map(_worker, [th_r])[0], pool.map(_interior_worker, [th_r])[0]
+    print(f"\nchosen (rounded to datasheet precision) and re-verified:\n  {describe(th_r)}")
+    p = urdf_params(th_r)
+    print(f"  URDF: <pinvsc:controller sample_period=\"{p['T']:g}\" delay=\"{p['d']}\" substeps=\"{p['sub']}\"/>, "
+          f"L1 = L2 = {p['L1'] * 1e3:g} mH, L3 = {p['L3'] * 1e3:g} mH, J_m1 = J_m2 = {p['Jm1']:g}, J_m3 = {p['Jm3']:g} kg m^2")
+    ok = report(r_r, ins_r)
     if args.write:
         write_urdf(th_r)
         print(f"  written to {URDF_PATH}")
     print(f"total run time {time.perf_counter() - t0:.0f} s with {args.workers} workers")
-    return 0 if all(checks.values()) else 1
+    return 0 if ok else 1
 
 
 if __name__ == "__main__":

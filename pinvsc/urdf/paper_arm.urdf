@@ -126,6 +126,11 @@
   </joint>
   <link name="tool"/>
 
+  <!-- The digital controller: sample period [s] (zero-order hold), computation
+       delay [samples], plant steps per sample (plant step = period / substeps).
+       Calibrated with the drives' tau_e and J_m by tools/calibrate_paper_arm.py -->
+  <pinvsc:controller sample_period="8.0e-4" delay="0" substeps="8"/>
+
   <!-- Drives: a DC motor with gearhead per joint. R, L, K_t = K_e of motors 1-2,
        L of motor 3 and the wrist mass m3 are calibrated on the paper's
        non-optimal figures by tools/calibrate_paper_arm.py (docs/paper-arm.md) -->
@@ -135,7 +140,7 @@
     <actuator name="motor1">
       <drake:gear_ratio value="300"/>
       <drake:rotor_inertia value="3.0e-6"/>
-      <pinvsc:motor resistance="1.25" inductance="2.7e-4" torque_constant="0.00746"
+      <pinvsc:motor resistance="1.25" inductance="2.5e-3" torque_constant="0.00746"
                     back_emf_constant="0.00746" voltage_limit="24"/>
     </actuator>
   </transmission>
@@ -145,7 +150,7 @@
     <actuator name="motor2">
       <drake:gear_ratio value="300"/>
       <drake:rotor_inertia value="3.0e-6"/>
-      <pinvsc:motor resistance="1.25" inductance="2.7e-4" torque_constant="0.00746"
+      <pinvsc:motor resistance="1.25" inductance="2.5e-3" torque_constant="0.00746"
                     back_emf_constant="0.00746" voltage_limit="24"/>
     </actuator>
   </transmission>
@@ -154,8 +159,8 @@
     <joint name="joint3"><hardwareInterface>EffortJointInterface</hardwareInterface></joint>
     <actuator name="motor3">
       <drake:gear_ratio value="100"/>
-      <drake:rotor_inertia value="1.0e-6"/>
-      <pinvsc:motor resistance="2.0" inductance="4.3e-4" torque_constant="0.01"
+      <drake:rotor_inertia value="5.0e-6"/>
+      <pinvsc:motor resistance="2.0" inductance="4.0e-3" torque_constant="0.01"
                     back_emf_constant="0.01" voltage_limit="24"/>
     </actuator>
   </transmission>

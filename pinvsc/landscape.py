@@ -1,0 +1,173 @@
+"""Where the optimum sits: a metric over a grid of two gains, in batched runs.
+
+:func:`landscape` evaluates every metric of :meth:`SimResult.metrics_arrays`
+on a grid of two VSC gains (the others fixed), one :func:`simulate` call per
+chunk of the grid; chunks go through any ``concurrent.futures.Executor``.
+:meth:`Landscape.plot` draws the heat map an engineer reads to see what
+bounds the gains: the criterion in log colour, the 0.5 mm contour of e_wmax,
+the onset of chattering, and marked points (the start gains, our optimum,
+the paper's).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .controllers import PAPER_DELTA, PAPER_GAMMA, PAPER_K_SIGMA, PAPER_LAMBDA, SWITCHES, VSC
+from .errors import ChoiceError, ParameterError
+from .reference import Reference
+from .robot import Robot
+from .simulate import simulate
+
+GAINS = ("lam", "gamma", "k_sigma", "delta")
+DEFAULTS = {"lam": PAPER_LAMBDA, "gamma": PAPER_GAMMA, "k_sigma": PAPER_K_SIGMA, "delta": PAPER_DELTA}
+# The grid the issue's first measurement used: lambda 5-200 [1/s], gamma 1-12 [V], log-spaced.
+DEFAULT_GRID = {"lam": np.geomspace(5.0, 200.0, 14), "gamma": np.geomspace(1.0, 12.0, 10)}
+# "No chattering": no motor's voltage reverses sign more often than this [1/s].
+CHATTERING_ONSET_HZ = 5.0
+# Metrics kept per grid point (scalars per run).
+KEPT = ("IAE", "ISE", "ITAE", "ITSE", "ew_max_mm", "ew_rms_mm", "energy_J", "peak_voltage_V",
+        "chattering_hz", "chattering_max_hz", "diverged")
+
+
+@dataclass
+class Landscape:
+    """Metrics of a VSC over a grid of two gains (shared by every loop).
+
+    Attributes:
+        x_name, y_name: the two gains (``lam``, ``gamma``, ``k_sigma``, ``delta``).
+        x, y: grid values, ``(nx,)`` and ``(ny,)``.
+        metrics: ``name -> (nx, ny)`` array (criteria, ``ew_max_mm``,
+            ``energy_J``, ``chattering_max_hz`` ...; diverged runs inf).
+        switch: ``"sign"`` or ``"sat"``.
+        fixed: the other gains' values.
+        settings: the simulation settings of the runs.
+        wall_time: seconds for the whole grid.
+    """
+
+    x_name: str
+    y_name: str
+    x: np.ndarray
+    y: np.ndarray
+    metrics: dict
+    switch: str
+    fixed: dict
+    settings: dict
+    wall_time: float
+    marks: dict = field(default_factory=dict)
+
+    def argmin(self, metric: str = "ITAE") -> tuple[float, float]:
+        """Grid point ``(x, y)`` of the smallest value of ``metric``."""
+        i, j = np.unravel_index(np.argmin(self.metrics[metric]), self.metrics[metric].shape)
+        return float(self.x[i]), float(self.y[j])
+
+    def min_on_edge(self, metric: str = "ITAE") -> bool:
+        """Whether the grid's smallest ``metric`` lies on the grid's edge."""
+        i, j = np.unravel_index(np.argmin(self.metrics[metric]), self.metrics[metric].shape)
+        return i in (0, len(self.x) - 1) or j in (0, len(self.y) - 1)
+
+    def to_json(self) -> dict:
+        return {"x_name": self.x_name, "y_name": self.y_name, "x": self.x.tolist(), "y": self.y.tolist(),
+                "metrics": {k: np.asarray(v).tolist() for k, v in self.metrics.items()},
+                "switch": self.switch, "fixed": self.fixed, "settings": self.settings,
+                "wall_time_s": self.wall_time, "marks": self.marks}
+
+    @classmethod
+    def from_json(cls, d: dict) -> "Landscape":
+        return cls(d["x_name"], d["y_name"], np.asarray(d["x"]), np.asarray(d["y"]),
+                   {k: np.asarray(v, dtype=float) for k, v in d["metrics"].items()}, d["switch"],
+                   d["fixed"], d["settings"], d["wall_time_s"], d.get("marks", {}))
+
+    def plot(self, metric: str = "ITAE", marks: dict | None = None, ax=None, title: str | None = None):
+        """Heat map of ``metric`` (log colour) with the e_wmax = 0.5 mm contour, the
+        chattering onset and ``marks`` (``label -> (x, y)``; default: the stored ones)."""
+        from .plotting import plot_landscape
+
+        return plot_landscape(self, metric, self.marks if marks is None else marks, ax=ax, title=title)
+
+
+def _grid_values(name: str, values) -> np.ndarray:
+    if name not in GAINS:
+        raise ChoiceError("landscape gain", name, GAINS)
+    if values is None:
+        if name not in DEFAULT_GRID:
+            raise ParameterError(f"give the grid values of {name!r} (defaults exist for lam and gamma)")
+        return DEFAULT_GRID[name].copy()
+    try:
+        arr = np.asarray(values, dtype=float)
+    except (TypeError, ValueError):
+        raise ParameterError(f"grid values of {name!r} must be numbers, got {values!r}") from None
+    if arr.ndim != 1 or arr.size < 2 or not np.all(np.isfinite(arr)) or np.any(arr <= 0):
+        raise ParameterError(f"grid values of {name!r} must be a 1-D array of at least 2 finite values > 0")
+    return arr
+
+
+def _chunk_metrics(arm, ref, switch, gains: dict, sim_kwargs):
+    """Metrics of one chunk of the grid: one batched :func:`simulate` call."""
+    ctl = VSC(**{k: np.asarray(v, dtype=float)[:, None] for k, v in gains.items()}, switch=switch)
+    res = simulate(arm, ref, ctl, **{**sim_kwargs, "record": "metrics"})
+    m = res.metrics_arrays()
+    return {k: np.asarray(m[k], dtype=float) for k in KEPT}, res.settings
+
+
+def landscape(
+    arm: Robot,
+    ref: Reference,
+    x: str = "lam",
+    y: str = "gamma",
+    x_values=None,
+    y_values=None,
+    switch: str = "sat",
+    fixed: dict | None = None,
+    chunk: int | None = None,
+    executor=None,
+    **sim_kwargs,
+) -> Landscape:
+    """Every metric of a VSC over the grid ``x_values`` x ``y_values`` of two gains.
+
+    Args:
+        arm, ref: the robot and the reference.
+        x, y: the gains on the axes (``lam``, ``gamma``, ``k_sigma``, ``delta``);
+            one value shared by every loop.
+        x_values, y_values: grid values (default for lam: 14 log-spaced from
+            5 to 200 1/s; for gamma: 10 from 1 to 12 V).
+        switch: ``"sign"`` or ``"sat"``.
+        fixed: values of the other gains (default: the paper's non-optimal ones).
+        chunk: runs per :func:`simulate` call (default: the whole grid in one call).
+        executor: a ``concurrent.futures.Executor`` for the chunks (default:
+            this process, one chunk after the other).
+        **sim_kwargs: passed to :func:`simulate` (``settings``, ``sample_period`` ...).
+
+    Returns:
+        :class:`Landscape` with ``(nx, ny)`` arrays of every metric.
+    """
+    if switch not in SWITCHES:
+        raise ChoiceError("switch", switch, SWITCHES)
+    if x == y:
+        raise ParameterError(f"the two landscape gains must differ, got x = y = {x!r}")
+    xv, yv = _grid_values(x, x_values), _grid_values(y, y_values)
+    fixed = dict(fixed or {})
+    for k in fixed:
+        if k not in GAINS or k in (x, y):
+            raise ChoiceError("fixed gain", k, [g for g in GAINS if g not in (x, y)])
+    base = {k: float(fixed.get(k, DEFAULTS[k])) for k in GAINS if k not in (x, y)}
+    X, Y = np.meshgrid(xv, yv, indexing="ij")
+    n_runs = X.size
+    gains = {x: X.ravel(), y: Y.ravel(), **{k: np.full(n_runs, v) for k, v in base.items()}}
+    size = n_runs if chunk is None else int(chunk)
+    if size < 1:
+        raise ParameterError(f"chunk={chunk!r} must be >= 1")
+    parts = [slice(a, min(a + size, n_runs)) for a in range(0, n_runs, size)]
+    t0 = time.perf_counter()
+    jobs = [(arm, ref, switch, {k: v[sl] for k, v in gains.items()}, sim_kwargs) for sl in parts]
+    if executor is None:
+        outs = [_chunk_metrics(*job) for job in jobs]
+    else:
+        futures = [executor.submit(_chunk_metrics, *job) for job in jobs]
+        outs = [f.result() for f in futures]
+    metrics = {k: np.concatenate([o[0][k] for o in outs]).reshape(X.shape) for k in KEPT}
+    return Landscape(x, y, xv, yv, metrics, switch, base, outs[0][1], time.perf_counter() - t0)
+

@@ -1,0 +1,62 @@
+"""How a simulation is made: the digital controller and the plant step.
+
+:class:`SimSettings` is what :func:`pinvsc.simulate` takes and what every
+result stores. An arm carries its own (``Robot.sim_settings``): the paper
+arm's controller period, computation delay and plant step are parameters of
+the arm, kept in its URDF with its other parameters (docs/paper-arm.md).
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+@dataclass(frozen=True)
+class SimSettings:
+    """How a simulation is made: the digital controller and the plant step.
+
+    An arm carries its own (``Robot.sim_settings``, read from the URDF's
+    ``<pinvsc:controller>`` element; docs/urdf-drive-format.md):
+    :func:`simulate` starts from them and the caller overrides fields. Every
+    :class:`SimResult` stores the settings it was made with.
+
+    Attributes:
+        sample_period: T_s, controller period, zero-order hold [s].
+        substeps: plant steps per sample; step h = T_s / substeps [s].
+        record_period: spacing of the recorded traces and of the criteria's
+            quadrature [s], a multiple of T_s (None: the multiple nearest 1 ms).
+        horizon: simulated time [s]; criteria integrate over [0, horizon]
+            (None: the reference's duration).
+        initial: ``"equilibrium"`` (arm at rest at the start point, holding
+            itself against gravity with the error the controller needs),
+            ``"holding"`` (zero error, holding current), ``"reference"``
+            (zero error, zero current).
+        threads: threads of ``pin.abaInParallel`` (None: 1 for K < 32, else
+            all cores).
+        divergence_margin: a run whose joint leaves its limits by more than
+            this [rad or m], or whose state is not finite, is flagged diverged.
+        delay: computation delay in whole samples [-]: the voltage computed
+            from the measurement at sample k is applied from sample k + delay
+            until k + delay + 1 (0: applied at once).
+    """
+
+    sample_period: float = 1e-4
+    substeps: int = 1
+    record_period: float | None = None
+    horizon: float | None = None
+    initial: str = "equilibrium"
+    threads: int | None = None
+    divergence_margin: float = 0.1
+    delay: int = 0
+
+    @property
+    def plant_step(self) -> float:
+        """h = T_s / substeps [s]."""
+        return self.sample_period / self.substeps
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+SETTINGS_FIELDS = tuple(SimSettings.__dataclass_fields__)
+
+

@@ -1,0 +1,99 @@
+"""Where the optimum sits: pinvsc.landscape, and the paper arm's well-posed tuning problem."""
+
+import concurrent.futures as cf
+
+import numpy as np
+import pytest
+
+import pinvsc
+from pinvsc.cli import main
+from pinvsc.errors import ChoiceError, ParameterError
+from pinvsc.io import read_json
+from pinvsc.landscape import DEFAULT_GRID, Landscape, landscape
+from pinvsc.optimize import optimize
+
+
+def test_grid_point_equals_a_single_run(arm, ref):
+    land = landscape(arm, ref, x_values=[10.0, 30.0, 60.0], y_values=[3.0, 5.0], switch="sat", horizon=0.3)
+    assert land.metrics["ITAE"].shape == (3, 2) and land.metrics["energy_J"].shape == (3, 2)
+    one = pinvsc.simulate(arm, ref, pinvsc.VSC(lam=30.0, gamma=5.0, switch="sat"), horizon=0.3,
+                          record="metrics").metrics()
+    for key in ("ITAE", "ew_max_mm", "energy_J", "chattering_max_hz"):
+        assert land.metrics[key][1, 1] == pytest.approx(one[key], rel=1e-12), key
+    assert land.settings["sample_period"] == arm.sim_settings.sample_period
+
+
+def test_chunks_through_an_executor_equal_one_call(arm, ref):
+    kw = dict(x="lam", y="delta", x_values=[10.0, 40.0], y_values=[0.02, 0.05, 0.1], switch="sat", horizon=0.2)
+    whole = landscape(arm, ref, **kw)
+    with cf.ThreadPoolExecutor(2) as ex:
+        chunked = landscape(arm, ref, chunk=4, executor=ex, **kw)
+    for key in whole.metrics:
+        np.testing.assert_array_equal(whole.metrics[key], chunked.metrics[key])
+    assert whole.fixed == {"gamma": 3.837, "k_sigma": 0.01}
+    back = Landscape.from_json(whole.to_json())
+    np.testing.assert_array_equal(back.metrics["ITAE"], whole.metrics["ITAE"])
+
+
+@pytest.mark.parametrize("kwargs, err, word", [
+    ({"x": "kappa"}, ChoiceError, "'lam'"),
+    ({"x": "gamma", "y": "gamma"}, ParameterError, "differ"),
+    ({"x_values": [5.0]}, ParameterError, "lam"),
+    ({"y_values": [1.0, -2.0]}, ParameterError, "gamma"),
+    ({"switch": "tanh"}, ChoiceError, "'sat'"),
+    ({"fixed": {"lam": 3.0}}, ChoiceError, "fixed gain"),
+])
+def test_bad_landscape_input(arm, ref, kwargs, err, word):
+    with pytest.raises(err) as info:
+        landscape(arm, ref, **kwargs)
+    assert word in str(info.value)
+
+
+# ----------------------------------------------- the paper arm's tuning problem
+@pytest.fixture(scope="module")
+def maps(arm, ref):
+    """The ITAE maps of Tables 3 (sign) and 4 (sat) on the 14 x 10 grid of the issue's measurement."""
+    return {sw: landscape(arm, ref, x_values=DEFAULT_GRID["lam"], y_values=DEFAULT_GRID["gamma"], switch=sw)
+            for sw in ("sat", "sign")}
+
+
+@pytest.fixture(scope="module")
+def optima(arm, ref, maps):
+    """Tool-space shared-gain ITAE optima, Nelder-Mead from the grid minimum (the box is the default)."""
+    out = {}
+    for sw, land in maps.items():
+        lam, gamma = land.argmin("ITAE")
+        out[sw] = optimize(arm, ref, criterion="ITAE", space="tool", switch=sw, layout="shared",
+                           lam0=lam, gamma0=gamma, maxiter=40, basin_check=0, progress=False)
+    return out
+
+
+@pytest.mark.parametrize("switch", ["sat", "sign"])
+def test_tool_space_optimum_is_inside_the_box(maps, optima, switch):
+    """The criterion no longer falls all the way to the search bounds (issue 7)."""
+    assert not maps[switch].min_on_edge("ITAE")
+    opt = optima[switch]
+    assert opt.on_bounds == [], opt.message
+    # the search improved on the grid's best point or kept it
+    assert opt.fun <= float(np.min(maps[switch].metrics["ITAE"])) * (1 + 1e-9)
+
+
+@pytest.mark.parametrize("switch", ["sat", "sign"])
+def test_step_convergence_at_the_optimum(arm, ref, optima, switch):
+    """Halving the plant step at the tool-space optimum changes e_wmax and E by < 1 %."""
+    ctl = optima[switch].controller
+    coarse = pinvsc.simulate(arm, ref, ctl, record="metrics").metrics()
+    fine = pinvsc.simulate(arm, ref, ctl, substeps=2 * arm.sim_settings.substeps, record="metrics").metrics()
+    for key in ("ew_max_mm", "energy_J"):
+        assert abs(fine[key] - coarse[key]) < 0.01 * abs(fine[key]), (key, coarse[key], fine[key])
+
+
+def test_cli_landscape_writes_maps(tmp_path, capsys):
+    out = tmp_path / "maps"
+    assert main(["landscape", "--switch", "sat", "--lam", "10:40:3", "--gamma", "3,5", "--out", str(out)]) == 0
+    printed = capsys.readouterr().out
+    assert "smallest ITAE" in printed
+    data = read_json(out / "landscape_sat.json")
+    assert np.asarray(data["metrics"]["ITAE"]).shape == (3, 2)
+    assert (out / "landscape_sat.png").stat().st_size > 10_000
+    assert main(["landscape", "--lam", "1:2"]) == 2

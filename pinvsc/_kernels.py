@@ -6,8 +6,8 @@ so that a call passes few arguments (numba's per-argument cost dominates a
 3-joint arm):
 
 * ``P (13, n)`` per-joint parameters, rows ``P_*`` below;
-* ``G (4, K, n)`` controller gains; ``X (3, K, n)`` state q, v, I;
-* ``S (7, K, n)`` stage buffers; ``C (6, K, n)`` controller outputs;
+* ``G (P, K, n)`` controller parameters; ``X (3, K, n)`` state q, v, I;
+* ``S (7, K, n)`` stage buffers; ``C (3, K, n)`` applied voltage and measured errors;
 * ``A (7, K, n)`` accumulators (energy, losses, voltage statistics).
 """
 
@@ -18,16 +18,14 @@ import math
 import numpy as np
 from numba import njit
 
-MODE_SIGN, MODE_SAT, MODE_PD = 0, 1, 2
-
 # rows of P: E = exp(-h/tau_e), TAUH = tau_e / h, OME = (1 - E) tau_e / h, tau_e = L / R
 P_N, P_KT, P_KE, P_R, P_E, P_TAUH, P_BV, P_FC, P_FS, P_VS, P_VEPS, P_UMAX, P_OME = range(13)
 # rows of X
 X_Q, X_V, X_I = range(3)
 # rows of S
 S_TAU0, S_A0, S_QS, S_VS, S_TAU1, S_A1, S_IBAR = range(7)
-# rows of C
-C_U, C_E, C_ED, C_SIGMA, C_U1, C_U2 = range(6)
+# rows of C (the controller's own signals are in its trace array O)
+C_U, C_E, C_ED = range(3)
 # rows of A
 A_EPOS, A_ESIGNED, A_LOSSR, A_LOSSF, A_PEAK, A_SATTIME, A_REV = range(7)
 
@@ -39,70 +37,80 @@ def _friction(v, P, j):
     return P[P_BV, j] * v + stribeck * math.tanh(v / P[P_VEPS, j])
 
 
-@njit(cache=True)
-def control(theta_r, theta_rd, X, P, mode, G, alive, C, A, period, B, slot):
-    """Armature voltage of every loop (eqs. 1-6), clipped to +-U_max.
+_CONTROL_KERNELS: dict = {}
 
-    Computation delay: with ``B`` of shape ``(d, K, n)`` (d >= 1 samples),
-    the voltage computed now is stored in ``B[slot]`` and the one computed
-    d samples ago (read from the same slot) is applied; ``d = 0`` (an empty
-    ``B``) applies it at once. ``C[C_U]`` is always the applied voltage.
 
-    VSC (mode 0 sign, 1 sat): G = (lambda, gamma, K_sigma, delta),
-    ``sigma = K_sigma (lambda e + ed)``, ``u1 = gamma sgn(sigma)`` or
-    ``gamma sat(sigma / delta)``, ``u2 = K_sigma lambda ed``.
-    PD (mode 2): G = (K_p, K_d, -, -), ``u1 = K_p e``, ``u2 = K_d ed``.
+def control_kernel(law, measured: bool = True):
+    """The compiled control step for one law (compiled once per law and process).
 
-    Also accumulates, per loop, the peak |U|, the time at the voltage limit
-    and the number of sign reversals of U (reading the previous sample's U).
+    ``law(e, ed, G, S, O, k, j, dt) -> u`` is the controller's numba
+    function (:mod:`pinvsc.controllers.base`); the step reads the measured
+    motor angle and rate ``Mt (2, K, n)`` (``measured``; a sensor's output)
+    or, for the perfect sensor, the plant state ``X`` itself (pass ``X`` as
+    ``Mt``: no sensor call per sample), calls the law for every loop, clips
+    to +-U_max, applies the computation delay and accumulates the voltage
+    statistics.
     """
-    K, n = X.shape[1], X.shape[2]
-    for k in range(K):
-        for j in range(n):
-            N = P[P_N, j]
-            e = theta_r[j] - N * X[X_Q, k, j]
-            ed = theta_rd[j] - N * X[X_V, k, j]
-            if mode == MODE_PD:
-                s = 0.0
-                a1 = G[0, k, j] * e
-                a2 = G[1, k, j] * ed
-            else:
-                s = G[2, k, j] * (G[0, k, j] * e + ed)
-                if mode == MODE_SIGN:
-                    a1 = G[1, k, j] * ((s > 0.0) - (s < 0.0))
-                else:
-                    x = s / G[3, k, j]
-                    if x > 1.0:
-                        x = 1.0
-                    elif x < -1.0:
-                        x = -1.0
-                    a1 = G[1, k, j] * x
-                a2 = G[2, k, j] * G[0, k, j] * ed
-            u = a1 + a2
-            umax = P[P_UMAX, j]
-            if u > umax:
-                u = umax
-            elif u < -umax:
-                u = -umax
-            if not alive[k]:
-                u = 0.0
-            if B.shape[0] > 0:
-                applied = B[slot, k, j]
-                B[slot, k, j] = u
-                u = applied if alive[k] else 0.0
-            prev = C[C_U, k, j]
-            if (u > 0.0 and prev < 0.0) or (u < 0.0 and prev > 0.0):
-                A[A_REV, k, j] += 1.0
-            if abs(u) > A[A_PEAK, k, j]:
-                A[A_PEAK, k, j] = abs(u)
-            if abs(u) >= umax:
-                A[A_SATTIME, k, j] += period
-            C[C_U, k, j] = u
-            C[C_E, k, j] = e
-            C[C_ED, k, j] = ed
-            C[C_SIGMA, k, j] = s
-            C[C_U1, k, j] = a1
-            C[C_U2, k, j] = a2
+    kernel = _CONTROL_KERNELS.get((law, measured))
+    if kernel is None:
+        kernel = _CONTROL_KERNELS[(law, measured)] = _make_control(law, _read_measured if measured else _read_state)
+    return kernel
+
+
+@njit(cache=True, inline="always")
+def _read_measured(Mt, P, k, j):
+    return Mt[0, k, j], Mt[1, k, j]
+
+
+@njit(cache=True, inline="always")
+def _read_state(X, P, k, j):
+    """The perfect sensor: the motor angle and rate N q, N v."""
+    N = P[P_N, j]
+    return N * X[X_Q, k, j], N * X[X_V, k, j]
+
+
+def _make_control(law, read):
+    @njit
+    def control(theta_r, theta_rd, Mt, P, G, S, O, alive, C, A, period, B, slot):
+        """Armature voltage of every loop, clipped to +-U_max.
+
+        Computation delay: with ``B`` of shape ``(d, K, n)`` (d >= 1 samples),
+        the voltage computed now is stored in ``B[slot]`` and the one computed
+        d samples ago (read from the same slot) is applied; ``d = 0`` (an
+        empty ``B``) applies it at once. ``C[C_U]`` is always the applied
+        voltage. Also accumulates, per loop, the peak |U|, the time at the
+        voltage limit and the number of sign reversals of U.
+        """
+        K, n = C.shape[1], C.shape[2]
+        for k in range(K):
+            for j in range(n):
+                th, om = read(Mt, P, k, j)
+                e = theta_r[j] - th
+                ed = theta_rd[j] - om
+                u = law(e, ed, G, S, O, k, j, period)
+                umax = P[P_UMAX, j]
+                if u > umax:
+                    u = umax
+                elif u < -umax:
+                    u = -umax
+                if not alive[k]:
+                    u = 0.0
+                if B.shape[0] > 0:
+                    applied = B[slot, k, j]
+                    B[slot, k, j] = u
+                    u = applied if alive[k] else 0.0
+                prev = C[C_U, k, j]
+                if (u > 0.0 and prev < 0.0) or (u < 0.0 and prev > 0.0):
+                    A[A_REV, k, j] += 1.0
+                if abs(u) > A[A_PEAK, k, j]:
+                    A[A_PEAK, k, j] = abs(u)
+                if abs(u) >= umax:
+                    A[A_SATTIME, k, j] += period
+                C[C_U, k, j] = u
+                C[C_E, k, j] = e
+                C[C_ED, k, j] = ed
+
+    return control
 
 
 @njit(cache=True)
@@ -240,24 +248,3 @@ def freeze_dead(X, alive):
             for j in range(n):
                 X[X_V, k, j] = 0.0
                 X[X_I, k, j] = 0.0
-
-
-def warm_up() -> None:
-    """Compile every kernel once (numba caches the machine code on disk)."""
-    K, n = 1, 1
-    X = np.zeros((3, K, n))
-    P = np.ones((13, n))
-    G = np.ones((4, K, n))
-    S = np.zeros((7, K, n))
-    C = np.zeros((6, K, n))
-    A = np.zeros((7, K, n))
-    alive = np.ones(K, dtype=np.bool_)
-    r = np.zeros(n)
-    for mode in (MODE_SIGN, MODE_SAT, MODE_PD):
-        for B in (np.zeros((0, K, n)), np.zeros((1, K, n))):
-            control(r, r, X, P, mode, G, alive, C, A, 1e-4, B, 0)
-    stage0(X, C, P, S)
-    predictor(1e-4, X, C, P, S)
-    corrector(1e-4, X, C, P, S, A)
-    check_alive(X, r - 1, r + 1, 0.1, alive)
-    freeze_dead(X, alive)

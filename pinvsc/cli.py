@@ -5,6 +5,7 @@
                      writing metrics JSON and the Figures 3-5;
 ``pinvsc optimize``  tune the gains (criterion, space, layout, method);
 ``pinvsc paper``     the paper's whole study (Tables 1-6, claims, figures);
+``pinvsc landscape`` a criterion over a grid of (lambda, gamma): where the optimum sits;
 ``pinvsc animate``   the paper arm as a static browser animation (HTML).
 """
 
@@ -106,9 +107,7 @@ def cmd_optimize(args) -> int:
     print(f"criterion {opt.fun:.5g}, e_wmax {m['ew_max_mm']:.4f} mm, E {m['energy_J']:.2f} J, "
           f"{opt.nfev} runs, {opt.wall_time:.1f} s; {opt.message}")
     if args.out:
-        from .study import _summary
-
-        write_json(Path(args.out), _summary(opt))
+        write_json(Path(args.out), opt.to_json())
         print(f"wrote {args.out}")
     return 0
 
@@ -168,15 +167,13 @@ def cmd_animate(args) -> int:
     return 0
 
 
-def build_parser() -> argparse.ArgumentParser:
+def _add_digital_args(p):
+    p.add_argument("--sample-period", type=float, default=None, help="controller period [s] (default: the arm's)")
+    p.add_argument("--delay", type=int, default=None, help="computation delay [samples] (default: the arm's)")
+
+
+def _parser_simulate(sub):
     from .controllers import PAPER_DELTA, PAPER_GAMMA, PAPER_K_SIGMA, PAPER_LAMBDA
-
-    parser = argparse.ArgumentParser(prog="pinvsc", description=__doc__.splitlines()[0])
-    sub = parser.add_subparsers(dest="command", required=True)
-
-    p = sub.add_parser("info", help="print the arm's drives and dynamics summary")
-    _add_arm_args(p)
-    p.set_defaults(func=cmd_info)
 
     p = sub.add_parser("simulate", help="simulate the paper scenario with given gains")
     _add_arm_args(p)
@@ -185,24 +182,27 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--gamma", type=float, default=PAPER_GAMMA, help="gamma [V] (all loops)")
     p.add_argument("--k-sigma", type=float, default=PAPER_K_SIGMA, help="K_sigma (all loops)")
     p.add_argument("--delta", type=float, default=PAPER_DELTA, help="boundary layer delta")
-    p.add_argument("--sample-period", type=float, default=None, help="controller period [s] (default: the arm's)")
-    p.add_argument("--delay", type=int, default=None, help="computation delay [samples] (default: the arm's)")
+    _add_digital_args(p)
     p.add_argument("--out", default="report", help="output folder (default: report)")
     p.set_defaults(func=cmd_simulate)
 
+
+def _parser_paper(sub):
     p = sub.add_parser("paper", help="the paper's whole study: Tables 1-6, claims, figures")
-    p.add_argument("--quick", action="store_true", help="quick mode (under 2 minutes)")
+    p.add_argument("--quick", action="store_true", help="quick mode (a smoke run of the pipeline)")
     p.add_argument("--out", default="report", help="output folder (default: report)")
     p.add_argument("--resume", action="store_true", help="continue from OUT/results.json")
     p.add_argument("--workers", type=int, default=None, help="parallel optimisations (default: cores)")
     p.set_defaults(func=cmd_paper)
 
+
+def _parser_optimize(sub):
+    from .criteria import criteria
     from .optimize import LAYOUTS, METHODS, SPACES
-    from .results import CRITERIA
 
     p = sub.add_parser("optimize", help="tune the gains on the paper scenario")
     _add_arm_args(p)
-    p.add_argument("--criterion", choices=CRITERIA, default="ITAE")
+    p.add_argument("--criterion", choices=criteria(), default="ITAE")
     p.add_argument("--space", choices=SPACES, default=None)
     p.add_argument("--switch", choices=["sat", "sign"], default="sat")
     p.add_argument("--layout", choices=LAYOUTS, default="shared")
@@ -212,8 +212,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--ew-max-limit", type=float, default=None, help="constraint e_wmax <= limit [mm]")
     p.add_argument("--chattering-limit", type=float, default=None,
                    help="constraint: every motor's voltage reverses sign at most this often [1/s]")
-    p.add_argument("--sample-period", type=float, default=None, help="controller period [s] (default: the arm's)")
-    p.add_argument("--delay", type=int, default=None, help="computation delay [samples] (default: the arm's)")
+    _add_digital_args(p)
     p.add_argument("--lam-bounds", type=float, nargs=2, metavar=("LO", "HI"), default=None,
                    help="search bounds of lambda [1/s] (default 1 200)")
     p.add_argument("--gamma-bounds", type=float, nargs=2, metavar=("LO", "HI"), default=None,
@@ -223,17 +222,22 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", default=None, help="write the result as JSON to this file")
     p.set_defaults(func=cmd_optimize)
 
+
+def _parser_landscape(sub):
+    from .criteria import criteria
+
     p = sub.add_parser("landscape", help="a criterion over a grid of (lambda, gamma): where the optimum sits")
     _add_arm_args(p)
     p.add_argument("--switch", choices=["sat", "sign", "both"], default="both")
-    p.add_argument("--criterion", choices=CRITERIA, default="ITAE")
+    p.add_argument("--criterion", choices=criteria(), default="ITAE")
     p.add_argument("--lam", default="5:200:14", help="lambda grid, lo:hi:n log-spaced or a list (default 5:200:14)")
     p.add_argument("--gamma", default="1:12:10", help="gamma grid [V] (default 1:12:10)")
-    p.add_argument("--sample-period", type=float, default=None, help="controller period [s] (default: the arm's)")
-    p.add_argument("--delay", type=int, default=None, help="computation delay [samples] (default: the arm's)")
+    _add_digital_args(p)
     p.add_argument("--out", default="landscape", help="output folder (default: landscape)")
     p.set_defaults(func=cmd_landscape)
 
+
+def _parser_animate(sub):
     p = sub.add_parser("animate", help="animate the paper scenario in a static HTML page (Meshcat)")
     p.add_argument("--switch", choices=["sat", "sign"], default="sat")
     p.add_argument("--out", default="arm.html", help="HTML file to write (default: arm.html)")
@@ -243,6 +247,16 @@ def build_parser() -> argparse.ArgumentParser:
                    help="draw the tool-path deviation from the reference x this (default: 100; 1 = true path)")
     p.add_argument("--loop", action="store_true", help="replay the animation endlessly")
     p.set_defaults(func=cmd_animate)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="pinvsc", description=__doc__.splitlines()[0])
+    sub = parser.add_subparsers(dest="command", required=True)
+    p = sub.add_parser("info", help="print the arm's drives and dynamics summary")
+    _add_arm_args(p)
+    p.set_defaults(func=cmd_info)
+    for add in (_parser_simulate, _parser_paper, _parser_optimize, _parser_landscape, _parser_animate):
+        add(sub)
     return parser
 
 

@@ -13,7 +13,7 @@ and its rotor adds ``N^2 J_m`` to the joint inertia (Pinocchio's
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, fields, make_dataclass
 
 import numpy as np
 
@@ -131,39 +131,18 @@ def friction_torque(frictions: "FrictionArrays", v: np.ndarray) -> np.ndarray:
     return f.viscous * v + stribeck * np.tanh(v / f.regularization_velocity)
 
 
-@dataclass(frozen=True)
-class FrictionArrays:
-    """Per-joint friction parameters stacked as arrays of shape ``(n,)``."""
-
-    viscous: np.ndarray
-    coulomb: np.ndarray
-    static: np.ndarray
-    stribeck_velocity: np.ndarray
-    regularization_velocity: np.ndarray
-
-    @classmethod
-    def stack(cls, frictions: list[Friction]) -> "FrictionArrays":
-        return _stack(cls, frictions)
+def _arrays_class(spec, name: str, doc: str):
+    """A frozen dataclass with one ``(n,)`` array per field of the spec dataclass ``spec``,
+    and ``stack(items)`` building it from one spec per joint."""
+    cls = make_dataclass(name, [(f.name, np.ndarray) for f in fields(spec)], frozen=True)
+    cls.__doc__ = doc
+    cls.stack = classmethod(lambda c, items: c(**{f.name: np.array([getattr(it, f.name) for it in items],
+                                                                      dtype=float) for f in fields(c)}))
+    cls.__module__ = __name__
+    return cls
 
 
-@dataclass(frozen=True)
-class DriveArrays:
-    """Per-joint drive parameters stacked as arrays of shape ``(n,)``."""
-
-    gear_ratio: np.ndarray
-    rotor_inertia: np.ndarray
-    resistance: np.ndarray
-    inductance: np.ndarray
-    torque_constant: np.ndarray
-    back_emf_constant: np.ndarray
-    voltage_limit: np.ndarray
-
-    @classmethod
-    def stack(cls, drives: list[DCMotor]) -> "DriveArrays":
-        return _stack(cls, drives)
-
-
-def _stack(cls, items):
-    """Build the arrays dataclass ``cls`` with one ``(n,)`` array per field of ``items``."""
-    return cls(**{f.name: np.array([getattr(it, f.name) for it in items], dtype=float)
-                  for f in fields(cls)})
+FrictionArrays = _arrays_class(Friction, "FrictionArrays",
+                               "Per-joint friction parameters (the fields of Friction) stacked as ``(n,)`` arrays.")
+DriveArrays = _arrays_class(DCMotor, "DriveArrays",
+                            "Per-joint drive parameters (the fields of DCMotor) stacked as ``(n,)`` arrays.")

@@ -26,7 +26,17 @@ class JointLimitError(PinvscError):
     """A joint has no (or an invalid) position, velocity or effort limit."""
 
 
-class FrameNotFound(PinvscError):
+class _NotFound(PinvscError):
+    """A name that does not exist, with the names that do."""
+
+    def __init__(self, what: str, name: str, existing: Iterable[str], kind: str):
+        self.name = name
+        existing = list(existing)
+        super().__init__(f"{what} {name!r} does not exist in the model; {kind} that exist: {_choices(existing)}")
+        self._existing = existing
+
+
+class FrameNotFound(_NotFound):
     """A frame name does not exist in the model.
 
     Args:
@@ -35,24 +45,16 @@ class FrameNotFound(PinvscError):
     """
 
     def __init__(self, name: str, frames: Iterable[str]):
-        self.name = name
-        self.frames = list(frames)
-        super().__init__(
-            f"frame {name!r} does not exist in the model; "
-            f"frames that exist: {_choices(self.frames)}"
-        )
+        super().__init__("frame", name, frames, "frames")
+        self.frames = self._existing
 
 
-class JointNotFound(PinvscError):
+class JointNotFound(_NotFound):
     """A joint name does not exist (or is not actuated) in the model."""
 
     def __init__(self, name: str, joints: Iterable[str], what: str = "joint"):
-        self.name = name
-        self.joints = list(joints)
-        super().__init__(
-            f"{what} {name!r} does not exist in the model; "
-            f"joints that exist: {_choices(self.joints)}"
-        )
+        super().__init__(what, name, joints, "joints")
+        self.joints = self._existing
 
 
 class DriveError(PinvscError):

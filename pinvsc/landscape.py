@@ -16,14 +16,13 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .controllers import PAPER_DELTA, PAPER_GAMMA, PAPER_K_SIGMA, PAPER_LAMBDA, SWITCHES, VSC
+from .controllers import SWITCHES, VSC, Controller
 from .errors import ChoiceError, ParameterError
 from .reference import Reference
 from .robot import Robot
 from .simulate import simulate
 
-GAINS = ("lam", "gamma", "k_sigma", "delta")
-DEFAULTS = {"lam": PAPER_LAMBDA, "gamma": PAPER_GAMMA, "k_sigma": PAPER_K_SIGMA, "delta": PAPER_DELTA}
+GAINS = VSC.params
 # The grid the issue's first measurement used: lambda 5-200 [1/s], gamma 1-12 [V], log-spaced.
 DEFAULT_GRID = {"lam": np.geomspace(5.0, 200.0, 14), "gamma": np.geomspace(1.0, 12.0, 10)}
 # "No chattering": no motor's voltage reverses sign more often than this [1/s].
@@ -35,15 +34,15 @@ KEPT = ("IAE", "ISE", "ITAE", "ITSE", "ew_max_mm", "ew_rms_mm", "energy_J", "pea
 
 @dataclass
 class Landscape:
-    """Metrics of a VSC over a grid of two gains (shared by every loop).
+    """Metrics of a controller over a grid of two of its parameters (shared by every loop).
 
     Attributes:
-        x_name, y_name: the two gains (``lam``, ``gamma``, ``k_sigma``, ``delta``).
+        x_name, y_name: the two parameters (for the VSC ``lam``, ``gamma``, ``k_sigma``, ``delta``).
         x, y: grid values, ``(nx,)`` and ``(ny,)``.
         metrics: ``name -> (nx, ny)`` array (criteria, ``ew_max_mm``,
             ``energy_J``, ``chattering_max_hz`` ...; diverged runs inf).
-        switch: ``"sign"`` or ``"sat"``.
-        fixed: the other gains' values.
+        switch: the VSC's ``"sign"`` or ``"sat"`` (None for other controllers).
+        fixed: the other parameters' values.
         settings: the simulation settings of the runs.
         wall_time: seconds for the whole grid.
     """
@@ -89,9 +88,9 @@ class Landscape:
         return plot_landscape(self, metric, self.marks if marks is None else marks, ax=ax, title=title)
 
 
-def _grid_values(name: str, values) -> np.ndarray:
-    if name not in GAINS:
-        raise ChoiceError("landscape gain", name, GAINS)
+def _grid_values(name: str, values, params) -> np.ndarray:
+    if name not in params:
+        raise ChoiceError("landscape gain", name, params)
     if values is None:
         if name not in DEFAULT_GRID:
             raise ParameterError(f"give the grid values of {name!r} (defaults exist for lam and gamma)")
@@ -105,9 +104,9 @@ def _grid_values(name: str, values) -> np.ndarray:
     return arr
 
 
-def _chunk_metrics(arm, ref, switch, gains: dict, sim_kwargs):
+def _chunk_metrics(arm, ref, base: Controller, gains: dict, sim_kwargs):
     """Metrics of one chunk of the grid: one batched :func:`simulate` call."""
-    ctl = VSC(**{k: np.asarray(v, dtype=float)[:, None] for k, v in gains.items()}, switch=switch)
+    ctl = base.replace(**{k: np.asarray(v, dtype=float)[:, None] for k, v in gains.items()})
     res = simulate(arm, ref, ctl, **{**sim_kwargs, "record": "metrics"})
     m = res.metrics_arrays()
     return {k: np.asarray(m[k], dtype=float) for k in KEPT}, res.settings
@@ -121,6 +120,7 @@ def landscape(
     x_values=None,
     y_values=None,
     switch: str = "sat",
+    controller: Controller | None = None,
     fixed: dict | None = None,
     chunk: int | None = None,
     executor=None,
@@ -134,8 +134,10 @@ def landscape(
             one value shared by every loop.
         x_values, y_values: grid values (default for lam: 14 log-spaced from
             5 to 200 1/s; for gamma: 10 from 1 to 12 V).
-        switch: ``"sign"`` or ``"sat"``.
-        fixed: values of the other gains (default: the paper's non-optimal ones).
+        switch: ``"sign"`` or ``"sat"`` (the default VSC's).
+        controller: any controller (K = 1) whose parameters ``x``, ``y`` span
+            the grid; default the VSC with ``switch`` and the paper's gains.
+        fixed: values of the other gains (default: the controller's).
         chunk: runs per :func:`simulate` call (default: the whole grid in one call).
         executor: a ``concurrent.futures.Executor`` for the chunks (default:
             this process, one chunk after the other).
@@ -144,30 +146,41 @@ def landscape(
     Returns:
         :class:`Landscape` with ``(nx, ny)`` arrays of every metric.
     """
-    if switch not in SWITCHES:
-        raise ChoiceError("switch", switch, SWITCHES)
+    if controller is None:
+        if switch not in SWITCHES:
+            raise ChoiceError("switch", switch, SWITCHES)
+        controller = VSC(switch=switch)
+    elif not isinstance(controller, Controller):
+        raise ParameterError(f"controller must be a pinvsc controller, got {type(controller).__name__}")
+    params = controller.params
     if x == y:
         raise ParameterError(f"the two landscape gains must differ, got x = y = {x!r}")
-    xv, yv = _grid_values(x, x_values), _grid_values(y, y_values)
+    xv, yv = _grid_values(x, x_values, params), _grid_values(y, y_values, params)
     fixed = dict(fixed or {})
     for k in fixed:
-        if k not in GAINS or k in (x, y):
-            raise ChoiceError("fixed gain", k, [g for g in GAINS if g not in (x, y)])
-    base = {k: float(fixed.get(k, DEFAULTS[k])) for k in GAINS if k not in (x, y)}
+        if k not in params or k in (x, y):
+            raise ChoiceError("fixed gain", k, [g for g in params if g not in (x, y)])
+    controller = controller.replace(**fixed) if fixed else controller
+    G = controller.gains(arm.nv)
+    if G.shape[1] != 1:
+        raise ParameterError("the landscape's controller must be one gain set, not a batch")
+    base = {nm: float(G[i, 0, 0]) if np.all(G[i] == G[i, 0, 0]) else G[i, 0].tolist()
+            for i, nm in enumerate(params) if nm not in (x, y)}
     X, Y = np.meshgrid(xv, yv, indexing="ij")
     n_runs = X.size
-    gains = {x: X.ravel(), y: Y.ravel(), **{k: np.full(n_runs, v) for k, v in base.items()}}
+    gains = {x: X.ravel(), y: Y.ravel()}
     size = n_runs if chunk is None else int(chunk)
     if size < 1:
         raise ParameterError(f"chunk={chunk!r} must be >= 1")
     parts = [slice(a, min(a + size, n_runs)) for a in range(0, n_runs, size)]
     t0 = time.perf_counter()
-    jobs = [(arm, ref, switch, {k: v[sl] for k, v in gains.items()}, sim_kwargs) for sl in parts]
+    jobs = [(arm, ref, controller, {k: v[sl] for k, v in gains.items()}, sim_kwargs) for sl in parts]
     if executor is None:
         outs = [_chunk_metrics(*job) for job in jobs]
     else:
         futures = [executor.submit(_chunk_metrics, *job) for job in jobs]
         outs = [f.result() for f in futures]
     metrics = {k: np.concatenate([o[0][k] for o in outs]).reshape(X.shape) for k in KEPT}
-    return Landscape(x, y, xv, yv, metrics, switch, base, outs[0][1], time.perf_counter() - t0)
+    return Landscape(x, y, xv, yv, metrics, getattr(controller, "switch", None), base, outs[0][1],
+                     time.perf_counter() - t0)
 

@@ -1,92 +1,87 @@
-"""Optimisation of the VSC gains with the paper's criteria (eqs. 7-10).
+"""Tuning a controller's parameters with the paper's criteria (eqs. 7-10).
 
 One entry point, :func:`optimize`, in scipy's spirit: a ``method=`` switch,
-``bounds``, a ``seed``, and a :class:`scipy.optimize.OptimizeResult` with
-``x, fun, nfev, nit, success, message`` plus the convergence ``history``, the
-tuned ``controller`` and its final ``metrics``.
+``bounds``, a ``seed``, and one documented result type, :class:`TuningResult`
+(a :class:`scipy.optimize.OptimizeResult`).
 
-Layouts (which gains are free, and what they are scored on):
+Any controller can be tuned by parameter name (``controller=..., tune=(...)``);
+the default is the paper's VSC with λ and γ free. Layouts (which loops are
+free, and what they are scored on):
 
-``shared``          one lambda and one gamma for all loops (Tables 3-4);
-``per-loop``        lambda_i, gamma_i for every loop, one cost;
-``joint-per-loop``  loop i's (lambda_i, gamma_i) minimise the criterion of its
-                    own motor error e_i, the other loops at the start gains
-                    (Tables 1-2); the tuned controller has every loop at its
-                    own optimum;
+``shared``          one value of each tuned parameter for all loops (Tables 3-4);
+``per-loop``        one value per loop, one cost;
+``joint-per-loop``  loop i's parameters minimise the criterion of its own motor
+                    error e_i, the other loops at the start values (Tables
+                    1-2); the tuned controller has every loop at its own optimum;
 ``mixed``           the joint loops (default: the last) tuned as in
                     ``joint-per-loop``, then the tool loops (default: the
                     others) per loop on the tool-space criterion with the
                     joint loops fixed (Tables 5-6).
 
-K_sigma and delta stay at the paper's values unless given. Every cost
-evaluation of a population is ONE batched :func:`pinvsc.simulate` call.
+Every cost evaluation of a population is ONE batched :func:`pinvsc.simulate`
+call (:mod:`pinvsc.objective`).
 """
 
 from __future__ import annotations
 
 import sys
 import time
-from dataclasses import dataclass
 
 import numpy as np
-from scipy.optimize import OptimizeResult, differential_evolution, minimize
+from scipy.optimize import OptimizeResult
 
-from .controllers import PAPER_DELTA, PAPER_GAMMA, PAPER_K_SIGMA, PAPER_LAMBDA, SWITCHES, VSC
+from .controllers import PAPER_DELTA, PAPER_GAMMA, PAPER_K_SIGMA, PAPER_LAMBDA, SWITCHES, VSC, Controller
+from .criteria import criteria
 from .errors import ChoiceError, OptimizationError, ParameterError
+from .objective import Objective, Stage, bounds_message, gains_on_bounds, run_search
+from .objective import basin_check as scan_basin
 from .reference import Reference
-from .results import CRITERIA
 from .robot import Robot
 from .simulate import simulate
 
 SPACES = ("tool", "joint")
 LAYOUTS = ("shared", "per-loop", "joint-per-loop", "mixed")
 METHODS = ("nelder-mead", "differential-evolution")
-
-DEFAULT_BOUNDS = {"lam": (1.0, 200.0), "gamma": (0.2, 12.0)}  # [1/s], [V]; the paper reports lambda up to 147
-# Cost of a run that diverged (scored +inf for the record; the searches see
-# this large finite value so that simplex arithmetic stays finite).
-DIVERGED_COST = 1e12
+DEFAULT_BOUNDS = dict(VSC.bounds)  # the VSC's; each controller class carries its own
 
 
-@dataclass(frozen=True)
-class Stage:
-    """One search: which loops' (lambda, gamma) are free and what scores them.
+class TuningResult(OptimizeResult):
+    """The result of :func:`optimize` (a :class:`scipy.optimize.OptimizeResult`).
 
     Attributes:
-        loops: free loops (0-based); ``shared`` means one (lambda, gamma) for them all.
-        shared: one gain pair drives every free loop.
-        space: ``"tool"`` (criterion of e_w) or ``"joint"`` (sum over ``score_loops``
-            of the criterion of e_i).
-        score_loops: loops whose e_i scores a joint-space stage.
+        x: the tuned values, ``(dim,)``, named in ``x_names``.
+        x_names: ``lam``, ``gamma`` (shared) or ``lam_1``, ``gamma_1`` ... (per loop).
+        fun: the criterion at ``x`` (tool space: of e_w; joint space: summed over the scored loops).
+        nfev: runs simulated; nit: iterations; success, message: as scipy's
+            (the message also says when an optimum sits on a bound).
+        history: ``(nfev, best so far)`` pairs of every stage.
+        controller: the tuned controller (K = 1).
+        metrics: its run's metrics (:meth:`SimResult.metrics`).
+        stages: one :class:`TuningResult` per search (with ``loops``, ``space``).
+        on_bounds: names of the tuned values that lie on a search bound.
+        basin: the coarse scan of the box after the search (see
+            :func:`pinvsc.objective.basin_check`), or None.
+        layout, criterion, space, switch, method, tune: what was asked.
+        settings: the search's settings and the simulation settings.
+        wall_time: seconds.
     """
 
-    loops: tuple[int, ...]
-    shared: bool
-    space: str
-    score_loops: tuple[int, ...]
-
-    @property
-    def dim(self) -> int:
-        return 2 if self.shared else 2 * len(self.loops)
-
-    def names(self) -> list[str]:
-        if self.shared:
-            return ["lam", "gamma"]
-        return [f"{g}_{i + 1}" for i in self.loops for g in ("lam", "gamma")]
-
-    def apply(self, X: np.ndarray, lam0: np.ndarray, gamma0: np.ndarray):
-        """Gains ``(S, n)`` for the population ``X (S, dim)`` over the base gains."""
-        S = X.shape[0]
-        lam = np.repeat(lam0[None], S, axis=0)
-        gamma = np.repeat(gamma0[None], S, axis=0)
-        idx = list(self.loops)
-        if self.shared:
-            lam[:, idx] = X[:, [0]]
-            gamma[:, idx] = X[:, [1]]
-        else:
-            lam[:, idx] = X[:, 0::2]
-            gamma[:, idx] = X[:, 1::2]
-        return lam, gamma
+    def to_json(self) -> dict:
+        """Every attribute, JSON-ready (what ``results.json`` stores)."""
+        hist = np.array(self.history, dtype=float).reshape(-1, 2)
+        out = {"x": [float(v) for v in self.x], "x_names": list(self.x_names), "fun": float(self.fun),
+               "nfev": int(self.nfev), "nit": int(self.nit), "success": bool(self.success),
+               "message": str(self.message), "controller": self.controller.describe(), "metrics": self.metrics,
+               "on_bounds": list(self.on_bounds), "basin": self.basin, "wall_time_s": float(self.wall_time),
+               "history": hist.tolist()}
+        for key in ("layout", "criterion", "space", "switch", "method", "settings", "loops"):
+            if key in self:
+                out[key] = self[key]
+        if "tune" in self:
+            out["tune"] = list(self.tune)
+        if "stages" in self:
+            out["stages"] = [s.to_json() for s in self.stages]
+        return out
 
 
 def _check_choice(name, value, valid):
@@ -94,21 +89,16 @@ def _check_choice(name, value, valid):
         raise ChoiceError(name, value, valid)
 
 
-def _stages(layout: str, space: str | None, n: int, tool_loops, joint_loops):
+def _stages(layout: str, space: str | None, n: int, tool_loops, joint_loops, tune):
     """The searches a layout runs, in order."""
-    if layout == "shared":
-        space = space or "tool"
-        return [Stage(tuple(range(n)), True, space, tuple(range(n)))]
-    if layout == "per-loop":
-        space = space or "tool"
-        return [Stage(tuple(range(n)), False, space, tuple(range(n)))]
+    if layout in ("shared", "per-loop"):
+        return [Stage(tuple(range(n)), layout == "shared", space or "tool", tuple(range(n)), tune)]
     if layout == "joint-per-loop":
         if space not in (None, "joint"):
             raise ParameterError(
                 f"layout='joint-per-loop' tunes each loop on its own joint error; space={space!r} "
                 "does not apply (use space='joint' or leave it out)")
-        return [Stage((i,), False, "joint", (i,)) for i in range(n)]
-    # mixed
+        return [Stage((i,), False, "joint", (i,), tune) for i in range(n)]
     if space not in (None, "tool"):
         raise ParameterError(f"layout='mixed' scores the tool loops in tool space; space={space!r} "
                              "does not apply (use space='tool' or leave it out)")
@@ -124,192 +114,100 @@ def _stages(layout: str, space: str | None, n: int, tool_loops, joint_loops):
     if set(joint_loops) & set(tool_loops) or not joint_loops or not tool_loops:
         raise OptimizationError(f"mixed layout needs disjoint, non-empty tool_loops {tool_loops} "
                                 f"and joint_loops {joint_loops}")
-    return [Stage((i,), False, "joint", (i,)) for i in joint_loops] + [
-        Stage(tool_loops, False, "tool", tool_loops)]
+    return [Stage((i,), False, "joint", (i,), tune) for i in joint_loops] + [
+        Stage(tool_loops, False, "tool", tool_loops, tune)]
 
 
-class Objective:
-    """Batched cost of gain populations: one :func:`simulate` call per population."""
-
-    def __init__(self, arm, ref, stage: Stage, criterion: str, switch: str, lam0, gamma0,
-                 k_sigma, delta, ew_max_limit, sim_kwargs, chattering_limit=None):
-        self.arm, self.ref, self.stage = arm, ref, stage
-        self.criterion, self.switch = criterion, switch
-        self.lam0, self.gamma0 = lam0, gamma0
-        self.k_sigma, self.delta = k_sigma, delta
-        self.ew_max_limit = ew_max_limit
-        self.chattering_limit = chattering_limit
-        self.sim_kwargs = {"record": "metrics", **sim_kwargs}
-        self.nfev = 0
-        self.best = (np.inf, None)
-        self.history: list[tuple[int, float]] = []
-        self.scale = 1.0
-
-    def controller(self, X: np.ndarray) -> VSC:
-        lam, gamma = self.stage.apply(np.atleast_2d(X), self.lam0, self.gamma0)
-        n = self.arm.nv
-        return VSC(lam, gamma, np.broadcast_to(self.k_sigma, (lam.shape[0], n)).copy(),
-                   np.broadcast_to(self.delta, (lam.shape[0], n)).copy(), self.switch)
-
-    def raw(self, X: np.ndarray):
-        """Criterion values (inf when diverged) and the metrics arrays of a population."""
-        X = np.atleast_2d(X)
-        res = simulate(self.arm, self.ref, self.controller(X), **self.sim_kwargs)
-        m = res.metrics_arrays()
-        self.nfev += X.shape[0]
-        if self.stage.space == "tool":
-            cost = m[self.criterion]
-        else:
-            cost = m[f"{self.criterion}_joint"][:, list(self.stage.score_loops)].sum(axis=1)
-        return cost, m
-
-    def __call__(self, X: np.ndarray) -> np.ndarray:
-        """Scaled, penalised costs of a population, recorded in ``best`` and ``history``."""
-        out, cost = self.cost(X)
-        for x, c, f in zip(np.atleast_2d(X), out, cost):
-            if c < self.best[0]:
-                self.best = (c, np.array(x, dtype=float))
-        self.history.append((self.nfev, float(self.best[0] * self.scale)))
-        return out
-
-    def cost(self, X: np.ndarray):
-        """Scaled, penalised costs (not recorded) and the raw criterion values."""
-        cost, m = self.raw(X)
-        out = cost / self.scale
-        # constraints as penalties growing with the relative violation
-        for limit, value in ((self.ew_max_limit, m["ew_max_mm"]),
-                             (self.chattering_limit, m["chattering_max_hz"])):
-            if limit is not None:
-                over = np.maximum(value / limit - 1.0, 0.0)
-                out = out + 10.0 * over * (1.0 + out)
-        return np.where(np.isfinite(out), out, DIVERGED_COST), cost
+def _base_controller(controller, switch, lam0, gamma0, k_sigma, delta, tune):
+    """The controller whose parameters are tuned, and the tuned names."""
+    if controller is None:
+        _check_choice("switch", switch, SWITCHES)
+        controller = VSC(lam0, gamma0, k_sigma, delta, switch)
+    elif not isinstance(controller, Controller):
+        raise ParameterError(f"controller must be a pinvsc controller, got {type(controller).__name__}")
+    tune = tuple(tune) if tune is not None else (("lam", "gamma") if {"lam", "gamma"} <= set(controller.params)
+                                                 else tuple(controller.params))
+    for name in tune:
+        if name not in controller.params:
+            raise ChoiceError("tuned parameter", name, controller.params)
+    if not tune or len(set(tune)) != len(tune):
+        raise ParameterError(f"tune={tune!r} must name distinct parameters of {type(controller).__name__}")
+    return controller, tune
 
 
-def _progress(enabled, total, desc):
-    if not enabled:
-        return None
-    from tqdm import tqdm
-
-    return tqdm(total=total, desc=desc, leave=False, file=sys.stderr, dynamic_ncols=True)
-
-
-def _run_stage(obj: Objective, x0, bounds, method, seed, maxiter, popsize, xatol, fatol,
-               progress, desc, callback):
-    dim = obj.stage.dim
-    x0 = np.asarray(x0, dtype=float)
-    cost0, _ = obj.raw(x0[None])
-    if not np.isfinite(cost0[0]) or cost0[0] <= 0:
-        obj.scale = 1.0
-    else:
-        obj.scale = float(cost0[0])
-    if method == "nelder-mead":
-        maxfev = maxiter if maxiter is not None else 120 * dim
-        bar = _progress(progress, maxfev, desc)
-
-        def f(x):
-            val = obj(x[None])[0]
-            if bar is not None:
-                bar.update(1)
-                bar.set_postfix(best=f"{obj.best[0] * obj.scale:.4g}")
-            return val
-
-        # initial simplex: 20 % steps along each gain (what fminsearch does with 5 %,
-        # wider here because the optima lie far from the start)
-        simplex = np.vstack([x0] + [x0 * (1 + 0.2 * np.eye(dim)[i]) for i in range(dim)])
-        simplex = np.clip(simplex, bounds[:, 0], bounds[:, 1])
-        r = minimize(f, x0, method="Nelder-Mead", bounds=bounds, callback=callback,
-                     options={"maxfev": maxfev, "xatol": xatol, "fatol": fatol,
-                              "initial_simplex": simplex, "adaptive": dim > 2})
-        nit, success, message = r.nit, r.success, r.message
-        if bar is not None:
-            bar.close()
-    else:
-        maxiter = maxiter if maxiter is not None else 40
-        bar = _progress(progress, maxiter, desc)
-
-        def f(X):  # scipy passes (dim, S)
-            return obj(np.asarray(X).T)
-
-        def cb(intermediate_result=None, *args):
-            if bar is not None:
-                bar.update(1)
-                bar.set_postfix(best=f"{obj.best[0] * obj.scale:.4g}")
-            if callback is not None:
-                return callback(intermediate_result)
-            return False
-
-        r = differential_evolution(
-            f, bounds, x0=x0, popsize=popsize, maxiter=maxiter, seed=seed, tol=fatol,
-            vectorized=True, updating="deferred", polish=False, callback=cb, init="sobol")
-        nit, success, message = r.nit, r.success, r.message
-        if bar is not None:
-            bar.close()
-    x_best = obj.best[1] if obj.best[1] is not None else np.asarray(r.x)
-    return x_best, nit, bool(success), str(message)
+def _bounds(controller, tune, bounds) -> dict:
+    b = {name: controller.bounds.get(name) for name in tune}
+    if bounds is not None:
+        unknown = set(bounds) - set(tune)
+        if unknown:
+            raise OptimizationError(f"bounds has unknown keys {sorted(unknown)}; valid keys: "
+                                    + ", ".join(repr(t) for t in tune))
+        b.update(bounds)
+    for name, pair in b.items():
+        if pair is None:
+            raise OptimizationError(f"no search bounds for {name!r}: give bounds={{{name!r}: (lo, hi)}}")
+        lo, hi = pair
+        if not (np.isfinite(lo) and np.isfinite(hi) and 0 <= lo < hi):
+            raise OptimizationError(f"bounds[{name!r}] = ({lo}, {hi}) must be finite with 0 <= lo < hi")
+    return b
 
 
-# A gain within this share of its search range of a bound counts as on it.
-BOUND_TOLERANCE = 5e-3
-
-
-def gains_on_bounds(x, names, bounds) -> list[str]:
-    """Names of the gains in ``x`` that lie on a bound (``"lam_1 = 200 (upper)"`` style entries
-    are made by :func:`_bounds_message`; this returns the bare names).
-
-    Args:
-        x: gain values, ``(dim,)``.
-        names: their names (``lam``, ``gamma_2`` ...).
-        bounds: ``(dim, 2)`` lower and upper bounds.
-    """
-    out = []
-    for name, v, (lo, hi) in zip(names, np.asarray(x, dtype=float), np.asarray(bounds, dtype=float)):
-        tol = BOUND_TOLERANCE * (hi - lo)
-        if v - lo <= tol or hi - v <= tol:
-            out.append(name)
+def _constraints(constraints, ew_max_limit, chattering_limit) -> dict:
+    out = dict(constraints or {})
+    for key, value in (("ew_max_mm", ew_max_limit), ("chattering_max_hz", chattering_limit)):
+        if value is not None:
+            out[key] = value
+    names = {"ew_max_mm": "ew_max_limit", "chattering_max_hz": "chattering_limit"}
+    for key, value in out.items():
+        if not (isinstance(value, (int, float)) and np.isfinite(value) and value > 0):
+            raise ParameterError(f"{names.get(key, f'constraints[{key!r}]')}={value!r} must be a finite number > 0")
     return out
 
 
-def _bounds_message(x, names, bounds) -> str:
-    parts = []
-    for name, v, (lo, hi) in zip(names, np.asarray(x, dtype=float), np.asarray(bounds, dtype=float)):
-        if name in gains_on_bounds([v], [name], [(lo, hi)]):
-            parts.append(f"{name} = {v:.4g} on its {'lower' if v - lo < hi - v else 'upper'} bound "
-                         f"[{lo:g}, {hi:g}]")
-    return ("optimum on a search bound: " + ", ".join(parts) + ". The criterion still falls beyond "
-            "the box: the answer is set by the bounds, not by the arm. Widen bounds={...} or model what "
-            "limits the gains (the controller period, delay and plant step: pinvsc.SimSettings)")
+def _start_values(controller, tune, n, b, joint_gains, layout) -> dict:
+    """Per-loop start values ``name -> (n,)`` of the tuned parameters, joint_gains applied."""
+    G = controller.gains(n)
+    if G.shape[1] != 1:
+        raise ParameterError(f"the controller to tune must be one gain set, not a batch of {G.shape[1]}")
+    base = {name: G[controller.params.index(name), 0].copy() for name in tune}
+    for name in tune:
+        lo, hi = b[name]
+        if np.any(base[name] < lo) or np.any(base[name] > hi):
+            values = np.unique(base[name])
+            shown = f"{values[0]:g}" if values.size == 1 else str(values.tolist())
+            raise OptimizationError(
+                f"the start value {name}={shown} lies outside bounds[{name!r}] = ({lo}, {hi}); "
+                "widen the bounds or give another start")
+    for loop, values in dict(joint_gains or {}).items():
+        if layout != "mixed":
+            raise OptimizationError(f"joint_gains applies to layout='mixed' only, not {layout!r}")
+        if not 0 <= int(loop) < n:
+            raise OptimizationError(f"joint_gains loop {loop} does not exist: loops are 0..{n - 1}")
+        if len(values) != len(tune):
+            raise OptimizationError(f"joint_gains[{loop}] = {values!r} needs one value per tuned parameter {tune}")
+        for name, v in zip(tune, values):
+            base[name][int(loop)] = float(v)
+    return base
 
 
-def _basin_check(obj: "Objective", x_opt, bounds, n_points: int, seed) -> dict:
-    """Does a coarse scan of the box find a better point in another basin than ``x_opt``?
-
-    A scrambled Sobol sample of ``n_points`` gain sets (log-uniform in each
-    gain; one batched run) is scored; if its best point beats ``x_opt``, the
-    cost is sampled along the straight (log) line between the two (one more
-    batched run of 9 points): a rise above both ends means a ridge between
-    them, i.e. another basin.
-
-    Returns:
-        ``{"grid_best_x", "grid_best_fun", "fun", "better_elsewhere",
-        "other_basin", "n_points"}`` (costs as the search saw them).
-    """
-    from scipy.stats import qmc
-
-    lo, hi = np.log(bounds[:, 0].clip(1e-12)), np.log(bounds[:, 1])
-    u = qmc.Sobol(d=len(lo), scramble=True, seed=seed if seed is not None else 0).random(n_points)
-    X = np.exp(lo + u * (hi - lo))
-    f_all, _ = obj.cost(np.vstack([X, np.asarray(x_opt, dtype=float)[None]]))
-    f_grid, f_opt = f_all[:-1], float(f_all[-1])
-    i = int(np.argmin(f_grid))
-    out = {"grid_best_x": X[i].tolist(), "grid_best_fun": float(f_grid[i] * obj.scale),
-           "fun": f_opt * obj.scale, "better_elsewhere": bool(f_grid[i] < f_opt), "other_basin": False,
-           "n_points": int(n_points)}
-    if f_grid[i] < f_opt:
-        s = np.linspace(0.0, 1.0, 11)[1:-1, None]
-        a, b = np.log(np.asarray(x_opt, dtype=float)), np.log(X[i])
-        f_line, _ = obj.cost(np.exp(a + s * (b - a)))
-        out["other_basin"] = bool(np.max(f_line) > max(f_opt, f_grid[i]) * 1.001)
-    return out
+def _stage_result(obj, stage, x, nit, ok, msg, sb, basin, arm, ref, sim_kwargs, criterion, t0):
+    """Simulate a stage's best point and pack the stage's :class:`TuningResult`."""
+    ctl = obj.controller(x[None])
+    run = simulate(arm, ref, ctl, **{**sim_kwargs, "record": "metrics"})
+    m = run.metrics()
+    fun = m[criterion] if stage.space == "tool" else float(np.sum(np.array(m[f"{criterion}_joint"])[list(stage.score_loops)]))
+    on_b = gains_on_bounds(x, stage.names(), sb)
+    if basin is not None and basin["better_elsewhere"]:
+        msg += (f"; a coarse scan of the box found a lower cost ({basin['grid_best_fun']:.4g} against "
+                f"{basin['fun']:.4g}) at {np.round(basin['grid_best_x'], 4).tolist()}"
+                + (", in another basin" if basin["other_basin"] else ""))
+    if on_b:
+        msg += "; " + bounds_message(x, stage.names(), sb)
+    return TuningResult(
+        x=x, x_names=stage.names(), fun=float(fun), nfev=obj.nfev, nit=nit, success=ok, message=msg,
+        history=obj.history, loops=[i + 1 for i in stage.loops], space=stage.space,
+        controller=ctl.select(0, arm.nv), metrics=m, settings=run.settings,
+        wall_time=time.perf_counter() - t0, on_bounds=on_b, basin=basin)
 
 
 def optimize(
@@ -339,236 +237,145 @@ def optimize(
     progress: bool | None = None,
     callback=None,
     basin_check: int | None = None,
+    controller: Controller | None = None,
+    tune=None,
+    constraints: dict | None = None,
     **sim_kwargs,
-) -> OptimizeResult:
-    """Tune lambda and gamma of a VSC by minimising an integral criterion.
+) -> TuningResult:
+    """Tune a controller's parameters by minimising an integral criterion.
 
     Args:
         arm, ref: the robot and the reference to follow.
-        criterion: ``"IAE"``, ``"ISE"``, ``"ITAE"`` or ``"ITSE"`` (eqs. 7-10).
+        criterion: a registered criterion (``"IAE"``, ``"ISE"``, ``"ITAE"``,
+            ``"ITSE"``, eqs. 7-10, or one added by :func:`pinvsc.criteria.register_criterion`).
         space: ``"tool"`` (e_w, eq. 11) or ``"joint"`` (motor errors e_i, eq. 1;
             the sum over the scored loops). Default: the layout's own.
-        switch: ``"sign"`` or ``"sat"``.
+        switch: for the default VSC: ``"sign"`` or ``"sat"``.
         layout: see the module doc.
-        method: ``"nelder-mead"`` (a simplex search from the start gains, as
+        method: ``"nelder-mead"`` (a simplex search from the start values, as
             MATLAB's fminsearch) or ``"differential-evolution"`` (global; each
             generation's whole population is one batched simulation).
-        bounds: ``{"lam": (lo, hi), "gamma": (lo, hi)}``; default
-            ``DEFAULT_BOUNDS``. The start gains must lie inside.
-        x0: start point of each stage (default: the start gains lam0, gamma0).
-        seed: for differential evolution (bit-identical reruns).
-        ew_max_limit: optional constraint e_wmax <= limit [mm] (a penalty).
-        chattering_limit: optional constraint: every motor's voltage reverses
-            sign at most this often [1/s] (a penalty), e.g. 5 for "no
-            chattering" with saturation.
-        k_sigma, delta: fixed at the paper's values unless given.
-        lam0, gamma0: the start (and, for loops a stage leaves free, the
-            fixed) gains: the paper's non-optimal values.
-        maxiter: Nelder-Mead: evaluations per stage (default 120 x dim);
-            DE: generations (default 40).
+        bounds: ``{name: (lo, hi)}`` of the tuned parameters; default the
+            controller class's ``bounds``. The start values must lie inside.
+        x0: start point of each stage (default: the controller's values).
+        seed: for differential evolution and the basin scan (bit-identical reruns).
+        ew_max_limit, chattering_limit: shorthands for
+            ``constraints={"ew_max_mm": ..., "chattering_max_hz": ...}``.
+        k_sigma, delta, lam0, gamma0: the default VSC's fixed and start values
+            (the paper's non-optimal ones); ignored when ``controller`` is given.
+        maxiter: Nelder-Mead: evaluations per stage (default 120 x dim); DE:
+            generations (default 40).
         popsize: DE population multiplier (population = popsize x dim).
         xatol, fatol: Nelder-Mead tolerances (fatol relative to the start cost).
         tool_loops, joint_loops: for ``layout="mixed"`` (0-based loop indices).
-        joint_gains: for ``layout="mixed"``: ``{loop: (lam, gamma)}`` already
-            tuned in joint space (e.g. from a ``joint-per-loop`` run); those
-            joint stages are then skipped.
-        progress: a tqdm bar per stage with the best value so far (default:
-            when stderr is a terminal).
-        basin_check: Nelder-Mead only: after the search, score this many
-            gain sets spread over the box (one batched run) and report in
-            ``basin`` whether a better point lies in another basin (default
-            32 for Nelder-Mead, 0 to skip; the landscape of a sampled VSC has
-            a second basin of chattering high-gain points).
+        joint_gains: for ``layout="mixed"``: ``{loop: (values of tune)}``
+            already tuned in joint space; those joint stages are skipped.
+        progress: a tqdm bar per stage (default: when stderr is a terminal).
+        callback: passed to the scipy method.
+        basin_check: after each search, score this many points spread over
+            the box (one batched run) and report in ``basin`` whether a
+            better point lies in another basin (default 32 for Nelder-Mead,
+            0 to skip).
+        controller: the controller to tune (K = 1); default the paper's VSC.
+        tune: the names of its parameters to tune (default ``lam``, ``gamma``
+            where the controller has them, else all its parameters).
+        constraints: ``{metric: limit}``: a metric of
+            :meth:`SimResult.metrics_arrays` (per run) that must stay <= limit,
+            e.g. ``{"ew_max_mm": 0.5, "chattering_max_hz": 5}`` (penalties).
         **sim_kwargs: passed to :func:`pinvsc.simulate` (``settings``,
-            ``sample_period``, ``delay``, ``substeps`` ...; default the arm's own).
+            ``sample_period``, ``delay``, ``sensor`` ...; default the arm's own).
 
     Returns:
-        ``OptimizeResult`` with ``x`` (the free gains, named in ``x_names``),
-        ``fun`` (criterion at x), ``nfev`` (simulated runs), ``nit``,
-        ``success``, ``message``, ``history`` (``(nfev, best)`` pairs),
-        ``controller`` (the tuned :class:`VSC`), ``metrics`` (its run),
-        ``stages`` (one sub-result per search), ``wall_time``,
-        ``on_bounds`` (names of the tuned gains that lie on a search bound;
-        the ``message`` says so and what to do) and ``basin`` (see
-        ``basin_check``; None when skipped).
+        :class:`TuningResult`.
     """
-    _check_choice("criterion", criterion, CRITERIA)
+    _check_choice("criterion", criterion, criteria())
     if space is not None:
         _check_choice("space", space, SPACES)
-    _check_choice("switch", switch, SWITCHES)
     _check_choice("layout", layout, LAYOUTS)
     _check_choice("method", method, METHODS)
+    base_ctl, tune = _base_controller(controller, switch, lam0, gamma0, k_sigma, delta, tune)
+    b = _bounds(base_ctl, tune, bounds)
+    cons = _constraints(constraints, ew_max_limit, chattering_limit)
     n = arm.nv
-    b = dict(DEFAULT_BOUNDS)
-    if bounds is not None:
-        unknown = set(bounds) - set(b)
-        if unknown:
-            raise OptimizationError(f"bounds has unknown keys {sorted(unknown)}; valid keys: 'lam', 'gamma'")
-        b.update(bounds)
-    for name, (lo, hi) in b.items():
-        if not (np.isfinite(lo) and np.isfinite(hi) and 0 <= lo < hi):
-            raise OptimizationError(f"bounds[{name!r}] = ({lo}, {hi}) must be finite with 0 <= lo < hi")
-    for name, value in (("lam", lam0), ("gamma", gamma0)):
-        lo, hi = b[name]
-        if not lo <= value <= hi:
-            raise OptimizationError(
-                f"the start value {name}={value} lies outside bounds[{name!r}] = ({lo}, {hi}); "
-                "widen the bounds or give another start")
-    if ew_max_limit is not None and not ew_max_limit > 0:
-        raise ParameterError(f"ew_max_limit={ew_max_limit!r} must be > 0 [mm]")
-    if chattering_limit is not None and not chattering_limit > 0:
-        raise ParameterError(f"chattering_limit={chattering_limit!r} must be > 0 [reversals/s]")
-    VSC(lam0, gamma0, k_sigma, delta, switch)  # validates the fixed gains
-    stages = _stages(layout, space, n, tool_loops, joint_loops)
-    lam = np.full(n, float(lam0))
-    gamma = np.full(n, float(gamma0))
+    base = _start_values(base_ctl, tune, n, b, joint_gains, layout)
+    stages = _stages(layout, space, n, tool_loops, joint_loops, tune)
     if joint_gains:
-        if layout != "mixed":
-            raise OptimizationError(f"joint_gains applies to layout='mixed' only, not {layout!r}")
-        for loop, (lj, gj) in dict(joint_gains).items():
-            if not 0 <= int(loop) < n:
-                raise OptimizationError(f"joint_gains loop {loop} does not exist: loops are 0..{n - 1}")
-            lam[int(loop)], gamma[int(loop)] = float(lj), float(gj)
-        stages = [st for st in stages if not (st.space == "joint" and st.loops[0] in
-                                               {int(k) for k in joint_gains})]
-    if progress is None:
-        progress = sys.stderr.isatty()
+        skip = {int(k) for k in joint_gains}
+        stages = [st for st in stages if not (st.space == "joint" and st.loops[0] in skip)]
+    progress = sys.stderr.isatty() if progress is None else progress
     rng = np.random.default_rng(seed) if method == "differential-evolution" else None
-
+    n_basin = (32 if method == "nelder-mead" else 0) if basin_check is None else int(basin_check)
     t0 = time.perf_counter()
-    sub_results = []
-    nfev = nit = 0
-    success, messages = True, []
+    subs, start_base = [], {k: v.copy() for k, v in base.items()}
     for si, stage in enumerate(stages):
-        obj = Objective(arm, ref, stage, criterion, switch, lam.copy(), gamma.copy(), k_sigma, delta,
-                        ew_max_limit, sim_kwargs, chattering_limit)
-        pair_bounds = [b["lam"], b["gamma"]]
-        sb = np.array(pair_bounds * (stage.dim // 2), dtype=float)
-        start = np.array([lam0, gamma0] * (stage.dim // 2), dtype=float) if x0 is None else \
-            np.asarray(x0, dtype=float)
-        if start.shape != (stage.dim,):
-            raise OptimizationError(f"x0 has shape {start.shape}; stage {si} needs ({stage.dim},): {stage.names()}")
-        if np.any(start < sb[:, 0]) or np.any(start > sb[:, 1]):
-            raise OptimizationError(f"x0 {start.tolist()} lies outside the bounds {sb.tolist()}")
-        desc = f"{layout}/{criterion}/{switch} stage {si + 1}/{len(stages)}"
         ts0 = time.perf_counter()
-        xb, it, ok, msg = _run_stage(obj, start, sb, method, rng, maxiter, popsize, xatol, fatol,
-                                     progress, desc, callback)
-        n_basin = (32 if method == "nelder-mead" else 0) if basin_check is None else int(basin_check)
-        basin = _basin_check(obj, xb, sb, n_basin, seed if isinstance(seed, int) else None) if n_basin > 0 else None
-        if basin is not None and basin["better_elsewhere"]:
-            msg += (f"; a coarse scan of the box found a lower cost ({basin['grid_best_fun']:.4g} against "
-                    f"{basin['fun']:.4g}) at {np.round(basin['grid_best_x'], 4).tolist()}"
-                    + (", in another basin" if basin["other_basin"] else ""))
-        on_b = gains_on_bounds(xb, stage.names(), sb)
-        if on_b:
-            msg += "; " + _bounds_message(xb, stage.names(), sb)
-        lam_b, gamma_b = stage.apply(xb[None], lam, gamma)
-        stage_ctl = obj.controller(xb[None])
-        stage_run = simulate(arm, ref, stage_ctl, **{**sim_kwargs, "record": "metrics"})
-        stage_metrics = stage_run.metrics()
-        if stage.space == "tool":
-            stage_fun = stage_metrics[criterion]
-        else:
-            stage_fun = float(np.sum(np.array(stage_metrics[f"{criterion}_joint"])[list(stage.score_loops)]))
-        sub_results.append(OptimizeResult(
-            x=xb, x_names=stage.names(), fun=float(stage_fun), nfev=obj.nfev, nit=it, success=ok,
-            message=msg, history=obj.history, loops=[i + 1 for i in stage.loops], space=stage.space,
-            controller=stage_ctl.select(0, n), metrics=stage_metrics, settings=stage_run.settings,
-            wall_time=time.perf_counter() - ts0, on_bounds=on_b, basin=basin))
-        nfev += obj.nfev
-        nit += it
-        success &= ok
-        messages.append(msg)
-        if layout != "joint-per-loop":  # joint-per-loop: each loop against the start gains
-            lam, gamma = lam_b[0], gamma_b[0]
-    if layout == "joint-per-loop":
-        for stage, sr in zip(stages, sub_results):
-            i = stage.loops[0]
-            lam[i], gamma[i] = sr.x
-    controller = VSC(lam.copy(), gamma.copy(), k_sigma, delta, switch)
-    if layout == "joint-per-loop":  # every loop at its own optimum: a run no stage made
-        final_settings = simulate(arm, ref, controller, **{**sim_kwargs, "record": "metrics"})
-        metrics = final_settings.metrics()
-        final_settings = final_settings.settings
+        obj = Objective(arm, ref, stage, criterion, base_ctl, {k: v.copy() for k, v in base.items()}, cons, sim_kwargs)
+        sb = np.array([b[name] for name in (stage.tune if stage.shared else [t for _ in stage.loops for t in stage.tune])],
+                      dtype=float)
+        start = _stage_start(stage, base, x0, sb, si)
+        x, nit, ok, msg = run_search(obj, start, sb, method, rng, maxiter, popsize, xatol, fatol, progress,
+                                     f"{layout}/{criterion} stage {si + 1}/{len(stages)}", callback)
+        basin = scan_basin(obj, x, sb, n_basin, seed if isinstance(seed, int) else None) if n_basin > 0 else None
+        subs.append(_stage_result(obj, stage, x, nit, ok, msg, sb, basin, arm, ref, sim_kwargs, criterion, ts0))
+        tuned = stage.apply(x[None], obj.base)
+        if layout != "joint-per-loop":  # joint-per-loop: each loop against the start values
+            base = {k: v[0] for k, v in tuned.items()}
+    return _final(arm, ref, base_ctl, tune, layout, stages, subs, start_base, base, criterion, method, switch,
+                  b, cons, seed, maxiter, popsize, sim_kwargs, t0)
+
+
+
+def _stage_start(stage, base, x0, sb, si) -> np.ndarray:
+    if x0 is None:
+        start = np.array([base[name][stage.loops[0]] for name in stage.tune] if stage.shared else
+                         [base[name][i] for i in stage.loops for name in stage.tune], dtype=float)
+    else:
+        try:
+            start = np.asarray(x0, dtype=float)
+        except (TypeError, ValueError):
+            raise OptimizationError(f"x0={x0!r} is not an array of numbers") from None
+    if start.shape != (stage.dim,):
+        raise OptimizationError(f"x0 has shape {start.shape}; stage {si} needs ({stage.dim},): {stage.names()}")
+    if np.any(start < sb[:, 0]) or np.any(start > sb[:, 1]):
+        raise OptimizationError(f"x0 {start.tolist()} lies outside the bounds {sb.tolist()}")
+    return start
+
+
+def _final(arm, ref, base_ctl, tune, layout, stages, subs, start_base, base, criterion, method, switch, b, cons,
+           seed, maxiter, popsize, sim_kwargs, t0) -> TuningResult:
+    """The tuned controller of all stages and the whole result."""
+    n = arm.nv
+    if layout == "joint-per-loop":  # every loop at its own optimum
+        base = {k: v.copy() for k, v in start_base.items()}
+        for stage, sr in zip(stages, subs):
+            for p, name in enumerate(tune):
+                base[name][stage.loops[0]] = sr.x[p]
+    controller = base_ctl.replace(**{k: np.asarray(v, dtype=float).copy() for k, v in base.items()})
+    if layout == "joint-per-loop":  # a run no stage made
+        run = simulate(arm, ref, controller, **{**sim_kwargs, "record": "metrics"})
+        metrics, sim_settings = run.metrics(), run.settings
     else:  # the last stage's run already is the tuned controller's
-        metrics = sub_results[-1].metrics
-        final_settings = sub_results[-1].settings
+        metrics, sim_settings = subs[-1].metrics, subs[-1].settings
     if layout == "shared":
-        x = np.array([lam[0], gamma[0]])
-        x_names = ["lam", "gamma"]
+        x, x_names = np.array([base[name][0] for name in tune]), list(tune)
     else:
-        x = np.ravel(np.column_stack([lam, gamma]))
-        x_names = [f"{g}_{i + 1}" for i in range(n) for g in ("lam", "gamma")]
-    final_space = "joint" if layout == "joint-per-loop" else (stages[-1].space)
-    if final_space == "tool":
-        fun = metrics[criterion]
-    else:
-        fun = float(np.sum(metrics[f"{criterion}_joint"]))
-    on_bounds = list(dict.fromkeys(nm for sr in sub_results for nm in sr.on_bounds))
-    basins = [sr.basin for sr in sub_results if sr.basin is not None]
-    return OptimizeResult(
-        x=x, x_names=x_names, fun=float(fun), nfev=nfev, nit=nit, success=success,
-        on_bounds=on_bounds, basin=basins[-1] if basins else None,
-        message="; ".join(messages), history=[h for sr in sub_results for h in sr.history],
-        controller=controller, metrics=metrics, stages=sub_results, layout=layout,
-        criterion=criterion, space=final_space, switch=switch, method=method,
-        settings={"k_sigma": k_sigma, "delta": delta, "lam0": lam0, "gamma0": gamma0,
-                  "bounds": b, "seed": seed, "maxiter": maxiter, "popsize": popsize,
-                  "ew_max_limit": ew_max_limit, "chattering_limit": chattering_limit,
-                  "simulation": final_settings},
-        wall_time=time.perf_counter() - t0,
-    )
+        x = np.array([base[name][i] for i in range(n) for name in tune])
+        x_names = [f"{g}_{i + 1}" for i in range(n) for g in tune]
+    space = "joint" if layout == "joint-per-loop" else stages[-1].space
+    fun = metrics[criterion] if space == "tool" else float(np.sum(metrics[f"{criterion}_joint"]))
+    basins = [sr.basin for sr in subs if sr.basin is not None]
+    return TuningResult(
+        x=x, x_names=x_names, fun=float(fun), nfev=sum(sr.nfev for sr in subs), nit=sum(sr.nit for sr in subs),
+        success=all(sr.success for sr in subs), message="; ".join(sr.message for sr in subs),
+        history=[h for sr in subs for h in sr.history], controller=controller, metrics=metrics, stages=subs,
+        on_bounds=list(dict.fromkeys(nm for sr in subs for nm in sr.on_bounds)),
+        basin=basins[-1] if basins else None, layout=layout, criterion=criterion, space=space,
+        switch=getattr(base_ctl, "switch", None), method=method, tune=tune,
+        settings={"controller0": base_ctl.describe(), "bounds": b, "constraints": cons, "seed": seed,
+                  "maxiter": maxiter, "popsize": popsize, "simulation": sim_settings,
+                  **({"k_sigma": base_ctl.k_sigma.tolist(), "delta": base_ctl.delta.tolist()}
+                     if isinstance(base_ctl, VSC) else {})},
+        wall_time=time.perf_counter() - t0)
 
 
-def _optimize_task(kwargs: dict) -> OptimizeResult:
-    kwargs = dict(kwargs)
-    kwargs.setdefault("threads", 1)
-    kwargs.setdefault("progress", False)
-    return optimize(**kwargs)
-
-
-def optimize_many(tasks: list[dict], executor=None, max_workers: int | None = None,
-                  progress: bool | None = None, on_result=None):
-    """Run several :func:`optimize` calls through a ``concurrent.futures.Executor``.
-
-    Args:
-        tasks: keyword arguments of each :func:`optimize` call (``arm`` and
-            ``ref`` included; both pickle).
-        executor: any ``concurrent.futures.Executor`` (a dask
-            ``Client.get_executor()`` for a cluster); default: a process pool
-            (spawned workers, one simulation thread each) on this machine.
-        max_workers: for the default pool (default: the number of cores).
-        progress: one bar over the tasks (default: when stderr is a terminal).
-        on_result: called as ``on_result(index, result)`` as each one finishes.
-
-    Returns:
-        the results in the order of ``tasks``.
-    """
-    import concurrent.futures as cf
-    import multiprocessing as mp
-    import os
-
-    own = executor is None
-    if own:
-        workers = max_workers or min(len(tasks), os.cpu_count() or 1)
-        executor = cf.ProcessPoolExecutor(max_workers=max(1, workers), mp_context=mp.get_context("spawn"))
-    if progress is None:
-        progress = sys.stderr.isatty()
-    bar = _progress(progress, len(tasks), "optimisations")
-    try:
-        futures = [executor.submit(_optimize_task, t) for t in tasks]
-        index = {f: i for i, f in enumerate(futures)}
-        results = [None] * len(tasks)
-        for f in cf.as_completed(futures):
-            results[index[f]] = f.result()
-            if on_result is not None:
-                on_result(index[f], results[index[f]])
-            if bar is not None:
-                bar.update(1)
-        return results
-    finally:
-        if bar is not None:
-            bar.close()
-        if own:
-            executor.shutdown(wait=True, cancel_futures=True)
+from .parallel import optimize_many  # noqa: E402  (the API's name; parallel imports optimize lazily)

@@ -13,26 +13,16 @@ import numpy as np
 import pinocchio as pin
 
 from .controllers import Controller
+from .criteria import CRITERIA, criteria, criterion  # noqa: F401  (re-exported for older imports)
 from .reference import Reference
 from .robot import Robot
-
-CRITERIA = ("IAE", "ISE", "ITAE", "ITSE")
+from .sensors import Sensor
+from .settings import SimSettings
 
 # Beyond this joint deviation from the reference [rad], the tool position is
 # computed by exact forward kinematics instead of the second-order expansion
 # (truncation error ~ lever * dq^3 / 6, i.e. < 1e-7 m for a 0.6 m arm).
 TAYLOR_LIMIT = 1e-2
-
-
-def criterion(err: np.ndarray, t: np.ndarray, name: str) -> np.ndarray:
-    """Integral criterion (eqs. 7-10) of ``err`` (``(..., T)``) over ``t`` (``(T,)``).
-
-    IAE = int |e| dt, ISE = int e^2 dt, ITAE = int t |e| dt, ITSE = int t e^2 dt,
-    by the trapezoidal rule over the recorded instants.
-    """
-    a = np.abs(err)
-    integrand = {"IAE": a, "ISE": a**2, "ITAE": t * a, "ITSE": t * a**2}[name]
-    return np.trapezoid(integrand, t, axis=-1)
 
 
 def tool_expansion(arm: Robot, q_ref: np.ndarray):
@@ -64,23 +54,39 @@ def tool_expansion(arm: Robot, q_ref: np.ndarray):
 class SimResult:
     """K simulated runs of one arm, reference and controller.
 
+    Shapes are batch-first: ``K`` runs, ``T`` recorded instants, ``n`` joints.
+
     Attributes:
+        arm: the :class:`pinvsc.Robot` simulated.
+        reference: the :class:`pinvsc.Reference` followed.
+        controller: the controller (all K gain sets).
+        sensor: the :class:`pinvsc.Sensor` the controller measured with.
+        sim_settings: the :class:`pinvsc.SimSettings` of the run (resolved:
+            threads, horizon and record period filled in).
+        settings: the same as a JSON-ready dict, plus ``record`` and ``sensor``.
         t: recorded instants [s], ``(T,)``.
-        ref: reference at ``t``: ``q``, ``qd``, ``theta``, ``x`` ... ``(T, .)``.
-        traces: ``q`` [rad], ``e`` motor error [rad], ``voltage`` U_a [V]
-            and, with ``record="full"``, ``qd``, ``current`` I_a [A], ``ed``,
-            ``sigma``, ``u1``, ``u2``; each ``(K, T, n)``.
+        ref: reference at ``t``: ``q`` [rad], ``qd`` [rad/s], ``theta``,
+            ``theta_d`` (motor) [rad, rad/s], ``x`` tool position [m] ... ``(T, .)``.
+        traces: ``q`` [rad], ``e`` measured motor error [rad], ``voltage``
+            applied U_a [V] and, with ``record="full"``, ``qd`` [rad/s],
+            ``current`` I_a [A], ``ed`` [rad/s] and the controller's own
+            signals (``controller.traces``, e.g. ``sigma``, ``u1``, ``u2``);
+            each ``(K, T, n)``. Also reachable as attributes (``res.q``).
         diverged: ``(K,)`` runs whose state left the limits or became NaN.
+        diverged_at: ``(K,)`` time of divergence [s] (NaN if none).
         energy_per_motor: eq. (12) per motor [J], ``(K, n)``.
         signed_energy_per_motor: int U I dt per motor [J], ``(K, n)``.
         resistive_loss, friction_loss: int R I^2 dt, int b(qd) qd dt [J], ``(K, n)``.
         peak_voltage [V], saturation_time [s], reversals [-]: ``(K, n)``.
-        settings: the simulation settings (sample period, step, horizon ...).
+        final_state, initial_state: ``q``, ``qd``, ``current``, each ``(K, n)``.
+        wall_time: seconds the simulation took.
     """
 
     arm: Robot
     reference: Reference
     controller: Controller
+    sensor: Sensor
+    sim_settings: SimSettings
     settings: dict
     t: np.ndarray
     ref: dict
@@ -157,7 +163,8 @@ class SimResult:
             "resistive_loss", "friction_loss", "peak_voltage", "saturation_time", "reversals")}
         return SimResult(
             arm=self.arm, reference=self.reference,
-            controller=self.controller.select(k, self.arm.nv), settings=self.settings,
+            controller=self.controller.select(k, self.arm.nv), sensor=self.sensor,
+            sim_settings=self.sim_settings, settings=self.settings,
             t=self.t, ref=self.ref, traces={nm: a[sl] for nm, a in self.traces.items()},
             final_state={nm: a[sl] for nm, a in self.final_state.items()},
             initial_state={nm: a[sl] for nm, a in self.initial_state.items()},
@@ -173,7 +180,7 @@ class SimResult:
         dead = self.diverged
         horizon = self.settings["horizon"]
         out = {}
-        for c in CRITERIA:
+        for c in criteria():
             out[c] = np.where(dead, np.inf, criterion(ew, t, c))
             out[f"{c}_joint"] = np.where(dead[:, None], np.inf, criterion(np.moveaxis(e, 1, 2), t, c))
         out["ew_max_mm"] = np.where(dead, np.inf, ew.max(axis=1) * 1e3)

@@ -10,30 +10,23 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
-from importlib import resources
 from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
 
 from .drives import DCMotor, DriveArrays, Friction, FrictionArrays, friction_torque
-from .errors import DriveError, FrameNotFound, JointLimitError, JointNotFound, RobotFileError
 from .settings import SimSettings
-from .urdf import read_controller, read_drives, read_joints, read_xml
-
-def paper_arm_urdf() -> Path:
-    """Path of the bundled paper-arm URDF (``urdf/paper_arm.urdf`` in the source tree)."""
-    return Path(str(resources.files("pinvsc").joinpath("urdf", "paper_arm.urdf")))
-
-DriveSpec = DCMotor | Mapping[str, "DCMotor | Mapping[str, float]"] | None
+# Dependency goes robot -> urdf at import time; urdf.load_robot imports Robot
+# inside the function. load_paper_arm, paper_arm_urdf, DriveSpec and
+# _rebuild_robot are re-exported so `from pinvsc.robot import ...` and pickles
+# made before the move keep working.
+from .urdf import DriveSpec, _rebuild_robot, load_paper_arm, load_robot, paper_arm_urdf  # noqa: F401
 
 
-def _as_motor(spec: object, where: str) -> DCMotor:
-    if isinstance(spec, DCMotor):
-        return spec
-    if isinstance(spec, Mapping):
-        return DCMotor.from_dict(dict(spec), where)
-    raise DriveError(f"{where}: expected a DCMotor or a mapping of its fields, got {type(spec).__name__}")
+def _model_vector(attr: str, doc: str) -> property:
+    """A read-only property returning a copy of ``model.<attr>``."""
+    return property(lambda self: getattr(self.model, attr).copy(), doc=doc)
 
 
 @dataclass
@@ -112,139 +105,9 @@ class Robot:
                 ``<pinvsc:controller>`` (default: the file's, else
                 :class:`SimSettings`' defaults).
         """
-        path = Path(path)
-        root = read_xml(path)
-        urdf_joints = read_joints(root)
-        file_drives = read_drives(root)
-        file_settings = read_controller(root)
-        if sim_settings is not None and not isinstance(sim_settings, SimSettings):
-            raise RobotFileError(f"sim_settings must be a pinvsc.SimSettings, got {type(sim_settings).__name__}")
-        settings = sim_settings or file_settings or SimSettings()
-        # urdfdom rejects a revolute/prismatic joint without <limit> with a
-        # generic "not a valid URDF model" (the joint name only goes to
-        # stderr), so check here first to name the joint.
-        for uj in urdf_joints.values():
-            if uj.type in ("revolute", "prismatic") and not uj.has_limit:
-                raise JointLimitError(f"joint {uj.name!r} has no <limit> element; pinvsc needs "
-                                      "position, velocity and effort limits for every driven joint")
-        try:
-            full = pin.buildModelFromUrdf(str(path))
-        except Exception as exc:  # urdfdom/Boost errors carry a useful text
-            raise RobotFileError(f"URDF file {str(path)!r} could not be loaded: {exc}") from None
-
-        locked = cls._locked_positions(full, locked_joints)
-        model = full
-        if locked:
-            q_lock = pin.neutral(full)
-            for name, value in locked.items():
-                q_lock[full.joints[full.getJointId(name)].idx_q] = value
-            ids = [full.getJointId(n) for n in locked]
-            model = pin.buildReducedModel(full, ids, q_lock)
-
-        joint_names = list(model.names)[1:]
-        for jid, name in enumerate(joint_names, start=1):
-            if model.joints[jid].nq != 1 or model.joints[jid].nv != 1:
-                raise RobotFileError(
-                    f"joint {name!r} has nq={model.joints[jid].nq}, nv={model.joints[jid].nv}; "
-                    "pinvsc drives one-degree-of-freedom joints (revolute, prismatic). "
-                    "Lock it with locked_joints=[...] if it need not be driven."
-                )
-            uj = urdf_joints.get(name)
-            if uj is not None and not uj.has_limit:
-                raise JointLimitError(f"joint {name!r} has no <limit> element; pinvsc needs "
-                                      "position, velocity and effort limits for every driven joint")
-        cls._check_limits(model, joint_names)
-
-        motors = cls._resolve_drives(joint_names, file_drives, drives, list(full.names)[1:])
-        frictions = cls._resolve_friction(joint_names, urdf_joints, friction)
-        model.armature = np.array([m.armature for m in motors])
-        # Pinocchio's own damping/friction fields are informative only here:
-        # pinvsc applies friction itself (arm.friction), so zero them to make
-        # clear no Pinocchio algorithm adds them a second time.
-        model.damping = np.zeros(model.nv)
-        model.friction = np.zeros(model.nv)
-
-        if not model.existFrame(tool_frame):
-            raise FrameNotFound(tool_frame, [f.name for f in model.frames])
-        dirs = list(package_dirs or [])
-        return cls(model, joint_names, motors, frictions, tool_frame, path, dirs, locked, settings)
-
-    @staticmethod
-    def _locked_positions(model: pin.Model, locked) -> dict[str, float]:
-        if not locked:
-            return {}
-        names = list(model.names)[1:]
-        items = locked.items() if isinstance(locked, Mapping) else [(n, None) for n in locked]
-        out = {}
-        for name, value in items:
-            if name not in names:
-                raise JointNotFound(name, names, what="locked joint")
-            if value is None:
-                jid = model.getJointId(name)
-                i = model.joints[jid].idx_q
-                lo, hi = model.lowerPositionLimit[i], model.upperPositionLimit[i]
-                value = 0.0 if lo <= 0.0 <= hi else 0.5 * (lo + hi)
-            out[name] = float(value)
-        return out
-
-    @staticmethod
-    def _check_limits(model: pin.Model, joint_names: list[str]) -> None:
-        for i, name in enumerate(joint_names):
-            lo, hi = model.lowerPositionLimit[i], model.upperPositionLimit[i]
-            vel, eff = model.velocityLimit[i], model.effortLimit[i]
-            if not (np.isfinite(lo) and np.isfinite(hi) and lo < hi):
-                raise JointLimitError(
-                    f"joint {name!r}: position limits [{lo}, {hi}] are not a finite interval"
-                )
-            if not (np.isfinite(vel) and vel > 0):
-                raise JointLimitError(f"joint {name!r}: velocity limit {vel} must be > 0")
-            if not (np.isfinite(eff) and eff > 0):
-                raise JointLimitError(f"joint {name!r}: effort limit {eff} must be > 0")
-
-    @staticmethod
-    def _resolve_drives(joint_names, file_drives, spec, all_names) -> list[DCMotor]:
-        chosen: dict[str, DCMotor] = {n: d for n, d in file_drives.items() if n in joint_names}
-        if isinstance(spec, DCMotor):
-            chosen = {n: spec for n in joint_names}
-        elif isinstance(spec, Mapping):
-            fields_ = set(DCMotor.__dataclass_fields__)
-            if spec and set(spec) <= fields_:  # one field mapping for all joints
-                motor = DCMotor.from_dict(dict(spec))
-                chosen = {n: motor for n in joint_names}
-            else:
-                for name, item in spec.items():
-                    if name not in joint_names:
-                        valid = joint_names
-                        what = "drive spec joint" if name not in all_names else "drive spec joint (locked)"
-                        raise JointNotFound(name, valid, what=what)
-                    chosen[name] = _as_motor(item, f"drive spec for joint {name!r}")
-        elif spec is not None:
-            raise DriveError(
-                f"drives= must be None, a DCMotor or a mapping joint -> DCMotor; got {type(spec).__name__}"
-            )
-        missing = [n for n in joint_names if n not in chosen]
-        if missing:
-            raise DriveError(
-                f"no drive data for joints {missing}: the URDF has no <transmission> with "
-                "<drake:gear_ratio>, <drake:rotor_inertia> and <pinvsc:motor> for them. Give "
-                "drives=pinvsc.DCMotor(...) for all joints, or drives={'joint': DCMotor(...)} "
-                "per joint, or lock the joint with locked_joints=[...]"
-            )
-        return [chosen[n] for n in joint_names]
-
-    @staticmethod
-    def _resolve_friction(joint_names, urdf_joints, spec) -> list[Friction]:
-        out = {n: (urdf_joints[n].friction if n in urdf_joints else Friction()) for n in joint_names}
-        if isinstance(spec, Friction):
-            out = {n: spec for n in joint_names}
-        elif isinstance(spec, Mapping):
-            for name, fr in spec.items():
-                if name not in joint_names:
-                    raise JointNotFound(name, joint_names, what="friction spec joint")
-                out[name] = fr
-        elif spec is not None:
-            raise DriveError(f"friction= must be None, a Friction or a mapping; got {type(spec).__name__}")
-        return [out[n] for n in joint_names]
+        # The loading itself is pinvsc.urdf.load_robot, beside the URDF reading.
+        return load_robot(path, tool_frame, drives, locked_joints, friction, package_dirs,
+                          sim_settings, robot_cls=cls)
 
     # ------------------------------------------------------------- properties
     @property
@@ -256,21 +119,10 @@ class Robot:
     def gear_ratios(self) -> np.ndarray:
         return self.drive_arrays.gear_ratio
 
-    @property
-    def lower_limits(self) -> np.ndarray:
-        return self.model.lowerPositionLimit.copy()
-
-    @property
-    def upper_limits(self) -> np.ndarray:
-        return self.model.upperPositionLimit.copy()
-
-    @property
-    def velocity_limits(self) -> np.ndarray:
-        return self.model.velocityLimit.copy()
-
-    @property
-    def effort_limits(self) -> np.ndarray:
-        return self.model.effortLimit.copy()
+    lower_limits = _model_vector("lowerPositionLimit", "Lower position limits [rad or m], ``(n,)``.")
+    upper_limits = _model_vector("upperPositionLimit", "Upper position limits [rad or m], ``(n,)``.")
+    velocity_limits = _model_vector("velocityLimit", "Velocity limits [rad/s or m/s], ``(n,)``.")
+    effort_limits = _model_vector("effortLimit", "Effort limits [N m or N], ``(n,)`` (the URDF's).")
 
     # ------------------------------------------------------------- dynamics
     def _batched(self, fn, *arrays):
@@ -346,12 +198,3 @@ class Robot:
         lines.append(f"tool position at q = 0 [m]: {np.array2string(self.tool_position(q), precision=4)}")
         return "\n".join(lines)
 
-
-def _rebuild_robot(path, tool_frame, drives, locked, frictions, package_dirs, sim_settings=None) -> Robot:
-    return Robot.from_urdf(path, tool_frame=tool_frame, drives=drives, locked_joints=locked or None,
-                           friction=frictions, package_dirs=package_dirs, sim_settings=sim_settings)
-
-
-def load_paper_arm(**kwargs) -> Robot:
-    """The paper's three-axis planar arm, from the bundled ``paper_arm.urdf``."""
-    return Robot.from_urdf(paper_arm_urdf(), tool_frame="tool", **kwargs)

@@ -21,16 +21,18 @@ from __future__ import annotations
 
 import os
 import time
-from dataclasses import asdict, replace
+from dataclasses import replace
 
 import numpy as np
 import pinocchio as pin
 
 from . import _kernels as kern
-from .controllers import PD, VSC, Controller
+from .controllers import Controller
 from .errors import ChoiceError, ParameterError
 from .reference import Reference
 from .results import SimResult
+from .sensors import Sensor
+from .sensors import measure as measure_kernel
 from .settings import SETTINGS_FIELDS, SimSettings
 from .robot import Robot
 
@@ -80,37 +82,56 @@ def _validate(settings: SimSettings, ref: Reference) -> tuple[int, int, float]:
     return M, every, horizon
 
 
-def _initial_state(arm: Robot, ref0: dict, controller: Controller, gains, initial: str, K: int):
+def _initial_state(arm: Robot, ref0: dict, controller: Controller, G: np.ndarray, initial: str, K: int):
+    """q, v, I ``(K, n)`` and the law's state at t = 0 (see :class:`SimSettings`' ``initial``).
+
+    ``"equilibrium"``: at rest at the start of the path, holding the arm
+    against gravity with the motor error the controller needs for the
+    holding voltage ``R I`` (fixed-point iteration: gravity depends on q).
+    """
     n = arm.nv
     D = arm.drive_arrays
     q = np.repeat(ref0["q"][None, :], K, axis=0)
     v = np.repeat(ref0["qd"][None, :], K, axis=0)
     if initial == "reference":
-        return q, v, np.zeros((K, n))
+        I = np.zeros((K, n))
+        return q, v, I, controller.initial_law_state(D.resistance * I, G)
     q_ref = q.copy()
     scale = D.gear_ratio * D.torque_constant  # joint torque per amp
-    I = np.zeros((K, n))
-    for it in range(50 if initial == "equilibrium" else 1):
-        g = arm.gravity(q)
-        I = g / scale
-        if initial != "equilibrium" or (isinstance(controller, VSC) and controller.switch == "sign"):
+    for _ in range(50 if initial == "equilibrium" else 1):
+        I = arm.gravity(q) / scale
+        if initial != "equilibrium":
             break
-        u_need = D.resistance * I  # at rest: U = R I
-        p1, p2, p3, p4 = gains
-        if isinstance(controller, PD):
-            gain = p1  # U = K_p e
-            linear = np.ones_like(u_need, dtype=bool)
-        else:
-            gain = p2 * p3 * p1 / p4  # U = gamma K_sigma lambda e / delta inside the layer
-            linear = np.abs(u_need) < p2
-        with np.errstate(divide="ignore", invalid="ignore"):
-            e = np.where(linear & (gain > 0), u_need / gain, 0.0)
+        e = controller.holding_error(D.resistance * I, G)  # at rest: U = R I
         q_new = q_ref - e / D.gear_ratio
-        if np.max(np.abs(q_new - q)) < 1e-15:
-            q = q_new
-            break
+        done = np.max(np.abs(q_new - q)) < 1e-15
         q = q_new
-    return q, v, I
+        if done:
+            break
+    return q, v, I, controller.initial_law_state(D.resistance * I, G)
+
+
+def _plant_parameters(arm: Robot, h: float) -> np.ndarray:
+    """The per-joint rows ``P (13, n)`` of :mod:`pinvsc._kernels` for plant step h."""
+    D, F = arm.drive_arrays, arm.friction_arrays
+    tauh = D.inductance / D.resistance / h  # electrical time constant / step
+    with np.errstate(divide="ignore", over="ignore"):
+        E = np.where(tauh > 0, np.exp(-1.0 / np.where(tauh > 0, tauh, 1.0)), 0.0)
+        one_minus_E = np.where(tauh > 0, -np.expm1(-1.0 / np.where(tauh > 0, tauh, 1.0)), 1.0)
+    return np.ascontiguousarray(np.stack([
+        D.gear_ratio, D.torque_constant, D.back_emf_constant, D.resistance, E, tauh,
+        F.viscous, F.coulomb, F.static, F.stribeck_velocity, F.regularization_velocity,
+        D.voltage_limit, one_minus_E * tauh]))
+
+
+def _threads(settings: SimSettings, K: int) -> int:
+    threads = settings.threads
+    if threads is None:
+        # Small batches do not repay OpenMP's start-up, and OpenMP threads
+        # spin-wait: on a busy machine extra threads can cost far more than
+        # they give (see docs/simulation.md).
+        threads = 1 if K < 32 else (os.cpu_count() or 1)
+    return int(max(1, min(threads, K)))
 
 
 def simulate(
@@ -127,14 +148,15 @@ def simulate(
     initial: str | None = None,
     threads: int | None = None,
     record: str = "full",
+    sensor: Sensor | None = None,
 ) -> SimResult:
     """Simulate the arm following ``ref`` under ``controller`` (K runs at once).
 
     Args:
         arm: the robot with drives.
         ref: the reference (tool line, joint and motor references).
-        controller: a :class:`VSC` or :class:`PD`; a batch of K gain sets runs
-            K arms in lock-step, a single gain set is K = 1.
+        controller: any :class:`pinvsc.controllers.Controller`; a batch of K
+            gain sets runs K arms in lock-step, a single gain set is K = 1.
         settings: a :class:`SimSettings`; default the arm's own
             (``arm.sim_settings``: for the paper arm its digital
             controller's period, delay and plant step, docs/paper-arm.md).
@@ -143,129 +165,136 @@ def simulate(
             keeps it); see :class:`SimSettings`.
         record: ``"full"`` records every trace; ``"metrics"`` only those the
             metrics need (q, e, U), for optimisation.
+        sensor: what the controller measures (:class:`pinvsc.Sensor`);
+            default the perfect sensor.
 
     Returns:
         :class:`SimResult`; runs that diverge are flagged, never raised.
     """
     if not isinstance(controller, Controller):
-        raise ParameterError(f"controller must be a pinvsc.VSC or pinvsc.PD, got {type(controller).__name__}")
+        raise ParameterError(f"controller must be a pinvsc controller (VSC, PD, SuperTwisting ...), "
+                             f"got {type(controller).__name__}")
     if record not in RECORDS:
         raise ChoiceError("record", record, RECORDS)
+    sensor = Sensor() if sensor is None else sensor
+    if not isinstance(sensor, Sensor):
+        raise ParameterError(f"sensor must be a pinvsc.Sensor, got {type(sensor).__name__}")
     n = arm.nv
-    gains = controller.kernel_gains(n)
-    K = gains[0].shape[0]
+    G = controller.gains(n)
+    K = G.shape[1]
     settings = resolve_settings(arm, settings, sample_period=sample_period, substeps=substeps,
                                 delay=delay, record_period=record_period, horizon=horizon,
                                 initial=initial, threads=threads)
-    threads = settings.threads
-    if threads is None:
-        # Small batches do not repay OpenMP's start-up, and OpenMP threads
-        # spin-wait: on a busy machine extra threads can cost far more than
-        # they give (see docs/simulation.md).
-        threads = 1 if K < 32 else (os.cpu_count() or 1)
-    threads = int(max(1, min(threads, K)))
     M, every, horizon = _validate(settings, ref)
-    settings = replace(settings, threads=threads, substeps=int(settings.substeps), delay=int(settings.delay),
-                       record_period=every * settings.sample_period)
-    ts = settings.sample_period
-    h = ts / settings.substeps
+    settings = replace(settings, threads=_threads(settings, K), substeps=int(settings.substeps),
+                       delay=int(settings.delay), record_period=every * settings.sample_period,
+                       horizon=horizon)
     wall0 = time.perf_counter()
-
-    t_samples = np.arange(M + 1) * ts
+    t_samples = np.arange(M + 1) * settings.sample_period
     r = ref.sample(t_samples)
-    theta_r = np.ascontiguousarray(r["theta"])
-    theta_rd = np.ascontiguousarray(r["theta_d"])
-    D, F = arm.drive_arrays, arm.friction_arrays
-    tauh = D.inductance / D.resistance / h  # electrical time constant / step
-    with np.errstate(divide="ignore", over="ignore"):
-        E = np.where(tauh > 0, np.exp(-1.0 / np.where(tauh > 0, tauh, 1.0)), 0.0)
-        one_minus_E = np.where(tauh > 0, -np.expm1(-1.0 / np.where(tauh > 0, tauh, 1.0)), 1.0)
-    P = np.ascontiguousarray(np.stack([
-        D.gear_ratio, D.torque_constant, D.back_emf_constant, D.resistance, E, tauh,
-        F.viscous, F.coulomb, F.static, F.stribeck_velocity, F.regularization_velocity,
-        D.voltage_limit, one_minus_E * tauh]))
-    G = np.ascontiguousarray(np.stack(gains))
-
     X = np.zeros((3, K, n))
-    X[kern.X_Q], X[kern.X_V], X[kern.X_I] = _initial_state(
-        arm, {"q": r["q"][0], "qd": r["qd"][0]}, controller, gains, settings.initial, K)
+    X[kern.X_Q], X[kern.X_V], X[kern.X_I], law_state = _initial_state(
+        arm, {"q": r["q"][0], "qd": r["qd"][0]}, controller, G, settings.initial, K)
+    initial_state = {"q": X[kern.X_Q].copy(), "qd": X[kern.X_V].copy(), "current": X[kern.X_I].copy()}
+    run = _Run(arm, controller, sensor, settings, G, X, np.ascontiguousarray(law_state), M, every, record)
+    run.loop(np.ascontiguousarray(r["theta"]), np.ascontiguousarray(r["theta_d"]))
     q, v, I = X[kern.X_Q], X[kern.X_V], X[kern.X_I]
-    initial_state = {"q": q.copy(), "qd": v.copy(), "current": I.copy()}
-    # computation delay: the last `delay` computed voltages, oldest first in
-    # slot order; at rest they are the holding voltage R I
-    B = np.repeat((D.resistance * I)[None], settings.delay, axis=0)
-    S = np.zeros((7, K, n))
-    C = np.zeros((6, K, n))
-    A = np.zeros((7, K, n))
-    alive = np.ones(K, dtype=np.bool_)
-    died_at = np.full(K, np.nan)
-    lower, upper = arm.lower_limits, arm.upper_limits
-
-    rec_idx = list(range(0, M + 1, every))
-    if rec_idx[-1] != M:
-        rec_idx.append(M)
-    T = len(rec_idx)
-    names = ["q", "e", "voltage"] + (["qd", "current", "ed", "sigma", "u1", "u2"] if record == "full" else [])
-    traces = {nm: np.empty((K, T, n)) for nm in names}
-    sources = {"q": q, "e": C[kern.C_E], "voltage": C[kern.C_U], "qd": v, "current": I,
-               "ed": C[kern.C_ED], "sigma": C[kern.C_SIGMA], "u1": C[kern.C_U1], "u2": C[kern.C_U2]}
-
-    pool = pin.ModelPool(arm.model, threads)
-    aba = pin.abaInParallel
-    # Transposed views share memory with the (K, n) blocks: Pinocchio reads
-    # and writes the (n, K) column-major matrices in place, no copies.
-    qT, vT = q.T, v.T
-    tau0T, a0T, qsT, vsT, tau1T, a1T = (S[i].T for i in (kern.S_TAU0, kern.S_A0, kern.S_QS,
-                                                        kern.S_VS, kern.S_TAU1, kern.S_A1))
-    control, predictor, corrector = kern.control, kern.predictor, kern.corrector
-    check_alive = kern.check_alive
-    stage0 = kern.stage0
-    mode = controller.mode
-    margin = settings.divergence_margin
-    substeps_range = range(settings.substeps)
-    rec_at = {idx: i for i, idx in enumerate(rec_idx)}
-    n_slots = max(settings.delay, 1)
-    any_dead = False
-    for k in range(M + 1):
-        control(theta_r[k], theta_rd[k], X, P, mode, G, alive, C, A, ts, B, k % n_slots)
-        ri = rec_at.get(k)
-        if ri is not None:
-            for nm in names:
-                traces[nm][:, ri] = sources[nm]
-        if k == M:
-            break
-        for _ in substeps_range:
-            stage0(X, C, P, S)
-            aba(threads, pool, qT, vT, tau0T, a0T)
-            predictor(h, X, C, P, S)
-            aba(threads, pool, qsT, vsT, tau1T, a1T)
-            corrector(h, X, C, P, S, A)
-        if check_alive(X, lower, upper, margin, alive):
-            died_at[np.isnan(died_at) & ~alive] = (k + 1) * ts
-            any_dead = True
-        if any_dead:
-            kern.freeze_dead(X, alive)
-
-    t_rec = t_samples[rec_idx]
-    ref_rec = {key: val[rec_idx] for key, val in r.items()}
+    A = run.A
     return SimResult(
-        arm=arm,
-        reference=ref,
-        controller=controller,
-        settings=asdict(settings) | {"horizon": horizon, "record": record},
-        t=t_rec,
-        ref=ref_rec,
-        traces=traces,
-        diverged=~alive,
-        diverged_at=died_at,
-        energy_per_motor=A[kern.A_EPOS].copy(),
-        signed_energy_per_motor=A[kern.A_ESIGNED].copy(),
-        resistive_loss=A[kern.A_LOSSR].copy(),
-        friction_loss=A[kern.A_LOSSF].copy(),
-        peak_voltage=A[kern.A_PEAK].copy(),
-        saturation_time=A[kern.A_SATTIME].copy(),
+        arm=arm, reference=ref, controller=controller, sensor=sensor, sim_settings=settings,
+        settings=settings.to_dict() | {"record": record, "sensor": sensor.describe()},
+        t=t_samples[run.rec_idx], ref={key: val[run.rec_idx] for key, val in r.items()},
+        traces=run.traces, diverged=~run.alive, diverged_at=run.died_at,
+        energy_per_motor=A[kern.A_EPOS].copy(), signed_energy_per_motor=A[kern.A_ESIGNED].copy(),
+        resistive_loss=A[kern.A_LOSSR].copy(), friction_loss=A[kern.A_LOSSF].copy(),
+        peak_voltage=A[kern.A_PEAK].copy(), saturation_time=A[kern.A_SATTIME].copy(),
         reversals=A[kern.A_REV].copy(),
         final_state={"q": q.copy(), "qd": v.copy(), "current": I.copy()},
-        initial_state=initial_state,
-        wall_time=time.perf_counter() - wall0,
+        initial_state=initial_state, wall_time=time.perf_counter() - wall0,
     )
+
+
+class _Run:
+    """The buffers of one batched simulation and its lock-step loop."""
+
+    def __init__(self, arm, controller, sensor, settings, G, X, law_state, M, every, record):
+        K, n = X.shape[1], X.shape[2]
+        self.arm, self.sensor, self.settings, self.M = arm, sensor, settings, M
+        self.G, self.X, self.law_state = G, X, law_state
+        self.h = settings.sample_period / settings.substeps
+        self.P = _plant_parameters(arm, self.h)
+        self.law = controller.law
+        self.O = np.zeros((len(controller.traces), K, n))
+        self.S = np.zeros((7, K, n))
+        self.C = np.zeros((3, K, n))
+        self.A = np.zeros((7, K, n))
+        self.Mt = np.zeros((2, K, n))
+        self.Z = np.zeros((2, K, n))
+        # computation delay: the last `delay` computed voltages, in slot order;
+        # at rest they are the holding voltage R I
+        self.B = np.repeat((arm.drive_arrays.resistance * X[kern.X_I])[None], settings.delay, axis=0)
+        self.alive = np.ones(K, dtype=np.bool_)
+        self.died_at = np.full(K, np.nan)
+        rec_idx = list(range(0, M + 1, every))
+        if rec_idx[-1] != M:
+            rec_idx.append(M)
+        self.rec_idx = rec_idx
+        names = ["q", "e", "voltage"] + (["qd", "current", "ed", *controller.traces] if record == "full" else [])
+        self.traces = {nm: np.empty((K, len(rec_idx), n)) for nm in names}
+        C, O = self.C, self.O
+        self.sources = {"q": X[kern.X_Q], "e": C[kern.C_E], "voltage": C[kern.C_U], "qd": X[kern.X_V],
+                        "current": X[kern.X_I], "ed": C[kern.C_ED],
+                        **{nm: O[i] for i, nm in enumerate(controller.traces)}}
+
+    def loop(self, theta_r: np.ndarray, theta_rd: np.ndarray) -> None:
+        """The hot loop: per sample, measure and control; per plant step, Heun + ETD2."""
+        X, P, S, C, A, G, O, B, Mt, Z = self.X, self.P, self.S, self.C, self.A, self.G, self.O, self.B, self.Mt, self.Z
+        st, sensor, M, h, alive = self.settings, self.sensor, self.M, self.h, self.alive
+        K, n = X.shape[1], X.shape[2]
+        threads = st.threads
+        ts = st.sample_period
+        q, v = X[kern.X_Q], X[kern.X_V]
+        pool = pin.ModelPool(self.arm.model, threads)
+        aba = pin.abaInParallel
+        # Transposed views share memory with the (K, n) blocks: Pinocchio reads
+        # and writes the (n, K) column-major matrices in place, no copies.
+        qT, vT = q.T, v.T
+        tau0T, a0T, qsT, vsT, tau1T, a1T = (S[i].T for i in (kern.S_TAU0, kern.S_A0, kern.S_QS,
+                                                            kern.S_VS, kern.S_TAU1, kern.S_A1))
+        perfect = sensor.perfect
+        control = kern.control_kernel(self.law, measured=not perfect)
+        Mt = X if perfect else Mt  # the perfect sensor reads the state itself
+        predictor, corrector, stage0, check_alive = kern.predictor, kern.corrector, kern.stage0, kern.check_alive
+        measure, N = measure_kernel, np.ascontiguousarray(P[kern.P_N])
+        s_mode, s_res, s_alpha = sensor.mode(), sensor.resolution, sensor.filter_gain(ts)
+        noise = sensor.noise(M + 1, K, n)
+        noisy = noise.shape[0] > 1
+        law_state = self.law_state
+        lower, upper = self.arm.lower_limits, self.arm.upper_limits
+        margin = st.divergence_margin
+        substeps_range = range(st.substeps)
+        rec_at = {idx: i for i, idx in enumerate(self.rec_idx)}
+        traces, sources = self.traces, self.sources
+        n_slots = max(st.delay, 1)
+        any_dead = False
+        for k in range(M + 1):
+            if not perfect:
+                measure(X, N, s_mode, s_res, s_alpha, noise[k] if noisy else noise[0], ts, Mt, Z, k == 0)
+            control(theta_r[k], theta_rd[k], Mt, P, G, law_state, O, alive, C, A, ts, B, k % n_slots)
+            ri = rec_at.get(k)
+            if ri is not None:
+                for nm in traces:
+                    traces[nm][:, ri] = sources[nm]
+            if k == M:
+                break
+            for _ in substeps_range:
+                stage0(X, C, P, S)
+                aba(threads, pool, qT, vT, tau0T, a0T)
+                predictor(h, X, C, P, S)
+                aba(threads, pool, qsT, vsT, tau1T, a1T)
+                corrector(h, X, C, P, S, A)
+            if check_alive(X, lower, upper, margin, alive):
+                self.died_at[np.isnan(self.died_at) & ~alive] = (k + 1) * ts
+                any_dead = True
+            if any_dead:
+                kern.freeze_dead(X, alive)

@@ -16,11 +16,11 @@ from pathlib import Path
 
 import numpy as np
 
-from .controllers import paper_vsc
+from .controllers import SuperTwisting, paper_vsc
 from .io import read_json, write_json
 from .optimize import optimize_many
 from .reference import paper_reference
-from .results import CRITERIA
+from .criteria import PAPER_CRITERIA as CRITERIA
 from .robot import load_paper_arm
 from .simulate import simulate
 
@@ -37,7 +37,7 @@ class StudyConfig:
         quick: the quick mode (short searches: a smoke run of the whole pipeline).
         sample_period: controller period [s]; None: the paper arm's own
             digital controller (period, delay and plant step from its URDF).
-        maxfev_2d, maxfev_4d: Nelder-Mead evaluations per 2- and 4-gain search.
+        maxfev_2d, maxfev_3d, maxfev_4d: Nelder-Mead evaluations per 2-, 3- and 4-parameter search.
         method: optimisation method (the paper's simplex search by default).
         seed: seed of stochastic methods.
         criteria: the criteria of Tables 3-6.
@@ -51,6 +51,7 @@ class StudyConfig:
     quick: bool = False
     sample_period: float | None = None
     maxfev_2d: int = 150
+    maxfev_3d: int = 220
     maxfev_4d: int = 300
     method: str = "nelder-mead"
     seed: int = 0
@@ -62,7 +63,7 @@ class StudyConfig:
     @classmethod
     def make(cls, quick: bool) -> "StudyConfig":
         if quick:
-            return cls(quick=True, maxfev_2d=12, maxfev_4d=16, sensitivity_maxfev=6, landscape_shape=(5, 4),
+            return cls(quick=True, maxfev_2d=12, maxfev_3d=14, maxfev_4d=16, sensitivity_maxfev=6, landscape_shape=(5, 4),
                        basin_points=4)
         return cls()
 
@@ -116,6 +117,10 @@ def _tasks(config: StudyConfig, arm, ref, done: dict) -> dict[str, dict]:
         for c in config.criteria:
             tasks[f"{table}-{c}"] = {**common, "criterion": c, "switch": switch, "layout": "shared",
                                      "space": "tool", "maxiter": config.maxfev_2d}
+    # Beyond the paper: the super-twisting controller on the same sigma, tuned with the same criterion
+    tasks["STA-ITAE"] = {**common, "criterion": "ITAE", "layout": "shared", "space": "tool",
+                         "controller": SuperTwisting(), "tune": ("lam", "alpha", "beta"),
+                         "maxiter": config.maxfev_3d}
     # Beyond the paper: Table 4 again with a no-chattering constraint
     for c in config.criteria:
         tasks[f"T4c-{c}"] = {**common, "criterion": c, "switch": "sat", "layout": "shared", "space": "tool",
@@ -128,25 +133,6 @@ def _tasks(config: StudyConfig, arm, ref, done: dict) -> dict[str, dict]:
             tasks[f"{table}-{c}"] = {**common, "criterion": c, "switch": switch, "layout": "mixed",
                                      "joint_gains": {2: (lam3, gamma3)}, "maxiter": config.maxfev_4d}
     return tasks
-
-
-def _summary(opt) -> dict:
-    """JSON-ready essentials of an OptimizeResult."""
-    hist = np.array(opt.history, dtype=float).reshape(-1, 2)
-    return {
-        "x": [float(v) for v in opt.x], "x_names": opt.x_names, "fun": opt.fun, "nfev": int(opt.nfev),
-        "nit": int(opt.nit), "success": bool(opt.success), "message": opt.message,
-        "controller": opt.controller.describe(), "metrics": opt.metrics,
-        "layout": opt.layout, "criterion": opt.criterion, "space": opt.space, "switch": opt.switch,
-        "method": opt.method, "wall_time_s": opt.wall_time, "history": hist.tolist(),
-        "on_bounds": list(opt.on_bounds), "basin": opt.basin,
-        "stages": [{"x": [float(v) for v in s.x], "x_names": s.x_names, "loops": s.loops,
-                    "space": s.space, "fun": s.fun, "nfev": int(s.nfev), "success": bool(s.success),
-                    "controller": s.controller.describe(), "metrics": s.metrics,
-                    "on_bounds": list(s.on_bounds), "basin": s.basin,
-                    "wall_time_s": s.wall_time} for s in opt.stages],
-        "settings": opt.settings,
-    }
 
 
 def _landscapes(config: StudyConfig, arm, ref, tasks: dict, log) -> dict:
@@ -184,13 +170,60 @@ def _versions() -> dict:
     return out
 
 
+def _start(out: Path, config: StudyConfig, resume: bool, log) -> dict:
+    """A fresh results dictionary, or the one in ``out/results.json`` when resuming with the same settings."""
+    path = out / "results.json"
+    # the config as it reads back from JSON (tuples become lists), to compare on resume
+    results = {"config": json.loads(json.dumps(asdict(config))), "versions": _versions(), "baseline": {},
+               "tasks": {}, "started": time.strftime("%Y-%m-%d %H:%M:%S")}
+    if resume and path.exists():
+        old = read_json(path)
+        if old.get("config") == results["config"]:
+            for key in ("tasks", "baseline", "landscapes"):
+                results[key] = old.get(key, results.get(key, {}))
+            results["wall_time_before_s"] = old.get("wall_time_s", old.get("wall_time_before_s", 0.0))
+            log(f"resuming: {len(results['tasks'])} optimisations already in {path}")
+        else:
+            log(f"not resuming: {path} was made with other settings; starting afresh")
+    return results
+
+
+def _baseline(results: dict, arm, ref, config: StudyConfig) -> None:
+    for sw in ("sat", "sign"):
+        res = simulate(arm, ref, paper_vsc(sw), sample_period=config.sample_period)
+        results["baseline"][sw] = {"metrics": res.metrics(), "controller": res.controller.describe(),
+                                   "settings": res.settings, "wall_time_s": res.wall_time}
+
+
+def _phases(results: dict, path: Path, config: StudyConfig, arm, ref, executor, max_workers, progress, log):
+    """The optimisations, in two phases (the mixed tables need Tables 1-2); each kept as it finishes."""
+    for phase in (1, 2):
+        tasks = {k: v for k, v in _tasks(config, arm, ref, results["tasks"]).items() if k not in results["tasks"]}
+        if not tasks:
+            continue
+        ids = list(tasks)
+        log(f"phase {phase}: {len(ids)} optimisations ({', '.join(ids)})")
+        t0 = time.perf_counter()
+
+        def keep(i, opt, ids=ids):
+            results["tasks"][ids[i]] = opt.to_json()
+            write_json(path, results)
+            log(f"  {ids[i]:<8} {str(opt.switch or type(opt.controller).__name__):<4} {opt.layout:<15} "
+                f"{opt.criterion:<4} e_wmax {opt.metrics['ew_max_mm']:.4f} mm  E {opt.metrics['energy_J']:.2f} J  "
+                f"nfev {opt.nfev}  {opt.wall_time:.1f} s")
+
+        optimize_many([tasks[i] for i in ids], executor=executor, max_workers=max_workers,
+                      progress=progress, on_result=keep)
+        log(f"phase {phase} done in {time.perf_counter() - t0:.1f} s")
+
+
 def run_study(out_dir, quick: bool = False, resume: bool = False, executor=None,
               max_workers: int | None = None, progress: bool | None = None, log=print) -> dict:
     """Run the study, write ``results.json``, ``report.md`` and figures into ``out_dir``.
 
     Args:
         out_dir: output folder (created).
-        quick: the quick mode (under 2 minutes on 2 cores).
+        quick: the quick mode (a smoke run of the whole pipeline).
         resume: keep the optimisations already in ``out_dir/results.json``
             (made with the same settings) and run only the rest.
         executor: a ``concurrent.futures.Executor`` (default: a process pool).
@@ -200,62 +233,27 @@ def run_study(out_dir, quick: bool = False, resume: bool = False, executor=None,
     Returns:
         the results dictionary written to ``results.json``.
     """
+    from .figures import study_figures
     from .report import check_claims, write_report
 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     config = StudyConfig.make(quick)
     path = out / "results.json"
-    # the config as it reads back from JSON (tuples become lists), to compare on resume
-    results = {"config": json.loads(json.dumps(asdict(config))), "versions": _versions(), "baseline": {}, "tasks": {},
-               "started": time.strftime("%Y-%m-%d %H:%M:%S")}
-    if resume and path.exists():
-        old = read_json(path)
-        if old.get("config") == results["config"]:
-            results["tasks"] = old.get("tasks", {})
-            results["baseline"] = old.get("baseline", {})
-            results["wall_time_before_s"] = old.get("wall_time_s", old.get("wall_time_before_s", 0.0))
-            log(f"resuming: {len(results['tasks'])} optimisations already in {path}")
-        else:
-            log(f"not resuming: {path} was made with other settings; starting afresh")
+    results = _start(out, config, resume, log)
     arm = load_paper_arm()
     ref = paper_reference(arm)
     t_start = time.perf_counter()
-
     if not results["baseline"]:
-        for sw in ("sat", "sign"):
-            res = simulate(arm, ref, paper_vsc(sw), sample_period=config.sample_period)
-            results["baseline"][sw] = {"metrics": res.metrics(), "controller": res.controller.describe(),
-                                       "settings": res.settings, "wall_time_s": res.wall_time}
+        _baseline(results, arm, ref, config)
         write_json(path, results)
     try:
-        for phase in (1, 2):
-            tasks = {k: v for k, v in _tasks(config, arm, ref, results["tasks"]).items()
-                     if k not in results["tasks"]}
-            if phase == 2 and not tasks:
-                break
-            if not tasks:
-                continue
-            ids = list(tasks)
-            log(f"phase {phase}: {len(ids)} optimisations ({', '.join(ids)})")
-            t0 = time.perf_counter()
-
-            def keep(i, opt, ids=ids):
-                results["tasks"][ids[i]] = _summary(opt)
-                write_json(path, results)
-                log(f"  {ids[i]:<8} {opt.switch:<4} {opt.layout:<15} {opt.criterion:<4} "
-                    f"e_wmax {opt.metrics['ew_max_mm']:.4f} mm  E {opt.metrics['energy_J']:.2f} J  "
-                    f"nfev {opt.nfev}  {opt.wall_time:.1f} s")
-
-            optimize_many([tasks[i] for i in ids], executor=executor, max_workers=max_workers,
-                          progress=progress, on_result=keep)
-            log(f"phase {phase} done in {time.perf_counter() - t0:.1f} s")
+        _phases(results, path, config, arm, ref, executor, max_workers, progress, log)
     except KeyboardInterrupt:
         results["interrupted"] = True
         results["wall_time_s"] = time.perf_counter() - t_start + results.get("wall_time_before_s", 0.0)
         write_json(path, results)
-        log(f"interrupted: {len(results['tasks'])} optimisations kept in {path}; "
-            "rerun with --resume to continue")
+        log(f"interrupted: {len(results['tasks'])} optimisations kept in {path}; rerun with --resume to continue")
         raise
     if not results.get("landscapes"):
         results["landscapes"] = _landscapes(config, arm, ref, results["tasks"], log)
@@ -265,9 +263,9 @@ def run_study(out_dir, quick: bool = False, resume: bool = False, executor=None,
     results.pop("interrupted", None)
     results["claims"] = check_claims(results)
     if all(f"T4c-{c}" in results["tasks"] for c in config.criteria):
-        results["claims_no_chattering"] = [
-            c for c in check_claims(results, sat_table="T4c", suffix="*")
-            if c["id"] in ("C3*", "C4*", "C5*", "C6*", "C7*")]
+        results["claims_no_chattering"] = [c for c in check_claims(results, sat_table="T4c", suffix="*")
+                                           if c["id"] in ("C3*", "C4*", "C5*", "C6*", "C7*")]
+    results["figures"] = study_figures(out, results, arm, ref, config.sample_period)
     write_json(path, results)
-    write_report(out, results, arm, ref, config)
+    write_report(out, results, config)
     return results

@@ -1,7 +1,16 @@
+"""Controllers as plug-ins: the laws, their interface, super-twisting, and a
+controller defined here, outside pinvsc, simulated and optimised unchanged."""
+
+from dataclasses import dataclass
+from typing import ClassVar
+
 import numpy as np
 import pytest
+from numba import njit
 
 import pinvsc
+from pinvsc import _kernels as kern
+from pinvsc.controllers import Controller
 from pinvsc.errors import ChoiceError, ParameterError
 
 
@@ -31,46 +40,157 @@ def test_unknown_switch_lists_choices():
 
 def test_gain_shapes():
     n = 3
-    assert pinvsc.VSC().kernel_gains(n)[0].shape == (1, 3)
-    assert pinvsc.VSC(lam=[1, 2, 3]).kernel_gains(n)[0].tolist() == [[1, 2, 3]]
-    g = pinvsc.VSC(lam=np.arange(1, 5)[:, None]).kernel_gains(n)
-    assert g[0].shape == (4, 3) and g[1].shape == (4, 3)
+    assert pinvsc.VSC().gains(n).shape == (4, 1, 3)
+    assert pinvsc.VSC(lam=[1, 2, 3]).gains(n)[0].tolist() == [[1, 2, 3]]
+    g = pinvsc.VSC(lam=np.arange(1, 5)[:, None]).gains(n)
+    assert g.shape == (4, 4, 3)
     with pytest.raises(ParameterError, match="joints"):
-        pinvsc.VSC(lam=[1, 2]).kernel_gains(n)
+        pinvsc.VSC(lam=[1, 2]).gains(n)
     with pytest.raises(ParameterError, match="batch"):
-        pinvsc.VSC(lam=np.ones((4, 1)), gamma=np.ones((3, 1))).kernel_gains(n)
+        pinvsc.VSC(lam=np.ones((4, 1)), gamma=np.ones((3, 1))).gains(n)
+    with pytest.raises(ParameterError, match="no field"):
+        pinvsc.VSC().replace(kappa=1.0)
 
 
-def test_control_law_matches_equations():
-    """One control evaluation against eqs. (3), (5), (6), with clipping."""
-    from pinvsc import _kernels as kern
-
+def _one_step(controller, e, ed, umax=24.0):
+    """One control step of the composed kernel for one loop, measured (e, ed) given."""
     n, K = 1, 1
-    P = np.zeros((12, n))
-    P[kern.P_N] = 2.0
-    P[kern.P_UMAX] = 24.0
-    X = np.zeros((3, K, n))
-    X[kern.X_Q] = 0.1
-    X[kern.X_V] = -0.2
-    theta_r, theta_rd = np.array([0.5]), np.array([0.3])
-    e, ed = 0.5 - 2 * 0.1, 0.3 - 2 * (-0.2)
+    P = np.zeros((13, n))
+    P[kern.P_UMAX] = umax
+    G = controller.gains(n)
+    S = controller.initial_law_state(np.zeros((K, n)), G)
+    O = np.zeros((len(controller.traces), K, n))
+    Mt = np.array([-e, -ed], dtype=float).reshape(2, 1, 1)  # theta_r = 0: e = -theta
+    C, A = np.zeros((3, K, n)), np.zeros((7, K, n))
+    control = kern.control_kernel(controller.law)
+    control(np.zeros(1), np.zeros(1), Mt, P, G, S, O, np.ones(1, bool), C, A, 1e-4, np.zeros((0, K, n)), 0)
+    return C, A, {nm: O[i, 0, 0] for i, nm in enumerate(controller.traces)}, S
+
+
+def test_vsc_law_matches_equations():
+    """One control evaluation against eqs. (3), (5), (6), with clipping."""
+    e, ed = 0.3, 0.7
     lam, gamma, ks, delta = 13.74, 3.837, 0.01, 0.05
-    G = np.array([lam, gamma, ks, delta], dtype=float).reshape(4, 1, 1)
     sigma = ks * (lam * e + ed)
-    for mode, u1 in ((kern.MODE_SIGN, gamma * np.sign(sigma)),
-                     (kern.MODE_SAT, gamma * np.clip(sigma / delta, -1, 1))):
-        C = np.zeros((6, K, n))
-        A = np.zeros((7, K, n))
-        kern.control(theta_r, theta_rd, X, P, mode, G, np.ones(1, bool), C, A, 1e-4, np.zeros((0, K, n)), 0)
-        assert C[kern.C_SIGMA, 0, 0] == pytest.approx(sigma)
-        assert C[kern.C_U1, 0, 0] == pytest.approx(u1)
+    for switch, u1 in (("sign", gamma * np.sign(sigma)), ("sat", gamma * np.clip(sigma / delta, -1, 1))):
+        C, A, tr, _ = _one_step(pinvsc.VSC(lam, gamma, ks, delta, switch), e, ed)
+        assert tr["sigma"] == pytest.approx(sigma)
+        assert tr["u1"] == pytest.approx(u1)
         assert C[kern.C_U, 0, 0] == pytest.approx(u1 + ks * lam * ed)
-    P[kern.P_UMAX] = 0.5
-    kern.control(theta_r, theta_rd, X, P, kern.MODE_SIGN, G, np.ones(1, bool), C, A, 1e-4, np.zeros((0, K, n)), 0)
+    C, A, _, _ = _one_step(pinvsc.VSC(lam, gamma, ks, delta, "sign"), e, ed, umax=0.5)
     assert C[kern.C_U, 0, 0] == pytest.approx(0.5)
     assert A[kern.A_SATTIME, 0, 0] == pytest.approx(1e-4)
+
+
+def test_pd_law():
+    C, _, tr, _ = _one_step(pinvsc.PD(kp=12.0, kd=0.8), 0.05, -0.2)
+    assert tr["u1"] == pytest.approx(12.0 * 0.05) and tr["u2"] == pytest.approx(0.8 * -0.2)
+    assert C[kern.C_U, 0, 0] == pytest.approx(12.0 * 0.05 - 0.8 * 0.2)
 
 
 def test_pd_rejects_negative():
     with pytest.raises(ParameterError, match="kp"):
         pinvsc.PD(kp=-1)
+
+
+def test_kernel_friction_equals_friction_torque(arm, rng):
+    """The compiled friction of the plant kernels is pinvsc.drives.friction_torque."""
+    from pinvsc.simulate import _plant_parameters
+
+    P = _plant_parameters(arm, 1e-4)
+    v = rng.uniform(-0.5, 0.5, (40, arm.nv))
+    v[0], v[1], v[2] = 0.0, 1e-4, -3e-3  # at rest, inside the regularisation, on the Stribeck curve
+    ours = np.array([[kern._friction(vk[j], P, j) for j in range(arm.nv)] for vk in v])
+    np.testing.assert_allclose(ours, arm.friction(v), rtol=1e-12, atol=1e-15)
+
+
+# Numbers of the implementation before the controllers became plug-ins (commit
+# abfdd5d, paper arm, horizon 1 s, arm's own digital controller): the move of
+# the laws into their classes must not change them beyond round-off.
+BEFORE = {
+    ("sat", 0): (0.00010757936863424735, 4.665497911638407),
+    ("sat", 1): (0.00017587664346975856, 9.85587926885089),
+    ("sign", 0): (8.736645180655497e-05, 11.900030755636138),
+    ("sign", 1): (0.00024159623723964002, 21.42447586706733),
+    ("pd", 0): (0.00010803444676117424, 4.665488140590675),
+    ("pd", 1): (0.000244405885614785, 292.59704551701293),
+}
+
+
+@pytest.mark.parametrize("name, delay", list(BEFORE))
+def test_results_unchanged_by_the_plugin_move(arm, ref, name, delay):
+    ctl = pinvsc.PD(kp=10.5, kd=0.9) if name == "pd" else pinvsc.paper_vsc(name)
+    m = pinvsc.simulate(arm, ref, ctl, horizon=1.0, delay=delay, record="metrics").metrics()
+    itae, energy = BEFORE[(name, delay)]
+    assert m["ITAE"] == pytest.approx(itae, rel=1e-12)
+    assert m["energy_J"] == pytest.approx(energy, rel=1e-12)
+
+
+# ------------------------------------------------------------ super-twisting
+def test_super_twisting_sliding_variable_converges_on_a_step(arm, ref):
+    """A step load: the arm starts with zero current (gravity unbalanced); sigma converges."""
+    ctl = pinvsc.SuperTwisting(lam=40.0, alpha=2.0, beta=20.0)
+    res = pinvsc.simulate(arm, ref, ctl, initial="reference", horizon=1.5)
+    t = res.t
+    sigma = np.abs(res.traces["sigma"][0, :, :2])  # the loops that carry gravity
+    early = sigma[t < 0.1].max()
+    late = sigma[t > 1.0].max()
+    assert early > 0 and late < early / 20, (early, late)
+    # the integral term has taken over the holding voltage
+    z_hold = arm.drive_arrays.resistance[:2] * res.final_state["current"][0, :2]
+    assert np.all(np.sign(res.traces["u1"][0, -1, :2]) == np.sign(z_hold))
+
+
+def test_super_twisting_tracks_the_paper_line_continuously(arm, ref, paper_runs):
+    """Continuous control, no boundary layer: no chattering, and the integral term removes
+    the holding error that the first-order laws keep (sat: 0.32 mm at the paper's gains)."""
+    res = pinvsc.simulate(arm, ref, pinvsc.SuperTwisting(lam=40.0, alpha=2.0, beta=20.0))
+    m = res.metrics()
+    assert not m["diverged"] and m["ew_max_mm"] < 0.1 * paper_runs["sat"].metrics()["ew_max_mm"]
+    assert m["chattering_max_hz"] < 5
+    s = res.traces["sigma"][0]
+    assert np.abs(s[len(s) // 10:]).max() < 0.01
+
+
+# ------------------------------------------- a controller pinvsc does not know
+@njit
+def _law_filtered_pd(e, ed, G, S, O, k, j, dt):
+    """PD with its rate through a first-order filter of time constant tau."""
+    a = dt / (G[2, k, j] + dt)
+    S[0, k, j] += a * (ed - S[0, k, j])
+    O[0, k, j] = S[0, k, j]
+    return G[0, k, j] * e + G[1, k, j] * S[0, k, j]
+
+
+@dataclass(frozen=True)
+class FilteredPD(Controller):
+    kp: object = 10.0
+    kd: object = 0.8
+    tau: object = 2e-3
+
+    params: ClassVar[tuple] = ("kp", "kd", "tau")
+    positive: ClassVar[tuple] = ("tau",)
+    n_states: ClassVar[int] = 1
+    traces: ClassVar[tuple] = ("ed_filtered",)
+    bounds: ClassVar[dict] = {"kp": (1.0, 100.0), "kd": (0.05, 5.0)}
+
+    @property
+    def law(self):
+        return _law_filtered_pd
+
+
+def test_a_new_controller_simulates_and_optimises_unchanged(arm, ref):
+    ctl = FilteredPD()
+    res = pinvsc.simulate(arm, ref, ctl, horizon=0.5)
+    assert "ed_filtered" in res.traces and not res.diverged[0]
+    # the default equilibrium start found the holding error numerically (Newton on the law)
+    e0 = res.traces["e"][0, 0]
+    u_hold = arm.drive_arrays.resistance * res.initial_state["current"][0]
+    np.testing.assert_allclose(10.0 * e0, u_hold, rtol=1e-6, atol=1e-9)
+    opt = pinvsc.optimize(arm, ref, controller=ctl, tune=("kp", "kd"), maxiter=6, horizon=0.3,
+                          basin_check=4, progress=False)
+    assert opt.x_names == ["kp", "kd"] and isinstance(opt.controller, FilteredPD)
+    assert opt.fun <= opt.history[0][1] * (1 + 1e-12)
+    assert opt.to_json()["controller"]["type"] == "FilteredPD"
+    with pytest.raises(pinvsc.errors.OptimizationError, match="tau"):
+        pinvsc.optimize(arm, ref, controller=ctl, tune=("kp", "tau"), maxiter=2, horizon=0.1)

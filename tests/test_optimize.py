@@ -15,7 +15,7 @@ def test_tool_space_shared_meets_demand_all_criteria(arm, ref, switch):
     """C3 on a quick setting: every criterion's optimum meets e_wmax <= 0.5 mm."""
     for criterion in CRITERIA:
         opt = optimize(arm, ref, criterion=criterion, space="tool", switch=switch, layout="shared",
-                       maxiter=8)
+                       maxiter=8, basin_check=0)
         assert opt.metrics["ew_max_mm"] <= 0.5, (criterion, opt.metrics["ew_max_mm"])
         # the search improved on (or kept) the start
         assert opt.fun <= opt.history[0][1] * (1 + 1e-12)
@@ -33,10 +33,12 @@ def test_same_seed_same_optimum(arm, ref):
     assert not np.array_equal(a.x, c.x)
 
 
+_BASE = {"lam": np.full(3, 13.74), "gamma": np.full(3, 3.837)}
+
+
 def test_batched_costs_equal_one_by_one(arm, ref):
     stage = Stage((0, 1, 2), True, "tool", (0, 1, 2))
-    obj = Objective(arm, ref, stage, "ISE", "sat", np.full(3, 13.74), np.full(3, 3.837), 0.01, 0.05,
-                    None, {"horizon": 0.5})
+    obj = Objective(arm, ref, stage, "ISE", pinvsc.paper_vsc("sat"), _BASE, {}, {"horizon": 0.5})
     X = np.array([[13.74, 3.837], [20.0, 4.0], [40.0, 5.5], [8.0, 2.0]])
     batched = obj(X)
     single = np.array([obj(x[None])[0] for x in X])
@@ -45,19 +47,19 @@ def test_batched_costs_equal_one_by_one(arm, ref):
 
 def test_joint_per_loop_and_mixed_layouts(arm, ref):
     jpl = optimize(arm, ref, criterion="IAE", switch="sat", layout="joint-per-loop", maxiter=5,
-                   horizon=0.5)
+                   horizon=0.5, basin_check=0)
     assert len(jpl.stages) == 3 and jpl.space == "joint" and len(jpl.x) == 6
     for i, st in enumerate(jpl.stages):
         assert st.loops == [i + 1] and st.space == "joint"
         np.testing.assert_allclose(jpl.x[2 * i:2 * i + 2], st.x)
     mixed = optimize(arm, ref, criterion="ITAE", switch="sat", layout="mixed", maxiter=5, horizon=0.5,
-                     joint_gains={2: tuple(jpl.x[4:6])})
+                     joint_gains={2: tuple(jpl.x[4:6])}, basin_check=0)
     assert len(mixed.stages) == 1 and mixed.stages[0].loops == [1, 2]
     np.testing.assert_allclose(mixed.x[4:6], jpl.x[4:6])
 
 
 def test_chattering_limit_keeps_saturation_smooth(arm, ref):
-    kw = dict(criterion="ITAE", switch="sat", layout="shared", maxiter=30, horizon=1.0)
+    kw = dict(criterion="ITAE", switch="sat", layout="shared", maxiter=30, horizon=1.0, basin_check=0)
     free = optimize(arm, ref, **kw)
     smooth = optimize(arm, ref, chattering_limit=5.0, **kw)
     # unconstrained, the gains run to where the sampled tool-roll loop chatters
@@ -70,10 +72,8 @@ def test_chattering_limit_keeps_saturation_smooth(arm, ref):
 
 def test_ew_max_limit_penalises(arm, ref):
     stage = Stage((0, 1, 2), True, "tool", (0, 1, 2))
-    free = Objective(arm, ref, stage, "IAE", "sat", np.full(3, 13.74), np.full(3, 3.837), 0.01, 0.05,
-                     None, {"horizon": 0.5})
-    tight = Objective(arm, ref, stage, "IAE", "sat", np.full(3, 13.74), np.full(3, 3.837), 0.01, 0.05,
-                      1e-3, {"horizon": 0.5})
+    free = Objective(arm, ref, stage, "IAE", pinvsc.paper_vsc("sat"), _BASE, {}, {"horizon": 0.5})
+    tight = Objective(arm, ref, stage, "IAE", pinvsc.paper_vsc("sat"), _BASE, {"ew_max_mm": 1e-3}, {"horizon": 0.5})
     x = np.array([[13.74, 3.837]])
     assert tight(x)[0] > free(x)[0]
 

@@ -173,7 +173,14 @@ def test_mass_matrix_matches_paper_closed_form(arm, paper_params, q):
 def test_armature_is_reflected_rotor_inertia(arm):
     expected = np.array([d.gear_ratio**2 * d.rotor_inertia for d in arm.drives])
     np.testing.assert_allclose(arm.model.armature, expected, rtol=1e-15)
-    np.testing.assert_allclose(arm.model.armature, [0.27, 0.27, 0.01], rtol=1e-12)
+    # and N^2 J_m read straight from the file's <transmission> elements
+    import xml.etree.ElementTree as ET
+
+    root = ET.parse(pinvsc.paper_arm_urdf()).getroot()
+    drake = "{http://drake.mit.edu}"
+    from_file = [float(t.find(f"actuator/{drake}gear_ratio").get("value")) ** 2
+                 * float(t.find(f"actuator/{drake}rotor_inertia").get("value")) for t in root.findall("transmission")]
+    np.testing.assert_allclose(arm.model.armature, from_file, rtol=1e-12)
     # friction is applied by pinvsc, never by Pinocchio
     np.testing.assert_array_equal(arm.model.damping, 0.0)
     np.testing.assert_array_equal(arm.model.friction, 0.0)
@@ -322,7 +329,8 @@ def test_drive_spec_partial_override_keeps_file_drives(arm):
     new = DCMotor(**{**asdict(arm.drives[1]), "gear_ratio": 200.0})
     robot = pinvsc.load_paper_arm(drives={"joint2": new})
     assert robot.drives == [arm.drives[0], new, arm.drives[2]]
-    np.testing.assert_allclose(robot.model.armature, [0.27, 200.0**2 * 3e-6, 0.01])
+    np.testing.assert_allclose(robot.model.armature, [arm.drives[0].armature, 200.0**2 * new.rotor_inertia,
+                                                      arm.drives[2].armature])
 
 
 def test_locked_joint_at_given_position():

@@ -1,0 +1,36 @@
+"""A simulation result as a static Meshcat HTML animation.
+
+:func:`export_html` writes one self-contained ``.html`` file (the Meshcat
+viewer's JavaScript inline, every mesh and keyframe embedded) that any
+browser opens from disk, offline, without a server: the arm's visual
+geometry follows the recorded joint trajectory of one run, with the
+reference tool path and the actual tool-tip path drawn in the scene.
+
+No Meshcat server is started. :class:`meshcat.Visualizer` talks to a
+"window"; here the window is :class:`~pinvsc.animate.recorder._SceneRecorder`,
+which keeps the scene tree exactly as Meshcat's zmq server would
+(``set_object`` / ``set_transform`` / ``set_property`` / ``delete`` /
+``set_animation``) and hands it to the page writer, which produces the HTML
+the server's ``static_html()`` would, except that the commands are decoded
+synchronously and in order (no ``fetch`` of data URLs) and the animation is
+replayed last, after the objects it moves. Pinocchio's
+:class:`~pinocchio.visualize.MeshcatVisualizer` loads the geometry
+(primitives, STL/OBJ/DAE meshes, URDF colours) into that viewer.
+
+Modules:
+    :mod:`~pinvsc.animate.scene`: what is drawn: the run sampled at the
+        frames, the paths and markers, the camera, the animation
+        (:mod:`~pinvsc.animate.geometry`: the arm's URDF visual model and
+        its placements; :mod:`~pinvsc.animate.recorder`: the server-less
+        Meshcat window).
+    :mod:`~pinvsc.animate.page`: the static HTML page and its atomic writing.
+    :mod:`~pinvsc.animate.export`: :func:`export_html`, which checks its
+        arguments and joins the two.
+"""
+
+from .export import export_html
+from .geometry import CAMERA_FOV_DEG
+from .recorder import _SceneRecorder
+from .scene import MAX_FRAMES, MAX_PATH_POINTS, REF_COLOR, TOOL_COLOR
+
+__all__ = ["export_html"]

@@ -1,0 +1,91 @@
+"""The study's figures: the runs behind them are made here, the report only links them.
+
+* Figures 3-5 of the paper (tool path, motor errors, voltages) for the
+  non-optimal gains and the tool-space ITAE optima, sign and saturation;
+* the convergence of every search;
+* the (lambda, gamma) maps of Tables 3-4, from the stored landscapes.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from .controllers import VSC, paper_vsc
+from .io import save_figure
+from .landscape import Landscape
+from .plotting import _pyplot, plot_comparison, plot_result
+from .simulate import simulate
+
+
+def landscape_figure_name(table: str, switch: str) -> str:
+    return f"landscape_{table}_{switch}.png"
+
+
+def _runs(out: Path, results, arm, ref, sample_period) -> list[str]:
+    """Figures 3-5 of the non-optimal and tool-space ITAE runs (simulated again with full traces:
+    the study keeps metrics, not traces)."""
+    files = []
+    base = {sw: simulate(arm, ref, paper_vsc(sw), sample_period=sample_period) for sw in ("sign", "sat")}
+    plot_comparison({f"non-optimal {sw}": r for sw, r in base.items()}, out / "baseline_sign_vs_sat.png")
+    files.append("baseline_sign_vs_sat.png")
+    for sw, r in base.items():
+        save_figure(plot_result(r, label=f"non-optimal {sw}"), out / f"fig3-5_nonoptimal_{sw}.png")
+        files.append(f"fig3-5_nonoptimal_{sw}.png")
+    best = {}
+    for table, sw in (("T3", "sign"), ("T4", "sat")):
+        task = results["tasks"].get(f"{table}-ITAE")
+        if task is None:
+            continue
+        c = task["controller"]
+        best[sw] = simulate(arm, ref, VSC(c["lam"], c["gamma"], c["k_sigma"], c["delta"], sw),
+                            sample_period=sample_period)
+        save_figure(plot_result(best[sw], label=f"tool-space ITAE optimum {sw}"), out / f"fig3-5_tool_itae_{sw}.png")
+        files.append(f"fig3-5_tool_itae_{sw}.png")
+    if best:
+        plot_comparison({f"tool-space ITAE optimum {sw}": r for sw, r in best.items()},
+                        out / "tool_optimum_sign_vs_sat.png")
+        files.append("tool_optimum_sign_vs_sat.png")
+    return files
+
+
+def _convergence(out: Path, tasks: dict) -> str:
+    plt = _pyplot()
+    fig, axes = plt.subplots(2, 3, figsize=(14, 7.5), layout="constrained")
+    for ax, table in zip(axes.ravel(), ("T1", "T3", "T5", "T2", "T4", "T6")):
+        # T4c (the no-chattering variant) is drawn with Table 4
+        for tid, task in tasks.items():
+            if tid.split("-")[0].rstrip("c") != table:
+                continue
+            h = np.array(task["history"])
+            if not h.size:
+                continue
+            # a multi-stage search (one per loop) restarts its count at each stage
+            starts = [0] + [i + 1 for i in np.flatnonzero(np.diff(h[:, 0]) < 0)] + [len(h)]
+            for si, (a, z) in enumerate(zip(starts[:-1], starts[1:])):
+                seg = h[a:z]
+                label = (tid.split("-")[-1] + (" no-chattering" if tid.startswith("T4c") else "")
+                         if len(starts) == 2 else f"{tid} stage {si + 1}")
+                ax.semilogy(seg[:, 0], seg[:, 1] / seg[0, 1], lw=1, label=label)
+        ax.set(title=f"Table {table[1]} convergence", xlabel="runs simulated", ylabel="best criterion / start value")
+        ax.legend(fontsize=8)
+    save_figure(fig, out / "convergence.png")
+    return "convergence.png"
+
+
+def _maps(out: Path, landscapes: dict) -> list[str]:
+    files = []
+    for table, data in (landscapes or {}).items():
+        land = Landscape.from_json(data)
+        name = landscape_figure_name(table, land.switch)
+        save_figure(land.plot("ITAE", title=f"Table {table[1]} ({land.switch}): ITAE of e_w over (λ, γ)"), out / name)
+        files.append(name)
+    return files
+
+
+def study_figures(out, results: dict, arm, ref, sample_period=None) -> list[str]:
+    """Write every figure of the study into ``out``; returns their file names."""
+    out = Path(out)
+    return (_runs(out, results, arm, ref, sample_period) + [_convergence(out, results["tasks"])]
+            + _maps(out, results.get("landscapes")))

@@ -1,0 +1,248 @@
+"""What one gain search minimises, and the searches themselves.
+
+:class:`Stage` says which parameters of which loops are free and what
+scores them; :class:`Objective` turns a population of free-parameter
+vectors into costs with ONE batched :func:`pinvsc.simulate` call;
+:func:`run_search` runs Nelder-Mead or differential evolution on it;
+:func:`gains_on_bounds` and :func:`basin_check` say whether the answer is
+the arm's or the search box's.
+"""
+
+from __future__ import annotations
+
+import sys
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.optimize import differential_evolution, minimize
+
+from .controllers import Controller
+from .simulate import simulate
+
+# Cost of a run that diverged (scored +inf for the record; the searches see
+# this large finite value so that simplex arithmetic stays finite).
+DIVERGED_COST = 1e12
+# A gain within this share of its search range of a bound counts as on it.
+BOUND_TOLERANCE = 5e-3
+
+
+@dataclass(frozen=True)
+class Stage:
+    """One search: which parameters of which loops are free and what scores them.
+
+    Attributes:
+        loops: free loops (0-based).
+        shared: one value of each tuned parameter drives every free loop.
+        space: ``"tool"`` (criterion of e_w) or ``"joint"`` (sum over
+            ``score_loops`` of the criterion of e_i).
+        score_loops: loops whose e_i scores a joint-space stage.
+        tune: the names of the tuned parameters.
+    """
+
+    loops: tuple[int, ...]
+    shared: bool
+    space: str
+    score_loops: tuple[int, ...]
+    tune: tuple[str, ...] = ("lam", "gamma")
+
+    @property
+    def dim(self) -> int:
+        return len(self.tune) * (1 if self.shared else len(self.loops))
+
+    def names(self) -> list[str]:
+        if self.shared:
+            return list(self.tune)
+        return [f"{g}_{i + 1}" for i in self.loops for g in self.tune]
+
+    def apply(self, X: np.ndarray, base: dict) -> dict:
+        """Parameter arrays ``name -> (S, n)`` for the population ``X (S, dim)``.
+
+        ``base`` holds every tuned parameter's current per-loop values ``(n,)``.
+        """
+        S = X.shape[0]
+        out = {}
+        idx = list(self.loops)
+        m = len(self.tune)
+        for p, name in enumerate(self.tune):
+            arr = np.repeat(np.asarray(base[name], dtype=float)[None], S, axis=0)
+            arr[:, idx] = X[:, [p]] if self.shared else X[:, p::m]
+            out[name] = arr
+        return out
+
+
+class Objective:
+    """Batched cost of parameter populations: one :func:`simulate` call per population.
+
+    Args:
+        arm, ref: the robot and reference.
+        stage: the :class:`Stage`.
+        criterion: the criterion's name.
+        controller: the base controller (K = 1); the stage's parameters are replaced.
+        base: the tuned parameters' per-loop values ``name -> (n,)``.
+        constraints: ``metric -> limit`` (a metric of ``SimResult.metrics_arrays``
+            that must stay <= limit), as penalties growing with the relative violation.
+        sim_kwargs: passed to :func:`simulate`.
+    """
+
+    def __init__(self, arm, ref, stage: Stage, criterion: str, controller: Controller, base: dict,
+                 constraints: dict, sim_kwargs: dict):
+        self.arm, self.ref, self.stage, self.criterion = arm, ref, stage, criterion
+        self.base_controller, self.base = controller, base
+        self.constraints = dict(constraints)
+        self.sim_kwargs = {**sim_kwargs, "record": "metrics"}
+        self.nfev = 0
+        self.best = (np.inf, None)
+        self.history: list[tuple[int, float]] = []
+        self.scale = 1.0
+
+    def controller(self, X: np.ndarray) -> Controller:
+        """The batched controller of a population ``X (S, dim)``."""
+        return self.base_controller.replace(**self.stage.apply(np.atleast_2d(X), self.base))
+
+    def raw(self, X: np.ndarray):
+        """Criterion values (inf when diverged) and the metrics arrays of a population."""
+        X = np.atleast_2d(X)
+        res = simulate(self.arm, self.ref, self.controller(X), **self.sim_kwargs)
+        m = res.metrics_arrays()
+        self.nfev += X.shape[0]
+        if self.stage.space == "tool":
+            return m[self.criterion], m
+        return m[f"{self.criterion}_joint"][:, list(self.stage.score_loops)].sum(axis=1), m
+
+    def cost(self, X: np.ndarray):
+        """Scaled, penalised costs (not recorded) and the raw criterion values."""
+        cost, m = self.raw(X)
+        out = cost / self.scale
+        for metric, limit in self.constraints.items():
+            over = np.maximum(np.asarray(m[metric], dtype=float) / limit - 1.0, 0.0)
+            out = out + 10.0 * over * (1.0 + out)
+        return np.where(np.isfinite(out), out, DIVERGED_COST), cost
+
+    def __call__(self, X: np.ndarray) -> np.ndarray:
+        """Scaled, penalised costs of a population, recorded in ``best`` and ``history``."""
+        out, _ = self.cost(X)
+        for x, c in zip(np.atleast_2d(X), out):
+            if c < self.best[0]:
+                self.best = (c, np.array(x, dtype=float))
+        self.history.append((self.nfev, float(self.best[0] * self.scale)))
+        return out
+
+
+def _progress(enabled, total, desc):
+    if not enabled:
+        return None
+    from tqdm import tqdm
+
+    return tqdm(total=total, desc=desc, leave=False, file=sys.stderr, dynamic_ncols=True)
+
+
+def _nelder_mead(obj, x0, bounds, maxiter, xatol, fatol, bar, callback):
+    dim = obj.stage.dim
+    maxfev = maxiter if maxiter is not None else 120 * dim
+
+    def f(x):
+        val = obj(x[None])[0]
+        if bar is not None:
+            bar.update(1)
+            bar.set_postfix(best=f"{obj.best[0] * obj.scale:.4g}")
+        return val
+
+    # initial simplex: 20 % steps along each gain (what fminsearch does with 5 %,
+    # wider here because the optima lie far from the start)
+    simplex = np.vstack([x0] + [x0 * (1 + 0.2 * np.eye(dim)[i]) for i in range(dim)])
+    simplex = np.clip(simplex, bounds[:, 0], bounds[:, 1])
+    return minimize(f, x0, method="Nelder-Mead", bounds=bounds, callback=callback,
+                    options={"maxfev": maxfev, "xatol": xatol, "fatol": fatol,
+                             "initial_simplex": simplex, "adaptive": dim > 2})
+
+
+def _differential_evolution(obj, x0, bounds, maxiter, popsize, seed, fatol, bar, callback):
+    def f(X):  # scipy passes (dim, S)
+        return obj(np.asarray(X).T)
+
+    def cb(intermediate_result=None, *args):
+        if bar is not None:
+            bar.update(1)
+            bar.set_postfix(best=f"{obj.best[0] * obj.scale:.4g}")
+        return callback(intermediate_result) if callback is not None else False
+
+    return differential_evolution(f, bounds, x0=x0, popsize=popsize, maxiter=maxiter if maxiter is not None else 40,
+                                  seed=seed, tol=fatol, vectorized=True, updating="deferred", polish=False,
+                                  callback=cb, init="sobol")
+
+
+def run_search(obj: Objective, x0, bounds, method, seed, maxiter, popsize, xatol, fatol, progress, desc,
+               callback):
+    """One search from ``x0`` within ``bounds (dim, 2)``; returns ``(x, nit, success, message)``.
+
+    The cost is scaled by its value at the start, so that the tolerances are relative.
+    """
+    x0 = np.asarray(x0, dtype=float)
+    cost0, _ = obj.raw(x0[None])
+    obj.scale = float(cost0[0]) if np.isfinite(cost0[0]) and cost0[0] > 0 else 1.0
+    total = maxiter if maxiter is not None else (120 * obj.stage.dim if method == "nelder-mead" else 40)
+    bar = _progress(progress, total, desc)
+    try:
+        if method == "nelder-mead":
+            r = _nelder_mead(obj, x0, bounds, maxiter, xatol, fatol, bar, callback)
+        else:
+            r = _differential_evolution(obj, x0, bounds, maxiter, popsize, seed, fatol, bar, callback)
+    finally:
+        if bar is not None:
+            bar.close()
+    x_best = obj.best[1] if obj.best[1] is not None else np.asarray(r.x)
+    return x_best, int(r.nit), bool(r.success), str(r.message)
+
+
+def gains_on_bounds(x, names, bounds) -> list[str]:
+    """Names of the entries of ``x`` that lie on a bound of ``bounds (dim, 2)``."""
+    out = []
+    for name, v, (lo, hi) in zip(names, np.asarray(x, dtype=float), np.asarray(bounds, dtype=float)):
+        tol = BOUND_TOLERANCE * (hi - lo)
+        if v - lo <= tol or hi - v <= tol:
+            out.append(name)
+    return out
+
+
+def bounds_message(x, names, bounds) -> str:
+    """What an optimum on a bound means, and what to do."""
+    parts = []
+    for name, v, (lo, hi) in zip(names, np.asarray(x, dtype=float), np.asarray(bounds, dtype=float)):
+        if gains_on_bounds([v], [name], [(lo, hi)]):
+            parts.append(f"{name} = {v:.4g} on its {'lower' if v - lo < hi - v else 'upper'} bound "
+                         f"[{lo:g}, {hi:g}]")
+    return ("optimum on a search bound: " + ", ".join(parts) + ". The criterion still falls beyond "
+            "the box: the answer is set by the bounds, not by the arm. Widen bounds={...} or model what "
+            "limits the gains (the controller period, delay and plant step: pinvsc.SimSettings)")
+
+
+def basin_check(obj: Objective, x_opt, bounds, n_points: int, seed) -> dict:
+    """Does a coarse scan of the box find a better point in another basin than ``x_opt``?
+
+    A scrambled Sobol sample of ``n_points`` parameter sets (log-uniform in
+    each; one batched run) is scored; if its best point beats ``x_opt``, the
+    cost is sampled along the straight (log) line between the two (one more
+    batched run of 9 points): a rise above both ends means a ridge between
+    them, i.e. another basin. Neither run enters the search's history.
+
+    Returns:
+        ``{"grid_best_x", "grid_best_fun", "fun", "better_elsewhere",
+        "other_basin", "n_points"}`` (costs as the search saw them).
+    """
+    from scipy.stats import qmc
+
+    lo, hi = np.log(bounds[:, 0].clip(1e-12)), np.log(bounds[:, 1])
+    u = qmc.Sobol(d=len(lo), scramble=True, seed=seed if seed is not None else 0).random(n_points)
+    X = np.exp(lo + u * (hi - lo))
+    f_all, _ = obj.cost(np.vstack([X, np.asarray(x_opt, dtype=float)[None]]))
+    f_grid, f_opt = f_all[:-1], float(f_all[-1])
+    i = int(np.argmin(f_grid))
+    out = {"grid_best_x": X[i].tolist(), "grid_best_fun": float(f_grid[i] * obj.scale),
+           "fun": f_opt * obj.scale, "better_elsewhere": bool(f_grid[i] < f_opt), "other_basin": False,
+           "n_points": int(n_points)}
+    if f_grid[i] < f_opt:
+        s = np.linspace(0.0, 1.0, 11)[1:-1, None]
+        a, b = np.log(np.asarray(x_opt, dtype=float)), np.log(X[i])
+        f_line, _ = obj.cost(np.exp(a + s * (b - a)))
+        out["other_basin"] = bool(np.max(f_line) > max(f_opt, f_grid[i]) * 1.001)
+    return out

@@ -3,7 +3,9 @@ the floor set by the bare Pinocchio dynamics calls the simulation makes.
 
 Prints figures; asserts nothing. Usage:
 
-    python benchmarks/bench_simulate.py [--sample-period 1e-4] [--repeats 3]
+    python benchmarks/bench_simulate.py [--sample-period T] [--substeps S] [--repeats 3]
+
+(default: the paper arm's own digital controller, arm.sim_settings)
 """
 
 from __future__ import annotations
@@ -36,30 +38,33 @@ def floor_time(arm, K: int, steps: int, threads: int) -> float:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--sample-period", type=float, default=1e-4)
+    parser.add_argument("--sample-period", type=float, default=None, help="default: the arm's")
+    parser.add_argument("--substeps", type=int, default=None, help="default: the arm's")
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--sizes", type=int, nargs="*", default=[16, 64, 256])
     args = parser.parse_args()
 
     arm = pinvsc.load_paper_arm()
     ref = pinvsc.paper_reference(arm)
-    ts = args.sample_period
-    steps = int(round(ref.duration / ts))
+    st = arm.sim_settings
+    ts = args.sample_period or st.sample_period
+    sub = args.substeps or st.substeps
+    steps = int(round(ref.duration / ts)) * sub
     pinvsc.simulate(arm, ref, pinvsc.paper_vsc(), horizon=0.01)  # compile the kernels
-    print(f"paper scenario: {ref.duration} s, sample period {ts * 1e3:g} ms, {steps} plant steps, "
+    print(f"paper scenario: {ref.duration} s, sample period {ts * 1e3:g} ms, {sub} substeps, {steps} plant steps, "
           f"{os.cpu_count()} cores, pinocchio {pin.__version__}")
 
     times = []
     for _ in range(args.repeats):
         t0 = time.perf_counter()
-        pinvsc.simulate(arm, ref, pinvsc.paper_vsc("sat"), sample_period=ts, record="metrics")
+        pinvsc.simulate(arm, ref, pinvsc.paper_vsc("sat"), sample_period=ts, substeps=sub, record="metrics")
         times.append(time.perf_counter() - t0)
     single = statistics.median(times)
     fl = floor_time(arm, 1, steps, 1)
     print(f"single run (K=1, 1 thread, incl. metrics setup): median {single:.3f} s; "
           f"ABA floor {fl:.3f} s; ratio {single / fl:.2f}x")
     t0 = time.perf_counter()
-    res = pinvsc.simulate(arm, ref, pinvsc.paper_vsc("sat"), sample_period=ts, record="metrics")
+    res = pinvsc.simulate(arm, ref, pinvsc.paper_vsc("sat"), sample_period=ts, substeps=sub, record="metrics")
     res.metrics()
     print(f"single run + metrics(): {time.perf_counter() - t0:.3f} s")
 
@@ -70,7 +75,7 @@ def main() -> None:
         walls = []
         for _ in range(max(1, args.repeats - 1)):
             t0 = time.perf_counter()
-            pinvsc.simulate(arm, ref, ctl, sample_period=ts, threads=threads, record="metrics")
+            pinvsc.simulate(arm, ref, ctl, sample_period=ts, substeps=sub, threads=threads, record="metrics")
             walls.append(time.perf_counter() - t0)
         wall = statistics.median(walls)
         fl = floor_time(arm, K, steps, threads)

@@ -195,11 +195,18 @@ def run_search(obj: Objective, x0, bounds, method, seed, maxiter, popsize, xatol
 
 
 def gains_on_bounds(x, names, bounds) -> list[str]:
-    """Names of the entries of ``x`` that lie on a bound of ``bounds (dim, 2)``."""
+    """Names of the entries of ``x`` that lie on a bound of ``bounds (dim, 2)``.
+
+    "On" means within ``BOUND_TOLERANCE`` of the range from a bound, measured
+    in log scale where the lower bound is > 0 (gains span decades), else linearly.
+    """
     out = []
     for name, v, (lo, hi) in zip(names, np.asarray(x, dtype=float), np.asarray(bounds, dtype=float)):
-        tol = BOUND_TOLERANCE * (hi - lo)
-        if v - lo <= tol or hi - v <= tol:
+        if lo > 0 and v > 0:
+            d_lo, d_hi, span = np.log(v / lo), np.log(hi / v), np.log(hi / lo)
+        else:
+            d_lo, d_hi, span = v - lo, hi - v, hi - lo
+        if min(d_lo, d_hi) <= BOUND_TOLERANCE * span:
             out.append(name)
     return out
 

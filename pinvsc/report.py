@@ -138,6 +138,12 @@ def _landscape_section(results: dict) -> list[str]:
         edge = land.min_on_edge("ITAE")
         smooth = [land.x[k] for k in range(len(land.x)) if ch[k, j] <= CHATTERING_ONSET_HZ]
         rough = [land.x[k] for k in range(len(land.x)) if ch[k, j] > CHATTERING_ONSET_HZ]
+        words = (f"**Table {table[1]} ({land.switch})**: over λ ∈ [{land.x[0]:.3g}, {land.x[-1]:.3g}] 1/s × "
+                 f"γ ∈ [{land.y[0]:.3g}, {land.y[-1]:.3g}] V ({land.x.size * land.y.size} runs, one batched "
+                 f"call, {land.wall_time:.1f} s), the smallest ITAE lies at λ = {lx:.3g}, γ = {ly:.3g} V, "
+                 + ("**on the edge of the grid**" if edge else "inside the grid")
+                 + f", with e_wmax {ew[i, j]:.4f} mm, E {land.metrics['energy_J'][i, j]:.2f} J and the "
+                 f"busiest motor reversing its voltage {ch[i, j]:.0f} times a second. ")
         if edge:
             words += ("The grid does not bound the optimum: the criterion still falls towards the grid's "
                       "edge, so the map says only that the optimum lies beyond it.")
@@ -205,14 +211,16 @@ def _super_twisting_section(results: dict) -> list[str]:
         return []
     sat = T["T4-ITAE"]["metrics"]
     m = sta["metrics"]
-    if m["ew_max_mm"] <= sat["ew_max_mm"] and m["chattering_max_hz"] < sat["chattering_max_hz"]:
-        verdict = (f"Super-twisting tracks at least as well as saturation (e_wmax {m['ew_max_mm']:.4f} against "
-                   f"{sat['ew_max_mm']:.4f} mm) with less chattering ({m['chattering_max_hz']:.3g} against "
-                   f"{sat['chattering_max_hz']:.3g} reversals/s).")
+    better = m["ew_max_mm"] < sat["ew_max_mm"]
+    calmer = m["chattering_max_hz"] <= sat["chattering_max_hz"]
+    figures = (f"e_wmax {m['ew_max_mm']:.4f} against {sat['ew_max_mm']:.4f} mm, chattering "
+               f"{m['chattering_max_hz']:.3g} against {sat['chattering_max_hz']:.3g} reversals/s, E "
+               f"{m['energy_J']:.2f} against {sat['energy_J']:.2f} J")
+    if better and calmer:
+        verdict = f"Super-twisting tracks better than saturation with no more chattering: {figures}."
     else:
-        verdict = (f"Super-twisting does **not** beat saturation on both counts here: e_wmax "
-                   f"{m['ew_max_mm']:.4f} against {sat['ew_max_mm']:.4f} mm, chattering "
-                   f"{m['chattering_max_hz']:.3g} against {sat['chattering_max_hz']:.3g} reversals/s.")
+        verdict = (f"Super-twisting does **not** track better than saturation with no more chattering "
+                   f"here: {figures}.")
     return ["## Beyond the paper: super-twisting against sign and saturation", "",
             "The second-order sliding-mode (super-twisting) law on the same σ, "
             "`U = α√|σ| sgn σ + z + K_σλė`, `ż = β sgn σ` (continuous control, no boundary layer; "
@@ -313,5 +321,4 @@ def write_report(out: Path, results: dict, config) -> Path:
                   _table(["optimisation", "gains on a bound"], [[k, v] for k, v in on_bound.items()]), ""]
     lines += ["## Figures", ""] + [f"![{f}]({f})" for f in files] + [
         "", "## Versions", "", _table(["package", "version"], [[k, str(v)] for k, v in results["versions"].items()]), ""]
-    return write_text(out / "report.md", "
-".join(lines))
+    return write_text(out / "report.md", "\n".join(lines))

@@ -63,8 +63,8 @@ class StudyConfig:
     @classmethod
     def make(cls, quick: bool) -> "StudyConfig":
         if quick:
-            return cls(quick=True, maxfev_2d=12, maxfev_3d=14, maxfev_4d=16, sensitivity_maxfev=6, landscape_shape=(5, 4),
-                       basin_points=4)
+            return cls(quick=True, maxfev_2d=6, maxfev_3d=6, maxfev_4d=8, sensitivity_maxfev=3,
+                       landscape_shape=(5, 4), basin_points=2)
         return cls()
 
 

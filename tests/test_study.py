@@ -25,6 +25,12 @@ def test_quick_report_is_complete(quick_study):
     for cid in ("C1", "C2", "C3", "C4", "C5", "C6", "C7", "C4*", "C7*"):
         assert f"**{cid}**" in report
     assert "no-chattering constraint" in report
+    for section in ("## Where the tool-space optimum sits", "how the tool-space optima move",
+                    "super-twisting against sign and saturation"):
+        assert section in report, section
+    assert "×)" in report  # the ours/paper ratios
+    for png in ("landscape_T3_sign.png", "landscape_T4_sat.png"):
+        assert (quick_study / png).stat().st_size > 10_000
     assert "Quick mode" in report
     for png in ("baseline_sign_vs_sat.png", "convergence.png", "fig3-5_nonoptimal_sat.png"):
         assert (quick_study / png).stat().st_size > 10_000
@@ -33,7 +39,12 @@ def test_quick_report_is_complete(quick_study):
 
 def test_results_json_holds_everything(quick_study):
     results = read_json(quick_study / "results.json")
-    assert len(results["tasks"]) == 2 + 8 + 4 + 8  # Tables 1-6 and Table 4 without chattering
+    # Tables 1-6, Table 4 without chattering, the sensitivity (5 variants x sign, sat), super-twisting
+    assert len(results["tasks"]) == 2 + 8 + 4 + 8 + 10 + 1
+    assert set(results["landscapes"]) == {"T3", "T4"}
+    assert results["tasks"]["STA-ITAE"]["controller"]["type"] == "SuperTwisting"
+    for t in results["tasks"].values():  # every optimum says whether it sits on a bound
+        assert isinstance(t["on_bounds"], list)
     assert results["config"]["quick"] is True and results["config"]["seed"] == 0
     assert results["versions"]["pin"] and results["versions"]["numpy"]
     assert {c["id"] for c in results["claims"]} == {f"C{i}" for i in range(1, 8)}
@@ -63,7 +74,7 @@ def test_resume_skips_done_work(quick_study, capsys):
     before = json.loads((quick_study / "results.json").read_text())
     assert main(["paper", "--quick", "--out", str(quick_study), "--resume"]) == 0
     out = capsys.readouterr().out
-    assert "resuming: 22 optimisations" in out
+    assert "resuming: 33 optimisations" in out
     assert "phase 1" not in out
     after = json.loads((quick_study / "results.json").read_text())
     assert after["tasks"] == before["tasks"]

@@ -152,8 +152,19 @@ def _bounds(controller, tune, bounds) -> dict:
     return b
 
 
+# Per-run metrics a constraint may bound (besides the registered criteria).
+CONSTRAINABLE = ("ew_max_mm", "ew_rms_mm", "energy_J", "signed_energy_J", "peak_voltage_V",
+                 "voltage_saturation_s", "chattering_hz", "chattering_max_hz")
+
+
 def _constraints(constraints, ew_max_limit, chattering_limit) -> dict:
+    if constraints is not None and not isinstance(constraints, dict):
+        raise ParameterError(f"constraints must be a dict metric -> limit, got {type(constraints).__name__}")
     out = dict(constraints or {})
+    valid = CONSTRAINABLE + criteria()
+    for key in out:
+        if key not in valid:
+            raise ParameterError(f"constraints: unknown metric {key!r}; valid: {', '.join(repr(v) for v in valid)}")
     for key, value in (("ew_max_mm", ew_max_limit), ("chattering_max_hz", chattering_limit)):
         if value is not None:
             out[key] = value

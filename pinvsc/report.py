@@ -154,6 +154,10 @@ def _landscape_section(results: dict) -> list[str]:
                       "controller period and the criterion rises again: what bounds the gains is the lag of "
                       "the digital controller (zero-order hold at its sample period) with the drives' "
                       "electrical time constant.")
+        elif rough and not smooth and land.switch == "sign":
+            words += ("Sign control reverses the voltage at the scale of the sample period everywhere on the "
+                      "grid (that is the law), and the minimum is still interior: beyond it the limit cycle "
+                      "of the sampled loops grows with the gains and the criterion rises again.")
         elif rough:
             words += (f"Along γ = {ly:.3g} V the busiest motor reverses its voltage more than "
                       f"{CHATTERING_ONSET_HZ:g} times a second for λ in {min(rough):.3g}-{max(rough):.3g} 1/s; "

@@ -194,3 +194,12 @@ def test_a_new_controller_simulates_and_optimises_unchanged(arm, ref):
     assert opt.to_json()["controller"]["type"] == "FilteredPD"
     with pytest.raises(pinvsc.errors.OptimizationError, match="tau"):
         pinvsc.optimize(arm, ref, controller=ctl, tune=("kp", "tau"), maxiter=2, horizon=0.1)
+
+
+def test_super_twisting_chatters_less_than_saturation_at_no_worse_tracking(arm, ref):
+    """Saturation reaches a few hundredths of a mm only with gains at the chattering onset of the
+    sampled loops (the tool-space optimum); super-twisting tracks better with no chattering."""
+    sat = pinvsc.simulate(arm, ref, pinvsc.VSC(lam=90.0, gamma=3.8, switch="sat"), record="metrics").metrics()
+    sta = pinvsc.simulate(arm, ref, pinvsc.SuperTwisting(lam=40.0, alpha=2.0, beta=20.0), record="metrics").metrics()
+    assert sta["ew_max_mm"] <= sat["ew_max_mm"]
+    assert sat["chattering_max_hz"] > 50 and sta["chattering_max_hz"] < 5

@@ -199,3 +199,13 @@ def test_panda_follows_a_10cm_line():
     assert m["ew_max_mm"] < 2.0
     assert m["energy_J"] > 0 and np.isfinite(m["ITAE"])
     assert len(m["IAE_joint"]) == 7
+
+
+def test_paper_arm_meets_its_calibration_targets(paper_runs):
+    """docs/paper-arm.md: the non-optimal run, the only calibration target (NOTES.md)."""
+    from pinvsc import paper_data as P
+
+    sat, sign = paper_runs["sat"].metrics(), paper_runs["sign"].metrics()
+    assert sat["ew_max_mm"] < P.EW_MAX_DEMAND_MM and sat["chattering_max_hz"] < 5
+    assert abs(sat["energy_J"] / P.NONOPTIMAL["sat"]["energy_J"] - 1) <= 0.05
+    assert abs(sign["energy_J"] / P.NONOPTIMAL["sign"]["energy_J"] - 1) <= 0.10

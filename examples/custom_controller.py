@@ -1,8 +1,9 @@
-"""A controller pinvsc does not ship, in one class: a PD whose rate goes through a filter.
+"""A controller pinvsc does not ship, in one class: a PID on the motor shaft.
 
 The law is a numba function of one loop (see docs/controllers.md); the class
-names its parameters, its state and its traces. pinvsc then simulates it,
-batches it and tunes it by parameter name like its own controllers.
+names its parameters, its state (the integral) and its traces. pinvsc then
+simulates it, batches it and tunes it by parameter name like its own
+controllers.
 
     python examples/custom_controller.py
 """
@@ -10,6 +11,7 @@ batches it and tunes it by parameter name like its own controllers.
 from dataclasses import dataclass
 from typing import ClassVar
 
+import numpy as np
 from numba import njit
 
 import pinvsc
@@ -17,44 +19,49 @@ from pinvsc.controllers import Controller
 
 
 @njit
-def filtered_pd_law(e, ed, G, S, O, k, j, dt):
-    """U = K_p e + K_d w, with w the rate through a first-order filter of time constant tau."""
-    a = dt / (G[2, k, j] + dt)
-    S[0, k, j] += a * (ed - S[0, k, j])
-    O[0, k, j] = S[0, k, j]
-    return G[0, k, j] * e + G[1, k, j] * S[0, k, j]
+def pid_law(e, ed, G, S, O, k, j, dt):
+    """U = K_p e + K_i int e dt + K_d ed (the integral in S, clamped to +-U_i,max / K_i)."""
+    kp, ki, kd = G[0, k, j], G[1, k, j], G[2, k, j]
+    S[0, k, j] += e * dt
+    if ki > 0.0:
+        limit = 24.0 / ki  # anti-windup: the integral term alone never exceeds 24 V
+        S[0, k, j] = min(max(S[0, k, j], -limit), limit)
+    O[0, k, j] = ki * S[0, k, j]
+    return kp * e + ki * S[0, k, j] + kd * ed
 
 
 @dataclass(frozen=True)
-class FilteredPD(Controller):
-    """PD on the motor-shaft error with a filtered rate.
+class PID(Controller):
+    """PID on the motor-shaft error [V/rad, V/(rad s), V s/rad]."""
 
-    Args:
-        kp: K_p [V/rad]; kd: K_d [V s/rad]; tau: filter time constant [s].
-    """
+    kp: object = 10.5
+    ki: object = 20.0
+    kd: object = 0.9
 
-    kp: object = 10.0
-    kd: object = 0.8
-    tau: object = 2e-3
-
-    params: ClassVar[tuple] = ("kp", "kd", "tau")
-    positive: ClassVar[tuple] = ("tau",)
+    params: ClassVar[tuple] = ("kp", "ki", "kd")
     n_states: ClassVar[int] = 1
-    traces: ClassVar[tuple] = ("rate_filtered",)
-    bounds: ClassVar[dict] = {"kp": (1.0, 200.0), "kd": (0.05, 5.0)}
+    traces: ClassVar[tuple] = ("u_integral",)
+    bounds: ClassVar[dict] = {"kp": (1.0, 200.0), "ki": (0.0, 2000.0), "kd": (0.05, 5.0)}
 
     @property
     def law(self):
-        return filtered_pd_law
+        return pid_law
+
+    def initial_law_state(self, u_hold, G):
+        """At rest the integral holds the arm: zero error."""
+        with np.errstate(divide="ignore", invalid="ignore"):
+            return np.where(G[1] > 0, u_hold / G[1], 0.0)[None]
+
+    def holding_error(self, u_hold, G):
+        return np.where(G[1] > 0, 0.0, u_hold / np.where(G[0] > 0, G[0], 1.0))
 
 
 arm = pinvsc.load_paper_arm()
 ref = pinvsc.paper_reference(arm)
-res = pinvsc.simulate(arm, ref, FilteredPD())  # untuned: the filter's lag makes these gains chatter
-m = res.metrics()
-print(f"FilteredPD(kp=10, kd=0.8): e_wmax {m['ew_max_mm']:.4f} mm, E {m['energy_J']:.2f} J, "
+m = pinvsc.simulate(arm, ref, PID()).metrics()
+print(f"PID(kp=10.5, ki=20, kd=0.9): e_wmax {m['ew_max_mm']:.4f} mm, E {m['energy_J']:.2f} J, "
       f"chattering {m['chattering_max_hz']:.0f} reversals/s")
-opt = pinvsc.optimize(arm, ref, controller=FilteredPD(), tune=("kp", "kd"), criterion="ITAE", maxiter=30)
+opt = pinvsc.optimize(arm, ref, controller=PID(), tune=("kp", "ki"), criterion="ITAE", maxiter=30)
 m = opt.metrics
-print(f"tuned: kp = {opt.x[0]:.3f} V/rad, kd = {opt.x[1]:.3f} V s/rad, e_wmax {m['ew_max_mm']:.4f} mm, "
+print(f"tuned: kp = {opt.x[0]:.3f} V/rad, ki = {opt.x[1]:.3f} V/(rad s), e_wmax {m['ew_max_mm']:.4f} mm, "
       f"E {m['energy_J']:.2f} J; on a bound: {opt.on_bounds or 'no'}; {opt.nfev} runs in {opt.wall_time:.1f} s")

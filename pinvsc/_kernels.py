@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
 from numba import njit
 
 # rows of P: E = exp(-h/tau_e), TAUH = tau_e / h, OME = (1 - E) tau_e / h, tau_e = L / R

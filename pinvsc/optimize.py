@@ -389,4 +389,4 @@ def _final(arm, ref, base_ctl, tune, layout, stages, subs, start_base, base, cri
         wall_time=time.perf_counter() - t0)
 
 
-from .parallel import optimize_many  # noqa: E402  (the API's name; parallel imports optimize lazily)
+from .parallel import optimize_many  # noqa: E402,F401  (re-exported: the API name; parallel imports optimize lazily)

@@ -26,7 +26,8 @@ S_TAU0, S_A0, S_QS, S_VS, S_TAU1, S_A1, S_IBAR = range(7)
 # rows of C (the controller's own signals are in its trace array O)
 C_U, C_E, C_ED = range(3)
 # rows of A
-A_EPOS, A_ESIGNED, A_LOSSR, A_LOSSF, A_PEAK, A_SATTIME, A_REV = range(7)
+A_EPOS, A_ESIGNED, A_LOSSR, A_LOSSF, A_PEAK, A_SATTIME, A_REV, A_IPEAK = range(8)
+N_ACCUMULATORS = 8
 
 
 @njit(cache=True, inline="always")
@@ -190,6 +191,8 @@ def corrector(h, X, C, P, S, A):
             X[X_Q, k, j] += 0.5 * h * (v0 + vs)
             X[X_V, k, j] = v1
             X[X_I, k, j] = i1
+            if abs(i1) > A[A_IPEAK, k, j]:
+                A[A_IPEAK, k, j] = abs(i1)
             ome = P[P_OME, j]  # (1 - E) tau_e / h
             tau = tauh * h
             int_i = h * S[S_IBAR, k, j]

@@ -26,7 +26,22 @@ class JointLimitError(PinvscError):
     """A joint has no (or an invalid) position, velocity or effort limit."""
 
 
-class _NotFound(PinvscError):
+def _rebuilt(cls, message: str, state: dict):
+    # unpickling target of the errors with richer __init__ (process pools send them back)
+    err = Exception.__new__(cls)
+    Exception.__init__(err, message)
+    err.__dict__.update(state)
+    return err
+
+
+class _Picklable:
+    """Errors whose ``__init__`` takes more than the message pickle as (class, message, attributes)."""
+
+    def __reduce__(self):
+        return (_rebuilt, (type(self), str(self), dict(self.__dict__)))
+
+
+class _NotFound(_Picklable, PinvscError):
     """A name that does not exist, with the names that do."""
 
     def __init__(self, what: str, name: str, existing: Iterable[str], kind: str):
@@ -65,7 +80,7 @@ class ParameterError(PinvscError):
     """A parameter has a value outside its valid range."""
 
 
-class ChoiceError(ParameterError):
+class ChoiceError(_Picklable, ParameterError):
     """A parameter takes one of a closed set of values and got another."""
 
     def __init__(self, parameter: str, value: object, valid: Iterable[object]):
@@ -83,3 +98,19 @@ class TrajectoryError(PinvscError):
 
 class OptimizationError(PinvscError):
     """An optimisation problem is ill-posed (bounds, layout, start point)."""
+
+
+class HoldingError(DriveError):
+    """The drives cannot hold the start posture against gravity."""
+
+
+class LimitWarning(UserWarning):
+    """A run asked more torque or current than the arm's limits allow."""
+
+
+class ScenarioError(PinvscError):
+    """A scenario file (TOML) or a command-line override of it is wrong."""
+
+
+class ClusterError(PinvscError):
+    """A Dask cluster cannot be used: dask missing, an address malformed or not answering."""

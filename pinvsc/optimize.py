@@ -37,6 +37,7 @@ from .objective import Objective, Stage, bounds_message, gains_on_bounds, run_se
 from .objective import basin_check as scan_basin
 from .reference import Reference
 from .robot import Robot
+from .limits import limit_violations
 from .simulate import simulate
 
 SPACES = ("tool", "joint")
@@ -59,6 +60,10 @@ class TuningResult(OptimizeResult):
         metrics: its run's metrics (:meth:`SimResult.metrics`).
         stages: one :class:`TuningResult` per search (with ``loops``, ``space``).
         on_bounds: names of the tuned values that lie on a search bound.
+        limits: sentences naming each joint whose peak torque or current at
+            the optimum exceeds its limit (:func:`pinvsc.limits.limit_violations`);
+            constrain ``effort_ratio_max`` / ``current_ratio_max`` to 1 to
+            keep the search inside them.
         basin: the coarse scan of the box after the search (see
             :func:`pinvsc.objective.basin_check`), or None.
         layout, criterion, space, switch, method, tune: what was asked.
@@ -66,13 +71,18 @@ class TuningResult(OptimizeResult):
         wall_time: seconds.
     """
 
+    def __repr__(self) -> str:  # scipy's repr fails on an empty nested dict
+        return (f"TuningResult({', '.join(f'{n}={v:.6g}' for n, v in zip(self.x_names, self.x))}, "
+                f"fun={self.fun:.6g}, success={self.success}, nfev={self.nfev})")
+
     def to_json(self) -> dict:
         """Every attribute, JSON-ready (what ``results.json`` stores)."""
         hist = np.array(self.history, dtype=float).reshape(-1, 2)
         out = {"x": [float(v) for v in self.x], "x_names": list(self.x_names), "fun": float(self.fun),
                "nfev": int(self.nfev), "nit": int(self.nit), "success": bool(self.success),
                "message": str(self.message), "controller": self.controller.describe(), "metrics": self.metrics,
-               "on_bounds": list(self.on_bounds), "basin": self.basin, "wall_time_s": float(self.wall_time),
+               "on_bounds": list(self.on_bounds), "limits": list(self.get("limits", [])),
+               "basin": self.basin, "wall_time_s": float(self.wall_time),
                "history": hist.tolist()}
         for key in ("layout", "criterion", "space", "switch", "method", "settings", "loops"):
             if key in self:
@@ -154,7 +164,8 @@ def _bounds(controller, tune, bounds) -> dict:
 
 # Per-run metrics a constraint may bound (besides the registered criteria).
 CONSTRAINABLE = ("ew_max_mm", "ew_rms_mm", "energy_J", "signed_energy_J", "peak_voltage_V",
-                 "voltage_saturation_s", "chattering_hz", "chattering_max_hz")
+                 "voltage_saturation_s", "chattering_hz", "chattering_max_hz",
+                 "effort_ratio_max", "current_ratio_max")
 
 
 def _constraints(constraints, ew_max_limit, chattering_limit) -> dict:
@@ -214,11 +225,14 @@ def _stage_result(obj, stage, x, nit, ok, msg, sb, basin, arm, ref, sim_kwargs, 
                 + (", in another basin" if basin["other_basin"] else ""))
     if on_b:
         msg += "; " + bounds_message(x, stage.names(), sb)
+    limits = limit_violations(arm, m)
+    if limits:
+        msg += "; at the optimum " + "; ".join(limits)
     return TuningResult(
         x=x, x_names=stage.names(), fun=float(fun), nfev=obj.nfev, nit=nit, success=ok, message=msg,
         history=obj.history, loops=[i + 1 for i in stage.loops], space=stage.space,
         controller=ctl.select(0, arm.nv), metrics=m, settings=run.settings,
-        wall_time=time.perf_counter() - t0, on_bounds=on_b, basin=basin)
+        wall_time=time.perf_counter() - t0, on_bounds=on_b, basin=basin, limits=limits)
 
 
 def optimize(
@@ -335,7 +349,6 @@ def optimize(
                   b, cons, seed, maxiter, popsize, sim_kwargs, t0)
 
 
-
 def _stage_start(stage, base, x0, sb, si) -> np.ndarray:
     if x0 is None:
         start = np.array([base[name][stage.loops[0]] for name in stage.tune] if stage.shared else
@@ -380,7 +393,8 @@ def _final(arm, ref, base_ctl, tune, layout, stages, subs, start_base, base, cri
         success=all(sr.success for sr in subs), message="; ".join(sr.message for sr in subs),
         history=[h for sr in subs for h in sr.history], controller=controller, metrics=metrics, stages=subs,
         on_bounds=list(dict.fromkeys(nm for sr in subs for nm in sr.on_bounds)),
-        basin=basins[-1] if basins else None, layout=layout, criterion=criterion, space=space,
+        basin=basins[-1] if basins else None, limits=limit_violations(arm, metrics),
+        layout=layout, criterion=criterion, space=space,
         switch=getattr(base_ctl, "switch", None), method=method, tune=tune,
         settings={"controller0": base_ctl.describe(), "bounds": b, "constraints": cons, "seed": seed,
                   "maxiter": maxiter, "popsize": popsize, "simulation": sim_settings,

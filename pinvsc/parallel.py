@@ -7,7 +7,10 @@ the same tasks to more machines.
 
 from __future__ import annotations
 
+import contextlib
 import sys
+
+from .errors import ClusterError, ParameterError
 
 
 def _optimize_task(kwargs: dict):
@@ -27,7 +30,7 @@ def optimize_many(tasks: list[dict], executor=None, max_workers: int | None = No
         tasks: keyword arguments of each :func:`optimize` call (``arm`` and
             ``ref`` included; both pickle).
         executor: any ``concurrent.futures.Executor`` (a dask
-            ``Client.get_executor()`` for a cluster); default: a process pool
+            ``Client.get_executor()`` for a cluster, see :func:`dask_executor`); default: a process pool
             (spawned workers, one simulation thread each) on this machine.
         max_workers: for the default pool (default: the number of cores).
         progress: one bar over the tasks (default: when stderr is a terminal).
@@ -48,6 +51,7 @@ def optimize_many(tasks: list[dict], executor=None, max_workers: int | None = No
         executor = cf.ProcessPoolExecutor(max_workers=max(1, workers), mp_context=mp.get_context("spawn"))
     progress = sys.stderr.isatty() if progress is None else progress
     bar = _progress(progress, len(tasks), "optimisations")
+    futures = []
     try:
         futures = [executor.submit(_optimize_task, t) for t in tasks]
         index = {f: i for i, f in enumerate(futures)}
@@ -64,3 +68,90 @@ def optimize_many(tasks: list[dict], executor=None, max_workers: int | None = No
             bar.close()
         if own:
             executor.shutdown(wait=True, cancel_futures=True)
+        else:  # after an error or Ctrl-C, leave no queued work on a shared executor (no-op when all done)
+            for f in futures:
+                f.cancel()
+
+
+_ADDRESS_HINT = "give the scheduler's address, e.g. tcp://HOST:8786"
+
+
+def _import_distributed(address: str):
+    try:
+        import distributed
+    except ImportError:
+        raise ClusterError(f"cannot use the Dask cluster at {address!r}: dask.distributed is not installed; "
+                           'pip install "dask[distributed]" (or pinvsc[cluster])') from None
+    return distributed
+
+
+def _knock(address: str, timeout: float) -> None:
+    """One handshake with ``address`` under a hard deadline, in a thread of its own (works
+    inside a running event loop, e.g. a notebook). ``Client`` alone hangs forever on a port that
+    accepts but does not answer (the dashboard's, dask/distributed#8071) and fails with a
+    MemoryError on one that speaks another protocol."""
+    import asyncio
+    import concurrent.futures as cf
+
+    from distributed import Security
+    from distributed.comm import connect
+
+    async def knock():
+        args = Security().get_connection_args("client")
+        try:
+            comm = await asyncio.wait_for(connect(address, timeout=timeout, **args), timeout + 1.0)
+        except (ValueError, TypeError) as e:
+            return f"{address!r} is not a valid Dask address ({e}); {_ADDRESS_HINT}"
+        except asyncio.TimeoutError:  # a TCP connection, but no Dask handshake
+            return (f"something listens at {address!r} but no Dask scheduler answered within {timeout:g} s "
+                    f"(the dashboard's port, 8787 by default, is not the scheduler's; {_ADDRESS_HINT})")
+        except OSError as e:
+            return f"no Dask scheduler reachable at {address!r} within {timeout:g} s: {e}"
+        except Exception as e:  # noqa: BLE001 (garbage from a server speaking another protocol)
+            return f"{address!r} does not answer as a Dask scheduler ({type(e).__name__}); {_ADDRESS_HINT}"
+        await comm.close()
+        return None
+
+    with cf.ThreadPoolExecutor(1) as pool:
+        problem = pool.submit(lambda: asyncio.run(knock())).result()
+    if problem:
+        raise ClusterError(problem)
+
+
+@contextlib.contextmanager
+def dask_executor(address: str, timeout: float = 10.0):
+    """A ``concurrent.futures.Executor`` on a running Dask cluster, for :func:`optimize_many`,
+    :func:`~pinvsc.landscape.landscape` and :func:`~pinvsc.study.run_study` (``executor=``).
+
+    ``with dask_executor("tcp://HOST:8786") as ex: optimize_many(tasks, executor=ex)``;
+    the client is closed (and any work still queued released) on leaving the block.
+
+    Args:
+        address: the scheduler's address (``tcp://HOST:8786``; docs/clusters.md).
+        timeout: seconds to wait for the scheduler to answer.
+
+    Raises:
+        ClusterError: dask.distributed is not installed, ``address`` is malformed,
+            or no Dask scheduler answers there within ``timeout``.
+    """
+    if not isinstance(address, str) or not address.strip():
+        raise ClusterError(f"{address!r} is not a Dask scheduler address; {_ADDRESS_HINT}")
+    if not timeout > 0:
+        raise ParameterError(f"timeout={timeout!r} must be > 0 s")
+    distributed = _import_distributed(address)
+    _knock(address, timeout)
+    problem = None
+    try:
+        client = distributed.Client(address, timeout=timeout, set_as_default=False)
+    except (OSError, TimeoutError) as e:
+        problem = f"no Dask scheduler reachable at {address!r} within {timeout:g} s: {e}"
+    except (ValueError, TypeError) as e:
+        problem = f"{address!r} is not a valid Dask address ({e}); {_ADDRESS_HINT}"
+    if problem:  # raised outside the except block: the failed Client is not kept alive by the traceback
+        raise ClusterError(problem)
+    try:
+        # pure=False: every submit is a task of its own (concurrent.futures semantics), never
+        # merged with an equal-looking one by dask's argument hashing
+        yield client.get_executor(pure=False)
+    finally:
+        client.close()

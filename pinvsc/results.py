@@ -13,6 +13,7 @@ import numpy as np
 import pinocchio as pin
 
 from .controllers import Controller
+from .limits import drive_loads
 from .criteria import CRITERIA, criteria, criterion  # noqa: F401  (re-exported for older imports)
 from .reference import Reference
 from .robot import Robot
@@ -78,6 +79,7 @@ class SimResult:
         signed_energy_per_motor: int U I dt per motor [J], ``(K, n)``.
         resistive_loss, friction_loss: int R I^2 dt, int b(qd) qd dt [J], ``(K, n)``.
         peak_voltage [V], saturation_time [s], reversals [-]: ``(K, n)``.
+        peak_current: largest ``|I_a|`` per motor [A], ``(K, n)``.
         final_state, initial_state: ``q``, ``qd``, ``current``, each ``(K, n)``.
         wall_time: seconds the simulation took.
     """
@@ -100,6 +102,7 @@ class SimResult:
     peak_voltage: np.ndarray
     saturation_time: np.ndarray
     reversals: np.ndarray
+    peak_current: np.ndarray
     final_state: dict
     initial_state: dict
     wall_time: float
@@ -160,7 +163,8 @@ class SimResult:
         sl = slice(k, k + 1)
         per_run = {nm: getattr(self, nm)[sl] for nm in (
             "diverged", "diverged_at", "energy_per_motor", "signed_energy_per_motor",
-            "resistive_loss", "friction_loss", "peak_voltage", "saturation_time", "reversals")}
+            "resistive_loss", "friction_loss", "peak_voltage", "saturation_time", "reversals",
+            "peak_current")}
         return SimResult(
             arm=self.arm, reference=self.reference,
             controller=self.controller.select(k, self.arm.nv), sensor=self.sensor,
@@ -193,6 +197,7 @@ class SimResult:
         out["chattering_hz"] = self.reversals.mean(axis=1) / horizon
         out["chattering_max_hz"] = self.reversals.max(axis=1) / horizon
         out["e_max_rad"] = np.abs(e).max(axis=1)
+        out.update(drive_loads(self.arm, self.peak_current, dead))
         out["diverged"] = dead.copy()
         return out
 
@@ -206,7 +211,12 @@ class SimResult:
         ``peak_voltage_V``; ``voltage_saturation_s`` (longest time a motor
         spent at U_max); ``chattering_hz`` (sign reversals of U per second,
         mean over motors) and ``chattering_max_hz`` (the worst motor);
-        ``e_max_rad`` (motor error peaks); ``diverged``.
+        ``e_max_rad`` (motor error peaks); ``peak_current_A`` and
+        ``peak_torque_Nm`` (per joint, the drive's ``N K_t |I|``),
+        ``current_ratio_max`` (worst joint's peak current over its stall
+        current U_max/R) and ``effort_ratio_max`` (worst joint's peak torque
+        over its URDF effort limit): above 1 the arm asks more than its
+        drives or gears allow (:func:`limit_violations`); ``diverged``.
         A diverged run scores ``inf``. With K > 1 and ``k=None``, every value
         is a list over runs.
         """

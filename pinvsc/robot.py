@@ -16,17 +16,26 @@ import numpy as np
 import pinocchio as pin
 
 from .drives import DCMotor, DriveArrays, Friction, FrictionArrays, friction_torque
+from .errors import FrameNotFound
 from .settings import SimSettings
-# Dependency goes robot -> urdf at import time; urdf.load_robot imports Robot
-# inside the function. load_paper_arm, paper_arm_urdf, DriveSpec and
-# _rebuild_robot are re-exported so `from pinvsc.robot import ...` and pickles
-# made before the move keep working.
-from .urdf import DriveSpec, _rebuild_robot, load_paper_arm, load_robot, paper_arm_urdf  # noqa: F401
+# Dependency goes robot -> loading at import time; loading.load_robot imports
+# Robot inside the function. load_paper_arm, paper_arm_urdf, DriveSpec and
+# _rebuild_robot are re-exported so `from pinvsc.robot import ...` keeps working.
+from .loading import DriveSpec, _rebuild_robot, load_paper_arm, load_robot, paper_arm_urdf  # noqa: F401
 
 
 def _model_vector(attr: str, doc: str) -> property:
     """A read-only property returning a copy of ``model.<attr>``."""
     return property(lambda self: getattr(self.model, attr).copy(), doc=doc)
+
+
+def tool_frame_id(model: pin.Model, name: str) -> int:
+    """Index of the frame ``name``; where a link and a joint share it, the link's (BODY) frame."""
+    ids = [i for i, f in enumerate(model.frames) if f.name == name]
+    if not ids:
+        raise FrameNotFound(name, [f.name for f in model.frames])
+    bodies = [i for i in ids if model.frames[i].type == pin.FrameType.BODY]
+    return (bodies or ids)[0]
 
 
 @dataclass
@@ -59,7 +68,7 @@ class Robot:
     sim_settings: SimSettings = field(default_factory=SimSettings)
 
     def __post_init__(self) -> None:
-        self.tool_frame_id = self.model.getFrameId(self.tool_frame)
+        self.tool_frame_id = tool_frame_id(self.model, self.tool_frame)
         self.data = self.model.createData()
         self.drive_arrays = DriveArrays.stack(self.drives)
         self.friction_arrays = FrictionArrays.stack(self.frictions)
@@ -94,7 +103,9 @@ class Robot:
                 ``<transmission>`` data: one :class:`DCMotor` for every
                 joint, or a mapping ``joint name -> DCMotor`` (or a mapping of
                 DCMotor fields). Joints the mapping leaves out keep the file's
-                drive. A joint with no drive at all is an error.
+                drive. A joint with no drive at all is an error. ``"auto"``:
+                drives derived from each joint's URDF effort and velocity
+                limits by :mod:`pinvsc.autodrive`'s documented rule.
             locked_joints: joints to lock (removed through Pinocchio's reduced
                 model): names (locked at 0, or the middle of the limits if 0
                 is outside them) or a mapping ``name -> position``.
@@ -105,7 +116,7 @@ class Robot:
                 ``<pinvsc:controller>`` (default: the file's, else
                 :class:`SimSettings`' defaults).
         """
-        # The loading itself is pinvsc.urdf.load_robot, beside the URDF reading.
+        # The loading itself is pinvsc.loading.load_robot.
         return load_robot(path, tool_frame, drives, locked_joints, friction, package_dirs,
                           sim_settings, robot_cls=cls)
 

@@ -29,6 +29,7 @@ import pinocchio as pin
 from . import _kernels as kern
 from .controllers import Controller
 from .errors import ChoiceError, ParameterError
+from .limits import check_holding, warn_limits
 from .reference import Reference
 from .results import SimResult
 from .sensors import Sensor
@@ -96,6 +97,7 @@ def _initial_state(arm: Robot, ref0: dict, controller: Controller, G: np.ndarray
     if initial == "reference":
         I = np.zeros((K, n))
         return q, v, I, controller.initial_law_state(D.resistance * I, G)
+    check_holding(arm, q[0])
     q_ref = q.copy()
     scale = D.gear_ratio * D.torque_constant  # joint torque per amp
     for _ in range(50 if initial == "equilibrium" else 1):
@@ -149,6 +151,7 @@ def simulate(
     threads: int | None = None,
     record: str = "full",
     sensor: Sensor | None = None,
+    check_limits: bool | None = None,
 ) -> SimResult:
     """Simulate the arm following ``ref`` under ``controller`` (K runs at once).
 
@@ -167,6 +170,15 @@ def simulate(
             metrics need (q, e, U), for optimisation.
         sensor: what the controller measures (:class:`pinvsc.Sensor`);
             default the perfect sensor.
+        check_limits: warn (:class:`pinvsc.errors.LimitWarning`) for each
+            run whose peak joint torque exceeds the URDF effort limit or
+            whose peak current exceeds U_max/R (:mod:`pinvsc.limits`);
+            default: when ``record="full"`` (the optimisers' and landscapes'
+            ``"metrics"`` runs only report the ratios in the metrics).
+
+    Raises:
+        HoldingError: the drives cannot hold the start posture against
+            gravity (``initial`` "equilibrium" or "holding").
 
     Returns:
         :class:`SimResult`; runs that diverge are flagged, never raised.
@@ -200,7 +212,7 @@ def simulate(
     run.loop(np.ascontiguousarray(r["theta"]), np.ascontiguousarray(r["theta_d"]))
     q, v, I = X[kern.X_Q], X[kern.X_V], X[kern.X_I]
     A = run.A
-    return SimResult(
+    result = SimResult(
         arm=arm, reference=ref, controller=controller, sensor=sensor, sim_settings=settings,
         settings=settings.to_dict() | {"record": record, "sensor": sensor.describe()},
         t=t_samples[run.rec_idx], ref={key: val[run.rec_idx] for key, val in r.items()},
@@ -208,10 +220,13 @@ def simulate(
         energy_per_motor=A[kern.A_EPOS].copy(), signed_energy_per_motor=A[kern.A_ESIGNED].copy(),
         resistive_loss=A[kern.A_LOSSR].copy(), friction_loss=A[kern.A_LOSSF].copy(),
         peak_voltage=A[kern.A_PEAK].copy(), saturation_time=A[kern.A_SATTIME].copy(),
-        reversals=A[kern.A_REV].copy(),
+        reversals=A[kern.A_REV].copy(), peak_current=A[kern.A_IPEAK].copy(),
         final_state={"q": q.copy(), "qd": v.copy(), "current": I.copy()},
         initial_state=initial_state, wall_time=time.perf_counter() - wall0,
     )
+    if record == "full" if check_limits is None else check_limits:
+        warn_limits(result)
+    return result
 
 
 class _Run:
@@ -227,7 +242,8 @@ class _Run:
         self.O = np.zeros((len(controller.traces), K, n))
         self.S = np.zeros((7, K, n))
         self.C = np.zeros((3, K, n))
-        self.A = np.zeros((7, K, n))
+        self.A = np.zeros((kern.N_ACCUMULATORS, K, n))
+        self.A[kern.A_IPEAK] = np.abs(X[kern.X_I])
         self.Mt = np.zeros((2, K, n))
         self.Z = np.zeros((2, K, n))
         # computation delay: the last `delay` computed voltages, in slot order;

@@ -48,11 +48,13 @@ def edit(old: str, new: str, count: int = 1) -> str:
 
 
 def test_all_errors_subclass_pinvsc_error():
-    classes = [c for _, c in inspect.getmembers(errors, inspect.isclass) if issubclass(c, Exception)]
+    classes = [c for _, c in inspect.getmembers(errors, inspect.isclass)
+               if issubclass(c, Exception) and not issubclass(c, Warning)]
     assert len(classes) >= 9
     for cls in classes:
         assert issubclass(cls, PinvscError), cls
     assert issubclass(ChoiceError, errors.ParameterError)
+    assert issubclass(errors.LimitWarning, UserWarning)  # a warning, not an error: the run is complete
 
 
 def test_missing_file(tmp_path):
@@ -208,3 +210,15 @@ def test_errors_are_catchable_as_pinvsc_error(tmp_path):
     ):
         with pytest.raises(PinvscError):
             call()
+
+
+def test_errors_survive_a_process_pool():
+    # a worker's error comes back as itself (not BrokenProcessPool / TypeError on unpickling)
+    import pickle
+
+    from pinvsc.errors import ChoiceError, FrameNotFound, JointNotFound
+
+    for err in (ChoiceError("switch", "x", ["sat", "sign"]), FrameNotFound("tip", ["tool"]),
+                JointNotFound("j9", ["joint1"], what="locked joint")):
+        back = pickle.loads(pickle.dumps(err))
+        assert type(back) is type(err) and str(back) == str(err) and back.__dict__ == err.__dict__

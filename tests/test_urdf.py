@@ -12,6 +12,7 @@ from hypothesis import strategies as st
 
 import pinvsc
 from pinvsc import DCMotor, Robot
+from pinvsc.loading import example_robot
 from pinvsc.urdf import add_drives_to_urdf, read_drives, read_joints, read_xml
 from pinvsc.errors import PinvscError, RobotFileError
 
@@ -80,7 +81,10 @@ def test_drive_round_trip_ur5(tmp_path):
     path = tmp_path / "ur5_driven.urdf"
     path.write_text(text)
     assert read_drives(read_xml(path)) == motors
-    robot = Robot.from_urdf(path, tool_frame="tool0")
+    # a copied URDF finds its meshes only through package_dirs
+    with pytest.raises(RobotFileError, match="folders searched"):
+        Robot.from_urdf(path, tool_frame="tool0")
+    robot = Robot.from_urdf(path, tool_frame="tool0", package_dirs=example_robot("ur5")[1])
     assert robot.drives == [motors[j] for j in robot.joint_names]
     np.testing.assert_allclose(robot.model.armature, [motors[j].armature for j in robot.joint_names])
     # the original ros_control transmissions are still there

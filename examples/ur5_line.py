@@ -1,0 +1,46 @@
+"""From a bare URDF to tuned gains and an animation: the UR5 of example-robot-data.
+
+The URDF has no motors, so the drives are derived from each joint's effort
+and velocity limits (``drives="auto"``, the rule in docs/bring-your-own-arm.md);
+the start posture and the 8 cm tool line are chosen as ``pinvsc init`` does.
+Then: simulate the starting gains, tune lambda and gamma inside the drives'
+limits, and write the tuned run as a static HTML animation.
+
+    python examples/ur5_line.py          # PINVSC_QUICK=1 for a short smoke run
+"""
+
+import os
+
+import pinvsc
+from pinvsc.autodrive import drive_table
+from pinvsc.init_scenario import choose_posture, default_line, starting_vsc
+from pinvsc.loading import example_robot
+
+QUICK = os.environ.get("PINVSC_QUICK") == "1"
+
+urdf, package_dirs = example_robot("ur5")
+ur5 = pinvsc.Robot.from_urdf(urdf, tool_frame="tool0", drives="auto", package_dirs=package_dirs)
+print(drive_table(dict(zip(ur5.joint_names, ur5.drives))))
+
+q0 = choose_posture(ur5)                      # inside the limits, far from singularities
+direction, ref = default_line(ur5, q0, length=0.08)
+print(f"q0 = {q0.tolist()}, line along {direction} in {ref.duration} s")
+
+settings = pinvsc.SimSettings(sample_period=1e-3, substeps=4, horizon=0.3 if QUICK else None)
+# lambda 20, gamma U_max/2 and K_sigma per joint (a 150 N m shoulder and a 28 N m
+# wrist need different volts per motor radian): the start `pinvsc init` writes
+ctl = starting_vsc(ur5, q0, settings.sample_period)
+print(f"start: {ctl.describe()}")
+m = pinvsc.simulate(ur5, ref, ctl, settings).metrics()
+print(f"start gains: e_wmax = {m['ew_max_mm']:.3f} mm, E = {m['energy_J']:.1f} J, "
+      f"peak torque/effort = {m['effort_ratio_max']:.2f}")
+
+opt = pinvsc.optimize(ur5, ref, controller=ctl, criterion="ITAE", bounds={"lam": (1, 200), "gamma": (0.2, 48)},
+                      constraints={"effort_ratio_max": 1.0, "current_ratio_max": 1.0},
+                      maxiter=3 if QUICK else 60, basin_check=0 if QUICK else None, settings=settings,
+                      progress=False)
+print(f"tuned: lam = {opt.x[0]:.2f}, gamma = {opt.x[1]:.2f} V, e_wmax = {opt.metrics['ew_max_mm']:.3f} mm, "
+      f"{opt.nfev} runs; {opt.message}")
+
+res = pinvsc.simulate(ur5, ref, opt.controller, settings)
+print(f"wrote {pinvsc.export_html(res, 'ur5_line.html', fps=15 if QUICK else 30, magnify=20)}")

@@ -1,0 +1,282 @@
+"""The commands behind :mod:`pinvsc.cli`, each ``cmd_NAME(args) -> exit code``.
+
+Every command that runs an arm starts from a scenario (the given TOML file,
+else the bundled paper scenario) with the command line's flags applied as
+overrides of its fields (:func:`scenario_from_args`).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import sys
+import time
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+
+from .errors import ScenarioError
+
+# flag -> scenario field it overrides
+FLAG_FIELDS = {"lam": "controller.lam", "gamma": "controller.gamma", "k_sigma": "controller.k_sigma",
+               "delta": "controller.delta", "sample_period": "simulation.sample_period",
+               "substeps": "simulation.substeps", "delay": "simulation.delay", "horizon": "simulation.horizon"}
+
+
+def _parse_set(item: str) -> tuple[str, object]:
+    key, sep, text = item.partition("=")
+    if not sep or "." not in key:
+        raise ScenarioError(f"--set {item!r}: give SECTION.KEY=VALUE, e.g. --set path.duration=2.0")
+    try:
+        value = tomllib.loads(f"v = {text}")["v"]
+    except tomllib.TOMLDecodeError:
+        value = text  # a bare word is text
+    return key.strip(), value
+
+
+def overrides(args) -> dict:
+    """The scenario fields the flags of ``args`` set (``"section.key" -> value``)."""
+    out = {}
+    if getattr(args, "urdf", None):
+        p = Path(args.urdf)
+        out["arm.urdf"] = str(p.resolve()) if p.exists() else args.urdf
+    if getattr(args, "tool_frame", None):
+        out["arm.tool_frame"] = args.tool_frame
+    for flag, key in FLAG_FIELDS.items():
+        if getattr(args, flag, None) is not None:
+            out[key] = getattr(args, flag)
+    if getattr(args, "switch", None) in ("sat", "sign"):
+        out["controller.switch"] = args.switch
+    for item in getattr(args, "set", []):
+        key, value = _parse_set(item)
+        out[key] = value
+    return out
+
+
+@dataclass
+class Setup:
+    """What a command runs: the scenario and the objects built from it."""
+
+    scenario: object
+    arm: object
+    ref: object
+    controller: object
+    sim: dict
+    paper: bool
+
+
+def scenario_from_args(args, reference: bool = True) -> Setup:
+    from .scenario import bundled_scenario, load_scenario
+    from .scenario_build import build_arm, build_controller, build_reference, sim_kwargs
+
+    paper = args.scenario is None
+    sc = load_scenario(bundled_scenario() if paper else args.scenario, overrides(args))
+    arm = build_arm(sc)
+    ref = build_reference(sc, arm) if reference else None
+    return Setup(sc, arm, ref, build_controller(sc), sim_kwargs(sc), paper)
+
+
+def _warn_limits(arm, metrics, label: str = "") -> None:
+    from .limits import limit_violations
+
+    for text in limit_violations(arm, metrics):
+        print(f"pinvsc: warning: {label}{text}", file=sys.stderr)
+
+
+def cmd_init(args) -> int:
+    from .init_scenario import init_scenario
+
+    init_scenario(args.urdf, args.tool_frame, args.out, drives=args.drives, locked=args.lock,
+                  package_dirs=args.package_dir, q0=args.q0, length=args.length, direction=args.direction)
+    print(f"next: pinvsc simulate {args.out}")
+    return 0
+
+
+def cmd_info(args) -> int:
+    print(scenario_from_args(args, reference=False).arm.summary())
+    return 0
+
+
+def _switches(setup: Setup, switch: str | None) -> list[str | None]:
+    from .controllers import VSC
+
+    if not isinstance(setup.controller, VSC):
+        if switch is not None:
+            raise ScenarioError(f"--switch applies to the VSC; the scenario's controller is "
+                                f"{type(setup.controller).__name__}")
+        return [None]
+    if switch == "both" or (switch is None and setup.paper):
+        return ["sat", "sign"]
+    return [switch or setup.controller.switch]
+
+
+def cmd_simulate(args) -> int:
+    from .io import save_figure, write_json
+    from .plotting import plot_comparison, plot_result
+    from .simulate import simulate
+
+    s = scenario_from_args(args)
+    out = Path(args.out)
+    results, summary = {}, {}
+    for sw in _switches(s, args.switch):
+        ctl = s.controller if sw is None else s.controller.replace(switch=sw)
+        label = sw or type(ctl).__name__.lower()
+        res = simulate(s.arm, s.ref, ctl, check_limits=False, **s.sim)
+        m = res.metrics()
+        results[label] = res
+        summary[label] = {"metrics": m, "controller": ctl.describe(), "settings": res.settings,
+                          "wall_time_s": res.wall_time}
+        print(f"{label:>4}: e_wmax = {m['ew_max_mm']:.4f} mm   E = {m['energy_J']:.3f} J   "
+              f"ITAE = {m['ITAE']:.4g} m s^2   peak U = {m['peak_voltage_V']:.2f} V   "
+              f"peak torque/effort = {m['effort_ratio_max']:.2f}   "
+              f"chattering = {m['chattering_hz']:.0f} /s   ({res.wall_time:.2f} s)"
+              + ("   DIVERGED" if m["diverged"] else ""))
+        _warn_limits(s.arm, m, f"{label}: ")
+        save_figure(plot_result(res), out / f"figures_{label}.png")
+    if len(results) > 1:
+        plot_comparison(results, out / "sign_vs_sat.png")
+    write_json(out / "metrics.json", summary)
+    print(f"wrote {out / 'metrics.json'} and figures in {out}/")
+    return 0
+
+
+@contextlib.contextmanager
+def _executor(address: str | None):
+    if address is None:
+        yield None
+        return
+    from .parallel import dask_executor
+
+    with dask_executor(address) as ex:
+        yield ex
+
+
+def cmd_paper(args) -> int:
+    from .study import run_study
+
+    t0 = time.perf_counter()
+    with _executor(args.dask) as ex:
+        results = run_study(args.out, quick=args.quick, resume=args.resume, max_workers=args.workers,
+                            executor=ex)
+    for c in results.get("claims", []):
+        print(f"{c['id']}: {'holds' if c['holds'] else 'does NOT hold'}")
+    print(f"report: {Path(args.out) / 'report.md'} ({time.perf_counter() - t0:.0f} s)")
+    return 0
+
+
+def _optimize_args(args, s: Setup) -> dict:
+    from .scenario_build import optimize_kwargs
+
+    kw = optimize_kwargs(s.scenario)
+    for key in ("criterion", "space", "layout", "method", "seed", "maxiter"):
+        if getattr(args, key) is not None:
+            kw[key] = getattr(args, key)
+    bounds = dict(kw.get("bounds", {}))
+    bounds.update({k: tuple(v) for k, v in (("lam", args.lam_bounds), ("gamma", args.gamma_bounds)) if v})
+    if bounds:
+        kw["bounds"] = bounds
+    cons = dict(kw.get("constraints", {}))
+    if args.ew_max_limit is not None:
+        cons["ew_max_mm"] = args.ew_max_limit
+    if args.chattering_limit is not None:
+        cons["chattering_max_hz"] = args.chattering_limit
+    if args.within_limits:
+        cons.update(effort_ratio_max=1.0, current_ratio_max=1.0)
+    if cons:
+        kw["constraints"] = cons
+    return {**kw, **s.sim, "controller": s.controller, "progress": not args.quiet and args.dask is None}
+
+
+def _report_optimum(opt) -> None:
+    m = opt.metrics
+    if opt.on_bounds:
+        print(f"pinvsc: warning: the optimum has {', '.join(opt.on_bounds)} on a search bound: the "
+              "answer is set by the box, not by the arm. Widen the bounds, or model what limits the "
+              "gains (the controller's --sample-period and --delay)", file=sys.stderr)
+    if opt.basin is not None and opt.basin["better_elsewhere"]:
+        print(f"pinvsc: warning: a coarse scan found a lower cost at {opt.basin['grid_best_x']}"
+              + (" in another basin" if opt.basin["other_basin"] else "")
+              + "; try --method differential-evolution", file=sys.stderr)
+    for text in opt.get("limits", []):
+        print(f"pinvsc: warning: at the optimum {text}; add --within-limits to keep the search inside",
+              file=sys.stderr)
+    print(f"{opt.layout} {opt.criterion} ({opt.space} space) {opt.switch or ''}: "
+          + ", ".join(f"{n} = {v:.4f}" for n, v in zip(opt.x_names, opt.x)))
+    print(f"criterion {opt.fun:.5g}, e_wmax {m['ew_max_mm']:.4f} mm, E {m['energy_J']:.2f} J, "
+          f"{opt.nfev} runs, {opt.wall_time:.1f} s; {opt.message}")
+
+
+def cmd_optimize(args) -> int:
+    from .io import write_json
+    from .optimize import optimize
+    from .parallel import optimize_many
+
+    s = scenario_from_args(args)
+    kw = _optimize_args(args, s)
+    out = Path(args.out) if args.out else None
+    with _executor(args.dask) as ex:
+        if ex is None:
+            opt = optimize(s.arm, s.ref, **kw)
+        else:
+            (opt,) = optimize_many([{"arm": s.arm, "ref": s.ref, **kw, "progress": False}], executor=ex)
+    _report_optimum(opt)
+    if out is not None:
+        write_json(out, opt.to_json())
+        print(f"wrote {out}")
+    return 0
+
+
+def _grid(text: str, name: str):
+    """``lo:hi:n`` (log-spaced) or a comma list of values."""
+    import numpy as np
+
+    from .errors import ParameterError
+
+    try:
+        if ":" in text:
+            lo, hi, n = text.split(":")
+            return np.geomspace(float(lo), float(hi), int(n))
+        return np.array([float(v) for v in text.split(",")])
+    except ValueError:
+        raise ParameterError(f"--{name} {text!r}: give lo:hi:n (log-spaced) or v1,v2,...") from None
+
+
+def cmd_landscape(args) -> int:
+    from .io import save_figure, write_json
+    from .landscape import landscape
+
+    s = scenario_from_args(args)
+    out = Path(args.out)
+    xs, ys = _grid(args.lam_grid, "lam"), _grid(args.gamma_grid, "gamma")
+    with _executor(args.dask) as ex:
+        for sw in _switches(s, args.switch):
+            ctl = s.controller if sw is None else s.controller.replace(switch=sw)
+            label = sw or type(ctl).__name__.lower()
+            chunk = None if ex is None else max(1, -(-xs.size * ys.size // 8))
+            land = landscape(s.arm, s.ref, x="lam", y="gamma", x_values=xs, y_values=ys, controller=ctl,
+                             chunk=chunk, executor=ex, **s.sim)
+            lx, ly = land.argmin(args.criterion)
+            where = "on the grid's edge" if land.min_on_edge(args.criterion) else "inside the grid"
+            print(f"{label:>4}: {land.x.size} x {land.y.size} = {land.x.size * land.y.size} runs in "
+                  f"{land.wall_time:.1f} s; smallest {args.criterion} at lam = {lx:.4g}, gamma = {ly:.4g} ({where})")
+            if s.paper:
+                land.marks = {"non-optimal (paper)": (13.74, 3.837)}
+            write_json(out / f"landscape_{label}.json", land.to_json())
+            save_figure(land.plot(args.criterion), out / f"landscape_{label}.png")
+    print(f"wrote landscape_*.json and landscape_*.png in {out}/")
+    return 0
+
+
+def cmd_animate(args) -> int:
+    from .animate import export_html
+    from .simulate import simulate
+
+    s = scenario_from_args(args)
+    (sw,) = _switches(s, args.switch) if args.switch or not s.paper else ["sat"]
+    ctl = s.controller if sw is None else s.controller.replace(switch=sw)
+    res = simulate(s.arm, s.ref, ctl, check_limits=False, **s.sim)
+    out = export_html(res, args.out, fps=args.fps, speed=args.speed, magnify=args.magnify, loop=args.loop)
+    m = res.metrics()
+    _warn_limits(s.arm, m)
+    print(f"{sw or type(ctl).__name__}: e_wmax = {m['ew_max_mm']:.4f} mm; wrote {out} "
+          f"(a static page: open it in any browser, no server needed)")
+    return 0

@@ -1,0 +1,321 @@
+"""Loading a :class:`~pinvsc.Robot` from a URDF: Pinocchio's model joined with the drive data.
+
+:func:`load_robot` (behind :meth:`pinvsc.Robot.from_urdf`) builds the model
+with :func:`build_model`, locks joints, resolves drives and friction, checks
+limits and finds every visual mesh, so that a broken arm is an error when it
+is loaded, not after a simulation. Imports go one way, robot -> loading: this
+module imports :class:`~pinvsc.robot.Robot` only inside :func:`load_robot`.
+
+Continuous joints (URDF ``type="continuous"``) become revolute joints with
+no position limit: Pinocchio models them as a unit complex number (nq = 2,
+nv = 1), pinvsc as the motor's unwrapped angle (nq = nv = 1). A motor shaft
+angle is a real number (an encoder counts turns), the tracking error
+``q_r - q`` then never wraps, and every array in pinvsc keeps one position
+per driven joint (docs/bring-your-own-arm.md).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from importlib import resources
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import numpy as np
+import pinocchio as pin
+
+from .drives import DCMotor, Friction
+from .errors import DriveError, FrameNotFound, JointLimitError, JointNotFound, RobotFileError
+from .settings import SimSettings
+from .urdf import UrdfJoint, read_controller, read_drives, read_joints, read_visual_meshes, read_xml
+
+if TYPE_CHECKING:
+    from .robot import Robot
+
+DriveSpec = DCMotor | Mapping[str, "DCMotor | Mapping[str, float]"] | str | None
+
+# Pinocchio's unbounded revolute joints and their bounded (nq = 1) twins.
+_UNBOUNDED = {"JointModelRUBX": pin.JointModelRX, "JointModelRUBY": pin.JointModelRY,
+              "JointModelRUBZ": pin.JointModelRZ}
+
+
+def paper_arm_urdf() -> Path:
+    """Path of the bundled paper-arm URDF (``urdf/paper_arm.urdf`` in the source tree)."""
+    return Path(str(resources.files("pinvsc").joinpath("urdf", "paper_arm.urdf")))
+
+
+def example_robot(name: str) -> tuple[Path, list[str]]:
+    """The URDF of an example-robot-data arm (``"ur5"``, ``"panda"``, ``"kinova"`` ...) and its package folder.
+
+    Returns:
+        ``(urdf path, package_dirs)``, the folder that ``package://`` URIs
+        of that URDF are resolved in.
+    """
+    try:
+        from example_robot_data import getModelPath
+        from example_robot_data.robots_loader import ROBOTS
+    except ImportError:  # pragma: no cover - a dependency of pinvsc
+        raise RobotFileError("example-robot-data is not installed: pip install example-robot-data-loaders") from None
+    loader = ROBOTS.get(name)
+    if loader is None or not getattr(loader, "urdf_filename", ""):
+        valid = sorted(n for n, cls in ROBOTS.items() if getattr(cls, "urdf_filename", ""))
+        raise RobotFileError(f"{name!r} is neither a URDF file nor an example-robot-data robot; "
+                             f"robots: {', '.join(valid)}")
+    robots = Path(getModelPath(loader.path)).resolve()  # .../share/example-robot-data/robots
+    urdf = robots / loader.path / loader.urdf_subpath / loader.urdf_filename
+    return urdf, [str(robots.parent.parent)]
+
+
+def build_model(path: str | Path) -> tuple[pin.Model, list[str]]:
+    """Pinocchio's model of a URDF with continuous joints as unlimited revolute ones.
+
+    Returns:
+        ``(model, continuous)``: the model (nq = nv) and the names of the
+        joints that were continuous.
+    """
+    try:
+        full = pin.buildModelFromUrdf(str(path))
+    except Exception as exc:  # urdfdom/Boost errors carry a useful text
+        raise RobotFileError(f"URDF file {str(path)!r} could not be loaded: {exc}") from None
+    continuous = [full.names[j] for j in range(1, full.njoints) if _bounded_twin(full.joints[j]) is not None]
+    if not continuous:
+        return full, []
+    return _unbound(full), continuous
+
+
+def _bounded_twin(jm):
+    kind = jm.shortname()
+    if kind in _UNBOUNDED:
+        return _UNBOUNDED[kind]()
+    if kind == "JointModelRevoluteUnboundedUnaligned":
+        return pin.JointModelRevoluteUnaligned(np.asarray(jm.axis, dtype=float))
+    return None
+
+
+def _unbound(full: pin.Model) -> pin.Model:
+    """A copy of ``full`` with each unbounded revolute joint replaced by its nq = 1 twin."""
+    model = pin.Model()
+    model.name = full.name
+    model.gravity = full.gravity
+    for j in range(1, full.njoints):
+        jm = full.joints[j]
+        twin = _bounded_twin(jm)
+        iq, iv = jm.idx_q, jm.idx_v
+        if twin is None:
+            lo = full.lowerPositionLimit[iq:iq + jm.nq]
+            hi = full.upperPositionLimit[iq:iq + jm.nq]
+        else:
+            jm, lo, hi = twin, np.array([-np.inf]), np.array([np.inf])
+        new = model.addJoint(full.parents[j], jm, full.jointPlacements[j], full.names[j],
+                             full.effortLimit[iv:iv + jm.nv], full.velocityLimit[iv:iv + jm.nv], lo, hi)
+        model.appendBodyToJoint(new, full.inertias[j], pin.SE3.Identity())
+    for f in list(full.frames)[1:]:  # frame 0 is "universe", already in the new model
+        model.addFrame(pin.Frame(f.name, f.parentJoint, f.parentFrame, f.placement, f.type, f.inertia),
+                       False)
+    return model
+
+
+def resolve_mesh(filename: str, urdf: Path, package_dirs: Sequence[str]) -> tuple[Path | None, list[str]]:
+    """Where a URDF mesh filename points: ``(path or None, folders searched)``.
+
+    ``package://NAME/rest`` is looked up as ``DIR/NAME/rest`` for each DIR in
+    ``package_dirs`` and then each parent folder of the URDF (where
+    example-robot-data style trees keep their packages); ``file://`` and
+    absolute paths are taken as they are; a relative path is relative to the
+    URDF's folder.
+    """
+    if filename.startswith("package://"):
+        rest = filename[len("package://"):]
+        dirs = [str(d) for d in package_dirs] + [str(p) for p in urdf.resolve().parents]
+        for d in dirs:
+            if (Path(d) / rest).is_file():
+                return Path(d) / rest, dirs
+        return None, dirs
+    name = filename[len("file://"):] if filename.startswith("file://") else filename
+    p = Path(name) if Path(name).is_absolute() else urdf.resolve().parent / name
+    return (p if p.is_file() else None), [str(p.parent)]
+
+
+def check_meshes(root, urdf: Path, package_dirs: Sequence[str]) -> None:
+    """Every visual mesh of the URDF exists, else :class:`RobotFileError` naming the folders searched."""
+    missing = []
+    for link, filename in read_visual_meshes(root):
+        found, searched = resolve_mesh(filename, urdf, package_dirs)
+        if found is None:
+            missing.append((link, filename, searched))
+    if missing:
+        link, filename, searched = missing[0]
+        more = f" (and {len(missing) - 1} more meshes)" if len(missing) > 1 else ""
+        raise RobotFileError(
+            f"link {link!r}: mesh {filename!r} not found{more}; folders searched: {searched}. "
+            "Give package_dirs=[...] (scenario: package_dirs, CLI: --package-dir) with the folder "
+            "that holds the package, or copy the meshes beside the URDF")
+
+
+def load_robot(path: str | Path, tool_frame: str = "tool", drives: DriveSpec = None,
+               locked_joints: Sequence[str] | Mapping[str, float] | None = None,
+               friction: Friction | Mapping[str, Friction] | None = None,
+               package_dirs: Sequence[str] | None = None, sim_settings: SimSettings | None = None,
+               robot_cls: type | None = None) -> Robot:
+    """Load an arm from a URDF file: the body of :meth:`pinvsc.Robot.from_urdf`.
+
+    Args are those of :meth:`~pinvsc.Robot.from_urdf`; ``robot_cls`` is the
+    class to build (default :class:`~pinvsc.Robot`, the classmethod passes its
+    own ``cls``).
+    """
+    if robot_cls is None:
+        from .robot import Robot  # here, not at the top: robot.py imports this module
+        robot_cls = Robot
+    path = Path(path)
+    root = read_xml(path)
+    urdf_joints = read_joints(root)
+    file_drives = read_drives(root)
+    file_settings = read_controller(root)
+    if sim_settings is not None and not isinstance(sim_settings, SimSettings):
+        raise RobotFileError(f"sim_settings must be a pinvsc.SimSettings, got {type(sim_settings).__name__}")
+    settings = sim_settings or file_settings or SimSettings()
+    # urdfdom rejects a revolute/prismatic joint without <limit> with a
+    # generic "not a valid URDF model" (the joint name only goes to
+    # stderr), so check here first to name the joint.
+    for uj in urdf_joints.values():
+        if uj.type in ("revolute", "prismatic") and not uj.has_limit:
+            _no_limit(uj.name)
+    dirs = [str(d) for d in (package_dirs or [])]
+    check_meshes(root, path, dirs)
+    full, continuous = build_model(path)
+    locked = _locked_positions(full, locked_joints)
+    model = _reduced_model(full, locked)
+    joint_names = list(model.names)[1:]
+    _check_driven_joints(model, joint_names, urdf_joints)
+    _check_limits(model, joint_names, set(continuous))
+    if isinstance(drives, str) and drives == "auto":
+        from .autodrive import auto_drives
+
+        drives = auto_drives(model, joint_names)
+    motors = _resolve_drives(joint_names, file_drives, drives, list(full.names)[1:])
+    frictions = _resolve_friction(joint_names, urdf_joints, friction)
+    model.armature = np.array([m.armature for m in motors])
+    # Pinocchio's own damping/friction fields are informative only here:
+    # pinvsc applies friction itself (arm.friction), so zero them to make
+    # clear no Pinocchio algorithm adds them a second time.
+    model.damping = np.zeros(model.nv)
+    model.friction = np.zeros(model.nv)
+
+    if not model.existFrame(tool_frame):
+        raise FrameNotFound(tool_frame, [f.name for f in model.frames])
+    return robot_cls(model, joint_names, motors, frictions, tool_frame, path, dirs, locked, settings)
+def _no_limit(name: str) -> None:
+    raise JointLimitError(f"joint {name!r} has no <limit> element; pinvsc needs "
+                          "position, velocity and effort limits for every driven joint")
+
+
+def _reduced_model(full: pin.Model, locked: dict[str, float]) -> pin.Model:
+    """``full`` with the ``locked`` joints removed (Pinocchio's reduced model)."""
+    if not locked:
+        return full
+    q_lock = pin.neutral(full)
+    for name, value in locked.items():
+        q_lock[full.joints[full.getJointId(name)].idx_q] = value
+    ids = [full.getJointId(n) for n in locked]
+    return pin.buildReducedModel(full, ids, q_lock)
+
+
+def _check_driven_joints(model: pin.Model, joint_names: list[str], urdf_joints: dict[str, UrdfJoint]) -> None:
+    for jid, name in enumerate(joint_names, start=1):
+        if model.joints[jid].nq != 1 or model.joints[jid].nv != 1:
+            raise RobotFileError(f"joint {name!r} has nq={model.joints[jid].nq}, nv={model.joints[jid].nv}; "
+                                 "pinvsc drives one-degree-of-freedom joints (revolute, prismatic). "
+                                 "Lock it with locked_joints=[...] if it need not be driven.")
+        uj = urdf_joints.get(name)
+        if uj is not None and not uj.has_limit:
+            _no_limit(name)
+
+
+def _locked_positions(model: pin.Model, locked) -> dict[str, float]:
+    if not locked:
+        return {}
+    names = list(model.names)[1:]
+    items = locked.items() if isinstance(locked, Mapping) else [(n, None) for n in locked]
+    out = {}
+    for name, value in items:
+        if name not in names:
+            raise JointNotFound(name, names, what="locked joint")
+        if value is None:
+            i = model.joints[model.getJointId(name)].idx_q
+            lo, hi = model.lowerPositionLimit[i], model.upperPositionLimit[i]
+            value = 0.0 if lo <= 0.0 <= hi else 0.5 * (lo + hi)
+        out[name] = float(value)
+    return out
+
+
+def _check_limits(model: pin.Model, joint_names: list[str], continuous: set[str]) -> None:
+    for i, name in enumerate(joint_names):
+        lo, hi = model.lowerPositionLimit[i], model.upperPositionLimit[i]
+        vel, eff = model.velocityLimit[i], model.effortLimit[i]
+        if name not in continuous and not (np.isfinite(lo) and np.isfinite(hi) and lo < hi):
+            raise JointLimitError(f"joint {name!r}: position limits [{lo}, {hi}] are not a finite interval")
+        if not (np.isfinite(vel) and vel > 0):
+            raise JointLimitError(f"joint {name!r}: velocity limit {vel} must be > 0")
+        if not (np.isfinite(eff) and eff > 0):
+            raise JointLimitError(f"joint {name!r}: effort limit {eff} must be > 0")
+
+
+def _as_motor(spec: object, where: str) -> DCMotor:
+    if isinstance(spec, DCMotor):
+        return spec
+    if isinstance(spec, Mapping):
+        return DCMotor.from_dict(dict(spec), where)
+    raise DriveError(f"{where}: expected a DCMotor or a mapping of its fields, got {type(spec).__name__}")
+
+
+def _resolve_drives(joint_names, file_drives, spec, all_names) -> list[DCMotor]:
+    chosen: dict[str, DCMotor] = {n: d for n, d in file_drives.items() if n in joint_names}
+    if isinstance(spec, DCMotor):
+        chosen = {n: spec for n in joint_names}
+    elif isinstance(spec, Mapping):
+        if spec and set(spec) <= set(DCMotor.__dataclass_fields__):  # one field mapping for all joints
+            motor = DCMotor.from_dict(dict(spec))
+            chosen = {n: motor for n in joint_names}
+        else:
+            for name, item in spec.items():
+                if name not in joint_names:
+                    what = "drive spec joint" if name not in all_names else "drive spec joint (locked)"
+                    raise JointNotFound(name, joint_names, what=what)
+                chosen[name] = _as_motor(item, f"drive spec for joint {name!r}")
+    elif spec is not None:
+        raise DriveError("drives= must be None, \"auto\", a DCMotor or a mapping joint -> DCMotor; "
+                         f"got {spec!r}" if isinstance(spec, str) else f"got {type(spec).__name__}")
+    missing = [n for n in joint_names if n not in chosen]
+    if missing:
+        raise DriveError(
+            f"no drive data for joints {missing}: the URDF has no <transmission> with "
+            "<drake:gear_ratio>, <drake:rotor_inertia> and <pinvsc:motor> for them. Give "
+            "drives=pinvsc.DCMotor(...) for all joints, or drives={'joint': DCMotor(...)} "
+            "per joint, or lock the joint with locked_joints=[...]"
+        )
+    return [chosen[n] for n in joint_names]
+
+
+def _resolve_friction(joint_names, urdf_joints, spec) -> list[Friction]:
+    out = {n: (urdf_joints[n].friction if n in urdf_joints else Friction()) for n in joint_names}
+    if isinstance(spec, Friction):
+        out = {n: spec for n in joint_names}
+    elif isinstance(spec, Mapping):
+        for name, fr in spec.items():
+            if name not in joint_names:
+                raise JointNotFound(name, joint_names, what="friction spec joint")
+            out[name] = fr
+    elif spec is not None:
+        raise DriveError(f"friction= must be None, a Friction or a mapping; got {type(spec).__name__}")
+    return [out[n] for n in joint_names]
+
+
+def _rebuild_robot(path, tool_frame, drives, locked, frictions, package_dirs, sim_settings=None) -> Robot:
+    # Target of Robot.__reduce__: a pickled Robot is this recipe, rebuilt here.
+    return load_robot(path, tool_frame=tool_frame, drives=drives, locked_joints=locked or None,
+                      friction=frictions, package_dirs=package_dirs, sim_settings=sim_settings)
+
+
+def load_paper_arm(**kwargs) -> Robot:
+    """The paper's three-axis planar arm, from the bundled ``paper_arm.urdf``."""
+    return load_robot(paper_arm_urdf(), tool_frame="tool", **kwargs)

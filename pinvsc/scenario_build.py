@@ -1,0 +1,202 @@
+"""From a checked :class:`~pinvsc.scenario.Scenario` to the API's objects.
+
+:func:`build_arm`, :func:`build_reference`, :func:`build_controller`,
+:func:`sim_kwargs` and :func:`optimize_kwargs` turn the file's sections into
+the arguments of :func:`pinvsc.simulate` and :func:`pinvsc.optimize`; each
+value is checked against the arm (joint names, number of joints) and errors
+name the section and key at fault.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from .errors import PinvscError, ScenarioError
+from .scenario import CONTROLLER_TYPES, DRIVE_FIELDS, PAPER_ARM, Scenario, choice, number, vector
+
+
+def resolve_urdf(name: str, folder: Path, dirs: list[str], where: str) -> tuple[Path, list[str]]:
+    """A URDF given as a path (relative to ``folder``), ``"paper_arm"`` or an example-robot-data name.
+
+    Returns the file and the package folders (``dirs`` plus the robot's own).
+    """
+    from .loading import example_robot, paper_arm_urdf
+
+    if name == PAPER_ARM:
+        return paper_arm_urdf(), dirs
+    path = (Path(folder) / name).expanduser()
+    if path.is_file() or name.endswith(".urdf") or "/" in name:
+        if not path.is_file():
+            raise ScenarioError(f"{where} = {name!r}: no such file {str(path)!r}")
+        return path.resolve(), dirs
+    try:
+        urdf, pkg = example_robot(name)
+    except PinvscError as exc:
+        raise ScenarioError(f"{where} = {name!r}: no such file in {str(folder)!r}; {exc}") from None
+    return urdf, dirs + pkg
+
+
+def urdf_location(sc: Scenario) -> tuple[Path, list[str]]:
+    """The URDF file and package folders the scenario's ``[arm]`` names."""
+    arm = sc.section("arm")
+    dirs = arm.get("package_dirs", [])
+    if not isinstance(dirs, list) or not all(isinstance(d, str) for d in dirs):
+        raise ScenarioError(f"{sc.where('arm', 'package_dirs')} must be a list of folder names")
+    dirs = [str((sc.source.parent / d).resolve()) for d in dirs]
+    return resolve_urdf(arm["urdf"], sc.source.parent, dirs, sc.where("arm", "urdf"))
+
+
+def drive_spec(sc: Scenario) -> dict | None:
+    """``joint -> {field: value}`` of the ``[drives]`` section (None: the URDF's own)."""
+    drives = sc.section("drives")
+    default = {k: drives[k] for k in DRIVE_FIELDS if k in drives}
+    joints = drives.get("joints", {})
+    if not default and not joints:
+        return None
+    if default and len(default) < len(DRIVE_FIELDS) and not joints:
+        missing = [k for k in DRIVE_FIELDS if k not in default]
+        raise ScenarioError(f"{sc.where('drives')}: missing {', '.join(missing)} (a default drive needs "
+                            f"all of {', '.join(DRIVE_FIELDS)})")
+    return {"default": default, "joints": joints}
+
+
+def build_arm(sc: Scenario):
+    """The :class:`~pinvsc.Robot` of ``[arm]`` and ``[drives]``."""
+    from .drives import DCMotor
+    from .loading import build_model, load_robot
+    from .urdf import read_drives, read_xml
+
+    urdf, dirs = urdf_location(sc)
+    arm = sc.section("arm")
+    locked = arm.get("locked_joints", [])
+    if not isinstance(locked, (list, dict)):
+        raise ScenarioError(f"{sc.where('arm', 'locked_joints')} must be a list of joint names or a table "
+                            "name = position")
+    locked_names = locked if isinstance(locked, list) else list(locked)
+    names = [n for n in list(build_model(urdf)[0].names)[1:] if n not in locked_names]
+    file_drives = read_drives(read_xml(urdf))
+    spec = drive_spec(sc) or {"default": {}, "joints": {}}
+    for jname in spec["joints"]:
+        if jname not in names:
+            raise ScenarioError(f"{sc.where('drives.joints', jname)}: no such driven joint; joints: "
+                                f"{', '.join(names)}")
+    drives = {}
+    for jname in names:
+        fields = dict(spec["default"])
+        if jname in file_drives:
+            fields = {**{k: getattr(file_drives[jname], k) for k in DRIVE_FIELDS}, **fields}
+        fields.update(spec["joints"].get(jname, {}))
+        missing = [k for k in DRIVE_FIELDS if k not in fields]
+        if len(missing) == len(DRIVE_FIELDS):
+            raise ScenarioError(
+                f"{sc.source.name}: joint {jname!r} has no drive: the URDF has no <transmission> drive data "
+                f"for it and the scenario no [drives] or [drives.joints.{jname}]; add them, or write a "
+                "scenario with `pinvsc init --urdf FILE --tool-frame NAME --drives auto`")
+        if missing:
+            raise ScenarioError(f"{sc.where('drives')}: joint {jname!r} has no {', '.join(missing)} "
+                                f"(give them in [drives] or [drives.joints.{jname}])")
+        drives[jname] = DCMotor.from_dict(fields, f"{sc.where('drives.joints', jname)}")
+    return load_robot(urdf, tool_frame=arm["tool_frame"], drives=drives, locked_joints=locked or None,
+                      package_dirs=dirs, sim_settings=None)
+
+
+def start_posture(sc: Scenario, arm) -> np.ndarray | None:
+    path = sc.section("path")
+    if "q0" not in path:
+        return None
+    return np.array(vector(sc, "path", "q0", path["q0"], arm.nv))
+
+
+def build_reference(sc: Scenario, arm):
+    """The tool line of ``[path]`` (IK from ``q0``), timed by ``duration``."""
+    import pinocchio as pin
+
+    from .reference import PROFILES, line_reference, shortest_duration
+
+    path = sc.section("path")
+    q0 = start_posture(sc, arm)
+    start = (np.array(vector(sc, "path", "start", path["start"], 3)) if "start" in path
+             else arm.tool_position(arm.neutral() if q0 is None else q0))
+    if ("end" in path) == ("offset" in path):
+        raise ScenarioError(f"{sc.where('path')}: give exactly one of end = [x, y, z] or offset = [dx, dy, dz] [m]")
+    end = (np.array(vector(sc, "path", "end", path["end"], 3)) if "end" in path
+           else start + np.array(vector(sc, "path", "offset", path["offset"], 3)))
+    profile = choice(sc, "path", "profile", path.get("profile", "trapezoid"), PROFILES)
+    blend = number(sc, "path", "blend", path.get("blend", 0.25))
+    rotation = None
+    if "tool_rpy" in path:
+        rotation = pin.rpy.rpyToMatrix(*vector(sc, "path", "tool_rpy", path["tool_rpy"], 3))
+    duration = path.get("duration", "shortest")
+    kw = dict(profile=profile, blend=blend, q0=q0, rotation=rotation)
+    if duration == "shortest":
+        duration = shortest_duration(arm, start, end, **kw)
+    else:
+        duration = number(sc, "path", "duration", duration)
+    return line_reference(arm, start, end, duration, **kw)
+
+
+def build_controller(sc: Scenario):
+    """The controller of ``[controller]`` (``type`` and its parameters)."""
+    from .controllers import PD, VSC, SuperTwisting
+
+    spec = sc.section("controller")
+    kind = choice(sc, "controller", "type", spec.pop("type", "vsc"), CONTROLLER_TYPES)
+    cls = {"vsc": VSC, "pd": PD, "super-twisting": SuperTwisting}[kind]
+    valid = list(cls.params) + (["switch"] if cls is VSC else [])
+    kwargs = {}
+    for key, value in spec.items():
+        if key not in valid:
+            raise ScenarioError(f"{sc.where('controller', key)}: not a parameter of {cls.__name__}; "
+                                f"valid: {', '.join(valid)}")
+        if key == "switch":
+            kwargs[key] = choice(sc, "controller", key, value, ("sat", "sign"))
+        elif isinstance(value, list):
+            kwargs[key] = np.array(vector(sc, "controller", key, value))
+        else:
+            kwargs[key] = number(sc, "controller", key, value, positive=False)
+    try:
+        return cls(**kwargs)
+    except PinvscError as exc:
+        raise ScenarioError(f"{sc.where('controller')}: {exc}") from None
+
+
+def sim_kwargs(sc: Scenario) -> dict:
+    """``[simulation]`` as keyword arguments of :func:`pinvsc.simulate` (unset keys: the arm's own)."""
+    spec = sc.section("simulation")
+    out = {}
+    for key, integer, positive in (("sample_period", False, True), ("substeps", True, True),
+                                   ("delay", True, False), ("horizon", False, True)):
+        if key in spec:
+            out[key] = number(sc, "simulation", key, spec[key], positive=positive, integer=integer)
+    return out
+
+
+def optimize_kwargs(sc: Scenario) -> dict:
+    """``[optimize]`` as keyword arguments of :func:`pinvsc.optimize`."""
+    from .criteria import criteria
+    from .optimize import LAYOUTS, METHODS, SPACES
+
+    spec = sc.section("optimize")
+    out = {}
+    for key, valid in (("criterion", criteria()), ("space", SPACES), ("layout", LAYOUTS), ("method", METHODS)):
+        if key in spec:
+            out[key] = choice(sc, "optimize", key, spec[key], valid)
+    for key in ("maxiter", "seed", "basin_check", "popsize"):
+        if key in spec:
+            out[key] = number(sc, "optimize", key, spec[key], positive=key in ("maxiter", "popsize"), integer=True)
+    for key in ("bounds", "constraints"):
+        if key in spec and not isinstance(spec[key], dict):
+            raise ScenarioError(f"{sc.where('optimize', key)} must be a table, e.g. {key} = "
+                                + ("{ lam = [1, 200] }" if key == "bounds" else "{ effort_ratio_max = 1.0 }"))
+    if "bounds" in spec:
+        out["bounds"] = {k: tuple(vector(sc, "optimize", f"bounds.{k}", v, 2)) for k, v in spec["bounds"].items()}
+    if "constraints" in spec:
+        out["constraints"] = {k: number(sc, "optimize", f"constraints.{k}", v)
+                              for k, v in spec["constraints"].items()}
+    if "tune" in spec:
+        if not isinstance(spec["tune"], list) or not all(isinstance(t, str) for t in spec["tune"]):
+            raise ScenarioError(f"{sc.where('optimize', 'tune')} must be a list of parameter names")
+        out["tune"] = list(spec["tune"])
+    return out

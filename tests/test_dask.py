@@ -1,0 +1,102 @@
+"""Work on a Dask cluster: pinvsc.parallel.dask_executor on a LocalCluster gives the
+same optimisations and landscape as this machine, and a clear error where no
+scheduler answers."""
+
+import time
+
+import numpy as np
+import pytest
+
+import pinvsc
+from pinvsc.errors import ClusterError, PinvscError
+from pinvsc.landscape import landscape
+from pinvsc.parallel import dask_executor, optimize_many
+
+distributed = pytest.importorskip("distributed")
+
+
+@pytest.fixture(scope="module")
+def cluster():
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=True,
+                                  dashboard_address=None) as c:
+        yield c
+
+
+@pytest.fixture(scope="module")
+def paper():
+    arm = pinvsc.load_paper_arm()
+    return arm, pinvsc.paper_reference(arm)
+
+
+def test_optimisations_on_the_cluster_equal_local(cluster, paper):
+    arm, ref = paper
+    tasks = [dict(arm=arm, ref=ref, criterion=c, switch="sat", layout="shared", maxiter=4, horizon=0.3,
+                  basin_check=0) for c in ("ITAE", "IAE")]
+    seen = []
+    with dask_executor(cluster.scheduler_address) as ex:
+        remote = optimize_many(tasks, executor=ex, progress=False, on_result=lambda i, r: seen.append(i))
+    local = optimize_many(tasks, max_workers=2, progress=False)
+    assert sorted(seen) == [0, 1]
+    assert [r.criterion for r in remote] == ["ITAE", "IAE"]
+    for r, loc in zip(remote, local):
+        np.testing.assert_array_equal(r.x, loc.x)
+        assert r.fun == loc.fun and r.nfev == loc.nfev
+
+
+def test_landscape_on_the_cluster_equals_local(cluster, paper):
+    arm, ref = paper
+    kw = dict(x_values=[10.0, 40.0], y_values=[2.0, 5.0], switch="sat", horizon=0.2)
+    local = landscape(arm, ref, **kw)
+    with dask_executor(cluster.scheduler_address) as ex:
+        remote = landscape(arm, ref, chunk=2, executor=ex, **kw)
+    assert remote.metrics.keys() == local.metrics.keys()
+    for key in local.metrics:
+        np.testing.assert_array_equal(remote.metrics[key], local.metrics[key])
+    assert remote.settings == local.settings
+
+
+def test_an_error_on_a_worker_arrives_as_itself(cluster, paper):
+    arm, ref = paper
+    with dask_executor(cluster.scheduler_address) as ex, pytest.raises(pinvsc.errors.ChoiceError, match="MSE"):
+        optimize_many([dict(arm=arm, ref=ref, criterion="MSE")], executor=ex, progress=False)
+
+
+def test_no_scheduler_is_a_clear_error_quickly():
+    t0 = time.perf_counter()
+    with pytest.raises(ClusterError, match="tcp://127.0.0.1:1") as info:
+        with dask_executor("tcp://127.0.0.1:1", timeout=1):
+            pass
+    assert time.perf_counter() - t0 < 5
+    assert isinstance(info.value, PinvscError) and "reachable" in str(info.value)
+
+
+@pytest.mark.parametrize("address", ["not an address", "foo://host:8786", "", None])
+def test_malformed_address(address):
+    with pytest.raises(ClusterError, match="address") as info:
+        with dask_executor(address, timeout=1):
+            pass
+    assert repr(address) in str(info.value)
+
+
+def test_a_port_that_is_not_a_scheduler():
+    """A server that accepts but never speaks Dask (the dashboard's port) fails within the timeout."""
+    import socket
+
+    with socket.socket() as srv:
+        srv.bind(("127.0.0.1", 0))
+        srv.listen()
+        address = f"tcp://127.0.0.1:{srv.getsockname()[1]}"
+        t0 = time.perf_counter()
+        with pytest.raises(ClusterError, match="no Dask scheduler answered") as info:
+            with dask_executor(address, timeout=1):
+                pass
+        assert time.perf_counter() - t0 < 5 and address in str(info.value)
+
+
+def test_dask_missing_says_how_to_install(monkeypatch):
+    import sys
+
+    monkeypatch.setitem(sys.modules, "distributed", None)  # import distributed -> ImportError
+    with pytest.raises(ClusterError, match=r'tcp://HOST:8786.*pip install "dask\[distributed\]"'):
+        with dask_executor("tcp://HOST:8786"):
+            pass

@@ -1,5 +1,6 @@
 """Any URDF arm: the Franka Panda (from example-robot-data) with DC drives
-given in Python, fingers locked, following a 10 cm tool line.
+given in Python (a stronger motor on the four 87 N m joints than on the
+12 N m wrist), fingers locked, following a 10 cm tool line.
 
     python examples/panda_line.py
 """
@@ -12,9 +13,13 @@ import numpy as np
 import pinvsc
 
 urdf = next(Path(erd.getModelPath("panda_description/urdf/panda.urdf")).rglob("panda.urdf"))
-motor = pinvsc.DCMotor(gear_ratio=160, rotor_inertia=5e-5, resistance=0.3, inductance=3e-4,
-                       torque_constant=0.07, back_emf_constant=0.07, voltage_limit=48)
-panda = pinvsc.Robot.from_urdf(urdf, tool_frame="panda_hand", drives=motor,
+# stall torque N K_t U_max / R equal to each joint's URDF effort limit (87 and 12 N m)
+big = pinvsc.DCMotor(gear_ratio=160, rotor_inertia=5.7e-6, resistance=2.2, inductance=2.2e-3,
+                     torque_constant=0.05, back_emf_constant=0.05, voltage_limit=24)
+small = pinvsc.DCMotor(gear_ratio=100, rotor_inertia=1.25e-6, resistance=10.0, inductance=0.01,
+                       torque_constant=0.05, back_emf_constant=0.05, voltage_limit=24)
+drives = {f"panda_joint{i}": big if i <= 4 else small for i in range(1, 8)}
+panda = pinvsc.Robot.from_urdf(urdf, tool_frame="panda_hand", drives=drives,
                                locked_joints=["panda_finger_joint1", "panda_finger_joint2"])
 print(panda.summary())
 
@@ -24,7 +29,9 @@ ref = pinvsc.line_reference(panda, start, start + np.array([0.0, 0.1, 0.0]), dur
 print(f"shortest duration the joint limits allow: "
       f"{pinvsc.shortest_duration(panda, start, start + np.array([0.0, 0.1, 0.0]), q0=q0):.3f} s")
 
-res = pinvsc.simulate(panda, ref, pinvsc.VSC(lam=20.0, gamma=6.0, k_sigma=0.01, delta=0.05))
+# K_sigma per joint (volts per motor radian differ between a shoulder and a wrist)
+ctl = pinvsc.VSC(lam=20.0, gamma=12.0, k_sigma=[0.0018, 0.0036, 0.0024, 0.002, 0.001, 0.0014, 0.0004], delta=0.05)
+res = pinvsc.simulate(panda, ref, ctl, sample_period=1e-3, substeps=4)
 m = res.metrics()
 print(f"Panda: e_wmax = {m['ew_max_mm']:.4f} mm, E = {m['energy_J']:.2f} J, "
-      f"peak U = {m['peak_voltage_V']:.2f} V, IAE per joint = {np.round(m['IAE_joint'], 5)}")
+      f"peak U = {m['peak_voltage_V']:.2f} V, peak torque/effort = {m['effort_ratio_max']:.2f}, IAE per joint = {np.round(m['IAE_joint'], 5)}")

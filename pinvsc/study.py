@@ -21,7 +21,6 @@ from .io import read_json, write_json
 from .optimize import optimize_many
 from .reference import paper_reference
 from .criteria import PAPER_CRITERIA as CRITERIA
-from .robot import load_paper_arm
 from .simulate import simulate
 
 
@@ -217,6 +216,16 @@ def _phases(results: dict, path: Path, config: StudyConfig, arm, ref, executor, 
         log(f"phase {phase} done in {time.perf_counter() - t0:.1f} s")
 
 
+def paper_setup():
+    """The study's arm and line, from the bundled paper scenario (``scenarios/paper_arm.toml``)."""
+    from .scenario import bundled_scenario, load_scenario
+    from .scenario_build import build_arm, build_reference
+
+    sc = load_scenario(bundled_scenario())
+    arm = build_arm(sc)
+    return arm, build_reference(sc, arm)
+
+
 def run_study(out_dir, quick: bool = False, resume: bool = False, executor=None,
               max_workers: int | None = None, progress: bool | None = None, log=print) -> dict:
     """Run the study, write ``results.json``, ``report.md`` and figures into ``out_dir``.
@@ -241,8 +250,7 @@ def run_study(out_dir, quick: bool = False, resume: bool = False, executor=None,
     config = StudyConfig.make(quick)
     path = out / "results.json"
     results = _start(out, config, resume, log)
-    arm = load_paper_arm()
-    ref = paper_reference(arm)
+    arm, ref = paper_setup()
     t_start = time.perf_counter()
     if not results["baseline"]:
         _baseline(results, arm, ref, config)

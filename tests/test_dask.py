@@ -2,6 +2,7 @@
 same optimisations and landscape as this machine, and a clear error where no
 scheduler answers."""
 
+import json
 import time
 
 import numpy as np
@@ -100,3 +101,18 @@ def test_dask_missing_says_how_to_install(monkeypatch):
     with pytest.raises(ClusterError, match=r'tcp://HOST:8786.*pip install "dask\[distributed\]"'):
         with dask_executor("tcp://HOST:8786"):
             pass
+
+
+def test_cli_dask_flag_runs_optimize_and_landscape_on_the_cluster(cluster, tmp_path, capsys):
+    from pinvsc.cli import main
+
+    quick = ["--horizon", "0.3", "--maxiter", "2", "--quiet", "--set", "optimize.basin_check=0"]
+    assert main(["optimize", *quick, "--out", str(tmp_path / "local.json")]) == 0
+    assert main(["optimize", *quick, "--dask", cluster.scheduler_address, "--out", str(tmp_path / "dask.json")]) == 0
+    local, remote = (json.loads((tmp_path / f).read_text()) for f in ("local.json", "dask.json"))
+    assert remote["x"] == local["x"] and remote["fun"] == local["fun"]
+    assert main(["landscape", "--switch", "sat", "--lam", "10,20", "--gamma", "3,4", "--horizon", "0.3",
+                 "--dask", cluster.scheduler_address, "--out", str(tmp_path / "maps")]) == 0
+    assert (tmp_path / "maps" / "landscape_sat.json").is_file()
+    assert main(["optimize", *quick, "--dask", "tcp://127.0.0.1:1"]) == 2
+    assert "127.0.0.1:1" in capsys.readouterr().err

@@ -29,8 +29,13 @@ SWITCHES = ("sat", "sign")
 SCENARIO_HELP = "scenario file (TOML, see `pinvsc init`); default: the paper's (bundled paper_arm.toml)"
 
 
-def _add_scenario_args(p, urdf_overrides: bool = True):
+def _add_scenario_args(p, urdf_overrides: bool = True, switch: str | None = None):
+    """The scenario, its [arm] overrides, --set, and (switch="one" or "both") --switch."""
     p.add_argument("scenario", nargs="?", default=None, help=SCENARIO_HELP)
+    if switch is not None:
+        both = switch == "both"
+        p.add_argument("--switch", choices=SWITCHES + (("both",) if both else ()), default=None,
+                       help="the VSC's switch (default: the scenario's" + ("; the paper scenario: both)" if both else ")"))
     if urdf_overrides:
         p.add_argument("--urdf", default=None, help="override [arm] urdf (a file or an example-robot-data name)")
         p.add_argument("--tool-frame", default=None, help="override [arm] tool_frame")
@@ -39,23 +44,40 @@ def _add_scenario_args(p, urdf_overrides: bool = True):
                         "e.g. --set path.duration=2.0 --set 'controller.lam=[20, 30, 40]'")
 
 
+# (flag, type, help) of the flags that override one scenario field each
+DIGITAL_FLAGS = (("--sample-period", float, "controller period [s] (override [simulation])"),
+                 ("--substeps", int, "plant steps per controller period"),
+                 ("--delay", int, "computation delay [samples]"),
+                 ("--horizon", float, "simulated time [s] (default: the path's duration)"))
+GAIN_FLAGS = (("--lam", float, "lambda [1/s], all loops (override [controller])"),
+              ("--gamma", float, "gamma [V], all loops"),
+              ("--k-sigma", float, "K_sigma, all loops"),
+              ("--delta", float, "boundary layer delta"))
+
+
+def _add_flags(p, table):
+    for flag, kind, text in table:
+        p.add_argument(flag, type=kind, default=None, help=text)
+
+
 def _add_digital_args(p):
-    p.add_argument("--sample-period", type=float, default=None, help="controller period [s] (override [simulation])")
-    p.add_argument("--substeps", type=int, default=None, help="plant steps per controller period")
-    p.add_argument("--delay", type=int, default=None, help="computation delay [samples]")
-    p.add_argument("--horizon", type=float, default=None, help="simulated time [s] (default: the path's duration)")
+    _add_flags(p, DIGITAL_FLAGS)
+
+
+def _add_gain_args(p):
+    _add_flags(p, GAIN_FLAGS)
+
+
+def _add_run_args(p, switch: str):
+    """What a command that runs one scenario takes: the scenario, --switch, gains, timing."""
+    _add_scenario_args(p, switch=switch)
+    _add_gain_args(p)
+    _add_digital_args(p)
 
 
 def _add_dask_arg(p):
     p.add_argument("--dask", default=None, metavar="ADDRESS",
                    help="run the work on a Dask scheduler (e.g. tcp://host:8786), see docs/clusters.md")
-
-
-def _add_gain_args(p):
-    p.add_argument("--lam", type=float, default=None, help="lambda [1/s], all loops (override [controller])")
-    p.add_argument("--gamma", type=float, default=None, help="gamma [V], all loops")
-    p.add_argument("--k-sigma", type=float, default=None, help="K_sigma, all loops")
-    p.add_argument("--delta", type=float, default=None, help="boundary layer delta")
 
 
 def _parser_init(sub):
@@ -83,11 +105,7 @@ def _parser_info(sub):
 
 def _parser_simulate(sub):
     p = sub.add_parser("simulate", help="simulate a scenario (default: the paper's, both switches)")
-    _add_scenario_args(p)
-    p.add_argument("--switch", choices=SWITCHES + ("both",), default=None,
-                   help="the VSC's switch (default: the scenario's; the paper scenario: both)")
-    _add_gain_args(p)
-    _add_digital_args(p)
+    _add_run_args(p, switch="both")
     p.add_argument("--out", default="report", help="output folder (default: report)")
     p.set_defaults(command_name="simulate")
 
@@ -104,10 +122,9 @@ def _parser_paper(sub):
 
 def _parser_optimize(sub):
     p = sub.add_parser("optimize", help="tune the gains of a scenario (default: the paper's)")
-    _add_scenario_args(p)
+    _add_scenario_args(p, switch="one")
     p.add_argument("--criterion", default=None, help="IAE, ISE, ITAE, ITSE or a registered one (default: [optimize])")
     p.add_argument("--space", choices=SPACES, default=None)
-    p.add_argument("--switch", choices=SWITCHES, default=None)
     p.add_argument("--layout", choices=LAYOUTS, default=None)
     p.add_argument("--method", choices=METHODS, default=None)
     p.add_argument("--seed", type=int, default=None)
@@ -130,9 +147,7 @@ def _parser_optimize(sub):
 
 def _parser_landscape(sub):
     p = sub.add_parser("landscape", help="a criterion over a grid of (lambda, gamma): where the optimum sits")
-    _add_scenario_args(p)
-    p.add_argument("--switch", choices=SWITCHES + ("both",), default=None,
-                   help="default: the scenario's; the paper scenario: both")
+    _add_scenario_args(p, switch="both")
     p.add_argument("--criterion", default="ITAE", help="IAE, ISE, ITAE, ITSE (default ITAE)")
     p.add_argument("--lam", dest="lam_grid", default="5:200:14",
                    help="lambda grid, lo:hi:n log-spaced or a list (default 5:200:14)")
@@ -145,10 +160,7 @@ def _parser_landscape(sub):
 
 def _parser_animate(sub):
     p = sub.add_parser("animate", help="animate a scenario in a static HTML page (Meshcat)")
-    _add_scenario_args(p)
-    p.add_argument("--switch", choices=SWITCHES, default=None, help="default: the scenario's")
-    _add_gain_args(p)
-    _add_digital_args(p)
+    _add_run_args(p, switch="one")
     p.add_argument("--out", default="arm.html", help="HTML file to write (default: arm.html)")
     p.add_argument("--fps", type=float, default=30.0, help="animation frames per second (default: 30)")
     p.add_argument("--speed", type=float, default=1.0, help="playback speed, 1 = real time (default: 1)")

@@ -17,6 +17,8 @@ import numpy as np
 from scipy.optimize import differential_evolution, minimize
 
 from .controllers import Controller
+from .criteria import criteria
+from .errors import ParameterError
 from .simulate import simulate
 
 # Cost of a run that diverged (scored +inf for the record; the searches see
@@ -252,4 +254,29 @@ def basin_check(obj: Objective, x_opt, bounds, n_points: int, seed) -> dict:
         a, b = np.log(np.asarray(x_opt, dtype=float)), np.log(X[i])
         f_line, _ = obj.cost(np.exp(a + s * (b - a)))
         out["other_basin"] = bool(np.max(f_line) > max(f_opt, f_grid[i]) * 1.001)
+    return out
+
+
+# Per-run metrics a constraint may bound (besides the registered criteria).
+CONSTRAINABLE = ("ew_max_mm", "ew_rms_mm", "energy_J", "signed_energy_J", "peak_voltage_V",
+                 "voltage_saturation_s", "chattering_hz", "chattering_max_hz",
+                 "effort_ratio_max", "current_ratio_max")
+
+
+def check_constraints(constraints, ew_max_limit, chattering_limit) -> dict:
+    """The constraints of :func:`pinvsc.optimize` as one dict metric -> limit, checked."""
+    if constraints is not None and not isinstance(constraints, dict):
+        raise ParameterError(f"constraints must be a dict metric -> limit, got {type(constraints).__name__}")
+    out = dict(constraints or {})
+    valid = CONSTRAINABLE + criteria()
+    for key in out:
+        if key not in valid:
+            raise ParameterError(f"constraints: unknown metric {key!r}; valid: {', '.join(repr(v) for v in valid)}")
+    for key, value in (("ew_max_mm", ew_max_limit), ("chattering_max_hz", chattering_limit)):
+        if value is not None:
+            out[key] = value
+    names = {"ew_max_mm": "ew_max_limit", "chattering_max_hz": "chattering_limit"}
+    for key, value in out.items():
+        if not (isinstance(value, (int, float)) and np.isfinite(value) and value > 0):
+            raise ParameterError(f"{names.get(key, f'constraints[{key!r}]')}={value!r} must be a finite number > 0")
     return out

@@ -34,6 +34,7 @@ from .controllers import PAPER_DELTA, PAPER_GAMMA, PAPER_K_SIGMA, PAPER_LAMBDA, 
 from .criteria import criteria
 from .errors import ChoiceError, OptimizationError, ParameterError
 from .objective import Objective, Stage, bounds_message, gains_on_bounds, run_search
+from .objective import CONSTRAINABLE, check_constraints as _constraints  # noqa: F401 (CONSTRAINABLE re-exported)
 from .objective import basin_check as scan_basin
 from .reference import Reference
 from .robot import Robot
@@ -160,30 +161,6 @@ def _bounds(controller, tune, bounds) -> dict:
         if not (np.isfinite(lo) and np.isfinite(hi) and 0 <= lo < hi):
             raise OptimizationError(f"bounds[{name!r}] = ({lo}, {hi}) must be finite with 0 <= lo < hi")
     return b
-
-
-# Per-run metrics a constraint may bound (besides the registered criteria).
-CONSTRAINABLE = ("ew_max_mm", "ew_rms_mm", "energy_J", "signed_energy_J", "peak_voltage_V",
-                 "voltage_saturation_s", "chattering_hz", "chattering_max_hz",
-                 "effort_ratio_max", "current_ratio_max")
-
-
-def _constraints(constraints, ew_max_limit, chattering_limit) -> dict:
-    if constraints is not None and not isinstance(constraints, dict):
-        raise ParameterError(f"constraints must be a dict metric -> limit, got {type(constraints).__name__}")
-    out = dict(constraints or {})
-    valid = CONSTRAINABLE + criteria()
-    for key in out:
-        if key not in valid:
-            raise ParameterError(f"constraints: unknown metric {key!r}; valid: {', '.join(repr(v) for v in valid)}")
-    for key, value in (("ew_max_mm", ew_max_limit), ("chattering_max_hz", chattering_limit)):
-        if value is not None:
-            out[key] = value
-    names = {"ew_max_mm": "ew_max_limit", "chattering_max_hz": "chattering_limit"}
-    for key, value in out.items():
-        if not (isinstance(value, (int, float)) and np.isfinite(value) and value > 0):
-            raise ParameterError(f"{names.get(key, f'constraints[{key!r}]')}={value!r} must be a finite number > 0")
-    return out
 
 
 def _start_values(controller, tune, n, b, joint_gains, layout) -> dict:

@@ -233,13 +233,17 @@ def test_unwritable_paths_are_named(sat_run, tmp_path):
 def test_panda_with_locked_fingers_exports(panda_run, tmp_path):
     out = export_html(panda_run, tmp_path / "panda.html")
     text = out.read_text(encoding="utf-8")
-    assert 5e6 < out.stat().st_size < 40e6  # the Collada meshes are embedded
+    assert 5e6 < out.stat().st_size < 40e6  # the Collada meshes are embedded (as vertex arrays)
     cmds = _commands(text)
     meshes = {c["path"]: c for c in cmds if c["type"] == "set_object" and "/visuals/" in c["path"]}
     names = ["panda_link%d_0" % i for i in range(8)] + ["panda_hand_0", "panda_leftfinger_0",
                                                        "panda_rightfinger_0"]
     assert set(meshes) == {f"/meshcat/panda/visuals/{n}" for n in names}
-    assert all(c["object"]["object"]["format"] == "dae" for c in meshes.values())
+    # Each Collada file is one mesh: an indexed BufferGeometry with one group per colour.
+    for c in meshes.values():
+        obj = c["object"]
+        assert obj["object"]["type"] == "Mesh" and obj["geometries"][0]["type"] == "BufferGeometry"
+        assert len(obj["geometries"][0]["data"]["attributes"]["position"]["array"].data) > 0
 
     clips = _clips(cmds)
     meta = _meta(text)

@@ -13,16 +13,18 @@ which keeps the scene tree exactly as Meshcat's zmq server would
 ``set_animation``) and hands it to the page writer, which produces the HTML
 the server's ``static_html()`` would, except that the commands are decoded
 synchronously and in order (no ``fetch`` of data URLs) and the animation is
-replayed last, after the objects it moves. Pinocchio's
-:class:`~pinocchio.visualize.MeshcatVisualizer` loads the geometry
-(primitives, STL/OBJ/DAE meshes, URDF colours) into that viewer.
+replayed last, after the objects it moves. Collada meshes are read with
+pycollada into one multi-colour mesh each (:mod:`~pinvsc.animate.meshes`);
+Pinocchio's :class:`~pinocchio.visualize.MeshcatVisualizer` loads the rest
+(primitives, STL/OBJ meshes, URDF colours) into that viewer.
 
 Modules:
     :mod:`~pinvsc.animate.scene`: what is drawn: the run sampled at the
         frames, the paths and markers, the camera, the animation
-        (:mod:`~pinvsc.animate.geometry`: the arm's URDF visual model and
-        its placements; :mod:`~pinvsc.animate.recorder`: the server-less
-        Meshcat window).
+        (:mod:`~pinvsc.animate.geometry`: the arm's URDF visual model, its
+        placements, the camera and the floor grid;
+        :mod:`~pinvsc.animate.meshes`: the visuals as Meshcat objects;
+        :mod:`~pinvsc.animate.recorder`: the server-less Meshcat window).
     :mod:`~pinvsc.animate.page`: the static HTML page and its atomic writing.
     :mod:`~pinvsc.animate.export`: :func:`export_html`, which checks its
         arguments and joins the two.

@@ -1,10 +1,12 @@
 """The arm's geometry in the animation: its URDF visual model and placements.
 
 The visual geometry is placed with the *full* URDF model (locked joints
-included, held at their locked positions), so the parts the locked joints
-carry sit where the reduced, simulated model has them. The placements of
-every frame also give the scene's extent, from which :func:`_camera` frames
-the view.
+included, held at their locked positions; continuous joints as unlimited
+revolute ones, as :func:`pinvsc.loading.build_model` builds it), so the parts
+the locked joints carry sit where the reduced, simulated model has them. The
+placements of every frame also give the scene's extent, from which
+:func:`_camera` frames the view and :func:`_floor` lays the grid under the
+arm.
 """
 
 from __future__ import annotations
@@ -16,17 +18,25 @@ import numpy as np
 import pinocchio as pin
 
 from ..errors import RobotFileError
+from ..robot import tool_frame_id
 
 # Vertical field of view of Meshcat's default camera [deg].
 CAMERA_FOV_DEG = 75.0
+# Where the scene's centre shows below the middle of the view, as a fraction
+# of the half-height (the legend takes the top left).
+VIEW_DROP = 0.15
 
 
 def _visual_model(arm):
     """The FULL model of the arm's URDF and its visual GeometryModel.
 
-    Locked joints stay in this model; :func:`_to_full_q` puts them at their
-    locked positions, which places the geometry exactly as the reduced model
-    the arm simulates with.
+    The model is :func:`pinvsc.loading.build_model`'s, the one the arm was
+    reduced from (continuous joints as unlimited revolute ones, nq = nv), so
+    the arm's joint angles map onto it one to one. Locked joints stay in this
+    model; :func:`_to_full_q` puts them at their locked positions, which
+    places the geometry exactly as the reduced model the arm simulates with.
+    Meshes are looked up by :func:`pinvsc.loading.resolve_mesh`'s rule (the
+    arm's ``package_dirs``, then the URDF's parent folders).
 
     Args:
         arm: the :class:`pinvsc.Robot` of the result.
@@ -36,22 +46,51 @@ def _visual_model(arm):
         ``pin.GeometryModel``.
 
     Raises:
-        RobotFileError: the URDF or a mesh cannot be loaded.
+        RobotFileError: the URDF or a mesh cannot be loaded, or Pinocchio
+            found a mesh somewhere else than that rule says.
     """
+    from ..loading import build_model
+
     urdf = Path(arm.urdf_path)
-    # package://NAME/... is looked up as DIR/NAME/... for DIR in package_dirs:
-    # the arm's own folders first, then the URDF's parent folders (which is
-    # where example-robot-data style trees keep their packages).
     dirs = [str(d) for d in arm.package_dirs] + [str(p) for p in urdf.resolve().parents]
+    full, _ = build_model(urdf)
     try:
-        full = pin.buildModelFromUrdf(str(urdf))
         geom = pin.buildGeomFromUrdf(full, str(urdf), pin.GeometryType.VISUAL, package_dirs=dirs)
     except Exception as exc:  # urdfdom / mesh lookup errors carry a useful text
         raise RobotFileError(
             f"the visual geometry of {str(urdf)!r} could not be loaded (package_dirs "
             f"searched: {dirs}): {exc}"
         ) from None
+    _check_mesh_paths(arm, geom)
     return full, geom
+
+
+def _check_mesh_paths(arm, geom) -> None:
+    """Each mesh Pinocchio loaded is a file :func:`pinvsc.loading.resolve_mesh` finds.
+
+    Pinocchio also searches ``ROS_PACKAGE_PATH`` and the like; a package
+    found there but not by the rule would animate other meshes than the ones
+    the arm was checked with.
+
+    Raises:
+        RobotFileError: a mesh of ``geom`` is not one the rule resolves.
+    """
+    from ..loading import resolve_mesh
+    from ..urdf import read_visual_meshes, read_xml
+
+    urdf = Path(arm.urdf_path)
+    expected = set()
+    for _, filename in read_visual_meshes(read_xml(urdf)):
+        found, _ = resolve_mesh(filename, urdf, arm.package_dirs)
+        if found is not None:
+            expected.add(Path(found).resolve())
+    for g in geom.geometryObjects:
+        mesh = Path(g.meshPath)  # a primitive's is "BOX", "CYLINDER", ...
+        if mesh.is_absolute() and mesh.is_file() and mesh.resolve() not in expected:
+            raise RobotFileError(
+                f"visual {g.name!r} of {str(urdf)!r}: Pinocchio loaded the mesh {g.meshPath!r}, "
+                f"which the URDF's mesh filenames do not resolve to (package_dirs: "
+                f"{list(arm.package_dirs)}, then the URDF's parent folders)")
 
 
 def _to_full_q(arm, full: pin.Model):
@@ -65,7 +104,8 @@ def _to_full_q(arm, full: pin.Model):
         ``to_full(q) -> qf``, locked joints at their locked positions.
 
     Raises:
-        RobotFileError: a joint of the arm is missing from the URDF.
+        RobotFileError: a joint of the arm is missing from the URDF, or has
+            another number of positions there.
     """
     q_base = pin.neutral(full)
     for name, value in arm.locked_joints.items():
@@ -75,6 +115,9 @@ def _to_full_q(arm, full: pin.Model):
         if not full.existJointName(name):
             raise RobotFileError(f"joint {name!r} of the arm is not in {str(arm.urdf_path)!r} any more")
         jr, jf = arm.model.joints[arm.model.getJointId(name)], full.joints[full.getJointId(name)]
+        if jr.nq != jf.nq:
+            raise RobotFileError(f"joint {name!r} has nq={jf.nq} in {str(arm.urdf_path)!r} but nq={jr.nq} "
+                                 "in the simulated arm; re-simulate")
         red_idx.extend(range(jr.idx_q, jr.idx_q + jr.nq))
         full_idx.extend(range(jf.idx_q, jf.idx_q + jf.nq))
     red_idx, full_idx = np.array(red_idx), np.array(full_idx)
@@ -147,7 +190,7 @@ def _check_tool_frame(arm, full, to_full, q: np.ndarray) -> None:
         return
     data = full.createData()
     pin.framesForwardKinematics(full, data, to_full(q))
-    off = np.linalg.norm(data.oMf[full.getFrameId(arm.tool_frame)].translation - arm.tool_position(q))
+    off = np.linalg.norm(data.oMf[tool_frame_id(full, arm.tool_frame)].translation - arm.tool_position(q))
     if off > 1e-6:
         raise RobotFileError(f"{str(arm.urdf_path)!r} no longer matches the simulated arm "
                              f"(tool frame {off * 1e3:.3g} mm apart); re-simulate")
@@ -159,14 +202,19 @@ def _camera(extent_points: np.ndarray, motion_points: np.ndarray):
 
     ``extent_points`` bound the scene (geometry box corners, paths);
     ``motion_points`` (joint origins, paths) decide the view direction: a
-    planar motion is seen face on, along the normal of its plane.
+    planar motion is seen face on, along the normal of its plane. The
+    distance fits the box of ``extent_points`` (its diagonal, + 30 %) in the
+    vertical field of view, whatever the arm's size; the orbit centre is
+    raised so that the box's centre shows :data:`VIEW_DROP` of the
+    half-height below the middle of the view, clear of the legend (top left).
 
     Returns:
-        ``(center, offset)``, each ``(3,)`` [m].
+        ``(center, offset)``, each ``(3,)`` [m]: the camera is at
+        ``center + offset`` and looks at ``center``.
     """
     lo, hi = extent_points.min(axis=0), extent_points.max(axis=0)
     center = 0.5 * (lo + hi)
-    diag = max(float(np.linalg.norm(hi - lo)), 0.2)
+    diag = max(float(np.linalg.norm(hi - lo)), 0.05)
     points = motion_points
     _, s, vt = np.linalg.svd(points - points.mean(axis=0), full_matrices=False)
     if len(s) == 3 and s[2] < 0.05 * s[0]:
@@ -177,5 +225,51 @@ def _camera(extent_points: np.ndarray, motion_points: np.ndarray):
     else:
         view = np.array([1.0, -0.7, 0.6])
     view /= np.linalg.norm(view)
-    dist = 0.5 * diag / math.tan(math.radians(CAMERA_FOV_DEG) / 2) * 1.3
-    return center, dist * view
+    half_height = math.tan(math.radians(CAMERA_FOV_DEG) / 2)  # at unit distance
+    dist = 0.5 * diag / half_height * 1.3
+    up = np.array([0, 0, 1.0]) - view[2] * view  # the view's up direction
+    up = up / np.linalg.norm(up) if np.linalg.norm(up) > 1e-6 else np.array([0, 1.0, 0])
+    return center + VIEW_DROP * half_height * dist * up, dist * view
+
+
+def _nice_step(x: float) -> float:
+    """The largest of 1, 2 or 5 x 10^k that is <= ``x`` (> 0)."""
+    k = math.floor(math.log10(x))
+    return max(m * 10.0 ** k for m in (1, 2, 5) if m * 10.0 ** k <= x * (1 + 1e-9))
+
+
+def _floor(full, extent_points: np.ndarray, center: np.ndarray, offset: np.ndarray):
+    """The floor grid under the arm: ``(origin, half, cell)`` [m].
+
+    The grid lies at the scene's lowest point (the bottom of the base for an
+    arm on a table), x-y centred on the arm's base (the origin of its first
+    joint). Its cells are 1, 2 or 5 x 10^k m, about a quarter of the arm's
+    horizontal reach; it spans that reach +20 %, but no part of it lies
+    behind the camera (WebGL software renderers drop whole lines that cross
+    the camera plane).
+
+    Args:
+        full: the full model (its first joint is the base).
+        extent_points: the points that bound the scene ``(P, 3)`` [m].
+        center: the orbit centre; ``offset`` the camera's offset from it.
+        offset: the camera offset of :func:`_camera` [m].
+
+    Returns:
+        The grid's centre ``(3,)``, half its side and its cell size [m].
+    """
+    roots = [j for j in range(1, full.njoints) if full.parents[j] == 0]
+    base = full.jointPlacements[roots[0]].translation if roots else np.zeros(3)
+    origin = np.array([base[0], base[1], extent_points[:, 2].min()])
+    reach = max(float(np.linalg.norm(extent_points[:, :2] - origin[:2], axis=1).max()), 0.05)
+    cell = _nice_step(reach / 4)
+    half = cell * math.ceil(1.2 * reach / cell)
+    dist = float(np.linalg.norm(offset))
+    view = -offset / dist  # camera -> orbit centre
+    depth = (origin - (center + offset)) @ view  # of the grid's centre
+    for sx, sy in ((1, 1), (1, -1), (-1, 1), (-1, -1)):
+        slope = sx * view[0] + sy * view[1]  # depth change per metre of half side
+        if slope < 0:
+            half = min(half, (depth - 0.1 * dist) / -slope)
+    half = max(cell * math.floor(half / cell + 1e-9), cell)
+    return origin, half, cell
+

@@ -3,8 +3,9 @@
 The page inlines Meshcat's viewer script (``viewer/dist/main.min.js``),
 then the recorded scene as base64 msgpack commands, which it decodes and
 replays synchronously, in order (no ``fetch`` of data URLs), animation
-last. A legend (top left) gives the controller, the colours, the
-magnification, e_w,max and the playback; a JSON block
+last; a command that throws is logged (``console.error``) and skipped. A
+legend (top left) gives the controller, the colours, the magnification,
+e_w,max and the playback; a JSON block
 ``<script type="application/json" id="pinvsc-animation">`` records the
 same for tools and tests. :func:`write_page` writes the file atomically
 through :func:`pinvsc.io.write_text`.
@@ -62,7 +63,12 @@ var pinvscCommands = [
     return out;
   }}
   for (var i = 0; i < pinvscCommands.length; i++) {{
-    viewer.handle_command_bytearray(bytes(pinvscCommands[i]));
+    // One command that fails (a mesh three.js cannot parse) must not drop the rest.
+    try {{
+      viewer.handle_command_bytearray(bytes(pinvscCommands[i]));
+    }} catch (err) {{
+      console.error("pinvsc: Meshcat command " + i + " failed: Error " + err);
+    }}
   }}
 }})();
 </script>

@@ -69,6 +69,15 @@ class _SceneRecorder:
         else:  # capture_image and the like need a live browser
             raise NotImplementedError(f"meshcat command {cmd!r} has no meaning in a static file")
 
+    def has_object(self, path: str) -> bool:
+        """Whether the node at ``path`` (e.g. ``/meshcat/arm/visuals/link_0``) holds an object."""
+        node = self.tree  # a TreeNode is a defaultdict of its children: no find_node (it creates)
+        for name in (p for p in path.split("/") if p):
+            if name not in node:
+                return False
+            node = node[name]
+        return node.object is not None
+
     def commands(self) -> list[bytes]:
         """The scene as msgpack blobs, parents before children, animation last."""
         from meshcat.servers.tree import walk

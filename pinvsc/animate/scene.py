@@ -1,11 +1,11 @@
 """What the animation draws: the arm's visual geometry, the paths, the frames.
 
-The arm's visual geometry (primitives, STL/OBJ/DAE meshes, URDF colours;
-loaded and placed by :mod:`pinvsc.animate.geometry`) goes through
-Pinocchio's :class:`~pinocchio.visualize.MeshcatVisualizer` into a Meshcat
-viewer whose window is a :class:`~pinvsc.animate.recorder._SceneRecorder`
-(no server is started). The scene also holds the reference tool path and
-the actual tool-tip path as tubes, a marker sphere on each, the camera
+The arm's visual geometry (loaded and placed by
+:mod:`pinvsc.animate.geometry`, turned into Meshcat objects by
+:mod:`pinvsc.animate.meshes`) goes into a Meshcat viewer whose window is a
+:class:`~pinvsc.animate.recorder._SceneRecorder` (no server is started).
+The scene also holds the reference tool path and the actual tool-tip path
+as tubes, a marker sphere on each, a floor grid under the arm, the camera
 placement and one animation keyframe per playback frame.
 :func:`build_scene` returns the recorded commands for
 :mod:`pinvsc.animate.page` to embed.
@@ -18,10 +18,10 @@ import warnings
 from dataclasses import dataclass
 
 import numpy as np
-import pinocchio as pin
 
 from ..errors import ParameterError
-from .geometry import _camera, _check_tool_frame, _placements, _to_full_q, _visual_model
+from .geometry import _camera, _check_tool_frame, _floor, _placements, _to_full_q, _visual_model
+from .meshes import load_arm
 from .recorder import _SceneRecorder
 
 # Colours of the two paths (0xRRGGBB); the legend swatches use the same.
@@ -233,47 +233,11 @@ def _thin(points: np.ndarray, most: int = MAX_PATH_POINTS) -> np.ndarray:
 
 
 # -------------------------------------------------------- drawing the scene
-def _homogeneous(M: pin.SE3, scale=None) -> np.ndarray:
-    """The 4x4 matrix of ``M``, its columns scaled by the mesh ``scale`` if given."""
-    T = M.homogeneous.copy()
-    if scale is not None:
-        T[:3, :3] = T[:3, :3] * scale[None, :]
-    return T
-
-
 def _at(p) -> np.ndarray:
     """The 4x4 translation to the point ``p``."""
     T = np.eye(4)
     T[:3, 3] = p
     return T
-
-
-def _load_arm(vis, full, geom, root: str, first: list) -> list[str]:
-    """Load the arm's visual geometry into ``vis`` at its first-frame placements.
-
-    Args:
-        vis: the ``meshcat.Visualizer`` (window: the recorder).
-        full: the full model; ``geom`` its visual GeometryModel.
-        geom: the visual GeometryModel.
-        root: the arm's node name under ``/meshcat``.
-        first: the ``pin.SE3`` of each geometry object at the first frame
-            (also the still pose).
-
-    Returns:
-        The viewer node of each geometry object.
-    """
-    from pinocchio.visualize import MeshcatVisualizer
-
-    viz = MeshcatVisualizer(full, None, geom)
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", UserWarning)  # e.g. "no get_image" notices
-        viz.initViewer(viewer=vis)
-        viz.loadViewerModel(rootNodeName=root)
-    nodes = [viz.getViewerNodeName(g, pin.GeometryType.VISUAL) for g in geom.geometryObjects]
-    scales = [np.asarray(g.meshScale, dtype=float).ravel() for g in geom.geometryObjects]
-    for node, M, s in zip(nodes, first, scales):  # the first frame, also the still pose
-        vis[node].set_transform(_homogeneous(M, s))
-    return nodes
 
 
 def _draw_paths(vis, run: Run, frames: Frames, radius: float) -> None:
@@ -301,7 +265,26 @@ def _draw_paths(vis, run: Run, frames: Frames, radius: float) -> None:
     vis["markers/tool"].set_transform(_at(frames.shown[0]))
 
 
-def _aim_camera(vis, center: np.ndarray, offset: np.ndarray) -> None:
+def _draw_floor(vis, origin: np.ndarray, half: float, cell: float) -> None:
+    """Meshcat's grid replaced by one under the arm (:func:`~pinvsc.animate.geometry._floor`).
+
+    Lines every ``cell`` over a square of side ``2 * half`` centred on
+    ``origin``, the two through the centre darker.
+    """
+    import meshcat.geometry as mg
+
+    n = int(round(half / cell))
+    ticks = np.arange(-n, n + 1) * cell
+    along = np.tile([-half, half], len(ticks))
+    across = np.repeat(ticks, 2)
+    xy = np.concatenate([np.stack([across, along]), np.stack([along, across])], axis=1)
+    points = np.vstack([xy + origin[:2, None], np.full(xy.shape[1], origin[2])]).astype(np.float32)
+    grey = np.where(np.concatenate([across, across]) == 0, 0.27, 0.53).astype(np.float32)
+    vis["/Grid"].set_object(mg.LineSegments(mg.PointsGeometry(points, color=np.tile(grey, (3, 1))),
+                                            mg.LineBasicMaterial(vertexColors=True)))
+
+
+def _aim_camera(vis, center: np.ndarray, offset: np.ndarray, axes: float) -> None:
     """Put the scene's ``center`` at the orbit centre and the camera at ``offset``.
 
     Meshcat's orbit controls turn about the world origin (moving
@@ -309,10 +292,12 @@ def _aim_camera(vis, center: np.ndarray, offset: np.ndarray) -> None:
     scene is shifted to put its centre there: the robot, the paths, grid
     and axes together (a translation; the arm's orientation is kept). The
     camera sits at ``offset`` in its y-up frame: world (x, y, z) is
-    camera-frame (x, z, -y).
+    camera-frame (x, z, -y). Meshcat's world axes (0.5 m) are scaled to
+    ``axes`` [m].
     """
-    for node in ("/meshcat", "/Grid", "/Axes"):
+    for node in ("/meshcat", "/Grid"):
         vis[node].set_transform(_at(-center))
+    vis["/Axes"].set_transform(_at(-center) @ np.diag([axes / 0.5] * 3 + [1.0]))
     vis["/Cameras/default/rotated/<object>"].set_property(
         "position", [float(offset[0]), float(offset[2]), float(-offset[1])])
 
@@ -377,8 +362,10 @@ def build_scene(res, k: int, fps: float, speed: float, magnify: float, loop: boo
     recorder = _SceneRecorder()
     vis = meshcat.Visualizer(window=recorder)
     root = arm.model.name or "robot"
-    nodes = _load_arm(vis, full, geom, root, placements[0])
+    nodes = load_arm(vis, full, geom, root, placements[0])
     _draw_paths(vis, run, frames, radius)
-    _aim_camera(vis, center, offset)
+    origin, half, cell = _floor(full, np.concatenate([box_points, paths_xyz]), center, offset)
+    _draw_floor(vis, origin, half, cell)
+    _aim_camera(vis, center, offset, axes=2 * cell)
     _animate(vis, nodes, placements, frames, fps, loop)
     return Scene(recorder.commands(), root, nodes, frames, run.ew_max_mm)

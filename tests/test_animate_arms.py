@@ -1,0 +1,438 @@
+"""pinvsc.export_html on real arms from example-robot-data.
+
+UR5, Panda (fingers locked), xArm7, Kinova j2s6s200 (continuous joints),
+Unitree Z1 (gripper locked) and TALOS's left arm (gripper locked): every
+visual of the URDF is one scene object with geometry (Collada meshes of
+several material groups included, in their colours), the floor grid lies
+under the base, and the camera frames the arm and the path. In a real
+headless Chromium (skipped when /usr/bin/chromium is absent), every link of
+the UR5 page is on screen: its projected bounding box lies inside the view,
+and hiding it changes the rendered pixels.
+"""
+
+from __future__ import annotations
+
+import base64
+import json
+import math
+import re
+import shutil
+import subprocess
+import warnings
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+import pytest
+import umsgpack
+
+import pinvsc
+from pinvsc.animate import export_html
+from pinvsc.loading import example_robot
+
+CHROMIUM = Path("/usr/bin/chromium")
+HORIZON = 0.1
+FPS = 30.0
+MOTOR = pinvsc.DCMotor(gear_ratio=100, rotor_inertia=2e-5, resistance=0.3, inductance=3e-4,
+                       torque_constant=0.1, back_emf_constant=0.1, voltage_limit=48)
+# name: Robot.from_urdf keywords, start posture, tool path step [m]
+ARMS = {
+    "ur5": (dict(tool_frame="tool0"), [0, -1.2, 1.5, -1.9, -1.57, 0], [0, 0.08, 0]),
+    "panda": (dict(tool_frame="panda_hand", locked_joints=["panda_finger_joint1", "panda_finger_joint2"]),
+              [0.0, -0.4, 0.0, -2.2, 0.0, 1.8, 0.8], [0, 0.08, 0]),
+    "xarm7": (dict(tool_frame="link_eef"), [0, -0.3, 0, 1.2, 0, 1.5, 0], [0, 0.08, 0]),
+    "kinova": (dict(tool_frame="j2s6s200_end_effector"), [0, 2.9, 1.3, -2.07, 1.4, 0], [0, 0.08, 0]),
+    "z1": (dict(tool_frame="link06", locked_joints=["jointGripper"]), [0, 1.5, -1.0, -0.5, 0, 0], [0, 0.08, 0]),
+    "talos_arm": (dict(tool_frame="arm_left_7_link", locked_joints=["gripper_left_joint"]),
+                  [0.6, 0.5, -1.2, 0.3, 0.2, 0.1], [0, 0, 0.05]),
+}
+
+
+# ------------------------------------------------------------------ helpers
+def _commands(text: str) -> list[dict]:
+    m = re.search(r"var pinvscCommands = \[(.*?)\];", text, re.S)
+    assert m, "the page has no embedded Meshcat commands"
+    return [umsgpack.unpackb(base64.b64decode(b)) for b in re.findall(r'"([A-Za-z0-9+/=]+)"', m.group(1))]
+
+
+def _array(attribute: dict) -> np.ndarray:
+    dtype = {"Float32Array": np.float32, "Uint32Array": np.uint32, "Uint16Array": np.uint16,
+             "Int8Array": np.int8}[attribute["type"]]
+    return np.frombuffer(attribute["array"].data, dtype=dtype)
+
+
+def _transforms(cmds: list[dict]) -> dict[str, np.ndarray]:
+    return {c["path"]: np.array(c["matrix"]).reshape(4, 4).T for c in cmds if c["type"] == "set_transform"}
+
+
+class Page:
+    def __init__(self, name, res, path):
+        self.name, self.res, self.path = name, res, path
+        self.text = path.read_text(encoding="utf-8")
+        self.cmds = _commands(self.text)
+        self.root = res.arm.model.name or "robot"
+        self.visuals = {c["path"]: c["object"] for c in self.cmds
+                        if c["type"] == "set_object" and c["path"].startswith(f"/meshcat/{self.root}/visuals/")}
+
+
+def _simulate(name: str):
+    kwargs, q0, step = ARMS[name]
+    urdf, pkg = example_robot(name)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)  # peak torque above a URDF effort limit
+        arm = pinvsc.Robot.from_urdf(urdf, drives=MOTOR, package_dirs=pkg, **kwargs)
+        q0 = np.array(q0, dtype=float)
+        p0 = arm.tool_position(q0)
+        ref = pinvsc.line_reference(arm, p0, p0 + np.array(step), duration=1.0, q0=q0)
+        return pinvsc.simulate(arm, ref, pinvsc.VSC(lam=20, gamma=6, k_sigma=0.01, delta=0.05),
+                               horizon=HORIZON)
+
+
+@pytest.fixture(scope="module")
+def pages(tmp_path_factory):
+    folder, cache = tmp_path_factory.mktemp("arms"), {}
+
+    def get(name: str) -> Page:
+        if name not in cache:
+            res = _simulate(name)
+            cache[name] = Page(name, res, export_html(res, folder / f"{name}.html", fps=FPS))
+        return cache[name]
+
+    return get
+
+
+def _pinocchio_visuals(arm):
+    """Pinocchio's own model and visual GeometryModel of the URDF (continuous joints nq = 2)."""
+    model = pin.buildModelFromUrdf(str(arm.urdf_path))
+    dirs = list(arm.package_dirs) + [str(p) for p in Path(arm.urdf_path).resolve().parents]
+    return model, pin.buildGeomFromUrdf(model, str(arm.urdf_path), pin.GeometryType.VISUAL, package_dirs=dirs)
+
+
+def _world_boxes(page: Page) -> np.ndarray:
+    """Corners of each visual's bounding box at the first frame (Pinocchio's boxes) ``(G, 8, 3)``."""
+    arm = page.res.arm
+    model, geom = _pinocchio_visuals(arm)
+    q = pin.neutral(model)
+    full_of = {n: model.joints[model.getJointId(n)] for n in list(model.names)[1:]}
+    values = dict(arm.locked_joints) | dict(zip(arm.joint_names, page.res.traces["q"][0, 0]))
+    for name, value in values.items():
+        j = full_of[name]
+        q[j.idx_q:j.idx_q + j.nq] = [math.cos(value), math.sin(value)] if j.nq == 2 else [value]
+    data, gdata = model.createData(), geom.createData()
+    pin.updateGeometryPlacements(model, data, geom, gdata, q)
+    signs = np.array([[i >> 2 & 1, i >> 1 & 1, i & 1] for i in range(8)], dtype=float)
+    out = []
+    for g, M in zip(geom.geometryObjects, gdata.oMg):
+        g.geometry.computeLocalAABB()
+        lo, hi = np.array(g.geometry.aabb_local.min_), np.array(g.geometry.aabb_local.max_)
+        corners = (lo + signs * (hi - lo)) * np.asarray(g.meshScale)
+        out.append(corners @ M.rotation.T + M.translation)
+    return np.array(out)
+
+
+# ------------------------------------------------------ the scene, as data
+@pytest.mark.parametrize("name", list(ARMS))
+def test_every_visual_is_one_scene_object_with_geometry(pages, name):
+    page = pages(name)
+    arm = page.res.arm
+    # Count the URDF's <visual> elements: that many objects, named as Pinocchio names them.
+    n_urdf = len(ET.parse(arm.urdf_path).getroot().findall("link/visual"))
+    _, geom = _pinocchio_visuals(arm)
+    assert geom.ngeoms == n_urdf
+    assert set(page.visuals) == {f"/meshcat/{page.root}/visuals/{g.name}" for g in geom.geometryObjects}
+    for g in geom.geometryObjects:
+        obj = page.visuals[f"/meshcat/{page.root}/visuals/{g.name}"]
+        kind = obj["object"]["type"]
+        if kind == "Mesh" and obj["geometries"][0]["type"] == "BufferGeometry":
+            data = obj["geometries"][0]["data"]
+            xyz = _array(data["attributes"]["position"]).reshape(-1, 3)
+            index = _array(data["index"])
+            assert len(xyz) >= 3 and len(index) >= 3 and index.max() < len(xyz), g.name
+            assert len(_array(data["attributes"]["normal"])) == xyz.size, g.name
+            groups, materials = data["groups"], obj["object"]["material"]
+            materials = materials if isinstance(materials, list) else [materials]
+            assert len(groups) == len(materials) >= 1, g.name
+            assert sum(gr["count"] for gr in groups) == len(index) and all(gr["count"] > 0 for gr in groups)
+            assert {m["uuid"] for m in obj["materials"]} == set(materials)
+            # The vertices are the mesh Pinocchio loaded: the same bounding box.
+            g.geometry.computeLocalAABB()
+            np.testing.assert_allclose(xyz.min(axis=0), g.geometry.aabb_local.min_, atol=1e-5, err_msg=g.name)
+            np.testing.assert_allclose(xyz.max(axis=0), g.geometry.aabb_local.max_, atol=1e-5, err_msg=g.name)
+        elif obj["geometries"][0]["type"] in ("_meshfile", "_meshfile_geometry"):  # STL, OBJ: the file
+            raw = obj["geometries"][0]["data"]
+            assert len(getattr(raw, "data", raw)) > 84, g.name  # more than an STL's header
+        else:  # a primitive: positive sizes
+            sizes = [v for k, v in obj["geometries"][0].items() if k in ("width", "height", "depth",
+                                                                      "radius", "radiusTop")]
+            assert sizes and min(sizes) > 0, (g.name, obj["geometries"][0])
+
+
+def test_ur5_multi_material_meshes_keep_every_group_and_colour(pages):
+    # base.dae: one <geometry> of two <triangles> groups, Rohr (diffuse 0.5248) and
+    # Scheibe (0.064); shoulder.dae: two geometries, one of them of two groups
+    # (verbindung 0.1784, Scheibe) and the other of one (blau 0.3136 0.4344 0.512).
+    # Meshcat's own Collada path lost the nested groups: the arm showed in pieces.
+    page = pages("ur5")
+    expected = {"base_link_0": [(0x868686, 1795), (0x101010, 137)],
+                "shoulder_link_0": [(0x2D2D2D, 4054), (0x101010, 136), (0x506F83, 9302)]}
+    for name, groups in expected.items():
+        obj = page.visuals[f"/meshcat/ur5/visuals/{name}"]
+        colour = {m["uuid"]: m["color"] for m in obj["materials"]}
+        got = [(colour[obj["object"]["material"][g["materialIndex"]]], g["count"] // 3)
+               for g in obj["geometries"][0]["data"]["groups"]]
+        assert got == groups, name
+
+
+def test_kinova_continuous_joints_are_placed_as_pinocchio_places_them(pages):
+    page = pages("kinova")
+    arm = page.res.arm
+    model, geom = _pinocchio_visuals(arm)
+    assert model.nq == 9 and model.nv == 6  # three continuous joints as (cos, sin)
+    clips = {a["path"]: a["clip"] for a in page.cmds[-1]["animations"]}
+    n_frames = len(clips[next(iter(page.visuals))]["tracks"][0]["keys"])
+    sim_t = np.arange(n_frames) / FPS
+    q = np.stack([np.interp(sim_t, page.res.t, page.res.traces["q"][0, :, j]) for j in range(arm.nv)], 1)
+    data, gdata = model.createData(), geom.createData()
+    for i in (0, n_frames - 1):
+        qf = np.concatenate([[math.cos(v), math.sin(v)] if model.joints[j + 1].nq == 2 else [v]
+                             for j, v in enumerate(q[i])])
+        pin.updateGeometryPlacements(model, data, geom, gdata, qf)
+        for g, M in zip(geom.geometryObjects, gdata.oMg):
+            track = clips[f"/meshcat/{page.root}/visuals/{g.name}"]["tracks"]
+            pos = np.array([t for t in track if t["name"] == ".position"][0]["keys"][i]["value"])
+            np.testing.assert_allclose(pos, M.translation, atol=1e-9, err_msg=g.name)
+
+
+@pytest.mark.parametrize("name", ["ur5", "talos_arm"])
+def test_floor_grid_lies_under_the_base(pages, name):
+    page = pages(name)
+    (grid,) = [c["object"] for c in page.cmds if c["type"] == "set_object" and c["path"] == "/Grid"]
+    assert grid["object"]["type"] == "LineSegments"
+    xyz = _array(grid["geometries"][0]["data"]["attributes"]["position"]).reshape(-1, 3)
+    boxes = _world_boxes(page).reshape(-1, 3)
+    paths = np.concatenate([page.res.tool_ref, page.res.arm.tool_position(page.res.traces["q"][0])])
+    lowest = min(boxes[:, 2].min(), paths[:, 2].min())
+    np.testing.assert_allclose(xyz[:, 2], lowest, atol=2e-3)  # flat, at the arm's lowest point
+    model = page.res.arm.model
+    base = model.jointPlacements[1].translation  # the first joint's origin
+    np.testing.assert_allclose(0.5 * (xyz.min(axis=0) + xyz.max(axis=0))[:2], base[:2], atol=1e-6)
+    # It spans the arm's footprint, and moves with the arm when the scene is shifted.
+    assert (xyz[:, :2].max(axis=0) >= boxes[:, :2].max(axis=0)).all()
+    assert (xyz[:, :2].min(axis=0) <= boxes[:, :2].min(axis=0)).all()
+    tf = _transforms(page.cmds)
+    np.testing.assert_allclose(tf["/Grid"], tf["/meshcat"])
+
+
+def _project(page: Page, points: np.ndarray, aspect: float = 4 / 3) -> np.ndarray:
+    """Normalised device coordinates of world points in the page's initial view (75 deg, looking at 0)."""
+    (pos,) = [c["value"] for c in page.cmds if c["type"] == "set_property" and c["path"].startswith("/Cameras")]
+    cam = np.array([pos[0], -pos[2], pos[1]])  # camera-frame (x, z, -y) back to world
+    shift = _transforms(page.cmds)["/meshcat"][:3, 3]
+    forward = -cam / np.linalg.norm(cam)
+    right = np.cross(forward, [0, 0, 1.0])
+    right /= np.linalg.norm(right)
+    up = np.cross(right, forward)
+    rel = points + shift - cam
+    depth = rel @ forward
+    assert (depth > 0.01).all(), "a point behind the camera"
+    t = math.tan(math.radians(75.0) / 2)
+    return np.stack([rel @ right / depth / (t * aspect), rel @ up / depth / t], axis=1)
+
+
+@pytest.mark.parametrize("name", list(ARMS))
+def test_camera_frames_the_arm_and_the_path(pages, name):
+    page = pages(name)
+    boxes = _world_boxes(page).reshape(-1, 3)
+    paths = np.concatenate([page.res.tool_ref, page.res.arm.tool_position(page.res.traces["q"][0])])
+    ndc = _project(page, np.concatenate([boxes, paths]))
+    assert np.abs(ndc).max() < 1.0, np.abs(ndc).max(axis=0)  # all on screen
+    assert np.ptp(ndc[:, 1]) > 0.6 or np.ptp(ndc[:, 0]) > 0.6  # and not a speck: any arm size
+
+
+# ----------------------------------------------------- real headless browser
+# Injected into a copy of the page: after load, walk the three.js scene of
+# the Meshcat viewer; for every visual node, its meshes, vertex counts and
+# materials, its world bounding box projected by the camera, and the number
+# of pixels that change when it alone is hidden.
+_PROBE = """
+<script>
+window.addEventListener("load", function () { setTimeout(function () {
+  var out = {error: null, nodes: {}};
+  try {
+    var THREE = MeshCat.THREE, r = viewer.renderer, cam = viewer.camera;
+    var meta = JSON.parse(document.getElementById("pinvsc-animation").textContent);
+    var w = Math.floor(r.domElement.width / 2), h = Math.floor(r.domElement.height / 2);
+    var target = new THREE.WebGLRenderTarget(w, h);
+    function pixels() {
+      r.setRenderTarget(target); r.render(viewer.scene, cam);
+      var buf = new Uint8Array(w * h * 4); r.readRenderTargetPixels(target, 0, 0, w, h, buf);
+      r.setRenderTarget(null); return buf;
+    }
+    viewer.scene.updateMatrixWorld(true);
+    var all = pixels();
+    meta.nodes.forEach(function (path) {
+      var obj = viewer.scene_tree.find(["meshcat"].concat(path.split("/"))).object;
+      var info = {meshes: 0, vertices: 0, bad_materials: 0, ndc: null, changed: 0};
+      obj.traverse(function (o) {
+        if (!o.isMesh) return;
+        info.meshes += 1;
+        info.vertices += o.geometry.attributes.position ? o.geometry.attributes.position.count : 0;
+        (Array.isArray(o.material) ? o.material : [o.material]).forEach(function (m) {
+          if (!m || !m.isMaterial || !m.visible) info.bad_materials += 1;
+        });
+      });
+      var box = new THREE.Box3().setFromObject(obj);
+      if (!box.isEmpty()) {
+        var lo = [9, 9, 9], hi = [-9, -9, -9];
+        for (var c = 0; c < 8; c++) {
+          var v = new THREE.Vector3(c & 4 ? box.max.x : box.min.x, c & 2 ? box.max.y : box.min.y,
+                                    c & 1 ? box.max.z : box.min.z).project(cam).toArray();
+          for (var k = 0; k < 3; k++) { lo[k] = Math.min(lo[k], v[k]); hi[k] = Math.max(hi[k], v[k]); }
+        }
+        info.ndc = [lo, hi];
+      }
+      obj.visible = false;
+      var hidden = pixels();
+      obj.visible = true;
+      for (var i = 0; i < all.length; i += 4) {
+        if (Math.abs(all[i] - hidden[i]) + Math.abs(all[i + 1] - hidden[i + 1]) +
+            Math.abs(all[i + 2] - hidden[i + 2]) > 24) info.changed += 1;
+      }
+      out.nodes[path] = info;
+    });
+    out.pixels = w * h;
+  } catch (e) { out.error = String(e) + " " + e.stack; }
+  var pre = document.createElement("pre");
+  pre.id = "pinvsc-probe"; pre.textContent = JSON.stringify(out);
+  document.body.appendChild(pre);
+}, 1000); });
+</script>
+"""
+
+
+def _chromium_probe(html: Path, tmp: Path) -> tuple[dict, str]:
+    probe = tmp / "probe.html"
+    probe.write_text(html.read_text(encoding="utf-8").replace("</body>", _PROBE + "</body>"), encoding="utf-8")
+    cmd = [
+        str(CHROMIUM), "--headless", "--no-sandbox", "--disable-gpu",
+        "--enable-unsafe-swiftshader", "--use-angle=swiftshader",
+        "--disable-quic", "--no-first-run", "--disable-background-networking",
+        "--disable-component-update", "--disable-sync", f"--user-data-dir={tmp / 'profile'}",
+        "--enable-logging=stderr", "--v=0",
+        "--window-size=800,600", "--virtual-time-budget=5000", "--dump-dom", probe.resolve().as_uri(),
+    ]
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=120, cwd=tmp)
+    m = re.search(r'<pre id="pinvsc-probe">(.*?)</pre>', proc.stdout, re.S)
+    assert m, proc.stderr[-2000:]
+    return json.loads(m.group(1).replace("&quot;", '"').replace("&amp;", "&")), proc.stderr
+
+
+@pytest.mark.skipif(not CHROMIUM.exists() or shutil.which(str(CHROMIUM)) is None,
+                    reason="needs /usr/bin/chromium (Debian package chromium)")
+def test_headless_chromium_shows_every_ur5_link(pages, tmp_path):
+    page = pages("ur5")
+    probe, log = _chromium_probe(page.path, tmp_path)
+    consoles = [ln for ln in log.splitlines() if ":CONSOLE" in ln]
+    assert not [ln for ln in consoles if "Uncaught" in ln or "Error" in ln], consoles
+    assert probe["error"] is None, probe["error"]
+    nodes = json.loads(re.search(r'id="pinvsc-animation">(.*?)</script>', page.text, re.S).group(1))["nodes"]
+    assert len(nodes) == 7 and set(probe["nodes"]) == set(nodes)
+    for path, info in probe["nodes"].items():
+        assert info["meshes"] == 1 and info["vertices"] > 1000 and info["bad_materials"] == 0, (path, info)
+        (lo, hi) = info["ndc"]
+        assert -1 < min(lo[:2]) and max(hi[:2]) < 1 and -1 < lo[2] and hi[2] < 1, (path, info)  # in view
+        # Hiding the link changes what is drawn: its mesh is on screen.
+        assert info["changed"] > 0.0005 * probe["pixels"], (path, info)
+
+
+# ------------------------------------------------------------ Collada files
+_DAE = """<?xml version="1.0" encoding="utf-8"?>
+<COLLADA xmlns="http://www.collada.org/2005/11/COLLADASchema" version="1.4.1">
+ <asset><unit name="meter" meter="1"/><up_axis>Z_UP</up_axis></asset>
+ <library_effects><effect id="red-fx"><profile_COMMON><technique sid="t"><phong>
+  <diffuse><color>1 0 0 1</color></diffuse></phong></technique></profile_COMMON></effect></library_effects>
+ <library_materials><material id="red"><instance_effect url="#red-fx"/></material></library_materials>
+ <library_geometries><geometry id="g"><mesh>
+  <source id="p"><float_array id="pa" count="15">0 0 0 1 0 0 1 1 0 0 1 0 0 0 1</float_array>
+   <technique_common><accessor source="#pa" count="5" stride="3"><param name="X" type="float"/>
+   <param name="Y" type="float"/><param name="Z" type="float"/></accessor></technique_common></source>
+  <vertices id="v"><input semantic="POSITION" source="#p"/></vertices>
+  {primitives}
+ </mesh></geometry></library_geometries>
+ <library_visual_scenes><visual_scene id="s"><node id="n">
+  <matrix>1 0 0 0.5 0 1 0 0 0 0 1 0 0 0 0 1</matrix>
+  <instance_geometry url="#g"><bind_material><technique_common>
+   <instance_material symbol="red" target="#red"/></technique_common></bind_material></instance_geometry>
+ </node></visual_scene></library_visual_scenes>
+ <scene><instance_visual_scene url="#s"/></scene>
+</COLLADA>"""
+_QUAD_AND_TRIANGLE = ('<polylist material="red" count="1"><input semantic="VERTEX" source="#v" offset="0"/>'
+                      '<vcount>4</vcount><p>0 1 2 3</p></polylist>'
+                      '<triangles count="1"><input semantic="VERTEX" source="#v" offset="0"/><p>0 1 4</p></triangles>')
+_LINES_ONLY = '<lines count="1"><input semantic="VERTEX" source="#v" offset="0"/><p>0 1</p></lines>'
+
+
+def test_collada_parts_one_per_colour_with_normals(tmp_path):
+    from pinvsc.animate.meshes import collada_parts
+
+    dae = tmp_path / "quad.dae"
+    dae.write_text(_DAE.format(primitives=_QUAD_AND_TRIANGLE))
+    red, grey = collada_parts(dae, (0.5, 0.5, 0.5, 1.0))  # the triangle has no material: the URDF's colour
+    assert red.rgba == (1.0, 0.0, 0.0, 1.0) and grey.rgba == (0.5, 0.5, 0.5, 1.0)
+    assert red.faces.shape == (2, 3) and grey.faces.shape == (1, 3)  # the quad in two triangles
+    np.testing.assert_allclose(red.vertices[:, 0].min(), 0.5)  # the node's transform applied
+    np.testing.assert_allclose(red.normals, np.tile([0, 0, 1.0], (4, 1)), atol=1e-6)  # none in the file
+    np.testing.assert_allclose(np.linalg.norm(grey.normals, axis=1), 1, atol=1e-6)
+
+
+def test_collada_files_that_cannot_be_drawn_are_named(tmp_path):
+    from pinvsc.animate.meshes import collada_parts
+    from pinvsc.errors import RobotFileError
+
+    lines = tmp_path / "lines.dae"
+    lines.write_text(_DAE.format(primitives=_LINES_ONLY))
+    with pytest.raises(RobotFileError, match=re.escape(repr(str(lines))) + ".*no triangles"):
+        collada_parts(lines, (1, 1, 1, 1))
+    garbage = tmp_path / "garbage.dae"
+    garbage.write_text("not a Collada file")
+    with pytest.raises(RobotFileError, match=re.escape(repr(str(garbage))) + ".*cannot be read"):
+        collada_parts(garbage, (1, 1, 1, 1))
+
+
+def test_a_mesh_broken_after_the_simulation_is_named(tmp_path):
+    from pinvsc.errors import RobotFileError
+    from pinvsc.loading import paper_arm_urdf
+
+    urdf = tmp_path / "arm.urdf"
+    urdf.write_text(paper_arm_urdf().read_text().replace(
+        '<geometry><box size="0.012 0.05 0.06"/></geometry>', '<geometry><mesh filename="tool.dae"/></geometry>'))
+    (tmp_path / "tool.dae").write_text(_DAE.format(primitives=_QUAD_AND_TRIANGLE))
+    arm = pinvsc.Robot.from_urdf(urdf, tool_frame="tool")
+    res = pinvsc.simulate(arm, pinvsc.paper_reference(arm), pinvsc.paper_vsc("sat"), horizon=0.01)
+    (tmp_path / "tool.dae").write_text("not a Collada file")
+    with pytest.raises(RobotFileError, match=r"tool\.dae"):
+        export_html(res, tmp_path / "arm.html")
+    assert not (tmp_path / "arm.html").exists()
+
+
+def test_without_pycollada_the_mesh_pinocchio_loaded_is_drawn(tmp_path, monkeypatch):
+    import sys
+
+    from pinvsc.loading import paper_arm_urdf
+
+    urdf = tmp_path / "arm.urdf"
+    urdf.write_text(paper_arm_urdf().read_text().replace(
+        '<geometry><box size="0.012 0.05 0.06"/></geometry>', '<geometry><mesh filename="tool.dae"/></geometry>'))
+    (tmp_path / "tool.dae").write_text(_DAE.format(primitives=_QUAD_AND_TRIANGLE))
+    arm = pinvsc.Robot.from_urdf(urdf, tool_frame="tool")
+    res = pinvsc.simulate(arm, pinvsc.paper_reference(arm), pinvsc.paper_vsc("sat"), horizon=0.01)
+    monkeypatch.setitem(sys.modules, "collada", None)  # import collada fails
+    with pytest.warns(UserWarning, match=r"visual 'link3_0'.*tool\.dae.*Pinocchio's mesh"):
+        out = export_html(res, tmp_path / "arm.html")
+    (obj,) = [c["object"] for c in _commands(out.read_text(encoding="utf-8"))
+              if c["type"] == "set_object" and c["path"].endswith("/visuals/link3_0")]
+    assert len(obj["geometries"][0]["data"]["groups"]) == 1 and len(obj["materials"]) == 1
+    assert len(_array(obj["geometries"][0]["data"]["index"])) == 3 * 3  # the quad and the triangle
+    rgb = [obj["materials"][0]["color"] >> k & 255 for k in (16, 8, 0)]
+    np.testing.assert_allclose(rgb, np.array([0.2, 0.7, 0.3]) * 255, atol=1)  # the URDF's tool_green

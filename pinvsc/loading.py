@@ -283,8 +283,8 @@ def _resolve_drives(joint_names, file_drives, spec, all_names) -> list[DCMotor]:
                     raise JointNotFound(name, joint_names, what=what)
                 chosen[name] = _as_motor(item, f"drive spec for joint {name!r}")
     elif spec is not None:
-        raise DriveError("drives= must be None, \"auto\", a DCMotor or a mapping joint -> DCMotor; "
-                         f"got {spec!r}" if isinstance(spec, str) else f"got {type(spec).__name__}")
+        got = repr(spec) if isinstance(spec, str) else type(spec).__name__
+        raise DriveError(f"drives= must be None, \"auto\", a DCMotor or a mapping joint -> DCMotor; got {got}")
     missing = [n for n in joint_names if n not in chosen]
     if missing:
         raise DriveError(

@@ -92,9 +92,11 @@ def test_bare_urdf_without_drives_says_how_to_get_them(tmp_path):
 
 def test_init_writes_a_scenario_that_runs(tmp_path):
     out = tmp_path / "sub" / "paper.toml"
-    out.parent.mkdir()
+    (tmp_path / "sub" / "urdf").mkdir(parents=True)
+    urdf = tmp_path / "sub" / "urdf" / "arm.urdf"
+    urdf.write_text(pinvsc.paper_arm_urdf().read_text())
     lines = []
-    pinvsc.init_scenario(str(pinvsc.paper_arm_urdf()), "tool", out, log=lines.append)
+    pinvsc.init_scenario(str(urdf), "tool", out, log=lines.append)
     assert "wrote" in lines[-1]
     sc = load_scenario(out)
     arm = build_arm(sc)
@@ -102,10 +104,10 @@ def test_init_writes_a_scenario_that_runs(tmp_path):
     res = pinvsc.simulate(arm, ref, build_controller(sc), **sim_kwargs(sc))
     m = res.metrics()
     assert not m["diverged"] and m["ew_max_mm"] < 10 and m["chattering_max_hz"] < 50
-    # the written path is relative to the scenario's folder: the pair moves together
-    assert not sc.section("arm")["urdf"].startswith("/")
+    # a URDF inside the scenario's folder is written relative to it: the pair moves together
+    assert sc.section("arm")["urdf"] == "urdf/arm.urdf"
     # no half-written trial file is left beside it
-    assert sorted(p.name for p in out.parent.iterdir()) == ["paper.toml"]
+    assert sorted(p.name for p in out.parent.iterdir()) == ["paper.toml", "urdf"]
 
 
 def test_auto_drives_follow_the_documented_rule():

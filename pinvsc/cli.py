@@ -164,8 +164,9 @@ def _parser_animate(sub):
     p.add_argument("--out", default="arm.html", help="HTML file to write (default: arm.html)")
     p.add_argument("--fps", type=float, default=30.0, help="animation frames per second (default: 30)")
     p.add_argument("--speed", type=float, default=1.0, help="playback speed, 1 = real time (default: 1)")
-    p.add_argument("--magnify", type=float, default=100.0,
-                   help="draw the tool-path deviation from the reference x this (default: 100; 1 = true path)")
+    p.add_argument("--magnify", type=float, default=None,
+                   help="draw the tool-path deviation from the reference x this (1 = true path; default: "
+                        "the 1-2-5 step that draws the largest deviation at about a tenth of the path's length)")
     p.add_argument("--loop", action="store_true", help="replay the animation endlessly")
     p.set_defaults(command_name="animate")
 

@@ -266,6 +266,18 @@ def cmd_landscape(args) -> int:
     return 0
 
 
+def auto_magnify(ref, ew_max_mm: float) -> float:
+    """The 1-2-5 step that draws the largest tool-path deviation at about a tenth of the path's length."""
+    import math
+
+    length = float(sum((a - b) ** 2 for a, b in zip(ref.end, ref.start)) ** 0.5)
+    if not (ew_max_mm > 0 and math.isfinite(ew_max_mm)):
+        return 1.0
+    want = min(max(0.1 * length / (ew_max_mm * 1e-3), 1.0), 1000.0)
+    decade = 10 ** math.floor(math.log10(want))
+    return float(max(s * decade for s in (1, 2, 5) if s * decade <= want))
+
+
 def cmd_animate(args) -> int:
     from .animate import export_html
     from .simulate import simulate
@@ -274,9 +286,10 @@ def cmd_animate(args) -> int:
     (sw,) = _switches(s, args.switch) if args.switch or not s.paper else ["sat"]
     ctl = s.controller if sw is None else s.controller.replace(switch=sw)
     res = simulate(s.arm, s.ref, ctl, check_limits=False, **s.sim)
-    out = export_html(res, args.out, fps=args.fps, speed=args.speed, magnify=args.magnify, loop=args.loop)
     m = res.metrics()
+    magnify = args.magnify if args.magnify is not None else auto_magnify(s.ref, m["ew_max_mm"])
+    out = export_html(res, args.out, fps=args.fps, speed=args.speed, magnify=magnify, loop=args.loop)
     _warn_limits(s.arm, m)
-    print(f"{sw or type(ctl).__name__}: e_wmax = {m['ew_max_mm']:.4f} mm; wrote {out} "
+    print(f"{sw or type(ctl).__name__}: e_wmax = {m['ew_max_mm']:.4f} mm, deviation drawn x{magnify:g}; wrote {out} "
           f"(a static page: open it in any browser, no server needed)")
     return 0

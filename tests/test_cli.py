@@ -98,3 +98,15 @@ def test_cli_errors_name_the_culprit(tmp_path, capsys, monkeypatch, argv, match)
     monkeypatch.chdir(tmp_path)
     assert main(argv) == 2
     assert match in capsys.readouterr().err
+
+
+def test_animation_magnification_follows_the_error(ref):
+    from types import SimpleNamespace
+
+    from pinvsc.cli_commands import auto_magnify
+
+    assert auto_magnify(ref, 0.3186) == 100.0  # 0.4 m line, 0.32 mm: drawn at 32 mm
+    line = SimpleNamespace(start=np.zeros(3), end=np.array([0.0, 0.08, 0.0]))
+    assert auto_magnify(line, 2.988) == 2.0
+    assert auto_magnify(line, 1e-9) == 1000.0 and auto_magnify(line, 50.0) == 1.0
+    assert auto_magnify(line, float("inf")) == 1.0  # a diverged run is drawn true

@@ -181,7 +181,9 @@ class FilteredPD(Controller):
 
 def test_a_new_controller_simulates_and_optimises_unchanged(arm, ref):
     ctl = FilteredPD()
-    res = pinvsc.simulate(arm, ref, ctl, horizon=0.5)
+    # its start-up transient asks joint2 for more than its 25 N m rating: said, not hidden
+    with pytest.warns(pinvsc.errors.LimitWarning, match="joint 'joint2': peak torque"):
+        res = pinvsc.simulate(arm, ref, ctl, horizon=0.5)
     assert "ed_filtered" in res.traces and not res.diverged[0]
     # the default equilibrium start found the holding error numerically (Newton on the law)
     e0 = res.traces["e"][0, 0]

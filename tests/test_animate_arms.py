@@ -400,8 +400,8 @@ def test_collada_files_that_cannot_be_drawn_are_named(tmp_path):
         collada_parts(garbage, (1, 1, 1, 1))
 
 
-def test_a_mesh_broken_after_the_simulation_is_named(tmp_path):
-    from pinvsc.errors import RobotFileError
+def _paper_arm_with_a_collada_tool(tmp_path):
+    """A short run of the paper arm whose tool box is a small Collada file beside its URDF."""
     from pinvsc.loading import paper_arm_urdf
 
     urdf = tmp_path / "arm.urdf"
@@ -410,6 +410,13 @@ def test_a_mesh_broken_after_the_simulation_is_named(tmp_path):
     (tmp_path / "tool.dae").write_text(_DAE.format(primitives=_QUAD_AND_TRIANGLE))
     arm = pinvsc.Robot.from_urdf(urdf, tool_frame="tool")
     res = pinvsc.simulate(arm, pinvsc.paper_reference(arm), pinvsc.paper_vsc("sat"), horizon=0.01)
+    return res
+
+
+def test_a_mesh_broken_after_the_simulation_is_named(tmp_path):
+    from pinvsc.errors import RobotFileError
+
+    res = _paper_arm_with_a_collada_tool(tmp_path)
     (tmp_path / "tool.dae").write_text("not a Collada file")
     with pytest.raises(RobotFileError, match=r"tool\.dae"):
         export_html(res, tmp_path / "arm.html")
@@ -419,14 +426,7 @@ def test_a_mesh_broken_after_the_simulation_is_named(tmp_path):
 def test_without_pycollada_the_mesh_pinocchio_loaded_is_drawn(tmp_path, monkeypatch):
     import sys
 
-    from pinvsc.loading import paper_arm_urdf
-
-    urdf = tmp_path / "arm.urdf"
-    urdf.write_text(paper_arm_urdf().read_text().replace(
-        '<geometry><box size="0.012 0.05 0.06"/></geometry>', '<geometry><mesh filename="tool.dae"/></geometry>'))
-    (tmp_path / "tool.dae").write_text(_DAE.format(primitives=_QUAD_AND_TRIANGLE))
-    arm = pinvsc.Robot.from_urdf(urdf, tool_frame="tool")
-    res = pinvsc.simulate(arm, pinvsc.paper_reference(arm), pinvsc.paper_vsc("sat"), horizon=0.01)
+    res = _paper_arm_with_a_collada_tool(tmp_path)
     monkeypatch.setitem(sys.modules, "collada", None)  # import collada fails
     with pytest.warns(UserWarning, match=r"visual 'link3_0'.*tool\.dae.*Pinocchio's mesh"):
         out = export_html(res, tmp_path / "arm.html")

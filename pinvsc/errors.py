@@ -114,3 +114,19 @@ class ScenarioError(PinvscError):
 
 class ClusterError(PinvscError):
     """A Dask cluster cannot be used: dask missing, an address malformed or not answering."""
+
+
+class ModelError(RobotFileError):
+    """The URDF describes a physically impossible arm (a bad inertial, a duplicated transmission ...)."""
+
+
+class ResourceError(ParameterError):
+    """A run would need more memory (or time) than pinvsc's documented limit allows."""
+
+
+class OutputError(PinvscError):
+    """An output path cannot be written (a file where a folder is needed, no permission ...)."""
+
+
+class ResumeError(PinvscError):
+    """``--resume`` found a results file that is damaged or was made with other settings."""

@@ -114,7 +114,10 @@ def _parser_paper(sub):
     p = sub.add_parser("paper", help="the paper's whole study: Tables 1-6, claims, figures")
     p.add_argument("--quick", action="store_true", help="quick mode (a smoke run of the pipeline)")
     p.add_argument("--out", default="report", help="output folder (default: report)")
-    p.add_argument("--resume", action="store_true", help="continue from OUT/results.json")
+    p.add_argument("--resume", action="store_true",
+                   help="continue from OUT/results.json (an error if it is damaged or made with other settings)")
+    p.add_argument("--force", action="store_true",
+                   help="start afresh even if OUT/results.json holds finished optimisations (they are overwritten)")
     p.add_argument("--workers", type=int, default=None, help="parallel optimisations (default: cores)")
     _add_dask_arg(p)
     p.set_defaults(command_name="paper")
@@ -180,8 +183,22 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+class Terminated(KeyboardInterrupt):
+    """SIGTERM, raised in the main thread so the same clean-up as Ctrl-C runs (results kept, workers stopped)."""
+
+
+def _on_sigterm(signum, frame):
+    raise Terminated()
+
+
 def main(argv=None) -> int:
+    import signal
+
     args = build_parser().parse_args(argv)
+    try:
+        previous = signal.signal(signal.SIGTERM, _on_sigterm)
+    except ValueError:  # not the main thread: leave SIGTERM alone
+        previous = None
     try:
         from . import cli_commands
 
@@ -189,9 +206,13 @@ def main(argv=None) -> int:
     except PinvscError as exc:
         print(f"pinvsc: error: {exc}", file=sys.stderr)
         return 2
-    except KeyboardInterrupt:
-        print("pinvsc: interrupted; files already written are complete", file=sys.stderr)
-        return 130
+    except KeyboardInterrupt as exc:
+        what = "terminated (SIGTERM)" if isinstance(exc, Terminated) else "interrupted"
+        print(f"pinvsc: {what}; workers stopped, files already written are complete", file=sys.stderr)
+        return 143 if isinstance(exc, Terminated) else 130
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
 
 
 if __name__ == "__main__":

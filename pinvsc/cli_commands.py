@@ -15,6 +15,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from .errors import ScenarioError
+from .io import check_output_dir, check_output_file
 
 # flag -> scenario field it overrides
 FLAG_FIELDS = {"lam": "controller.lam", "gamma": "controller.gamma", "k_sigma": "controller.k_sigma",
@@ -85,6 +86,7 @@ def _warn_limits(arm, metrics, label: str = "") -> None:
 def cmd_init(args) -> int:
     from .init_scenario import init_scenario
 
+    check_output_file(args.out, "-o")
     init_scenario(args.urdf, args.tool_frame, args.out, drives=args.drives, locked=args.lock,
                   package_dirs=args.package_dir, q0=args.q0, length=args.length, direction=args.direction)
     print(f"next: pinvsc simulate {args.out}")
@@ -114,8 +116,8 @@ def cmd_simulate(args) -> int:
     from .plotting import plot_comparison, plot_result
     from .simulate import simulate
 
+    out = check_output_dir(args.out)
     s = scenario_from_args(args)
-    out = Path(args.out)
     results, summary = {}, {}
     for sw in _switches(s, args.switch):
         ctl = s.controller if sw is None else s.controller.replace(switch=sw)
@@ -155,8 +157,8 @@ def cmd_paper(args) -> int:
 
     t0 = time.perf_counter()
     with _executor(args.dask) as ex:
-        results = run_study(args.out, quick=args.quick, resume=args.resume, max_workers=args.workers,
-                            executor=ex)
+        results = run_study(args.out, quick=args.quick, resume=args.resume, force=args.force,
+                            max_workers=args.workers, executor=ex)
     for c in results.get("claims", []):
         print(f"{c['id']}: {'holds' if c['holds'] else 'does NOT hold'}")
     print(f"report: {Path(args.out) / 'report.md'} ({time.perf_counter() - t0:.0f} s)")
@@ -210,9 +212,9 @@ def cmd_optimize(args) -> int:
     from .optimize import optimize
     from .parallel import optimize_many
 
+    out = check_output_file(args.out) if args.out else None
     s = scenario_from_args(args)
     kw = _optimize_args(args, s)
-    out = Path(args.out) if args.out else None
     with _executor(args.dask) as ex:
         if ex is None:
             opt = optimize(s.arm, s.ref, **kw)
@@ -244,8 +246,8 @@ def cmd_landscape(args) -> int:
     from .io import save_figure, write_json
     from .landscape import landscape
 
+    out = check_output_dir(args.out)
     s = scenario_from_args(args)
-    out = Path(args.out)
     xs, ys = _grid(args.lam_grid, "lam"), _grid(args.gamma_grid, "gamma")
     with _executor(args.dask) as ex:
         for sw in _switches(s, args.switch):
@@ -282,6 +284,7 @@ def cmd_animate(args) -> int:
     from .animate import export_html
     from .simulate import simulate
 
+    check_output_file(args.out)
     s = scenario_from_args(args)
     (sw,) = _switches(s, args.switch) if args.switch or not s.paper else ["sat"]
     ctl = s.controller if sw is None else s.controller.replace(switch=sw)

@@ -105,3 +105,45 @@ def read_json(path):
         return obj
 
     return back(json.loads(Path(path).read_text(encoding="utf-8")))
+
+
+def _writable_ancestor(path: Path, flag: str) -> None:
+    """The nearest existing ancestor of ``path`` is a folder this process may write in."""
+    from .errors import OutputError
+
+    for parent in path.parents:
+        if parent.exists():
+            if not parent.is_dir():
+                raise OutputError(f"{flag} {str(path)!r}: {str(parent)!r} is a file, so nothing can be "
+                                  "written under it; choose another path")
+            if not os.access(parent, os.W_OK | os.X_OK):
+                raise OutputError(f"{flag} {str(path)!r}: no permission to write in {str(parent)!r}")
+            return
+
+
+def check_output_dir(path, flag: str = "--out") -> Path:
+    """Raise :class:`~pinvsc.errors.OutputError` now if ``path`` cannot become an output folder."""
+    from .errors import OutputError
+
+    path = Path(path)
+    if path.exists():
+        if not path.is_dir():
+            raise OutputError(f"{flag} {str(path)!r} is a file, not a folder; give a folder to write into")
+        if not os.access(path, os.W_OK | os.X_OK):
+            raise OutputError(f"{flag} {str(path)!r}: no permission to write in it")
+        return path
+    _writable_ancestor(path, flag)
+    return path
+
+
+def check_output_file(path, flag: str = "--out") -> Path:
+    """Raise :class:`~pinvsc.errors.OutputError` now if ``path`` cannot be written as a file."""
+    from .errors import OutputError
+
+    path = Path(path)
+    if path.is_dir():
+        raise OutputError(f"{flag} {str(path)!r} is a folder; give a file name")
+    if path.exists() and not os.access(path, os.W_OK):
+        raise OutputError(f"{flag} {str(path)!r}: no permission to overwrite it")
+    _writable_ancestor(path, flag)
+    return path

@@ -13,6 +13,27 @@ import sys
 from .errors import ClusterError, ParameterError
 
 
+def _worker_init() -> None:
+    # Ctrl-C reaches the whole process group: the parent stops the workers itself
+    # (see _stop_pool), so a worker does not die mid-task printing a traceback.
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def _stop_pool(executor) -> None:
+    """Terminate a process pool's workers now (after an error, Ctrl-C or SIGTERM), queued work cancelled."""
+    processes = list((getattr(executor, "_processes", None) or {}).values())
+    executor.shutdown(wait=False, cancel_futures=True)
+    for p in processes:
+        p.terminate()
+    for p in processes:
+        p.join(timeout=5)
+        if p.is_alive():
+            p.kill()
+            p.join(timeout=5)
+
+
 def _optimize_task(kwargs: dict):
     kwargs = dict(kwargs)
     kwargs.setdefault("threads", 1)
@@ -48,7 +69,8 @@ def optimize_many(tasks: list[dict], executor=None, max_workers: int | None = No
     own = executor is None
     if own:
         workers = max_workers or min(len(tasks), os.cpu_count() or 1)
-        executor = cf.ProcessPoolExecutor(max_workers=max(1, workers), mp_context=mp.get_context("spawn"))
+        executor = cf.ProcessPoolExecutor(max_workers=max(1, workers), mp_context=mp.get_context("spawn"),
+                                          initializer=_worker_init)
     progress = sys.stderr.isatty() if progress is None else progress
     bar = _progress(progress, len(tasks), "optimisations")
     futures = []
@@ -63,11 +85,15 @@ def optimize_many(tasks: list[dict], executor=None, max_workers: int | None = No
             if bar is not None:
                 bar.update(1)
         return results
+    except BaseException:
+        if own:  # the finished results were handed to on_result; the running ones are given up
+            _stop_pool(executor)
+        raise
     finally:
         if bar is not None:
             bar.close()
         if own:
-            executor.shutdown(wait=True, cancel_futures=True)
+            executor.shutdown(wait=True, cancel_futures=True)  # a no-op after _stop_pool
         else:  # after an error or Ctrl-C, leave no queued work on a shared executor (no-op when all done)
             for f in futures:
                 f.cancel()

@@ -17,7 +17,8 @@ from pathlib import Path
 import numpy as np
 
 from .controllers import SuperTwisting, paper_vsc
-from .io import read_json, write_json
+from .errors import ResumeError
+from .io import check_output_dir, read_json, write_json
 from .optimize import optimize_many
 from .reference import paper_reference
 from .criteria import PAPER_CRITERIA as CRITERIA
@@ -169,21 +170,53 @@ def _versions() -> dict:
     return out
 
 
-def _start(out: Path, config: StudyConfig, resume: bool, log) -> dict:
-    """A fresh results dictionary, or the one in ``out/results.json`` when resuming with the same settings."""
+def _read_previous(path: Path) -> dict | None:
+    """``path``'s results (None if absent); :class:`ResumeError` if it is not a study's results file."""
+    if not path.exists():
+        return None
+    try:
+        old = read_json(path)
+    except (ValueError, UnicodeDecodeError, OSError) as exc:  # JSONDecodeError is a ValueError
+        reason = f"not valid JSON ({exc})"
+    else:
+        if isinstance(old, dict) and isinstance(old.get("config"), dict) and isinstance(old.get("tasks"), dict):
+            return old
+        reason = "not a pinvsc study's results (no config and tasks)"
+    raise ResumeError(f"{str(path)!r} is damaged: {reason}. Nothing was changed; move it away, or run with "
+                      "--force to start afresh (its content is overwritten)")
+
+
+def _start(out: Path, config: StudyConfig, resume: bool, force: bool, log) -> dict:
+    """A fresh results dictionary, or the one in ``out/results.json`` when resuming with the same settings.
+
+    Finished optimisations are never overwritten on their own: a results file
+    that is damaged, made with other settings (with ``resume``) or holding
+    finished work (without it) is a :class:`ResumeError` unless ``force``.
+    """
     path = out / "results.json"
     # the config as it reads back from JSON (tuples become lists), to compare on resume
     results = {"config": json.loads(json.dumps(asdict(config))), "versions": _versions(), "baseline": {},
                "tasks": {}, "started": time.strftime("%Y-%m-%d %H:%M:%S")}
-    if resume and path.exists():
-        old = read_json(path)
-        if old.get("config") == results["config"]:
-            for key in ("tasks", "baseline", "landscapes"):
-                results[key] = old.get(key, results.get(key, {}))
-            results["wall_time_before_s"] = old.get("wall_time_s", old.get("wall_time_before_s", 0.0))
-            log(f"resuming: {len(results['tasks'])} optimisations already in {path}")
-        else:
-            log(f"not resuming: {path} was made with other settings; starting afresh")
+    if force:
+        return results
+    old = _read_previous(path)
+    if old is None:
+        return results
+    if not resume:
+        if old["tasks"]:
+            raise ResumeError(f"{str(path)!r} holds {len(old['tasks'])} finished optimisations: --resume to "
+                              "continue them, --force to start afresh (they are overwritten), or another --out")
+        return results
+    if old["config"] != results["config"]:
+        differ = sorted(k for k in set(old["config"]) | set(results["config"])
+                        if old["config"].get(k) != results["config"].get(k))
+        raise ResumeError(f"--resume: {str(path)!r} was made with other settings (differing: {', '.join(differ)}; "
+                          f"{'quick' if old['config'].get('quick') else 'full'} mode there). Nothing was changed; "
+                          "resume with the same mode, use another --out, or --force to start afresh")
+    for key in ("tasks", "baseline", "landscapes"):
+        results[key] = old.get(key, results.get(key, {}))
+    results["wall_time_before_s"] = old.get("wall_time_s", old.get("wall_time_before_s", 0.0))
+    log(f"resuming: {len(results['tasks'])} optimisations already in {path}")
     return results
 
 
@@ -227,14 +260,19 @@ def paper_setup():
 
 
 def run_study(out_dir, quick: bool = False, resume: bool = False, executor=None,
-              max_workers: int | None = None, progress: bool | None = None, log=print) -> dict:
+              max_workers: int | None = None, progress: bool | None = None, log=print,
+              force: bool = False) -> dict:
     """Run the study, write ``results.json``, ``report.md`` and figures into ``out_dir``.
 
     Args:
         out_dir: output folder (created).
         quick: the quick mode (a smoke run of the whole pipeline).
         resume: keep the optimisations already in ``out_dir/results.json``
-            (made with the same settings) and run only the rest.
+            (made with the same settings) and run only the rest; a damaged
+            or mismatched file is a :class:`~pinvsc.errors.ResumeError`.
+        force: start afresh even if ``out_dir/results.json`` holds finished
+            optimisations (otherwise an error: they are never overwritten on
+            their own).
         executor: a ``concurrent.futures.Executor`` (default: a process pool).
         progress: progress bars (default: when stderr is a terminal).
         log: where one-line status messages go.
@@ -245,11 +283,11 @@ def run_study(out_dir, quick: bool = False, resume: bool = False, executor=None,
     from .figures import study_figures
     from .report import check_claims, write_report
 
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
+    out = check_output_dir(out_dir)
     config = StudyConfig.make(quick)
     path = out / "results.json"
-    results = _start(out, config, resume, log)
+    results = _start(out, config, resume, force, log)  # before anything is written
+    out.mkdir(parents=True, exist_ok=True)
     arm, ref = paper_setup()
     t_start = time.perf_counter()
     if not results["baseline"]:

@@ -29,6 +29,14 @@ def _model_vector(attr: str, doc: str) -> property:
     return property(lambda self: getattr(self.model, attr).copy(), doc=doc)
 
 
+BUNDLED_PAPER_ARM = "pinvsc:paper_arm.urdf"  # how a pickled Robot names the bundled URDF
+
+
+def _rebuild_bundled(path: str, *args) -> "Robot":
+    # Target of Robot.__reduce__: the bundled arm by name, any other URDF by its path.
+    return _rebuild_robot(str(paper_arm_urdf()) if path == BUNDLED_PAPER_ARM else path, *args)
+
+
 def tool_frame_id(model: pin.Model, name: str) -> int:
     """Index of the frame ``name``; where a link and a joint share it, the link's (BODY) frame."""
     ids = [i for i, f in enumerate(model.frames) if f.name == name]
@@ -76,7 +84,10 @@ class Robot:
     def __reduce__(self):
         # Pickled as the recipe (URDF path + specs), rebuilt in the receiving
         # process: what process pools and dask workers need.
-        return (_rebuild_robot, (str(self.urdf_path), self.tool_frame,
+        # The bundled paper arm travels by name, so a worker with pinvsc installed
+        # anywhere (another machine of a cluster) finds its own copy.
+        bundled = Path(self.urdf_path).resolve() == paper_arm_urdf().resolve()
+        return (_rebuild_bundled, (BUNDLED_PAPER_ARM if bundled else str(self.urdf_path), self.tool_frame,
                                  dict(zip(self.joint_names, self.drives)),
                                  dict(self.locked_joints),
                                  dict(zip(self.joint_names, self.frictions)),

@@ -340,3 +340,14 @@ def test_locked_joint_at_given_position():
     )
     assert robot.nv == 7
     assert robot.locked_joints == {"panda_finger_joint1": 0.02, "panda_finger_joint2": 0.03}
+
+
+def test_the_bundled_arm_pickles_by_name_not_by_this_machines_path():
+    import pickle
+
+    arm = pinvsc.load_paper_arm()
+    blob = pickle.dumps(arm)
+    assert b"pinvsc:paper_arm.urdf" in blob and str(pinvsc.paper_arm_urdf()).encode() not in blob
+    back = pickle.loads(blob)
+    assert back.drives == arm.drives and back.sim_settings == arm.sim_settings
+    np.testing.assert_array_equal(back.model.armature, arm.model.armature)

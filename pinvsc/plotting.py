@@ -140,3 +140,23 @@ def plot_landscape(land, metric: str = "ITAE", marks: dict | None = None, ax=Non
            title=title or f"{metric} of e_w over ({land.x_name}, {land.y_name}), {land.switch}")
     ax.legend(fontsize=7, loc="lower left", framealpha=0.8)
     return fig
+
+
+def plot_robustness(rob, fig=None):
+    """Box plots of e_wmax and motor energy per controller over the drawn plants; the demand dashed."""
+    plt = _pyplot()
+    fig = fig or plt.figure(figsize=(9, 3.8))
+    names = list(rob.metrics)
+    for i, (key, label) in enumerate((("ew_max_mm", "e_w,max [mm]"), ("energy_J", "E [J]"))):
+        ax = fig.add_subplot(1, 2, i + 1)
+        data = [np.asarray(rob.metrics[n][key], float) for n in names]
+        ax.boxplot([d[np.isfinite(d)] for d in data], showfliers=True)
+        ax.set_xticks(range(1, len(names) + 1), names, rotation=20)
+        ax.set_ylabel(label)
+        if key == "ew_max_mm":
+            ax.axhline(rob.demand_mm, color="red", ls="--", lw=1, label=f"demand {rob.demand_mm:g} mm")
+            ax.legend(loc="upper left", fontsize=8)
+        ax.grid(alpha=0.3)
+    fig.suptitle(f"{len(rob.samples)} perturbed plants (seed {rob.seed})", fontsize=10)
+    fig.tight_layout()
+    return fig

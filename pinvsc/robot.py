@@ -33,8 +33,11 @@ BUNDLED_PAPER_ARM = "pinvsc:paper_arm.urdf"  # how a pickled Robot names the bun
 
 
 def _rebuild_bundled(path: str, *args) -> "Robot":
-    # Target of Robot.__reduce__: the bundled arm by name, any other URDF by its path.
-    return _rebuild_robot(str(paper_arm_urdf()) if path == BUNDLED_PAPER_ARM else path, *args)
+    # Target of Robot.__reduce__: the bundled arm by name, any other URDF by its path,
+    # then the perturbation of the inertias (drives and friction are in the recipe).
+    *args, perturbation = args if len(args) == 7 else (*args, {})
+    arm = _rebuild_robot(str(paper_arm_urdf()) if path == BUNDLED_PAPER_ARM else path, *args)
+    return arm.perturbed(**perturbation) if perturbation else arm
 
 
 def tool_frame_id(model: pin.Model, name: str) -> int:
@@ -74,6 +77,7 @@ class Robot:
     package_dirs: list[str] = field(default_factory=list)
     locked_joints: dict[str, float] = field(default_factory=dict)
     sim_settings: SimSettings = field(default_factory=SimSettings)
+    perturbation: dict = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         self.tool_frame_id = tool_frame_id(self.model, self.tool_frame)
@@ -88,10 +92,10 @@ class Robot:
         # anywhere (another machine of a cluster) finds its own copy.
         bundled = Path(self.urdf_path).resolve() == paper_arm_urdf().resolve()
         return (_rebuild_bundled, (BUNDLED_PAPER_ARM if bundled else str(self.urdf_path), self.tool_frame,
-                                 dict(zip(self.joint_names, self.drives)),
-                                 dict(self.locked_joints),
-                                 dict(zip(self.joint_names, self.frictions)),
-                                 list(self.package_dirs), self.sim_settings))
+                                   dict(zip(self.joint_names, self.drives)),
+                                   dict(self.locked_joints),
+                                   dict(zip(self.joint_names, self.frictions)),
+                                   list(self.package_dirs), self.sim_settings, dict(self.perturbation)))
 
     # ------------------------------------------------------------------ build
     @classmethod
@@ -130,6 +134,44 @@ class Robot:
         # The loading itself is pinvsc.loading.load_robot.
         return load_robot(path, tool_frame, drives, locked_joints, friction, package_dirs,
                           sim_settings, robot_cls=cls)
+
+    def perturbed(self, payload_kg: float = 0.0, payload_frame: str | None = None, body_scale=None,
+                  drives: Sequence[DCMotor] | None = None, frictions: Sequence[Friction] | None = None) -> "Robot":
+        """The same arm with a payload, scaled body inertias, or other drives and friction.
+
+        Args:
+            payload_kg: a point mass [kg] added at ``payload_frame``'s origin
+                (default: the tool frame), >= 0.
+            body_scale: a factor per driven joint's body, ``(n,)``: its mass
+                and rotational inertia (all links rigidly carried by that
+                joint, as Pinocchio merges them) are multiplied by it, > 0.
+            drives, frictions: one per joint, replacing the arm's.
+
+        The simulation model keeps its armature; the perturbation travels
+        with the arm when it is pickled (process pools, clusters).
+        """
+        from .errors import ParameterError
+
+        model = self.model.copy()
+        scale = np.ones(self.nv) if body_scale is None else np.asarray(body_scale, dtype=float)
+        if scale.shape != (self.nv,) or not np.all(np.isfinite(scale) & (scale > 0)):
+            raise ParameterError(f"body_scale must be {self.nv} finite factors > 0, got {body_scale!r}")
+        if not (np.isfinite(payload_kg) and payload_kg >= 0):
+            raise ParameterError(f"payload_kg={payload_kg!r} must be a finite mass >= 0 [kg]")
+        for j in range(1, model.njoints):
+            I = model.inertias[j]
+            model.inertias[j] = pin.Inertia(I.mass * scale[j - 1], I.lever, I.inertia * scale[j - 1])
+        frame = model.frames[tool_frame_id(model, payload_frame or self.tool_frame)]
+        if payload_kg > 0:
+            point = frame.placement.translation
+            model.inertias[frame.parentJoint] = model.inertias[frame.parentJoint] + pin.Inertia(
+                float(payload_kg), point, np.zeros((3, 3)))
+        drives = list(drives or self.drives)
+        model.armature = np.array([d.armature for d in drives])
+        record = {"payload_kg": float(payload_kg), "payload_frame": payload_frame, "body_scale": scale.tolist()}
+        return Robot(model, list(self.joint_names), drives, list(frictions or self.frictions),
+                     self.tool_frame, self.urdf_path, list(self.package_dirs), dict(self.locked_joints),
+                     self.sim_settings, record)
 
     # ------------------------------------------------------------- properties
     @property

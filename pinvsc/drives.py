@@ -19,6 +19,9 @@ import numpy as np
 
 from .errors import DriveError
 
+DRIVE_MAX = 1e6  # upper bound of every DCMotor field (SI units), so nothing downstream overflows
+ARMATURE_MAX = 1e12  # upper bound of N^2 J_m [kg m^2 or kg]
+
 
 @dataclass(frozen=True)
 class DCMotor:
@@ -26,6 +29,9 @@ class DCMotor:
 
     Attributes:
         gear_ratio: N, motor angle over joint angle [-], > 0.
+
+    Every field is at most ``DRIVE_MAX`` (1e6) and ``N^2 J_m`` at most
+    ``ARMATURE_MAX`` (1e12), so that no product of them overflows.
         rotor_inertia: J_m, rotor (and gear input) inertia [kg m^2], > 0.
         resistance: R_a, armature resistance [Ohm], > 0.
         inductance: L_a, armature inductance [H], >= 0 (0: current follows
@@ -54,9 +60,12 @@ class DCMotor:
                 raise DriveError(f"drive {f.name}={value!r} is not a number") from None
             object.__setattr__(self, f.name, value)
             lower_ok = value >= 0 if f.name == "inductance" else value > 0
-            if not (math.isfinite(value) and lower_ok):
-                need = ">= 0" if f.name == "inductance" else "> 0"
-                raise DriveError(f"drive {f.name}={value!r} must be finite and {need}")
+            if not (math.isfinite(value) and lower_ok and value <= DRIVE_MAX):
+                need = "in [0, " if f.name == "inductance" else "in (0, "
+                raise DriveError(f"drive {f.name}={value!r} must be finite and {need}{DRIVE_MAX:g}]")
+        if self.armature > ARMATURE_MAX:
+            raise DriveError(f"drive gear_ratio={self.gear_ratio!r}, rotor_inertia={self.rotor_inertia!r}: "
+                             f"the reflected inertia N^2 J_m = {self.armature:g} must be <= {ARMATURE_MAX:g}")
 
     @property
     def armature(self) -> float:

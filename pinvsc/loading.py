@@ -16,7 +16,11 @@ per driven joint (docs/bring-your-own-arm.md).
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+import os
+import sys
+import tempfile
+from collections.abc import Iterator, Mapping, Sequence
+from contextlib import contextmanager
 from importlib import resources
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -26,6 +30,7 @@ import pinocchio as pin
 
 from .drives import DCMotor, Friction
 from .errors import DriveError, FrameNotFound, JointLimitError, JointNotFound, RobotFileError
+from .model_checks import check_mimic, check_urdf
 from .settings import SimSettings
 from .urdf import UrdfJoint, read_controller, read_drives, read_joints, read_visual_meshes, read_xml
 
@@ -66,17 +71,55 @@ def example_robot(name: str) -> tuple[Path, list[str]]:
     return urdf, [str(robots.parent.parent)]
 
 
+@contextmanager
+def captured_stderr() -> Iterator[list[str]]:
+    """Capture what C/C++ code writes to file descriptor 2 (urdfdom's diagnostics).
+
+    Yields a list that holds the captured text once the block ends; fd 2 is
+    restored in any case. fd 2 is process-wide: other threads' stderr output
+    during the block is captured too.
+    """
+    sys.stderr.flush()
+    saved = os.dup(2)
+    out: list[str] = []
+    with tempfile.TemporaryFile() as tmp:
+        os.dup2(tmp.fileno(), 2)
+        try:
+            yield out
+        finally:
+            os.dup2(saved, 2)
+            os.close(saved)
+            tmp.seek(0)
+            out.append(tmp.read().decode("utf-8", "replace"))
+
+
+def _diagnostics(text: str) -> str:
+    lines = [" ".join(line.split()) for line in text.splitlines() if line.strip()]
+    lines = [line for line in lines if not line.startswith("at line ")]  # urdfdom's source locations
+    return "; ".join(lines)
+
+
 def build_model(path: str | Path) -> tuple[pin.Model, list[str]]:
     """Pinocchio's model of a URDF with continuous joints as unlimited revolute ones.
+
+    urdfdom's diagnostics (written to stderr) are captured: a failure, or any
+    ``Error:`` line even when the parser went on (it drops an ``<inertial>``
+    it cannot read), is a :class:`RobotFileError` quoting them.
 
     Returns:
         ``(model, continuous)``: the model (nq = nv) and the names of the
         joints that were continuous.
     """
-    try:
-        full = pin.buildModelFromUrdf(str(path))
-    except Exception as exc:  # urdfdom/Boost errors carry a useful text
-        raise RobotFileError(f"URDF file {str(path)!r} could not be loaded: {exc}") from None
+    failure = None
+    with captured_stderr() as captured:
+        try:
+            full = pin.buildModelFromUrdf(str(path))
+        except Exception as exc:  # urdfdom/Boost errors; the culprit is in the captured text
+            failure = str(exc)
+    said = _diagnostics(captured[0])
+    if failure is not None or "Error:" in said:
+        detail = "; ".join(t for t in (said, failure) if t)
+        raise RobotFileError(f"URDF file {str(path)!r} could not be loaded: {detail}")
     continuous = [full.names[j] for j in range(1, full.njoints) if _bounded_twin(full.joints[j]) is not None]
     if not continuous:
         return full, []
@@ -88,7 +131,10 @@ def _bounded_twin(jm):
     if kind in _UNBOUNDED:
         return _UNBOUNDED[kind]()
     if kind == "JointModelRevoluteUnboundedUnaligned":
-        return pin.JointModelRevoluteUnaligned(np.asarray(jm.axis, dtype=float))
+        # the Python binding of this joint does not expose its axis: read it off the motion subspace
+        data = jm.createData()
+        jm.calc(data, np.array([1.0, 0.0]))  # (cos, sin) of angle 0
+        return pin.JointModelRevoluteUnaligned(np.asarray(data.S, dtype=float).reshape(6)[3:].copy())
     return None
 
 
@@ -168,6 +214,7 @@ def load_robot(path: str | Path, tool_frame: str = "tool", drives: DriveSpec = N
         robot_cls = Robot
     path = Path(path)
     root = read_xml(path)
+    check_urdf(root)  # numbers, inertials, transmissions (pinvsc.model_checks)
     urdf_joints = read_joints(root)
     file_drives = read_drives(root)
     file_settings = read_controller(root)
@@ -184,6 +231,7 @@ def load_robot(path: str | Path, tool_frame: str = "tool", drives: DriveSpec = N
     check_meshes(root, path, dirs)
     full, continuous = build_model(path)
     locked = _locked_positions(full, locked_joints)
+    check_mimic(root, locked)
     model = _reduced_model(full, locked)
     joint_names = list(model.names)[1:]
     _check_driven_joints(model, joint_names, urdf_joints)

@@ -28,6 +28,7 @@ Format (see docs/urdf-drive-format.md)::
 
 from __future__ import annotations
 
+import re
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 from pathlib import Path
@@ -52,14 +53,48 @@ class UrdfJoint:
     has_limit: bool
 
 
+# URDF files are UTF-8: the encoding urdfdom's TinyXML reads (ASCII is a subset).
+XML_ENCODINGS = ("utf-8", "utf8", "us-ascii", "ascii")
+_DECLARED = re.compile(rb"""^<\?xml[^>]*?\bencoding\s*=\s*["']([^"']*)["']""")
+_NUMBER = re.compile(r"[+-]?(\d+\.?\d*|\.\d+)([eE][+-]?\d+)?")
+
+
+def _checked_text(path: Path) -> bytes:
+    """The file's bytes, refused unless they are UTF-8 (declared, or without a declaration)."""
+    try:
+        data = path.read_bytes()
+    except OSError as exc:
+        raise RobotFileError(f"URDF file {str(path)!r} cannot be read: {exc}") from None
+    if data.startswith((b"\xff\xfe", b"\xfe\xff")) or (len(data) > 1 and 0 in data[:2]):
+        raise RobotFileError(f"URDF file {str(path)!r} is UTF-16 or UTF-32 encoded; URDF files must be "
+                             f"UTF-8 (valid XML declarations: encoding={', '.join(XML_ENCODINGS)})")
+    declared = _DECLARED.match(data.removeprefix(b"\xef\xbb\xbf"))
+    if declared is not None and declared.group(1).decode("ascii", "replace").lower() not in XML_ENCODINGS:
+        raise RobotFileError(f"URDF file {str(path)!r}: XML declaration encoding="
+                             f"{declared.group(1).decode('ascii', 'replace')!r} is not supported; URDF files "
+                             f"must be UTF-8 (valid: {', '.join(XML_ENCODINGS)}, or no encoding attribute)")
+    try:
+        data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        line = data[:exc.start].count(b"\n") + 1
+        raise RobotFileError(f"URDF file {str(path)!r} is not valid UTF-8: byte {data[exc.start]:#04x} "
+                             f"at line {line}; URDF files must be UTF-8") from None
+    return data
+
+
 def read_xml(path: Path) -> ET.Element:
-    """Parse a URDF file, raising :class:`RobotFileError` with the reason."""
+    """Parse a URDF file, raising :class:`RobotFileError` with the reason.
+
+    The file must be UTF-8 (an XML declaration may say ``utf-8`` or
+    ``us-ascii``); any other declared or detected encoding is refused.
+    """
     path = Path(path)
     if not path.is_file():
         raise RobotFileError(f"URDF file {str(path)!r} does not exist or is not a file")
+    data = _checked_text(path)
     try:
-        root = ET.parse(path).getroot()
-    except ET.ParseError as exc:
+        root = ET.fromstring(data)
+    except (ET.ParseError, ValueError, LookupError) as exc:
         raise RobotFileError(f"URDF file {str(path)!r} is not well-formed XML: {exc}") from None
     if root.tag != "robot":
         raise RobotFileError(f"URDF file {str(path)!r}: root element is <{root.tag}>, expected <robot>")
@@ -72,10 +107,9 @@ def _float_attr(element: ET.Element, attr: str, where: str, default: float | Non
         if default is not None:
             return default
         raise DriveError(f"{where}: attribute {attr!r} is missing")
-    try:
-        return float(raw)
-    except ValueError:
-        raise DriveError(f"{where}: attribute {attr}={raw!r} is not a number") from None
+    if not _NUMBER.fullmatch(raw.strip()):
+        raise DriveError(f"{where}: attribute {attr}={raw!r} is not a finite decimal number")
+    return float(raw)
 
 
 def read_joints(root: ET.Element) -> dict[str, UrdfJoint]:
@@ -101,6 +135,14 @@ def read_joints(root: ET.Element) -> dict[str, UrdfJoint]:
             raise DriveError(f"joint {name!r}: {exc}") from None
         joints[name] = UrdfJoint(name, j.get("type", ""), friction, j.find("limit") is not None)
     return joints
+
+
+DRIVE_TAGS = (f"{{{DRAKE_NS}}}gear_ratio", f"{{{DRAKE_NS}}}rotor_inertia", f"{{{PINVSC_NS}}}motor")
+
+
+def is_drive_transmission(t: ET.Element) -> bool:
+    """Whether a ``<transmission>`` carries any pinvsc drive element (in any of its actuators)."""
+    return any(a.find(tag) is not None for a in t.findall("actuator") for tag in DRIVE_TAGS)
 
 
 def read_drives(root: ET.Element) -> dict[str, DCMotor]:

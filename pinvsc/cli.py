@@ -6,6 +6,7 @@
 ``pinvsc optimize``  tune the gains (criterion, space, layout, method);
 ``pinvsc landscape`` a criterion over a grid of (lambda, gamma): where the optimum sits;
 ``pinvsc animate``   a scenario as a static browser animation (HTML);
+``pinvsc robustness`` a Monte Carlo of the scenario's (or tuned) controllers over perturbed plants;
 ``pinvsc paper``     the paper's whole study (Tables 1-6, claims, figures).
 
 Nothing heavy is imported before the arguments are parsed (``pinvsc
@@ -174,11 +175,35 @@ def _parser_animate(sub):
     p.set_defaults(command_name="animate")
 
 
+def _parser_robustness(sub):
+    p = sub.add_parser("robustness", help="Monte Carlo: the controllers' e_wmax, E and chattering over perturbed plants")
+    _add_scenario_args(p, switch="both")
+    p.add_argument("--controller", action="append", default=[], metavar="FILE",
+                   help="also a tuned controller: an `optimize --out` JSON, or a scenario TOML (repeatable)")
+    p.add_argument("-n", "--samples", type=int, default=50, help="perturbed plants (default 50)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--payload", type=float, nargs="+", default=[0.0], metavar="X",
+                   help="payload / payload mass: a value or LO HI (default 0)")
+    p.add_argument("--payload-frame", default=None, help="where the payload sits (default: the tool frame)")
+    p.add_argument("--payload-mass", type=float, default=None,
+                   help="reference mass [kg] (default: the URDF mass of --payload-frame's link)")
+    for flag, text in (("--link-mass", "link masses"), ("--friction", "friction"), ("--motor", "K_t, K_e, R")):
+        p.add_argument(flag, type=float, default=0.0, help=f"relative uncertainty of {text} (e.g. 0.2 = +-20 %%)")
+    p.add_argument("--counts", type=int, nargs="+", default=None, help="encoder counts per revolution, drawn among these")
+    p.add_argument("--noise", type=float, nargs="+", default=[0.0], help="angle noise [motor rad]: a value or LO HI")
+    p.add_argument("--period", type=float, nargs="+", default=[1.0], help="controller period factor: a value or LO HI")
+    _add_digital_args(p)
+    _add_dask_arg(p)
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument("--out", default="robustness", help="output folder (default: robustness)")
+    p.set_defaults(command_name="robustness")
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="pinvsc", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True)
     for add in (_parser_init, _parser_info, _parser_simulate, _parser_optimize, _parser_landscape,
-                _parser_animate, _parser_paper):
+                _parser_animate, _parser_robustness, _parser_paper):
         add(sub)
     return parser
 
@@ -200,9 +225,10 @@ def main(argv=None) -> int:
     except ValueError:  # not the main thread: leave SIGTERM alone
         previous = None
     try:
-        from . import cli_commands
+        from . import cli_commands, cli_robustness
 
-        return getattr(cli_commands, f"cmd_{args.command_name}")(args)
+        module = cli_robustness if args.command_name == "robustness" else cli_commands
+        return getattr(module, f"cmd_{args.command_name}")(args)
     except PinvscError as exc:
         print(f"pinvsc: error: {exc}", file=sys.stderr)
         return 2

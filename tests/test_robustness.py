@@ -4,6 +4,7 @@ fewer plants inside the 0.5 mm demand for every controller."""
 
 from __future__ import annotations
 
+import json
 import pickle
 
 import numpy as np
@@ -91,3 +92,20 @@ def test_a_payload_at_a_massless_link_needs_its_mass(arm, ref, controllers):
     res = robustness(arm, ref, {"sat": controllers["sat"]}, Perturbations(payload=0.5, payload_mass=0.3), n=1,
                      horizon=0.2)
     assert res.samples[0]["payload_kg"] == pytest.approx(0.15)
+
+
+def test_cli_robustness_with_a_tuned_controller(tmp_path, capsys):
+    from pinvsc.cli import main
+
+    assert main(["optimize", "--maxiter", "2", "--horizon", "0.3", "--quiet", "--set", "optimize.basin_check=0",
+                 "--out", str(tmp_path / "tuned.json")]) == 0
+    assert main(["robustness", "--payload", "0", "1", "--payload-frame", "wrist_mass", "--link-mass", "0.2",
+                 "--motor", "0.1", "-n", "2", "--horizon", "0.3", "--controller", str(tmp_path / "tuned.json"),
+                 "--quiet", "--out", str(tmp_path / "rob")]) == 0
+    out = capsys.readouterr().out
+    assert "tuned: " in out and "of 2 plants within 0.5 mm" in out
+    data = json.loads((tmp_path / "rob" / "robustness.json").read_text())
+    assert set(data["metrics"]) == {"sat", "sign", "tuned"} and len(data["samples"]) == 2
+    assert (tmp_path / "rob" / "robustness.png").stat().st_size > 10_000
+    assert main(["robustness", "--payload", "1", "2", "3"]) == 2
+    assert "--payload takes a value or LO HI" in capsys.readouterr().err

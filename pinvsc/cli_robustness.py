@@ -1,0 +1,88 @@
+"""``pinvsc robustness``: the Monte Carlo of :mod:`pinvsc.robustness` from the command line."""
+
+from __future__ import annotations
+
+import json
+import tomllib
+from pathlib import Path
+
+from .errors import ScenarioError
+
+
+def controller_from_description(d: dict, where: str):
+    """A controller from its :meth:`~pinvsc.controllers.Controller.describe` dict."""
+    import numpy as np
+
+    from .controllers import PD, VSC, SuperTwisting
+
+    classes = {c.__name__: c for c in (VSC, PD, SuperTwisting)}
+    if not isinstance(d, dict) or d.get("type") not in classes:
+        raise ScenarioError(f"{where}: no controller of a known type ({', '.join(classes)}) in it")
+    kwargs = {k: (np.asarray(v, dtype=float) if isinstance(v, list) else v) for k, v in d.items() if k != "type"}
+    try:
+        return classes[d["type"]](**kwargs)
+    except (TypeError, ValueError) as exc:
+        raise ScenarioError(f"{where}: its controller cannot be rebuilt: {exc}") from None
+
+
+def controller_from_file(path: str):
+    """``(name, controller)`` from an ``optimize --out`` JSON or a scenario's ``[controller]``."""
+    p = Path(path)
+    if not p.is_file():
+        raise ScenarioError(f"--controller {path!r}: no such file")
+    if p.suffix == ".toml":
+        from .scenario import load_scenario
+        from .scenario_build import build_controller
+
+        return p.stem, build_controller(load_scenario(p))
+    try:
+        data = json.loads(p.read_text(encoding="utf-8"))
+    except (ValueError, UnicodeDecodeError) as exc:
+        raise ScenarioError(f"--controller {path!r} is not JSON ({exc}); give an `optimize --out` file") from None
+    return p.stem, controller_from_description(data.get("controller") if isinstance(data, dict) else None,
+                                               f"--controller {path!r}")
+
+
+def _value_or_range(values: list[float], flag: str):
+    if len(values) not in (1, 2):
+        raise ScenarioError(f"{flag} takes a value or LO HI, got {len(values)} numbers")
+    return values[0] if len(values) == 1 else tuple(values)
+
+
+def perturbations(args):
+    from .robustness import Perturbations
+
+    return Perturbations(payload=_value_or_range(args.payload, "--payload"), payload_mass=args.payload_mass,
+                         payload_frame=args.payload_frame, link_mass=args.link_mass, friction=args.friction,
+                         motor=args.motor, counts_per_rev=tuple(args.counts) if args.counts else (None,),
+                         noise_std=_value_or_range(args.noise, "--noise"),
+                         sample_period=_value_or_range(args.period, "--period"))
+
+
+def cmd_robustness(args) -> int:
+    from .cli_commands import _executor, _switches, check_output_dir, scenario_from_args
+    from .io import save_figure, write_json
+    from .robustness import robustness
+
+    out = check_output_dir(args.out)
+    s = scenario_from_args(args)
+    controllers = {}
+    for sw in _switches(s, args.switch):
+        ctl = s.controller if sw is None else s.controller.replace(switch=sw)
+        controllers[sw or type(ctl).__name__.lower()] = ctl
+    for path in args.controller:
+        name, ctl = controller_from_file(path)
+        controllers[name] = ctl
+    with _executor(args.dask) as ex:
+        rob = robustness(s.arm, s.ref, controllers, perturbations(args), n=args.samples, seed=args.seed,
+                         executor=ex, progress=not args.quiet, **s.sim)
+    for name, summary in rob.summary.items():
+        q = summary["ew_max_mm_p5_p50_p95"]
+        spread = f"e_wmax p5/p50/p95 {q[0]:.3f}/{q[1]:.3f}/{q[2]:.3f} mm" if q else "some runs diverged"
+        print(f"{name:>8}: {summary['share_meeting_demand']:.0%} of {len(rob.samples)} plants within "
+              f"{rob.demand_mm:g} mm; {spread}; worst {summary['worst']['ew_max_mm']:.3f} mm "
+              f"(plant {summary['worst']['index']})")
+    write_json(out / "robustness.json", rob.to_json())
+    save_figure(rob.plot(), out / "robustness.png")
+    print(f"wrote robustness.json and robustness.png in {out}/ ({rob.wall_time:.1f} s)")
+    return 0

@@ -16,11 +16,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from . import checks
 from .controllers import SWITCHES, VSC, Controller
 from .errors import ChoiceError, ParameterError
 from .reference import Reference
 from .robot import Robot
-from .simulate import simulate
+from .simulate import SIMULATE_KEYWORDS, simulate
 
 GAINS = VSC.params
 # The grid the issue's first measurement used: lambda 5-200 [1/s], gamma 1-12 [V], log-spaced.
@@ -89,7 +90,7 @@ class Landscape:
 
 
 def _grid_values(name: str, values, params) -> np.ndarray:
-    if name not in params:
+    if not isinstance(name, str) or name not in params:
         raise ChoiceError("landscape gain", name, params)
     if values is None:
         if name not in DEFAULT_GRID:
@@ -146,8 +147,14 @@ def landscape(
     Returns:
         :class:`Landscape` with ``(nx, ny)`` arrays of every metric.
     """
+    checks.keywords("landscape (keywords passed on to simulate)", sim_kwargs, SIMULATE_KEYWORDS)
+    if not isinstance(arm, Robot) or not isinstance(ref, Reference):
+        raise ParameterError(f"arm and ref must be a pinvsc.Robot and a pinvsc.Reference, got "
+                             f"{type(arm).__name__} and {type(ref).__name__}")
+    if executor is not None and not callable(getattr(executor, "submit", None)):
+        raise ParameterError(f"executor={executor!r} must be a concurrent.futures.Executor or None")
     if controller is None:
-        if switch not in SWITCHES:
+        if not isinstance(switch, str) or switch not in SWITCHES:
             raise ChoiceError("switch", switch, SWITCHES)
         controller = VSC(switch=switch)
     elif not isinstance(controller, Controller):
@@ -156,6 +163,8 @@ def landscape(
     if x == y:
         raise ParameterError(f"the two landscape gains must differ, got x = y = {x!r}")
     xv, yv = _grid_values(x, x_values, params), _grid_values(y, y_values, params)
+    if fixed is not None and not isinstance(fixed, dict):
+        raise ParameterError(f"fixed={fixed!r} must be a dict {{gain: value}} or None")
     fixed = dict(fixed or {})
     for k in fixed:
         if k not in params or k in (x, y):
@@ -169,9 +178,7 @@ def landscape(
     X, Y = np.meshgrid(xv, yv, indexing="ij")
     n_runs = X.size
     gains = {x: X.ravel(), y: Y.ravel()}
-    size = n_runs if chunk is None else int(chunk)
-    if size < 1:
-        raise ParameterError(f"chunk={chunk!r} must be >= 1")
+    size = n_runs if chunk is None else checks.whole("chunk", chunk, 1)
     parts = [slice(a, min(a + size, n_runs)) for a in range(0, n_runs, size)]
     t0 = time.perf_counter()
     jobs = [(arm, ref, controller, {k: v[sl] for k, v in gains.items()}, sim_kwargs) for sl in parts]

@@ -183,18 +183,23 @@ def mimic_joints(root: ET.Element) -> dict[str, str]:
 
 
 def check_mimic(root: ET.Element, locked: Iterable[str]) -> None:
-    """Mimic joints are refused unless they and the joint they mimic are both locked.
+    """Mimic joints are refused unless they and the joint they mimic are both held still (locked or fixed).
 
     pinvsc drives every unlocked joint with its own motor; a mimic coupling
     would be silently ignored, so it is an error naming the joint.
     """
     names = [j.get("name", "?") for j in root.findall("joint")]
+    fixed = {j.get("name", "?") for j in root.findall("joint") if j.get("type") == "fixed"}
     locked = set(locked)
     for joint, master in mimic_joints(root).items():
         if master not in names:
             raise ModelError(f"joint {joint!r} <mimic joint={master!r}>: no such joint; joints: "
                              f"{', '.join(repr(n) for n in names)}")
-        if joint not in locked or master not in locked:
+        # a fixed joint does not move whatever it mimics (TALOS's gripper linkage); a
+        # moving one is fine only when it and its master are both held still
+        if joint in fixed and master in locked | fixed:
+            continue
+        if (joint not in locked and joint not in fixed) or master not in locked | fixed:
             raise ModelError(f"joint {joint!r} mimics joint {master!r} (<mimic>); pinvsc does not support "
                              f"mimic joints: lock both with locked_joints=[{joint!r}, {master!r}] or remove "
                              "the <mimic> element")

@@ -16,6 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import differential_evolution, minimize
 
+from .checks import _is_real
 from .controllers import Controller
 from .criteria import criteria
 from .errors import ParameterError
@@ -93,6 +94,7 @@ class Objective:
         self.constraints = dict(constraints)
         self.sim_kwargs = {**sim_kwargs, "record": "metrics"}
         self.nfev = 0
+        self.n_converged = 0  # evaluated points whose run did not diverge
         self.best = (np.inf, None)
         self.history: list[tuple[int, float]] = []
         self.scale = 1.0
@@ -107,6 +109,7 @@ class Objective:
         res = simulate(self.arm, self.ref, self.controller(X), **self.sim_kwargs)
         m = res.metrics_arrays()
         self.nfev += X.shape[0]
+        self.n_converged += int(np.sum(~m["diverged"]))
         if self.stage.space == "tool":
             return m[self.criterion], m
         return m[f"{self.criterion}_joint"][:, list(self.stage.score_loops)].sum(axis=1), m
@@ -177,6 +180,8 @@ def run_search(obj: Objective, x0, bounds, method, seed, maxiter, popsize, xatol
                callback):
     """One search from ``x0`` within ``bounds (dim, 2)``; returns ``(x, nit, success, message)``.
 
+    ``x`` lies inside ``bounds``; ``success`` is False when every evaluated point diverged.
+
     The cost is scaled by its value at the start, so that the tolerances are relative.
     """
     x0 = np.asarray(x0, dtype=float)
@@ -193,7 +198,12 @@ def run_search(obj: Objective, x0, bounds, method, seed, maxiter, popsize, xatol
         if bar is not None:
             bar.close()
     x_best = obj.best[1] if obj.best[1] is not None else np.asarray(r.x)
-    return x_best, int(r.nit), bool(r.success), str(r.message)
+    x_best = np.clip(x_best, bounds[:, 0], bounds[:, 1])  # never outside the box (a no-op for a search's own points)
+    ok, msg = bool(r.success), str(r.message)
+    if obj.n_converged == 0:
+        ok, msg = False, (f"every one of the {obj.nfev} points evaluated diverged: no gains in the box "
+                          f"{np.asarray(bounds).tolist()} keep the arm on the path; " + msg)
+    return x_best, int(r.nit), ok, msg
 
 
 def gains_on_bounds(x, names, bounds) -> list[str]:
@@ -277,6 +287,6 @@ def check_constraints(constraints, ew_max_limit, chattering_limit) -> dict:
             out[key] = value
     names = {"ew_max_mm": "ew_max_limit", "chattering_max_hz": "chattering_limit"}
     for key, value in out.items():
-        if not (isinstance(value, (int, float)) and np.isfinite(value) and value > 0):
+        if not (_is_real(value) and np.isfinite(float(value)) and value > 0):
             raise ParameterError(f"{names.get(key, f'constraints[{key!r}]')}={value!r} must be a finite number > 0")
     return out

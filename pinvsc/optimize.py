@@ -30,6 +30,7 @@ import time
 import numpy as np
 from scipy.optimize import OptimizeResult
 
+from . import checks
 from .controllers import PAPER_DELTA, PAPER_GAMMA, PAPER_K_SIGMA, PAPER_LAMBDA, SWITCHES, VSC, Controller
 from .criteria import criteria
 from .errors import ChoiceError, OptimizationError, ParameterError
@@ -39,7 +40,7 @@ from .objective import basin_check as scan_basin
 from .reference import Reference
 from .robot import Robot
 from .limits import limit_violations
-from .simulate import simulate
+from .simulate import SIMULATE_KEYWORDS, simulate
 
 SPACES = ("tool", "joint")
 LAYOUTS = ("shared", "per-loop", "joint-per-loop", "mixed")
@@ -157,9 +158,7 @@ def _bounds(controller, tune, bounds) -> dict:
     for name, pair in b.items():
         if pair is None:
             raise OptimizationError(f"no search bounds for {name!r}: give bounds={{{name!r}: (lo, hi)}}")
-        lo, hi = pair
-        if not (np.isfinite(lo) and np.isfinite(hi) and 0 <= lo < hi):
-            raise OptimizationError(f"bounds[{name!r}] = ({lo}, {hi}) must be finite with 0 <= lo < hi")
+        b[name] = checks.bound_pair(f"bounds[{name!r}]", pair)
     return b
 
 
@@ -202,6 +201,8 @@ def _stage_result(obj, stage, x, nit, ok, msg, sb, basin, arm, ref, sim_kwargs, 
                 + (", in another basin" if basin["other_basin"] else ""))
     if on_b:
         msg += "; " + bounds_message(x, stage.names(), sb)
+    if m["diverged"]:
+        ok, msg = False, msg + "; the run at the returned point diverged"
     limits = limit_violations(arm, m)
     if limits:
         msg += "; at the optimum " + "; ".join(limits)
@@ -257,8 +258,10 @@ def optimize(
         method: ``"nelder-mead"`` (a simplex search from the start values, as
             MATLAB's fminsearch) or ``"differential-evolution"`` (global; each
             generation's whole population is one batched simulation).
-        bounds: ``{name: (lo, hi)}`` of the tuned parameters; default the
-            controller class's ``bounds``. The start values must lie inside.
+        bounds: ``{name: (lo, hi)}`` of the tuned parameters, finite with
+            0 <= lo < hi <= 1e12 and hi/lo <= 1e12; default the controller
+            class's ``bounds``. The start values must lie inside; the
+            returned ``x`` always does.
         x0: start point of each stage (default: the controller's values).
         seed: for differential evolution and the basin scan (bit-identical reruns).
         ew_max_limit, chattering_limit: shorthands for
@@ -285,11 +288,20 @@ def optimize(
             :meth:`SimResult.metrics_arrays` (per run) that must stay <= limit,
             e.g. ``{"ew_max_mm": 0.5, "chattering_max_hz": 5}`` (penalties).
         **sim_kwargs: passed to :func:`pinvsc.simulate` (``settings``,
-            ``sample_period``, ``delay``, ``sensor`` ...; default the arm's own).
+            ``sample_period``, ``delay``, ``sensor`` ...; default the arm's own);
+            an unknown keyword raises :class:`ParameterError` listing the valid ones.
+
+    ``success`` is False when no point the search evaluated converged or when
+    the returned point's run diverged.
 
     Returns:
         :class:`TuningResult`.
     """
+    loops = checks.optimize_args(arm, ref, dict(
+        seed=seed, maxiter=maxiter, popsize=popsize, basin_check=basin_check, xatol=xatol, fatol=fatol,
+        progress=progress, callback=callback, tune=tune, bounds=bounds, joint_gains=joint_gains,
+        tool_loops=tool_loops, joint_loops=joint_loops), sim_kwargs, SIMULATE_KEYWORDS)
+    tool_loops, joint_loops = loops["tool_loops"], loops["joint_loops"]
     _check_choice("criterion", criterion, criteria())
     if space is not None:
         _check_choice("space", space, SPACES)
@@ -337,6 +349,8 @@ def _stage_start(stage, base, x0, sb, si) -> np.ndarray:
             raise OptimizationError(f"x0={x0!r} is not an array of numbers") from None
     if start.shape != (stage.dim,):
         raise OptimizationError(f"x0 has shape {start.shape}; stage {si} needs ({stage.dim},): {stage.names()}")
+    if not np.all(np.isfinite(start)):
+        raise OptimizationError(f"x0={start.tolist()} must be finite (no NaN or inf)")
     if np.any(start < sb[:, 0]) or np.any(start > sb[:, 1]):
         raise OptimizationError(f"x0 {start.tolist()} lies outside the bounds {sb.tolist()}")
     return start

@@ -25,6 +25,7 @@ import numpy as np
 import pinocchio as pin
 from scipy.interpolate import CubicHermiteSpline
 
+from . import checks
 from .errors import ChoiceError, ParameterError, TrajectoryError
 from .robot import Robot
 
@@ -201,9 +202,7 @@ class Reference:
 def _joint_path(arm: Robot, start, end, q0, rotation, n_knots):
     """IK along the line: joint knots, tangents and the orientation used."""
     start, end = np.asarray(start, float), np.asarray(end, float)
-    q_guess = arm.neutral() if q0 is None else np.asarray(q0, dtype=float)
-    if q_guess.shape != (arm.model.nq,):
-        raise ParameterError(f"q0 has shape {q_guess.shape}, expected ({arm.model.nq},)")
+    q_guess = arm.neutral() if q0 is None else checks.array("q0", q0, (arm.model.nq,), what="numbers (joint angles)")
     if rotation is None:
         q_first, err = _solve_ik(arm, pin.SE3(np.eye(3), start), q_guess, position_only=True)
         if err > 1e-8:
@@ -212,7 +211,8 @@ def _joint_path(arm: Robot, start, end, q0, rotation, n_knots):
                 f"{arm.tool_frame!r} (IK residual {err:.3g} m at t = 0)"
             )
         rotation = arm.tool_pose(q_first).rotation
-    rotation = np.asarray(rotation, dtype=float)
+    else:
+        rotation = checks.rotation("rotation", rotation)
     s_knots = np.linspace(0.0, 1.0, n_knots)
     q_knots = np.empty((n_knots, arm.nv))
     dq_knots = np.empty((n_knots, arm.nv))
@@ -243,6 +243,30 @@ def _joint_path(arm: Robot, start, end, q0, rotation, n_knots):
     return s_knots, q_knots, dq_knots, rotation
 
 
+MAX_KNOTS = 100_000  # IK knots along a line (each is one IK solve)
+MAX_DURATION = 1e9  # [s] (about 30 years): beyond, the timing's 1/T^2 arithmetic overflows
+
+
+def _check_line_args(arm, profile, blend, n_knots, acceleration_limits, check) -> int:
+    """Check the arguments of :func:`line_reference` but the points; return ``n_knots`` as an int."""
+    if not isinstance(arm, Robot):
+        raise ParameterError(f"arm must be a pinvsc.Robot (e.g. pinvsc.load_paper_arm()), got {type(arm).__name__}")
+    if not isinstance(profile, str) or profile not in PROFILES:
+        raise ChoiceError("profile", profile, PROFILES)
+    if profile == "trapezoid":
+        checks.real("blend", blend, 0.0, 0.5, lo_open=True, unit="fraction of the duration")
+    else:
+        checks.real("blend", blend)
+    n_knots = checks.whole("n_knots", n_knots, 2, MAX_KNOTS)
+    if acceleration_limits is not None:
+        al = checks.array("acceleration_limits", acceleration_limits, what="joint accelerations [rad/s^2]")
+        if al.ndim > 1 or al.size not in (1, arm.nv) or np.any(al <= 0):
+            raise ParameterError(f"acceleration_limits={acceleration_limits!r} must be one number > 0 or "
+                                 f"{arm.nv} (one per joint) [rad/s^2]")
+    checks.flag("check", check)
+    return n_knots
+
+
 def line_reference(
     arm: Robot,
     start,
@@ -261,28 +285,22 @@ def line_reference(
     Args:
         arm: the robot.
         start, end: world positions of the tool tip, ``(3,)`` [m].
-        duration: T [s], > 0.
+        duration: T [s], in (0, 1e9].
         profile: ``"trapezoid"`` (``blend``: accelerating fraction of T) or
             ``"quintic"``.
         q0: IK start guess (selects the arm's posture, e.g. elbow up).
-        rotation: constant tool orientation (3x3); default: the orientation
+        rotation: constant tool orientation (a 3x3 rotation: orthonormal,
+            det +1, within 1e-6); default: the orientation
             the tool has at the start point reached from ``q0``.
-        n_knots: IK knots along the line.
+        n_knots: IK knots along the line, a whole number in [2, 100000].
         acceleration_limits: joint acceleration limits [rad/s^2] to check
             (URDF has none); velocity and position limits are always checked.
         check: check the joint limits (raises :class:`TrajectoryError`).
     """
-    if profile not in PROFILES:
-        raise ChoiceError("profile", profile, PROFILES)
-    try:
-        duration = float(duration)
-    except (TypeError, ValueError):
-        raise ParameterError(f"duration={duration!r} is not a number") from None
-    if not (np.isfinite(duration) and duration > 0):
-        raise ParameterError(f"duration={duration!r} must be a finite time > 0 [s]")
-    start_a, end_a = np.asarray(start, float), np.asarray(end, float)
-    if start_a.shape != (3,) or end_a.shape != (3,):
-        raise ParameterError(f"start and end must be 3D points [m]; got shapes {start_a.shape}, {end_a.shape}")
+    n_knots = _check_line_args(arm, profile, blend, n_knots, acceleration_limits, check)
+    duration = checks.real("duration", duration, 0.0, MAX_DURATION, lo_open=True, unit="s")
+    start_a, end_a = checks.array("start", start, (3,), what="numbers (a 3D point [m])"), checks.array(
+        "end", end, (3,), what="numbers (a 3D point [m])")
     if np.linalg.norm(end_a - start_a) == 0:
         raise ParameterError("start and end are the same point; the line has zero length")
     time_scaling(np.array([0.0]), profile, blend)  # validates blend
@@ -302,6 +320,7 @@ def shortest_duration(arm: Robot, start, end, profile: str = "trapezoid", blend:
     acceleration as ``1/T^2``, so ``T_min = max_i max(v_i / vmax_i,
     sqrt(a_i / amax_i))`` where ``v_i, a_i`` are the peaks for T = 1.
     """
+    checks.keywords("shortest_duration", kwargs, ("q0", "rotation", "n_knots"))
     ref = line_reference(arm, start, end, 1.0, profile, blend, check=False, **kwargs)
     vel, acc = ref.normalized_peaks()
     t_min = np.max(vel / arm.velocity_limits)
@@ -317,6 +336,7 @@ def paper_reference(arm: Robot, duration: float = PAPER_DURATION, profile: str =
 
     Elbow up, tool pointing down (``q1 + q2 + q3 = -pi/2``) all along.
     """
+    checks.keywords("paper_reference", kwargs, ("blend", "n_knots", "acceleration_limits", "check"))
     rot = pin.utils.rotate("y", -PAPER_TOOL_ANGLE)  # joint axes are -y
     return line_reference(arm, PAPER_START, PAPER_END, duration, profile,
                           q0=np.array(PAPER_Q0), rotation=rot, **kwargs)

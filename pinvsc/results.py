@@ -24,6 +24,9 @@ from .settings import SimSettings
 # computed by exact forward kinematics instead of the second-order expansion
 # (truncation error ~ lever * dq^3 / 6, i.e. < 1e-7 m for a 0.6 m arm).
 TAYLOR_LIMIT = 1e-2
+# What every metric of a diverged run reads (criteria, errors, energies, peaks,
+# chattering, loads): +inf, so that "smaller is better" never prefers a diverged run.
+DIVERGED_VALUE = np.inf
 
 
 def tool_expansion(arm: Robot, q_ref: np.ndarray):
@@ -198,6 +201,9 @@ class SimResult:
         out["chattering_max_hz"] = self.reversals.max(axis=1) / horizon
         out["e_max_rad"] = np.abs(e).max(axis=1)
         out.update(drive_loads(self.arm, self.peak_current, dead))
+        for key, val in out.items():  # a diverged run scores inf in every metric (DIVERGED_VALUE)
+            val = np.asarray(val, dtype=float)
+            out[key] = np.where(dead.reshape(dead.shape + (1,) * (val.ndim - 1)), DIVERGED_VALUE, val)
         out["diverged"] = dead.copy()
         return out
 
@@ -217,7 +223,8 @@ class SimResult:
         current U_max/R) and ``effort_ratio_max`` (worst joint's peak torque
         over its URDF effort limit): above 1 the arm asks more than its
         drives or gears allow (:func:`limit_violations`); ``diverged``.
-        A diverged run scores ``inf``. With K > 1 and ``k=None``, every value
+        A diverged run scores ``inf`` in every metric (``DIVERGED_VALUE``),
+        ``diverged`` aside. With K > 1 and ``k=None``, every value
         is a list over runs.
         """
         arrays = self.metrics_arrays()

@@ -51,7 +51,7 @@ class Sensor:
     seed: object = None
 
     def __post_init__(self) -> None:
-        if self.velocity not in VELOCITY:
+        if not isinstance(self.velocity, str) or self.velocity not in VELOCITY:
             raise ChoiceError("velocity", self.velocity, VELOCITY)
         c = self.counts_per_rev
         if c is not None and (isinstance(c, bool) or not isinstance(c, (int, np.integer)) or c < 1):
@@ -65,6 +65,22 @@ class Sensor:
         n = self.noise_std
         if not isinstance(n, (int, float)) or isinstance(n, bool) or not (math.isfinite(n) and n >= 0):
             raise ParameterError(f"noise_std={n!r} must be a finite number >= 0 [motor rad]")
+        self._check_seed()
+
+    def _check_seed(self) -> None:
+        """The seed's form (its length is checked against the batch by :meth:`noise`)."""
+        s = self.seed
+        if s is None or (isinstance(s, (int, np.integer)) and not isinstance(s, bool) and s >= 0):
+            return
+        try:
+            if isinstance(s, (str, bytes, bool, np.bool_)):
+                raise TypeError
+            seeds = list(s)
+        except TypeError:
+            seeds = None
+        if seeds is None or not seeds or not all(
+                isinstance(v, (int, np.integer)) and not isinstance(v, (bool, np.bool_)) and v >= 0 for v in seeds):
+            raise ParameterError(f"seed={s!r} must be None, an int >= 0 or a sequence of ints >= 0 (one per run)")
 
     @property
     def resolution(self) -> float:

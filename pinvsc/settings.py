@@ -10,6 +10,13 @@ from __future__ import annotations
 
 from dataclasses import asdict, dataclass
 
+from . import checks
+from .errors import ChoiceError
+
+INITIAL_STATES = ("equilibrium", "holding", "reference")
+# Largest thread count accepted (a typo guard, not a hardware limit).
+MAX_THREADS = 4096
+
 @dataclass(frozen=True)
 class SimSettings:
     """How a simulation is made: the digital controller and the plant step.
@@ -47,6 +54,18 @@ class SimSettings:
     threads: int | None = None
     divergence_margin: float = 0.1
     delay: int = 0
+
+    def __post_init__(self) -> None:
+        # field by field; what depends on the reference (horizon vs T_s, memory) is checked by simulate
+        checks.real("sample_period", self.sample_period, 0.0, 1.0, lo_open=True, unit="s")
+        checks.whole("substeps", self.substeps, 1, 10_000)
+        checks.whole("delay", self.delay, 0, 10_000, what="a whole number of samples")
+        checks.real("record_period", self.record_period, 0.0, lo_open=True, allow_none=True, unit="s")
+        checks.real("horizon", self.horizon, 0.0, lo_open=True, allow_none=True, unit="s")
+        if not isinstance(self.initial, str) or self.initial not in INITIAL_STATES:
+            raise ChoiceError("initial", self.initial, INITIAL_STATES)
+        checks.whole("threads", self.threads, 1, MAX_THREADS, allow_none=True)
+        checks.real("divergence_margin", self.divergence_margin, 0.0, lo_open=True, unit="rad or m")
 
     @property
     def plant_step(self) -> float:

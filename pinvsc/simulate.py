@@ -27,6 +27,7 @@ import numpy as np
 import pinocchio as pin
 
 from . import _kernels as kern
+from . import checks
 from .controllers import Controller
 from .errors import ChoiceError, ParameterError
 from .limits import check_holding, warn_limits
@@ -34,12 +35,18 @@ from .reference import Reference
 from .results import SimResult
 from .sensors import Sensor
 from .sensors import measure as measure_kernel
-from .settings import SETTINGS_FIELDS, SimSettings
+from .settings import INITIAL_STATES, SETTINGS_FIELDS, SimSettings  # noqa: F401 (INITIAL_STATES re-exported)
 from .robot import Robot
 
-INITIAL_STATES = ("equilibrium", "holding", "reference")
 RECORDS = ("full", "metrics")
 RECORD_PERIOD = 1e-3  # [s] default spacing of recorded traces (rounded to a multiple of T_s)
+# A run whose joint error |q - q_r| exceeds this [rad, or m for a prismatic
+# joint] at a recorded instant has lost the path (a falling arm, drives too
+# weak): it is flagged diverged like a run that left its limits.
+LOST_TRACKING = 1.0
+# The keywords simulate takes (optimize and landscape check their **sim_kwargs against them).
+SIMULATE_KEYWORDS = ("settings", *(f for f in SETTINGS_FIELDS if f != "divergence_margin"),
+                     "record", "sensor", "check_limits")
 
 
 def resolve_settings(arm: Robot, settings: SimSettings | None = None, **overrides) -> SimSettings:
@@ -55,23 +62,19 @@ def resolve_settings(arm: Robot, settings: SimSettings | None = None, **override
 
 
 def _validate(settings: SimSettings, ref: Reference) -> tuple[int, int, float]:
-    ts = settings.sample_period
-    if not (np.isfinite(ts) and ts > 0):
-        raise ParameterError(f"sample_period={ts!r} must be > 0 [s]")
-    if int(settings.substeps) != settings.substeps or settings.substeps < 1:
-        raise ParameterError(f"substeps={settings.substeps!r} must be an integer >= 1")
-    if int(settings.delay) != settings.delay or settings.delay < 0:
-        raise ParameterError(f"delay={settings.delay!r} must be a whole number of samples >= 0")
-    if settings.initial not in INITIAL_STATES:
-        raise ChoiceError("initial", settings.initial, INITIAL_STATES)
+    ts = settings.sample_period  # SimSettings checked each field; here what needs the reference
     horizon = ref.duration if settings.horizon is None else float(settings.horizon)
-    if not (np.isfinite(horizon) and horizon > 0):
-        raise ParameterError(f"horizon={settings.horizon!r} must be > 0 [s]")
+    if not horizon / ts <= 1e15:  # far beyond any memory (and beyond an exact int conversion)
+        checks.memory(8.0 * 7 * (horizon / ts), f"horizon={horizon!r} s at sample_period={ts!r} s",
+                      "shorten the horizon or lengthen the sample period")
     M = int(round(horizon / ts))
     if M < 1:
         raise ParameterError(f"horizon {horizon} s is shorter than one sample period {ts} s")
     if settings.record_period is None:
         every = max(1, int(round(RECORD_PERIOD / ts)))
+    elif not settings.record_period / ts <= 1e15:
+        raise ParameterError(f"record_period={settings.record_period!r} must be a positive multiple of "
+                             f"sample_period={ts!r} no longer than 1e15 sample periods")
     else:
         every = int(round(settings.record_period / ts))
     if settings.record_period is not None and (
@@ -81,6 +84,46 @@ def _validate(settings: SimSettings, ref: Reference) -> tuple[int, int, float]:
             f"sample_period={ts!r}"
         )
     return M, every, horizon
+
+
+def _check_memory(M: int, every: int, K: int, n: int, n_traces: int, sensor: Sensor) -> None:
+    """Refuse a run whose traces, reference samples and noise would exceed ``checks.MEMORY_LIMIT``."""
+    records = M // every + 2
+    nbytes = 8.0 * (K * records * n * n_traces  # the recorded traces
+                    + (M + 1) * (7 + 8 * n)  # the reference at every sample, with its intermediates
+                    + ((M + 1) * K * n if sensor.noise_std else 0))  # the sensor's noise
+    checks.memory(nbytes, f"this simulation ({M + 1} samples x {K} runs x {n} joints, {records} recorded "
+                          f"instants of {n_traces} traces)",
+                  "record='metrics' keeps 3 traces, a longer record_period fewer instants, "
+                  "a shorter horizon both")
+
+
+def _flag_lost(run: "_Run", q_ref: np.ndarray, t_rec: np.ndarray) -> None:
+    """Flag diverged the runs whose joint error exceeds ``LOST_TRACKING`` at a recorded instant."""
+    err = np.abs(run.traces["q"] - q_ref[None]).max(axis=2)  # (K, T)
+    lost = (err > LOST_TRACKING).any(axis=1) & run.alive
+    for k in np.flatnonzero(lost):
+        run.alive[k] = False
+        run.died_at[k] = t_rec[int(np.argmax(err[k] > LOST_TRACKING))]
+
+
+def _check_inputs(arm, ref, controller, record, sensor, check_limits, unknown) -> Sensor:
+    checks.keywords("simulate", unknown, SIMULATE_KEYWORDS)
+    if not isinstance(arm, Robot):
+        raise ParameterError(f"arm must be a pinvsc.Robot (e.g. pinvsc.load_paper_arm()), got {type(arm).__name__}")
+    if not isinstance(ref, Reference):
+        raise ParameterError(f"ref must be a pinvsc.Reference (e.g. pinvsc.line_reference(...)), "
+                             f"got {type(ref).__name__}")
+    if not isinstance(controller, Controller):
+        raise ParameterError(f"controller must be a pinvsc controller (VSC, PD, SuperTwisting ...), "
+                             f"got {type(controller).__name__}")
+    if not isinstance(record, str) or record not in RECORDS:
+        raise ChoiceError("record", record, RECORDS)
+    checks.flag("check_limits", check_limits, allow_none=True)
+    sensor = Sensor() if sensor is None else sensor
+    if not isinstance(sensor, Sensor):
+        raise ParameterError(f"sensor must be a pinvsc.Sensor, got {type(sensor).__name__}")
+    return sensor
 
 
 def _initial_state(arm: Robot, ref0: dict, controller: Controller, G: np.ndarray, initial: str, K: int):
@@ -152,6 +195,7 @@ def simulate(
     record: str = "full",
     sensor: Sensor | None = None,
     check_limits: bool | None = None,
+    **unknown,
 ) -> SimResult:
     """Simulate the arm following ``ref`` under ``controller`` (K runs at once).
 
@@ -179,18 +223,17 @@ def simulate(
     Raises:
         HoldingError: the drives cannot hold the start posture against
             gravity (``initial`` "equilibrium" or "holding").
+        ParameterError: an argument of the wrong type or out of range, or
+            an unknown keyword (the message lists the valid ones).
+        ResourceError: the run's arrays would exceed
+            ``pinvsc.checks.MEMORY_LIMIT`` (4 GiB; docs/simulation.md).
 
     Returns:
-        :class:`SimResult`; runs that diverge are flagged, never raised.
+        :class:`SimResult`; runs that diverge (state not finite, a joint
+        beyond its limits by ``divergence_margin``, or a joint error beyond
+        ``LOST_TRACKING`` = 1 rad) are flagged, never raised.
     """
-    if not isinstance(controller, Controller):
-        raise ParameterError(f"controller must be a pinvsc controller (VSC, PD, SuperTwisting ...), "
-                             f"got {type(controller).__name__}")
-    if record not in RECORDS:
-        raise ChoiceError("record", record, RECORDS)
-    sensor = Sensor() if sensor is None else sensor
-    if not isinstance(sensor, Sensor):
-        raise ParameterError(f"sensor must be a pinvsc.Sensor, got {type(sensor).__name__}")
+    sensor = _check_inputs(arm, ref, controller, record, sensor, check_limits, unknown)
     n = arm.nv
     G = controller.gains(n)
     K = G.shape[1]
@@ -198,7 +241,10 @@ def simulate(
                                 delay=delay, record_period=record_period, horizon=horizon,
                                 initial=initial, threads=threads)
     M, every, horizon = _validate(settings, ref)
+    _check_memory(M, every, K, n, 3 if record == "metrics" else 6 + len(controller.traces), sensor)
     settings = replace(settings, threads=_threads(settings, K), substeps=int(settings.substeps),
+                       sample_period=float(settings.sample_period),
+                       divergence_margin=float(settings.divergence_margin),
                        delay=int(settings.delay), record_period=every * settings.sample_period,
                        horizon=horizon)
     wall0 = time.perf_counter()
@@ -210,6 +256,7 @@ def simulate(
     initial_state = {"q": X[kern.X_Q].copy(), "qd": X[kern.X_V].copy(), "current": X[kern.X_I].copy()}
     run = _Run(arm, controller, sensor, settings, G, X, np.ascontiguousarray(law_state), M, every, record)
     run.loop(np.ascontiguousarray(r["theta"]), np.ascontiguousarray(r["theta_d"]))
+    _flag_lost(run, r["q"][run.rec_idx], t_samples[run.rec_idx])
     q, v, I = X[kern.X_Q], X[kern.X_V], X[kern.X_I]
     A = run.A
     result = SimResult(

@@ -57,11 +57,13 @@ def test_effort_limit_exceeded_is_reported_and_warned(tmp_path, ref):
 
 
 def test_current_above_stall_current_is_reported(arm, ref):
-    # drives of 2 V cannot carry the arm along the line: it falls, back-driving
-    # the motors, and the current exceeds U_max / R
+    # drives of 2 V cannot carry the arm along the line: it sags, back-driving
+    # the motors, and the current exceeds U_max / R (over the whole line the arm
+    # falls more than 1 rad behind and the run counts as diverged; 2 s is before that)
     weak = _with_drives(arm, voltage_limit=2.0)
     with pytest.warns(LimitWarning, match=r"peak current .* exceeds U_max/R"):
-        res = pinvsc.simulate(weak, ref, pinvsc.VSC(30.0, 2.0, 0.01, 0.05, "sign"))
+        res = pinvsc.simulate(weak, ref, pinvsc.VSC(30.0, 2.0, 0.01, 0.05, "sign"), horizon=2.0)
+    assert not res.diverged[0]
     m = res.metrics()
     assert m["current_ratio_max"] > 1
     assert any("peak current" in t for t in limit_violations(weak, m))

@@ -34,9 +34,13 @@ from ..errors import ParameterError
 
 
 def as_gain(name: str, value, allow_zero: bool = True) -> np.ndarray:
-    """A validated gain array: finite, >= 0 (or > 0), at most 2-D."""
+    """A validated gain array: finite, >= 0 (or > 0), at most 2-D (text and bools refused)."""
     try:
+        if isinstance(value, (str, bytes, bool, np.bool_)) or value is None:
+            raise TypeError
         arr = np.asarray(value, dtype=float)
+        if arr.size == 0:
+            raise ValueError
     except (TypeError, ValueError):
         raise ParameterError(f"gain {name}={value!r} is not a number or array of numbers") from None
     if arr.ndim > 2:

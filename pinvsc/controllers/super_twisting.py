@@ -49,7 +49,7 @@ class SuperTwisting(Controller):
         lam: lambda, slope of the sliding line [1/s].
         alpha: gain of the square-root term [V / sqrt(unit of sigma)].
         beta: integral gain [V/s].
-        k_sigma: K_sigma, scale of sigma (as in :class:`VSC`).
+        k_sigma: K_sigma, scale of sigma (as in :class:`VSC`), > 0.
         z_max: clamp of the integral term [V] (anti-windup), > 0.
 
     Traces: ``sigma``, ``u1`` (the twisting part with z), ``u2`` (K_sigma lambda ed).
@@ -62,7 +62,7 @@ class SuperTwisting(Controller):
     z_max: object = 24.0
 
     params: ClassVar[tuple[str, ...]] = ("lam", "k_sigma", "alpha", "beta", "z_max")
-    positive: ClassVar[tuple[str, ...]] = ("z_max",)
+    positive: ClassVar[tuple[str, ...]] = ("k_sigma", "z_max")  # K_sigma = 0: sigma = 0, no control
     n_states: ClassVar[int] = 1
     traces: ClassVar[tuple[str, ...]] = ("sigma", "u1", "u2")
     bounds: ClassVar[dict] = {"lam": (1.0, 200.0), "alpha": (0.1, 200.0), "beta": (1.0, 1e5),

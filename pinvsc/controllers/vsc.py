@@ -66,7 +66,8 @@ class VSC(Controller):
     Args:
         lam: lambda, slope of the sliding line [1/s].
         gamma: switching amplitude [V].
-        k_sigma: K_sigma, scale of sigma (units as in the paper, errors in motor rad).
+        k_sigma: K_sigma, scale of sigma (units as in the paper, errors in motor rad), > 0
+            (at 0 the law outputs U = 0 whatever the error).
         delta: boundary layer of ``sat`` (ignored by ``sign``), > 0.
         switch: ``"sign"`` or ``"sat"``.
 
@@ -80,13 +81,14 @@ class VSC(Controller):
     switch: str = "sat"
 
     params: ClassVar[tuple[str, ...]] = ("lam", "gamma", "k_sigma", "delta")
-    positive: ClassVar[tuple[str, ...]] = ("delta",)
+    # K_sigma = 0 makes sigma and u2 vanish: U = 0, no control at all (the arm falls): refused
+    positive: ClassVar[tuple[str, ...]] = ("k_sigma", "delta")
     traces: ClassVar[tuple[str, ...]] = ("sigma", "u1", "u2")
     bounds: ClassVar[dict] = {"lam": (1.0, 200.0), "gamma": (0.2, 12.0), "k_sigma": (1e-3, 0.1),
                               "delta": (1e-3, 1.0)}  # [1/s], [V], [-], [-]; the paper reports lambda up to 147
 
     def __post_init__(self) -> None:
-        if self.switch not in SWITCHES:
+        if not isinstance(self.switch, str) or self.switch not in SWITCHES:
             raise ChoiceError("switch", self.switch, SWITCHES)
         super().__post_init__()
 

@@ -1,0 +1,221 @@
+"""Argument checks shared by the API's entry points.
+
+Every check raises a :class:`pinvsc.errors.ParameterError` (or a subclass)
+whose message names the argument, the value received and what is valid.
+The checks return the value in the form the caller computes with (a float,
+an int, an array); for valid input they return exactly what ``float(v)``,
+``int(v)`` or ``np.asarray(v, float)`` would, so results do not change.
+"""
+
+from __future__ import annotations
+
+import math
+import numbers
+from collections.abc import Iterable, Mapping
+
+import numpy as np
+
+from .errors import OptimizationError, ParameterError, ResourceError
+
+GIB = 2.0**30
+# A run refuses to start when its arrays would take more than this [bytes]
+# (docs/simulation.md, "Memory"); pinvsc.checks.MEMORY_LIMIT may be raised.
+MEMORY_LIMIT = 4 * 2**30
+# Search bounds beyond this magnitude (or spanning more decades than this
+# ratio) overflow the laws' arithmetic and the log-scale scans: refused.
+BOUND_MAX = 1e12
+
+
+def _is_real(value) -> bool:
+    if isinstance(value, (bool, np.bool_)):
+        return False
+    if isinstance(value, numbers.Real):
+        return True
+    return isinstance(value, np.ndarray) and value.ndim == 0 and value.dtype.kind in "iuf"
+
+
+def _range_text(lo, hi, lo_open, hi_open) -> str:
+    parts = []
+    if lo is not None:
+        parts.append(f"{'>' if lo_open else '>='} {lo:g}")
+    if hi is not None:
+        parts.append(f"{'<' if hi_open else '<='} {hi:g}")
+    return " and ".join(parts)
+
+
+def real(name: str, value, lo=None, hi=None, *, lo_open=False, hi_open=False, allow_none=False,
+         unit: str = "") -> float | None:
+    """A finite real number in the given range (bools and text refused)."""
+    if value is None and allow_none:
+        return None
+    rng = _range_text(lo, hi, lo_open, hi_open)
+    need = f"a finite number{' ' + rng if rng else ''}{f' [{unit}]' if unit else ''}" + (
+        " or None" if allow_none else "")
+    if not _is_real(value):
+        raise ParameterError(f"{name}={value!r} is not valid: it must be {need}")
+    x = float(value)
+    bad = not math.isfinite(x)
+    bad = bad or (lo is not None and (x <= lo if lo_open else x < lo))
+    bad = bad or (hi is not None and (x >= hi if hi_open else x > hi))
+    if bad:
+        raise ParameterError(f"{name}={value!r} is not valid: it must be {need}")
+    return x
+
+
+def whole(name: str, value, lo=None, hi=None, *, allow_none=False, what: str = "a whole number") -> int | None:
+    """A whole number (an int, or a float with no fraction) in ``[lo, hi]``."""
+    if value is None and allow_none:
+        return None
+    rng = _range_text(lo, hi, False, False)
+    need = f"{what}{' ' + rng if rng else ''}" + (" or None" if allow_none else "")
+    ok = _is_real(value) and math.isfinite(float(value)) and float(value) == int(value)
+    if ok:
+        i = int(value)
+        ok = (lo is None or i >= lo) and (hi is None or i <= hi)
+    if not ok:
+        raise ParameterError(f"{name}={value!r} is not valid: it must be {need}")
+    return int(value)
+
+
+def flag(name: str, value, *, allow_none=False) -> bool | None:
+    """A bool (numpy bools too)."""
+    if value is None and allow_none:
+        return None
+    if not isinstance(value, (bool, np.bool_)):
+        raise ParameterError(f"{name}={value!r} must be True or False" + (" (or None)" if allow_none else ""))
+    return bool(value)
+
+
+def array(name: str, value, shape: tuple | None = None, *, what: str = "numbers") -> np.ndarray:
+    """A finite float array (of ``shape`` if given)."""
+    try:
+        if isinstance(value, (str, bytes)) or value is None:
+            raise TypeError
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ParameterError(f"{name}={value!r} is not an array of {what}"
+                             + (f" of shape {shape}" if shape else "")) from None
+    if shape is not None and arr.shape != tuple(shape):
+        raise ParameterError(f"{name} has shape {arr.shape}, expected {tuple(shape)} ({what})")
+    if not np.all(np.isfinite(arr)):
+        raise ParameterError(f"{name}={value!r} must be finite (no NaN or inf)")
+    return arr
+
+
+def rotation(name: str, value, tol: float = 1e-6) -> np.ndarray:
+    """A 3x3 rotation matrix: finite, orthonormal, det +1 (within ``tol``)."""
+    R = array(name, value, (3, 3), what="a 3x3 rotation matrix")
+    ortho = float(np.max(np.abs(R.T @ R - np.eye(3))))
+    det = float(np.linalg.det(R))
+    if ortho > tol or abs(det - 1.0) > tol:
+        raise ParameterError(
+            f"{name} is not a rotation matrix: |R^T R - I| = {ortho:.3g}, det R = {det:.6g}; a rotation "
+            f"is orthonormal with det +1 (within {tol:g})")
+    return R
+
+
+def keywords(where: str, given: Iterable[str], valid: Iterable[str]) -> None:
+    """Refuse keywords of ``given`` not in ``valid``, listing the valid ones."""
+    valid = list(valid)
+    unknown = sorted(set(given) - set(valid))
+    if unknown:
+        raise ParameterError(f"{where}: unknown keyword argument(s) {', '.join(map(repr, unknown))}; "
+                             f"valid keywords: {', '.join(valid)}")
+
+
+def memory(nbytes: float, what: str, hint: str) -> None:
+    """Refuse a run whose arrays would need more than :data:`MEMORY_LIMIT` bytes."""
+    if nbytes > MEMORY_LIMIT:
+        raise ResourceError(f"{what} would need {nbytes / GIB:.3g} GiB of memory, more than the limit of "
+                            f"{MEMORY_LIMIT / GIB:.3g} GiB (pinvsc.checks.MEMORY_LIMIT); {hint}")
+
+
+def seed(name: str, value):
+    """None, an int >= 0, or a numpy Generator / RandomState."""
+    if value is None or isinstance(value, (np.random.Generator, np.random.RandomState)):
+        return value
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)) or value < 0:
+        raise ParameterError(f"{name}={value!r} must be None, an int >= 0 or a numpy random Generator")
+    return int(value)
+
+
+def indices(name: str, values, n: int) -> tuple[int, ...] | None:
+    """Loop indices: whole numbers in ``0 .. n-1``, or None."""
+    if values is None:
+        return None
+    if isinstance(values, (str, bytes)) or not isinstance(values, Iterable):
+        raise ParameterError(f"{name}={values!r} must be a sequence of loop indices 0..{n - 1}")
+    return tuple(whole(f"{name} entry", v, 0, n - 1, what="a loop index") for v in values)
+
+
+def bound_pair(name: str, pair) -> tuple[float, float]:
+    """A search interval ``(lo, hi)``: finite, 0 <= lo < hi <= BOUND_MAX, hi/lo <= BOUND_MAX.
+
+    Raises :class:`OptimizationError` (the search problem is ill-posed).
+    """
+    try:
+        items = None if isinstance(pair, (str, bytes, Mapping)) or not isinstance(pair, Iterable) else list(pair)
+        if items is None or len(items) != 2:
+            raise ParameterError(f"{name}={pair!r} must be a pair (lo, hi) of numbers with 0 <= lo < hi")
+        lo, hi = (real(f"{name} {side}", v, 0.0, BOUND_MAX) for side, v in zip(("lo", "hi"), items))
+    except ParameterError as err:
+        raise OptimizationError(str(err)) from None
+    if not lo < hi:
+        raise OptimizationError(f"{name}=({lo:g}, {hi:g}) must have lo < hi")
+    if lo > 0 and hi / lo > BOUND_MAX:
+        raise OptimizationError(f"{name}=({lo:g}, {hi:g}) spans a ratio hi/lo = {hi / lo:.3g}, more than "
+                                f"{BOUND_MAX:g}: narrow the search box")
+    return lo, hi
+
+
+def callable_or_none(name: str, value):
+    if value is not None and not callable(value):
+        raise ParameterError(f"{name}={value!r} must be a function or None")
+    return value
+
+
+# Typo guards of pinvsc.optimize: beyond these a search would run for days.
+MAX_ITER = 100_000
+MAX_POPSIZE = 1_000
+
+
+def optimize_args(arm, ref, a: dict, sim_kwargs: dict, sim_keywords) -> dict:
+    """Check the arguments of :func:`pinvsc.optimize` not checked where they are used.
+
+    ``a`` holds them by name; returns those normalised (loop indices as ints).
+    """
+    from .reference import Reference
+    from .robot import Robot
+
+    keywords("optimize (keywords passed on to simulate)", sim_kwargs, sim_keywords)
+    if not isinstance(arm, Robot):
+        raise ParameterError(f"arm must be a pinvsc.Robot (e.g. pinvsc.load_paper_arm()), got {type(arm).__name__}")
+    if not isinstance(ref, Reference):
+        raise ParameterError(f"ref must be a pinvsc.Reference, got {type(ref).__name__}")
+    seed("seed", a["seed"])
+    whole("maxiter", a["maxiter"], 1, MAX_ITER, allow_none=True)
+    whole("popsize", a["popsize"], 1, MAX_POPSIZE)
+    whole("basin_check", a["basin_check"], 0, MAX_ITER, allow_none=True)
+    real("xatol", a["xatol"], 0.0)
+    real("fatol", a["fatol"], 0.0)
+    flag("progress", a["progress"], allow_none=True)
+    callable_or_none("callback", a["callback"])
+    tune = a["tune"]
+    if tune is not None and (isinstance(tune, (str, bytes)) or not isinstance(tune, Iterable)
+                             or not all(isinstance(t, str) for t in tune)):
+        raise ParameterError(f"tune={tune!r} must be a sequence of parameter names, e.g. ('lam', 'gamma')")
+    if a["bounds"] is not None and not isinstance(a["bounds"], Mapping):
+        raise OptimizationError(f"bounds={a['bounds']!r} must be a dict {{name: (lo, hi)}}")
+    n = arm.nv
+    gains = a["joint_gains"]
+    if gains is not None:
+        if not isinstance(gains, Mapping):
+            raise OptimizationError(f"joint_gains={gains!r} must be a dict {{loop: (values of tune)}}")
+        for loop, values in gains.items():
+            whole("joint_gains loop", loop, 0, n - 1, what="a loop index")
+            if isinstance(values, (str, bytes)) or not isinstance(values, Iterable):
+                raise OptimizationError(f"joint_gains[{loop!r}]={values!r} must be a sequence of numbers")
+            for v in values:
+                real(f"joint_gains[{loop!r}] entry", v, 0.0)
+    return {"tool_loops": indices("tool_loops", a["tool_loops"], n),
+            "joint_loops": indices("joint_loops", a["joint_loops"], n)}

@@ -7,6 +7,7 @@
 ``pinvsc landscape`` a criterion over a grid of (lambda, gamma): where the optimum sits;
 ``pinvsc animate``   a scenario as a static browser animation (HTML);
 ``pinvsc robustness`` a Monte Carlo of the scenario's (or tuned) controllers over perturbed plants;
+``pinvsc pareto``    the e_wmax-E Pareto front of the scenario's gains;
 ``pinvsc paper``     the paper's whole study (Tables 1-6, claims, figures).
 
 Nothing heavy is imported before the arguments are parsed (``pinvsc
@@ -199,11 +200,25 @@ def _parser_robustness(sub):
     p.set_defaults(command_name="robustness")
 
 
+def _parser_pareto(sub):
+    p = sub.add_parser("pareto", help="the e_wmax-E Pareto front of the gains (an energy-budget sweep)")
+    _add_scenario_args(p, switch="one")
+    p.add_argument("--controller", action="append", default=[], metavar="FILE",
+                   help="mark a tuned controller: an `optimize --out` JSON, or a scenario TOML (repeatable)")
+    p.add_argument("--budgets", type=int, default=6, help="energy budgets of the sweep (default 6)")
+    p.add_argument("--grid", type=int, default=8, help="scan points per gain (default 8)")
+    p.add_argument("--maxiter", type=int, default=40, help="iterations of each search (default 40)")
+    _add_digital_args(p)
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument("--out", default="pareto", help="output folder (default: pareto)")
+    p.set_defaults(command_name="pareto")
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="pinvsc", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True)
     for add in (_parser_init, _parser_info, _parser_simulate, _parser_optimize, _parser_landscape,
-                _parser_animate, _parser_robustness, _parser_paper):
+                _parser_animate, _parser_robustness, _parser_pareto, _parser_paper):
         add(sub)
     return parser
 
@@ -227,7 +242,7 @@ def main(argv=None) -> int:
     try:
         from . import cli_commands, cli_robustness
 
-        module = cli_robustness if args.command_name == "robustness" else cli_commands
+        module = cli_robustness if args.command_name in ("robustness", "pareto") else cli_commands
         return getattr(module, f"cmd_{args.command_name}")(args)
     except PinvscError as exc:
         print(f"pinvsc: error: {exc}", file=sys.stderr)

@@ -1,4 +1,4 @@
-"""``pinvsc robustness``: the Monte Carlo of :mod:`pinvsc.robustness` from the command line."""
+"""``pinvsc robustness`` and ``pinvsc pareto``: :mod:`pinvsc.robustness` and :mod:`pinvsc.pareto` from the command line."""
 
 from __future__ import annotations
 
@@ -10,19 +10,14 @@ from .errors import ScenarioError
 
 
 def controller_from_description(d: dict, where: str):
-    """A controller from its :meth:`~pinvsc.controllers.Controller.describe` dict."""
-    import numpy as np
+    """A controller from its :meth:`~pinvsc.controllers.Controller.describe` dict, errors naming ``where``."""
+    from .controllers import from_description
+    from .errors import PinvscError
 
-    from .controllers import PD, VSC, SuperTwisting
-
-    classes = {c.__name__: c for c in (VSC, PD, SuperTwisting)}
-    if not isinstance(d, dict) or d.get("type") not in classes:
-        raise ScenarioError(f"{where}: no controller of a known type ({', '.join(classes)}) in it")
-    kwargs = {k: (np.asarray(v, dtype=float) if isinstance(v, list) else v) for k, v in d.items() if k != "type"}
     try:
-        return classes[d["type"]](**kwargs)
-    except (TypeError, ValueError) as exc:
-        raise ScenarioError(f"{where}: its controller cannot be rebuilt: {exc}") from None
+        return from_description(d)
+    except PinvscError as exc:
+        raise ScenarioError(f"{where}: {exc}") from None
 
 
 def controller_from_file(path: str):
@@ -85,4 +80,31 @@ def cmd_robustness(args) -> int:
     write_json(out / "robustness.json", rob.to_json())
     save_figure(rob.plot(), out / "robustness.png")
     print(f"wrote robustness.json and robustness.png in {out}/ ({rob.wall_time:.1f} s)")
+    return 0
+
+
+def cmd_pareto(args) -> int:
+    from .cli_commands import check_output_dir, scenario_from_args
+    from .io import save_figure, write_json
+    from .pareto import pareto
+    from .scenario_build import optimize_kwargs
+
+    out = check_output_dir(args.out)
+    s = scenario_from_args(args)
+    marks = {"scenario gains" if not s.paper else "non-optimal (paper)": s.controller}
+    for path in args.controller:
+        name, ctl = controller_from_file(path)
+        marks[name] = ctl
+    bounds = optimize_kwargs(s.scenario).get("bounds")
+    front = pareto(s.arm, s.ref, controller=s.controller, bounds=bounds, budgets=args.budgets, grid=args.grid,
+                   maxiter=args.maxiter, marks=marks, progress=not args.quiet, **s.sim)
+    for p in front.front_points():
+        gains = ", ".join(f"{k} = {v:.4g}" for k, v in p["x"].items())
+        print(f"  E = {p['energy_J']:9.4f} J   e_wmax = {p['ew_max_mm']:.4f} mm   {gains}   ({p['source']})")
+    for name, p in front.marks.items():
+        where = "on the front" if p in front.front_points() else "dominated by the front"
+        print(f"{name}: E = {p['energy_J']:.4f} J, e_wmax = {p['ew_max_mm']:.4f} mm ({where})")
+    write_json(out / "pareto.json", front.to_json())
+    save_figure(front.plot(), out / "pareto.png")
+    print(f"wrote pareto.json and pareto.png in {out}/ ({len(front.points)} candidates, {front.wall_time:.1f} s)")
     return 0

@@ -84,8 +84,46 @@ def _maps(out: Path, landscapes: dict) -> list[str]:
     return files
 
 
+def _tradeoffs(out: Path, results: dict) -> list[str]:
+    """The robustness figure (share within the demand against payload; e_wmax boxes at the heaviest)
+    and the e_wmax-E Pareto front with the paper's Table 4 optima."""
+    from . import paper_data as P
+    from .pareto import ParetoFront
+    from .plotting import _pyplot
+    from .report_tradeoffs import PARETO_FIGURE, ROBUSTNESS_FIGURE
+
+    files = []
+    rob = results.get("robustness") or {}
+    if rob:
+        plt = _pyplot()
+        fig, (a1, a2) = plt.subplots(1, 2, figsize=(10, 3.8))
+        levels = [float(lv) for lv in rob]
+        names = list(next(iter(rob.values()))["summary"])
+        for name in names:
+            a1.plot([100 * lv for lv in levels], [100 * r["summary"][name]["share_meeting_demand"]
+                                                  for r in rob.values()], "o-", label=name)
+        a1.set(xlabel="payload [% of m_3]", ylabel="plants within 0.5 mm [%]", ylim=(-5, 105))
+        a1.legend(fontsize=8)
+        a1.grid(alpha=0.3)
+        last = list(rob.values())[-1]["metrics"]
+        a2.boxplot([np.asarray(last[n]["ew_max_mm"], float) for n in names])
+        a2.set_xticks(range(1, len(names) + 1), names)
+        a2.axhline(0.5, color="red", ls="--", lw=1)
+        a2.set(yscale="log", ylabel="e_w,max [mm]", title=f"payload +{100 * levels[-1]:.0f} % m_3")
+        fig.tight_layout()
+        save_figure(fig, out / ROBUSTNESS_FIGURE)
+        files.append(ROBUSTNESS_FIGURE)
+    front = results.get("pareto")
+    if front:
+        pf = ParetoFront(front["points"], front["front"], front["marks"], tuple(front["tune"]))
+        paper = {f"paper {c}": (P.TABLE4[c]["energy_J"], P.TABLE4[c]["ew_max_mm"]) for c in P.TABLE4}
+        save_figure(pf.plot(paper=paper), out / PARETO_FIGURE)
+        files.append(PARETO_FIGURE)
+    return files
+
+
 def study_figures(out, results: dict, arm, ref, sample_period=None) -> list[str]:
     """Write every figure of the study into ``out``; returns their file names."""
     out = Path(out)
     return (_runs(out, results, arm, ref, sample_period) + [_convergence(out, results["tasks"])]
-            + _maps(out, results.get("landscapes")))
+            + _maps(out, results.get("landscapes")) + _tradeoffs(out, results))

@@ -160,3 +160,37 @@ def plot_robustness(rob, fig=None):
     fig.suptitle(f"{len(rob.samples)} perturbed plants (seed {rob.seed})", fontsize=10)
     fig.tight_layout()
     return fig
+
+
+def plot_pareto(front, ax=None, paper: dict | None = None):
+    """The e_wmax-E candidates (grey), the front (line) and the marked controllers (labelled)."""
+    plt = _pyplot()
+    if ax is None:
+        _, ax = plt.subplots(figsize=(6.4, 4.4))
+    pts = front.points
+    e = np.array([p["energy_J"] for p in pts])
+    w = np.array([p["ew_max_mm"] for p in pts])
+    ok = np.isfinite(e) & np.isfinite(w)
+    ax.scatter(e[ok], w[ok], s=8, color="0.7", label="candidates")
+    fp = front.front_points()
+    ax.plot([p["energy_J"] for p in fp], [p["ew_max_mm"] for p in fp], "o-", color="tab:blue", ms=4,
+            label="Pareto front")
+    for (name, p), mk in zip(front.marks.items(), "s^vD<>ph*"):
+        ax.scatter([p["energy_J"]], [p["ew_max_mm"]], marker=mk, s=40, zorder=3, label=name)
+    for name, (energy, ew) in (paper or {}).items():
+        ax.scatter([energy], [ew], marker="x", s=40, color="black", zorder=3)
+        ax.annotate(name, (energy, ew), fontsize=7, xytext=(3, 3), textcoords="offset points")
+    # frame the front and the marks; far candidates (chattering or lagging gains) fall outside
+    shown = fp + list(front.marks.values())
+    ex = [p["energy_J"] for p in shown if np.isfinite(p["energy_J"])]
+    wy = [p["ew_max_mm"] for p in shown if np.isfinite(p["ew_max_mm"])]
+    if ex and wy:
+        span = max(ex) - min(ex)
+        ax.set_xlim(min(ex) - 0.1 * span - 0.01 * min(ex), max(ex) + 0.25 * span + 0.01 * max(ex))
+        ax.set_ylim(min(wy) / 1.5, max(wy) * 1.5)
+    ax.set_yscale("log")
+    ax.set_xlabel("motor energy E [J]")
+    ax.set_ylabel("e_w,max [mm]")
+    ax.grid(alpha=0.3, which="both")
+    ax.legend(fontsize=7)
+    return ax.figure

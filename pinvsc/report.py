@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .report_tradeoffs import PARETO_FIGURE, ROBUSTNESS_FIGURE, pareto_section, robustness_section
 from . import paper_data as P
 from .claims import check_claims  # noqa: F401  (the report's verdicts; re-exported)
 from .figures import landscape_figure_name
@@ -308,14 +309,16 @@ def _beyond_the_paper(results: dict) -> list[str]:
                   "The ITAE of e_w over a grid of shared gains, sign and saturation: log colour, the "
                   "0.5 mm contour of e_wmax (cyan), the chattering onset (red dashes), the non-optimal "
                   "gains, our optimum and the paper's.", ""] + land_lines
-    return lines + _sensitivity_section(results) + _super_twisting_section(results)
+    return (lines + _sensitivity_section(results) + _super_twisting_section(results)
+            + robustness_section(results) + pareto_section(results))
 
 
 def write_report(out: Path, results: dict, config) -> Path:
     """Write ``report.md`` into ``out``: formatting only, over the stored results
     (the figures the study made are listed in ``results["figures"]``)."""
     out = Path(out)
-    files = [f for f in results.get("figures", []) if not f.startswith("landscape_")]
+    files = [f for f in results.get("figures", []) if not f.startswith("landscape_")
+             and f not in (ROBUSTNESS_FIGURE, PARETO_FIGURE)]
     lines = _head(results, config) + _paper_tables(results) + _beyond_the_paper(results)
     on_bound = _on_bounds(results["tasks"])
     if on_bound:

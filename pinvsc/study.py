@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .controllers import SuperTwisting, paper_vsc
+from .controllers import PD, SuperTwisting, from_description, paper_vsc
 from .errors import ResumeError
 from .io import check_output_dir, read_json, write_json
 from .optimize import optimize_many
@@ -46,6 +46,11 @@ class StudyConfig:
         landscape_shape: (lambda, gamma) grid points of the maps of Tables 3-4.
         basin_points: gain sets of the coarse scan after each search
             (``optimize(basin_check=...)``).
+        robustness_payloads, robustness_samples: the robustness section's
+            payload levels (Delta m / m_3) and perturbed plants per level
+            (+-20 % on link masses, friction and motor constants), 0 samples to skip it.
+        pareto_shape: (energy budgets, scan points per gain, iterations per
+            search) of the e_wmax-E front, budgets 0 to skip it.
     """
 
     quick: bool = False
@@ -59,12 +64,16 @@ class StudyConfig:
     sensitivity_maxfev: int = 60
     landscape_shape: tuple = (14, 10)
     basin_points: int = 32
+    robustness_payloads: tuple = (0.0, 0.25, 0.5, 0.75, 1.0)
+    robustness_samples: int = 16
+    pareto_shape: tuple = (6, 8, 40)
 
     @classmethod
     def make(cls, quick: bool) -> "StudyConfig":
         if quick:
             return cls(quick=True, maxfev_2d=6, maxfev_3d=6, maxfev_4d=8, sensitivity_maxfev=3,
-                       landscape_shape=(5, 4), basin_points=2)
+                       landscape_shape=(5, 4), basin_points=2, robustness_payloads=(0.0, 1.0),
+                       robustness_samples=2, pareto_shape=(2, 4, 4))
         return cls()
 
 
@@ -121,6 +130,9 @@ def _tasks(config: StudyConfig, arm, ref, done: dict) -> dict[str, dict]:
     tasks["STA-ITAE"] = {**common, "criterion": "ITAE", "layout": "shared", "space": "tool",
                          "controller": SuperTwisting(), "tune": ("lam", "alpha", "beta"),
                          "maxiter": config.maxfev_3d}
+    # Beyond the paper: the PD baseline tuned the same way (for the robustness section)
+    tasks["PD-ITAE"] = {**common, "criterion": "ITAE", "layout": "shared", "space": "tool",
+                        "controller": PD(), "tune": ("kp", "kd"), "maxiter": config.maxfev_2d}
     # Beyond the paper: Table 4 again with a no-chattering constraint
     for c in config.criteria:
         tasks[f"T4c-{c}"] = {**common, "criterion": c, "switch": "sat", "layout": "shared", "space": "tool",
@@ -154,6 +166,40 @@ def _landscapes(config: StudyConfig, arm, ref, tasks: dict, log) -> dict:
         log(f"  landscape {table} ({switch}): {lam.size * gam.size} runs in {land.wall_time:.1f} s")
         out[table] = land.to_json()
     return out
+
+
+# The robustness section's controllers: each at its tool-space ITAE optimum.
+ROBUST_CONTROLLERS = (("PD", "PD-ITAE"), ("sign", "T3-ITAE"), ("sat", "T4-ITAE"), ("super-twisting", "STA-ITAE"))
+MODEL_ERROR = {"link_mass": 0.2, "friction": 0.2, "motor": 0.2}  # +-20 %
+
+
+def _robustness(config: StudyConfig, arm, ref, tasks: dict, log) -> dict:
+    """Each controller at its optimum over perturbed plants, per payload level (figures, no verdicts)."""
+    from .robustness import Perturbations, robustness
+
+    ctls = {name: from_description(tasks[tid]["controller"]) for name, tid in ROBUST_CONTROLLERS if tid in tasks}
+    out = {}
+    for level in config.robustness_payloads:
+        p = Perturbations(payload=level, payload_frame="wrist_mass", **MODEL_ERROR)
+        rob = robustness(arm, ref, ctls, p, n=config.robustness_samples, seed=config.seed, progress=False,
+                         sample_period=config.sample_period)
+        log(f"  robustness, payload +{level:.0%} m_3: " + ", ".join(
+            f"{k} {v['share_meeting_demand']:.0%}" for k, v in rob.summary.items()) + f" ({rob.wall_time:.1f} s)")
+        out[f"{level:g}"] = rob.to_json()
+    return out
+
+
+def _pareto(config: StudyConfig, arm, ref, tasks: dict, log) -> dict:
+    """The e_wmax-E front of the saturation VSC's shared (lambda, gamma), Table 4's optima marked."""
+    from .pareto import pareto
+
+    budgets, grid, maxiter = config.pareto_shape
+    marks = {"non-optimal": paper_vsc("sat"), **{f"{c} optimum": from_description(tasks[f"T4-{c}"]["controller"])
+                                                 for c in config.criteria if f"T4-{c}" in tasks}}
+    front = pareto(arm, ref, switch="sat", budgets=budgets, grid=grid, maxiter=maxiter, marks=marks,
+                   progress=False, sample_period=config.sample_period)
+    log(f"  Pareto front: {len(front.front)} of {len(front.points)} candidates ({front.wall_time:.1f} s)")
+    return front.to_json()
 
 
 def _versions() -> dict:
@@ -213,7 +259,7 @@ def _start(out: Path, config: StudyConfig, resume: bool, force: bool, log) -> di
         raise ResumeError(f"--resume: {str(path)!r} was made with other settings (differing: {', '.join(differ)}; "
                           f"{'quick' if old['config'].get('quick') else 'full'} mode there). Nothing was changed; "
                           "resume with the same mode, use another --out, or --force to start afresh")
-    for key in ("tasks", "baseline", "landscapes"):
+    for key in ("tasks", "baseline", "landscapes", "robustness", "pareto"):
         results[key] = old.get(key, results.get(key, {}))
     results["wall_time_before_s"] = old.get("wall_time_s", old.get("wall_time_before_s", 0.0))
     log(f"resuming: {len(results['tasks'])} optimisations already in {path}")
@@ -301,9 +347,12 @@ def run_study(out_dir, quick: bool = False, resume: bool = False, executor=None,
         write_json(path, results)
         log(f"interrupted: {len(results['tasks'])} optimisations kept in {path}; rerun with --resume to continue")
         raise
-    if not results.get("landscapes"):
-        results["landscapes"] = _landscapes(config, arm, ref, results["tasks"], log)
-        write_json(path, results)
+    for key, make, wanted in (("landscapes", _landscapes, True),
+                              ("robustness", _robustness, config.robustness_samples > 0),
+                              ("pareto", _pareto, config.pareto_shape[0] > 0)):
+        if wanted and not results.get(key):
+            results[key] = make(config, arm, ref, results["tasks"], log)
+            write_json(path, results)
     # total over this run and the runs it resumed
     results["wall_time_s"] = time.perf_counter() - t_start + results.get("wall_time_before_s", 0.0)
     results.pop("interrupted", None)

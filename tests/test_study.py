@@ -26,10 +26,11 @@ def test_quick_report_is_complete(quick_study):
         assert f"**{cid}**" in report
     assert "no-chattering constraint" in report
     for section in ("## Where the tool-space optimum sits", "how the tool-space optima move",
-                    "super-twisting against sign and saturation"):
+                    "super-twisting against sign and saturation", "## Robustness (beyond the paper)",
+                    "## Error against energy (beyond the paper)"):
         assert section in report, section
     assert "×)" in report  # the ours/paper ratios
-    for png in ("landscape_T3_sign.png", "landscape_T4_sat.png"):
+    for png in ("landscape_T3_sign.png", "landscape_T4_sat.png", "robustness.png", "pareto_sat.png"):
         assert (quick_study / png).stat().st_size > 10_000
     assert "Quick mode" in report
     for png in ("baseline_sign_vs_sat.png", "convergence.png", "fig3-5_nonoptimal_sat.png"):
@@ -74,7 +75,7 @@ def test_resume_skips_done_work(quick_study, capsys):
     before = json.loads((quick_study / "results.json").read_text())
     assert main(["paper", "--quick", "--out", str(quick_study), "--resume"]) == 0
     out = capsys.readouterr().out
-    assert "resuming: 33 optimisations" in out
+    assert "resuming: 34 optimisations" in out
     assert "phase 1" not in out
     after = json.loads((quick_study / "results.json").read_text())
     assert after["tasks"] == before["tasks"]

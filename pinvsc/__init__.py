@@ -26,7 +26,8 @@ _EXPORTS = {
     "paper_reference": "reference", "shortest_duration": "reference", "SimResult": "results",
     "Sensor": "sensors", "Robot": "robot", "load_paper_arm": "robot", "paper_arm_urdf": "robot",
     "SimSettings": "settings", "simulate": "simulate", "Scenario": "scenario",
-    "load_scenario": "scenario", "init_scenario": "init_scenario",
+    "load_scenario": "scenario", "init_scenario": "init_scenario", "robustness": "robustness",
+    "Perturbations": "robustness", "pareto": "pareto",
 }
 
 __all__ = sorted(["errors", "PinvscError", *_EXPORTS])

@@ -40,9 +40,16 @@ def test_quick_report_is_complete(quick_study):
 
 def test_results_json_holds_everything(quick_study):
     results = read_json(quick_study / "results.json")
-    # Tables 1-6, Table 4 without chattering, the sensitivity (5 variants x sign, sat), super-twisting
-    assert len(results["tasks"]) == 2 + 8 + 4 + 8 + 10 + 1
+    # Tables 1-6, Table 4 without chattering, the sensitivity (5 variants x sign, sat), super-twisting, PD
+    assert len(results["tasks"]) == 2 + 8 + 4 + 8 + 10 + 1 + 1
     assert set(results["landscapes"]) == {"T3", "T4"}
+    # robustness: the four controllers at their optima, per payload level, on the same drawn plants
+    rob = results["robustness"]
+    assert set(rob) == {"0", "1"}
+    assert set(rob["1"]["summary"]) == {"PD", "sign", "sat", "super-twisting"}
+    assert rob["0"]["samples"][0]["payload_kg"] == 0.0 and rob["1"]["samples"][0]["payload_kg"] == 0.62
+    front = results["pareto"]
+    assert front["front"] and {"non-optimal", "ITAE optimum"} <= set(front["marks"])
     assert results["tasks"]["STA-ITAE"]["controller"]["type"] == "SuperTwisting"
     for t in results["tasks"].values():  # every optimum says whether it sits on a bound
         assert isinstance(t["on_bounds"], list)

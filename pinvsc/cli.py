@@ -176,11 +176,25 @@ def _parser_animate(sub):
     p.set_defaults(command_name="animate")
 
 
+def _add_controller_files(p, verb: str):
+    p.add_argument("--controller", action="append", default=[], metavar="FILE",
+                   help=f"{verb} a tuned controller: an `optimize --out` JSON, or a scenario TOML (repeatable)")
+
+
+def _add_study_tail(p, name: str, dask: bool):
+    """Timing overrides, --dask, --quiet and --out FOLDER (default: the command's name)."""
+    _add_digital_args(p)
+    if dask:
+        _add_dask_arg(p)
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument("--out", default=name, help=f"output folder (default: {name})")
+    p.set_defaults(command_name=name)
+
+
 def _parser_robustness(sub):
     p = sub.add_parser("robustness", help="Monte Carlo: the controllers' e_wmax, E and chattering over perturbed plants")
     _add_scenario_args(p, switch="both")
-    p.add_argument("--controller", action="append", default=[], metavar="FILE",
-                   help="also a tuned controller: an `optimize --out` JSON, or a scenario TOML (repeatable)")
+    _add_controller_files(p, "also run")
     p.add_argument("-n", "--samples", type=int, default=50, help="perturbed plants (default 50)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--payload", type=float, nargs="+", default=[0.0], metavar="X",
@@ -193,25 +207,17 @@ def _parser_robustness(sub):
     p.add_argument("--counts", type=int, nargs="+", default=None, help="encoder counts per revolution, drawn among these")
     p.add_argument("--noise", type=float, nargs="+", default=[0.0], help="angle noise [motor rad]: a value or LO HI")
     p.add_argument("--period", type=float, nargs="+", default=[1.0], help="controller period factor: a value or LO HI")
-    _add_digital_args(p)
-    _add_dask_arg(p)
-    p.add_argument("--quiet", action="store_true", help="no progress bar")
-    p.add_argument("--out", default="robustness", help="output folder (default: robustness)")
-    p.set_defaults(command_name="robustness")
+    _add_study_tail(p, "robustness", dask=True)
 
 
 def _parser_pareto(sub):
     p = sub.add_parser("pareto", help="the e_wmax-E Pareto front of the gains (an energy-budget sweep)")
     _add_scenario_args(p, switch="one")
-    p.add_argument("--controller", action="append", default=[], metavar="FILE",
-                   help="mark a tuned controller: an `optimize --out` JSON, or a scenario TOML (repeatable)")
+    _add_controller_files(p, "mark")
     p.add_argument("--budgets", type=int, default=6, help="energy budgets of the sweep (default 6)")
     p.add_argument("--grid", type=int, default=8, help="scan points per gain (default 8)")
     p.add_argument("--maxiter", type=int, default=40, help="iterations of each search (default 40)")
-    _add_digital_args(p)
-    p.add_argument("--quiet", action="store_true", help="no progress bar")
-    p.add_argument("--out", default="pareto", help="output folder (default: pareto)")
-    p.set_defaults(command_name="pareto")
+    _add_study_tail(p, "pareto", dask=False)
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -216,7 +216,7 @@ def robustness(arm, ref, controllers: dict, perturbations: Perturbations | None 
 
     p = Perturbations() if perturbations is None else perturbations
     if not isinstance(p, Perturbations):
-        raise ParameterError(f"perturbations must be a pinvsc.robustness.Perturbations, got {type(p).__name__}")
+        raise ParameterError(f"perturbations must be a pinvsc.Perturbations, got {type(p).__name__}")
     if not isinstance(controllers, dict) or not controllers or not all(
             isinstance(c, Controller) for c in controllers.values()):
         raise ParameterError("controllers must be a non-empty dict name -> pinvsc controller")

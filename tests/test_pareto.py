@@ -18,7 +18,7 @@ QUICK = dict(budgets=3, grid=5, maxiter=8, horizon=1.5)
 def front_and_optima(arm):
     ref = pinvsc.paper_reference(arm)
     optima = {c: pinvsc.optimize(arm, ref, criterion=c, switch="sat", maxiter=8, basin_check=0, horizon=1.5,
-                                 progress=False).controller for c in ("IAE", "ITAE")}
+                                 progress=False).controller for c in ("IAE", "ISE", "ITAE", "ITSE")}
     marks = {"non-optimal": pinvsc.paper_vsc("sat"), **{f"{c} optimum": ctl for c, ctl in optima.items()}}
     return pareto(arm, ref, switch="sat", marks=marks, **QUICK), ref
 
@@ -36,7 +36,7 @@ def test_the_front_is_monotone(front_and_optima):
 
 def test_the_front_contains_or_dominates_every_marked_optimum(front_and_optima):
     front, _ = front_and_optima
-    assert set(front.marks) == {"non-optimal", "IAE optimum", "ITAE optimum"}
+    assert set(front.marks) == {"non-optimal"} | {f"{c} optimum" for c in ("IAE", "ISE", "ITAE", "ITSE")}
     for name, point in front.marks.items():
         assert front.dominates_or_contains(point), name
     # and the non-optimal gains are beaten, not on the front

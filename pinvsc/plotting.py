@@ -193,4 +193,5 @@ def plot_pareto(front, ax=None, paper: dict | None = None):
     ax.set_ylabel("e_w,max [mm]")
     ax.grid(alpha=0.3, which="both")
     ax.legend(fontsize=7)
+    ax.figure.tight_layout()
     return ax.figure

@@ -44,38 +44,6 @@ def test_bad_number_in_inertia_names_the_link_and_attribute(tmp_path, bad):
     _refused(path, ModelError, "link 'link2'", "<inertial><inertia> iyy")
 
 
-def test_missing_inertia_attribute(tmp_path):
-    path = _mutated(tmp_path, 'iyy="0.0075" ', "")
-    _refused(path, ModelError, "link 'link2'", "'iyy' is missing")
-
-
-def test_bad_inertial_origin(tmp_path):
-    path = _mutated(tmp_path, '<origin xyz="0.15 0 0" rpy="0 0 0"/>\n      <mass value="1.0"/>',
-                    '<origin xyz="0.15 nan 0" rpy="0 0 0"/>\n      <mass value="1.0"/>')
-    _refused(path, ModelError, "link 'link2'", "<inertial><origin> xyz", "[-1000, 1000]")
-
-
-def test_negative_mass(tmp_path):
-    path = _mutated(tmp_path, '<mass value="1.5"/>', '<mass value="-1.5"/>')
-    _refused(path, ModelError, "link 'link1'", "mass> value", "-1.5", "[0, 1e+06]")
-
-
-def test_zero_mass_with_inertia(tmp_path):
-    path = _mutated(tmp_path, '<mass value="1.5"/>', '<mass value="0"/>')
-    _refused(path, ModelError, "link 'link1'", "value=0", "nonzero <inertia>")
-
-
-def test_inertia_not_positive_semidefinite(tmp_path):
-    path = _mutated(tmp_path, LINK1_INERTIA, LINK1_INERTIA.replace('ixy="0"', 'ixy="0.01"'))
-    _refused(path, ModelError, "link 'link1'", "not positive semi-definite")
-
-
-def test_inertia_breaks_triangle_inequality(tmp_path):
-    path = _mutated(tmp_path, LINK1_INERTIA,
-                    '<inertia ixx="0.001" ixy="0" ixz="0" iyy="0.001" iyz="0" izz="0.01125"/>')
-    _refused(path, ModelError, "link 'link1'", "triangle inequality")
-
-
 def test_two_transmissions_for_one_joint(tmp_path):
     second = TRANSMISSION1.replace('name="transmission1"', 'name="transmission1_again"')
     path = _mutated(tmp_path, TRANSMISSION1, TRANSMISSION1 + second)
@@ -86,33 +54,6 @@ def test_two_actuators_in_one_transmission(tmp_path):
     actuator = TRANSMISSION1[TRANSMISSION1.index("    <actuator"):TRANSMISSION1.index("  </transmission>")]
     path = _mutated(tmp_path, TRANSMISSION1, TRANSMISSION1.replace(actuator, actuator * 2))
     _refused(path, ModelError, "transmission 'transmission1'", "2 <actuator>", "exactly one")
-
-
-def test_transmission_of_a_missing_joint(tmp_path):
-    path = _mutated(tmp_path, '<joint name="joint1"><hardwareInterface>', '<joint name="joint9"><hardwareInterface>')
-    _refused(path, ModelError, "transmission 'transmission1'", "'joint9'", "does not exist", "'joint1'")
-
-
-def test_mimic_of_existing_joint_is_refused(tmp_path):
-    path = _mutated(tmp_path, '<limit lower="-3.1416" upper="3.1416" velocity="2.0" effort="25.0"/>',
-                    '<limit lower="-3.1416" upper="3.1416" velocity="2.0" effort="25.0"/><mimic joint="joint1"/>')
-    _refused(path, ModelError, "joint 'joint2'", "mimics joint 'joint1'", "locked_joints")
-
-
-def test_mimic_of_missing_joint_is_refused(tmp_path):
-    path = _mutated(tmp_path, '<limit lower="-3.1416" upper="3.1416" velocity="2.0" effort="25.0"/>',
-                    '<limit lower="-3.1416" upper="3.1416" velocity="2.0" effort="25.0"/><mimic joint="ghost"/>')
-    _refused(path, ModelError, "joint 'joint2'", "'ghost'", "no such joint")
-
-
-def test_unknown_encoding(tmp_path):
-    path = _mutated(tmp_path, '<?xml version="1.0"?>', '<?xml version="1.0" encoding="klingon"?>')
-    _refused(path, RobotFileError, "encoding='klingon'", "UTF-8")
-
-
-def test_utf16_declared_but_utf8_bytes(tmp_path):
-    path = _mutated(tmp_path, '<?xml version="1.0"?>', '<?xml version="1.0" encoding="UTF-16"?>')
-    _refused(path, RobotFileError, "encoding='UTF-16'", "UTF-8")
 
 
 def test_utf16_declared_and_used(tmp_path):
@@ -133,17 +74,6 @@ def test_utf8_declaration_still_loads(tmp_path):
     assert load_robot(path).nv == 3
 
 
-def test_gear_ratio_1e300_names_the_transmission(tmp_path):
-    path = _mutated(tmp_path, '<drake:gear_ratio value="300"/>', '<drake:gear_ratio value="1e300"/>')
-    _refused(path, DriveError, "transmission 'transmission1'", "gear_ratio=1e+300", "(0, 1e+06]")
-
-
-def test_huge_rotor_inertia_reflected(tmp_path):
-    path = _mutated(tmp_path, '<drake:gear_ratio value="300"/>\n      <drake:rotor_inertia value="3.0e-6"/>',
-                    '<drake:gear_ratio value="1e6"/>\n      <drake:rotor_inertia value="1e3"/>')
-    _refused(path, DriveError, "transmission 'transmission1'", "N^2 J_m", "1e+12")
-
-
 @pytest.mark.parametrize("bad", ["nan", "inf", "ten"])
 def test_bad_drive_value_names_the_transmission(tmp_path, bad):
     path = _mutated(tmp_path, 'resistance="2.0"', f'resistance="{bad}"')
@@ -156,21 +86,11 @@ def test_tool_origin_1e300(tmp_path):
     _refused(path, ModelError, "joint 'tool_joint'", "<origin> xyz", "[-1000, 1000]")
 
 
-def test_zero_axis(tmp_path):
-    path = _mutated(tmp_path, '<axis xyz="0 -1 0"/>', '<axis xyz="0 0 0"/>')
-    _refused(path, ModelError, "joint 'joint1'", "<axis> xyz", "zero length")
-
-
 @pytest.mark.parametrize("attr, bad", [("velocity", "fast"), ("effort", "1e300"), ("lower", "nan")])
 def test_bad_limit_number(tmp_path, attr, bad):
     limit = '<limit lower="-6.2832" upper="6.2832" velocity="3.0" effort="10.0"/>'
     path = _mutated(tmp_path, limit, re.sub(rf'\b{attr}="[^"]*"', f'{attr}="{bad}"', limit))
     _refused(path, JointLimitError, "joint 'joint3'", f"<limit> {attr}")
-
-
-def test_unknown_joint_type(tmp_path):
-    path = _mutated(tmp_path, '<joint name="wrist_mass_joint" type="fixed">', '<joint name="wrist_mass_joint" type="glued">')
-    _refused(path, ModelError, "joint 'wrist_mass_joint'", "type='glued'", "revolute")
 
 
 def test_parser_diagnostics_are_in_the_message(tmp_path):
@@ -231,3 +151,43 @@ def test_continuous_joint_on_unaligned_axis_loads(tmp_path):
     q = np.array([0.3, -0.2, 0.1])
     assert robot.model.nq == robot.nv == 3
     np.testing.assert_allclose(robot.tool_position(q), paper.tool_position(q), atol=1e-12)
+
+
+# One mutation of the paper arm's URDF each, refused naming the culprit: (id, old, new, class, fragments)
+MUTATIONS = [
+    ('missing_inertia_attribute', 'iyy="0.0075" ', "",
+     ModelError, ("link 'link2'", "'iyy' is missing",)),
+    ('bad_inertial_origin', '<origin xyz="0.15 0 0" rpy="0 0 0"/>\n      <mass value="1.0"/>', '<origin xyz="0.15 nan 0" rpy="0 0 0"/>\n      <mass value="1.0"/>',
+     ModelError, ("link 'link2'", "<inertial><origin> xyz", "[-1000, 1000]",)),
+    ('negative_mass', '<mass value="1.5"/>', '<mass value="-1.5"/>',
+     ModelError, ("link 'link1'", "mass> value", "-1.5", "[0, 1e+06]",)),
+    ('zero_mass_with_inertia', '<mass value="1.5"/>', '<mass value="0"/>',
+     ModelError, ("link 'link1'", "value=0", "nonzero <inertia>",)),
+    ('inertia_not_positive_semidefinite', LINK1_INERTIA, LINK1_INERTIA.replace('ixy="0"', 'ixy="0.01"'),
+     ModelError, ("link 'link1'", "not positive semi-definite",)),
+    ('inertia_breaks_triangle_inequality', LINK1_INERTIA, '<inertia ixx="0.001" ixy="0" ixz="0" iyy="0.001" iyz="0" izz="0.01125"/>',
+     ModelError, ("link 'link1'", "triangle inequality",)),
+    ('transmission_of_a_missing_joint', '<joint name="joint1"><hardwareInterface>', '<joint name="joint9"><hardwareInterface>',
+     ModelError, ("transmission 'transmission1'", "'joint9'", "does not exist", "'joint1'",)),
+    ('mimic_of_existing_joint_is_refused', '<limit lower="-3.1416" upper="3.1416" velocity="2.0" effort="25.0"/>', '<limit lower="-3.1416" upper="3.1416" velocity="2.0" effort="25.0"/><mimic joint="joint1"/>',
+     ModelError, ("joint 'joint2'", "mimics joint 'joint1'", "locked_joints",)),
+    ('mimic_of_missing_joint_is_refused', '<limit lower="-3.1416" upper="3.1416" velocity="2.0" effort="25.0"/>', '<limit lower="-3.1416" upper="3.1416" velocity="2.0" effort="25.0"/><mimic joint="ghost"/>',
+     ModelError, ("joint 'joint2'", "'ghost'", "no such joint",)),
+    ('unknown_encoding', '<?xml version="1.0"?>', '<?xml version="1.0" encoding="klingon"?>',
+     RobotFileError, ("encoding='klingon'", "UTF-8",)),
+    ('utf16_declared_but_utf8_bytes', '<?xml version="1.0"?>', '<?xml version="1.0" encoding="UTF-16"?>',
+     RobotFileError, ("encoding='UTF-16'", "UTF-8",)),
+    ('gear_ratio_1e300_names_the_transmission', '<drake:gear_ratio value="300"/>', '<drake:gear_ratio value="1e300"/>',
+     DriveError, ("transmission 'transmission1'", "gear_ratio=1e+300", "(0, 1e+06]",)),
+    ('huge_rotor_inertia_reflected', '<drake:gear_ratio value="300"/>\n      <drake:rotor_inertia value="3.0e-6"/>', '<drake:gear_ratio value="1e6"/>\n      <drake:rotor_inertia value="1e3"/>',
+     DriveError, ("transmission 'transmission1'", "N^2 J_m", "1e+12",)),
+    ('zero_axis', '<axis xyz="0 -1 0"/>', '<axis xyz="0 0 0"/>',
+     ModelError, ("joint 'joint1'", "<axis> xyz", "zero length",)),
+    ('unknown_joint_type', '<joint name="wrist_mass_joint" type="fixed">', '<joint name="wrist_mass_joint" type="glued">',
+     ModelError, ("joint 'wrist_mass_joint'", "type='glued'", "revolute",)),
+]
+
+
+@pytest.mark.parametrize("old, new, cls, fragments", [m[1:] for m in MUTATIONS], ids=[m[0] for m in MUTATIONS])
+def test_a_mutation_is_refused_naming_the_culprit(tmp_path, old, new, cls, fragments):
+    _refused(_mutated(tmp_path, old, new), cls, *fragments)

@@ -116,7 +116,8 @@ def _tradeoffs(out: Path, results: dict) -> list[str]:
     front = results.get("pareto")
     if front:
         pf = ParetoFront(front["points"], front["front"], front["marks"], tuple(front["tune"]))
-        paper = {f"paper {c}": (P.TABLE4[c]["energy_J"], P.TABLE4[c]["ew_max_mm"]) for c in P.TABLE4}
+        paper = {f"paper {c}" if i == 0 else c: (P.TABLE4[c]["energy_J"], P.TABLE4[c]["ew_max_mm"])
+                 for i, c in enumerate(P.TABLE4)}
         save_figure(pf.plot(paper=paper), out / PARETO_FIGURE)
         files.append(PARETO_FIGURE)
     return files

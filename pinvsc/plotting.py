@@ -177,11 +177,11 @@ def plot_pareto(front, ax=None, paper: dict | None = None):
             label="Pareto front")
     for (name, p), mk in zip(front.marks.items(), "s^vD<>ph*"):
         ax.scatter([p["energy_J"]], [p["ew_max_mm"]], marker=mk, s=40, zorder=3, label=name)
-    for name, (energy, ew) in (paper or {}).items():
-        ax.scatter([energy], [ew], marker="x", s=40, color="black", zorder=3)
-        ax.annotate(name, (energy, ew), fontsize=7, xytext=(3, 3), textcoords="offset points")
+    if paper:  # published points (another arm model): one legend entry, no labels piled up
+        ax.scatter([e for e, _ in paper.values()], [w for _, w in paper.values()], marker="x", s=40,
+                   color="black", zorder=3, label=f"published ({', '.join(paper)})")
     # frame the front and the marks; far candidates (chattering or lagging gains) fall outside
-    shown = fp + list(front.marks.values())
+    shown = fp + list(front.marks.values()) + [{"energy_J": e, "ew_max_mm": w} for e, w in (paper or {}).values()]
     ex = [p["energy_J"] for p in shown if np.isfinite(p["energy_J"])]
     wy = [p["ew_max_mm"] for p in shown if np.isfinite(p["ew_max_mm"])]
     if ex and wy:
@@ -193,5 +193,5 @@ def plot_pareto(front, ax=None, paper: dict | None = None):
     ax.set_ylabel("e_w,max [mm]")
     ax.grid(alpha=0.3, which="both")
     ax.legend(fontsize=7)
-    ax.figure.tight_layout()
+    ax.figure.subplots_adjust(left=0.16, bottom=0.13)
     return ax.figure

@@ -32,11 +32,12 @@ def _model_vector(attr: str, doc: str) -> property:
 BUNDLED_PAPER_ARM = "pinvsc:paper_arm.urdf"  # how a pickled Robot names the bundled URDF
 
 
-def _rebuild_bundled(path: str, *args) -> "Robot":
+def _rebuild_bundled(path, tool_frame, drives, locked, frictions, package_dirs, sim_settings,
+                     perturbation=None) -> "Robot":
     # Target of Robot.__reduce__: the bundled arm by name, any other URDF by its path,
     # then the perturbation of the inertias (drives and friction are in the recipe).
-    *args, perturbation = args if len(args) == 7 else (*args, {})
-    arm = _rebuild_robot(str(paper_arm_urdf()) if path == BUNDLED_PAPER_ARM else path, *args)
+    arm = _rebuild_robot(str(paper_arm_urdf()) if path == BUNDLED_PAPER_ARM else path, tool_frame, drives,
+                         locked, frictions, package_dirs, sim_settings)
     return arm.perturbed(**perturbation) if perturbation else arm
 
 

@@ -239,5 +239,5 @@ def test_optimize_says_failure_when_every_point_diverges(arm, ref):
     assert 0.0 <= r.x[0] <= 1e-3
 
 
-def test_everything_raised_is_a_pinvsc_error():
+def test_the_resource_class_derives_from_the_pinvsc_base():
     assert issubclass(ResourceError, ParameterError) and issubclass(ParameterError, PinvscError)

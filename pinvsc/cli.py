@@ -50,7 +50,9 @@ def _add_scenario_args(p, urdf_overrides: bool = True, switch: str | None = None
 DIGITAL_FLAGS = (("--sample-period", float, "controller period [s] (override [simulation])"),
                  ("--substeps", int, "plant steps per controller period"),
                  ("--delay", int, "computation delay [samples]"),
-                 ("--horizon", float, "simulated time [s] (default: the path's duration)"))
+                 ("--horizon", float, "simulated time [s] (default: the path's duration)"),
+                 ("--dynamics-every", int, "plant steps between rigid-body evaluations (1: the reference "
+                                           "method; default: the rule of docs/simulation.md)"))
 GAIN_FLAGS = (("--lam", float, "lambda [1/s], all loops (override [controller])"),
               ("--gamma", float, "gamma [V], all loops"),
               ("--k-sigma", float, "K_sigma, all loops"),

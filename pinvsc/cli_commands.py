@@ -20,7 +20,8 @@ from .io import check_output_dir, check_output_file
 # flag -> scenario field it overrides
 FLAG_FIELDS = {"lam": "controller.lam", "gamma": "controller.gamma", "k_sigma": "controller.k_sigma",
                "delta": "controller.delta", "sample_period": "simulation.sample_period",
-               "substeps": "simulation.substeps", "delay": "simulation.delay", "horizon": "simulation.horizon"}
+               "substeps": "simulation.substeps", "delay": "simulation.delay", "horizon": "simulation.horizon",
+               "dynamics_every": "simulation.dynamics_every"}
 
 
 def _parse_set(item: str) -> tuple[str, object]:

@@ -16,7 +16,7 @@ and a path end)::
     [path]       start, end | offset, duration (s or "shortest"), profile,
                  blend, q0, tool_rpy
     [controller] type, and the controller's parameters (lam, gamma, ...)
-    [simulation] sample_period, substeps, delay, horizon
+    [simulation] sample_period, substeps, delay, horizon, dynamics_every
     [optimize]   criterion, space, layout, method, maxiter, seed, bounds,
                  constraints, tune, basin_check, popsize
 """
@@ -38,7 +38,7 @@ SECTIONS = {
     "drives": DRIVE_FIELDS + ("joints",),
     "path": ("start", "end", "offset", "duration", "profile", "blend", "q0", "tool_rpy"),
     "controller": None,  # type + the chosen controller's parameters, checked against it
-    "simulation": ("sample_period", "substeps", "delay", "horizon"),
+    "simulation": ("sample_period", "substeps", "delay", "horizon", "dynamics_every"),
     "optimize": ("criterion", "space", "layout", "method", "maxiter", "seed", "bounds", "constraints",
                  "tune", "basin_check", "popsize"),
 }

@@ -167,7 +167,8 @@ def sim_kwargs(sc: Scenario) -> dict:
     spec = sc.section("simulation")
     out = {}
     for key, integer, positive in (("sample_period", False, True), ("substeps", True, True),
-                                   ("delay", True, False), ("horizon", False, True)):
+                                   ("delay", True, False), ("horizon", False, True),
+                                   ("dynamics_every", True, True)):
         if key in spec:
             out[key] = number(sc, "simulation", key, spec[key], positive=positive, integer=integer)
     return out

@@ -137,21 +137,27 @@ def measure(X, N, mode, resolution, alpha, noise, period, Mt, Z, first):
     ``noise (K, n)`` this sample's angle noise, ``Z (2, K, n)`` the sensor's
     state; ``first`` starts the difference from the current angle (zero rate).
     """
-    K, n = X.shape[1], X.shape[2]
-    for k in range(K):
-        for j in range(n):
-            th = N[j] * X[0, k, j] + noise[k, j]
-            if resolution > 0.0:
-                th = math.floor(th / resolution + 0.5) * resolution
-            if mode == 0:
-                om = N[j] * X[1, k, j]
+    for k in range(X.shape[1]):
+        measure_k(X, N, mode, resolution, alpha, noise, period, Mt, Z, first, k)
+
+
+@njit(cache=True, inline="always")
+def measure_k(X, N, mode, resolution, alpha, noise, period, Mt, Z, first, k):
+    """:func:`measure` of run k."""
+    n = X.shape[2]
+    for j in range(n):
+        th = N[j] * X[0, k, j] + noise[k, j]
+        if resolution > 0.0:
+            th = math.floor(th / resolution + 0.5) * resolution
+        if mode == 0:
+            om = N[j] * X[1, k, j]
+        else:
+            raw = 0.0 if first else (th - Z[Z_THETA, k, j]) / period
+            if mode == 1:
+                om = raw
             else:
-                raw = 0.0 if first else (th - Z[Z_THETA, k, j]) / period
-                if mode == 1:
-                    om = raw
-                else:
-                    om = Z[Z_OMEGA, k, j] + alpha * (raw - Z[Z_OMEGA, k, j])
-                    Z[Z_OMEGA, k, j] = om
-            Z[Z_THETA, k, j] = th
-            Mt[0, k, j] = th
-            Mt[1, k, j] = om
+                om = Z[Z_OMEGA, k, j] + alpha * (raw - Z[Z_OMEGA, k, j])
+                Z[Z_OMEGA, k, j] = om
+        Z[Z_THETA, k, j] = th
+        Mt[0, k, j] = th
+        Mt[1, k, j] = om

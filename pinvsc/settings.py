@@ -44,6 +44,11 @@ class SimSettings:
         delay: computation delay in whole samples [-]: the voltage computed
             from the measurement at sample k is applied from sample k + delay
             until k + delay + 1 (0: applied at once).
+        dynamics_every: plant steps between two evaluations of the rigid-body
+            dynamics (multirate integration, :mod:`pinvsc.multirate`); 1 is
+            the reference method (ABA at both stages of every plant step);
+            None: the default rule, ``pinvsc.multirate.default_every``
+            (every 1 ms of simulated time, at most 100 steps).
     """
 
     sample_period: float = 1e-4
@@ -54,6 +59,7 @@ class SimSettings:
     threads: int | None = None
     divergence_margin: float = 0.1
     delay: int = 0
+    dynamics_every: int | None = None
 
     def __post_init__(self) -> None:
         # field by field; what depends on the reference (horizon vs T_s, memory) is checked by simulate
@@ -65,6 +71,7 @@ class SimSettings:
         if not isinstance(self.initial, str) or self.initial not in INITIAL_STATES:
             raise ChoiceError("initial", self.initial, INITIAL_STATES)
         checks.whole("threads", self.threads, 1, MAX_THREADS, allow_none=True)
+        checks.whole("dynamics_every", self.dynamics_every, 1, 1_000_000, allow_none=True)
         checks.real("divergence_margin", self.divergence_margin, 0.0, lo_open=True, unit="rad or m")
 
     @property

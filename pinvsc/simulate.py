@@ -27,7 +27,7 @@ import numpy as np
 import pinocchio as pin
 
 from . import _kernels as kern
-from . import checks
+from . import checks, multirate
 from .controllers import Controller
 from .errors import ChoiceError, ParameterError
 from .limits import check_holding, warn_limits
@@ -143,16 +143,19 @@ def _initial_state(arm: Robot, ref0: dict, controller: Controller, G: np.ndarray
     check_holding(arm, q[0])
     q_ref = q.copy()
     scale = D.gear_ratio * D.torque_constant  # joint torque per amp
-    for _ in range(50 if initial == "equilibrium" else 1):
-        I = arm.gravity(q) / scale
-        if initial != "equilibrium":
+    I = arm.gravity(q) / scale
+    # Each run iterates until its own fixed point (not until the batch's), so
+    # that a run of a batch starts, to the last bit, where it starts alone.
+    moving = np.full(K, initial == "equilibrium")
+    for _ in range(50):
+        if not moving.any():
             break
         e = controller.holding_error(D.resistance * I, G)  # at rest: U = R I
         q_new = q_ref - e / D.gear_ratio
-        done = np.max(np.abs(q_new - q)) < 1e-15
-        q = q_new
-        if done:
-            break
+        step = np.abs(q_new - q).max(axis=1)
+        q[moving] = q_new[moving]
+        I[moving] = arm.gravity(q[moving]) / scale
+        moving &= step >= 1e-15
     return q, v, I, controller.initial_law_state(D.resistance * I, G)
 
 
@@ -192,6 +195,7 @@ def simulate(
     horizon: float | None = None,
     initial: str | None = None,
     threads: int | None = None,
+    dynamics_every: int | None = None,
     record: str = "full",
     sensor: Sensor | None = None,
     check_limits: bool | None = None,
@@ -208,7 +212,7 @@ def simulate(
             (``arm.sim_settings``: for the paper arm its digital
             controller's period, delay and plant step, docs/paper-arm.md).
         sample_period, substeps, delay, record_period, horizon, initial,
-            threads: override the field of that name of ``settings`` (None
+            threads, dynamics_every: override the field of that name of ``settings`` (None
             keeps it); see :class:`SimSettings`.
         record: ``"full"`` records every trace; ``"metrics"`` only those the
             metrics need (q, e, U), for optimisation.
@@ -239,7 +243,7 @@ def simulate(
     K = G.shape[1]
     settings = resolve_settings(arm, settings, sample_period=sample_period, substeps=substeps,
                                 delay=delay, record_period=record_period, horizon=horizon,
-                                initial=initial, threads=threads)
+                                initial=initial, threads=threads, dynamics_every=dynamics_every)
     M, every, horizon = _validate(settings, ref)
     _check_memory(M, every, K, n, 3 if record == "metrics" else 6 + len(controller.traces), sensor)
     settings = replace(settings, threads=_threads(settings, K), substeps=int(settings.substeps),
@@ -250,12 +254,18 @@ def simulate(
     wall0 = time.perf_counter()
     t_samples = np.arange(M + 1) * settings.sample_period
     r = ref.sample(t_samples)
+    if settings.dynamics_every is None:
+        settings = replace(settings, dynamics_every=multirate.default_every(settings.plant_step, r["qd"]))
     X = np.zeros((3, K, n))
     X[kern.X_Q], X[kern.X_V], X[kern.X_I], law_state = _initial_state(
         arm, {"q": r["q"][0], "qd": r["qd"][0]}, controller, G, settings.initial, K)
     initial_state = {"q": X[kern.X_Q].copy(), "qd": X[kern.X_V].copy(), "current": X[kern.X_I].copy()}
     run = _Run(arm, controller, sensor, settings, G, X, np.ascontiguousarray(law_state), M, every, record)
-    run.loop(np.ascontiguousarray(r["theta"]), np.ascontiguousarray(r["theta_d"]))
+    theta_r, theta_rd = np.ascontiguousarray(r["theta"]), np.ascontiguousarray(r["theta_d"])
+    if settings.dynamics_every == 1:
+        run.loop(theta_r, theta_rd)
+    else:
+        multirate.loop(run, theta_r, theta_rd, settings.dynamics_every)
     _flag_lost(run, r["q"][run.rec_idx], t_samples[run.rec_idx])
     q, v, I = X[kern.X_Q], X[kern.X_V], X[kern.X_I]
     A = run.A
@@ -285,9 +295,9 @@ class _Run:
         self.G, self.X, self.law_state = G, X, law_state
         self.h = settings.sample_period / settings.substeps
         self.P = _plant_parameters(arm, self.h)
-        self.law = controller.law
+        self.law, self.law_traces = controller.law, tuple(controller.traces)
         self.O = np.zeros((len(controller.traces), K, n))
-        self.S = np.zeros((7, K, n))
+        self.S = np.zeros((kern.N_STAGE_ROWS, K, n))
         self.C = np.zeros((3, K, n))
         self.A = np.zeros((kern.N_ACCUMULATORS, K, n))
         self.A[kern.A_IPEAK] = np.abs(X[kern.X_I])

@@ -106,7 +106,8 @@ def test_kernel_friction_equals_friction_torque(arm, rng):
 
 # Numbers of the implementation before the controllers became plug-ins (commit
 # abfdd5d, paper arm, horizon 1 s, arm's own digital controller): the move of
-# the laws into their classes must not change them beyond round-off.
+# the laws into their classes must not change them beyond round-off. The
+# reference method (dynamics_every=1) is the method of that time.
 BEFORE = {
     ("sat", 0): (0.00010757936863424735, 4.665497911638407),
     ("sat", 1): (0.00017587664346975856, 9.85587926885089),
@@ -120,7 +121,7 @@ BEFORE = {
 @pytest.mark.parametrize("name, delay", list(BEFORE))
 def test_results_unchanged_by_the_plugin_move(arm, ref, name, delay):
     ctl = pinvsc.PD(kp=10.5, kd=0.9) if name == "pd" else pinvsc.paper_vsc(name)
-    m = pinvsc.simulate(arm, ref, ctl, horizon=1.0, delay=delay, record="metrics").metrics()
+    m = pinvsc.simulate(arm, ref, ctl, horizon=1.0, delay=delay, dynamics_every=1, record="metrics").metrics()
     itae, energy = BEFORE[(name, delay)]
     assert m["ITAE"] == pytest.approx(itae, rel=1e-12)
     assert m["energy_J"] == pytest.approx(energy, rel=1e-12)

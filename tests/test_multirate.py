@@ -1,0 +1,133 @@
+"""Multirate integration (rigid-body terms every m plant steps) against the reference method."""
+
+import numpy as np
+import pytest
+
+import pinvsc
+from pinvsc import multirate
+from pinvsc.errors import ParameterError
+
+KEYS = ("ew_max_mm", "energy_J", "ITAE")
+
+
+def _rel(a, b):
+    return abs(a - b) / abs(b)
+
+
+@pytest.mark.parametrize("every", [None, 20, 100])
+def test_paper_arm_saturation_equals_the_reference_method(arm, ref, every):
+    """e_wmax, E and ITAE within 0.1 % of m = 1 on the whole line, at the non-optimal gains."""
+    ctl = pinvsc.paper_vsc("sat")
+    exact = pinvsc.simulate(arm, ref, ctl, dynamics_every=1, record="metrics").metrics()
+    fast = pinvsc.simulate(arm, ref, ctl, dynamics_every=every, record="metrics")
+    m = fast.metrics()
+    for key in KEYS:
+        assert _rel(m[key], exact[key]) < 1e-3, (key, m[key], exact[key])
+    assert fast.settings["dynamics_every"] == (every or multirate.default_every(arm.sim_settings.plant_step,
+                                                                              ref.sample(fast.t)["qd"]))
+
+
+def test_paper_arm_optimal_gains_equal_the_reference_method(arm, ref):
+    """Table 4's ITAE optimum (the paper's gains): a stiff loop, same criteria within 0.1 %."""
+    from pinvsc import paper_data
+
+    g = paper_data.TABLE4["ITAE"]
+    ctl = pinvsc.VSC(lam=g["lam"], gamma=g["gamma"], switch="sat")
+    exact = pinvsc.simulate(arm, ref, ctl, dynamics_every=1, record="metrics").metrics()
+    fast = pinvsc.simulate(arm, ref, ctl, record="metrics").metrics()
+    for key in KEYS:
+        assert _rel(fast[key], exact[key]) < 1e-3, key
+
+
+def test_panda_saturation_equals_the_reference_method(panda):
+    """A 7-axis arm with coupled inertia: e_wmax, E and ITAE within 0.1 % of m = 1."""
+    arm7, ref7, ctl = panda
+    kw = dict(sample_period=1e-3, substeps=4, record="metrics")
+    exact = pinvsc.simulate(arm7, ref7, ctl, dynamics_every=1, **kw).metrics()
+    for every in (None, 50):
+        m = pinvsc.simulate(arm7, ref7, ctl, dynamics_every=every, **kw).metrics()
+        for key in KEYS:
+            assert _rel(m[key], exact[key]) < 1e-3, (every, key, m[key], exact[key])
+
+
+def test_sign_runs_agree_in_their_statistics(arm, ref):
+    """Chattering runs are compared over neighbouring gains: mean e_wmax and E within a spread."""
+    lam = 13.74 * (1.0 + 0.01 * np.arange(-3, 4))[:, None]
+    ctl = pinvsc.VSC(lam=lam, gamma=3.837, switch="sign")
+    kw = dict(horizon=2.0, record="metrics")
+    a = pinvsc.simulate(arm, ref, ctl, dynamics_every=1, **kw).metrics_arrays()
+    b = pinvsc.simulate(arm, ref, ctl, **kw).metrics_arrays()
+    for key in ("ew_max_mm", "energy_J"):
+        spread = max(np.std(a[key]), 1e-3 * np.mean(a[key]))
+        assert abs(np.mean(a[key]) - np.mean(b[key])) < 2 * spread, (key, a[key], b[key])
+
+
+@pytest.mark.parametrize("threads", [1, 2])
+def test_batch_equals_single_runs_bit_for_bit(arm, ref, threads):
+    """Every run of a batch is the run alone, to the last bit, with one thread or several."""
+    lam = np.array([[10.0], [13.74], [25.0]])
+    gamma = np.array([[3.0], [3.837], [5.0]])
+    for switch in ("sat", "sign"):
+        batch = pinvsc.simulate(arm, ref, pinvsc.VSC(lam=lam, gamma=gamma, switch=switch), horizon=0.5,
+                                threads=threads)
+        for k in range(3):
+            single = pinvsc.simulate(arm, ref, pinvsc.VSC(lam=lam[k, 0], gamma=gamma[k, 0], switch=switch),
+                                     horizon=0.5)
+            for name in batch.traces:
+                np.testing.assert_array_equal(batch.traces[name][k], single.traces[name][0], err_msg=name)
+            assert batch.energy_J[k] == single.energy_J[0]
+
+
+def test_law_traces_filtered_sensor_and_delay_follow_the_reference_method(arm, ref):
+    """The super-twisting law's traces, a filtered rate and a one-sample delay: same run as m = 1."""
+    sensor = pinvsc.Sensor(velocity="filtered", cutoff_hz=200.0)
+    ctl = pinvsc.SuperTwisting()
+    kw = dict(horizon=1.0, delay=1, sensor=sensor, check_limits=False)
+    a = pinvsc.simulate(arm, ref, ctl, dynamics_every=1, **kw)
+    b = pinvsc.simulate(arm, ref, ctl, **kw)
+    assert set(a.traces) == set(b.traces) and set(ctl.traces) <= set(b.traces)
+    assert np.abs(a.traces["q"] - b.traces["q"]).max() < 1e-7
+    for key in KEYS:
+        assert _rel(b.metrics()[key], a.metrics()[key]) < 1e-3, key
+
+
+def test_quantising_encoder_runs_agree_as_closely_as_a_halved_plant_step(arm, ref):
+    """Counts switch discretely, so a run is as sensitive as a sign run: E within 0.5 %, e_wmax 5 %.
+
+    (Halving the plant step of the reference method moves this run's ITAE by
+    12 % and its e_wmax by 1 %, docs/simulation.md.)
+    """
+    sensor = pinvsc.Sensor(counts_per_rev=4096, velocity="filtered", cutoff_hz=200.0)
+    kw = dict(horizon=1.0, delay=1, sensor=sensor, check_limits=False, record="metrics")
+    a = pinvsc.simulate(arm, ref, pinvsc.paper_vsc("sat"), dynamics_every=1, **kw).metrics()
+    b = pinvsc.simulate(arm, ref, pinvsc.paper_vsc("sat"), **kw).metrics()
+    assert _rel(b["energy_J"], a["energy_J"]) < 5e-3
+    assert _rel(b["ew_max_mm"], a["ew_max_mm"]) < 5e-2
+
+
+def test_divergence_is_flagged_at_the_same_sample(tmp_path):
+    text = pinvsc.paper_arm_urdf().read_text().replace(
+        '<limit lower="-3.1416" upper="3.1416" velocity="2.0" effort="40.0"/>',
+        '<limit lower="1.0" upper="2.5" velocity="2.0" effort="40.0"/>', 1)
+    path = tmp_path / "tight.urdf"
+    path.write_text(text)
+    tight = pinvsc.Robot.from_urdf(path)
+    ref = pinvsc.paper_reference(tight)
+    ctl = pinvsc.VSC(lam=np.array([[13.74], [0.0]]), gamma=np.array([[3.837], [0.0]]), switch="sat")
+    a = pinvsc.simulate(tight, ref, ctl, horizon=2.0, initial="reference", dynamics_every=1)
+    b = pinvsc.simulate(tight, ref, ctl, horizon=2.0, initial="reference")
+    np.testing.assert_array_equal(a.diverged, b.diverged)
+    assert b.diverged_at[1] == pytest.approx(a.diverged_at[1], abs=2 * tight.sim_settings.sample_period)
+
+
+def test_default_rule():
+    assert multirate.default_every(1e-4) == 20  # 2 ms
+    assert multirate.default_every(1e-4, np.array([0.0, -5.0])) == 10  # 5 mrad at 5 rad/s
+    assert multirate.default_every(1e-6) == multirate.MAX_EVERY
+    assert multirate.default_every(0.01) == 1
+
+
+@pytest.mark.parametrize("bad", [0, -3, 2.5, "ten", float("nan"), True])
+def test_dynamics_every_is_checked(arm, ref, bad):
+    with pytest.raises(ParameterError, match="dynamics_every"):
+        pinvsc.simulate(arm, ref, pinvsc.paper_vsc(), horizon=0.01, dynamics_every=bad)

@@ -1,11 +1,13 @@
-"""Simulation speed on the paper scenario: single run, batched throughput, and
-the floor set by the bare Pinocchio dynamics calls the simulation makes.
+"""Simulation speed on the paper scenario: the reference method, the multirate
+one and the floor set by the bare Pinocchio calls of the reference method,
+for K = 1, 64 and 256 runs in lock-step; then the wall time of
+``pinvsc paper --quick``.
 
-Prints figures; asserts nothing. Usage:
+Prints figures (medians; ratios measured in the same run); asserts nothing.
+Wall and CPU time are both printed: on a shared machine the CPU time of this
+process is the steadier figure. Usage:
 
-    python benchmarks/bench_simulate.py [--sample-period T] [--substeps S] [--repeats 3]
-
-(default: the paper arm's own digital controller, arm.sim_settings)
+    python benchmarks/bench_simulate.py [--repeats 3] [--sizes 1 64 256] [--no-study]
 """
 
 from __future__ import annotations
@@ -13,6 +15,9 @@ from __future__ import annotations
 import argparse
 import os
 import statistics
+import subprocess
+import sys
+import tempfile
 import time
 
 import numpy as np
@@ -36,50 +41,59 @@ def floor_time(arm, K: int, steps: int, threads: int) -> float:
     return time.perf_counter() - t0
 
 
+def timed(repeats: int, fn) -> tuple[float, float, object]:
+    """Median wall and CPU time of ``fn()`` over ``repeats`` calls, and its last result."""
+    walls, cpus = [], []
+    for _ in range(repeats):
+        w0, c0 = time.perf_counter(), time.process_time()
+        out = fn()
+        walls.append(time.perf_counter() - w0)
+        cpus.append(time.process_time() - c0)
+    return statistics.median(walls), statistics.median(cpus), out
+
+
+def study_quick() -> float:
+    """Wall time of ``pinvsc paper --quick`` in a fresh process (kernels from numba's cache)."""
+    with tempfile.TemporaryDirectory() as tmp:
+        t0 = time.perf_counter()
+        subprocess.run([sys.executable, "-m", "pinvsc", "paper", "--quick", "--out", tmp], check=True,
+                       stdout=subprocess.DEVNULL)
+        return time.perf_counter() - t0
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--sample-period", type=float, default=None, help="default: the arm's")
-    parser.add_argument("--substeps", type=int, default=None, help="default: the arm's")
     parser.add_argument("--repeats", type=int, default=3)
-    parser.add_argument("--sizes", type=int, nargs="*", default=[16, 64, 256])
+    parser.add_argument("--sizes", type=int, nargs="*", default=[1, 64, 256])
+    parser.add_argument("--no-study", action="store_true", help="skip the pinvsc paper --quick timing")
     args = parser.parse_args()
 
     arm = pinvsc.load_paper_arm()
     ref = pinvsc.paper_reference(arm)
     st = arm.sim_settings
-    ts = args.sample_period or st.sample_period
-    sub = args.substeps or st.substeps
-    steps = int(round(ref.duration / ts)) * sub
-    pinvsc.simulate(arm, ref, pinvsc.paper_vsc(), horizon=0.01)  # compile the kernels
-    print(f"paper scenario: {ref.duration} s, sample period {ts * 1e3:g} ms, {sub} substeps, {steps} plant steps, "
-          f"{os.cpu_count()} cores, pinocchio {pin.__version__}")
-
-    times = []
-    for _ in range(args.repeats):
-        t0 = time.perf_counter()
-        pinvsc.simulate(arm, ref, pinvsc.paper_vsc("sat"), sample_period=ts, substeps=sub, record="metrics")
-        times.append(time.perf_counter() - t0)
-    single = statistics.median(times)
-    fl = floor_time(arm, 1, steps, 1)
-    print(f"single run (K=1, 1 thread, incl. metrics setup): median {single:.3f} s; "
-          f"ABA floor {fl:.3f} s; ratio {single / fl:.2f}x")
-    t0 = time.perf_counter()
-    res = pinvsc.simulate(arm, ref, pinvsc.paper_vsc("sat"), sample_period=ts, substeps=sub, record="metrics")
-    res.metrics()
-    print(f"single run + metrics(): {time.perf_counter() - t0:.3f} s")
-
-    print(f"{'K':>5} {'threads':>7} {'wall [s]':>9} {'runs/s':>8} {'floor [s]':>9} {'ratio':>6}")
+    steps = int(round(ref.duration / st.sample_period)) * st.substeps
+    for m in (1, None):
+        pinvsc.simulate(arm, ref, pinvsc.paper_vsc(), horizon=0.01, dynamics_every=m)  # compile / load the kernels
+    default_m = pinvsc.simulate(arm, ref, pinvsc.paper_vsc(), horizon=0.01).settings["dynamics_every"]
+    print(f"paper scenario: {ref.duration} s, sample period {st.sample_period * 1e3:g} ms, {st.substeps} substeps, "
+          f"{steps} plant steps; multirate default m = {default_m}; {os.cpu_count()} cores, pinocchio {pin.__version__}")
+    print(f"{'K':>5} {'threads':>7} {'reference [s]':>13} {'multirate [s]':>13} {'speed-up':>8} "
+          f"{'ABA floor [s]':>13} {'floor/multirate':>15} {'ref CPU [s]':>11} {'multi CPU [s]':>13}")
     for K in args.sizes:
-        threads = os.cpu_count() or 1
+        threads = 1 if K < 32 else (os.cpu_count() or 1)
         ctl = pinvsc.VSC(lam=np.linspace(10.0, 40.0, K)[:, None], gamma=3.837, switch="sat")
-        walls = []
-        for _ in range(max(1, args.repeats - 1)):
-            t0 = time.perf_counter()
-            pinvsc.simulate(arm, ref, ctl, sample_period=ts, substeps=sub, threads=threads, record="metrics")
-            walls.append(time.perf_counter() - t0)
-        wall = statistics.median(walls)
+        reps = args.repeats if K < 64 else max(1, args.repeats - 2)
+
+        def run(m):
+            return pinvsc.simulate(arm, ref, ctl, threads=threads, dynamics_every=m, record="metrics")
+
+        w_ref, c_ref, _ = timed(reps, lambda: run(1))
+        w_mr, c_mr, _ = timed(reps, lambda: run(None))
         fl = floor_time(arm, K, steps, threads)
-        print(f"{K:>5} {threads:>7} {wall:>9.2f} {K / wall:>8.1f} {fl:>9.2f} {wall / fl:>6.2f}")
+        print(f"{K:>5} {threads:>7} {w_ref:>13.3f} {w_mr:>13.3f} {w_ref / w_mr:>7.1f}x {fl:>13.3f} "
+              f"{fl / w_mr:>14.1f}x {c_ref:>11.3f} {c_mr:>13.3f}")
+    if not args.no_study:
+        print(f"pinvsc paper --quick: {study_quick():.1f} s wall")
 
 
 if __name__ == "__main__":

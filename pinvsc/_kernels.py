@@ -124,9 +124,9 @@ def stage0_kj(X, C, P, S, k, j):
     f0 = C[C_U, k, j] - P[P_KE, j] * P[P_N, j] * v
     i_ss = f0 / P[P_R, j]
     ibar = i_ss + (X[X_I, k, j] - i_ss) * P[P_OME, j]
-    b0 = _friction(v, P, j)
-    S[S_B0, k, j] = b0  # kept for the corrector's friction loss
-    S[S_TAU0, k, j] = P[P_N, j] * P[P_KT, j] * ibar - b0
+    # b(v) at the step's start: the previous corrector's end-of-step friction
+    # (same v, same value), or init_friction's / a freeze's
+    S[S_TAU0, k, j] = P[P_N, j] * P[P_KT, j] * ibar - S[S_B0, k, j]
 
 
 @njit(cache=True)
@@ -213,6 +213,7 @@ def corrector_kj(h, X, C, P, S, A, k, j):
     A[A_LOSSR, k, j] += R * int_i2
     b1 = _friction(v1, P, j)
     A[A_LOSSF, k, j] += 0.5 * h * (S[S_B0, k, j] * v0 + b1 * v1)
+    S[S_B0, k, j] = b1  # the next step's b(v0)
 
 
 @njit(cache=True)
@@ -233,7 +234,7 @@ def corrector(h, X, C, P, S, A):
 
 
 @njit(cache=True)
-def check_alive(X, lower, upper, margin, alive):
+def check_alive(X, S, lower, upper, margin, alive):
     """Flag runs whose state is not finite or left the joint limits by ``margin``.
 
     A dead run is frozen: velocity and current zeroed, position kept finite.
@@ -241,13 +242,13 @@ def check_alive(X, lower, upper, margin, alive):
     """
     died = 0
     for k in range(X.shape[1]):
-        if alive[k] and not check_alive_k(X, lower, upper, margin, alive, k):
+        if alive[k] and not check_alive_k(X, S, lower, upper, margin, alive, k):
             died += 1
     return died
 
 
 @njit(cache=True, inline="always")
-def check_alive_k(X, lower, upper, margin, alive, k):
+def check_alive_k(X, S, lower, upper, margin, alive, k):
     """:func:`check_alive` of run k; False if it died now."""
     n = X.shape[2]
     bad = False
@@ -262,22 +263,30 @@ def check_alive_k(X, lower, upper, margin, alive, k):
         for j in range(n):
             if not math.isfinite(X[X_Q, k, j]):
                 X[X_Q, k, j] = 0.0
-            X[X_V, k, j] = 0.0
-            X[X_I, k, j] = 0.0
+        freeze_k(X, S, k)
     return not bad
 
 
 @njit(cache=True)
-def freeze_dead(X, alive):
+def freeze_dead(X, S, alive):
     """Hold dead runs still (zero velocity and current) after a step."""
     for k in range(X.shape[1]):
         if not alive[k]:
-            freeze_k(X, k)
+            freeze_k(X, S, k)
 
 
 @njit(cache=True, inline="always")
-def freeze_k(X, k):
-    """Zero the velocity and current of run k."""
+def freeze_k(X, S, k):
+    """Zero the velocity and current of run k (and the friction kept for its next step: b(0) = 0)."""
     for j in range(X.shape[2]):
         X[X_V, k, j] = 0.0
         X[X_I, k, j] = 0.0
+        S[S_B0, k, j] = 0.0
+
+
+@njit(cache=True)
+def init_friction(X, P, S):
+    """The friction at the initial velocity, for the first step (later steps reuse the corrector's)."""
+    for k in range(X.shape[1]):
+        for j in range(X.shape[2]):
+            S[S_B0, k, j] = _friction(X[X_V, k, j], P, j)

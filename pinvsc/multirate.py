@@ -62,14 +62,12 @@ def default_every(plant_step: float, qd_ref: np.ndarray | None = None) -> int:
 
 
 @njit(cache=True, inline="always")
-def _accelerations(D, L, Y, row_q, row_v, S, row_tau, row_a, k):
+def _accelerations(Minv, Aq, Av, a0, q0, v0, t0, Y, row_q, row_v, S, row_tau, row_a, k):
     """Run k's ``qdd`` from the model linearised at the last evaluation.
 
     ``qdd = a0 + A_q (q - q0) + A_v (v - v0) + M^-1 (tau - tau0)``; q and v
     are rows ``row_q``, ``row_v`` of ``Y`` (the state, or the predicted stage).
     """
-    Minv, Aq, Av = D[0], D[1], D[2]
-    a0, q0, v0, t0 = L[1], L[2], L[3], L[4]
     n = a0.shape[1]
     for i in range(n):
         acc = a0[k, i]
@@ -80,15 +78,15 @@ def _accelerations(D, L, Y, row_q, row_v, S, row_tau, row_a, k):
 
 
 @njit(cache=True, inline="always")
-def _plant_step(h, X, C, P, S, A, D, L, k):
+def _plant_step(h, X, C, P, S, A, Minv, Aq, Av, a0, q0, v0, t0, k):
     """One Heun + ETD2 plant step of run k on the linearised rigid-body model."""
     n = X.shape[2]
     for j in range(n):
         kern.stage0_kj(X, C, P, S, k, j)
-    _accelerations(D, L, X, kern.X_Q, kern.X_V, S, kern.S_TAU0, kern.S_A0, k)
+    _accelerations(Minv, Aq, Av, a0, q0, v0, t0, X, kern.X_Q, kern.X_V, S, kern.S_TAU0, kern.S_A0, k)
     for j in range(n):
         kern.predictor_kj(h, X, C, P, S, k, j)
-    _accelerations(D, L, S, kern.S_QS, kern.S_VS, S, kern.S_TAU1, kern.S_A1, k)
+    _accelerations(Minv, Aq, Av, a0, q0, v0, t0, S, kern.S_QS, kern.S_VS, S, kern.S_TAU1, kern.S_A1, k)
     for j in range(n):
         kern.corrector_kj(h, X, C, P, S, A, k, j)
 
@@ -102,51 +100,53 @@ N_ARRAYS3 = 14  # the 3-D arrays of ``run``, in the order of ``loop``'s tuple
 
 
 @njit(cache=True, inline="always")
-def _sample(k, r, law, measured, ref, A3, P, N, scal, mode, alive, Rec, rec_of, rec_src):
+def _sample(k, r, law, measured, theta_r, theta_rd, X, Mt, Z, noise, G, LS, O, C, A, B, P, N, scal, mode, alive,
+            Rec, rec_of, rec_src):
     """Measure, control and record run r at sample k."""
-    X, Mt, Z, noise, G, LS, O, C, A, B = A3[0], A3[1], A3[2], A3[3], A3[4], A3[5], A3[6], A3[7], A3[8], A3[9]
-    res, alpha, ts = scal[0], scal[1], scal[2]
+    ts = scal[2]
     if measured:
-        measure_k(X, N, mode, res, alpha, noise[k if noise.shape[0] > 1 else 0], ts, Mt, Z, k == 0, r)
-    kern.control_k(law, measured, ref[0][k], ref[1][k], Mt, P, G, LS, O, alive, C, A, ts, B,
+        measure_k(X, N, mode, scal[0], scal[1], noise[k if noise.shape[0] > 1 else 0], ts, Mt, Z, k == 0, r)
+    kern.control_k(law, measured, theta_r[k], theta_rd[k], Mt, P, G, LS, O, alive, C, A, ts, B,
                    k % max(B.shape[0], 1), r)
     i = rec_of[k]
     if i >= 0:
         for t in range(rec_src.shape[0]):
             kind, row = rec_src[t, 0], rec_src[t, 1]
-            src = X[row] if kind == 0 else (C[row] if kind == 1 else O[row])
             for j in range(X.shape[2]):
-                Rec[t, r, i, j] = src[r, j]
+                Rec[t, r, i, j] = X[row, r, j] if kind == 0 else (C[row, r, j] if kind == 1 else O[row, r, j])
 
 
 @njit(cache=True)
 def _segment(k0, k1, p0, p1, law, measured, sub, h, ref, A3, A2, A1, scal, mode, alive, Rec, rec_of, rec_src):
     """Runs ``[k0, k1)`` over plant steps ``[p0, p1)`` from Pinocchio's evaluation at step p0.
 
-    A sample
-    instant k = p / sub inside the range is measured and controlled first;
-    the last sample (p1 = all steps) is done at the end. Runs are
-    independent: each goes through the whole segment in turn.
+    A sample instant k = p / sub inside the range is measured and controlled
+    first; the last sample (p1 = all steps) is done at the end. Runs are
+    independent: each goes through the whole segment in turn. The tuples are
+    unpacked here, once (an array taken from a tuple costs a reference count).
     """
-    X, C, A, S = A3[0], A3[7], A3[8], A3[10]
-    D = (A3[11], A3[12], A3[13])
-    P = A2[0]
+    X, Mt, Z, noise, G, LS, O, C, A, B, S = A3[0], A3[1], A3[2], A3[3], A3[4], A3[5], A3[6], A3[7], A3[8], A3[9], A3[10]
+    Minv, Aq, Av = A3[11], A3[12], A3[13]
+    P, a0, q0, v0, t0 = A2[0], A2[1], A2[2], A2[3], A2[4]
     N, lower, upper, died_at = A1[0], A1[1], A1[2], A1[3]
+    theta_r, theta_rd = ref[0], ref[1]
     ts, margin = scal[2], scal[3]
-    total = (ref[0].shape[0] - 1) * sub
+    total = (theta_r.shape[0] - 1) * sub
     for r in range(k0, k1):
         for p in range(p0, p1):
             if p % sub == 0:
-                _sample(p // sub, r, law, measured, ref, A3, P, N, scal, mode, alive, Rec, rec_of, rec_src)
-            _plant_step(h, X, C, P, S, A, D, A2, r)
+                _sample(p // sub, r, law, measured, theta_r, theta_rd, X, Mt, Z, noise, G, LS, O, C, A, B, P, N,
+                        scal, mode, alive, Rec, rec_of, rec_src)
+            _plant_step(h, X, C, P, S, A, Minv, Aq, Av, a0, q0, v0, t0, r)
             if (p + 1) % sub == 0:
-                if alive[r] and not kern.check_alive_k(X, lower, upper, margin, alive, r):
+                if alive[r] and not kern.check_alive_k(X, S, lower, upper, margin, alive, r):
                     died_at[r] = ((p + 1) // sub) * ts
                 if not alive[r]:
-                    kern.freeze_k(X, r)
-        keep_state(A2, X, S, r)
+                    kern.freeze_k(X, S, r)
+        keep_state(q0, v0, t0, X, S, r)
         if p1 == total:
-            _sample(p1 // sub, r, law, measured, ref, A3, P, N, scal, mode, alive, Rec, rec_of, rec_src)
+            _sample(p1 // sub, r, law, measured, theta_r, theta_rd, X, Mt, Z, noise, G, LS, O, C, A, B, P, N,
+                    scal, mode, alive, Rec, rec_of, rec_src)
 
 
 @njit(cache=True, parallel=True)
@@ -169,10 +169,17 @@ class Dynamics:
     def __init__(self, model: pin.Model, X: np.ndarray, tau0: np.ndarray):
         K, n = X.shape[1], X.shape[2]
         self.model, self.data = model, model.createData()
-        self.Minv, self.Aq, self.Av = np.zeros((K, n, n)), np.zeros((K, n, n)), np.zeros((K, n, n))
-        self.a0 = np.zeros((K, n))
         self.q0, self.v0 = X[kern.X_Q].copy(), X[kern.X_V].copy()
         self.tau0 = np.ascontiguousarray(tau0, dtype=float)
+        d = self.data
+        if K == 1:
+            # The kernel reads Pinocchio's own (row-major) results in place: no copies.
+            self.Minv, self.Aq, self.Av, self.a0 = d.Minv[None], d.ddq_dq[None], d.ddq_dv[None], d.ddq[None]
+            self.args = (model, d, self.q0[0], self.v0[0], self.tau0[0])
+            self.evaluate = self._evaluate_one
+            return
+        self.Minv, self.Aq, self.Av = np.zeros((K, n, n)), np.zeros((K, n, n)), np.zeros((K, n, n))
+        self.a0 = np.zeros((K, n))
         self.rows = [(self.q0[k], self.v0[k], self.tau0[k], self.a0[k], self.Aq[k], self.Av[k], self.Minv[k])
                      for k in range(K)]
 
@@ -183,14 +190,17 @@ class Dynamics:
             Aq[:], Av[:], Minv[:] = aba_derivatives(model, data, q, v, tau)
             a[:] = data.ddq
 
+    def _evaluate_one(self) -> None:
+        pin.computeABADerivatives(*self.args)
 
-@njit(cache=True)
-def keep_state(L, X, S, k):
+
+@njit(cache=True, inline="always")
+def keep_state(q0, v0, t0, X, S, k):
     """Run k's state and last torque, the point of the next linearisation."""
     for i in range(X.shape[2]):
-        L[2][k, i] = X[0, k, i]
-        L[3][k, i] = X[1, k, i]
-        L[4][k, i] = S[kern.S_TAU1, k, i]
+        q0[k, i] = X[0, k, i]
+        v0[k, i] = X[1, k, i]
+        t0[k, i] = S[kern.S_TAU1, k, i]
 
 
 RUN_SIGNATURE = (LAW_TYPE, types.boolean, types.int64, types.int64, types.float64, types.UniTuple(f8_2, 2),

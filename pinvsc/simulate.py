@@ -107,6 +107,16 @@ def _flag_lost(run: "_Run", q_ref: np.ndarray, t_rec: np.ndarray) -> None:
         run.died_at[k] = t_rec[int(np.argmax(err[k] > LOST_TRACKING))]
 
 
+def _reference_samples(ref: Reference, M: int, period: float) -> tuple[np.ndarray, dict]:
+    """The sample instants and the reference at them, kept in the reference's cache (an optimiser
+    samples the same reference thousands of times; the arrays are only read)."""
+    key = ("samples", M, period)
+    if key not in ref.cache:
+        t = np.arange(M + 1) * period
+        ref.cache[key] = (t, ref.sample(t))
+    return ref.cache[key]
+
+
 def _check_inputs(arm, ref, controller, record, sensor, check_limits, unknown) -> Sensor:
     checks.keywords("simulate", unknown, SIMULATE_KEYWORDS)
     if not isinstance(arm, Robot):
@@ -252,8 +262,7 @@ def simulate(
                        delay=int(settings.delay), record_period=every * settings.sample_period,
                        horizon=horizon)
     wall0 = time.perf_counter()
-    t_samples = np.arange(M + 1) * settings.sample_period
-    r = ref.sample(t_samples)
+    t_samples, r = _reference_samples(ref, M, settings.sample_period)
     if settings.dynamics_every is None:
         settings = replace(settings, dynamics_every=multirate.default_every(settings.plant_step, r["qd"]))
     X = np.zeros((3, K, n))
@@ -272,7 +281,7 @@ def simulate(
     result = SimResult(
         arm=arm, reference=ref, controller=controller, sensor=sensor, sim_settings=settings,
         settings=settings.to_dict() | {"record": record, "sensor": sensor.describe()},
-        t=t_samples[run.rec_idx], ref={key: val[run.rec_idx] for key, val in r.items()},
+        t=t_samples[run.rec_idx], ref={key: val[run.rec_idx] for key, val in r.items()},  # copies
         traces=run.traces, diverged=~run.alive, diverged_at=run.died_at,
         energy_per_motor=A[kern.A_EPOS].copy(), signed_energy_per_motor=A[kern.A_ESIGNED].copy(),
         resistive_loss=A[kern.A_LOSSR].copy(), friction_loss=A[kern.A_LOSSF].copy(),
@@ -298,6 +307,7 @@ class _Run:
         self.law, self.law_traces = controller.law, tuple(controller.traces)
         self.O = np.zeros((len(controller.traces), K, n))
         self.S = np.zeros((kern.N_STAGE_ROWS, K, n))
+        kern.init_friction(X, self.P, self.S)
         self.C = np.zeros((3, K, n))
         self.A = np.zeros((kern.N_ACCUMULATORS, K, n))
         self.A[kern.A_IPEAK] = np.abs(X[kern.X_I])
@@ -311,7 +321,7 @@ class _Run:
         rec_idx = list(range(0, M + 1, every))
         if rec_idx[-1] != M:
             rec_idx.append(M)
-        self.rec_idx = rec_idx
+        self.rec_idx = np.array(rec_idx)
         names = ["q", "e", "voltage"] + (["qd", "current", "ed", *controller.traces] if record == "full" else [])
         self.traces = {nm: np.empty((K, len(rec_idx), n)) for nm in names}
         C, O = self.C, self.O
@@ -346,7 +356,7 @@ class _Run:
         lower, upper = self.arm.lower_limits, self.arm.upper_limits
         margin = st.divergence_margin
         substeps_range = range(st.substeps)
-        rec_at = {idx: i for i, idx in enumerate(self.rec_idx)}
+        rec_at = {idx: i for i, idx in enumerate(self.rec_idx.tolist())}
         traces, sources = self.traces, self.sources
         n_slots = max(st.delay, 1)
         any_dead = False
@@ -366,8 +376,8 @@ class _Run:
                 predictor(h, X, C, P, S)
                 aba(threads, pool, qsT, vsT, tau1T, a1T)
                 corrector(h, X, C, P, S, A)
-            if check_alive(X, lower, upper, margin, alive):
+            if check_alive(X, S, lower, upper, margin, alive):
                 self.died_at[np.isnan(self.died_at) & ~alive] = (k + 1) * ts
                 any_dead = True
             if any_dead:
-                kern.freeze_dead(X, alive)
+                kern.freeze_dead(X, S, alive)

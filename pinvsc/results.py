@@ -6,6 +6,7 @@ Shapes are batch-first: ``(K, T, n)`` for runs x recorded instants x joints,
 
 from __future__ import annotations
 
+import hashlib
 from dataclasses import dataclass, field
 from functools import cached_property
 
@@ -27,6 +28,18 @@ TAYLOR_LIMIT = 1e-2
 # What every metric of a diverged run reads (criteria, errors, energies, peaks,
 # chattering, loads): +inf, so that "smaller is better" never prefers a diverged run.
 DIVERGED_VALUE = np.inf
+
+
+def kinematic_key(arm: Robot) -> str:
+    """A fingerprint of what the tool's forward kinematics depend on: joint types, parents and
+    placements, the tool frame's joint and placement. Arms that differ only in inertia (a
+    perturbed plant, a payload) share it, and so share their tool expansion."""
+    m, frame = arm.model, arm.model.frames[arm.tool_frame_id]
+    h = hashlib.sha1(" ".join(j.shortname() for j in m.joints).encode())
+    h.update(np.asarray(m.parents, dtype=np.int64).tobytes())
+    h.update(np.array([pl.homogeneous for pl in m.jointPlacements]).tobytes())
+    h.update(np.int64(frame.parentJoint).tobytes() + frame.placement.homogeneous.tobytes())
+    return h.hexdigest()
 
 
 def tool_expansion(arm: Robot, q_ref: np.ndarray):
@@ -136,8 +149,7 @@ class SimResult:
         """
         q = self.traces["q"]
         q_ref = self.ref["q"]
-        key = ("tool_expansion", id(self.arm.model), self.arm.tool_frame_id, q_ref.shape,
-               hash(q_ref.tobytes()))
+        key = ("tool_expansion", kinematic_key(self.arm), q_ref.shape, hash(q_ref.tobytes()))
         cache = self.reference.cache
         if key not in cache:
             cache[key] = tool_expansion(self.arm, q_ref)

@@ -56,7 +56,8 @@ def study_quick() -> float:
     """Wall time of ``pinvsc paper --quick`` in a fresh process (kernels from numba's cache)."""
     with tempfile.TemporaryDirectory() as tmp:
         t0 = time.perf_counter()
-        subprocess.run([sys.executable, "-m", "pinvsc", "paper", "--quick", "--out", tmp], check=True,
+        subprocess.run([sys.executable, "-c", "from pinvsc.cli import main; main()", "paper", "--quick", "--out", tmp],
+                       check=True,
                        stdout=subprocess.DEVNULL)
         return time.perf_counter() - t0
 

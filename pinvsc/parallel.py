@@ -69,6 +69,12 @@ def optimize_many(tasks: list[dict], executor=None, max_workers: int | None = No
     own = executor is None
     if own:
         workers = max_workers or min(len(tasks), os.cpu_count() or 1)
+        if workers > 1:
+            # Compile (or load) the simulation kernel here first: spawned workers then
+            # load it from numba's cache instead of each compiling it at once.
+            from .multirate import compiled_run
+
+            compiled_run()
         executor = cf.ProcessPoolExecutor(max_workers=max(1, workers), mp_context=mp.get_context("spawn"),
                                           initializer=_worker_init)
     progress = sys.stderr.isatty() if progress is None else progress

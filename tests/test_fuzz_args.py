@@ -72,7 +72,7 @@ def test_line_reference(warm, name, value):
 
 
 SIM_ARGS = ("arm", "ref", "controller", "settings", "sample_period", "substeps", "delay", "record_period",
-            "horizon", "initial", "threads", "record", "sensor", "check_limits", "unknown_keyword")
+            "horizon", "initial", "threads", "dynamics_every", "record", "sensor", "check_limits", "unknown_keyword")
 
 
 @FUZZ

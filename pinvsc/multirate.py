@@ -36,6 +36,7 @@ import pinocchio as pin
 from numba import njit, prange, types
 
 from . import _kernels as kern
+from .errors import ParameterError
 from .sensors import measure_k
 
 # The default rule (docs/simulation.md): evaluate the dynamics at least every
@@ -267,9 +268,17 @@ def loop(run_, theta_r: np.ndarray, theta_rd: np.ndarray, every: int) -> None:
     A2 = (run_.P, dyn.a0, dyn.q0, dyn.v0, dyn.tau0)
     A1 = (np.ascontiguousarray(run_.P[kern.P_N]), run_.arm.lower_limits, run_.arm.upper_limits, run_.died_at)
     scal = (float(sensor.resolution), float(sensor.filter_gain(ts)), float(ts), float(st.divergence_margin))
+    kernel, law = compiled_run(), run_.law
+    try:  # the law becomes a LAW_TYPE here: a law of another shape is an error now, in its words
+        steps = kernel(law, not sensor.perfect, int(every), int(st.substeps), float(run_.h), (theta_r, theta_rd),
+                       A3, A2, A1, scal, int(sensor.mode()), run_.alive, Rec, rec_of, rec_src, _chunks(K, st.threads))
+    except Exception as exc:  # numba's typing errors share no public base with its TypeErrors
+        raise ParameterError(
+            f"the controller's law {getattr(law, '__name__', law)!r} does not compile as "
+            "law(e, ed, G, S, O, k, j, dt) -> float (float64 e, ed, dt; C-contiguous float64 arrays G, S, O; "
+            f"int64 k, j; pinvsc.controllers.base): {str(exc).strip().splitlines()[0]}") from None
     evaluate = dyn.evaluate
-    for _ in compiled_run()(run_.law, not sensor.perfect, int(every), int(st.substeps), float(run_.h), (theta_r, theta_rd),
-                 A3, A2, A1, scal, int(sensor.mode()), run_.alive, Rec, rec_of, rec_src, _chunks(K, st.threads)):
+    for _ in steps:
         evaluate()
     for i, nm in enumerate(names):
         run_.traces[nm] = Rec[i]

@@ -131,3 +131,29 @@ def test_default_rule():
 def test_dynamics_every_is_checked(arm, ref, bad):
     with pytest.raises(ParameterError, match="dynamics_every"):
         pinvsc.simulate(arm, ref, pinvsc.paper_vsc(), horizon=0.01, dynamics_every=bad)
+
+
+def test_a_law_of_another_shape_is_a_clear_error(arm, ref):
+    """A user's law that returns an int cannot be the kernel's first-class function: said in pinvsc's words."""
+    from dataclasses import dataclass
+    from typing import ClassVar
+
+    from numba import njit
+
+    @njit
+    def law_int(e, ed, G, S, O, k, j, dt):
+        return 0
+
+    @dataclass(frozen=True)
+    class IntLaw(pinvsc.controllers.Controller):
+        kp: object = 1.0
+        params: ClassVar = ("kp",)
+
+        @property
+        def law(self):
+            return law_int
+
+    with pytest.raises(ParameterError, match="law_int.*does not compile as law"):
+        pinvsc.simulate(arm, ref, IntLaw(), horizon=0.01, check_limits=False)
+    # the reference method casts the voltage and runs it
+    assert pinvsc.simulate(arm, ref, IntLaw(), horizon=0.01, dynamics_every=1, check_limits=False).K == 1

@@ -21,30 +21,40 @@ import pinvsc
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def _cases(results: Path):
+def study_cases(results: Path, tids=None):
+    """The non-optimal runs, then the optima of a study's results.json (``tids``, default every Table 3-4 one)."""
+    from pinvsc.controllers import from_description
+
     cases = [(f"non-optimal {sw}", pinvsc.paper_vsc(sw)) for sw in ("sat", "sign")]
     if results.is_file():
         tasks = json.loads(results.read_text())["tasks"]
-        for tid in sorted(tasks):
-            if tid.split("-")[0] in ("T3", "T4"):
-                c = tasks[tid]["controller"]
-                cases.append((f"{tid} optimum {c['switch']}",
-                              pinvsc.VSC(c["lam"], c["gamma"], c["k_sigma"], c["delta"], c["switch"])))
+        wanted = tids if tids is not None else [t for t in sorted(tasks) if t.split("-")[0] in ("T3", "T4")]
+        for tid in wanted:
+            if tid in tasks:
+                ctl = from_description(tasks[tid]["controller"])
+                switch = getattr(ctl, "switch", None)
+                cases.append((f"{tid} optimum" + (f" {switch}" if switch and tids is None else ""), ctl))
     return cases
 
 
-def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+def paper_setup(doc: str, *switches: tuple[str, str]):
+    """The command line (``--results`` and the ``switches``, flag and help), the paper arm and its line."""
+    ap = argparse.ArgumentParser(description=doc.splitlines()[0])
     ap.add_argument("--results", type=Path, default=ROOT / "docs" / "paper-reproduction" / "results.json")
-    args = ap.parse_args()
+    for flag, text in switches:
+        ap.add_argument(flag, action="store_true", help=text)
     arm = pinvsc.load_paper_arm()
-    ref = pinvsc.paper_reference(arm)
+    return ap.parse_args(), arm, pinvsc.paper_reference(arm)
+
+
+def main() -> None:
+    args, arm, ref = paper_setup(__doc__)
     st = arm.sim_settings
     print(f"paper arm's digital controller: T_s = {st.sample_period * 1e3:g} ms, delay {st.delay} samples, "
           f"plant step h = {st.plant_step * 1e3:g} ms")
     print(f"{'run':<24} {'h [ms]':>7} {'e_wmax [mm]':>12} {'E [J]':>9} {'chatter [1/s]':>13} "
           f"{'d e_wmax vs h/4':>15} {'d E vs h/4':>11}")
-    for label, ctl in _cases(args.results):
+    for label, ctl in study_cases(args.results):
         rows = []
         for f in (1, 2, 4):
             res = pinvsc.simulate(arm, ref, ctl, substeps=st.substeps * f, record="metrics")

@@ -13,8 +13,6 @@ E over seven neighbouring gains (lambda x 0.97 ... 1.03). Asserts nothing.
 
 from __future__ import annotations
 
-import argparse
-import json
 import sys
 import time
 from pathlib import Path
@@ -22,7 +20,6 @@ from pathlib import Path
 import numpy as np
 
 import pinvsc
-from pinvsc.controllers import from_description
 from pinvsc.multirate import default_every
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -31,20 +28,18 @@ NEIGHBOURS = 1.0 + 0.01 * np.arange(-3, 4)
 
 
 def paper_cases(results: Path, quick: bool):
-    cases = [(f"non-optimal {sw}", pinvsc.paper_vsc(sw)) for sw in ("sat", "sign")]
-    if results.is_file() and not quick:
-        tasks = json.loads(results.read_text())["tasks"]
-        for tid in ("T3-IAE", "T3-ITAE", "T4-IAE", "T4-ITAE", "STA-ITAE", "PD-ITAE"):
-            if tid in tasks:
-                cases.append((f"{tid} optimum", from_description(tasks[tid]["controller"])))
-    return cases
+    from bench_convergence import study_cases  # same folder: the script's own path is on sys.path
+
+    if quick:
+        return study_cases(Path("/nonexistent"))
+    return study_cases(results, ("T3-IAE", "T3-ITAE", "T4-IAE", "T4-ITAE", "STA-ITAE", "PD-ITAE"))
 
 
 def panda_case():
-    sys.path.insert(0, str(ROOT / "tests"))
-    from conftest import panda  # the Panda of examples/panda_line.py, shared with the tests
+    sys.path.insert(0, str(ROOT / "examples"))
+    from panda_line import panda_setup  # the Panda of examples/panda_line.py, shared with the tests
 
-    arm, ref, ctl = panda.__wrapped__()
+    arm, ref, ctl = panda_setup()
     return arm, ref, ctl, {"sample_period": 1e-3, "substeps": 4}
 
 
@@ -82,12 +77,9 @@ def statistics(label, arm, ref, ctl, kw) -> None:
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--results", type=Path, default=ROOT / "docs" / "paper-reproduction" / "results.json")
-    ap.add_argument("--quick", action="store_true", help="the non-optimal runs and the Panda only")
-    args = ap.parse_args()
-    arm = pinvsc.load_paper_arm()
-    ref = pinvsc.paper_reference(arm)
+    from bench_convergence import paper_setup
+
+    args, arm, ref = paper_setup(__doc__, ("--quick", "the non-optimal runs and the Panda only"))
     st = arm.sim_settings
     print(f"paper arm: T_s {st.sample_period * 1e3:g} ms, plant step {st.plant_step * 1e3:g} ms, "
           f"default m = {default_every(st.plant_step, ref.sample(np.linspace(0, ref.duration, 2000))['qd'])}")

@@ -21,29 +21,38 @@ def paper_runs(arm, ref):
 
 
 @pytest.fixture
+def falling(tmp_path):
+    """The paper arm with joint 1 limited to [1.0, 2.5] rad, its line, and a batch of two: the paper's
+    gains, and zero gains (the arm falls out of the limits): ``(arm, reference, controller)``."""
+    text = pinvsc.paper_arm_urdf().read_text().replace(
+        '<limit lower="-3.1416" upper="3.1416" velocity="2.0" effort="40.0"/>',
+        '<limit lower="1.0" upper="2.5" velocity="2.0" effort="40.0"/>', 1)
+    path = tmp_path / "tight.urdf"
+    path.write_text(text)
+    tight = pinvsc.Robot.from_urdf(path)
+    ctl = pinvsc.VSC(lam=np.array([[13.74], [0.0]]), gamma=np.array([[3.837], [0.0]]), switch="sat")
+    return tight, pinvsc.paper_reference(tight), ctl
+
+
+@pytest.fixture
 def rng():
     return np.random.default_rng(0)
+
+
+def load_example(name: str):
+    """An example script of examples/ as a module (its ``__main__`` part not run)."""
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[1] / "examples" / f"{name}.py"
+    spec = importlib.util.spec_from_file_location(f"example_{name}", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
 
 
 @pytest.fixture(scope="session")
 def panda():
     """The Franka Panda of examples/panda_line.py (drives sized to its effort limits), its 10 cm line
     and its saturation VSC: ``(arm, reference, controller)``."""
-    from pathlib import Path
-
-    import example_robot_data as erd
-
-    urdf = next(Path(erd.getModelPath("panda_description/urdf/panda.urdf")).rglob("panda.urdf"))
-    big = pinvsc.DCMotor(gear_ratio=160, rotor_inertia=5.7e-6, resistance=2.2, inductance=2.2e-3,
-                         torque_constant=0.05, back_emf_constant=0.05, voltage_limit=24)
-    small = pinvsc.DCMotor(gear_ratio=100, rotor_inertia=1.25e-6, resistance=10.0, inductance=0.01,
-                           torque_constant=0.05, back_emf_constant=0.05, voltage_limit=24)
-    drives = {f"panda_joint{i}": big if i <= 4 else small for i in range(1, 8)}
-    arm7 = pinvsc.Robot.from_urdf(urdf, tool_frame="panda_hand", drives=drives,
-                                  locked_joints=["panda_finger_joint1", "panda_finger_joint2"])
-    q0 = np.array([0.0, -0.4, 0.0, -2.2, 0.0, 1.8, 0.8])
-    start = arm7.tool_position(q0)
-    ref7 = pinvsc.line_reference(arm7, start, start + np.array([0.0, 0.1, 0.0]), duration=2.0, q0=q0)
-    ctl = pinvsc.VSC(lam=20.0, gamma=12.0, k_sigma=[0.0018, 0.0036, 0.0024, 0.002, 0.001, 0.0014, 0.0004],
-                     delta=0.05)
-    return arm7, ref7, ctl
+    return load_example("panda_line").panda_setup()

@@ -105,15 +105,8 @@ def test_quantising_encoder_runs_agree_as_closely_as_a_halved_plant_step(arm, re
     assert _rel(b["ew_max_mm"], a["ew_max_mm"]) < 5e-2
 
 
-def test_divergence_is_flagged_at_the_same_sample(tmp_path):
-    text = pinvsc.paper_arm_urdf().read_text().replace(
-        '<limit lower="-3.1416" upper="3.1416" velocity="2.0" effort="40.0"/>',
-        '<limit lower="1.0" upper="2.5" velocity="2.0" effort="40.0"/>', 1)
-    path = tmp_path / "tight.urdf"
-    path.write_text(text)
-    tight = pinvsc.Robot.from_urdf(path)
-    ref = pinvsc.paper_reference(tight)
-    ctl = pinvsc.VSC(lam=np.array([[13.74], [0.0]]), gamma=np.array([[3.837], [0.0]]), switch="sat")
+def test_divergence_is_flagged_at_the_same_sample(falling):
+    tight, ref, ctl = falling
     a = pinvsc.simulate(tight, ref, ctl, horizon=2.0, initial="reference", dynamics_every=1)
     b = pinvsc.simulate(tight, ref, ctl, horizon=2.0, initial="reference")
     np.testing.assert_array_equal(a.diverged, b.diverged)

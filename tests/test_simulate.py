@@ -92,16 +92,9 @@ def test_pd_baseline_runs(arm, ref):
     assert not m["diverged"] and np.isfinite(m["ew_max_mm"])
 
 
-def test_divergence_is_flagged_not_raised(tmp_path):
+def test_divergence_is_flagged_not_raised(falling):
     # joint 1 limited to [1.0, 2.5] rad; with zero gains the arm falls out of it
-    text = pinvsc.paper_arm_urdf().read_text().replace(
-        '<limit lower="-3.1416" upper="3.1416" velocity="2.0" effort="40.0"/>',
-        '<limit lower="1.0" upper="2.5" velocity="2.0" effort="40.0"/>', 1)
-    path = tmp_path / "tight.urdf"
-    path.write_text(text)
-    tight = pinvsc.Robot.from_urdf(path)
-    ref = pinvsc.paper_reference(tight)
-    ctl = pinvsc.VSC(lam=np.array([[13.74], [0.0]]), gamma=np.array([[3.837], [0.0]]), switch="sat")
+    tight, ref, ctl = falling
     res = pinvsc.simulate(tight, ref, ctl, horizon=2.0, initial="reference")
     m = res.metrics_arrays()
     assert not m["diverged"][0]

@@ -48,7 +48,8 @@ class SimSettings:
             dynamics (multirate integration, :mod:`pinvsc.multirate`); 1 is
             the reference method (ABA at both stages of every plant step);
             None: the default rule, ``pinvsc.multirate.default_every``
-            (every 1 ms of simulated time, at most 100 steps).
+            (at least every 2 ms of simulated time and before the
+            reference's fastest joint moves 5 mrad, at most 100 steps).
     """
 
     sample_period: float = 1e-4

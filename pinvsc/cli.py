@@ -50,7 +50,8 @@ def _add_scenario_args(p, urdf_overrides: bool = True, switch: str | None = None
 DIGITAL_FLAGS = (("--sample-period", float, "controller period [s] (override [simulation])"),
                  ("--substeps", int, "plant steps per controller period"),
                  ("--delay", int, "computation delay [samples]"),
-                 ("--horizon", float, "simulated time [s] (default: the path's duration)"),
+                 ("--horizon", float, "simulated time [s] (default: the path's duration and its hold)"),
+                 ("--hold", float, "seconds the reference holds its end point after the path (override [path] hold)"),
                  ("--dynamics-every", int, "plant steps between rigid-body evaluations (1: the reference "
                                            "method; default: the rule of docs/simulation.md)"))
 GAIN_FLAGS = (("--lam", float, "lambda [1/s], all loops (override [controller])"),
@@ -136,11 +137,20 @@ def _parser_optimize(sub):
     p.add_argument("--method", choices=METHODS, default=None)
     p.add_argument("--seed", type=int, default=None)
     p.add_argument("--maxiter", type=int, default=None)
-    p.add_argument("--ew-max-limit", type=float, default=None, help="constraint e_wmax <= limit [mm]")
+    p.add_argument("--demand", "--ew-max-limit", dest="ew_max_limit", type=float, default=None,
+                   help="the tracking demand: e_wmax over path and hold <= this [mm] (default: [optimize] demand_mm, "
+                        "else 0.5)")
     p.add_argument("--chattering-limit", type=float, default=None,
-                   help="constraint: every motor's voltage reverses sign at most this often [1/s]")
+                   help="constraint: every motor's voltage reverses sign at most this often [1/s] (default 5)")
     p.add_argument("--within-limits", action="store_true",
-                   help="constraints: peak torque <= URDF effort limit, peak current <= U_max/R")
+                   help="constraints: peak torque <= URDF effort limit, peak current <= U_max/R (on by default; "
+                        "this keeps them with --no-default-constraints)")
+    p.add_argument("--constraint", action="append", default=[], metavar="METRIC=LIMIT",
+                   help="add or change a constraint, e.g. settle_time_s=0.2; METRIC=off switches a default off "
+                        "(repeatable)")
+    p.add_argument("--no-default-constraints", action="store_true",
+                   help="drop the default constraints (demand, no chattering, settled, drive limits): only the "
+                        "given ones")
     p.add_argument("--lam-bounds", type=float, nargs=2, metavar=("LO", "HI"), default=None,
                    help="search bounds of lambda [1/s] (default: [optimize] bounds, else 1 200)")
     p.add_argument("--gamma-bounds", type=float, nargs=2, metavar=("LO", "HI"), default=None,

@@ -21,7 +21,7 @@ from .io import check_output_dir, check_output_file
 FLAG_FIELDS = {"lam": "controller.lam", "gamma": "controller.gamma", "k_sigma": "controller.k_sigma",
                "delta": "controller.delta", "sample_period": "simulation.sample_period",
                "substeps": "simulation.substeps", "delay": "simulation.delay", "horizon": "simulation.horizon",
-               "dynamics_every": "simulation.dynamics_every"}
+               "dynamics_every": "simulation.dynamics_every", "hold": "path.hold"}
 
 
 def _parse_set(item: str) -> tuple[str, object]:
@@ -184,13 +184,38 @@ def _optimize_args(args, s: Setup) -> dict:
         cons["chattering_max_hz"] = args.chattering_limit
     if args.within_limits:
         cons.update(effort_ratio_max=1.0, current_ratio_max=1.0)
+    for item in args.constraint:
+        cons.update([_parse_constraint(item)])
+    if args.no_default_constraints:
+        kw["default_constraints"] = False
     if cons:
         kw["constraints"] = cons
     return {**kw, **s.sim, "controller": s.controller, "progress": not args.quiet and args.dask is None}
 
 
+def _parse_constraint(item: str) -> tuple[str, float | None]:
+    """``METRIC=LIMIT`` (a number, or ``off``) of ``--constraint``."""
+    from .objective import CONSTRAINABLE
+
+    key, sep, text = item.partition("=")
+    if not sep or key.strip() not in CONSTRAINABLE:
+        raise ScenarioError(f"--constraint {item!r}: give METRIC=LIMIT or METRIC=off with METRIC one of "
+                            f"{', '.join(CONSTRAINABLE)}")
+    if text.strip().lower() == "off":
+        return key.strip(), None
+    try:
+        return key.strip(), float(text)
+    except ValueError:
+        raise ScenarioError(f"--constraint {item!r}: the limit must be a number or 'off'") from None
+
+
 def _report_optimum(opt) -> None:
+    from .acceptance import format_block
+
     m = opt.metrics
+    if opt.get("status", 0) == 1:
+        print("pinvsc: warning: the search stopped on its evaluation budget, not on its tolerances: raise "
+              "--maxiter (or [optimize] maxiter) to let it finish", file=sys.stderr)
     if opt.on_bounds:
         print(f"pinvsc: warning: the optimum has {', '.join(opt.on_bounds)} on a search bound: the "
               "answer is set by the box, not by the arm. Widen the bounds, or model what limits the "
@@ -206,6 +231,8 @@ def _report_optimum(opt) -> None:
           + ", ".join(f"{n} = {v:.4f}" for n, v in zip(opt.x_names, opt.x)))
     print(f"criterion {opt.fun:.5g}, e_wmax {m['ew_max_mm']:.4f} mm, E {m['energy_J']:.2f} J, "
           f"{opt.nfev} runs, {opt.wall_time:.1f} s; {opt.message}")
+    if opt.get("checks"):
+        print("\n".join(format_block(opt.checks)))
 
 
 def cmd_optimize(args) -> int:

@@ -25,6 +25,15 @@ sample is applied at the next): without that delay the criteria keep
 falling as the gains grow and the optimum sits on the search bound (on
 the UR5: lambda = 200 on its bound; with it lambda = 230, gamma = 16 V inside
 the box).
+
+The path is followed by a hold of max(0.5 s, 25 % of the duration)
+(:func:`pinvsc.reference.default_hold`), and the tracking demand
+``[optimize] demand_mm`` is the 1-2-5 step nearest 0.1 % of the arm's reach
+(the summed joint offsets from the base to the tool: 0.5 mm for the paper's
+0.6 m arm, 1 mm for a UR5): a starting point to replace by the task's own
+tolerance. ``pinvsc optimize`` then keeps its default constraints
+(:mod:`pinvsc.acceptance`): the demand, no chattering, settled in the hold,
+inside the drives' current and effort limits.
 """
 
 from __future__ import annotations
@@ -108,6 +117,24 @@ def starting_vsc(arm, q0, sample_period: float = SAMPLE_PERIOD):
     return VSC(lam=20.0, gamma=gamma, k_sigma=np.array([float(f"{k:.3g}") for k in k_sigma]), delta=delta)
 
 
+def reach(arm) -> float:
+    """The arm's reach [m]: the joint offsets summed along the chain from the base to the tool frame."""
+    model = arm.model
+    frame = model.frames[arm.tool_frame_id]
+    total, j = float(np.linalg.norm(frame.placement.translation)), frame.parentJoint
+    while j > 0:
+        total += float(np.linalg.norm(model.jointPlacements[j].translation))
+        j = model.parents[j]
+    return total
+
+
+def default_demand_mm(arm) -> float:
+    """The 1-2-5 step [mm] nearest (in log) 0.1 % of :func:`reach`."""
+    want = max(reach(arm), 1e-3)  # 0.1 % of the reach in m is the reach in mm
+    steps = [s * 10.0**e for e in range(-2, 4) for s in (1, 2, 5)]
+    return float(min(steps, key=lambda v: abs(math.log(v / want))))
+
+
 def _value(v) -> str:
     if isinstance(v, str):
         return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
@@ -142,6 +169,8 @@ def scenario_text(urdf: str, tool_frame: str, arm, ref, q0, drives: dict | None,
               f"offset = {_value(np.round(ref.end - ref.start, 6).tolist())}     # end - start [m] ({direction}); "
               "or start = [x, y, z] and end = [x, y, z]",
               f"duration = {ref.duration!r}     # [s], or \"shortest\" (what the velocity limits allow)",
+              f"hold = {ref.hold!r}     # [s] the end point held after the path: what the gains do once the arm "
+              "stops (max(0.5 s, 25 % of the duration))",
               'profile = "trapezoid"     # or "quintic"', "",
               "[controller]", 'type = "vsc"     # vsc | pd | super-twisting', 'switch = "sat"     # sat | sign']
     lines += [f"lam = {float(np.ravel(start.lam)[0])!r}     # [1/s]", f"gamma = {float(np.ravel(start.gamma)[0])!r}     # [V]",
@@ -152,9 +181,15 @@ def scenario_text(urdf: str, tool_frame: str, arm, ref, q0, drives: dict | None,
               "delay = 1     # the voltage computed from a sample is applied at the next one", "",
               "[optimize]", 'criterion = "ITAE"     # IAE | ISE | ITAE | ITSE', 'space = "tool"     # tool | joint',
               'layout = "shared"     # shared | per-loop | joint-per-loop | mixed',
-              'method = "nelder-mead"     # or differential-evolution', "seed = 0", "maxiter = 60",
-              f"bounds = {_value({'lam': [1.0, 1000.0], 'gamma': [0.2, umax]})}",
-              "constraints = { effort_ratio_max = 1.0, current_ratio_max = 1.0 }     # stay inside the limits", ""]
+              'method = "nelder-mead"     # or differential-evolution', "seed = 0",
+              "# maxiter: the evaluation budget (default 200 per tuned gain)",
+              f"bounds = {_value({'lam': [1.0, 1000.0], 'gamma': [0.2, umax]})}     # gamma up to the supply U_max",
+              f"demand_mm = {default_demand_mm(arm)!r}     # the tracking demand e_wmax over path and hold [mm] "
+              "(0.1 % of the reach; put your task's tolerance)",
+              "# Kept by default besides the demand: no chattering (<= 5 voltage reversals/s per motor),",
+              "# settled in the hold, peak current <= U_max/R, peak torque <= the URDF effort limit.",
+              "# Change one with constraints = { chattering_max_hz = 10 }, drop one with = false,",
+              "# all with default_constraints = false.", ""]
     return "\n".join(lines)
 
 

@@ -204,14 +204,18 @@ def keep_state(q0, v0, t0, X, S, k):
         t0[k, i] = S[kern.S_TAU1, k, i]
 
 
-RUN_SIGNATURE = (LAW_TYPE, types.boolean, types.int64, types.int64, types.float64, types.UniTuple(f8_2, 2),
+RUN_SIGNATURE = (LAW_TYPE, types.boolean, types.int64, types.int64, types.int64, types.float64, types.UniTuple(f8_2, 2),
                  types.UniTuple(f8_3, N_ARRAYS3), types.UniTuple(f8_2, 5), types.UniTuple(f8_1, 4),
                  types.UniTuple(types.float64, 4), types.int64, types.boolean[::1], f8_4, i8_1, i8_2, i8_1)
 
 
 @njit(cache=True)
-def run(law, measured, every, sub, h, ref, A3, A2, A1, scal, mode, alive, Rec, rec_of, rec_src, chunks):
+def run(law, measured, every, split, sub, h, ref, A3, A2, A1, scal, mode, alive, Rec, rec_of, rec_src, chunks):
     """The whole simulation as a generator: it yields before each segment for Pinocchio's evaluation.
+
+    Segments are ``every`` plant steps long, except that one ends at plant
+    step ``split`` (the path's end, where the caller keeps the accumulators);
+    ``split`` = all steps leaves the segments as they were.
 
     Resuming a compiled generator costs far less than a compiled call (no
     arguments to unbox), and the law is a first-class function, so this
@@ -220,15 +224,19 @@ def run(law, measured, every, sub, h, ref, A3, A2, A1, scal, mode, alive, Rec, r
     """
     total = (ref[0].shape[0] - 1) * sub
     K = alive.shape[0]
-    for p0 in range(0, total, every):
+    p0 = 0
+    while p0 < total:
         yield p0
         p1 = min(p0 + every, total)
+        if p0 < split < p1:
+            p1 = split
         if chunks.shape[0] > 2:
             _segment_parallel(chunks, p0, p1, law, measured, sub, h, ref, A3, A2, A1, scal, mode, alive, Rec,
                               rec_of, rec_src)
         else:
             _segment(0, K, p0, p1, law, measured, sub, h, ref, A3, A2, A1, scal, mode, alive, Rec, rec_of,
                      rec_src)
+        p0 = p1
 
 
 def _chunks(K: int, threads: int) -> np.ndarray:
@@ -242,6 +250,10 @@ def _chunks(K: int, threads: int) -> np.ndarray:
 def compiled_run():
     """:func:`run` compiled for ``RUN_SIGNATURE`` (from numba's cache after the first time), then locked."""
     if not run.signatures:
+        # Start numba's threading layer first: the cached generator calls a parallel
+        # function, whose scheduler symbols (allocate_sched ...) must be loaded before the
+        # cache is (else "LLVM ERROR: Symbol not found: allocate_sched", an abort).
+        numba.get_num_threads()
         run.compile(RUN_SIGNATURE)
         run.disable_compile()
     return run
@@ -270,15 +282,20 @@ def loop(run_, theta_r: np.ndarray, theta_rd: np.ndarray, every: int) -> None:
     scal = (float(sensor.resolution), float(sensor.filter_gain(ts)), float(ts), float(st.divergence_margin))
     kernel, law = compiled_run(), run_.law
     try:  # the law becomes a LAW_TYPE here: a law of another shape is an error now, in its words
-        steps = kernel(law, not sensor.perfect, int(every), int(st.substeps), float(run_.h), (theta_r, theta_rd),
+        split = run_.split * int(st.substeps)  # the path's end, in plant steps
+        steps = kernel(law, not sensor.perfect, int(every), split, int(st.substeps), float(run_.h), (theta_r, theta_rd),
                        A3, A2, A1, scal, int(sensor.mode()), run_.alive, Rec, rec_of, rec_src, _chunks(K, st.threads))
     except Exception as exc:  # numba's typing errors share no public base with its TypeErrors
         raise ParameterError(
             f"the controller's law {getattr(law, '__name__', law)!r} does not compile as "
             "law(e, ed, G, S, O, k, j, dt) -> float (float64 e, ed, dt; C-contiguous float64 arrays G, S, O; "
             f"int64 k, j; pinvsc.controllers.base): {str(exc).strip().splitlines()[0]}") from None
-    evaluate = dyn.evaluate
-    for _ in steps:
+    evaluate, A = dyn.evaluate, run_.A
+    for p0 in steps:
+        if p0 == split:
+            run_.A_path = A.copy()
         evaluate()
+    if run_.A_path is None:  # the path ends with the run (no hold)
+        run_.A_path = A.copy()
     for i, nm in enumerate(names):
         run_.traces[nm] = Rec[i]

@@ -27,6 +27,17 @@ from .simulate import simulate
 DIVERGED_COST = 1e12
 # A gain within this share of its search range of a bound counts as on it.
 BOUND_TOLERANCE = 5e-3
+# Nelder-Mead's default budget: this many evaluations per tuned value (scipy's own default rule).
+BUDGET_PER_PARAMETER = 200
+# scipy-like status of a search: converged, stopped by its evaluation budget, nothing converged.
+STATUS_CONVERGED, STATUS_BUDGET, STATUS_DIVERGED = 0, 1, 3
+STATUS_TEXT = {STATUS_CONVERGED: "converged (tolerances met)", STATUS_BUDGET: "stopped on its evaluation budget",
+               STATUS_DIVERGED: "every evaluated point diverged"}
+
+
+def default_budget(method: str, dim: int) -> int:
+    """Nelder-Mead: evaluations (200 per tuned value); differential evolution: generations (40)."""
+    return BUDGET_PER_PARAMETER * dim if method == "nelder-mead" else 40
 
 
 @dataclass(frozen=True)
@@ -92,6 +103,8 @@ class Objective:
         self.arm, self.ref, self.stage, self.criterion = arm, ref, stage, criterion
         self.base_controller, self.base = controller, base
         self.constraints = dict(constraints)
+        # the demand that settle_time_s is measured against (the ew_max_mm constraint's, else the default)
+        self.demand_mm = self.constraints.get("ew_max_mm")
         self.sim_kwargs = {**sim_kwargs, "record": "metrics"}
         self.nfev = 0
         self.n_converged = 0  # evaluated points whose run did not diverge
@@ -107,7 +120,7 @@ class Objective:
         """Criterion values (inf when diverged) and the metrics arrays of a population."""
         X = np.atleast_2d(X)
         res = simulate(self.arm, self.ref, self.controller(X), **self.sim_kwargs)
-        m = res.metrics_arrays()
+        m = res.metrics_arrays(self.demand_mm)
         self.nfev += X.shape[0]
         self.n_converged += int(np.sum(~m["diverged"]))
         if self.stage.space == "tool":
@@ -143,7 +156,7 @@ def _progress(enabled, total, desc):
 
 def _nelder_mead(obj, x0, bounds, maxiter, xatol, fatol, bar, callback):
     dim = obj.stage.dim
-    maxfev = maxiter if maxiter is not None else 120 * dim
+    maxfev = maxiter if maxiter is not None else default_budget("nelder-mead", dim)
 
     def f(x):
         val = obj(x[None])[0]
@@ -171,23 +184,26 @@ def _differential_evolution(obj, x0, bounds, maxiter, popsize, seed, fatol, bar,
             bar.set_postfix(best=f"{obj.best[0] * obj.scale:.4g}")
         return callback(intermediate_result) if callback is not None else False
 
-    return differential_evolution(f, bounds, x0=x0, popsize=popsize, maxiter=maxiter if maxiter is not None else 40,
+    return differential_evolution(f, bounds, x0=x0, popsize=popsize,
+                                  maxiter=maxiter if maxiter is not None else default_budget("de", 0),
                                   seed=seed, tol=fatol, vectorized=True, updating="deferred", polish=False,
                                   callback=cb, init="sobol")
 
 
 def run_search(obj: Objective, x0, bounds, method, seed, maxiter, popsize, xatol, fatol, progress, desc,
                callback):
-    """One search from ``x0`` within ``bounds (dim, 2)``; returns ``(x, nit, success, message)``.
+    """One search from ``x0`` within ``bounds (dim, 2)``; returns ``(x, nit, success, message, status)``.
 
-    ``x`` lies inside ``bounds``; ``success`` is False when every evaluated point diverged.
+    ``x`` lies inside ``bounds``; ``success`` is False when every evaluated
+    point diverged or the search stopped on its budget; ``status`` is one of
+    ``STATUS_TEXT`` (scipy's codes: 0 converged, 1 budget; 3 all diverged).
 
     The cost is scaled by its value at the start, so that the tolerances are relative.
     """
     x0 = np.asarray(x0, dtype=float)
     cost0, _ = obj.raw(x0[None])
     obj.scale = float(cost0[0]) if np.isfinite(cost0[0]) and cost0[0] > 0 else 1.0
-    total = maxiter if maxiter is not None else (120 * obj.stage.dim if method == "nelder-mead" else 40)
+    total = maxiter if maxiter is not None else default_budget(method, obj.stage.dim)
     bar = _progress(progress, total, desc)
     try:
         if method == "nelder-mead":
@@ -200,10 +216,14 @@ def run_search(obj: Objective, x0, bounds, method, seed, maxiter, popsize, xatol
     x_best = obj.best[1] if obj.best[1] is not None else np.asarray(r.x)
     x_best = np.clip(x_best, bounds[:, 0], bounds[:, 1])  # never outside the box (a no-op for a search's own points)
     ok, msg = bool(r.success), str(r.message)
+    status = STATUS_CONVERGED if ok else STATUS_BUDGET
+    if not ok:
+        msg = f"the search stopped on its evaluation budget (maxiter = {total}): {msg}"
     if obj.n_converged == 0:
-        ok, msg = False, (f"every one of the {obj.nfev} points evaluated diverged: no gains in the box "
-                          f"{np.asarray(bounds).tolist()} keep the arm on the path; " + msg)
-    return x_best, int(r.nit), ok, msg
+        ok, status = False, STATUS_DIVERGED
+        msg = (f"every one of the {obj.nfev} points evaluated diverged: no gains in the box "
+               f"{np.asarray(bounds).tolist()} keep the arm on the path; " + msg)
+    return x_best, int(r.nit), ok, msg, status
 
 
 def gains_on_bounds(x, names, bounds) -> list[str]:
@@ -223,16 +243,35 @@ def gains_on_bounds(x, names, bounds) -> list[str]:
     return out
 
 
-def bounds_message(x, names, bounds) -> str:
-    """What an optimum on a bound means, and what to do."""
-    parts = []
+def at_supply(name: str, value: float, supply: float | None) -> bool:
+    """Is ``name`` a switching gain in volts (``gamma``, ``gamma_i``) at the drives' supply voltage?"""
+    return supply is not None and name.split("_")[0] == "gamma" and value >= supply * (1 - 1e-3)
+
+
+def bounds_message(x, names, bounds, supply: float | None = None) -> str:
+    """What an optimum on a bound means, and what to do.
+
+    A ``gamma`` at the drives' supply voltage ``supply`` [V] is on a
+    physical bound, not a search bound: it is named as the supply.
+    """
+    parts, volts = [], []
     for name, v, (lo, hi) in zip(names, np.asarray(x, dtype=float), np.asarray(bounds, dtype=float)):
-        if gains_on_bounds([v], [name], [(lo, hi)]):
+        if not gains_on_bounds([v], [name], [(lo, hi)]):
+            continue
+        if at_supply(name, v, supply):
+            volts.append(f"{name} = {v:.4g} V")
+        else:
             parts.append(f"{name} = {v:.4g} on its {'lower' if v - lo < hi - v else 'upper'} bound "
                          f"[{lo:g}, {hi:g}]")
-    return ("optimum on a search bound: " + ", ".join(parts) + ". The criterion still falls beyond "
-            "the box: the answer is set by the bounds, not by the arm. Widen bounds={...} or model what "
-            "limits the gains (the controller period, delay and plant step: pinvsc.SimSettings)")
+    out = []
+    if parts:
+        out.append("optimum on a search bound: " + ", ".join(parts) + ". The criterion still falls beyond "
+                   "the box: the answer is set by the bounds, not by the arm. Widen bounds={...} or model what "
+                   "limits the gains (the controller period, delay and plant step: pinvsc.SimSettings)")
+    if volts:
+        out.append(", ".join(volts) + f" is the drives' supply voltage U_max = {supply:g} V: the law asks for "
+                   "the full voltage, a physical bound that no wider box can lift (a stronger drive could)")
+    return "; ".join(out)
 
 
 def basin_check(obj: Objective, x_opt, bounds, n_points: int, seed) -> dict:
@@ -270,21 +309,27 @@ def basin_check(obj: Objective, x_opt, bounds, n_points: int, seed) -> dict:
 # Per-run metrics a constraint may bound (besides the registered criteria).
 CONSTRAINABLE = ("ew_max_mm", "ew_rms_mm", "energy_J", "signed_energy_J", "peak_voltage_V",
                  "voltage_saturation_s", "chattering_hz", "chattering_max_hz",
-                 "effort_ratio_max", "current_ratio_max")
+                 "effort_ratio_max", "current_ratio_max", "ew_path_max_mm", "ew_end_mm", "settle_time_s",
+                 "hold_motion_mm", "energy_path_J", "energy_hold_J", "chattering_path_hz", "chattering_hold_hz")
 
 
-def check_constraints(constraints, ew_max_limit, chattering_limit) -> dict:
-    """The constraints of :func:`pinvsc.optimize` as one dict metric -> limit, checked."""
+def check_constraints(constraints, ew_max_limit, chattering_limit, defaults: dict | None = None) -> dict:
+    """The constraints of :func:`pinvsc.optimize` as one dict metric -> limit, checked.
+
+    ``constraints`` is merged over ``defaults`` (a value of None switches
+    that default off); ``ew_max_limit``, ``chattering_limit`` are shorthands.
+    """
     if constraints is not None and not isinstance(constraints, dict):
         raise ParameterError(f"constraints must be a dict metric -> limit, got {type(constraints).__name__}")
-    out = dict(constraints or {})
     valid = CONSTRAINABLE + criteria()
-    for key in out:
+    for key in constraints or {}:
         if key not in valid:
             raise ParameterError(f"constraints: unknown metric {key!r}; valid: {', '.join(repr(v) for v in valid)}")
+    out = {**(defaults or {}), **(constraints or {})}
     for key, value in (("ew_max_mm", ew_max_limit), ("chattering_max_hz", chattering_limit)):
         if value is not None:
             out[key] = value
+    out = {k: v for k, v in out.items() if v is not None}
     names = {"ew_max_mm": "ew_max_limit", "chattering_max_hz": "chattering_limit"}
     for key, value in out.items():
         if not (_is_real(value) and np.isfinite(float(value)) and value > 0):

@@ -30,11 +30,11 @@ import time
 import numpy as np
 from scipy.optimize import OptimizeResult
 
-from . import checks
+from . import acceptance, checks
 from .controllers import PAPER_DELTA, PAPER_GAMMA, PAPER_K_SIGMA, PAPER_LAMBDA, SWITCHES, VSC, Controller
 from .criteria import criteria
 from .errors import ChoiceError, OptimizationError, ParameterError
-from .objective import Objective, Stage, bounds_message, gains_on_bounds, run_search
+from .objective import Objective, Stage, at_supply, bounds_message, gains_on_bounds, run_search
 from .objective import CONSTRAINABLE, check_constraints as _constraints  # noqa: F401 (CONSTRAINABLE re-exported)
 from .objective import basin_check as scan_basin
 from .reference import Reference
@@ -56,7 +56,14 @@ class TuningResult(OptimizeResult):
         x_names: ``lam``, ``gamma`` (shared) or ``lam_1``, ``gamma_1`` ... (per loop).
         fun: the criterion at ``x`` (tool space: of e_w; joint space: summed over the scored loops).
         nfev: runs simulated; nit: iterations; success, message: as scipy's
-            (the message also says when an optimum sits on a bound).
+            (the message also says when an optimum sits on a bound);
+            status: scipy-like, 0 converged, 1 stopped on the evaluation
+            budget, 3 every point diverged (the worst stage's).
+        constraints: the constraints the search kept (``metric -> limit``;
+            by default :func:`pinvsc.acceptance.default_constraints`).
+        checks: the verdict on the tuned gains over the path and the hold
+            (:func:`pinvsc.acceptance.verdict` plus the figures it rests on:
+            what ``pinvsc optimize`` prints).
         history: ``(nfev, best so far)`` pairs of every stage.
         controller: the tuned controller (K = 1).
         metrics: its run's metrics (:meth:`SimResult.metrics`).
@@ -85,7 +92,8 @@ class TuningResult(OptimizeResult):
                "message": str(self.message), "controller": self.controller.describe(), "metrics": self.metrics,
                "on_bounds": list(self.on_bounds), "limits": list(self.get("limits", [])),
                "basin": self.basin, "wall_time_s": float(self.wall_time),
-               "history": hist.tolist()}
+               "history": hist.tolist(), "status": int(self.get("status", 0)),
+               "constraints": dict(self.get("constraints", {})), "checks": self.get("checks")}
         for key in ("layout", "criterion", "space", "switch", "method", "settings", "loops"):
             if key in self:
                 out[key] = self[key]
@@ -101,10 +109,17 @@ def _check_choice(name, value, valid):
         raise ChoiceError(name, value, valid)
 
 
-def _stages(layout: str, space: str | None, n: int, tool_loops, joint_loops, tune):
-    """The searches a layout runs, in order."""
+def _stages(layout: str, space: str | None, n: int, tool_loops, joint_loops, tune, warm: bool = False):
+    """The searches a layout runs, in order.
+
+    ``warm``: per-loop tool searches (``per-loop``, and ``mixed``'s tool
+    loops) start from a shared search over the same loops, so that per-loop
+    tuning can only improve on shared gains.
+    """
     if layout in ("shared", "per-loop"):
-        return [Stage(tuple(range(n)), layout == "shared", space or "tool", tuple(range(n)), tune)]
+        loops = tuple(range(n))
+        last = Stage(loops, layout == "shared", space or "tool", loops, tune)
+        return ([Stage(loops, True, space or "tool", loops, tune)] if warm and layout == "per-loop" else []) + [last]
     if layout == "joint-per-loop":
         if space not in (None, "joint"):
             raise ParameterError(
@@ -126,7 +141,8 @@ def _stages(layout: str, space: str | None, n: int, tool_loops, joint_loops, tun
     if set(joint_loops) & set(tool_loops) or not joint_loops or not tool_loops:
         raise OptimizationError(f"mixed layout needs disjoint, non-empty tool_loops {tool_loops} "
                                 f"and joint_loops {joint_loops}")
-    return [Stage((i,), False, "joint", (i,), tune) for i in joint_loops] + [
+    return [Stage((i,), False, "joint", (i,), tune) for i in joint_loops] + (
+        [Stage(tool_loops, True, "tool", tool_loops, tune)] if warm else []) + [
         Stage(tool_loops, False, "tool", tool_loops, tune)]
 
 
@@ -188,26 +204,29 @@ def _start_values(controller, tune, n, b, joint_gains, layout) -> dict:
     return base
 
 
-def _stage_result(obj, stage, x, nit, ok, msg, sb, basin, arm, ref, sim_kwargs, criterion, t0):
+def _stage_result(obj, stage, search, sb, basin, arm, ref, sim_kwargs, criterion, t0):
     """Simulate a stage's best point and pack the stage's :class:`TuningResult`."""
+    x, nit, ok, msg, status = search
     ctl = obj.controller(x[None])
     run = simulate(arm, ref, ctl, **{**sim_kwargs, "record": "metrics"})
-    m = run.metrics()
+    m = run.metrics(demand_mm=obj.demand_mm)
     fun = m[criterion] if stage.space == "tool" else float(np.sum(np.array(m[f"{criterion}_joint"])[list(stage.score_loops)]))
     on_b = gains_on_bounds(x, stage.names(), sb)
+    supply = float(arm.drive_arrays.voltage_limit.min())
     if basin is not None and basin["better_elsewhere"]:
         msg += (f"; a coarse scan of the box found a lower cost ({basin['grid_best_fun']:.4g} against "
                 f"{basin['fun']:.4g}) at {np.round(basin['grid_best_x'], 4).tolist()}"
                 + (", in another basin" if basin["other_basin"] else ""))
     if on_b:
-        msg += "; " + bounds_message(x, stage.names(), sb)
+        msg += "; " + bounds_message(x, stage.names(), sb, supply)
+        on_b = [nm for nm, v in zip(stage.names(), x) if nm in on_b and not at_supply(nm, v, supply)]
     if m["diverged"]:
         ok, msg = False, msg + "; the run at the returned point diverged"
     limits = limit_violations(arm, m)
     if limits:
         msg += "; at the optimum " + "; ".join(limits)
     return TuningResult(
-        x=x, x_names=stage.names(), fun=float(fun), nfev=obj.nfev, nit=nit, success=ok, message=msg,
+        x=x, x_names=stage.names(), fun=float(fun), nfev=obj.nfev, nit=nit, success=ok, message=msg, status=status,
         history=obj.history, loops=[i + 1 for i in stage.loops], space=stage.space,
         controller=ctl.select(0, arm.nv), metrics=m, settings=run.settings,
         wall_time=time.perf_counter() - t0, on_bounds=on_b, basin=basin, limits=limits)
@@ -243,6 +262,8 @@ def optimize(
     controller: Controller | None = None,
     tune=None,
     constraints: dict | None = None,
+    default_constraints: bool = True,
+    warm_start: bool = True,
     **sim_kwargs,
 ) -> TuningResult:
     """Tune a controller's parameters by minimising an integral criterion.
@@ -265,11 +286,14 @@ def optimize(
         x0: start point of each stage (default: the controller's values).
         seed: for differential evolution and the basin scan (bit-identical reruns).
         ew_max_limit, chattering_limit: shorthands for
-            ``constraints={"ew_max_mm": ..., "chattering_max_hz": ...}``.
+            ``constraints={"ew_max_mm": ..., "chattering_max_hz": ...}``
+            (``ew_max_limit`` is the tracking demand).
         k_sigma, delta, lam0, gamma0: the default VSC's fixed and start values
             (the paper's non-optimal ones); ignored when ``controller`` is given.
-        maxiter: Nelder-Mead: evaluations per stage (default 120 x dim); DE:
-            generations (default 40).
+        maxiter: Nelder-Mead: evaluations per stage (default 200 per tuned
+            value: the budget scales with the number of gains); DE:
+            generations (default 40, each of popsize x dim runs). A search
+            that stops on it says so (``status`` 1, ``success`` False).
         popsize: DE population multiplier (population = popsize x dim).
         xatol, fatol: Nelder-Mead tolerances (fatol relative to the start cost).
         tool_loops, joint_loops: for ``layout="mixed"`` (0-based loop indices).
@@ -286,7 +310,19 @@ def optimize(
             where the controller has them, else all its parameters).
         constraints: ``{metric: limit}``: a metric of
             :meth:`SimResult.metrics_arrays` (per run) that must stay <= limit,
-            e.g. ``{"ew_max_mm": 0.5, "chattering_max_hz": 5}`` (penalties).
+            e.g. ``{"ew_max_mm": 0.5, "chattering_max_hz": 5}`` (penalties),
+            merged over the defaults; a limit of None switches that default off.
+        default_constraints: keep, over the path and the reference's hold,
+            the tracking demand (``ew_max_mm`` <= 0.5 mm or the given
+            ``ew_max_mm``), no chattering (<= 5 reversals/s on every motor;
+            for the sign law reported, not constrained), settled in the hold
+            and inside the drives' current and effort limits
+            (:func:`pinvsc.acceptance.default_constraints`). False: only
+            ``constraints`` (the paper's own problem, as its study runs it).
+        warm_start: per-loop tool searches (``per-loop``, ``mixed``) start
+            from a shared search's optimum, so that they can only improve
+            on shared gains (False: from the start values, as the paper's
+            Tables 5-6; ignored when ``x0`` is given).
         **sim_kwargs: passed to :func:`pinvsc.simulate` (``settings``,
             ``sample_period``, ``delay``, ``sensor`` ...; default the arm's own);
             an unknown keyword raises :class:`ParameterError` listing the valid ones.
@@ -309,10 +345,13 @@ def optimize(
     _check_choice("method", method, METHODS)
     base_ctl, tune = _base_controller(controller, switch, lam0, gamma0, k_sigma, delta, tune)
     b = _bounds(base_ctl, tune, bounds)
-    cons = _constraints(constraints, ew_max_limit, chattering_limit)
+    checks.flag("default_constraints", default_constraints)
+    checks.flag("warm_start", warm_start)
+    cons = _constraints(constraints, ew_max_limit, chattering_limit,
+                        _defaults(base_ctl, ref, constraints, ew_max_limit) if default_constraints else None)
     n = arm.nv
     base = _start_values(base_ctl, tune, n, b, joint_gains, layout)
-    stages = _stages(layout, space, n, tool_loops, joint_loops, tune)
+    stages = _stages(layout, space, n, tool_loops, joint_loops, tune, warm=warm_start and x0 is None)
     if joint_gains:
         skip = {int(k) for k in joint_gains}
         stages = [st for st in stages if not (st.space == "joint" and st.loops[0] in skip)]
@@ -327,15 +366,23 @@ def optimize(
         sb = np.array([b[name] for name in (stage.tune if stage.shared else [t for _ in stage.loops for t in stage.tune])],
                       dtype=float)
         start = _stage_start(stage, base, x0, sb, si)
-        x, nit, ok, msg = run_search(obj, start, sb, method, rng, maxiter, popsize, xatol, fatol, progress,
-                                     f"{layout}/{criterion} stage {si + 1}/{len(stages)}", callback)
-        basin = scan_basin(obj, x, sb, n_basin, seed if isinstance(seed, int) else None) if n_basin > 0 else None
-        subs.append(_stage_result(obj, stage, x, nit, ok, msg, sb, basin, arm, ref, sim_kwargs, criterion, ts0))
-        tuned = stage.apply(x[None], obj.base)
+        search = run_search(obj, start, sb, method, rng, maxiter, popsize, xatol, fatol, progress,
+                            f"{layout}/{criterion} stage {si + 1}/{len(stages)}", callback)
+        basin = (scan_basin(obj, search[0], sb, n_basin, seed if isinstance(seed, int) else None)
+                 if n_basin > 0 else None)
+        subs.append(_stage_result(obj, stage, search, sb, basin, arm, ref, sim_kwargs, criterion, ts0))
+        tuned = stage.apply(search[0][None], obj.base)
         if layout != "joint-per-loop":  # joint-per-loop: each loop against the start values
             base = {k: v[0] for k, v in tuned.items()}
     return _final(arm, ref, base_ctl, tune, layout, stages, subs, start_base, base, criterion, method, switch,
                   b, cons, seed, maxiter, popsize, sim_kwargs, t0)
+
+
+def _defaults(controller, ref, constraints, ew_max_limit) -> dict:
+    """The default constraints for this controller and reference, at the demand the caller gives."""
+    demand = ew_max_limit if ew_max_limit is not None else (constraints or {}).get("ew_max_mm")
+    return acceptance.default_constraints(acceptance.DEMAND_MM if demand is None else demand,
+                                          getattr(controller, "switch", None), ref.hold)
 
 
 def _stage_start(stage, base, x0, sb, si) -> np.ndarray:
@@ -368,7 +415,7 @@ def _final(arm, ref, base_ctl, tune, layout, stages, subs, start_base, base, cri
     controller = base_ctl.replace(**{k: np.asarray(v, dtype=float).copy() for k, v in base.items()})
     if layout == "joint-per-loop":  # a run no stage made
         run = simulate(arm, ref, controller, **{**sim_kwargs, "record": "metrics"})
-        metrics, sim_settings = run.metrics(), run.settings
+        metrics, sim_settings = run.metrics(demand_mm=cons.get("ew_max_mm")), run.settings
     else:  # the last stage's run already is the tuned controller's
         metrics, sim_settings = subs[-1].metrics, subs[-1].settings
     if layout == "shared":
@@ -379,11 +426,14 @@ def _final(arm, ref, base_ctl, tune, layout, stages, subs, start_base, base, cri
     space = "joint" if layout == "joint-per-loop" else stages[-1].space
     fun = metrics[criterion] if space == "tool" else float(np.sum(metrics[f"{criterion}_joint"]))
     basins = [sr.basin for sr in subs if sr.basin is not None]
+    status = max(sr.status for sr in subs)
+    on_bounds = list(dict.fromkeys(nm for sr in subs for nm in sr.on_bounds))
     return TuningResult(
         x=x, x_names=x_names, fun=float(fun), nfev=sum(sr.nfev for sr in subs), nit=sum(sr.nit for sr in subs),
-        success=all(sr.success for sr in subs), message="; ".join(sr.message for sr in subs),
+        success=all(sr.success for sr in subs), message="; ".join(sr.message for sr in subs), status=status,
+        constraints=cons, checks=acceptance.checks_block(metrics, cons, status, on_bounds, base_ctl, ref),
         history=[h for sr in subs for h in sr.history], controller=controller, metrics=metrics, stages=subs,
-        on_bounds=list(dict.fromkeys(nm for sr in subs for nm in sr.on_bounds)),
+        on_bounds=on_bounds,
         basin=basins[-1] if basins else None, limits=limit_violations(arm, metrics),
         layout=layout, criterion=criterion, space=space,
         switch=getattr(base_ctl, "switch", None), method=method, tune=tune,

@@ -149,7 +149,7 @@ def pareto(arm, ref, controller=None, switch: str = "sat", tune=("lam", "gamma")
         mark_points[name] = _point(x, m, f"mark: {name}")
         points.append(mark_points[name])
     common = dict(controller=ctl, tune=tune, bounds=b, criterion=SWEEP_CRITERION, space="tool", maxiter=maxiter,
-                  basin_check=0, progress=False, **sim_kwargs)
+                  basin_check=0, progress=False, default_constraints=False, **sim_kwargs)
     import sys
 
     from .objective import _progress

@@ -30,6 +30,17 @@ from .errors import ChoiceError, ParameterError, TrajectoryError
 from .robot import Robot
 
 PROFILES = ("trapezoid", "quintic")
+# The hold phase: after its duration a reference stays at its end point for
+# `hold` seconds, so that a run shows what the gains do once the arm stops
+# (docs/simulation.md, "The hold phase"). Default for any path but the paper's:
+HOLD_MIN = 0.5  # [s]
+HOLD_SHARE = 0.25  # of the path's duration
+MAX_HOLD = 1e6  # [s]
+
+
+def default_hold(duration: float) -> float:
+    """The default hold [s] after a path of ``duration`` [s]: max(0.5 s, 25 % of the duration)."""
+    return float(max(HOLD_MIN, HOLD_SHARE * float(duration)))
 
 # Paper values (NOTES.md): A -> B in the vertical plane, Ts = 4.44 s.
 PAPER_START = (0.2, 0.0, 0.0)  # world (x, y, z) [m]; paper (x, y) = world (x, z)
@@ -102,7 +113,9 @@ class Reference:
 
     Attributes:
         start, end: tool-tip line end points in the world [m], ``(3,)``.
-        duration: T [s].
+        duration: T [s] of the path.
+        hold: seconds after the path during which the reference stays at
+            its end point (the simulated horizon is ``duration + hold``).
         profile: ``"trapezoid"`` or ``"quintic"``; ``blend`` for trapezoid.
         rotation: the constant tool orientation, ``(3, 3)``.
         s_knots: path parameter at the IK knots, ``(S,)``.
@@ -120,6 +133,7 @@ class Reference:
     q_knots: np.ndarray
     dq_ds_knots: np.ndarray
     gear_ratio: np.ndarray
+    hold: float = 0.0
     # Derived arrays keyed by what they depend on (e.g. the tool-position
     # expansion at the recorded instants), so that repeated simulations of
     # one reference, as an optimiser makes, compute them once.
@@ -131,7 +145,19 @@ class Reference:
         return state
 
     def __setstate__(self, state):
+        state.setdefault("hold", 0.0)  # pickles made before the hold phase
         self.__dict__.update(state)
+
+    @property
+    def horizon(self) -> float:
+        """The simulated time [s]: the path and its hold."""
+        return self.duration + self.hold
+
+    def with_hold(self, hold: float) -> "Reference":
+        """The same path and timing with another hold [s]."""
+        from dataclasses import replace
+
+        return replace(self, hold=checks.real("hold", hold, 0.0, MAX_HOLD, unit="s"), cache={})
 
     def _spline(self):
         return CubicHermiteSpline(self.s_knots, self.q_knots, self.dq_ds_knots, axis=0)
@@ -279,6 +305,7 @@ def line_reference(
     n_knots: int = 201,
     acceleration_limits=None,
     check: bool = True,
+    hold: float | None = None,
 ) -> Reference:
     """A straight tool-tip line from ``start`` to ``end`` [m] in ``duration`` [s].
 
@@ -296,9 +323,13 @@ def line_reference(
         acceleration_limits: joint acceleration limits [rad/s^2] to check
             (URDF has none); velocity and position limits are always checked.
         check: check the joint limits (raises :class:`TrajectoryError`).
+        hold: seconds the reference stays at ``end`` after ``duration``, in
+            [0, 1e6]; default :func:`default_hold` (max(0.5 s, 25 % of the
+            duration)), so that every run shows what the gains do once the arm stops.
     """
     n_knots = _check_line_args(arm, profile, blend, n_knots, acceleration_limits, check)
     duration = checks.real("duration", duration, 0.0, MAX_DURATION, lo_open=True, unit="s")
+    hold = default_hold(duration) if hold is None else checks.real("hold", hold, 0.0, MAX_HOLD, unit="s")
     start_a, end_a = checks.array("start", start, (3,), what="numbers (a 3D point [m])"), checks.array(
         "end", end, (3,), what="numbers (a 3D point [m])")
     if np.linalg.norm(end_a - start_a) == 0:
@@ -306,7 +337,7 @@ def line_reference(
     time_scaling(np.array([0.0]), profile, blend)  # validates blend
     s_knots, q_knots, dq_knots, rot = _joint_path(arm, start_a, end_a, q0, rotation, n_knots)
     ref = Reference(start_a, end_a, duration, profile, blend, rot, s_knots, q_knots, dq_knots,
-                    arm.gear_ratios.copy())
+                    arm.gear_ratios.copy(), hold)
     if check:
         ref.check_limits(arm, acceleration_limits)
     return ref
@@ -334,9 +365,12 @@ def paper_reference(arm: Robot, duration: float = PAPER_DURATION, profile: str =
                     **kwargs) -> Reference:
     """The paper's line A = (0.2, 0) m -> B = (0.2, 0.4) m in Ts = 4.44 s.
 
-    Elbow up, tool pointing down (``q1 + q2 + q3 = -pi/2``) all along.
+    Elbow up, tool pointing down (``q1 + q2 + q3 = -pi/2``) all along. The
+    paper's horizon is [0, Ts]: its criteria and energies end with the path,
+    so the hold is 0 unless given (``hold=1.0`` shows what happens after).
     """
-    checks.keywords("paper_reference", kwargs, ("blend", "n_knots", "acceleration_limits", "check"))
+    checks.keywords("paper_reference", kwargs, ("blend", "n_knots", "acceleration_limits", "check", "hold"))
+    kwargs.setdefault("hold", 0.0)
     rot = pin.utils.rotate("y", -PAPER_TOOL_ANGLE)  # joint axes are -y
     return line_reference(arm, PAPER_START, PAPER_END, duration, profile,
                           q0=np.array(PAPER_Q0), rotation=rot, **kwargs)

@@ -98,6 +98,10 @@ class SimResult:
         peak_current: largest ``|I_a|`` per motor [A], ``(K, n)``.
         final_state, initial_state: ``q``, ``qd``, ``current``, each ``(K, n)``.
         wall_time: seconds the simulation took.
+        path_accumulators: the kernel's accumulators at the path's end
+            (``(N_ACCUMULATORS, K, n)``): the hold's energy and reversals are
+            the whole run's minus these.
+        path_end_index: the sample at which the path ends (the hold begins).
     """
 
     arm: Robot
@@ -122,6 +126,8 @@ class SimResult:
     final_state: dict
     initial_state: dict
     wall_time: float
+    path_accumulators: np.ndarray | None = None
+    path_end_index: int | None = None
     _cache: dict = field(default_factory=dict, repr=False)
 
     # --------------------------------------------------------------- access
@@ -187,12 +193,52 @@ class SimResult:
             t=self.t, ref=self.ref, traces={nm: a[sl] for nm, a in self.traces.items()},
             final_state={nm: a[sl] for nm, a in self.final_state.items()},
             initial_state={nm: a[sl] for nm, a in self.initial_state.items()},
-            wall_time=self.wall_time, **per_run,
+            wall_time=self.wall_time, path_end_index=self.path_end_index,
+            path_accumulators=None if self.path_accumulators is None else self.path_accumulators[:, sl].copy(),
+            **per_run,
         )
 
+    # ------------------------------------------------------ path and hold
+    @property
+    def path_end_time(self) -> float:
+        """When the path ends and the hold begins [s]."""
+        ts = self.sim_settings.sample_period
+        idx = self.path_end_index
+        return float(self.settings["horizon"] if idx is None else idx * ts)
+
+    def phase_metrics(self, demand_mm: float) -> dict:
+        """The path / hold split of the metrics (arrays over the batch); see :meth:`metrics`."""
+        from . import _kernels as kern
+
+        t, ew = self.t, self.ew
+        t_end = self.path_end_time
+        hold = max(float(self.settings["horizon"]) - t_end, 0.0)
+        on_path = t <= t_end * (1 + 1e-12) + 1e-12
+        in_hold = ~on_path
+        out = {"ew_path_max_mm": ew[:, on_path].max(axis=1) * 1e3, "ew_end_mm": ew[:, -1] * 1e3}
+        outside = (ew > demand_mm * 1e-3) & in_hold[None]
+        last = np.where(outside.any(axis=1), t[len(t) - 1 - np.argmax(outside[:, ::-1], axis=1)], t_end)
+        out["settle_time_s"] = np.where(outside[:, -1], np.inf, last - t_end)
+        late = t >= t[-1] - 0.5 * hold if hold > 0 else np.zeros_like(t, dtype=bool)
+        tool = self.tool
+        out["hold_motion_mm"] = (np.linalg.norm(tool[:, late] - tool[:, -1:], axis=-1).max(axis=1) * 1e3
+                                 if late.any() else np.zeros(self.K))
+        A_path = self.path_accumulators if self.path_accumulators is not None else np.stack(
+            [self.energy_per_motor, self.signed_energy_per_motor, self.resistive_loss, self.friction_loss,
+             self.peak_voltage, self.saturation_time, self.reversals, self.peak_current])
+        out["energy_path_J"] = A_path[kern.A_EPOS].sum(axis=1)
+        out["energy_hold_J"] = self.energy_J - out["energy_path_J"]
+        out["chattering_path_hz"] = A_path[kern.A_REV].max(axis=1) / max(t_end, 1e-300)
+        hold_rev = self.reversals - A_path[kern.A_REV]
+        out["chattering_hold_hz"] = hold_rev.max(axis=1) / hold if hold > 0 else np.zeros(self.K)
+        out["hold_s"] = np.full(self.K, hold)
+        return out
+
     # -------------------------------------------------------------- metrics
-    def metrics_arrays(self) -> dict:
-        """Every index as arrays over the batch (``(K,)`` or ``(K, n)``)."""
+    def metrics_arrays(self, demand_mm: float | None = None) -> dict:
+        """Every index as arrays over the batch (``(K,)`` or ``(K, n)``); ``demand_mm``
+        for ``settle_time_s`` (default :data:`pinvsc.acceptance.DEMAND_MM`)."""
+        from .acceptance import DEMAND_MM
         t = self.t
         ew = self.ew
         e = self.traces["e"]
@@ -213,13 +259,14 @@ class SimResult:
         out["chattering_max_hz"] = self.reversals.max(axis=1) / horizon
         out["e_max_rad"] = np.abs(e).max(axis=1)
         out.update(drive_loads(self.arm, self.peak_current, dead))
+        out.update(self.phase_metrics(DEMAND_MM if demand_mm is None else float(demand_mm)))
         for key, val in out.items():  # a diverged run scores inf in every metric (DIVERGED_VALUE)
             val = np.asarray(val, dtype=float)
             out[key] = np.where(dead.reshape(dead.shape + (1,) * (val.ndim - 1)), DIVERGED_VALUE, val)
         out["diverged"] = dead.copy()
         return out
 
-    def metrics(self, k: int | None = None) -> dict:
+    def metrics(self, k: int | None = None, demand_mm: float | None = None) -> dict:
         """The paper's indices of run ``k`` (default: the only run, or all runs).
 
         Keys: ``IAE ISE ITAE ITSE`` of e_w (tool space, [m s], [m^2 s],
@@ -235,11 +282,21 @@ class SimResult:
         current U_max/R) and ``effort_ratio_max`` (worst joint's peak torque
         over its URDF effort limit): above 1 the arm asks more than its
         drives or gears allow (:func:`limit_violations`); ``diverged``.
+
+        Path and hold (the reference's ``hold`` after its ``duration``):
+        the criteria, ``ew_max_mm``, ``energy_J`` and ``chattering_*`` above
+        cover the whole run; ``ew_path_max_mm`` the path alone;
+        ``ew_end_mm`` the error at the run's end; ``settle_time_s`` the time
+        from the path's end until e_w stays within ``demand_mm`` (inf: not
+        within it at the end); ``hold_motion_mm`` how far the tool strays from
+        its final position over the hold's last half; ``energy_path_J``,
+        ``energy_hold_J``; ``chattering_path_hz``, ``chattering_hold_hz``
+        (worst motor's reversals per second in each phase); ``hold_s``.
         A diverged run scores ``inf`` in every metric (``DIVERGED_VALUE``),
         ``diverged`` aside. With K > 1 and ``k=None``, every value
         is a list over runs.
         """
-        arrays = self.metrics_arrays()
+        arrays = self.metrics_arrays(demand_mm)
         if k is None and self.K == 1:
             k = 0
         if k is None:

@@ -14,11 +14,13 @@ and a path end)::
     [drives]     the DCMotor fields for every joint, and
     [drives.joints.NAME]  per-joint overrides of any of them
     [path]       start, end | offset, duration (s or "shortest"), profile,
-                 blend, q0, tool_rpy
+                 blend, q0, tool_rpy, hold (s after the path; default
+                 max(0.5 s, 25 % of the duration))
     [controller] type, and the controller's parameters (lam, gamma, ...)
     [simulation] sample_period, substeps, delay, horizon, dynamics_every
     [optimize]   criterion, space, layout, method, maxiter, seed, bounds,
-                 constraints, tune, basin_check, popsize
+                 constraints (metric = limit, or false to switch a default
+                 off), demand_mm, default_constraints, tune, basin_check, popsize
 """
 
 from __future__ import annotations
@@ -36,11 +38,11 @@ DRIVE_FIELDS = ("gear_ratio", "rotor_inertia", "resistance", "inductance", "torq
 SECTIONS = {
     "arm": ("urdf", "package_dirs", "tool_frame", "locked_joints"),
     "drives": DRIVE_FIELDS + ("joints",),
-    "path": ("start", "end", "offset", "duration", "profile", "blend", "q0", "tool_rpy"),
+    "path": ("start", "end", "offset", "duration", "profile", "blend", "q0", "tool_rpy", "hold"),
     "controller": None,  # type + the chosen controller's parameters, checked against it
     "simulation": ("sample_period", "substeps", "delay", "horizon", "dynamics_every"),
     "optimize": ("criterion", "space", "layout", "method", "maxiter", "seed", "bounds", "constraints",
-                 "tune", "basin_check", "popsize"),
+                 "tune", "basin_check", "popsize", "demand_mm", "default_constraints"),
 }
 CONTROLLER_TYPES = ("vsc", "pd", "super-twisting")
 PAPER_ARM = "paper_arm"  # [arm] urdf = "paper_arm": the bundled arm
@@ -95,9 +97,9 @@ def load_scenario(path: str | Path, overrides: dict | None = None) -> Scenario:
         node[key] = value
     scenario = Scenario(path.resolve(), data)
     check_structure(scenario)
-    from .scenario_build import build_controller, optimize_kwargs, sim_kwargs  # noqa: PLC0415 (cycle)
+    from .scenario_build import build_controller, optimize_kwargs, path_hold, sim_kwargs  # noqa: PLC0415 (cycle)
 
-    for check in (build_controller, sim_kwargs, optimize_kwargs):  # every value, before any work
+    for check in (build_controller, sim_kwargs, optimize_kwargs, path_hold):  # every value, before any work
         check(scenario)
     return scenario
 

@@ -134,7 +134,21 @@ def build_reference(sc: Scenario, arm):
         duration = shortest_duration(arm, start, end, **kw)
     else:
         duration = number(sc, "path", "duration", duration)
-    return line_reference(arm, start, end, duration, **kw)
+    return line_reference(arm, start, end, duration, hold=path_hold(sc), **kw)
+
+
+def path_hold(sc: Scenario) -> float | None:
+    """``[path] hold`` [s] in [0, 1e6] (None: the default rule, :func:`pinvsc.reference.default_hold`)."""
+    from .reference import MAX_HOLD
+
+    path = sc.section("path")
+    if "hold" not in path:
+        return None
+    hold = number(sc, "path", "hold", path["hold"], positive=False)
+    if not 0.0 <= hold <= MAX_HOLD:
+        raise ScenarioError(f"{sc.where('path', 'hold')} = {path['hold']!r} must be a finite number of seconds "
+                            f"in [0, {MAX_HOLD:g}] (0: no hold)")
+    return hold
 
 
 def build_controller(sc: Scenario):
@@ -193,11 +207,30 @@ def optimize_kwargs(sc: Scenario) -> dict:
                                 + ("{ lam = [1, 200] }" if key == "bounds" else "{ effort_ratio_max = 1.0 }"))
     if "bounds" in spec:
         out["bounds"] = {k: tuple(vector(sc, "optimize", f"bounds.{k}", v, 2)) for k, v in spec["bounds"].items()}
-    if "constraints" in spec:
-        out["constraints"] = {k: number(sc, "optimize", f"constraints.{k}", v)
-                              for k, v in spec["constraints"].items()}
+    out.update(_constraints(sc, spec))
+    if "default_constraints" in spec:
+        if not isinstance(spec["default_constraints"], bool):
+            raise ScenarioError(f"{sc.where('optimize', 'default_constraints')} = {spec['default_constraints']!r} "
+                                "must be true or false")
+        out["default_constraints"] = spec["default_constraints"]
     if "tune" in spec:
         if not isinstance(spec["tune"], list) or not all(isinstance(t, str) for t in spec["tune"]):
             raise ScenarioError(f"{sc.where('optimize', 'tune')} must be a list of parameter names")
         out["tune"] = list(spec["tune"])
     return out
+
+
+def _constraints(sc: Scenario, spec: dict) -> dict:
+    """``[optimize] constraints`` (``metric = limit`` or ``false``: that default off) and ``demand_mm``."""
+    from .criteria import criteria
+    from .objective import CONSTRAINABLE
+
+    cons = {}
+    for key, value in spec.get("constraints", {}).items():
+        if key not in CONSTRAINABLE + criteria():
+            raise ScenarioError(f"{sc.where('optimize', f'constraints.{key}')}: unknown metric; valid: "
+                                f"{', '.join(CONSTRAINABLE + criteria())}")
+        cons[key] = None if value is False else number(sc, "optimize", f"constraints.{key}", value)
+    if "demand_mm" in spec:
+        cons["ew_max_mm"] = number(sc, "optimize", "demand_mm", spec["demand_mm"])
+    return {"constraints": cons} if cons else {}

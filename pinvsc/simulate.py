@@ -63,7 +63,7 @@ def resolve_settings(arm: Robot, settings: SimSettings | None = None, **override
 
 def _validate(settings: SimSettings, ref: Reference) -> tuple[int, int, float]:
     ts = settings.sample_period  # SimSettings checked each field; here what needs the reference
-    horizon = ref.duration if settings.horizon is None else float(settings.horizon)
+    horizon = ref.horizon if settings.horizon is None else float(settings.horizon)
     if not horizon / ts <= 1e15:  # far beyond any memory (and beyond an exact int conversion)
         checks.memory(8.0 * 7 * (horizon / ts), f"horizon={horizon!r} s at sample_period={ts!r} s",
                       "shorten the horizon or lengthen the sample period")
@@ -269,7 +269,8 @@ def simulate(
     X[kern.X_Q], X[kern.X_V], X[kern.X_I], law_state = _initial_state(
         arm, {"q": r["q"][0], "qd": r["qd"][0]}, controller, G, settings.initial, K)
     initial_state = {"q": X[kern.X_Q].copy(), "qd": X[kern.X_V].copy(), "current": X[kern.X_I].copy()}
-    run = _Run(arm, controller, sensor, settings, G, X, np.ascontiguousarray(law_state), M, every, record)
+    run = _Run(arm, controller, sensor, settings, G, X, np.ascontiguousarray(law_state), M, every, record,
+               split=min(M, int(round(ref.duration / settings.sample_period))))
     theta_r, theta_rd = np.ascontiguousarray(r["theta"]), np.ascontiguousarray(r["theta_d"])
     if settings.dynamics_every == 1:
         run.loop(theta_r, theta_rd)
@@ -287,6 +288,7 @@ def simulate(
         resistive_loss=A[kern.A_LOSSR].copy(), friction_loss=A[kern.A_LOSSF].copy(),
         peak_voltage=A[kern.A_PEAK].copy(), saturation_time=A[kern.A_SATTIME].copy(),
         reversals=A[kern.A_REV].copy(), peak_current=A[kern.A_IPEAK].copy(),
+        path_accumulators=run.A_path, path_end_index=run.split,
         final_state={"q": q.copy(), "qd": v.copy(), "current": I.copy()},
         initial_state=initial_state, wall_time=time.perf_counter() - wall0,
     )
@@ -298,9 +300,13 @@ def simulate(
 class _Run:
     """The buffers of one batched simulation and its lock-step loop."""
 
-    def __init__(self, arm, controller, sensor, settings, G, X, law_state, M, every, record):
+    def __init__(self, arm, controller, sensor, settings, G, X, law_state, M, every, record, split):
         K, n = X.shape[1], X.shape[2]
         self.arm, self.sensor, self.settings, self.M = arm, sensor, settings, M
+        # The path ends at sample `split`; the accumulators there (energy of the
+        # plant steps before it, reversals of the samples before it) are kept in
+        # A_path, so that the hold's share is the whole run's minus the path's.
+        self.split, self.A_path = split, None
         self.G, self.X, self.law_state = G, X, law_state
         self.h = settings.sample_period / settings.substeps
         self.P = _plant_parameters(arm, self.h)
@@ -318,9 +324,7 @@ class _Run:
         self.B = np.repeat((arm.drive_arrays.resistance * X[kern.X_I])[None], settings.delay, axis=0)
         self.alive = np.ones(K, dtype=np.bool_)
         self.died_at = np.full(K, np.nan)
-        rec_idx = list(range(0, M + 1, every))
-        if rec_idx[-1] != M:
-            rec_idx.append(M)
+        rec_idx = sorted(set(range(0, M + 1, every)) | {M, split})  # the path's end is recorded
         self.rec_idx = np.array(rec_idx)
         names = ["q", "e", "voltage"] + (["qd", "current", "ed", *controller.traces] if record == "full" else [])
         self.traces = {nm: np.empty((K, len(rec_idx), n)) for nm in names}
@@ -361,6 +365,8 @@ class _Run:
         n_slots = max(st.delay, 1)
         any_dead = False
         for k in range(M + 1):
+            if k == self.split < M:
+                self.A_path = A.copy()
             if not perfect:
                 measure(X, N, s_mode, s_res, s_alpha, noise[k] if noisy else noise[0], ts, Mt, Z, k == 0)
             control(theta_r[k], theta_rd[k], Mt, P, G, law_state, O, alive, C, A, ts, B, k % n_slots)
@@ -381,3 +387,5 @@ class _Run:
                 any_dead = True
             if any_dead:
                 kern.freeze_dead(X, S, alive)
+        if self.A_path is None:  # the path ends with the run (no hold)
+            self.A_path = A.copy()

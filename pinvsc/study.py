@@ -109,8 +109,11 @@ def variant_arm(arm, name: str):
 def _tasks(config: StudyConfig, arm, ref, done: dict) -> dict[str, dict]:
     """Optimisation tasks keyed by id; mixed tasks need T1/T2's loop-3 result."""
     tasks = {}
+    # The paper's own problem: no default constraints (Tables 3-4 unconstrained as in the paper, Table 4c
+    # with its chattering constraint) and per-loop searches from the non-optimal gains, as the paper's.
     common = {"arm": arm, "ref": ref, "method": config.method, "seed": config.seed,
-              "sample_period": config.sample_period, "basin_check": config.basin_points}
+              "sample_period": config.sample_period, "basin_check": config.basin_points,
+              "default_constraints": False, "warm_start": False}
     if config.sensitivity_maxfev:
         for name in SENSITIVITY:
             v_arm = variant_arm(arm, name)

@@ -49,9 +49,11 @@ def test_registry_refuses_bad_names(peak_criterion):
 
 
 def test_constraints_argument(arm, ref):
-    opt = pinvsc.optimize(arm, ref, maxiter=3, horizon=0.3, basin_check=0,
+    opt = pinvsc.optimize(arm, ref, maxiter=3, horizon=0.3, basin_check=0, default_constraints=False,
                           constraints={"ew_max_mm": 0.5, "chattering_max_hz": 5})
     assert opt.settings["constraints"] == {"ew_max_mm": 0.5, "chattering_max_hz": 5}
+    kept = pinvsc.optimize(arm, ref, maxiter=3, horizon=0.3, basin_check=0, constraints={"ew_max_mm": 0.4})
+    assert kept.settings["constraints"]["ew_max_mm"] == 0.4 and "current_ratio_max" in kept.settings["constraints"]
     with pytest.raises(ParameterError, match="'ew_max_mm'"):
         pinvsc.optimize(arm, ref, maxiter=3, horizon=0.3, constraints={"tracking": 1.0})
     with pytest.raises(ParameterError, match="chattering_limit"):

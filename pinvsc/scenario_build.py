@@ -137,29 +137,58 @@ def build_reference(sc: Scenario, arm):
     return line_reference(arm, start, end, duration, **kw)
 
 
+def controller_class(sc: Scenario, kind):
+    """The class ``[controller] type`` names: a built-in name, ``"file.py:ClassName"`` (relative to the
+    scenario's folder) or ``"module:ClassName"`` (an importable module)."""
+    from .controllers import SCENARIO_NAMES
+    from .controllers.registry import class_from_file, resolve_class
+
+    valid = CONTROLLER_TYPES + ("path/to/file.py:ClassName",)
+    if not isinstance(kind, str) or (kind not in SCENARIO_NAMES and ":" not in kind):
+        choice(sc, "controller", "type", kind, valid)  # raises, listing the valid types
+    if kind in SCENARIO_NAMES:
+        return SCENARIO_NAMES[kind]
+    module, _, qualname = kind.rpartition(":")
+    try:
+        if module.endswith(".py"):
+            return class_from_file((sc.source.parent / module).expanduser(), qualname)
+        return resolve_class({"class": kind})
+    except PinvscError as exc:
+        raise ScenarioError(f"{sc.where('controller', 'type')} = {kind!r}: {exc}") from None
+
+
+def _controller_value(sc: Scenario, cls, key: str, value):
+    from .controllers import VSC
+
+    if key == "switch" and issubclass(cls, VSC):
+        return choice(sc, "controller", key, value, ("sat", "sign"))
+    if key not in cls.params:  # another field of a user class: as written, the class checks it
+        return value
+    if isinstance(value, list):
+        return np.array(vector(sc, "controller", key, value))
+    return number(sc, "controller", key, value, positive=False)
+
+
 def build_controller(sc: Scenario):
     """The controller of ``[controller]`` (``type`` and its parameters)."""
-    from .controllers import PD, VSC, SuperTwisting
+    from dataclasses import fields, is_dataclass
 
     spec = sc.section("controller")
-    kind = choice(sc, "controller", "type", spec.pop("type", "vsc"), CONTROLLER_TYPES)
-    cls = {"vsc": VSC, "pd": PD, "super-twisting": SuperTwisting}[kind]
-    valid = list(cls.params) + (["switch"] if cls is VSC else [])
+    cls = controller_class(sc, spec.pop("type", "vsc"))
+    extra = [f.name for f in fields(cls) if f.name not in cls.params] if is_dataclass(cls) else []
+    valid = list(cls.params) + extra
     kwargs = {}
     for key, value in spec.items():
         if key not in valid:
             raise ScenarioError(f"{sc.where('controller', key)}: not a parameter of {cls.__name__}; "
                                 f"valid: {', '.join(valid)}")
-        if key == "switch":
-            kwargs[key] = choice(sc, "controller", key, value, ("sat", "sign"))
-        elif isinstance(value, list):
-            kwargs[key] = np.array(vector(sc, "controller", key, value))
-        else:
-            kwargs[key] = number(sc, "controller", key, value, positive=False)
+        kwargs[key] = _controller_value(sc, cls, key, value)
     try:
         return cls(**kwargs)
     except PinvscError as exc:
         raise ScenarioError(f"{sc.where('controller')}: {exc}") from None
+    except TypeError as exc:
+        raise ScenarioError(f"{sc.where('controller')}: {cls.__name__} cannot be built: {exc}") from None
 
 
 def sim_kwargs(sc: Scenario) -> dict:

@@ -13,25 +13,35 @@ from .base import Controller, as_gain, expand_gain
 from .pd import PD
 from .super_twisting import SuperTwisting
 from .vsc import PAPER_DELTA, PAPER_GAMMA, PAPER_K_SIGMA, PAPER_LAMBDA, SWITCHES, VSC, paper_vsc
+from .registry import DESCRIPTION_KEYS, known_types, lookup, register, resolve_class
 
+SCENARIO_NAMES = {"vsc": VSC, "pd": PD, "super-twisting": SuperTwisting}  # the scenario's [controller] type
+for _name, _cls in SCENARIO_NAMES.items():
+    register(_cls, _name)
 
 
 def from_description(d: dict):
-    """The controller a :meth:`Controller.describe` dict (a TuningResult's ``controller``) describes."""
+    """The controller a :meth:`Controller.describe` dict (a TuningResult's ``controller``) describes.
+
+    The class is found by its ``class`` entry (``"module:QualName"``: registered,
+    importable, or loaded from the ``source`` file), else by ``type`` (a
+    registered class name, as in descriptions written before ``class`` existed).
+    """
     import numpy as np
 
     from ..errors import ParameterError
 
-    classes = {c.__name__: c for c in (VSC, PD, SuperTwisting)}
-    if not isinstance(d, dict) or d.get("type") not in classes:
-        kind = d.get("type") if isinstance(d, dict) else type(d).__name__
-        raise ParameterError(f"controller description of type {kind!r}; known: {', '.join(classes)}")
-    kwargs = {k: (np.asarray(v, dtype=float) if isinstance(v, list) else v) for k, v in d.items() if k != "type"}
+    if not isinstance(d, dict):
+        raise ParameterError(f"controller description of type {type(d).__name__!r} (not a table); "
+                             f"known types: {', '.join(known_types())}")
+    cls = resolve_class(d)
+    kwargs = {k: (np.asarray(v, dtype=float) if isinstance(v, list) else v)
+              for k, v in d.items() if k not in DESCRIPTION_KEYS}
     try:
-        return classes[d["type"]](**kwargs)
+        return cls(**kwargs)
     except TypeError as exc:
         raise ParameterError(f"controller description {d!r} cannot be rebuilt: {exc}") from None
 
 
 __all__ = ["Controller", "PD", "from_description", "PAPER_DELTA", "PAPER_GAMMA", "PAPER_K_SIGMA", "PAPER_LAMBDA", "SWITCHES",
-           "SuperTwisting", "VSC", "as_gain", "expand_gain", "paper_vsc"]
+           "SuperTwisting", "VSC", "as_gain", "expand_gain", "known_types", "lookup", "paper_vsc", "register"]

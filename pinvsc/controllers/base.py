@@ -85,6 +85,13 @@ class Controller(ABC):
     traces: ClassVar[tuple[str, ...]] = ()
     bounds: ClassVar[dict] = {}
 
+    def __init_subclass__(cls, **kwargs):
+        """Register every subclass (:mod:`.registry`) so that its descriptions load back."""
+        super().__init_subclass__(**kwargs)
+        from .registry import register
+
+        register(cls)
+
     def __post_init__(self) -> None:
         for name in self.params:
             object.__setattr__(self, name, as_gain(name, getattr(self, name), name not in self.positive))
@@ -121,8 +128,19 @@ class Controller(ABC):
         return self.replace(**{nm: G[i, k].copy() for i, nm in enumerate(self.params)})
 
     def describe(self) -> dict:
-        """The controller's type and every field, JSON-ready."""
-        out = {"type": type(self).__name__}
+        """The controller's type and every field, JSON-ready.
+
+        ``type`` is the class name, ``class`` its ``"module:QualName"`` and, for a
+        class defined outside pinvsc, ``source`` the absolute path of its module's
+        file: what :func:`pinvsc.controllers.from_description` needs to rebuild
+        it in another process.
+        """
+        from .registry import class_path, source_file
+
+        cls = type(self)
+        out = {"type": cls.__name__, "class": class_path(cls)}
+        if source_file(cls) is not None:
+            out["source"] = source_file(cls)
         for f in fields(self):
             v = getattr(self, f.name)
             out[f.name] = np.asarray(v).tolist() if isinstance(v, np.ndarray) else v

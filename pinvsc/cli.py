@@ -72,9 +72,16 @@ def _add_gain_args(p):
     _add_flags(p, GAIN_FLAGS)
 
 
+def _add_controller_file(p):
+    p.add_argument("--controller", dest="controller_file", default=None, metavar="FILE",
+                   help="run this controller instead of the scenario's [controller]: an `optimize --out` JSON "
+                        "or a scenario TOML (a VSC keeps its own switch unless --switch is given)")
+
+
 def _add_run_args(p, switch: str):
-    """What a command that runs one scenario takes: the scenario, --switch, gains, timing."""
+    """What a command that runs one scenario takes: the scenario, --switch, --controller, gains, timing."""
     _add_scenario_args(p, switch=switch)
+    _add_controller_file(p)
     _add_gain_args(p)
     _add_digital_args(p)
 
@@ -148,13 +155,17 @@ def _parser_optimize(sub):
     _add_digital_args(p)
     _add_dask_arg(p)
     p.add_argument("--quiet", action="store_true", help="no progress bar")
-    p.add_argument("--out", default=None, help="write the result as JSON to this file")
+    p.add_argument("--out", default=None, metavar="X.json|DIR",
+                   help="write the result as JSON to X.json and the tuned scenario (TOML, [controller] = the "
+                        "tuned controller) to X.toml beside it; a name without .json is a folder: "
+                        "DIR/optimum.json and DIR/tuned.toml")
     p.set_defaults(command_name="optimize")
 
 
 def _parser_landscape(sub):
     p = sub.add_parser("landscape", help="a criterion over a grid of (lambda, gamma): where the optimum sits")
     _add_scenario_args(p, switch="both")
+    _add_controller_file(p)
     p.add_argument("--criterion", default="ITAE", help="IAE, ISE, ITAE, ITSE (default ITAE)")
     p.add_argument("--lam", dest="lam_grid", default="5:200:14",
                    help="lambda grid, lo:hi:n log-spaced or a list (default 5:200:14)")

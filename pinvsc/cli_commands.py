@@ -64,6 +64,21 @@ class Setup:
     controller: object
     sim: dict
     paper: bool
+    controller_file: str | None = None  # --controller FILE: the controller came from it
+
+
+def _file_controller(args, arm):
+    """The controller of ``--controller FILE`` (None without it), checked against the arm."""
+    from .cli_robustness import controller_from_file
+
+    path = getattr(args, "controller_file", None)
+    if path is None:
+        return None
+    gains = [f"--{f.replace('_', '-')}" for f in ("lam", "gamma", "k_sigma", "delta") if getattr(args, f, None) is not None]
+    gains += [f"--set {item}" for item in getattr(args, "set", []) if item.strip().startswith("controller.")]
+    if gains:
+        raise ScenarioError(f"{', '.join(gains)} and --controller {path!r} both set the controller; give one")
+    return controller_from_file(path, arm)[1]
 
 
 def scenario_from_args(args, reference: bool = True) -> Setup:
@@ -73,8 +88,10 @@ def scenario_from_args(args, reference: bool = True) -> Setup:
     paper = args.scenario is None
     sc = load_scenario(bundled_scenario() if paper else args.scenario, overrides(args))
     arm = build_arm(sc)
+    from_file = _file_controller(args, arm)  # before the reference: a wrong file fails fast
     ref = build_reference(sc, arm) if reference else None
-    return Setup(sc, arm, ref, build_controller(sc), sim_kwargs(sc), paper)
+    ctl = build_controller(sc) if from_file is None else from_file
+    return Setup(sc, arm, ref, ctl, sim_kwargs(sc), paper, getattr(args, "controller_file", None))
 
 
 def _warn_limits(arm, metrics, label: str = "") -> None:
@@ -107,7 +124,7 @@ def _switches(setup: Setup, switch: str | None) -> list[str | None]:
             raise ScenarioError(f"--switch applies to the VSC; the scenario's controller is "
                                 f"{type(setup.controller).__name__}")
         return [None]
-    if switch == "both" or (switch is None and setup.paper):
+    if switch == "both" or (switch is None and setup.paper and setup.controller_file is None):
         return ["sat", "sign"]
     return [switch or setup.controller.switch]
 
@@ -208,12 +225,34 @@ def _report_optimum(opt) -> None:
           f"{opt.nfev} runs, {opt.wall_time:.1f} s; {opt.message}")
 
 
+def optimize_outputs(out: str | None, scenario_path) -> tuple[Path, Path] | None:
+    """Where ``optimize --out`` writes: ``(X.json, X.toml)``, or ``(DIR/optimum.json, DIR/tuned.toml)``
+    for a name without ``.json``; checked before the search runs."""
+    from .errors import OutputError
+
+    if out is None:
+        return None
+    if Path(out).suffix == ".json":
+        result, tuned = check_output_file(out), check_output_file(Path(out).with_suffix(".toml"), "--out")
+    else:
+        folder = check_output_dir(out)
+        result, tuned = folder / "optimum.json", folder / "tuned.toml"
+        for path in (result, tuned):
+            check_output_file(path)
+    if tuned.resolve() == Path(scenario_path).resolve():
+        raise OutputError(f"--out {out!r} would write the tuned scenario over the input scenario "
+                          f"{str(scenario_path)!r}; choose another name")
+    return result, tuned
+
+
 def cmd_optimize(args) -> int:
-    from .io import write_json
+    from .io import write_json, write_text
     from .optimize import optimize
     from .parallel import optimize_many
+    from .scenario import bundled_scenario
+    from .scenario_write import toml_text, tuned_scenario
 
-    out = check_output_file(args.out) if args.out else None
+    outs = optimize_outputs(args.out, args.scenario or bundled_scenario())
     s = scenario_from_args(args)
     kw = _optimize_args(args, s)
     with _executor(args.dask) as ex:
@@ -222,9 +261,12 @@ def cmd_optimize(args) -> int:
         else:
             (opt,) = optimize_many([{"arm": s.arm, "ref": s.ref, **kw, "progress": False}], executor=ex)
     _report_optimum(opt)
-    if out is not None:
-        write_json(out, opt.to_json())
-        print(f"wrote {out}")
+    if outs is not None:
+        text = toml_text(tuned_scenario(s.scenario, opt.controller))  # before writing: all or nothing
+        write_json(outs[0], opt.to_json())
+        write_text(outs[1], text)
+        print(f"wrote {outs[0]} and the tuned scenario {outs[1]} "
+              f"(pinvsc simulate {outs[1]}, or --controller {outs[0]})")
     return 0
 
 
@@ -241,6 +283,18 @@ def _grid(text: str, name: str):
         return np.array([float(v) for v in text.split(",")])
     except ValueError:
         raise ParameterError(f"--{name} {text!r}: give lo:hi:n (log-spaced) or v1,v2,...") from None
+
+
+def _landscape_marks(s: Setup, ctl) -> dict:
+    """The point marked on the map: a --controller file's (lam, gamma) when shared, else the paper's gains."""
+    import numpy as np
+
+    if s.controller_file is not None:
+        values = [np.unique(np.asarray(getattr(ctl, g, np.nan), dtype=float)) for g in ("lam", "gamma")]
+        if all(v.size == 1 and np.isfinite(v[0]) for v in values):
+            return {Path(s.controller_file).stem: (float(values[0][0]), float(values[1][0]))}
+        return {}
+    return {"non-optimal (paper)": (13.74, 3.837)} if s.paper else {}
 
 
 def cmd_landscape(args) -> int:
@@ -261,8 +315,7 @@ def cmd_landscape(args) -> int:
             where = "on the grid's edge" if land.min_on_edge(args.criterion) else "inside the grid"
             print(f"{label:>4}: {land.x.size} x {land.y.size} = {land.x.size * land.y.size} runs in "
                   f"{land.wall_time:.1f} s; smallest {args.criterion} at lam = {lx:.4g}, gamma = {ly:.4g} ({where})")
-            if s.paper:
-                land.marks = {"non-optimal (paper)": (13.74, 3.837)}
+            land.marks = _landscape_marks(s, ctl)
             write_json(out / f"landscape_{label}.json", land.to_json())
             save_figure(land.plot(args.criterion), out / f"landscape_{label}.png")
     print(f"wrote landscape_*.json and landscape_*.png in {out}/")
@@ -287,7 +340,7 @@ def cmd_animate(args) -> int:
 
     check_output_file(args.out)
     s = scenario_from_args(args)
-    (sw,) = _switches(s, args.switch) if args.switch or not s.paper else ["sat"]
+    (sw,) = _switches(s, args.switch) if args.switch or not s.paper or s.controller_file else ["sat"]
     ctl = s.controller if sw is None else s.controller.replace(switch=sw)
     res = simulate(s.arm, s.ref, ctl, check_limits=False, **s.sim)
     m = res.metrics()

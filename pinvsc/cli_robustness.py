@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import json
-import tomllib
 from pathlib import Path
 
 from .errors import ScenarioError
@@ -20,22 +19,51 @@ def controller_from_description(d: dict, where: str):
         raise ScenarioError(f"{where}: {exc}") from None
 
 
-def controller_from_file(path: str):
-    """``(name, controller)`` from an ``optimize --out`` JSON or a scenario's ``[controller]``."""
+def check_fits(ctl, arm, where: str) -> None:
+    """A :class:`ScenarioError` naming ``where`` if a per-joint parameter's length is not the arm's joint count."""
+    import numpy as np
+
+    n = arm.nv
+    for name in ctl.params:
+        shape = np.shape(getattr(ctl, name))
+        if (len(shape) == 1 and shape[0] != n) or (len(shape) == 2 and shape[1] not in (1, n)):
+            size = shape[0] if len(shape) == 1 else shape[1]
+            raise ScenarioError(f"{where}: the controller's {name} has {size} per-joint values but the arm "
+                                f"has {n} joints (a controller for another arm?)")
+
+
+def controller_from_file(path: str, arm=None, flag: str = "--controller"):
+    """``(name, controller)`` from an ``optimize --out`` JSON or a scenario's ``[controller]``.
+
+    With ``arm``, the controller's per-joint parameters must have its joint count.
+    """
+    from .errors import PinvscError
+
     p = Path(path)
+    where = f"{flag} {path!r}"
     if not p.is_file():
-        raise ScenarioError(f"--controller {path!r}: no such file")
+        raise ScenarioError(f"{where}: no such file")
     if p.suffix == ".toml":
         from .scenario import load_scenario
         from .scenario_build import build_controller
 
-        return p.stem, build_controller(load_scenario(p))
-    try:
-        data = json.loads(p.read_text(encoding="utf-8"))
-    except (ValueError, UnicodeDecodeError) as exc:
-        raise ScenarioError(f"--controller {path!r} is not JSON ({exc}); give an `optimize --out` file") from None
-    return p.stem, controller_from_description(data.get("controller") if isinstance(data, dict) else None,
-                                               f"--controller {path!r}")
+        try:
+            ctl = build_controller(load_scenario(p))
+        except PinvscError as exc:
+            raise ScenarioError(f"{where}: {exc}") from None
+    else:
+        try:
+            data = json.loads(p.read_text(encoding="utf-8"))
+        except (ValueError, UnicodeDecodeError) as exc:
+            raise ScenarioError(f"{where} is neither a scenario TOML (.toml) nor JSON ({exc}); "
+                                "give an `optimize --out` JSON or a scenario TOML") from None
+        if not isinstance(data, dict) or "controller" not in data:
+            raise ScenarioError(f"{where} is JSON without a 'controller' entry; give an `optimize --out` "
+                                "JSON or a scenario TOML")
+        ctl = controller_from_description(data["controller"], where)
+    if arm is not None:
+        check_fits(ctl, arm, where)
+    return p.stem, ctl
 
 
 def _value_or_range(values: list[float], flag: str):
@@ -66,7 +94,7 @@ def cmd_robustness(args) -> int:
         ctl = s.controller if sw is None else s.controller.replace(switch=sw)
         controllers[sw or type(ctl).__name__.lower()] = ctl
     for path in args.controller:
-        name, ctl = controller_from_file(path)
+        name, ctl = controller_from_file(path, s.arm)
         controllers[name] = ctl
     with _executor(args.dask) as ex:
         rob = robustness(s.arm, s.ref, controllers, perturbations(args), n=args.samples, seed=args.seed,
@@ -93,7 +121,7 @@ def cmd_pareto(args) -> int:
     s = scenario_from_args(args)
     marks = {"scenario gains" if not s.paper else "non-optimal (paper)": s.controller}
     for path in args.controller:
-        name, ctl = controller_from_file(path)
+        name, ctl = controller_from_file(path, s.arm)
         marks[name] = ctl
     bounds = optimize_kwargs(s.scenario).get("bounds")
     front = pareto(s.arm, s.ref, controller=s.controller, bounds=bounds, budgets=args.budgets, grid=args.grid,

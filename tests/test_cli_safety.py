@@ -71,7 +71,11 @@ def test_an_output_file_that_cannot_be_written_is_refused_before_the_work(tmp_pa
     (tmp_path / "folder").mkdir()
     blocker = tmp_path / "blocker"
     blocker.write_text("a file")
-    for out, match in ((tmp_path / "folder", "is a folder"), (blocker / "x.json", "is a file")):
+    folder = tmp_path / "folder"
+    if command[0] == "optimize":  # --out DIR is a folder for optimize: X.json's tuned X.toml is the folder
+        (tmp_path / "folder.toml").mkdir()
+        folder = tmp_path / "folder.json"
+    for out, match in ((folder, "is a folder"), (blocker / "x.json", "is a file")):
         t0 = time.perf_counter()
         assert main([*command, "--out", str(out)]) == 2
         assert time.perf_counter() - t0 < 5  # the search has not run

@@ -6,6 +6,7 @@ simulates it, batches it and tunes it by parameter name like its own
 controllers.
 
     python examples/custom_controller.py
+    pinvsc simulate --controller pid_tuned.json   # the tuned PID, reloaded from this file
 """
 
 from dataclasses import dataclass
@@ -17,6 +18,7 @@ import numpy as np
 from numba import njit
 
 import pinvsc
+import pinvsc.io
 from pinvsc.controllers import Controller
 
 
@@ -58,14 +60,23 @@ class PID(Controller):
         return np.where(G[1] > 0, 0.0, u_hold / np.where(G[0] > 0, G[0], 1.0))
 
 
-arm = pinvsc.load_paper_arm()
-ref = pinvsc.paper_reference(arm)
-m = pinvsc.simulate(arm, ref, PID()).metrics()
-print(f"PID(kp=10.5, ki=20, kd=0.9): e_wmax {m['ew_max_mm']:.4f} mm, E {m['energy_J']:.2f} J, "
-      f"chattering {m['chattering_max_hz']:.0f} reversals/s")
-quick = os.environ.get("PINVSC_QUICK") == "1"  # a short smoke run (the tests)
-opt = pinvsc.optimize(arm, ref, controller=PID(), tune=("kp", "ki"), criterion="ITAE", maxiter=3 if quick else 30,
-                      **(dict(horizon=0.5, basin_check=0) if quick else {}))
-m = opt.metrics
-print(f"tuned: kp = {opt.x[0]:.3f} V/rad, ki = {opt.x[1]:.3f} V/(rad s), e_wmax {m['ew_max_mm']:.4f} mm, "
-      f"E {m['energy_J']:.2f} J; on a bound: {opt.on_bounds or 'no'}; {opt.nfev} runs in {opt.wall_time:.1f} s")
+def main():
+    arm = pinvsc.load_paper_arm()
+    ref = pinvsc.paper_reference(arm)
+    m = pinvsc.simulate(arm, ref, PID()).metrics()
+    print(f"PID(kp=10.5, ki=20, kd=0.9): e_wmax {m['ew_max_mm']:.4f} mm, E {m['energy_J']:.2f} J, "
+          f"chattering {m['chattering_max_hz']:.0f} reversals/s")
+    quick = os.environ.get("PINVSC_QUICK") == "1"  # a short smoke run (the tests)
+    opt = pinvsc.optimize(arm, ref, controller=PID(), tune=("kp", "ki"), criterion="ITAE", maxiter=3 if quick else 30,
+                          **(dict(horizon=0.5, basin_check=0) if quick else {}))
+    m = opt.metrics
+    print(f"tuned: kp = {opt.x[0]:.3f} V/rad, ki = {opt.x[1]:.3f} V/(rad s), e_wmax {m['ew_max_mm']:.4f} mm, "
+          f"E {m['energy_J']:.2f} J; on a bound: {opt.on_bounds or 'no'}; {opt.nfev} runs in {opt.wall_time:.1f} s")
+    # the description names this file ("source"): any process rebuilds the tuned PID from the JSON
+    pinvsc.io.write_json("pid_tuned.json", opt.to_json())
+    print("wrote pid_tuned.json; run it again: pinvsc simulate --controller pid_tuned.json"
+          + (" --horizon 0.5" if quick else ""))
+
+
+if __name__ == "__main__":  # the class above loads without running this (pinvsc.controllers.from_description)
+    main()

@@ -108,6 +108,13 @@ def test_cli_optimize_out_then_controller_and_tuned_toml(tmp_path, capsys):
         _assert_same_metrics(summary["sat"]["metrics"], result["metrics"])
     _, from_toml = controller_from_file(str(tmp_path / "o.toml"))
     assert from_toml.describe() == result["controller"]
+    assert main(["animate", "--controller", str(tmp_path / "o.json"), *QUICK, "--fps", "5",
+                 "--out", str(tmp_path / "o.html")]) == 0
+    assert "&lambda; = " in (tmp_path / "o.html").read_text()  # the legend shows the gains, not the class
+    assert main(["landscape", "--controller", str(tmp_path / "o.toml"), "--lam", "10,20", "--gamma", "3,4", *QUICK,
+                 "--out", str(tmp_path / "land")]) == 0
+    land = read_json(tmp_path / "land" / "landscape_sat.json")
+    assert land["marks"] == {"o": [result["controller"]["lam"][0], result["controller"]["gamma"][0]]}
 
 
 def test_optimize_out_folder_and_relative_urdf(tmp_path, capsys, monkeypatch):

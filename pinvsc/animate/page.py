@@ -139,7 +139,7 @@ def _controller_label(desc: dict) -> str:
     kind = desc.get("type", "controller")
     head = f"{kind} {desc['switch']}" if "switch" in desc else kind
     gains = [f"{names.get(n, _html.escape(n))} = {fmt(v)}" for n, v in desc.items()
-             if n not in ("type", "switch")]
+             if n not in ("type", "class", "source", "switch")]  # the description's keys, not gains
     return _html.escape(head) + (": " + ", ".join(gains) if gains else "")
 
 

@@ -15,7 +15,9 @@ and a path end)::
     [drives.joints.NAME]  per-joint overrides of any of them
     [path]       start, end | offset, duration (s or "shortest"), profile,
                  blend, q0, tool_rpy
-    [controller] type, and the controller's parameters (lam, gamma, ...)
+    [controller] type (vsc | pd | super-twisting | "file.py:ClassName", a user
+                 class, the file relative to the scenario), and the
+                 controller's parameters (lam, gamma, ...)
     [simulation] sample_period, substeps, delay, horizon, dynamics_every
     [optimize]   criterion, space, layout, method, maxiter, seed, bounds,
                  constraints, tune, basin_check, popsize

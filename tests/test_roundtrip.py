@@ -239,3 +239,19 @@ def test_errors_are_scenario_errors_and_robustness_checks_the_arm_too(tmp_path, 
     assert main(["simulate", "--controller", str(tmp_path / "six.json"), "--lam", "20", "--out",
                  str(tmp_path / "sim")]) == 2
     assert "both set the controller" in capsys.readouterr().err
+
+
+def test_a_registered_namesake_does_not_hide_the_described_file(tmp_path):
+    from pinvsc.controllers import Controller, registry
+
+    (tmp_path / "mypid.py").write_text(PID_SOURCE)
+    namesake = type("PID", (Controller,), {"__module__": "__main__", "__qualname__": "PID", "law": None})
+    try:  # this process's __main__ has a PID of its own; the description names another file's
+        ctl = from_description({"type": "PID", "class": "__main__:PID", "source": str(tmp_path / "mypid.py"),
+                                "kp": 3.0})
+        assert type(ctl) is not namesake and float(ctl.kp) == 3.0
+        assert ctl.describe()["source"] == str((tmp_path / "mypid.py").resolve())
+    finally:
+        registry._CLASSES.pop("__main__:PID", None)
+        if registry._NAMES.get("PID") is namesake:
+            del registry._NAMES["PID"]

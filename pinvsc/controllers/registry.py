@@ -127,6 +127,8 @@ def resolve_class(d: dict):
 
     path, source = d.get("class"), d.get("source")
     cls = lookup(path) if isinstance(path, str) else None
+    if cls is not None and isinstance(source, str) and source_file(cls) != source and Path(source).is_file():
+        cls = None  # another class of that name (another script's __main__:PID): the described file's
     if cls is None and isinstance(path, str) and ":" in path:
         module_name, _, qualname = path.rpartition(":")
         module = _import_by_name(module_name)

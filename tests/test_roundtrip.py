@@ -236,6 +236,8 @@ def test_errors_are_scenario_errors_and_robustness_checks_the_arm_too(tmp_path, 
     assert main(["robustness", "-n", "1", "--controller", str(tmp_path / "six.json"), "--out",
                  str(tmp_path / "rob")]) == 2
     assert "6 per-joint values" in capsys.readouterr().err and not (tmp_path / "rob").exists()
+    assert main(["pareto", "--controller", str(tmp_path / "notes.txt"), "--out", str(tmp_path / "par")]) == 2
+    assert "notes.txt" in capsys.readouterr().err and not (tmp_path / "par").exists()
     assert main(["simulate", "--controller", str(tmp_path / "six.json"), "--lam", "20", "--out",
                  str(tmp_path / "sim")]) == 2
     assert "both set the controller" in capsys.readouterr().err

@@ -16,7 +16,9 @@ and a path end)::
     [path]       start, end | offset, duration (s or "shortest"), profile,
                  blend, q0, tool_rpy, hold (s after the path; default
                  max(0.5 s, 25 % of the duration))
-    [controller] type, and the controller's parameters (lam, gamma, ...)
+    [controller] type (vsc | pd | super-twisting | "file.py:ClassName", a user
+                 class, the file relative to the scenario), and the
+                 controller's parameters (lam, gamma, ...)
     [simulation] sample_period, substeps, delay, horizon, dynamics_every
     [optimize]   criterion, space, layout, method, maxiter, seed, bounds,
                  constraints (metric = limit, or false to switch a default

@@ -128,7 +128,9 @@ def scenario_text(urdf: str, tool_frame: str, arm, ref, q0, drives: dict | None,
              "# Format: docs/bring-your-own-arm.md. Lengths m, angles rad, times s, voltages V.", "",
              "[arm]", f"urdf = {_value(urdf)}", f"tool_frame = {_value(tool_frame)}",
              f"package_dirs = {_value(list(package_dirs))}     # folders holding package:// meshes",
-             f"locked_joints = {_value(list(locked))}     # joints held still (removed from the model)", ""]
+             f"locked_joints = {_value(list(locked))}     # joints held still (removed from the model)",
+             f"# payload = {{ frame = {_value(tool_frame)}, mass = 0.5, offset = [0.0, 0.0, 0.0] }}"
+             "   # a point mass [kg] at offset [m] in the frame", ""]
     if drives:
         lines += ["# Drives derived by `--drives auto` from each joint's effort and velocity limits",
                   "# (rule: docs/bring-your-own-arm.md): replace them by your motors' data sheets.",

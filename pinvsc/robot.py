@@ -38,7 +38,16 @@ def _rebuild_bundled(path, tool_frame, drives, locked, frictions, package_dirs, 
     # then the perturbation of the inertias (drives and friction are in the recipe).
     arm = _rebuild_robot(str(paper_arm_urdf()) if path == BUNDLED_PAPER_ARM else path, tool_frame, drives,
                          locked, frictions, package_dirs, sim_settings)
-    return arm.perturbed(**perturbation) if perturbation else arm
+    return _apply_perturbation(arm, perturbation) if perturbation else arm
+
+
+def _apply_perturbation(arm: "Robot", record: dict) -> "Robot":
+    """``arm`` perturbed as ``record`` says, the perturbations it was built on (``"before"``) first."""
+    record = dict(record)
+    before = record.pop("before", None)
+    if before:
+        arm = _apply_perturbation(arm, before)
+    return arm.perturbed(**record)
 
 
 def tool_frame_id(model: pin.Model, name: str) -> int:
@@ -137,19 +146,24 @@ class Robot:
                           sim_settings, robot_cls=cls)
 
     def perturbed(self, payload_kg: float = 0.0, payload_frame: str | None = None, body_scale=None,
-                  drives: Sequence[DCMotor] | None = None, frictions: Sequence[Friction] | None = None) -> "Robot":
+                  drives: Sequence[DCMotor] | None = None, frictions: Sequence[Friction] | None = None,
+                  payload_offset=None) -> "Robot":
         """The same arm with a payload, scaled body inertias, or other drives and friction.
 
         Args:
             payload_kg: a point mass [kg] added at ``payload_frame``'s origin
                 (default: the tool frame), >= 0.
+            payload_offset: where the point mass sits in ``payload_frame``
+                [m], ``(3,)`` (default: its origin).
             body_scale: a factor per driven joint's body, ``(n,)``: its mass
                 and rotational inertia (all links rigidly carried by that
                 joint, as Pinocchio merges them) are multiplied by it, > 0.
             drives, frictions: one per joint, replacing the arm's.
 
         The simulation model keeps its armature; the perturbation travels
-        with the arm when it is pickled (process pools, clusters).
+        with the arm when it is pickled (process pools, clusters), with the
+        perturbations this arm already carried (a scenario's payload, then a
+        robustness draw).
         """
         from .errors import ParameterError
 
@@ -162,14 +176,21 @@ class Robot:
         for j in range(1, model.njoints):
             I = model.inertias[j]
             model.inertias[j] = pin.Inertia(I.mass * scale[j - 1], I.lever, I.inertia * scale[j - 1])
+        offset = np.zeros(3) if payload_offset is None else np.asarray(payload_offset, dtype=float)
+        if offset.shape != (3,) or not np.all(np.isfinite(offset)):
+            raise ParameterError(f"payload_offset={payload_offset!r} must be 3 finite numbers [m]")
         frame = model.frames[tool_frame_id(model, payload_frame or self.tool_frame)]
         if payload_kg > 0:
-            point = frame.placement.translation
+            point = frame.placement.act(offset)  # the offset in the frame, as a point of the parent joint
             model.inertias[frame.parentJoint] = model.inertias[frame.parentJoint] + pin.Inertia(
                 float(payload_kg), point, np.zeros((3, 3)))
         drives = list(drives or self.drives)
         model.armature = np.array([d.armature for d in drives])
         record = {"payload_kg": float(payload_kg), "payload_frame": payload_frame, "body_scale": scale.tolist()}
+        if payload_offset is not None:
+            record["payload_offset"] = offset.tolist()
+        if self.perturbation:
+            record["before"] = dict(self.perturbation)
         return Robot(model, list(self.joint_names), drives, list(frictions or self.frictions),
                      self.tool_frame, self.urdf_path, list(self.package_dirs), dict(self.locked_joints),
                      self.sim_settings, record)

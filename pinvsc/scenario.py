@@ -10,7 +10,8 @@ choices, never a stray exception later.
 Sections and keys (all optional except ``[arm] urdf``, ``[arm] tool_frame``
 and a path end)::
 
-    [arm]        urdf, package_dirs, tool_frame, locked_joints
+    [arm]        urdf, package_dirs, tool_frame, locked_joints,
+                 payload = { frame, mass [kg], offset [m] in the frame }
     [drives]     the DCMotor fields for every joint, and
     [drives.joints.NAME]  per-joint overrides of any of them
     [path]       start, end | offset, duration (s or "shortest"), profile,
@@ -34,7 +35,7 @@ from .errors import ScenarioError
 DRIVE_FIELDS = ("gear_ratio", "rotor_inertia", "resistance", "inductance", "torque_constant",
                 "back_emf_constant", "voltage_limit")
 SECTIONS = {
-    "arm": ("urdf", "package_dirs", "tool_frame", "locked_joints"),
+    "arm": ("urdf", "package_dirs", "tool_frame", "locked_joints", "payload"),
     "drives": DRIVE_FIELDS + ("joints",),
     "path": ("start", "end", "offset", "duration", "profile", "blend", "q0", "tool_rpy"),
     "controller": None,  # type + the chosen controller's parameters, checked against it
@@ -43,6 +44,8 @@ SECTIONS = {
                  "tune", "basin_check", "popsize"),
 }
 CONTROLLER_TYPES = ("vsc", "pd", "super-twisting")
+PAYLOAD_KEYS = ("frame", "mass", "offset")  # [arm] payload = { frame = "...", mass = KG, offset = [x, y, z] }
+PAYLOAD_MAX_KG = 1e4  # a payload heavier than this is a typo (grams for kilograms), not a load
 PAPER_ARM = "paper_arm"  # [arm] urdf = "paper_arm": the bundled arm
 
 
@@ -95,9 +98,9 @@ def load_scenario(path: str | Path, overrides: dict | None = None) -> Scenario:
         node[key] = value
     scenario = Scenario(path.resolve(), data)
     check_structure(scenario)
-    from .scenario_build import build_controller, optimize_kwargs, sim_kwargs  # noqa: PLC0415 (cycle)
+    from .scenario_build import build_controller, optimize_kwargs, payload_spec, sim_kwargs  # noqa: PLC0415 (cycle)
 
-    for check in (build_controller, sim_kwargs, optimize_kwargs):  # every value, before any work
+    for check in (build_controller, sim_kwargs, optimize_kwargs, payload_spec):  # every value, before any work
         check(scenario)
     return scenario
 

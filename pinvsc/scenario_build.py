@@ -14,7 +14,8 @@ from pathlib import Path
 import numpy as np
 
 from .errors import PinvscError, ScenarioError
-from .scenario import CONTROLLER_TYPES, DRIVE_FIELDS, PAPER_ARM, Scenario, choice, number, vector
+from .scenario import (CONTROLLER_TYPES, DRIVE_FIELDS, PAPER_ARM, PAYLOAD_KEYS, PAYLOAD_MAX_KG, Scenario, choice,
+                       number, vector)
 
 
 def resolve_urdf(name: str, folder: Path, dirs: list[str], where: str) -> tuple[Path, list[str]]:
@@ -62,8 +63,57 @@ def drive_spec(sc: Scenario) -> dict | None:
     return {"default": default, "joints": joints}
 
 
+def payload_spec(sc: Scenario) -> dict | None:
+    """``[arm] payload`` checked: ``{"frame", "mass" [kg], "offset" [m]}``, or None (no payload or mass 0).
+
+    The frame is checked against the model in :func:`build_arm`.
+    """
+    if "payload" not in sc.section("arm"):
+        return None
+    spec = sc.section("arm")["payload"]
+    where = lambda key: f"{sc.where('arm', f'payload.{key}')}"  # noqa: E731
+    if not isinstance(spec, dict):
+        raise ScenarioError(f"{sc.where('arm', 'payload')} must be a table, e.g. payload = "
+                            '{ frame = "tool", mass = 0.5, offset = [0, 0, 0.02] }')
+    for key in spec:
+        if key not in PAYLOAD_KEYS:
+            raise ScenarioError(f"{where(key)}: unknown key; valid: {', '.join(PAYLOAD_KEYS)}")
+    for key in ("frame", "mass"):
+        if key not in spec:
+            raise ScenarioError(f"{where(key)} is required: "
+                                + ("the frame name the payload is fixed to" if key == "frame"
+                                   else f"the payload mass [kg], 0 <= mass <= {PAYLOAD_MAX_KG:g}"))
+    if not isinstance(spec["frame"], str) or not spec["frame"]:
+        raise ScenarioError(f"{where('frame')} = {spec['frame']!r} must be a frame name (text)")
+    mass = spec["mass"]
+    ok = isinstance(mass, (int, float)) and not isinstance(mass, bool) and np.isfinite(mass)
+    if not (ok and 0 <= mass <= PAYLOAD_MAX_KG):
+        raise ScenarioError(f"{where('mass')} = {mass!r} must be a finite mass [kg], "
+                            f"0 <= mass <= {PAYLOAD_MAX_KG:g} (0: no payload)")
+    offset = spec.get("offset", [0.0, 0.0, 0.0])
+    if not (isinstance(offset, list) and len(offset) == 3):
+        raise ScenarioError(f"{where('offset')} = {offset!r} must be 3 finite numbers [x, y, z] [m] in the frame")
+    offset = vector(sc, "arm", "payload.offset", offset, 3)
+    return {"frame": spec["frame"], "mass": float(mass), "offset": offset} if mass > 0 else None
+
+
+def add_payload(sc: Scenario, arm):
+    """``arm`` with the ``[arm] payload`` point mass (itself when there is none)."""
+    import difflib
+
+    spec = payload_spec(sc)
+    if spec is None:
+        return arm
+    frames = [f.name for f in arm.model.frames]
+    if spec["frame"] not in frames:
+        near = difflib.get_close_matches(spec["frame"], frames, n=5, cutoff=0.5)
+        raise ScenarioError(f"{sc.where('arm', 'payload.frame')} = {spec['frame']!r}: no such frame in the model; "
+                            + (f"nearest: {', '.join(near)}" if near else f"frames: {', '.join(frames)}"))
+    return arm.perturbed(payload_kg=spec["mass"], payload_frame=spec["frame"], payload_offset=spec["offset"])
+
+
 def build_arm(sc: Scenario):
-    """The :class:`~pinvsc.Robot` of ``[arm]`` and ``[drives]``."""
+    """The :class:`~pinvsc.Robot` of ``[arm]`` and ``[drives]``, with ``[arm] payload`` added."""
     from .drives import DCMotor
     from .loading import build_model, load_robot
     from .urdf import read_drives, read_xml
@@ -98,8 +148,9 @@ def build_arm(sc: Scenario):
             raise ScenarioError(f"{sc.where('drives')}: joint {jname!r} has no {', '.join(missing)} "
                                 f"(give them in [drives] or [drives.joints.{jname}])")
         drives[jname] = DCMotor.from_dict(fields, f"{sc.where('drives.joints', jname)}")
-    return load_robot(urdf, tool_frame=arm["tool_frame"], drives=drives, locked_joints=locked or None,
-                      package_dirs=dirs, sim_settings=None)
+    robot = load_robot(urdf, tool_frame=arm["tool_frame"], drives=drives, locked_joints=locked or None,
+                       package_dirs=dirs, sim_settings=None)
+    return add_payload(sc, robot)
 
 
 def start_posture(sc: Scenario, arm) -> np.ndarray | None:

@@ -122,3 +122,73 @@ def test_auto_drives_follow_the_documented_rule():
     assert d.inductance / d.resistance == pytest.approx(1e-3, rel=1e-2)
     assert d.resistance * d.rotor_inertia / (d.torque_constant * d.back_emf_constant) == pytest.approx(5e-3, rel=1e-2)
     assert auto_drive(effort=20.0, velocity=0.2).gear_ratio == 300.0  # kept within [5, 300]
+
+
+# ------------------------------------------------------------ [arm] payload
+def _with_payload(tmp_path, payload: str):
+    return _write(tmp_path, PAPER_TEXT.replace('tool_frame = "tool"', f'tool_frame = "tool"\npayload = {payload}', 1))
+
+
+def _point_mass_terms(arm, q, frame: str, mass: float, offset):
+    """m J_p^T J_p and -m J_p^T g of a point mass at ``offset`` in ``frame``, J_p its point Jacobian."""
+    import pinocchio as pin
+
+    model, data = arm.model, arm.model.createData()
+    fid = model.getFrameId(frame)
+    pin.computeJointJacobians(model, data, q)
+    pin.framesForwardKinematics(model, data, q)
+    J = pin.getFrameJacobian(model, data, fid, pin.LOCAL_WORLD_ALIGNED).reshape(6, model.nv)
+    r = data.oMf[fid].rotation @ np.asarray(offset, dtype=float)
+    Jp = J[:3] - pin.skew(r) @ J[3:]
+    return mass * Jp.T @ Jp, -mass * Jp.T @ model.gravity.linear
+
+
+def test_a_payload_changes_mass_matrix_and_gravity_by_a_point_mass(tmp_path, arm):
+    offset = [0.02, 0.01, -0.03]
+    sc = load_scenario(_with_payload(tmp_path, f'{{ frame = "tool", mass = 0.7, offset = {offset} }}'))
+    loaded = build_arm(sc)
+    q = np.array([1.23, -2.46, -0.34])
+    dM, dg = _point_mass_terms(arm, q, "tool", 0.7, offset)
+    np.testing.assert_allclose(loaded.mass_matrix(q) - arm.mass_matrix(q), dM, atol=1e-12)
+    np.testing.assert_allclose(loaded.gravity(q) - arm.gravity(q), dg, atol=1e-12)
+    assert np.abs(dg).max() > 0.05  # the check is not vacuous
+    assert loaded.drives == arm.drives and loaded.perturbation["payload_offset"] == offset
+    # the payload travels with the arm to worker processes, under a robustness draw too
+    import pickle
+
+    twice = loaded.perturbed(payload_kg=0.2, payload_frame="wrist_mass")
+    back = pickle.loads(pickle.dumps(twice))
+    np.testing.assert_allclose(back.mass_matrix(q), twice.mass_matrix(q), atol=1e-12)
+    # mass 0 is no payload; offset defaults to the frame's origin
+    plain = build_arm(load_scenario(_with_payload(tmp_path, '{ frame = "tool", mass = 0 }')))
+    np.testing.assert_allclose(plain.mass_matrix(q), arm.mass_matrix(q), atol=0)
+    at_origin = build_arm(load_scenario(_with_payload(tmp_path, '{ frame = "tool", mass = 0.7 }')))
+    np.testing.assert_allclose(at_origin.gravity(q) - arm.gravity(q),
+                               _point_mass_terms(arm, q, "tool", 0.7, [0, 0, 0])[1], atol=1e-12)
+
+
+@pytest.mark.parametrize("payload, match", [
+    ('{ frame = "tool", mass = 1.0, where = 1 }', r"\[arm\] payload.where: unknown key; valid: frame, mass, offset"),
+    ('{ mass = 1.0 }', r"\[arm\] payload.frame is required"),
+    ('{ frame = "tool" }', r"\[arm\] payload.mass is required.*0 <= mass <= 10000"),
+    ('{ frame = "tool", mass = -0.5 }', r"\[arm\] payload.mass = -0.5 must be a finite mass \[kg\], 0 <= mass <= 10000"),
+    ('{ frame = "tool", mass = nan }', r"\[arm\] payload.mass = nan must be a finite mass"),
+    ('{ frame = "tool", mass = 2e5 }', r"\[arm\] payload.mass = 200000.0 must be .* <= 10000"),
+    ('{ frame = "tool", mass = "1 kg" }', r"\[arm\] payload.mass = '1 kg' must be a finite mass"),
+    ('{ frame = "tool", mass = 1.0, offset = [0, 0] }', r"\[arm\] payload.offset = \[0, 0\] must be 3 finite numbers"),
+    ('{ frame = "tool", mass = 1.0, offset = [0, 0, inf] }', r"\[arm\] payload.offset = inf must be a finite number"),
+    ('{ frame = 3, mass = 1.0 }', r"\[arm\] payload.frame = 3 must be a frame name"),
+    ('1.5', r"\[arm\] payload must be a table"),
+])
+def test_a_bad_payload_key_is_named_with_its_range(tmp_path, payload, match):
+    with pytest.raises(ScenarioError, match=match):
+        load_scenario(_with_payload(tmp_path, payload))
+
+
+def test_a_payload_frame_not_in_the_model_names_the_nearest(tmp_path):
+    sc = load_scenario(_with_payload(tmp_path, '{ frame = "wrist_mas", mass = 1.0 }'))
+    with pytest.raises(ScenarioError, match=r"\[arm\] payload.frame = 'wrist_mas': no such frame .*nearest: wrist_mass"):
+        build_arm(sc)
+    sc = load_scenario(_with_payload(tmp_path, '{ frame = "gripper_xyz_42", mass = 1.0 }'))
+    with pytest.raises(ScenarioError, match=r"no such frame in the model; frames: universe, base_link"):
+        build_arm(sc)

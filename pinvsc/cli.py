@@ -199,8 +199,11 @@ def _parser_robustness(sub):
     _add_controller_files(p, "also run")
     p.add_argument("-n", "--samples", type=int, default=50, help="perturbed plants (default 50)")
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--payload-kg", type=float, nargs="+", default=None, metavar="KG",
+                   help="payload [kg], a point mass at --payload-frame: a value or LO HI")
     p.add_argument("--payload", type=float, nargs="+", default=[0.0], metavar="X",
-                   help="payload / payload mass: a value or LO HI (default 0)")
+                   help="payload as a factor of --payload-mass: a value or LO HI (default 0); refused on a "
+                        "link lighter than 1 g, give --payload-kg")
     p.add_argument("--payload-frame", default=None, help="where the payload sits (default: the tool frame)")
     p.add_argument("--payload-mass", type=float, default=None,
                    help="reference mass [kg] (default: the URDF mass of --payload-frame's link)")

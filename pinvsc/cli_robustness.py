@@ -47,7 +47,9 @@ def _value_or_range(values: list[float], flag: str):
 def perturbations(args):
     from .robustness import Perturbations
 
+    kg = None if args.payload_kg is None else _value_or_range(args.payload_kg, "--payload-kg")
     return Perturbations(payload=_value_or_range(args.payload, "--payload"), payload_mass=args.payload_mass,
+                         payload_kg=kg,
                          payload_frame=args.payload_frame, link_mass=args.link_mass, friction=args.friction,
                          motor=args.motor, counts_per_rev=tuple(args.counts) if args.counts else (None,),
                          noise_std=_value_or_range(args.noise, "--noise"),

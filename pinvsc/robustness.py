@@ -5,9 +5,12 @@
 the controllers are compared on the same arms) and simulates each
 controller on each of them with its gains unchanged:
 
-- **payload**: a point mass ``payload x payload_mass`` at ``payload_frame``
-  (the paper's load change is m_3 + Delta m at the wrist: ``payload_frame=
-  "wrist_mass"``, whose link mass m_3 is the default ``payload_mass``);
+- **payload**: a point mass of ``payload_kg`` kilograms at ``payload_frame``
+  (default: the tool frame), or ``payload x payload_mass``: a factor of a
+  reference mass, by default the frame's own URDF link mass (the paper's load
+  change is m_3 + Delta m at the wrist: ``payload_frame="wrist_mass"``, whose
+  link mass is m_3). A factor of a link lighter than 1 g (a tool frame
+  of 1e-9 kg) is refused: give the payload in kilograms;
 - **link masses**: each driven joint's body (mass and rotational inertia)
   times ``U(1 - link_mass, 1 + link_mass)``;
 - **friction**: viscous, Coulomb and static friction per joint times
@@ -34,6 +37,7 @@ import numpy as np
 from .errors import ParameterError
 
 DEMAND_MM = 0.5  # the paper's tool-tip demand [mm]
+MIN_REFERENCE_KG = 1e-3  # a payload factor needs a reference mass of at least 1 g
 
 
 @dataclass(frozen=True)
@@ -42,6 +46,7 @@ class Perturbations:
 
     payload: float | tuple = 0.0
     payload_mass: float | None = None
+    payload_kg: float | tuple | None = None
     payload_frame: str | None = None
     link_mass: float = 0.0
     friction: float = 0.0
@@ -59,6 +64,11 @@ class Perturbations:
             _range(getattr(self, name), name, lo)
         if self.payload_mass is not None and not (np.isfinite(self.payload_mass) and self.payload_mass > 0):
             raise ParameterError(f"Perturbations payload_mass={self.payload_mass!r} must be a mass > 0 [kg]")
+        if self.payload_kg is not None:
+            _range(self.payload_kg, "payload_kg", 0.0)
+            if self.payload != 0.0 or self.payload_mass is not None:
+                raise ParameterError(f"Perturbations: give the payload in kilograms (payload_kg="
+                                     f"{self.payload_kg!r}) or as a factor (payload, payload_mass), not both")
         if not isinstance(self.counts_per_rev, tuple) or not self.counts_per_rev:
             raise ParameterError("Perturbations counts_per_rev must be a non-empty tuple of counts (None: exact)")
 
@@ -73,7 +83,10 @@ def _range(value, name: str, lo: float) -> tuple[float, float]:
 
 
 def _payload_mass(arm, p: Perturbations) -> float:
-    """``payload_mass``, or the URDF mass of the link named by ``payload_frame`` (the paper's m_3)."""
+    """The mass the payload factor multiplies: ``payload_mass``, or the URDF mass of the link named by
+    ``payload_frame`` (the paper's m_3); 1 when the payload is given in kilograms."""
+    if p.payload_kg is not None:
+        return 1.0
     if p.payload_mass is not None:
         return float(p.payload_mass)
     from .urdf import read_xml
@@ -82,11 +95,19 @@ def _payload_mass(arm, p: Perturbations) -> float:
     for link in read_xml(arm.urdf_path).findall("link"):
         mass = link.find("inertial/mass")
         if link.get("name") == name and mass is not None and float(mass.get("value", 0)) > 0:
-            return float(mass.get("value"))
+            mass = float(mass.get("value"))
+            if mass < MIN_REFERENCE_KG and p.payload != 0.0:
+                hi = _range(p.payload, "payload", 0.0)[1]
+                raise ParameterError(
+                    f"Perturbations: payload={p.payload!r} is a factor of link {name!r}'s URDF mass, {mass:g} kg "
+                    f"(< 1 g): at most {hi * mass:.3g} kg; give the payload in kilograms, payload_kg=(lo, hi) "
+                    "(pinvsc robustness --payload-kg LO HI), or a reference mass payload_mass [kg]")
+            return mass
     if p.payload == 0.0:
         return 0.0
-    raise ParameterError(f"Perturbations: link {name!r} has no mass of its own in the URDF; give payload_mass "
-                         "[kg] (the payload is payload x payload_mass)")
+    raise ParameterError(f"Perturbations: link {name!r} has no mass of its own in the URDF; give the payload in "
+                         "kilograms, payload_kg (--payload-kg), or payload_mass [kg] (the payload is payload x "
+                         "payload_mass)")
 
 
 def draw(arm, p: Perturbations, n: int, seed: int) -> list[dict]:
@@ -96,8 +117,9 @@ def draw(arm, p: Perturbations, n: int, seed: int) -> list[dict]:
     rng = np.random.default_rng(seed)
     m_ref, nv = _payload_mass(arm, p), arm.nv
     out = []
+    in_kg = p.payload_kg is not None
     for i in range(n):
-        lo, hi = _range(p.payload, "payload", 0.0)
+        lo, hi = _range(p.payload_kg if in_kg else p.payload, "payload_kg" if in_kg else "payload", 0.0)
         u = lambda a, size=nv: rng.uniform(1 - a, 1 + a, size)  # noqa: E731
         out.append({"payload": float(rng.uniform(lo, hi)), "payload_kg": 0.0, "body_scale": u(p.link_mass).tolist(),
                     "friction_scale": u(p.friction).tolist(), "motor_scale": u(p.motor, (nv, 3)).tolist(),
@@ -106,6 +128,8 @@ def draw(arm, p: Perturbations, n: int, seed: int) -> list[dict]:
                     "period_factor": float(rng.uniform(*_range(p.sample_period, "sample_period", 1e-9))),
                     "sensor_seed": int(seed) * 100003 + i})
         out[-1]["payload_kg"] = out[-1]["payload"] * m_ref
+        if in_kg:
+            out[-1]["payload"] = None  # drawn in kilograms, not as a factor
     return out
 
 

@@ -109,3 +109,66 @@ def test_cli_robustness_with_a_tuned_controller(tmp_path, capsys):
     assert (tmp_path / "rob" / "robustness.png").stat().st_size > 10_000
     assert main(["robustness", "--payload", "1", "2", "3"]) == 2
     assert "--payload takes a value or LO HI" in capsys.readouterr().err
+
+
+@pytest.fixture
+def feather_tool(tmp_path):
+    """The paper arm whose tool link weighs 1e-9 kg in the URDF (as SO-101's does)."""
+    inertial = ('<link name="tool"><inertial><origin xyz="0 0 0"/><mass value="1e-9"/>'
+                '<inertia ixx="1e-12" ixy="0" ixz="0" iyy="1e-12" iyz="0" izz="1e-12"/></inertial></link>')
+    text = pinvsc.paper_arm_urdf().read_text()
+    assert '<link name="tool"/>' in text
+    path = tmp_path / "feather.urdf"
+    path.write_text(text.replace('<link name="tool"/>', inertial, 1))
+    return pinvsc.Robot.from_urdf(path)
+
+
+def test_a_payload_factor_of_a_link_lighter_than_a_gram_is_refused(feather_tool, ref, controllers):
+    with pytest.raises(ParameterError, match=r"factor of link 'tool'.s URDF mass, 1e-09 kg .*payload_kg"):
+        robustness(feather_tool, ref, {"sat": controllers["sat"]}, Perturbations(payload=(0.0, 0.2)), n=1)
+    # no payload at all stays fine there, and a reference mass given explicitly is used
+    assert draw(feather_tool, Perturbations(), 1, 0)[0]["payload_kg"] == 0.0
+    assert draw(feather_tool, Perturbations(payload=0.5, payload_mass=0.4), 1, 0)[0]["payload_kg"] == 0.2
+
+
+def test_the_payload_in_kilograms(feather_tool, arm, ref, controllers):
+    p = Perturbations(payload_kg=(0.1, 0.3), link_mass=0.1)
+    samples = draw(feather_tool, p, 4, 5)
+    kg = [s["payload_kg"] for s in samples]
+    assert all(0.1 <= m <= 0.3 for m in kg) and len(set(kg)) == 4 and samples[0]["payload"] is None
+    # the same draws, one for one, as the factor form with a 1 kg reference mass
+    factor = draw(feather_tool, Perturbations(payload=(0.1, 0.3), payload_mass=1.0, link_mass=0.1), 4, 5)
+    assert kg == [s["payload_kg"] for s in factor]
+    heavy = plant(feather_tool, samples[0])
+    total = lambda a: sum(a.model.inertias[j].mass for j in range(1, a.model.njoints))  # noqa: E731
+    body = sum(s * feather_tool.model.inertias[j + 1].mass for j, s in enumerate(samples[0]["body_scale"]))
+    assert total(heavy) == pytest.approx(body + kg[0], rel=1e-12)
+    fixed = draw(arm, Perturbations(payload_kg=0.25, payload_frame="wrist_mass"), 2, 0)
+    assert [s["payload_kg"] for s in fixed] == [0.25, 0.25]
+    res = robustness(arm, ref, {"sat": controllers["sat"]}, Perturbations(payload_kg=0.25), n=1, horizon=0.2)
+    assert res.perturbations["payload_kg"] == 0.25
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    (dict(payload_kg=-1.0), r"payload_kg=-1.0: give a value or a pair"),
+    (dict(payload_kg=(0.5, 0.1)), r"payload_kg=\(0.5, 0.1\).*lo <= hi"),
+    (dict(payload_kg=0.5, payload=1.0), r"in kilograms .* or as a factor .* not both"),
+    (dict(payload_kg=0.5, payload_mass=2.0), r"not both"),
+])
+def test_bad_payload_kg_is_named(kwargs, match):
+    with pytest.raises(ParameterError, match=match):
+        Perturbations(**kwargs)
+
+
+def test_cli_robustness_payload_kg(tmp_path, capsys):
+    from pinvsc.cli import main
+
+    out = tmp_path / "rob"
+    assert main(["robustness", "--switch", "sat", "--payload-kg", "0.1", "0.2", "-n", "1", "--horizon", "0.2",
+                 "--quiet", "--out", str(out)]) == 0
+    data = json.loads((out / "robustness.json").read_text())
+    assert 0.1 <= data["samples"][0]["payload_kg"] <= 0.2 and data["perturbations"]["payload_kg"] == [0.1, 0.2]
+    assert main(["robustness", "--payload-kg", "1", "2", "3", "--out", str(out)]) == 2
+    assert "--payload-kg takes a value or LO HI" in capsys.readouterr().err
+    assert main(["robustness", "--payload", "0.5", "--out", str(out)]) == 2
+    assert "link 'tool' has no mass of its own" in capsys.readouterr().err

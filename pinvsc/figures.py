@@ -31,7 +31,7 @@ def _runs(out: Path, results, arm, ref, sample_period) -> list[str]:
     plot_comparison({f"non-optimal {sw}": r for sw, r in base.items()}, out / "baseline_sign_vs_sat.png")
     files.append("baseline_sign_vs_sat.png")
     for sw, r in base.items():
-        save_figure(plot_result(r, label=f"non-optimal {sw}"), out / f"fig3-5_nonoptimal_{sw}.png")
+        save_figure(plot_result(r, label=f"non-optimal {sw}", paper=True), out / f"fig3-5_nonoptimal_{sw}.png")
         files.append(f"fig3-5_nonoptimal_{sw}.png")
     best = {}
     for table, sw in (("T3", "sign"), ("T4", "sat")):
@@ -41,7 +41,8 @@ def _runs(out: Path, results, arm, ref, sample_period) -> list[str]:
         c = task["controller"]
         best[sw] = simulate(arm, ref, VSC(c["lam"], c["gamma"], c["k_sigma"], c["delta"], sw),
                             sample_period=sample_period)
-        save_figure(plot_result(best[sw], label=f"tool-space ITAE optimum {sw}"), out / f"fig3-5_tool_itae_{sw}.png")
+        save_figure(plot_result(best[sw], label=f"tool-space ITAE optimum {sw}", paper=True),
+                    out / f"fig3-5_tool_itae_{sw}.png")
         files.append(f"fig3-5_tool_itae_{sw}.png")
     if best:
         plot_comparison({f"tool-space ITAE optimum {sw}": r for sw, r in best.items()},

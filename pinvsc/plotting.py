@@ -1,17 +1,26 @@
-"""Figures an engineer expects from a run (the paper's Figures 3-5).
+"""Figures an engineer expects from a run (on the paper arm, the paper's Figures 3-5).
 
 * tool-tip path, reference and actual, with the tool-tip error e_w(t);
 * motor-shaft angle errors e_i(t) [motor rad];
 * armature (control) voltages U_i(t) [V].
+
+The paper arm's figures carry the paper's labels ("Fig. 3", "paper y") and
+its path in the world's x-z plane, the paper's plane; any other arm's path is
+drawn in the plane it lies in (:func:`path_plane`), without them. Where the
+run goes on past the reference's duration (a hold at the end point), every
+time plot shades that interval, "hold".
 """
 
 from __future__ import annotations
+
+from pathlib import Path
 
 import numpy as np
 
 # Sub-millimetre errors are invisible on a 0.4 m path: the path plot shows
 # the deviation from the reference magnified by this factor.
 PATH_MAGNIFICATION = 100.0
+HOLD_STYLE = dict(color="0.85", alpha=0.7, lw=0, zorder=0)
 
 
 def _pyplot():
@@ -27,43 +36,123 @@ def _pyplot():
     return plt
 
 
-def plot_result(res, k: int = 0, fig=None, label: str | None = None):
-    """Figures 3-5 of the paper for run ``k`` of ``res`` in one 2 x 2 figure."""
+def is_paper_arm(arm) -> bool:
+    """Whether ``arm`` is built from the bundled paper arm's URDF (its figures carry the paper's labels)."""
+    from .loading import paper_arm_urdf
+
+    try:
+        return Path(arm.urdf_path).resolve() == paper_arm_urdf().resolve()
+    except (AttributeError, OSError, TypeError):
+        return False
+
+
+def hold_span(res) -> tuple[float, float] | None:
+    """``(duration, end)``: the recorded time past the reference's end (its ``hold``), or None."""
+    duration = float(res.reference.duration)
+    end = float(res.t[-1])
+    hold = float(getattr(res.reference, "hold", 0.0) or 0.0)
+    past = end > duration + 1e-9 * max(1.0, duration)
+    return (duration, end) if (hold > 0 or past) and end > duration else None
+
+
+def _mark_hold(ax, span) -> None:
+    if span is not None:
+        ax.axvspan(*span, **HOLD_STYLE, label="hold")
+
+
+def _axis_name(u: np.ndarray) -> str:
+    """``"+y"`` for a world axis, else the direction's world components."""
+    i = int(np.argmax(np.abs(u)))
+    if abs(u[i]) > 0.999:
+        return ("+" if u[i] > 0 else "-") + "xyz"[i]
+    return "world (" + ", ".join(f"{c:.2f}" for c in u) + ")"
+
+
+def path_plane(ref_pts, tool_pts=None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(origin, along, across)``: the plane a tool path lies in, unit vectors in the world.
+
+    ``along`` is the reference positions' principal axis (pointing from start
+    to end); ``across`` their second one, or for a straight line the
+    direction the actual path ``tool_pts`` deviates most in, else the world
+    axis most square to the line.
+    """
+    ref_pts = np.asarray(ref_pts, dtype=float)
+    origin = ref_pts[0]
+    _, sv, vt = np.linalg.svd(ref_pts - ref_pts.mean(axis=0), full_matrices=False)
+    if sv[0] < 1e-12:  # the tool stands still: the world's x-z plane
+        return origin, np.array([1.0, 0.0, 0.0]), np.array([0.0, 0.0, 1.0])
+    along = vt[0] if (ref_pts[-1] - ref_pts[0]) @ vt[0] >= 0 else -vt[0]
+    if sv.size > 1 and sv[1] > 1e-3 * sv[0]:
+        across = vt[1]
+    else:
+        dev = np.zeros((1, 3)) if tool_pts is None else np.asarray(tool_pts, dtype=float) - ref_pts
+        dev = dev - np.outer(dev @ along, along)
+        if np.abs(dev).max() > 1e-12:
+            across = np.linalg.svd(dev, full_matrices=False)[2][0]
+        else:
+            across = np.eye(3)[int(np.argmin(np.abs(along)))]
+    across = across - (across @ along) * along
+    across /= np.linalg.norm(across)
+    if across[int(np.argmax(np.abs(across)))] < 0:
+        across = -across
+    return origin, along, across
+
+
+def _path_panel(ax, res, k: int, title: str, paper: bool) -> None:
+    """The paper arm: world x-z, the error x100 (Fig. 3); any other arm: the path's plane, the error
+    magnified by the 1-2-5 step that draws it at about a tenth of the path's length."""
+    from .cli_commands import auto_magnify
+
+    tool, ref = res.tool[k], res.tool_ref
+    gain = PATH_MAGNIFICATION if paper else auto_magnify(res.reference, float(res.ew[k].max()) * 1e3)
+    magnified = ref + gain * (tool - ref)
+    curve = f"{title} (error x{gain:g})"
+    if paper:
+        ax.plot(ref[:, 0], ref[:, 2], "k--", lw=1, label="reference")
+        ax.plot(magnified[:, 0], magnified[:, 2], lw=1.2, label=curve)
+        ax.set(xlabel="x [m]", ylabel="z [m] (paper y)", title="Tool-tip path (Fig. 3)")
+    else:
+        origin, along, across = path_plane(ref, tool)
+        ab = lambda p: ((p - origin) @ along * 1e3, (p - origin) @ across * 1e3)  # noqa: E731
+        ax.plot(*ab(ref), "k--", lw=1, label="reference")
+        ax.plot(*ab(magnified), lw=1.2, label=curve)
+        ax.set(xlabel=f"along the path, {_axis_name(along)} [mm]", ylabel=f"across, {_axis_name(across)} [mm]",
+               title="Tool-tip path, in its plane")
+    ax.axis("equal")
+    ax.legend(loc="best", fontsize=8)
+
+
+def plot_result(res, k: int = 0, fig=None, label: str | None = None, paper: bool | None = None):
+    """Tool path, tool-tip error, motor errors and voltages of run ``k`` of ``res`` in one 2 x 2 figure.
+
+    ``paper``: the paper's labels and x-z path view (Figures 3-5); default:
+    when the arm is the bundled paper arm (:func:`is_paper_arm`).
+    """
     plt = _pyplot()
     if fig is None:
         fig, axes = plt.subplots(2, 2, figsize=(11, 7.5), layout="constrained")
     else:
         axes = np.array(fig.axes).reshape(2, 2)
-    t = res.t
-    tool, ref = res.tool[k], res.tool_ref
+    paper = is_paper_arm(res.arm) if paper is None else bool(paper)
+    tag = (lambda text: f" ({text})") if paper else (lambda text: "")  # noqa: E731
+    t, span = res.t, hold_span(res)
     ctl = res.controller.describe()
     title = label or f"{ctl['type']} {ctl.get('switch', '')}".strip()
-
-    ax = axes[0, 0]
-    magnified = ref + PATH_MAGNIFICATION * (tool - ref)
-    ax.plot(ref[:, 0], ref[:, 2], "k--", lw=1, label="reference")
-    ax.plot(magnified[:, 0], magnified[:, 2], lw=1.2, label=f"{title} (error x{PATH_MAGNIFICATION:g})")
-    ax.set(xlabel="x [m]", ylabel="z [m] (paper y)", title="Tool-tip path (Fig. 3)")
-    ax.axis("equal")
-    ax.legend(loc="best", fontsize=8)
+    _path_panel(axes[0, 0], res, k, title, paper)
 
     ax = axes[0, 1]
     ax.plot(t, res.ew[k] * 1e3, lw=1, label=title)
     ax.axhline(0.5, color="r", lw=0.8, ls=":", label="0.5 mm demand")
-    ax.set(xlabel="t [s]", ylabel="e_w [mm]", title="Tool-tip error (eq. 11)")
-    ax.legend(loc="best", fontsize=8)
-
-    ax = axes[1, 0]
-    for j, name in enumerate(res.arm.joint_names):
-        ax.plot(t, res.traces["e"][k, :, j], lw=0.8, label=f"e_{j + 1} ({name})")
-    ax.set(xlabel="t [s]", ylabel="motor error [rad]", title="Motor angle errors (Fig. 4)")
-    ax.legend(loc="best", fontsize=8)
-
-    ax = axes[1, 1]
-    for j, name in enumerate(res.arm.joint_names):
-        ax.plot(t, res.traces["voltage"][k, :, j], lw=0.6, label=f"U_{j + 1}")
-    ax.set(xlabel="t [s]", ylabel="U_a [V]", title="Control voltages (Fig. 5)")
-    ax.legend(loc="best", fontsize=8)
+    ax.set(xlabel="t [s]", ylabel="e_w [mm]", title="Tool-tip error" + tag("eq. 11"))
+    for ax, key, lw, name, unit in ((axes[1, 0], "e", 0.8, "e", "motor error [rad]"),
+                                    (axes[1, 1], "voltage", 0.6, "U", "U_a [V]")):
+        for j, jname in enumerate(res.arm.joint_names):
+            ax.plot(t, res.traces[key][k, :, j], lw=lw, label=f"{name}_{j + 1}" + (f" ({jname})" if key == "e" else ""))
+        ax.set(xlabel="t [s]", ylabel=unit, title=("Motor angle errors" + tag("Fig. 4")) if key == "e"
+               else ("Control voltages" + tag("Fig. 5")))
+    for ax in (axes[0, 1], axes[1, 0], axes[1, 1]):
+        _mark_hold(ax, span)
+        ax.legend(loc="best", fontsize=8)
     m = res.metrics(k)
     fig.suptitle(
         f"{title}: e_wmax = {m['ew_max_mm']:.4f} mm, E = {m['energy_J']:.2f} J, "
@@ -73,18 +162,21 @@ def plot_result(res, k: int = 0, fig=None, label: str | None = None):
 
 
 def plot_comparison(results: dict, path=None):
-    """Overlay several K = 1 results (e.g. sign vs sat): e_w, errors, voltages."""
+    """Overlay several K = 1 results (e.g. sign vs sat): e_w, errors, voltages (the hold shaded)."""
     plt = _pyplot()
     fig, axes = plt.subplots(3, 1, figsize=(10, 9), layout="constrained", sharex=True)
     for label, res in results.items():
         axes[0].plot(res.t, res.ew[0] * 1e3, lw=1, label=label)
         axes[1].plot(res.t, res.traces["e"][0, :, 0], lw=0.8, label=f"{label}: e_1")
         axes[2].plot(res.t, res.traces["voltage"][0, :, 0], lw=0.5, label=f"{label}: U_1")
+    spans = [sp for sp in (hold_span(r) for r in results.values()) if sp is not None]
+    span = (min(a for a, _ in spans), max(b for _, b in spans)) if spans else None
     axes[0].axhline(0.5, color="r", lw=0.8, ls=":", label="0.5 mm")
     axes[0].set(ylabel="e_w [mm]", title="Tool-tip error")
     axes[1].set(ylabel="e_1 [motor rad]", title="Motor 1 angle error")
     axes[2].set(ylabel="U_1 [V]", xlabel="t [s]", title="Motor 1 voltage")
     for ax in axes:
+        _mark_hold(ax, span)
         ax.legend(loc="best", fontsize=8)
     if path is not None:
         from .io import save_figure

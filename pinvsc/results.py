@@ -248,8 +248,9 @@ class SimResult:
                 for key, val in arrays.items()}
 
     # ----------------------------------------------------------------- plots
-    def plot(self, k: int = 0, fig=None):
-        """The paper's Figures 3-5 for run k: tool path, motor errors, voltages."""
+    def plot(self, k: int = 0, fig=None, paper: bool | None = None):
+        """Tool path, tool-tip error, motor errors, voltages of run k (the paper arm: its Figures 3-5;
+        ``paper``: :func:`pinvsc.plotting.plot_result`'s)."""
         from .plotting import plot_result
 
-        return plot_result(self, k, fig=fig)
+        return plot_result(self, k, fig=fig, paper=paper)

@@ -156,9 +156,12 @@ def _parser_landscape(sub):
     p = sub.add_parser("landscape", help="a criterion over a grid of (lambda, gamma): where the optimum sits")
     _add_scenario_args(p, switch="both")
     p.add_argument("--criterion", default="ITAE", help="IAE, ISE, ITAE, ITSE (default ITAE)")
-    p.add_argument("--lam", dest="lam_grid", default="5:200:14",
-                   help="lambda grid, lo:hi:n log-spaced or a list (default 5:200:14)")
-    p.add_argument("--gamma", dest="gamma_grid", default="1:12:10", help="gamma grid [V] (default 1:12:10)")
+    p.add_argument("--lam", dest="lam_grid", default=None,
+                   help="lambda grid, lo:hi:n log-spaced or a list (default: 14 points log-spaced over the "
+                        "scenario's [optimize] bounds; the paper scenario, or no bounds: 5:200:14)")
+    p.add_argument("--gamma", dest="gamma_grid", default=None,
+                   help="gamma grid [V] (default: 10 points over the scenario's [optimize] bounds; the paper "
+                        "scenario, or no bounds: 1:12:10)")
     _add_digital_args(p)
     _add_dask_arg(p)
     p.add_argument("--out", default="landscape", help="output folder (default: landscape)")

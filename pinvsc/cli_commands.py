@@ -243,13 +243,26 @@ def _grid(text: str, name: str):
         raise ParameterError(f"--{name} {text!r}: give lo:hi:n (log-spaced) or v1,v2,...") from None
 
 
+def landscape_grids(args, s: Setup):
+    """The (lambda, gamma) grids: the flags', else log grids over the scenario's ``[optimize] bounds``
+    (the paper scenario: the paper arm's box, :data:`pinvsc.landscape.DEFAULT_GRID`)."""
+    from .landscape import default_grid
+    from .scenario_build import optimize_kwargs
+
+    bounds = {} if s.paper else optimize_kwargs(s.scenario).get("bounds", {})
+    where = s.scenario.where("optimize", "bounds")
+    return [_grid(text, name) if text is not None else default_grid(name, bounds, where)
+            for text, name in ((args.lam_grid, "lam"), (args.gamma_grid, "gamma"))]
+
+
 def cmd_landscape(args) -> int:
     from .io import save_figure, write_json
     from .landscape import landscape
 
     out = check_output_dir(args.out)
     s = scenario_from_args(args)
-    xs, ys = _grid(args.lam_grid, "lam"), _grid(args.gamma_grid, "gamma")
+    xs, ys = landscape_grids(args, s)
+    print(f"grid: lam {xs[0]:.4g}-{xs[-1]:.4g} ({xs.size}), gamma {ys[0]:.4g}-{ys[-1]:.4g} ({ys.size})")
     with _executor(args.dask) as ex:
         for sw in _switches(s, args.switch):
             ctl = s.controller if sw is None else s.controller.replace(switch=sw)

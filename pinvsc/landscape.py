@@ -26,6 +26,8 @@ from .simulate import SIMULATE_KEYWORDS, simulate
 GAINS = VSC.params
 # The grid the issue's first measurement used: lambda 5-200 [1/s], gamma 1-12 [V], log-spaced.
 DEFAULT_GRID = {"lam": np.geomspace(5.0, 200.0, 14), "gamma": np.geomspace(1.0, 12.0, 10)}
+# Points of a default grid spanning search bounds (a scenario's [optimize] bounds).
+DEFAULT_POINTS = {"lam": 14, "gamma": 10}
 # "No chattering": no motor's voltage reverses sign more often than this [1/s].
 CHATTERING_ONSET_HZ = 5.0
 # Metrics kept per grid point (scalars per run).
@@ -89,13 +91,30 @@ class Landscape:
         return plot_landscape(self, metric, self.marks if marks is None else marks, ax=ax, title=title)
 
 
-def _grid_values(name: str, values, params) -> np.ndarray:
+def default_grid(name: str, bounds: dict | None = None, where: str = "bounds") -> np.ndarray:
+    """The grid of gain ``name`` when none is given: log-spaced over ``bounds[name]`` (``(lo, hi)``,
+    e.g. a scenario's ``[optimize] bounds``; ``DEFAULT_POINTS`` points), else ``DEFAULT_GRID``'s.
+
+    ``where`` names the bounds in errors (a log grid needs 0 < lo < hi).
+    """
+    if bounds and name in bounds:
+        pair = bounds[name]
+        ok = (isinstance(pair, (tuple, list)) and len(pair) == 2
+              and all(isinstance(v, (int, float)) and np.isfinite(v) for v in pair) and 0 < pair[0] < pair[1])
+        if not ok:
+            raise ParameterError(f"{where}.{name} = {pair!r}: a log grid over the bounds needs 0 < lo < hi; "
+                                 f"give the grid values of {name!r} instead (pinvsc landscape --{name} lo:hi:n)")
+        return np.geomspace(float(pair[0]), float(pair[1]), DEFAULT_POINTS.get(name, 10))
+    if name not in DEFAULT_GRID:
+        raise ParameterError(f"give the grid values of {name!r} (defaults exist for lam and gamma)")
+    return DEFAULT_GRID[name].copy()
+
+
+def _grid_values(name: str, values, params, bounds: dict | None = None) -> np.ndarray:
     if not isinstance(name, str) or name not in params:
         raise ChoiceError("landscape gain", name, params)
     if values is None:
-        if name not in DEFAULT_GRID:
-            raise ParameterError(f"give the grid values of {name!r} (defaults exist for lam and gamma)")
-        return DEFAULT_GRID[name].copy()
+        return default_grid(name, bounds)
     try:
         arr = np.asarray(values, dtype=float)
     except (TypeError, ValueError):
@@ -125,6 +144,7 @@ def landscape(
     fixed: dict | None = None,
     chunk: int | None = None,
     executor=None,
+    bounds: dict | None = None,
     **sim_kwargs,
 ) -> Landscape:
     """Every metric of a VSC over the grid ``x_values`` x ``y_values`` of two gains.
@@ -133,8 +153,9 @@ def landscape(
         arm, ref: the robot and the reference.
         x, y: the gains on the axes (``lam``, ``gamma``, ``k_sigma``, ``delta``);
             one value shared by every loop.
-        x_values, y_values: grid values (default for lam: 14 log-spaced from
-            5 to 200 1/s; for gamma: 10 from 1 to 12 V).
+        x_values, y_values: grid values (default: log-spaced over ``bounds``
+            of that gain; else for lam 14 from 5 to 200 1/s, for gamma 10
+            from 1 to 12 V, the paper arm's box).
         switch: ``"sign"`` or ``"sat"`` (the default VSC's).
         controller: any controller (K = 1) whose parameters ``x``, ``y`` span
             the grid; default the VSC with ``switch`` and the paper's gains.
@@ -142,6 +163,8 @@ def landscape(
         chunk: runs per :func:`simulate` call (default: the whole grid in one call).
         executor: a ``concurrent.futures.Executor`` for the chunks (default:
             this process, one chunk after the other).
+        bounds: ``{gain: (lo, hi)}`` (e.g. a scenario's ``[optimize] bounds``)
+            the default grids span (:func:`default_grid`).
         **sim_kwargs: passed to :func:`simulate` (``settings``, ``sample_period`` ...).
 
     Returns:
@@ -162,7 +185,9 @@ def landscape(
     params = controller.params
     if x == y:
         raise ParameterError(f"the two landscape gains must differ, got x = y = {x!r}")
-    xv, yv = _grid_values(x, x_values, params), _grid_values(y, y_values, params)
+    if bounds is not None and not isinstance(bounds, dict):
+        raise ParameterError(f"bounds={bounds!r} must be a dict {{gain: (lo, hi)}} or None")
+    xv, yv = _grid_values(x, x_values, params, bounds), _grid_values(y, y_values, params, bounds)
     if fixed is not None and not isinstance(fixed, dict):
         raise ParameterError(f"fixed={fixed!r} must be a dict {{gain: value}} or None")
     fixed = dict(fixed or {})

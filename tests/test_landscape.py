@@ -97,3 +97,47 @@ def test_cli_landscape_writes_maps(tmp_path, capsys):
     assert np.asarray(data["metrics"]["ITAE"]).shape == (3, 2)
     assert (out / "landscape_sat.png").stat().st_size > 10_000
     assert main(["landscape", "--lam", "1:2"]) == 2
+
+
+# --------------------------------------------- the default grid of a scenario
+def test_default_grid_spans_the_bounds():
+    from pinvsc.landscape import default_grid
+
+    np.testing.assert_allclose(default_grid("lam", {"lam": (2.0, 800.0)}), np.geomspace(2.0, 800.0, 14))
+    assert default_grid("gamma", {"lam": (2.0, 800.0)}).tolist() == DEFAULT_GRID["gamma"].tolist()
+    np.testing.assert_allclose(default_grid("gamma", {"gamma": [0.5, 24.0]}), np.geomspace(0.5, 24.0, 10))
+    with pytest.raises(ParameterError, match=r"\[optimize\] bounds.gamma = \(0.0, 24.0\): a log grid .* 0 < lo < hi"):
+        default_grid("gamma", {"gamma": (0.0, 24.0)}, "[optimize] bounds")
+
+
+def test_landscape_default_grid_from_bounds(arm, ref):
+    land = landscape(arm, ref, y_values=[3.0, 5.0], bounds={"lam": (10.0, 40.0)}, horizon=0.1)
+    np.testing.assert_allclose(land.x, np.geomspace(10.0, 40.0, 14))
+
+
+def test_cli_landscape_grid_is_the_scenarios_bounds(tmp_path, capsys):
+    from pinvsc.cli import build_parser
+    from pinvsc.cli_commands import landscape_grids, scenario_from_args
+    from pinvsc.scenario import bundled_scenario
+
+    text = bundled_scenario().read_text()
+    old = "bounds = { lam = [1.0, 200.0], gamma = [0.2, 12.0] }"
+    assert old in text
+    path = tmp_path / "mine.toml"
+    path.write_text(text.replace(old, "bounds = { lam = [2.0, 800.0], gamma = [0.5, 24.0] }"))
+
+    def grids(*argv):
+        args = build_parser().parse_args(["landscape", *argv])
+        return landscape_grids(args, scenario_from_args(args, reference=False))
+
+    xs, ys = grids(str(path))
+    np.testing.assert_allclose(xs, np.geomspace(2.0, 800.0, 14))
+    np.testing.assert_allclose(ys, np.geomspace(0.5, 24.0, 10))
+    xs, ys = grids(str(path), "--lam", "10:40:3")  # a grid given wins
+    np.testing.assert_allclose(xs, np.geomspace(10.0, 40.0, 3))
+    # the paper scenario keeps the paper arm's box, not its search bounds (1-200, 0.2-12)
+    xs, ys = grids()
+    assert xs.tolist() == DEFAULT_GRID["lam"].tolist() and ys.tolist() == DEFAULT_GRID["gamma"].tolist()
+    path.write_text(text.replace(old, "bounds = { lam = [0.0, 200.0] }"))
+    assert main(["landscape", str(path), "--out", str(tmp_path / "maps")]) == 2
+    assert "[optimize] bounds.lam = (0.0, 200.0): a log grid" in capsys.readouterr().err

@@ -62,11 +62,11 @@ def test_the_path_panel_of_a_y_line_spans_the_line(panda_line):
 
 def test_path_plane_axes():
     line = np.outer(np.linspace(0, 1, 11), [0.0, 0.1, 0.0]) + [0.3, 0.0, 0.5]
-    origin, along, across = path_plane(line)
+    _, along, across = path_plane(line)
     np.testing.assert_allclose(along, [0, 1, 0], atol=1e-12)
     assert abs(across @ along) < 1e-12 and np.linalg.norm(across) == pytest.approx(1.0)
     bent = line + np.outer(np.sin(np.linspace(0, np.pi, 11)), [0.0, 0.0, 0.01])
-    _, along, across = path_plane(bent)
+    _, _, across = path_plane(bent)
     np.testing.assert_allclose(np.abs(across), [0, 0, 1], atol=1e-9)
     # a straight line, the actual path off it along x: the plane holds that deviation
     _, _, across = path_plane(line, line + np.outer(np.sin(np.linspace(0, np.pi, 11)), [1e-4, 0, 0]))
@@ -97,7 +97,7 @@ def test_the_hold_is_shaded_in_every_time_plot(panda_line, paper_runs):
     plt.close("all")
 
 
-def test_a_reference_hold_attribute_is_shaded(panda_line, monkeypatch):
+def test_a_reference_hold_attribute_is_shaded():
     """The reference's coming ``hold`` [s] (read with getattr, so absent today) marks the interval too."""
     import types
 

@@ -171,7 +171,8 @@ def test_a_payload_changes_mass_matrix_and_gravity_by_a_point_mass(tmp_path, arm
     ('{ frame = "tool", mass = 1.0, where = 1 }', r"\[arm\] payload.where: unknown key; valid: frame, mass, offset"),
     ('{ mass = 1.0 }', r"\[arm\] payload.frame is required"),
     ('{ frame = "tool" }', r"\[arm\] payload.mass is required.*0 <= mass <= 10000"),
-    ('{ frame = "tool", mass = -0.5 }', r"\[arm\] payload.mass = -0.5 must be a finite mass \[kg\], 0 <= mass <= 10000"),
+    ('{ frame = "tool", mass = -0.5 }',
+     r"\[arm\] payload.mass = -0.5 must be a finite mass \[kg\], 0 <= mass <= 10000"),
     ('{ frame = "tool", mass = nan }', r"\[arm\] payload.mass = nan must be a finite mass"),
     ('{ frame = "tool", mass = 2e5 }', r"\[arm\] payload.mass = 200000.0 must be .* <= 10000"),
     ('{ frame = "tool", mass = "1 kg" }', r"\[arm\] payload.mass = '1 kg' must be a finite mass"),
@@ -187,7 +188,8 @@ def test_a_bad_payload_key_is_named_with_its_range(tmp_path, payload, match):
 
 def test_a_payload_frame_not_in_the_model_names_the_nearest(tmp_path):
     sc = load_scenario(_with_payload(tmp_path, '{ frame = "wrist_mas", mass = 1.0 }'))
-    with pytest.raises(ScenarioError, match=r"\[arm\] payload.frame = 'wrist_mas': no such frame .*nearest: wrist_mass"):
+    with pytest.raises(ScenarioError,
+                       match=r"\[arm\] payload.frame = 'wrist_mas': no such frame .*nearest: wrist_mass"):
         build_arm(sc)
     sc = load_scenario(_with_payload(tmp_path, '{ frame = "gripper_xyz_42", mass = 1.0 }'))
     with pytest.raises(ScenarioError, match=r"no such frame in the model; frames: universe, base_link"):

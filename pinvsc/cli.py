@@ -177,9 +177,12 @@ def _parser_landscape(sub):
     _add_scenario_args(p, switch="both")
     _add_controller_file(p)
     p.add_argument("--criterion", default="ITAE", help="IAE, ISE, ITAE, ITSE (default ITAE)")
-    p.add_argument("--lam", dest="lam_grid", default="5:200:14",
-                   help="lambda grid, lo:hi:n log-spaced or a list (default 5:200:14)")
-    p.add_argument("--gamma", dest="gamma_grid", default="1:12:10", help="gamma grid [V] (default 1:12:10)")
+    p.add_argument("--lam", dest="lam_grid", default=None,
+                   help="lambda grid, lo:hi:n log-spaced or a list (default: 14 points log-spaced over the "
+                        "scenario's [optimize] bounds; the paper scenario, or no bounds: 5:200:14)")
+    p.add_argument("--gamma", dest="gamma_grid", default=None,
+                   help="gamma grid [V] (default: 10 points over the scenario's [optimize] bounds; the paper "
+                        "scenario, or no bounds: 1:12:10)")
     _add_digital_args(p)
     _add_dask_arg(p)
     p.add_argument("--out", default="landscape", help="output folder (default: landscape)")
@@ -220,8 +223,11 @@ def _parser_robustness(sub):
     _add_controller_files(p, "also run")
     p.add_argument("-n", "--samples", type=int, default=50, help="perturbed plants (default 50)")
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--payload-kg", type=float, nargs="+", default=None, metavar="KG",
+                   help="payload [kg], a point mass at --payload-frame: a value or LO HI")
     p.add_argument("--payload", type=float, nargs="+", default=[0.0], metavar="X",
-                   help="payload / payload mass: a value or LO HI (default 0)")
+                   help="payload as a factor of --payload-mass: a value or LO HI (default 0); refused on a "
+                        "link lighter than 1 g, give --payload-kg")
     p.add_argument("--payload-frame", default=None, help="where the payload sits (default: the tool frame)")
     p.add_argument("--payload-mass", type=float, default=None,
                    help="reference mass [kg] (default: the URDF mass of --payload-frame's link)")

@@ -46,10 +46,12 @@ def default_constraints(demand_mm: float = DEMAND_MM, switch: str | None = None,
     out = {"ew_max_mm": float(demand_mm), "chattering_max_hz": CHATTERING_HZ, "chattering_hold_hz": CHATTERING_HZ,
            "hold_motion_mm": SETTLE_SHARE * float(demand_mm), "current_ratio_max": DRIVE_RATIO,
            "effort_ratio_max": DRIVE_RATIO}
+    drop = set()
     if switch == "sign":  # reported, not constrained: the law reverses by design
-        del out["chattering_max_hz"], out["chattering_hold_hz"]
+        drop |= {"chattering_max_hz", "chattering_hold_hz"}
     if hold <= 0:  # nothing to settle in
-        del out["hold_motion_mm"], out["chattering_hold_hz"]
+        drop |= {"hold_motion_mm", "chattering_hold_hz"}
+    out = {k: v for k, v in out.items() if k not in drop}
     return {key: out[key] for key in DEFAULT_KEYS if key in out}
 
 

@@ -24,6 +24,7 @@ call (:mod:`pinvsc.objective`).
 
 from __future__ import annotations
 
+import math
 import sys
 import time
 
@@ -380,7 +381,10 @@ def optimize(
 
 def _defaults(controller, ref, constraints, ew_max_limit) -> dict:
     """The default constraints for this controller and reference, at the demand the caller gives."""
-    demand = ew_max_limit if ew_max_limit is not None else (constraints or {}).get("ew_max_mm")
+    given = constraints if isinstance(constraints, dict) else {}  # its type is checked with its values
+    demand = ew_max_limit if ew_max_limit is not None else given.get("ew_max_mm")
+    if not (checks._is_real(demand) and math.isfinite(float(demand)) and demand > 0):
+        demand = None  # a bad demand is refused by check_constraints, naming it
     return acceptance.default_constraints(acceptance.DEMAND_MM if demand is None else demand,
                                           getattr(controller, "switch", None), ref.hold)
 

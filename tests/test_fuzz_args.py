@@ -59,7 +59,7 @@ def warm(arm, ref):
 
 
 LINE_ARGS = ("start", "end", "duration", "profile", "blend", "q0", "rotation", "n_knots",
-             "acceleration_limits", "check")
+             "acceleration_limits", "check", "hold")
 
 
 @FUZZ
@@ -98,7 +98,8 @@ def test_sim_settings(warm, name, value):
 OPT_ARGS = ("criterion", "space", "switch", "layout", "method", "bounds", "x0", "seed", "ew_max_limit",
             "chattering_limit", "k_sigma", "delta", "lam0", "gamma0", "maxiter", "popsize", "xatol", "fatol",
             "tool_loops", "joint_loops", "joint_gains", "progress", "callback", "basin_check", "controller",
-            "tune", "constraints", "horizon", "threads", "sensor", "not_an_argument")
+            "tune", "constraints", "default_constraints", "warm_start", "horizon", "threads", "sensor",
+            "not_an_argument")
 
 
 @FUZZ

@@ -64,7 +64,8 @@ def optima(arm, ref, maps):
     for sw, land in maps.items():
         lam, gamma = land.argmin("ITAE")
         out[sw] = optimize(arm, ref, criterion="ITAE", space="tool", switch=sw, layout="shared",
-                           lam0=lam, gamma0=gamma, maxiter=40, basin_check=0, progress=False)
+                           lam0=lam, gamma0=gamma, maxiter=40, basin_check=0, progress=False,
+                           default_constraints=False)  # the paper's unconstrained Tables 3-4
     return out
 
 

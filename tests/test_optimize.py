@@ -54,14 +54,19 @@ def test_joint_per_loop_and_mixed_layouts(arm, ref):
         np.testing.assert_allclose(jpl.x[2 * i:2 * i + 2], st.x)
     mixed = optimize(arm, ref, criterion="ITAE", switch="sat", layout="mixed", maxiter=5, horizon=0.5,
                      joint_gains={2: tuple(jpl.x[4:6])}, basin_check=0)
-    assert len(mixed.stages) == 1 and mixed.stages[0].loops == [1, 2]
+    # the tool loops: a shared search first (warm start), then per loop from its optimum
+    assert len(mixed.stages) == 2 and [st.loops for st in mixed.stages] == [[1, 2], [1, 2]]
+    assert mixed.stages[0].x_names == ["lam", "gamma"] and mixed.stages[1].x_names[0] == "lam_1"
     np.testing.assert_allclose(mixed.x[4:6], jpl.x[4:6])
+    cold = optimize(arm, ref, criterion="ITAE", switch="sat", layout="mixed", maxiter=5, horizon=0.5,
+                    joint_gains={2: tuple(jpl.x[4:6])}, basin_check=0, warm_start=False)
+    assert len(cold.stages) == 1 and cold.stages[0].loops == [1, 2]
 
 
 def test_chattering_limit_keeps_saturation_smooth(arm, ref):
     kw = dict(criterion="ITAE", switch="sat", layout="shared", maxiter=30, horizon=1.0, basin_check=0)
-    free = optimize(arm, ref, **kw)
-    smooth = optimize(arm, ref, chattering_limit=5.0, **kw)
+    free = optimize(arm, ref, default_constraints=False, **kw)
+    smooth = optimize(arm, ref, chattering_limit=5.0, default_constraints=False, **kw)
     # unconstrained, the gains run to where the sampled tool-roll loop chatters
     assert free.metrics["chattering_max_hz"] > 100
     assert smooth.metrics["chattering_max_hz"] <= 5.0

@@ -98,6 +98,12 @@ def checks_block(metrics: dict, constraints: dict, status: int, on_bounds, contr
     notes = []
     if getattr(controller, "switch", None) == "sign" and "chattering_max_hz" not in constraints:
         notes.append("sign law: it reverses by design, so chattering is reported, not constrained")
+    demand = constraints.get("ew_max_mm", DEMAND_MM)
+    end, motion = metrics.get("ew_end_mm", 0.0), metrics.get("hold_motion_mm", math.inf)
+    if ref.hold > 0 and end > demand and motion <= SETTLE_SHARE * demand:
+        notes.append(f"at rest the tool stays {end:.3g} mm from its target (a steady error: the holding "
+                     "voltage against a law without integral action); a stiffer boundary layer "
+                     "(larger k_sigma or smaller delta) or the super-twisting law can shrink it")
     if ref.hold <= 0:
         notes.append("no hold phase: the run ends with the path (nothing shows what the gains do once the arm stops)")
     block.update(status=int(status), search=STATUS_TEXT.get(int(status), str(status)), on_bounds=list(on_bounds),

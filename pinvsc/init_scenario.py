@@ -26,7 +26,7 @@ falling as the gains grow and the optimum sits on the search bound (on
 the UR5: lambda = 200 on its bound; with it lambda = 230, gamma = 16 V inside
 the box).
 
-The path is followed by a hold of max(0.5 s, 25 % of the duration)
+The path is followed by a hold of max(1 s, 25 % of the duration)
 (:func:`pinvsc.reference.default_hold`), and the tracking demand
 ``[optimize] demand_mm`` is the 1-2-5 step nearest 0.1 % of the arm's reach
 (the summed joint offsets from the base to the tool: 0.5 mm for the paper's
@@ -172,7 +172,7 @@ def scenario_text(urdf: str, tool_frame: str, arm, ref, q0, drives: dict | None,
               "or start = [x, y, z] and end = [x, y, z]",
               f"duration = {ref.duration!r}     # [s], or \"shortest\" (what the velocity limits allow)",
               f"hold = {ref.hold!r}     # [s] the end point held after the path: what the gains do once the arm "
-              "stops (max(0.5 s, 25 % of the duration))",
+              "stops (max(1 s, 25 % of the duration))",
               'profile = "trapezoid"     # or "quintic"', "",
               "[controller]", 'type = "vsc"     # vsc | pd | super-twisting', 'switch = "sat"     # sat | sign']
     lines += [f"lam = {float(np.ravel(start.lam)[0])!r}     # [1/s]", f"gamma = {float(np.ravel(start.gamma)[0])!r}     # [V]",

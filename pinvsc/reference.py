@@ -33,13 +33,13 @@ PROFILES = ("trapezoid", "quintic")
 # The hold phase: after its duration a reference stays at its end point for
 # `hold` seconds, so that a run shows what the gains do once the arm stops
 # (docs/simulation.md, "The hold phase"). Default for any path but the paper's:
-HOLD_MIN = 0.5  # [s]
+HOLD_MIN = 1.0  # [s]
 HOLD_SHARE = 0.25  # of the path's duration
 MAX_HOLD = 1e6  # [s]
 
 
 def default_hold(duration: float) -> float:
-    """The default hold [s] after a path of ``duration`` [s]: max(0.5 s, 25 % of the duration)."""
+    """The default hold [s] after a path of ``duration`` [s]: max(1 s, 25 % of the duration)."""
     return float(max(HOLD_MIN, HOLD_SHARE * float(duration)))
 
 # Paper values (NOTES.md): A -> B in the vertical plane, Ts = 4.44 s.
@@ -324,7 +324,7 @@ def line_reference(
             (URDF has none); velocity and position limits are always checked.
         check: check the joint limits (raises :class:`TrajectoryError`).
         hold: seconds the reference stays at ``end`` after ``duration``, in
-            [0, 1e6]; default :func:`default_hold` (max(0.5 s, 25 % of the
+            [0, 1e6]; default :func:`default_hold` (max(1 s, 25 % of the
             duration)), so that every run shows what the gains do once the arm stops.
     """
     n_knots = _check_line_args(arm, profile, blend, n_knots, acceleration_limits, check)

@@ -16,7 +16,7 @@ and a path end)::
     [drives.joints.NAME]  per-joint overrides of any of them
     [path]       start, end | offset, duration (s or "shortest"), profile,
                  blend, q0, tool_rpy, hold (s after the path; default
-                 max(0.5 s, 25 % of the duration))
+                 max(1 s, 25 % of the duration))
     [controller] type (vsc | pd | super-twisting | "file.py:ClassName", a user
                  class, the file relative to the scenario), and the
                  controller's parameters (lam, gamma, ...)

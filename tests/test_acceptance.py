@@ -30,10 +30,10 @@ def short(arm):
 
 
 def test_hold_rule_and_the_papers_horizon(arm, short):
-    assert default_hold(1.0) == 0.5 and default_hold(4.0) == 1.0
+    assert default_hold(1.0) == 1.0 and default_hold(8.0) == 2.0
     line = pinvsc.line_reference(arm, PAPER_START, (0.2, 0.0, 0.1), 3.0, q0=np.array(PAPER_Q0),
                                  rotation=short.rotation)
-    assert line.hold == 0.75 and line.horizon == 3.75
+    assert line.hold == 1.0 and line.horizon == 4.0
     assert pinvsc.paper_reference(arm).hold == 0.0  # the paper's [0, T_s]
     res = pinvsc.simulate(arm, short, pinvsc.paper_vsc(), record="metrics")
     assert res.t[-1] == pytest.approx(2.0) and res.metrics()["hold_s"] == pytest.approx(1.0)

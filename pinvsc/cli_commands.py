@@ -150,8 +150,13 @@ def cmd_simulate(args) -> int:
               f"peak torque/effort = {m['effort_ratio_max']:.2f}   "
               f"chattering = {m['chattering_hz']:.0f} /s   ({res.wall_time:.2f} s)"
               + ("   DIVERGED" if m["diverged"] else ""))
+        if m["hold_s"] > 0:
+            print(f"      path e_wmax = {m['ew_path_max_mm']:.4f} mm; {m['hold_s']:g} s hold: error at the end "
+                  f"{m['ew_end_mm']:.4f} mm, worst motor's reversals {m['chattering_hold_hz']:.0f} /s, "
+                  f"E = {m['energy_hold_J']:.3f} J, tool motion over its last half {m['hold_motion_mm']:.3g} mm")
         _warn_limits(s.arm, m, f"{label}: ")
-        save_figure(plot_result(res), out / f"figures_{label}.png")
+        demand = s.scenario.section("optimize").get("demand_mm")
+        save_figure(plot_result(res, demand_mm=demand), out / f"figures_{label}.png")
     if len(results) > 1:
         plot_comparison(results, out / "sign_vs_sat.png")
     write_json(out / "metrics.json", summary)

@@ -122,12 +122,17 @@ def _path_panel(ax, res, k: int, title: str, paper: bool) -> None:
     ax.legend(loc="best", fontsize=8)
 
 
-def plot_result(res, k: int = 0, fig=None, label: str | None = None, paper: bool | None = None):
+def plot_result(res, k: int = 0, fig=None, label: str | None = None, paper: bool | None = None,
+                demand_mm: float | None = None):
     """Tool path, tool-tip error, motor errors and voltages of run ``k`` of ``res`` in one 2 x 2 figure.
 
     ``paper``: the paper's labels and x-z path view (Figures 3-5); default:
     when the arm is the bundled paper arm (:func:`is_paper_arm`).
+    ``demand_mm``: the tracking demand drawn (default :data:`pinvsc.acceptance.DEMAND_MM`).
     """
+    from .acceptance import DEMAND_MM
+
+    demand_mm = DEMAND_MM if demand_mm is None else float(demand_mm)
     plt = _pyplot()
     if fig is None:
         fig, axes = plt.subplots(2, 2, figsize=(11, 7.5), layout="constrained")
@@ -142,7 +147,7 @@ def plot_result(res, k: int = 0, fig=None, label: str | None = None, paper: bool
 
     ax = axes[0, 1]
     ax.plot(t, res.ew[k] * 1e3, lw=1, label=title)
-    ax.axhline(0.5, color="r", lw=0.8, ls=":", label="0.5 mm demand")
+    ax.axhline(demand_mm, color="r", lw=0.8, ls=":", label=f"{demand_mm:g} mm demand")
     ax.set(xlabel="t [s]", ylabel="e_w [mm]", title="Tool-tip error" + tag("eq. 11"))
     for ax, key, lw, name, unit in ((axes[1, 0], "e", 0.8, "e", "motor error [rad]"),
                                     (axes[1, 1], "voltage", 0.6, "U", "U_a [V]")):

@@ -8,7 +8,6 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
-import textwrap
 from pathlib import Path
 
 import numpy as np
@@ -23,44 +22,13 @@ from pinvsc.io import read_json
 
 ROOT = Path(__file__).resolve().parents[1]
 QUICK = ["--horizon", "1.0"]
-PID_SOURCE = textwrap.dedent('''
-    """A PID pinvsc does not ship (examples/custom_controller.py), as a script."""
-    import json
-    from dataclasses import dataclass
-    from typing import ClassVar
-
-    import numpy as np
-    from numba import njit
-
-    from pinvsc.controllers import Controller
-
-
-    @njit
-    def pid_law(e, ed, G, S, O, k, j, dt):
-        S[0, k, j] += e * dt
-        O[0, k, j] = G[1, k, j] * S[0, k, j]
-        return G[0, k, j] * e + G[1, k, j] * S[0, k, j] + G[2, k, j] * ed
-
-
-    @dataclass(frozen=True)
-    class PID(Controller):
-        kp: object = 10.5
-        ki: object = 20.0
-        kd: object = 0.9
-
-        params: ClassVar[tuple] = ("kp", "ki", "kd")
-        n_states: ClassVar[int] = 1
-        traces: ClassVar[tuple] = ("u_integral",)
-        bounds: ClassVar[dict] = {"kp": (1.0, 200.0), "ki": (0.0, 2000.0), "kd": (0.05, 5.0)}
-
-        @property
-        def law(self):
-            return pid_law
-
-
-    if __name__ == "__main__":
-        print(json.dumps(PID(kp=np.array([1.5, 0.1 + 0.2, 1 / 3]), ki=2.0 ** -30).describe()))
-''')
+# examples/custom_controller.py as a user's script whose main part prints the PID's description
+_EXAMPLE = (ROOT / "examples" / "custom_controller.py").read_text()
+_MAIN = ('if __name__ == "__main__":  # the class above loads without running this '
+         '(pinvsc.controllers.from_description)\n    main()')
+assert _MAIN in _EXAMPLE
+PID_SOURCE = _EXAMPLE.replace(_MAIN, 'if __name__ == "__main__":\n    import json\n\n'
+                              '    print(json.dumps(PID(kp=np.array([1.5, 0.1 + 0.2, 1 / 3]), ki=2.0 ** -30).describe()))')
 
 
 def _same(a, b) -> bool:

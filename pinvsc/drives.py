@@ -23,6 +23,19 @@ DRIVE_MAX = 1e6  # upper bound of every DCMotor field (SI units), so nothing dow
 ARMATURE_MAX = 1e12  # upper bound of N^2 J_m [kg m^2 or kg]
 
 
+def check_drive_field(name: str, value) -> float:
+    """``value`` as a float if it is a valid value of the DCMotor field ``name``, else :class:`DriveError`."""
+    try:
+        value = float(value)
+    except (TypeError, ValueError):
+        raise DriveError(f"drive {name}={value!r} is not a number") from None
+    lower_ok = value >= 0 if name == "inductance" else value > 0
+    if not (math.isfinite(value) and lower_ok and value <= DRIVE_MAX):
+        need = "in [0, " if name == "inductance" else "in (0, "
+        raise DriveError(f"drive {name}={value!r} must be finite and {need}{DRIVE_MAX:g}]")
+    return value
+
+
 @dataclass(frozen=True)
 class DCMotor:
     """A DC motor with gearhead driving one joint.
@@ -53,19 +66,16 @@ class DCMotor:
 
     def __post_init__(self) -> None:
         for f in fields(self):
-            value = getattr(self, f.name)
-            try:
-                value = float(value)
-            except (TypeError, ValueError):
-                raise DriveError(f"drive {f.name}={value!r} is not a number") from None
-            object.__setattr__(self, f.name, value)
-            lower_ok = value >= 0 if f.name == "inductance" else value > 0
-            if not (math.isfinite(value) and lower_ok and value <= DRIVE_MAX):
-                need = "in [0, " if f.name == "inductance" else "in (0, "
-                raise DriveError(f"drive {f.name}={value!r} must be finite and {need}{DRIVE_MAX:g}]")
-        if self.armature > ARMATURE_MAX:
-            raise DriveError(f"drive gear_ratio={self.gear_ratio!r}, rotor_inertia={self.rotor_inertia!r}: "
-                             f"the reflected inertia N^2 J_m = {self.armature:g} must be <= {ARMATURE_MAX:g}")
+            object.__setattr__(self, f.name, check_drive_field(f.name, getattr(self, f.name)))
+        self.check_armature(self.gear_ratio, self.rotor_inertia)
+
+    @staticmethod
+    def check_armature(gear_ratio: float, rotor_inertia: float) -> None:
+        """N^2 J_m <= ``ARMATURE_MAX``, else :class:`DriveError` naming both fields."""
+        if gear_ratio**2 * rotor_inertia > ARMATURE_MAX:
+            raise DriveError(f"drive gear_ratio={gear_ratio!r}, rotor_inertia={rotor_inertia!r}: "
+                             f"the reflected inertia N^2 J_m = {gear_ratio**2 * rotor_inertia:g} must be "
+                             f"<= {ARMATURE_MAX:g}")
 
     @property
     def armature(self) -> float:

@@ -147,7 +147,7 @@ def _value(v) -> str:
 
 def scenario_text(urdf: str, tool_frame: str, arm, ref, q0, drives: dict | None, package_dirs, locked,
                   direction: str) -> str:
-    """The commented TOML of a scenario (drives written per joint when given)."""
+    """The commented TOML of a scenario (``drives``: ``joint -> {field: value}`` written per joint)."""
     umax = float(arm.drive_arrays.voltage_limit.min())
     start = starting_vsc(arm, q0)
     lines = ["# pinvsc scenario written by `pinvsc init`; edit it, then run",
@@ -161,11 +161,11 @@ def scenario_text(urdf: str, tool_frame: str, arm, ref, q0, drives: dict | None,
     if drives:
         lines += ["# Drives derived by `--drives auto` from each joint's effort and velocity limits",
                   "# (rule: docs/bring-your-own-arm.md): replace them by your motors' data sheets.",
-                  "# A [drives] table with the same keys sets one default for every joint."]
-        for name, d in drives.items():
-            lines += [f"[drives.joints.{name}]"] + [f"{k} = {_value(getattr(d, k))}" for k in (
-                "gear_ratio", "rotor_inertia", "resistance", "inductance", "torque_constant",
-                "back_emf_constant", "voltage_limit")] + [""]
+                  "# Fields the URDF's <transmission> gives are not repeated here (the URDF's stand);",
+                  "# a [drives] table with the same keys sets one default for every joint."]
+        for name, values in drives.items():
+            if values:
+                lines += [f"[drives.joints.{name}]"] + [f"{k} = {_value(v)}" for k, v in values.items()] + [""]
     lines += ["[path]   # a straight tool line, orientation kept from the start",
               f"q0 = {_value(np.round(q0, 4).tolist())}     # start posture (IK seed)",
               f"offset = {_value(np.round(ref.end - ref.start, 6).tolist())}     # end - start [m] ({direction}); "
@@ -195,6 +195,20 @@ def scenario_text(urdf: str, tool_frame: str, arm, ref, q0, drives: dict | None,
     return "\n".join(lines)
 
 
+def drive_report(arm, rule: bool = False) -> str:
+    """The drive table with each value's source (and the auto rule when ``rule``), as init and info print it."""
+    from .autodrive import drive_table, rule_text
+
+    effort = dict(zip(arm.joint_names, arm.effort_limits.tolist()))
+    lines = list(arm.drive_notes)
+    if rule:
+        lines.append(rule_text(arm.model))
+    lines.append("drives (stall = N K_t U_max / R [N m], effort = the URDF limit; source: drake / pinvsc:motor = "
+                 "the URDF, auto = the rule, scenario = [drives], given = drives=):")
+    lines.append(drive_table(dict(zip(arm.joint_names, arm.drives)), effort, arm.drive_sources))
+    return "\n".join(lines)
+
+
 def _relative(path: Path, folder: Path) -> str:
     """``path`` relative to ``folder`` when inside it (the pair moves together), else absolute."""
     path, folder = Path(path).resolve(), Path(folder).resolve()
@@ -216,12 +230,11 @@ def init_scenario(urdf: str, tool_frame: str, out, drives: str = "file", locked=
         length, direction: the tool line [m] and its direction (default: the
             first feasible of :data:`DIRECTIONS`).
     """
-    from .autodrive import auto_drives, drive_table
     from .io import write_text
     from .loading import _locked_positions, _reduced_model, build_model, check_meshes, load_robot
     from .scenario import load_scenario
     from .scenario_build import build_arm, build_reference, resolve_urdf
-    from .urdf import read_drives, read_xml
+    from .urdf import DRIVE_FIELD_NAMES, read_drive_data, read_xml
 
     if drives not in ("file", "auto"):
         raise ScenarioError(f"--drives {drives!r}; valid: file, auto")
@@ -229,23 +242,23 @@ def init_scenario(urdf: str, tool_frame: str, out, drives: str = "file", locked=
     dirs = [str(Path(d).resolve()) for d in package_dirs]
     path, all_dirs = resolve_urdf(urdf, Path.cwd(), dirs, "--urdf")
     check_meshes(read_xml(path), path, all_dirs)  # before any work
-    motors = None
     full, _ = build_model(path)
     model = _reduced_model(full, _locked_positions(full, list(locked)))
     names = list(model.names)[1:]
+    written = None
     if drives == "file":
-        missing = [n for n in names if n not in read_drives(read_xml(path))]
+        fields = read_drive_data(read_xml(path))[0]
+        missing = [n for n in names if len(fields.get(n, {})) < len(DRIVE_FIELD_NAMES)]
         if missing:
-            raise ScenarioError(f"the URDF has no drive data for joints {missing}: run `pinvsc init` with "
-                                "--drives auto to derive drives from their effort and velocity limits, or add "
-                                "<transmission> drive data (docs/urdf-drive-format.md), or --lock them")
-    else:
-        motors = auto_drives(model, names)
-        effort = {n: float(model.effortLimit[model.joints[model.getJointId(n)].idx_v]) for n in names}
-        log("drives derived from the URDF's effort and velocity limits (--drives auto, rule in "
-            "docs/bring-your-own-arm.md); stall = N K_t U_max / R [N m] is set to the effort limit:")
-        log(drive_table(motors, effort))
-    arm = load_robot(path, tool_frame, motors, list(locked) or None, None, all_dirs)
+            raise ScenarioError(f"the URDF has no drive data (or not all of it) for joints {missing}: run "
+                                "`pinvsc init` with --drives auto to fill in what is missing from their effort "
+                                "and velocity limits, or add <transmission> drive data "
+                                "(docs/urdf-drive-format.md), or --lock them")
+    arm = load_robot(path, tool_frame, "auto" if drives == "auto" else None, list(locked) or None, None, all_dirs)
+    if drives == "auto":
+        written = {n: {k: getattr(d, k) for k, src in arm.drive_sources[n].items() if src == "auto"}
+                   for n, d in zip(arm.joint_names, arm.drives)}
+    log(drive_report(arm, drives == "auto"))
     if q0 is None:
         q = choose_posture(arm)
     else:
@@ -255,7 +268,7 @@ def init_scenario(urdf: str, tool_frame: str, out, drives: str = "file", locked=
     direction, ref = default_line(arm, q, length, direction)
     name = urdf if Path(path) != (Path.cwd() / urdf).resolve() and not Path(urdf).is_file() else \
         _relative(path, out.parent)
-    text = scenario_text(name, tool_frame, arm, ref, q, motors, [_relative(d, out.parent) for d in dirs],
+    text = scenario_text(name, tool_frame, arm, ref, q, written, [_relative(d, out.parent) for d in dirs],
                          list(locked), direction)
     trial = out.with_name(f".{out.name}.trial.toml")  # beside out: its relative paths hold
     write_text(trial, text)

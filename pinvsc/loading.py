@@ -32,7 +32,7 @@ from .drives import DCMotor, Friction
 from .errors import DriveError, FrameNotFound, JointLimitError, JointNotFound, RobotFileError
 from .model_checks import check_mimic, check_urdf
 from .settings import SimSettings
-from .urdf import UrdfJoint, read_controller, read_drives, read_joints, read_visual_meshes, read_xml
+from .urdf import DRIVE_FIELD_NAMES, UrdfJoint, read_controller, read_drive_data, read_joints, read_visual_meshes, read_xml
 
 if TYPE_CHECKING:
     from .robot import Robot
@@ -202,12 +202,13 @@ def load_robot(path: str | Path, tool_frame: str = "tool", drives: DriveSpec = N
                locked_joints: Sequence[str] | Mapping[str, float] | None = None,
                friction: Friction | Mapping[str, Friction] | None = None,
                package_dirs: Sequence[str] | None = None, sim_settings: SimSettings | None = None,
-               robot_cls: type | None = None) -> Robot:
+               robot_cls: type | None = None, drive_label: str = "given") -> Robot:
     """Load an arm from a URDF file: the body of :meth:`pinvsc.Robot.from_urdf`.
 
     Args are those of :meth:`~pinvsc.Robot.from_urdf`; ``robot_cls`` is the
     class to build (default :class:`~pinvsc.Robot`, the classmethod passes its
-    own ``cls``).
+    own ``cls``); ``drive_label`` names the source of ``drives`` in
+    ``Robot.drive_sources`` (``"scenario"`` for a scenario's ``[drives]``).
     """
     if robot_cls is None:
         from .robot import Robot  # here, not at the top: robot.py imports this module
@@ -216,7 +217,7 @@ def load_robot(path: str | Path, tool_frame: str = "tool", drives: DriveSpec = N
     root = read_xml(path)
     check_urdf(root)  # numbers, inertials, transmissions (pinvsc.model_checks)
     urdf_joints = read_joints(root)
-    file_drives = read_drives(root)
+    file_fields, transmissions, notes = read_drive_data(root)
     file_settings = read_controller(root)
     if sim_settings is not None and not isinstance(sim_settings, SimSettings):
         raise RobotFileError(f"sim_settings must be a pinvsc.SimSettings, got {type(sim_settings).__name__}")
@@ -236,11 +237,8 @@ def load_robot(path: str | Path, tool_frame: str = "tool", drives: DriveSpec = N
     joint_names = list(model.names)[1:]
     _check_driven_joints(model, joint_names, urdf_joints)
     _check_limits(model, joint_names, set(continuous))
-    if isinstance(drives, str) and drives == "auto":
-        from .autodrive import auto_drives
-
-        drives = auto_drives(model, joint_names)
-    motors = _resolve_drives(joint_names, file_drives, drives, list(full.names)[1:])
+    fields = _drive_fields(joint_names, file_fields, drives, list(full.names)[1:], model, drive_label)
+    motors, sources = _drive_motors(joint_names, fields, transmissions)
     frictions = _resolve_friction(joint_names, urdf_joints, friction)
     model.armature = np.array([m.armature for m in motors])
     # Pinocchio's own damping/friction fields are informative only here:
@@ -251,7 +249,8 @@ def load_robot(path: str | Path, tool_frame: str = "tool", drives: DriveSpec = N
 
     if not model.existFrame(tool_frame):
         raise FrameNotFound(tool_frame, [f.name for f in model.frames])
-    return robot_cls(model, joint_names, motors, frictions, tool_frame, path, dirs, locked, settings)
+    return robot_cls(model, joint_names, motors, frictions, tool_frame, path, dirs, locked, settings,
+                     drive_sources=sources, drive_notes=notes)
 def _no_limit(name: str) -> None:
     raise JointLimitError(f"joint {name!r} has no <limit> element; pinvsc needs "
                           "position, velocity and effort limits for every driven joint")
@@ -308,40 +307,70 @@ def _check_limits(model: pin.Model, joint_names: list[str], continuous: set[str]
             raise JointLimitError(f"joint {name!r}: effort limit {eff} must be > 0")
 
 
-def _as_motor(spec: object, where: str) -> DCMotor:
-    if isinstance(spec, DCMotor):
-        return spec
-    if isinstance(spec, Mapping):
-        return DCMotor.from_dict(dict(spec), where)
-    raise DriveError(f"{where}: expected a DCMotor or a mapping of its fields, got {type(spec).__name__}")
+DRIVE_OPTIONS = ("drives=\"auto\" (CLI: pinvsc init --drives auto), a [drives] or [drives.joints.NAME] table "
+                 "in the scenario (Python: drives=pinvsc.DCMotor(...) or {joint: {field: value}}), <transmission> "
+                 "drive data in the URDF (docs/urdf-drive-format.md), or lock the joint (--lock NAME, "
+                 "locked_joints=[...])")
 
 
-def _resolve_drives(joint_names, file_drives, spec, all_names) -> list[DCMotor]:
-    chosen: dict[str, DCMotor] = {n: d for n, d in file_drives.items() if n in joint_names}
-    if isinstance(spec, DCMotor):
-        chosen = {n: spec for n in joint_names}
-    elif isinstance(spec, Mapping):
-        if spec and set(spec) <= set(DCMotor.__dataclass_fields__):  # one field mapping for all joints
-            motor = DCMotor.from_dict(dict(spec))
-            chosen = {n: motor for n in joint_names}
-        else:
-            for name, item in spec.items():
-                if name not in joint_names:
-                    what = "drive spec joint" if name not in all_names else "drive spec joint (locked)"
-                    raise JointNotFound(name, joint_names, what=what)
-                chosen[name] = _as_motor(item, f"drive spec for joint {name!r}")
-    elif spec is not None:
+def _overrides(spec, joint_names, all_names) -> dict[str, dict[str, float]]:
+    """``joint -> {field: value}`` that an explicit ``drives=`` spec sets (any subset of the fields)."""
+    def fields_of(item, where):
+        if isinstance(item, DCMotor):
+            return {k: getattr(item, k) for k in DRIVE_FIELD_NAMES}
+        if isinstance(item, Mapping):
+            unknown = sorted(set(item) - set(DRIVE_FIELD_NAMES))
+            if unknown:
+                raise DriveError(f"{where}: unknown keys {unknown}; drive fields: {', '.join(DRIVE_FIELD_NAMES)}")
+            return dict(item)
+        raise DriveError(f"{where}: expected a DCMotor or a mapping of its fields, got {type(item).__name__}")
+
+    if isinstance(spec, DCMotor) or (isinstance(spec, Mapping) and spec and set(spec) <= set(DRIVE_FIELD_NAMES)):
+        one = fields_of(spec, "drive spec")  # one drive (or some fields) for every joint
+        return {n: dict(one) for n in joint_names}
+    if not isinstance(spec, Mapping):
         got = repr(spec) if isinstance(spec, str) else type(spec).__name__
         raise DriveError(f"drives= must be None, \"auto\", a DCMotor or a mapping joint -> DCMotor; got {got}")
-    missing = [n for n in joint_names if n not in chosen]
-    if missing:
-        raise DriveError(
-            f"no drive data for joints {missing}: the URDF has no <transmission> with "
-            "<drake:gear_ratio>, <drake:rotor_inertia> and <pinvsc:motor> for them. Give "
-            "drives=pinvsc.DCMotor(...) for all joints, or drives={'joint': DCMotor(...)} "
-            "per joint, or lock the joint with locked_joints=[...]"
-        )
-    return [chosen[n] for n in joint_names]
+    for name in spec:
+        if name not in joint_names:
+            what = "drive spec joint" if name not in all_names else "drive spec joint (locked)"
+            raise JointNotFound(name, joint_names, what=what)
+    return {n: fields_of(item, f"drive spec for joint {n!r}") for n, item in spec.items()}
+
+
+def _drive_fields(joint_names, file_fields, spec, all_names, model, label) -> dict[str, dict]:
+    """``joint -> {field: (value, source)}``: the file's, then ``"auto"`` for what is missing, or ``spec`` over both."""
+    fields = {n: dict(file_fields.get(n, {})) for n in joint_names}
+    if isinstance(spec, str) and spec == "auto":
+        from .autodrive import auto_drives
+
+        for name, motor in auto_drives(model, joint_names).items():
+            for k in DRIVE_FIELD_NAMES:
+                fields[name].setdefault(k, (getattr(motor, k), "auto"))
+    elif spec is not None:
+        for name, values in _overrides(spec, joint_names, all_names).items():
+            fields[name].update({k: (v, label) for k, v in values.items()})
+    return fields
+
+
+def _drive_motors(joint_names, fields, transmissions) -> tuple[list[DCMotor], dict[str, dict[str, str]]]:
+    """The DCMotor of each joint from its fields, and ``joint -> {field: source}``; errors name the joint."""
+    motors, sources = [], {}
+    for name in joint_names:
+        have = fields[name]
+        missing = [k for k in DRIVE_FIELD_NAMES if k not in have]
+        if missing:
+            given = (f"transmission {transmissions[name]!r} gives only {', '.join(have)}; "
+                     if name in transmissions else "no <transmission> drive data; ")
+            raise DriveError(f"joint {name!r} has no drive value for {', '.join(missing)} ({given}"
+                             f"give them with {DRIVE_OPTIONS})")
+        sources[name] = {k: have[k][1] for k in DRIVE_FIELD_NAMES}
+        try:
+            motors.append(DCMotor(**{k: have[k][0] for k in DRIVE_FIELD_NAMES}))
+        except DriveError as exc:
+            said = ", ".join(f"{k} from {s}" for k, s in sources[name].items())
+            raise DriveError(f"joint {name!r}: {exc} (values: {said})") from None
+    return motors, sources
 
 
 def _resolve_friction(joint_names, urdf_joints, spec) -> list[Friction]:

@@ -76,6 +76,12 @@ class Robot:
             plant substeps), from the URDF's ``<pinvsc:controller>`` or
             :class:`SimSettings`' defaults; :func:`pinvsc.simulate` starts
             from it.
+        drive_sources: ``joint -> {field: source}``, where each drive value
+            came from: ``"drake"`` / ``"pinvsc:motor"`` (the URDF),
+            ``"auto"`` (:mod:`pinvsc.autodrive`), ``"given"`` (``drives=``)
+            or ``"scenario"`` (a scenario's ``[drives]``).
+        drive_notes: one line per URDF ``<transmission>`` pinvsc ignored
+            (ROS transmissions without drive data).
     """
 
     model: pin.Model
@@ -88,6 +94,8 @@ class Robot:
     locked_joints: dict[str, float] = field(default_factory=dict)
     sim_settings: SimSettings = field(default_factory=SimSettings)
     perturbation: dict = field(default_factory=dict)
+    drive_sources: dict = field(default_factory=dict)
+    drive_notes: list = field(default_factory=list)
 
     def __post_init__(self) -> None:
         self.tool_frame_id = tool_frame_id(self.model, self.tool_frame)
@@ -193,7 +201,7 @@ class Robot:
             record["before"] = dict(self.perturbation)
         return Robot(model, list(self.joint_names), drives, list(frictions or self.frictions),
                      self.tool_frame, self.urdf_path, list(self.package_dirs), dict(self.locked_joints),
-                     self.sim_settings, record)
+                     self.sim_settings, record, self.drive_sources, list(self.drive_notes))
 
     # ------------------------------------------------------------- properties
     @property

@@ -50,16 +50,17 @@ def urdf_location(sc: Scenario) -> tuple[Path, list[str]]:
 
 
 def drive_spec(sc: Scenario) -> dict | None:
-    """``joint -> {field: value}`` of the ``[drives]`` section (None: the URDF's own)."""
+    """``{"default": {field: value}, "joints": {joint: {field: value}}}`` of ``[drives]`` (None: none).
+
+    Any subset of the fields may be given: what the scenario leaves out comes
+    from the URDF's ``<transmission>`` data (the scenario wins where both give
+    a field); a field neither gives is an error naming the joint.
+    """
     drives = sc.section("drives")
     default = {k: drives[k] for k in DRIVE_FIELDS if k in drives}
     joints = drives.get("joints", {})
     if not default and not joints:
         return None
-    if default and len(default) < len(DRIVE_FIELDS) and not joints:
-        missing = [k for k in DRIVE_FIELDS if k not in default]
-        raise ScenarioError(f"{sc.where('drives')}: missing {', '.join(missing)} (a default drive needs "
-                            f"all of {', '.join(DRIVE_FIELDS)})")
     return {"default": default, "joints": joints}
 
 
@@ -114,9 +115,7 @@ def add_payload(sc: Scenario, arm):
 
 def build_arm(sc: Scenario):
     """The :class:`~pinvsc.Robot` of ``[arm]`` and ``[drives]``, with ``[arm] payload`` added."""
-    from .drives import DCMotor
     from .loading import build_model, load_robot
-    from .urdf import read_drives, read_xml
 
     urdf, dirs = urdf_location(sc)
     arm = sc.section("arm")
@@ -126,30 +125,20 @@ def build_arm(sc: Scenario):
                             "name = position")
     locked_names = locked if isinstance(locked, list) else list(locked)
     names = [n for n in list(build_model(urdf)[0].names)[1:] if n not in locked_names]
-    file_drives = read_drives(read_xml(urdf))
     spec = drive_spec(sc) or {"default": {}, "joints": {}}
-    for jname in spec["joints"]:
+    for jname, table in spec["joints"].items():
         if jname not in names:
             raise ScenarioError(f"{sc.where('drives.joints', jname)}: no such driven joint; joints: "
                                 f"{', '.join(names)}")
-    drives = {}
-    for jname in names:
-        fields = dict(spec["default"])
-        if jname in file_drives:
-            fields = {**{k: getattr(file_drives[jname], k) for k in DRIVE_FIELDS}, **fields}
-        fields.update(spec["joints"].get(jname, {}))
-        missing = [k for k in DRIVE_FIELDS if k not in fields]
-        if len(missing) == len(DRIVE_FIELDS):
-            raise ScenarioError(
-                f"{sc.source.name}: joint {jname!r} has no drive: the URDF has no <transmission> drive data "
-                f"for it and the scenario no [drives] or [drives.joints.{jname}]; add them, or write a "
-                "scenario with `pinvsc init --urdf FILE --tool-frame NAME --drives auto`")
-        if missing:
-            raise ScenarioError(f"{sc.where('drives')}: joint {jname!r} has no {', '.join(missing)} "
-                                f"(give them in [drives] or [drives.joints.{jname}])")
-        drives[jname] = DCMotor.from_dict(fields, f"{sc.where('drives.joints', jname)}")
-    robot = load_robot(urdf, tool_frame=arm["tool_frame"], drives=drives, locked_joints=locked or None,
-                       package_dirs=dirs, sim_settings=None)
+        unknown = sorted(set(table) - set(DRIVE_FIELDS)) if isinstance(table, dict) else ["(not a table)"]
+        if unknown:
+            raise ScenarioError(f"{sc.where('drives.joints', jname)}: unknown keys {unknown}; valid: "
+                                f"{', '.join(DRIVE_FIELDS)}")
+    drives = {n: {**spec["default"], **spec["joints"].get(n, {})} for n in names}
+    drives = {n: d for n, d in drives.items() if d}
+    robot = load_robot(urdf, tool_frame=arm["tool_frame"], drives=drives or None,
+                       locked_joints=locked or None, package_dirs=dirs, sim_settings=None,
+                       drive_label="scenario")
     return add_payload(sc, robot)
 
 

@@ -145,40 +145,88 @@ def is_drive_transmission(t: ET.Element) -> bool:
     return any(a.find(tag) is not None for a in t.findall("actuator") for tag in DRIVE_TAGS)
 
 
-def read_drives(root: ET.Element) -> dict[str, DCMotor]:
-    """Drives found in ``<transmission>`` elements, keyed by joint name.
+SOURCE_DRAKE = "drake"  # <drake:gear_ratio>, <drake:rotor_inertia>
+SOURCE_MOTOR = "pinvsc:motor"  # the electrical constants
 
-    A transmission without Drake's gear ratio/rotor inertia and pinvsc's
-    motor element is not a drive pinvsc can use and is skipped; one that has
-    some but not all of them is an error naming it.
+
+def _actuator_fields(actuator: ET.Element, where: str) -> dict[str, tuple[float, str]]:
+    """``field -> (value, source)`` of whatever drive elements one ``<actuator>`` carries."""
+    from .drives import check_drive_field
+
+    out = {}
+    for tag, field in (("gear_ratio", "gear_ratio"), ("rotor_inertia", "rotor_inertia")):
+        el = actuator.find(f"{{{DRAKE_NS}}}{tag}")
+        if el is not None:
+            out[field] = (_float_attr(el, "value", f"{where} <drake:{tag}>"), SOURCE_DRAKE)
+    motor = actuator.find(f"{{{PINVSC_NS}}}motor")
+    if motor is not None:
+        unknown = sorted(set(motor.attrib) - set(MOTOR_ATTRIBUTES))
+        if unknown:
+            raise DriveError(f"{where} <pinvsc:motor>: unknown attributes {unknown}; valid: "
+                             f"{', '.join(MOTOR_ATTRIBUTES)}")
+        for attr in MOTOR_ATTRIBUTES:
+            if motor.get(attr) is not None:
+                out[attr] = (_float_attr(motor, attr, f"{where} <pinvsc:motor>"), SOURCE_MOTOR)
+    try:
+        for field, (value, _) in out.items():
+            check_drive_field(field, value)
+        if "gear_ratio" in out and "rotor_inertia" in out:
+            DCMotor.check_armature(out["gear_ratio"][0], out["rotor_inertia"][0])
+    except DriveError as exc:
+        raise DriveError(f"{where}: {exc}") from None
+    return out
+
+
+def _ros_note(ignored: list[ET.Element]) -> list[str]:
+    """One line on the ``<transmission>`` elements without drive data (ROS ones), or none."""
+    if not ignored:
+        return []
+    names = ", ".join(f"{t.get('name', '?')!r}" for t in ignored)
+    return [f"note: {len(ignored)} <transmission> without drake:/pinvsc: drive data ignored (ROS "
+            f"transmissions: {names}); their <mechanicalReduction> is not used as a gear ratio"]
+
+
+def read_drive_data(root: ET.Element) -> tuple[dict[str, dict[str, tuple[float, str]]], dict[str, str], list[str]]:
+    """Drive data of every ``<transmission>``, field by field.
+
+    Returns:
+        ``(fields, transmissions, notes)``: ``joint -> {field: (value, source)}``
+        with source ``"drake"`` (gear ratio, rotor inertia) or
+        ``"pinvsc:motor"`` (the electrical constants), for whatever fields
+        the file gives (any subset; the rest may come from ``drives="auto"``
+        or a scenario's ``[drives]``); ``joint -> transmission name``; and
+        one note line (or none) on the transmissions without drive
+        elements (ROS ``ros_control`` ones), which are ignored.
     """
-    drives = {}
+    fields, names, ignored = {}, {}, []
     for t in root.findall("transmission"):
-        tname = t.get("name", "?")
-        joint = t.find("joint")
-        actuator = t.find("actuator")
+        joint, actuator = t.find("joint"), t.find("actuator")
+        if not is_drive_transmission(t):
+            ignored.append(t)
+            continue
         if joint is None or actuator is None:
             continue
-        gear = actuator.find(f"{{{DRAKE_NS}}}gear_ratio")
-        rotor = actuator.find(f"{{{DRAKE_NS}}}rotor_inertia")
-        motor = actuator.find(f"{{{PINVSC_NS}}}motor")
-        present = [e is not None for e in (gear, rotor, motor)]
-        if not any(present):
-            continue
+        tname = t.get("name", "?")
         where = f"transmission {tname!r} (joint {joint.get('name')!r})"
-        if not all(present):
-            names = ("drake:gear_ratio", "drake:rotor_inertia", "pinvsc:motor")
-            missing = [n for n, p in zip(names, present) if not p]
-            raise DriveError(f"{where}: incomplete drive data, missing {', '.join(missing)}")
-        values = {"gear_ratio": _float_attr(gear, "value", f"{where} <drake:gear_ratio>"),
-                  "rotor_inertia": _float_attr(rotor, "value", f"{where} <drake:rotor_inertia>")}
-        for attr in MOTOR_ATTRIBUTES:
-            values[attr] = _float_attr(motor, attr, f"{where} <pinvsc:motor>")
-        try:
-            drives[joint.get("name")] = DCMotor(**values)
-        except DriveError as exc:
-            raise DriveError(f"{where}: {exc}") from None
-    return drives
+        fields[joint.get("name")] = _actuator_fields(actuator, where)
+        names[joint.get("name")] = tname
+    return fields, names, _ros_note(ignored)
+
+
+def read_drives(root: ET.Element) -> dict[str, DCMotor]:
+    """The complete drives found in ``<transmission>`` elements, keyed by joint name.
+
+    A joint whose transmission gives only some drive fields (Drake's gear
+    ratio and rotor inertia without ``pinvsc:motor``, say) is left out here;
+    :func:`pinvsc.loading.load_robot` fills its other fields from
+    ``drives="auto"`` or a scenario's ``[drives]`` (:func:`read_drive_data`).
+    """
+    fields, _, _ = read_drive_data(root)
+    return {j: DCMotor(**{k: v for k, (v, _) in f.items()}) for j, f in fields.items()
+            if set(f) == set(DRIVE_FIELD_NAMES)}
+
+
+DRIVE_FIELD_NAMES = ("gear_ratio", "rotor_inertia") + MOTOR_ATTRIBUTES
 
 
 CONTROLLER_ATTRIBUTES = ("sample_period", "delay", "substeps")

@@ -112,7 +112,14 @@ def cmd_init(args) -> int:
 
 
 def cmd_info(args) -> int:
-    print(scenario_from_args(args, reference=False).arm.summary())
+    from .init_scenario import drive_report
+    from .scenario_build import start_posture
+
+    s = scenario_from_args(args)  # everything simulate builds, the reference included
+    q0 = start_posture(s.scenario, s.arm)
+    label = "[path] q0" if q0 is not None else "the neutral posture ([path] has no q0)"
+    print(s.arm.summary(q0, label))
+    print(drive_report(s.arm))
     return 0
 
 

@@ -275,8 +275,11 @@ class Robot:
     def neutral(self) -> np.ndarray:
         return pin.neutral(self.model)
 
-    def summary(self) -> str:
-        """A human-readable table of joints, drives and friction."""
+    def summary(self, q=None, posture: str | None = None) -> str:
+        """A human-readable table of joints, drives and friction, and M, g, the tool at posture ``q``.
+
+        ``q`` defaults to the neutral posture; ``posture`` names it in the text.
+        """
         lines = [f"{self.model.name}: {self.nv} driven joints, tool frame {self.tool_frame!r}"]
         head = f"{'joint':<14}{'N':>7}{'J_m':>10}{'N2Jm':>9}{'R':>7}{'L':>9}{'K_t':>8}{'U_max':>7}{'b_v':>7}{'F_c':>6}{'F_s':>6}"
         lines.append(head)
@@ -286,9 +289,11 @@ class Robot:
                 f"{d.resistance:>7g}{d.inductance:>9.2e}{d.torque_constant:>8g}{d.voltage_limit:>7g}"
                 f"{f.viscous:>7g}{f.coulomb:>6g}{f.static:>6g}"
             )
-        q = self.neutral()
-        lines.append(f"mass matrix at q = 0 (with armature):\n{np.array2string(self.mass_matrix(q), precision=4)}")
-        lines.append(f"gravity torque at q = 0 [N m]: {np.array2string(self.gravity(q), precision=4)}")
-        lines.append(f"tool position at q = 0 [m]: {np.array2string(self.tool_position(q), precision=4)}")
+        q = self.neutral() if q is None else np.asarray(q, dtype=float)
+        at = f"q = {np.array2string(q, precision=4)}" + (f" ({posture})" if posture else " (the neutral posture)")
+        lines.append(f"posture {at}")
+        lines.append(f"mass matrix M(q) (with armature):\n{np.array2string(self.mass_matrix(q), precision=4)}")
+        lines.append(f"gravity torque g(q) [N m]: {np.array2string(self.gravity(q), precision=4)}")
+        lines.append(f"tool position at q [m]: {np.array2string(self.tool_position(q), precision=4)}")
         return "\n".join(lines)
 

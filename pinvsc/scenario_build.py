@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import PinvscError, ScenarioError
+from .errors import DriveError, PinvscError, ScenarioError
 from .scenario import (CONTROLLER_TYPES, DRIVE_FIELDS, PAPER_ARM, PAYLOAD_KEYS, PAYLOAD_MAX_KG, Scenario, choice,
                        number, vector)
 
@@ -136,9 +136,15 @@ def build_arm(sc: Scenario):
                                 f"{', '.join(DRIVE_FIELDS)}")
     drives = {n: {**spec["default"], **spec["joints"].get(n, {})} for n in names}
     drives = {n: d for n, d in drives.items() if d}
-    robot = load_robot(urdf, tool_frame=arm["tool_frame"], drives=drives or None,
-                       locked_joints=locked or None, package_dirs=dirs, sim_settings=None,
-                       drive_label="scenario")
+    try:
+        robot = load_robot(urdf, tool_frame=arm["tool_frame"], drives=drives or None,
+                           locked_joints=locked or None, package_dirs=dirs, sim_settings=None,
+                           drive_label="scenario")
+    except DriveError as exc:
+        if "has no drive value" not in str(exc):
+            raise
+        raise ScenarioError(f"{sc.source.name}: {exc}; a scenario with auto drives: `pinvsc init --urdf FILE "
+                            "--tool-frame NAME --drives auto`") from None
     return add_payload(sc, robot)
 
 

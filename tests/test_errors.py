@@ -145,12 +145,14 @@ def test_incomplete_transmission(tmp_path):
     path = write(tmp_path, edit('<drake:rotor_inertia value="3.0e-6"/>', ""))
     with pytest.raises(DriveError) as info:
         Robot.from_urdf(path)
-    assert "'transmission1'" in str(info.value) and "drake:rotor_inertia" in str(info.value)
+    # a partial transmission is drive data for the fields it gives; the rest must come from elsewhere
+    msg = str(info.value)
+    assert "'transmission1'" in msg and "rotor_inertia" in msg and "--drives auto" in msg
 
 
 def test_missing_motor_attribute(tmp_path):
     path = write(tmp_path, edit('torque_constant="0.012"', ""))
-    with pytest.raises(DriveError, match="transmission1.*torque_constant"):
+    with pytest.raises(DriveError, match="joint1.*torque_constant.*transmission1"):
         Robot.from_urdf(path)
 
 
@@ -183,8 +185,12 @@ def test_drive_spec_of_wrong_type():
 
 
 def test_drive_spec_field_dict_with_bad_value():
-    with pytest.raises(DriveError, match="'joint2'.*missing keys"):
-        pinvsc.load_paper_arm(drives={"joint2": {"gear_ratio": 100.0}})
+    # some fields over the file's are fine (per field); an unknown key or a bad value is not
+    assert pinvsc.load_paper_arm(drives={"joint2": {"gear_ratio": 100.0}}).drives[1].gear_ratio == 100.0
+    with pytest.raises(DriveError, match="'joint2'.*unknown keys.*gear_ration"):
+        pinvsc.load_paper_arm(drives={"joint2": {"gear_ration": 100.0}})
+    with pytest.raises(DriveError, match="'joint2'.*gear_ratio=-1"):
+        pinvsc.load_paper_arm(drives={"joint2": {"gear_ratio": -1.0}})
 
 
 def test_locked_joint_that_does_not_exist():

@@ -86,7 +86,8 @@ def test_overrides_reach_nested_fields(tmp_path):
 def test_bare_urdf_without_drives_says_how_to_get_them(tmp_path):
     text = PAPER_TEXT.replace('urdf = "paper_arm"', 'urdf = "ur5"').replace('tool_frame = "tool"', 'tool_frame = "tool0"')
     sc = load_scenario(_write(tmp_path, text))
-    with pytest.raises(ScenarioError, match=r"no drive: .* `pinvsc init --urdf FILE --tool-frame NAME --drives auto"):
+    with pytest.raises(ScenarioError, match=r"'shoulder_pan_joint' has no drive value.*\[drives\].*"
+                                            r"`pinvsc init --urdf FILE --tool-frame NAME --drives auto"):
         build_arm(sc)
 
 

@@ -258,14 +258,49 @@ def _no_limit(name: str) -> None:
 
 
 def _reduced_model(full: pin.Model, locked: dict[str, float]) -> pin.Model:
-    """``full`` with the ``locked`` joints removed (Pinocchio's reduced model)."""
+    """``full`` with the ``locked`` joints removed (Pinocchio's reduced model).
+
+    ``pin.buildReducedModel`` looks a locked joint's frame up by its name
+    alone, which fails ("Several frames match the filter") where a link
+    has the joint's name (the SO-100's ``gripper``): such links' frames are
+    renamed in a copy for the reduction and get their names back after.
+    """
     if not locked:
         return full
-    q_lock = pin.neutral(full)
+    model = pin.Model(full)
+    joint_names = set(list(full.names)[1:])
+    clash = [i for i, f in enumerate(model.frames)
+             if i > 0 and f.type != pin.FrameType.JOINT and f.name in joint_names]
+    for i in clash:
+        model.frames[i].name = model.frames[i].name + _CLASH_TAG
+    q_lock = pin.neutral(model)
     for name, value in locked.items():
-        q_lock[full.joints[full.getJointId(name)].idx_q] = value
-    ids = [full.getJointId(n) for n in locked]
-    return pin.buildReducedModel(full, ids, q_lock)
+        q_lock[model.joints[model.getJointId(name)].idx_q] = value
+    reduced = pin.buildReducedModel(model, [model.getJointId(n) for n in locked], q_lock)
+    for i, f in enumerate(reduced.frames):
+        if f.name.endswith(_CLASH_TAG):
+            reduced.frames[i].name = f.name[:-len(_CLASH_TAG)]
+    return reduced
+
+
+_CLASH_TAG = "\x00pinvsc-renamed"  # a suffix no URDF name has
+
+
+def tool_chain(model: pin.Model, tool_frame: str) -> list[str]:
+    """The joints on the chain from the base to ``tool_frame`` (its ancestors), base first."""
+    from .robot import tool_frame_id  # here: robot.py imports this module
+
+    chain, j = [], model.frames[tool_frame_id(model, tool_frame)].parentJoint
+    while j > 0:
+        chain.append(model.names[j])
+        j = model.parents[j]
+    return chain[::-1]
+
+
+def off_chain_joints(model: pin.Model, tool_frame: str) -> list[str]:
+    """The moving joints that cannot move ``tool_frame``: not its ancestors (fingers, joints past the tool)."""
+    chain = set(tool_chain(model, tool_frame))
+    return [model.names[j] for j in range(1, model.njoints) if model.names[j] not in chain]
 
 
 def _check_driven_joints(model: pin.Model, joint_names: list[str], urdf_joints: dict[str, UrdfJoint]) -> None:

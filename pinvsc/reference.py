@@ -30,6 +30,16 @@ from .errors import ChoiceError, ParameterError, TrajectoryError
 from .robot import Robot
 
 PROFILES = ("trapezoid", "quintic")
+# The tool orientation along a path: "hold" keeps the start's (or the given
+# rotation), "free" solves the position alone and lets the orientation follow
+# (arms with fewer than 6 moving joints). The one list of choices.
+ORIENTATIONS = ("hold", "free")
+# IK acceptance, each residual in its unit (the solve itself iterates towards 1e-10):
+IK_POSITION_SHARE = 1e-7  # position tolerance, of the line's length
+IK_POSITION_FLOOR = 1e-9  # [m] at least
+IK_ROTATION_TOL = 1e-6  # [rad]
+STALL_STEP = 1e-13  # [rad] an IK step this small ends the solve (it has stalled)
+REFINE_ITERS = 10  # Gauss-Newton steps of the tolerance-weighted solve of a missed held point
 # The hold phase: after its duration a reference stays at its end point for
 # `hold` seconds, so that a run shows what the gains do once the arm stops
 # (docs/simulation.md, "The hold phase"). Default for any path but the paper's:
@@ -83,8 +93,12 @@ def time_scaling(tau: np.ndarray, profile: str, blend: float = 0.25):
 
 
 def _solve_ik(arm: Robot, target: pin.SE3, q_start: np.ndarray, position_only: bool,
-              tol: float = 1e-10, iters: int = 200, damping: float = 1e-8):
-    """Damped least squares IK of the tool frame; returns (q, residual norm)."""
+              tol: float = 1e-10, iters: int = 200, damping: float = 1e-8, rotation_weight: float = 1.0):
+    """Damped least squares IK of the tool frame; returns (q, residual norm).
+
+    ``rotation_weight`` scales the rotation rows [m/rad] (1: metres and
+    radians alike, as the path's IK has always done).
+    """
     model, data, fid = arm.model, arm.model.createData(), arm.tool_frame_id
     q = q_start.copy()
     err = np.inf
@@ -96,15 +110,55 @@ def _solve_ik(arm: Robot, target: pin.SE3, q_start: np.ndarray, position_only: b
                             pin.log3(target.rotation @ oMf.rotation.T)])
         if position_only:
             e, J = e[:3], J[:3]
+        elif rotation_weight != 1.0:
+            e, J = e * _row_weights(rotation_weight), J * _row_weights(rotation_weight)[:, None]
         err = np.linalg.norm(e)
         if err < tol:
             break
         dq = J.T @ np.linalg.solve(J @ J.T + damping * np.eye(J.shape[0]), e)
         step = np.linalg.norm(dq)
+        if step < STALL_STEP:  # a least-squares optimum short of the target: more steps do not move
+            break
         if step > 0.5:  # keep Newton steps local: the path is followed, not jumped
             dq *= 0.5 / step
         q = pin.integrate(model, q, dq)
     return q, err
+
+
+def _row_weights(rotation_weight: float) -> np.ndarray:
+    return np.array([1.0, 1.0, 1.0, rotation_weight, rotation_weight, rotation_weight])
+
+
+def position_tolerance(length: float) -> float:
+    """The IK's position acceptance [m] on a line of ``length`` [m]: 1e-7 of it, at least 1e-9 m."""
+    return max(IK_POSITION_SHARE * float(length), IK_POSITION_FLOOR)
+
+
+def ik_residuals(arm: Robot, target: pin.SE3, q) -> tuple[float, float]:
+    """``(position [m], rotation [rad])`` residuals of the tool frame at ``q`` against ``target``."""
+    pose = arm.tool_pose(q)
+    return (float(np.linalg.norm(target.translation - pose.translation)),
+            float(np.linalg.norm(pin.log3(target.rotation @ pose.rotation.T))))
+
+
+def _solve_point(arm: Robot, target: pin.SE3, q, orientation: str, pos_tol: float):
+    """IK of one path point, accepted on its residuals in units: ``(q, position [m], rotation [rad], ok)``.
+
+    A held orientation the first solve misses (e.g. a 5-joint arm whose
+    rounded URDF angles tilt its plane by a few microradians) is solved
+    again with the rows weighted by their tolerances, so that the miss goes
+    where the tolerance is; a point the first solve reaches is not touched.
+    """
+    free = orientation == "free"
+    q, _ = _solve_ik(arm, target, q, position_only=free)
+    pos, rot = ik_residuals(arm, target, q)
+    if not free and (pos > pos_tol or rot > IK_ROTATION_TOL):
+        q2, _ = _solve_ik(arm, target, q, position_only=False, iters=REFINE_ITERS,
+                          rotation_weight=pos_tol / IK_ROTATION_TOL)
+        pos2, rot2 = ik_residuals(arm, target, q2)
+        if max(pos2 / pos_tol, rot2 / IK_ROTATION_TOL) < max(pos / pos_tol, rot / IK_ROTATION_TOL):
+            q, pos, rot = q2, pos2, rot2
+    return q, pos, rot, pos <= pos_tol and (free or rot <= IK_ROTATION_TOL)
 
 
 @dataclass(frozen=True)
@@ -117,10 +171,13 @@ class Reference:
         hold: seconds after the path during which the reference stays at
             its end point (the simulated horizon is ``duration + hold``).
         profile: ``"trapezoid"`` or ``"quintic"``; ``blend`` for trapezoid.
-        rotation: the constant tool orientation, ``(3, 3)``.
+        rotation: the constant tool orientation, ``(3, 3)`` (orientation
+            ``"free"``: the tool's at the start, which the path does not hold).
         s_knots: path parameter at the IK knots, ``(S,)``.
         q_knots, dq_ds_knots: joint path and its tangent at the knots, ``(S, n)``.
         gear_ratio: N per joint, for motor references ``theta = N q``.
+        orientation: ``"hold"`` (the tool keeps ``rotation`` all along) or
+            ``"free"`` (position-only IK: the orientation follows), :data:`ORIENTATIONS`.
     """
 
     start: np.ndarray
@@ -134,6 +191,7 @@ class Reference:
     dq_ds_knots: np.ndarray
     gear_ratio: np.ndarray
     hold: float = 0.0
+    orientation: str = "hold"
     # Derived arrays keyed by what they depend on (e.g. the tool-position
     # expansion at the recorded instants), so that repeated simulations of
     # one reference, as an optimiser makes, compute them once.
@@ -146,6 +204,7 @@ class Reference:
 
     def __setstate__(self, state):
         state.setdefault("hold", 0.0)  # pickles made before the hold phase
+        state.setdefault("orientation", "hold")  # and before the free orientation
         self.__dict__.update(state)
 
     @property
@@ -225,36 +284,50 @@ class Reference:
                 )
 
 
-def _joint_path(arm: Robot, start, end, q0, rotation, n_knots):
-    """IK along the line: joint knots, tangents and the orientation used."""
+def _path_rotation(arm: Robot, start, q_guess, rotation, orientation, pos_tol):
+    """The orientation of a path: the given one ("hold"), else the tool's at the start point reached from the guess."""
+    if rotation is not None and orientation == "hold":
+        return checks.rotation("rotation", rotation)
+    q_first, _ = _solve_ik(arm, pin.SE3(np.eye(3), start), q_guess, position_only=True)
+    err = float(np.linalg.norm(start - arm.tool_position(q_first)))
+    if err > pos_tol:
+        raise TrajectoryError(
+            f"the start point {start.tolist()} is not reachable by the tool frame "
+            f"{arm.tool_frame!r} (IK residual {err:.3g} m at t = 0, tolerance {pos_tol:.3g} m)"
+        )
+    return arm.tool_pose(q_first).rotation
+
+
+def _unreachable(point, s, pos, rot, pos_tol, orientation) -> TrajectoryError:
+    held = orientation == "hold"
+    return TrajectoryError(
+        f"the tool path leaves the workspace: point {np.round(point, 6).tolist()} "
+        f"(s = {s:.3f} along the line) is not reachable "
+        + ("with the tool orientation kept constant" if held else "by the tool (orientation free)")
+        + f" (IK residuals: position {pos:.3g} m, tolerance {pos_tol:.3g} m; rotation {rot:.3g} rad"
+        + (f", tolerance {IK_ROTATION_TOL:.3g} rad)" if held else ", not held)")
+    )
+
+
+def _joint_path(arm: Robot, start, end, q0, rotation, n_knots, orientation="hold"):
+    """IK along the line: joint knots, tangents and the orientation used (the start's when free)."""
     start, end = np.asarray(start, float), np.asarray(end, float)
     q_guess = arm.neutral() if q0 is None else checks.array("q0", q0, (arm.model.nq,), what="numbers (joint angles)")
-    if rotation is None:
-        q_first, err = _solve_ik(arm, pin.SE3(np.eye(3), start), q_guess, position_only=True)
-        if err > 1e-8:
-            raise TrajectoryError(
-                f"the start point {start.tolist()} is not reachable by the tool frame "
-                f"{arm.tool_frame!r} (IK residual {err:.3g} m at t = 0)"
-            )
-        rotation = arm.tool_pose(q_first).rotation
-    else:
-        rotation = checks.rotation("rotation", rotation)
+    pos_tol = position_tolerance(np.linalg.norm(end - start))
+    rotation = _path_rotation(arm, start, q_guess, rotation, orientation, pos_tol)
+    rows = slice(0, 3) if orientation == "free" else slice(0, 6)
     s_knots = np.linspace(0.0, 1.0, n_knots)
     q_knots = np.empty((n_knots, arm.nv))
     dq_knots = np.empty((n_knots, arm.nv))
-    twist = np.concatenate([end - start, np.zeros(3)])
+    twist = np.concatenate([end - start, np.zeros(3)])[rows]
     q = q_guess
     sigma_ref = None
     for i, s in enumerate(s_knots):
         point = start + s * (end - start)
-        q, err = _solve_ik(arm, pin.SE3(rotation, point), q, position_only=False)
-        if err > 1e-8:
-            raise TrajectoryError(
-                f"the tool path leaves the workspace: point {np.round(point, 6).tolist()} "
-                f"(s = {s:.3f} along the line) is not reachable with the tool orientation "
-                f"kept constant (IK residual {err:.3g})"
-            )
-        J = arm.tool_jacobian(q)
+        q, pos, rot, ok = _solve_point(arm, pin.SE3(rotation, point), q, orientation, pos_tol)
+        if not ok:
+            raise _unreachable(point, s, pos, rot, pos_tol, orientation)
+        J = arm.tool_jacobian(q)[rows]
         sv = np.linalg.svd(J, compute_uv=False)
         rank = int(np.sum(sv > 1e-9 * sv[0]))
         if sigma_ref is None:
@@ -266,6 +339,8 @@ def _joint_path(arm: Robot, start, end, q0, rotation, n_knots):
             )
         q_knots[i] = q
         dq_knots[i] = np.linalg.lstsq(J, twist, rcond=None)[0]
+    if orientation == "free":
+        rotation = arm.tool_pose(q_knots[0]).rotation
     return s_knots, q_knots, dq_knots, rotation
 
 
@@ -306,6 +381,7 @@ def line_reference(
     acceleration_limits=None,
     check: bool = True,
     hold: float | None = None,
+    orientation: str = "hold",
 ) -> Reference:
     """A straight tool-tip line from ``start`` to ``end`` [m] in ``duration`` [s].
 
@@ -318,7 +394,8 @@ def line_reference(
         q0: IK start guess (selects the arm's posture, e.g. elbow up).
         rotation: constant tool orientation (a 3x3 rotation: orthonormal,
             det +1, within 1e-6); default: the orientation
-            the tool has at the start point reached from ``q0``.
+            the tool has at the start point reached from ``q0``. Ignored
+            when ``orientation="free"``.
         n_knots: IK knots along the line, a whole number in [2, 100000].
         acceleration_limits: joint acceleration limits [rad/s^2] to check
             (URDF has none); velocity and position limits are always checked.
@@ -326,8 +403,16 @@ def line_reference(
         hold: seconds the reference stays at ``end`` after ``duration``, in
             [0, 1e6]; default :func:`default_hold` (max(1 s, 25 % of the
             duration)), so that every run shows what the gains do once the arm stops.
+        orientation: ``"hold"`` (the tool orientation kept constant, 6-D IK)
+            or ``"free"`` (position-only IK, the orientation follows: arms with
+            fewer than 6 moving joints). Each IK point is accepted when its
+            position residual is at most 1e-7 of the line's length (at least
+            1e-9 m) and, when held, its rotation residual at most 1e-6 rad;
+            else :class:`TrajectoryError` names s and both residuals.
     """
     n_knots = _check_line_args(arm, profile, blend, n_knots, acceleration_limits, check)
+    if not isinstance(orientation, str) or orientation not in ORIENTATIONS:
+        raise ChoiceError("orientation", orientation, ORIENTATIONS)
     duration = checks.real("duration", duration, 0.0, MAX_DURATION, lo_open=True, unit="s")
     hold = default_hold(duration) if hold is None else checks.real("hold", hold, 0.0, MAX_HOLD, unit="s")
     start_a, end_a = checks.array("start", start, (3,), what="numbers (a 3D point [m])"), checks.array(
@@ -335,9 +420,10 @@ def line_reference(
     if np.linalg.norm(end_a - start_a) == 0:
         raise ParameterError("start and end are the same point; the line has zero length")
     time_scaling(np.array([0.0]), profile, blend)  # validates blend
-    s_knots, q_knots, dq_knots, rot = _joint_path(arm, start_a, end_a, q0, rotation, n_knots)
+    s_knots, q_knots, dq_knots, rot = _joint_path(arm, start_a, end_a, q0, rotation, n_knots,
+                                                   orientation)
     ref = Reference(start_a, end_a, duration, profile, blend, rot, s_knots, q_knots, dq_knots,
-                    arm.gear_ratios.copy(), hold)
+                    arm.gear_ratios.copy(), hold, orientation)
     if check:
         ref.check_limits(arm, acceleration_limits)
     return ref
@@ -351,7 +437,7 @@ def shortest_duration(arm: Robot, start, end, profile: str = "trapezoid", blend:
     acceleration as ``1/T^2``, so ``T_min = max_i max(v_i / vmax_i,
     sqrt(a_i / amax_i))`` where ``v_i, a_i`` are the peaks for T = 1.
     """
-    checks.keywords("shortest_duration", kwargs, ("q0", "rotation", "n_knots"))
+    checks.keywords("shortest_duration", kwargs, ("q0", "rotation", "n_knots", "orientation"))
     ref = line_reference(arm, start, end, 1.0, profile, blend, check=False, **kwargs)
     vel, acc = ref.normalized_peaks()
     t_min = np.max(vel / arm.velocity_limits)

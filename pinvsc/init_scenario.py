@@ -60,7 +60,7 @@ def _sampling_box(arm):
     return lo, hi
 
 
-def _score(arm, q, lo, hi) -> float:
+def _score(arm, q, lo, hi, orientation: str = "hold") -> float:
     from .limits import stall_torque
 
     span = hi - lo
@@ -68,16 +68,28 @@ def _score(arm, q, lo, hi) -> float:
         return -1.0
     if np.any(np.abs(arm.gravity(q)) > HOLD_SHARE * stall_torque(arm)):
         return -1.0
-    sv = np.linalg.svd(arm.tool_jacobian(q), compute_uv=False)
-    return float(np.prod(sv[:min(arm.nv, 6)]))
+    rows = 3 if orientation == "free" else 6  # a free orientation: the position Jacobian
+    sv = np.linalg.svd(arm.tool_jacobian(q)[:rows], compute_uv=False)
+    return float(np.prod(sv[:min(arm.nv, rows)]))
 
 
-def choose_posture(arm, seed: int = 0, samples: int = 200) -> np.ndarray:
-    """A start posture by the module's rule (the highest-scoring candidate)."""
+def path_orientation(arm) -> str:
+    """The orientation :func:`init_scenario` first tries: ``"free"`` for fewer than 6 moving joints, else ``"hold"``."""
+    return "free" if arm.nv < 6 else "hold"
+
+
+def choose_posture(arm, seed: int = 0, samples: int = 200, orientation: str | None = None) -> np.ndarray:
+    """A start posture by the module's rule (the highest-scoring candidate).
+
+    The arm's joints are its moving ones (locked joints are not in its
+    model); ``orientation`` (default :func:`path_orientation`) ``"free"``
+    scores the position Jacobian (3 rows), ``"hold"`` the whole one.
+    """
+    orientation = orientation or path_orientation(arm)
     lo, hi = _sampling_box(arm)
     rng = np.random.default_rng(seed)
     cands = [np.clip(arm.neutral(), lo, hi), 0.5 * (lo + hi)] + list(rng.uniform(lo, hi, (samples, arm.nv)))
-    scores = [_score(arm, q, lo, hi) for q in cands]
+    scores = [_score(arm, q, lo, hi, orientation) for q in cands]
     best = int(np.argmax(scores))
     if scores[best] <= 0:
         raise ScenarioError(
@@ -86,24 +98,36 @@ def choose_posture(arm, seed: int = 0, samples: int = 200) -> np.ndarray:
     return np.round(cands[best], 4)
 
 
-def default_line(arm, q0, length: float = 0.08, direction: str | None = None):
-    """``(direction, reference)`` of the first feasible short line from ``q0``."""
+def default_line(arm, q0, length: float = 0.08, direction: str | None = None, orientation: str | None = None):
+    """``(direction, reference)`` of the first feasible short line from ``q0``.
+
+    ``orientation`` (default :func:`path_orientation`): ``"hold"`` tries
+    every direction with the tool orientation held, then (none feasible)
+    every direction with it free; ``"free"`` only the latter. The
+    reference's ``orientation`` says which one was found.
+    """
+    if direction is not None and direction not in DIRECTIONS:
+        raise ScenarioError(f"--direction {direction!r}; valid: {', '.join(DIRECTIONS)}")
+    orientation = orientation or path_orientation(arm)
+    tried = []
+    for mode in (["hold", "free"] if orientation == "hold" else ["free"]):
+        for name in ([direction] if direction else list(DIRECTIONS)):
+            try:
+                return name, _line(arm, q0, length, name, mode)
+            except PinvscError as exc:
+                tried.append(f"{name} ({mode}): {exc}")
+    raise ScenarioError(f"no {length} m tool line from q0 = {np.round(q0, 4).tolist()} is feasible; "
+                        + "; ".join(tried))
+
+
+def _line(arm, q0, length, direction, orientation):
     from .reference import line_reference, shortest_duration
 
     start = arm.tool_position(q0)
-    tried = []
-    for name in ([direction] if direction else list(DIRECTIONS)):
-        if name not in DIRECTIONS:
-            raise ScenarioError(f"--direction {name!r}; valid: {', '.join(DIRECTIONS)}")
-        end = start + length * np.array(DIRECTIONS[name], dtype=float)
-        try:
-            t_min = shortest_duration(arm, start, end, q0=q0)
-            duration = max(1.0, math.ceil(20 * t_min) / 10)
-            return name, line_reference(arm, start, end, duration, q0=q0)
-        except PinvscError as exc:
-            tried.append(f"{name}: {exc}")
-    raise ScenarioError(f"no {length} m tool line from q0 = {np.round(q0, 4).tolist()} is feasible; "
-                        + "; ".join(tried))
+    end = start + length * np.array(DIRECTIONS[direction], dtype=float)
+    t_min = shortest_duration(arm, start, end, q0=q0, orientation=orientation)
+    duration = max(1.0, math.ceil(20 * t_min) / 10)
+    return line_reference(arm, start, end, duration, q0=q0, orientation=orientation)
 
 
 def starting_vsc(arm, q0, sample_period: float = SAMPLE_PERIOD):
@@ -145,9 +169,31 @@ def _value(v) -> str:
     return repr(float(v)) if isinstance(v, (float, np.floating)) else str(v)
 
 
+ORIENTATION_NOTE = {"hold": "the tool orientation kept from the start all along the line",
+                    "free": "the tool position alone; the orientation follows"}
+
+
+def _locked_comment(auto_locked: dict, tool_frame: str) -> str:
+    if not auto_locked:
+        return "joints held still (removed from the model)"
+    where = ", ".join(f"{n} at {v:g}" for n, v in auto_locked.items())
+    return (f"joints held still (removed from the model); locked by init ({where}): they cannot move "
+            f"the tool frame {tool_frame!r} (not on the chain from the base to it)")
+
+
+def _orientation_comment(arm, ref) -> str:
+    why = (f"the arm has {arm.nv} moving joints (< 6)" if ref.orientation == "free" and arm.nv < 6 else
+           "no line was feasible with it held" if ref.orientation == "free" else f"{arm.nv} moving joints")
+    return f"{ORIENTATION_NOTE[ref.orientation]} ({why}); hold | free"
+
+
 def scenario_text(urdf: str, tool_frame: str, arm, ref, q0, drives: dict | None, package_dirs, locked,
-                  direction: str) -> str:
-    """The commented TOML of a scenario (drives written per joint when given)."""
+                  direction: str, auto_locked: dict | None = None) -> str:
+    """The commented TOML of a scenario (drives written per joint when given).
+
+    ``locked`` are all the locked joints, ``auto_locked`` (name -> position)
+    those init locked because they cannot move the tool frame.
+    """
     umax = float(arm.drive_arrays.voltage_limit.min())
     start = starting_vsc(arm, q0)
     lines = ["# pinvsc scenario written by `pinvsc init`; edit it, then run",
@@ -155,7 +201,7 @@ def scenario_text(urdf: str, tool_frame: str, arm, ref, q0, drives: dict | None,
              "# Format: docs/bring-your-own-arm.md. Lengths m, angles rad, times s, voltages V.", "",
              "[arm]", f"urdf = {_value(urdf)}", f"tool_frame = {_value(tool_frame)}",
              f"package_dirs = {_value(list(package_dirs))}     # folders holding package:// meshes",
-             f"locked_joints = {_value(list(locked))}     # joints held still (removed from the model)",
+             f"locked_joints = {_value(list(locked))}     # {_locked_comment(auto_locked or {}, tool_frame)}",
              f"# payload = {{ frame = {_value(tool_frame)}, mass = 0.5, offset = [0.0, 0.0, 0.0] }}"
              "   # a point mass [kg] at offset [m] in the frame", ""]
     if drives:
@@ -166,7 +212,8 @@ def scenario_text(urdf: str, tool_frame: str, arm, ref, q0, drives: dict | None,
             lines += [f"[drives.joints.{name}]"] + [f"{k} = {_value(getattr(d, k))}" for k in (
                 "gear_ratio", "rotor_inertia", "resistance", "inductance", "torque_constant",
                 "back_emf_constant", "voltage_limit")] + [""]
-    lines += ["[path]   # a straight tool line, orientation kept from the start",
+    lines += [f"[path]   # a straight tool line, {ORIENTATION_NOTE[ref.orientation]}",
+              f"orientation = {_value(ref.orientation)}     # {_orientation_comment(arm, ref)}",
               f"q0 = {_value(np.round(q0, 4).tolist())}     # start posture (IK seed)",
               f"offset = {_value(np.round(ref.end - ref.start, 6).tolist())}     # end - start [m] ({direction}); "
               "or start = [x, y, z] and end = [x, y, z]",
@@ -201,6 +248,24 @@ def _relative(path: Path, folder: Path) -> str:
     return str(path.relative_to(folder)) if path.is_relative_to(folder) else str(path)
 
 
+def moving_chain(full, tool_frame: str, locked=(), log=print) -> tuple[list[str], dict]:
+    """``(locked, auto)``: the joints to lock, ``locked`` and those that cannot move ``tool_frame``.
+
+    ``auto`` maps each joint init locks itself (not an ancestor of the tool
+    frame: gripper fingers, joints past the tool, their mimic joints) to its
+    position: 0 when inside its limits, else the middle of them.
+    """
+    from .loading import _locked_positions, off_chain_joints
+
+    locked = list(locked)
+    off = [n for n in off_chain_joints(full, tool_frame) if n not in locked]
+    auto = _locked_positions(full, off)
+    if auto:
+        log(f"locked joints that cannot move the tool frame {tool_frame!r} (not on the chain from the base to "
+            f"it; [arm] locked_joints): {', '.join(f'{n} at {v:g}' for n, v in auto.items())}")
+    return locked + off, auto
+
+
 def init_scenario(urdf: str, tool_frame: str, out, drives: str = "file", locked=(), package_dirs=(),
                   q0=None, length: float = 0.08, direction: str | None = None, log=print) -> Path:
     """Write a scenario for ``urdf`` to ``out`` and check that it runs as written.
@@ -211,7 +276,8 @@ def init_scenario(urdf: str, tool_frame: str, out, drives: str = "file", locked=
         out: the TOML file to write (written to a temporary file, then renamed).
         drives: ``"file"`` (the URDF's ``<transmission>`` data) or ``"auto"``
             (:mod:`pinvsc.autodrive`'s rule, printed through ``log``).
-        locked, package_dirs: as in :meth:`pinvsc.Robot.from_urdf`.
+        locked, package_dirs: as in :meth:`pinvsc.Robot.from_urdf`; joints
+            that cannot move the tool frame are locked besides (:func:`moving_chain`).
         q0: the start posture (default: :func:`choose_posture`).
         length, direction: the tool line [m] and its direction (default: the
             first feasible of :data:`DIRECTIONS`).
@@ -231,7 +297,8 @@ def init_scenario(urdf: str, tool_frame: str, out, drives: str = "file", locked=
     check_meshes(read_xml(path), path, all_dirs)  # before any work
     motors = None
     full, _ = build_model(path)
-    model = _reduced_model(full, _locked_positions(full, list(locked)))
+    locked, auto = moving_chain(full, tool_frame, locked, log)
+    model = _reduced_model(full, _locked_positions(full, locked))
     names = list(model.names)[1:]
     if drives == "file":
         missing = [n for n in names if n not in read_drives(read_xml(path))]
@@ -245,7 +312,7 @@ def init_scenario(urdf: str, tool_frame: str, out, drives: str = "file", locked=
         log("drives derived from the URDF's effort and velocity limits (--drives auto, rule in "
             "docs/bring-your-own-arm.md); stall = N K_t U_max / R [N m] is set to the effort limit:")
         log(drive_table(motors, effort))
-    arm = load_robot(path, tool_frame, motors, list(locked) or None, None, all_dirs)
+    arm = load_robot(path, tool_frame, motors, locked or None, None, all_dirs)
     if q0 is None:
         q = choose_posture(arm)
     else:
@@ -256,7 +323,7 @@ def init_scenario(urdf: str, tool_frame: str, out, drives: str = "file", locked=
     name = urdf if Path(path) != (Path.cwd() / urdf).resolve() and not Path(urdf).is_file() else \
         _relative(path, out.parent)
     text = scenario_text(name, tool_frame, arm, ref, q, motors, [_relative(d, out.parent) for d in dirs],
-                         list(locked), direction)
+                         locked, direction, auto)
     trial = out.with_name(f".{out.name}.trial.toml")  # beside out: its relative paths hold
     write_text(trial, text)
     try:
@@ -266,5 +333,5 @@ def init_scenario(urdf: str, tool_frame: str, out, drives: str = "file", locked=
     finally:
         trial.unlink(missing_ok=True)
     log(f"start posture q0 = {np.round(q, 4).tolist()}, tool line {length} m along {direction} in "
-        f"{ref.duration:g} s; wrote {out}")
+        f"{ref.duration:g} s, orientation {ref.orientation} ({ORIENTATION_NOTE[ref.orientation]}); wrote {out}")
     return out

@@ -16,7 +16,7 @@ and a path end)::
     [drives.joints.NAME]  per-joint overrides of any of them
     [path]       start, end | offset, duration (s or "shortest"), profile,
                  blend, q0, tool_rpy, hold (s after the path; default
-                 max(1 s, 25 % of the duration))
+                 max(1 s, 25 % of the duration)), orientation (hold | free)
     [controller] type (vsc | pd | super-twisting | "file.py:ClassName", a user
                  class, the file relative to the scenario), and the
                  controller's parameters (lam, gamma, ...)
@@ -41,7 +41,7 @@ DRIVE_FIELDS = ("gear_ratio", "rotor_inertia", "resistance", "inductance", "torq
 SECTIONS = {
     "arm": ("urdf", "package_dirs", "tool_frame", "locked_joints", "payload"),
     "drives": DRIVE_FIELDS + ("joints",),
-    "path": ("start", "end", "offset", "duration", "profile", "blend", "q0", "tool_rpy", "hold"),
+    "path": ("start", "end", "offset", "duration", "profile", "blend", "q0", "tool_rpy", "hold", "orientation"),
     "controller": None,  # type + the chosen controller's parameters, checked against it
     "simulation": ("sample_period", "substeps", "delay", "horizon", "dynamics_every"),
     "optimize": ("criterion", "space", "layout", "method", "maxiter", "seed", "bounds", "constraints",
@@ -103,9 +103,9 @@ def load_scenario(path: str | Path, overrides: dict | None = None) -> Scenario:
     scenario = Scenario(path.resolve(), data)
     check_structure(scenario)
     from .scenario_build import (  # noqa: PLC0415 (cycle)
-        build_controller, optimize_kwargs, path_hold, payload_spec, sim_kwargs)
+        build_controller, optimize_kwargs, path_hold, path_orientation, payload_spec, sim_kwargs)
 
-    for check in (build_controller, sim_kwargs, optimize_kwargs, path_hold, payload_spec):  # every value, before any work
+    for check in (build_controller, sim_kwargs, optimize_kwargs, path_hold, path_orientation, payload_spec):  # every value, before any work
         check(scenario)
     return scenario
 

@@ -161,7 +161,7 @@ def start_posture(sc: Scenario, arm) -> np.ndarray | None:
 
 
 def build_reference(sc: Scenario, arm):
-    """The tool line of ``[path]`` (IK from ``q0``), timed by ``duration``."""
+    """The tool line of ``[path]`` (IK from ``q0``, orientation held or free), timed by ``duration``."""
     import pinocchio as pin
 
     from .reference import PROFILES, line_reference, shortest_duration
@@ -177,15 +177,31 @@ def build_reference(sc: Scenario, arm):
     profile = choice(sc, "path", "profile", path.get("profile", "trapezoid"), PROFILES)
     blend = number(sc, "path", "blend", path.get("blend", 0.25))
     rotation = None
+    orientation = path_orientation(sc)
     if "tool_rpy" in path:
         rotation = pin.rpy.rpyToMatrix(*vector(sc, "path", "tool_rpy", path["tool_rpy"], 3))
     duration = path.get("duration", "shortest")
-    kw = dict(profile=profile, blend=blend, q0=q0, rotation=rotation)
+    kw = dict(profile=profile, blend=blend, q0=q0, rotation=rotation, orientation=orientation)
     if duration == "shortest":
         duration = shortest_duration(arm, start, end, **kw)
     else:
         duration = number(sc, "path", "duration", duration)
     return line_reference(arm, start, end, duration, hold=path_hold(sc), **kw)
+
+
+def path_orientation(sc: Scenario) -> str:
+    """``[path] orientation``: ``"hold"`` (default) or ``"free"`` (:data:`pinvsc.reference.ORIENTATIONS`)."""
+    from .reference import ORIENTATIONS
+
+    path = sc.section("path")
+    value = path.get("orientation", "hold")
+    if not isinstance(value, str) or value not in ORIENTATIONS:
+        raise ScenarioError(f"{sc.where('path', 'orientation')} = {value!r}; valid: {', '.join(ORIENTATIONS)} "
+                            "(hold: the tool orientation kept constant; free: the tool position alone)")
+    if value == "free" and "tool_rpy" in path:
+        raise ScenarioError(f"{sc.where('path', 'tool_rpy')}: a tool orientation with orientation = \"free\" "
+                            "(which does not hold one); remove tool_rpy or set orientation = \"hold\"")
+    return value
 
 
 def path_hold(sc: Scenario) -> float | None:

@@ -182,9 +182,10 @@ def _locked_comment(auto_locked: dict, tool_frame: str) -> str:
 
 
 def _orientation_comment(arm, ref) -> str:
-    why = (f"the arm has {arm.nv} moving joints (< 6)" if ref.orientation == "free" and arm.nv < 6 else
-           "no line was feasible with it held" if ref.orientation == "free" else f"{arm.nv} moving joints")
-    return f"{ORIENTATION_NOTE[ref.orientation]} ({why}); hold | free"
+    if ref.orientation == "hold":
+        return f"hold ({arm.nv} moving joints) | free: the tool position alone, the orientation follows"
+    why = (f"the arm has {arm.nv} moving joints (< 6)" if arm.nv < 6 else "no candidate line was feasible with it held")
+    return f"free: {why} | hold: the tool orientation kept constant"
 
 
 def scenario_text(urdf: str, tool_frame: str, arm, ref, q0, drives: dict | None, package_dirs, locked,

@@ -60,7 +60,20 @@ def _sampling_box(arm):
     return lo, hi
 
 
-def _score(arm, q, lo, hi, orientation: str = "hold") -> float:
+def _rows(orientation: str) -> int:
+    return 3 if orientation == "free" else 6  # a free orientation: the position Jacobian
+
+
+def _rank(arm, cands, orientation: str) -> int:
+    """The tool Jacobian's rank at its most dexterous candidate (a planar arm's position Jacobian: 2)."""
+    ranks = []
+    for q in cands:
+        sv = np.linalg.svd(arm.tool_jacobian(q)[:_rows(orientation)], compute_uv=False)
+        ranks.append(int(np.sum(sv > 1e-9 * max(sv[0], 1e-300))))
+    return max(ranks)
+
+
+def _score(arm, q, lo, hi, orientation: str = "hold", rank: int | None = None) -> float:
     from .limits import stall_torque
 
     span = hi - lo
@@ -68,9 +81,9 @@ def _score(arm, q, lo, hi, orientation: str = "hold") -> float:
         return -1.0
     if np.any(np.abs(arm.gravity(q)) > HOLD_SHARE * stall_torque(arm)):
         return -1.0
-    rows = 3 if orientation == "free" else 6  # a free orientation: the position Jacobian
+    rows = _rows(orientation)
     sv = np.linalg.svd(arm.tool_jacobian(q)[:rows], compute_uv=False)
-    return float(np.prod(sv[:min(arm.nv, rows)]))
+    return float(np.prod(sv[:min(arm.nv, rows) if rank is None else rank]))
 
 
 def path_orientation(arm) -> str:
@@ -83,13 +96,16 @@ def choose_posture(arm, seed: int = 0, samples: int = 200, orientation: str | No
 
     The arm's joints are its moving ones (locked joints are not in its
     model); ``orientation`` (default :func:`path_orientation`) ``"free"``
-    scores the position Jacobian (3 rows), ``"hold"`` the whole one.
+    scores the position Jacobian (3 rows), ``"hold"`` the whole one: the
+    product of as many of its largest singular values as its rank at the
+    most dexterous candidate (a planar arm: 2 of the position Jacobian).
     """
     orientation = orientation or path_orientation(arm)
     lo, hi = _sampling_box(arm)
     rng = np.random.default_rng(seed)
     cands = [np.clip(arm.neutral(), lo, hi), 0.5 * (lo + hi)] + list(rng.uniform(lo, hi, (samples, arm.nv)))
-    scores = [_score(arm, q, lo, hi, orientation) for q in cands]
+    rank = _rank(arm, cands, orientation)
+    scores = [_score(arm, q, lo, hi, orientation, rank) for q in cands]
     best = int(np.argmax(scores))
     if scores[best] <= 0:
         raise ScenarioError(

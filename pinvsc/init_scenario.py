@@ -8,7 +8,10 @@ largest ``min(n, 6)`` singular values: wrist singularities count) among
 those at least 10 % of each joint's range from its limits and needing at
 most half of each drive's stall torque to hold against gravity. The line
 runs along the first of +y, -y, +x, -x, +z, -z that the tool can follow
-with its orientation fixed, without a singularity and inside the limits;
+with its orientation held (then, none feasible, free: position-only IK;
+free from the start for fewer than 6 moving joints), without a singularity
+and inside the limits. Joints that cannot move the tool frame (not its
+ancestors: grippers, joints past the tool) are locked (:func:`moving_chain`);
 its duration is twice the shortest the velocity limits allow, at least 1 s.
 
 The controller is a VSC with a boundary layer, ``lambda = 20 1/s``,

@@ -3,7 +3,8 @@
 A reference is built in two steps, as in textbook trajectory planning:
 
 1. the *path*: the tool tip on the segment ``x(s) = start + s (end - start)``,
-   ``s`` in [0, 1], with a constant tool orientation, solved by inverse
+   ``s`` in [0, 1], with a constant tool orientation (``"hold"``) or the
+   position alone (``"free"``, :data:`ORIENTATIONS`), solved by inverse
    kinematics at ``n_knots`` values of ``s`` (Pinocchio's frame Jacobian,
    damped least squares, warm-started along the path), with the path
    tangent ``q'(s) = J^+ x'(s)``;

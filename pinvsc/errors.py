@@ -22,6 +22,10 @@ class RobotFileError(PinvscError):
     """A robot description file is missing, unreadable or malformed."""
 
 
+class PackageNotFound(RobotFileError):
+    """A ROS package (``package://PKG``, ``$(find PKG)``) is in none of the package folders."""
+
+
 class JointLimitError(PinvscError):
     """A joint has no (or an invalid) position, velocity or effort limit."""
 

@@ -32,7 +32,8 @@ from .drives import DCMotor, Friction
 from .errors import DriveError, FrameNotFound, JointLimitError, JointNotFound, RobotFileError
 from .model_checks import check_mimic, check_urdf
 from .settings import SimSettings
-from .urdf import UrdfJoint, read_controller, read_drives, read_joints, read_visual_meshes, read_xml
+from .xacro_files import NOT_FOUND, find_package, package_error, search_dirs
+from .urdf import UrdfJoint, read_controller, read_drives, read_joints, read_visual_meshes, read_xml, urdf_bytes
 
 if TYPE_CHECKING:
     from .robot import Robot
@@ -99,10 +100,12 @@ def _diagnostics(text: str) -> str:
     return "; ".join(lines)
 
 
-def build_model(path: str | Path) -> tuple[pin.Model, list[str]]:
+def build_model(path: str | Path, package_dirs: Sequence[str] | None = None,
+                xacro_args: Mapping[str, str] | None = None) -> tuple[pin.Model, list[str]]:
     """Pinocchio's model of a URDF with continuous joints as unlimited revolute ones.
 
-    urdfdom's diagnostics (written to stderr) are captured: a failure, or any
+    A xacro file is expanded first (:func:`pinvsc.urdf.urdf_bytes`, with
+    ``package_dirs`` and ``xacro_args``). urdfdom's diagnostics (written to stderr) are captured: a failure, or any
     ``Error:`` line even when the parser went on (it drops an ``<inertial>``
     it cannot read), is a :class:`RobotFileError` quoting them.
 
@@ -110,10 +113,13 @@ def build_model(path: str | Path) -> tuple[pin.Model, list[str]]:
         ``(model, continuous)``: the model (nq = nv) and the names of the
         joints that were continuous.
     """
+    from .xacro_files import is_xacro
+
     failure = None
+    text = urdf_bytes(Path(path), package_dirs, xacro_args).decode("utf-8") if is_xacro(path) else None
     with captured_stderr() as captured:
         try:
-            full = pin.buildModelFromUrdf(str(path))
+            full = pin.buildModelFromUrdf(str(path)) if text is None else pin.buildModelFromXML(text)
         except Exception as exc:  # urdfdom/Boost errors; the culprit is in the captured text
             failure = str(exc)
     said = _diagnostics(captured[0])
@@ -172,7 +178,7 @@ def resolve_mesh(filename: str, urdf: Path, package_dirs: Sequence[str]) -> tupl
     """
     if filename.startswith("package://"):
         rest = filename[len("package://"):]
-        dirs = [str(d) for d in package_dirs] + [str(p) for p in urdf.resolve().parents]
+        dirs = search_dirs(urdf, package_dirs)
         for d in dirs:
             if (Path(d) / rest).is_file():
                 return Path(d) / rest, dirs
@@ -189,31 +195,51 @@ def check_meshes(root, urdf: Path, package_dirs: Sequence[str]) -> None:
         found, searched = resolve_mesh(filename, urdf, package_dirs)
         if found is None:
             missing.append((link, filename, searched))
-    if missing:
-        link, filename, searched = missing[0]
-        more = f" (and {len(missing) - 1} more meshes)" if len(missing) > 1 else ""
-        raise RobotFileError(
-            f"link {link!r}: mesh {filename!r} not found{more}; folders searched: {searched}. "
-            "Give package_dirs=[...] (scenario: package_dirs, CLI: --package-dir) with the folder "
-            "that holds the package, or copy the meshes beside the URDF")
+    if not missing:
+        return
+    link, filename, searched = missing[0]
+    more = f" (and {len(missing) - 1} more meshes)" if len(missing) > 1 else ""
+    package = _package_of(filename)
+    if package is not None and find_package(package, searched) is None:
+        raise package_error(package, package_dirs, searched, f"link {link!r}: mesh {filename!r}{more}")
+    if package is not None:
+        raise RobotFileError(f"link {link!r}: mesh {filename!r} not found{more}: package {package!r} is "
+                             f"{str(find_package(package, searched))!r} and has no such file")
+    raise RobotFileError(
+        f"link {link!r}: mesh {filename!r} not found{more}; folders searched: {searched}. "
+        "Give package_dirs=[...] (scenario: package_dirs, CLI: --package-dir) with the folder "
+        "that holds the package, or copy the meshes beside the URDF")
+
+
+def _package_of(filename: str) -> str | None:
+    """``PKG`` of ``package://PKG/...`` (None for other URIs); a $(find) marker names its package too."""
+    for prefix in ("package://", NOT_FOUND):
+        if prefix in filename:
+            return filename.split(prefix, 1)[1].split("/", 1)[0]
+    return None
 
 
 def load_robot(path: str | Path, tool_frame: str = "tool", drives: DriveSpec = None,
                locked_joints: Sequence[str] | Mapping[str, float] | None = None,
                friction: Friction | Mapping[str, Friction] | None = None,
                package_dirs: Sequence[str] | None = None, sim_settings: SimSettings | None = None,
-               robot_cls: type | None = None) -> Robot:
+               robot_cls: type | None = None, xacro_args: Mapping[str, str] | None = None) -> Robot:
     """Load an arm from a URDF file: the body of :meth:`pinvsc.Robot.from_urdf`.
 
     Args are those of :meth:`~pinvsc.Robot.from_urdf`; ``robot_cls`` is the
     class to build (default :class:`~pinvsc.Robot`, the classmethod passes its
-    own ``cls``).
+    own ``cls``); ``xacro_args`` are the ``name:=value`` arguments of a
+    xacro file (:mod:`pinvsc.xacro_files`).
     """
     if robot_cls is None:
         from .robot import Robot  # here, not at the top: robot.py imports this module
         robot_cls = Robot
+    from .xacro_files import xacro_arguments
+
     path = Path(path)
-    root = read_xml(path)
+    dirs = [str(d) for d in (package_dirs or [])]
+    xargs = xacro_arguments(xacro_args)
+    root = read_xml(path, dirs, xargs)
     check_urdf(root)  # numbers, inertials, transmissions (pinvsc.model_checks)
     urdf_joints = read_joints(root)
     file_drives = read_drives(root)
@@ -227,9 +253,8 @@ def load_robot(path: str | Path, tool_frame: str = "tool", drives: DriveSpec = N
     for uj in urdf_joints.values():
         if uj.type in ("revolute", "prismatic") and not uj.has_limit:
             _no_limit(uj.name)
-    dirs = [str(d) for d in (package_dirs or [])]
     check_meshes(root, path, dirs)
-    full, continuous = build_model(path)
+    full, continuous = build_model(path, dirs, xargs)
     locked = _locked_positions(full, locked_joints)
     check_mimic(root, locked)
     model = _reduced_model(full, locked)
@@ -251,7 +276,10 @@ def load_robot(path: str | Path, tool_frame: str = "tool", drives: DriveSpec = N
 
     if not model.existFrame(tool_frame):
         raise FrameNotFound(tool_frame, [f.name for f in model.frames])
-    return robot_cls(model, joint_names, motors, frictions, tool_frame, path, dirs, locked, settings)
+    return robot_cls(model, joint_names, motors, frictions, tool_frame, path, dirs, locked, settings,
+                     xacro_args=xargs)
+
+
 def _no_limit(name: str) -> None:
     raise JointLimitError(f"joint {name!r} has no <limit> element; pinvsc needs "
                           "position, velocity and effort limits for every driven joint")
@@ -358,10 +386,12 @@ def _resolve_friction(joint_names, urdf_joints, spec) -> list[Friction]:
     return [out[n] for n in joint_names]
 
 
-def _rebuild_robot(path, tool_frame, drives, locked, frictions, package_dirs, sim_settings=None) -> Robot:
+def _rebuild_robot(path, tool_frame, drives, locked, frictions, package_dirs, sim_settings=None,
+                   xacro_args=None) -> Robot:
     # Target of Robot.__reduce__: a pickled Robot is this recipe, rebuilt here.
     return load_robot(path, tool_frame=tool_frame, drives=drives, locked_joints=locked or None,
-                      friction=frictions, package_dirs=package_dirs, sim_settings=sim_settings)
+                      friction=frictions, package_dirs=package_dirs, sim_settings=sim_settings,
+                      xacro_args=xacro_args)
 
 
 def load_paper_arm(**kwargs) -> Robot:

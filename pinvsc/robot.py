@@ -33,11 +33,11 @@ BUNDLED_PAPER_ARM = "pinvsc:paper_arm.urdf"  # how a pickled Robot names the bun
 
 
 def _rebuild_bundled(path, tool_frame, drives, locked, frictions, package_dirs, sim_settings,
-                     perturbation=None) -> "Robot":
+                     perturbation=None, xacro_args=None) -> "Robot":
     # Target of Robot.__reduce__: the bundled arm by name, any other URDF by its path,
     # then the perturbation of the inertias (drives and friction are in the recipe).
     arm = _rebuild_robot(str(paper_arm_urdf()) if path == BUNDLED_PAPER_ARM else path, tool_frame, drives,
-                         locked, frictions, package_dirs, sim_settings)
+                         locked, frictions, package_dirs, sim_settings, xacro_args)
     return _apply_perturbation(arm, perturbation) if perturbation else arm
 
 
@@ -72,6 +72,7 @@ class Robot:
         tool_frame_id: its Pinocchio frame index.
         urdf_path: the file the model came from (for visual geometry).
         package_dirs: where ``package://`` meshes are looked up.
+        xacro_args: the ``name:=value`` arguments a xacro file was expanded with.
         sim_settings: the arm's digital controller (sample period, delay,
             plant substeps), from the URDF's ``<pinvsc:controller>`` or
             :class:`SimSettings`' defaults; :func:`pinvsc.simulate` starts
@@ -88,6 +89,7 @@ class Robot:
     locked_joints: dict[str, float] = field(default_factory=dict)
     sim_settings: SimSettings = field(default_factory=SimSettings)
     perturbation: dict = field(default_factory=dict)
+    xacro_args: dict[str, str] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         self.tool_frame_id = tool_frame_id(self.model, self.tool_frame)
@@ -105,7 +107,8 @@ class Robot:
                                    dict(zip(self.joint_names, self.drives)),
                                    dict(self.locked_joints),
                                    dict(zip(self.joint_names, self.frictions)),
-                                   list(self.package_dirs), self.sim_settings, dict(self.perturbation)))
+                                   list(self.package_dirs), self.sim_settings, dict(self.perturbation),
+                                   dict(self.xacro_args)))
 
     # ------------------------------------------------------------------ build
     @classmethod
@@ -118,6 +121,7 @@ class Robot:
         friction: Friction | Mapping[str, Friction] | None = None,
         package_dirs: Sequence[str] | None = None,
         sim_settings: SimSettings | None = None,
+        xacro_args: Mapping[str, str] | None = None,
     ) -> "Robot":
         """Load an arm from a URDF file.
 
@@ -140,10 +144,14 @@ class Robot:
             sim_settings: the arm's digital controller, overriding the file's
                 ``<pinvsc:controller>`` (default: the file's, else
                 :class:`SimSettings`' defaults).
+            xacro_args: ``name -> value`` arguments (``name:=value``) of a
+                xacro file; a ``.xacro`` file (or one whose root declares the
+                xacro namespace) is expanded in memory, ``$(find PKG)`` and
+                ``package://PKG`` found in ``package_dirs``.
         """
         # The loading itself is pinvsc.loading.load_robot.
         return load_robot(path, tool_frame, drives, locked_joints, friction, package_dirs,
-                          sim_settings, robot_cls=cls)
+                          sim_settings, robot_cls=cls, xacro_args=xacro_args)
 
     def perturbed(self, payload_kg: float = 0.0, payload_frame: str | None = None, body_scale=None,
                   drives: Sequence[DCMotor] | None = None, frictions: Sequence[Friction] | None = None,
@@ -193,7 +201,7 @@ class Robot:
             record["before"] = dict(self.perturbation)
         return Robot(model, list(self.joint_names), drives, list(frictions or self.frictions),
                      self.tool_frame, self.urdf_path, list(self.package_dirs), dict(self.locked_joints),
-                     self.sim_settings, record)
+                     self.sim_settings, record, dict(self.xacro_args))
 
     # ------------------------------------------------------------- properties
     @property

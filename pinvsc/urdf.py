@@ -40,6 +40,7 @@ from .errors import DriveError, RobotFileError
 DRAKE_NS = "http://drake.mit.edu"
 PINVSC_NS = "https://github.com/pinvsc/pinvsc/xmlns/drive/1"
 
+XACRO_TAGS = ("{http://www.ros.org/wiki/xacro}", "{http://ros.org/wiki/xacro}")
 MOTOR_ATTRIBUTES = ("resistance", "inductance", "torque_constant", "back_emf_constant", "voltage_limit")
 
 
@@ -82,22 +83,41 @@ def _checked_text(path: Path) -> bytes:
     return data
 
 
-def read_xml(path: Path) -> ET.Element:
-    """Parse a URDF file, raising :class:`RobotFileError` with the reason.
+def urdf_bytes(path: Path, package_dirs=None, xacro_args=None) -> bytes:
+    """The URDF text of ``path``: the file's bytes, or a xacro file's expansion (:mod:`pinvsc.xacro_files`)."""
+    from .xacro_files import expand, is_xacro
 
-    The file must be UTF-8 (an XML declaration may say ``utf-8`` or
-    ``us-ascii``); any other declared or detected encoding is refused.
-    """
     path = Path(path)
     if not path.is_file():
         raise RobotFileError(f"URDF file {str(path)!r} does not exist or is not a file")
-    data = _checked_text(path)
+    if is_xacro(path):
+        return expand(path, package_dirs, xacro_args)
+    return _checked_text(path)
+
+
+def read_xml(path: Path, package_dirs=None, xacro_args=None) -> ET.Element:
+    """Parse a URDF file, raising :class:`RobotFileError` with the reason.
+
+    The file must be UTF-8 (an XML declaration may say ``utf-8`` or
+    ``us-ascii``); any other declared or detected encoding is refused. A
+    xacro file is expanded first, with ``package_dirs`` and ``xacro_args``
+    (both None: the options it was last expanded with, see
+    :func:`pinvsc.xacro_files.expand`).
+    """
+    path = Path(path)
+    data = urdf_bytes(path, package_dirs, xacro_args)
     try:
         root = ET.fromstring(data)
     except (ET.ParseError, ValueError, LookupError) as exc:
-        raise RobotFileError(f"URDF file {str(path)!r} is not well-formed XML: {exc}") from None
+        hint = ("; it looks like xacro (<xacro:...>): declare xmlns:xacro=\"http://www.ros.org/wiki/xacro\" "
+                "on its <robot> or name it .xacro" if b"<xacro:" in data else "")
+        raise RobotFileError(f"URDF file {str(path)!r} is not well-formed XML: {exc}{hint}") from None
     if root.tag != "robot":
         raise RobotFileError(f"URDF file {str(path)!r}: root element is <{root.tag}>, expected <robot>")
+    if any(t.tag.startswith(XACRO_TAGS) for t in root.iter() if isinstance(t.tag, str)):
+        raise RobotFileError(f"URDF file {str(path)!r} has xacro elements (<xacro:...>) but is not read as "
+                             "xacro: name it .xacro (or .urdf.xacro) or declare xmlns:xacro=\"http://www.ros.org/"
+                             "wiki/xacro\" on its <robot>, or expand it by hand with `xacro FILE > FILE.urdf`")
     return root
 
 

@@ -102,7 +102,10 @@ def _parser_init(sub):
                         "effort and velocity limits (printed; rule in docs/bring-your-own-arm.md)")
     p.add_argument("--lock", action="append", default=[], metavar="JOINT", help="lock a joint (repeatable)")
     p.add_argument("--package-dir", action="append", default=[], metavar="DIR",
-                   help="folder holding the package:// meshes (repeatable)")
+                   help="folder that contains the packages of package:// meshes and $(find PKG) "
+                        "(the folder holding PKG/; repeatable)")
+    p.add_argument("--xacro-arg", action="append", default=[], metavar="NAME:=VALUE",
+                   help="an argument of a xacro --urdf (repeatable), e.g. --xacro-arg prefix:=left_")
     p.add_argument("--q0", type=float, nargs="+", default=None, help="start posture [rad] (default: chosen)")
     p.add_argument("--length", type=float, default=0.08, help="tool line length [m] (default 0.08)")
     p.add_argument("--direction", default=None, help="+x, -x, +y, -y, +z or -z (default: the first feasible)")

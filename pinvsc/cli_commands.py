@@ -35,6 +35,17 @@ def _parse_set(item: str) -> tuple[str, object]:
     return key.strip(), value
 
 
+def xacro_flags(items) -> dict[str, str]:
+    """``--xacro-arg NAME:=VALUE`` flags as a mapping (a repeated name: the last one)."""
+    out = {}
+    for item in items:
+        name, sep, value = item.partition(":=")
+        if not sep or not name.strip():
+            raise ScenarioError(f"--xacro-arg {item!r}: give NAME:=VALUE, e.g. --xacro-arg prefix:=left_")
+        out[name.strip()] = value
+    return out
+
+
 def overrides(args) -> dict:
     """The scenario fields the flags of ``args`` set (``"section.key" -> value``)."""
     out = {}
@@ -106,7 +117,8 @@ def cmd_init(args) -> int:
 
     check_output_file(args.out, "-o")
     init_scenario(args.urdf, args.tool_frame, args.out, drives=args.drives, locked=args.lock,
-                  package_dirs=args.package_dir, q0=args.q0, length=args.length, direction=args.direction)
+                  package_dirs=args.package_dir, q0=args.q0, length=args.length, direction=args.direction,
+                  xacro_args=xacro_flags(args.xacro_arg))
     print(f"next: pinvsc simulate {args.out}")
     return 0
 

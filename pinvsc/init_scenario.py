@@ -146,7 +146,7 @@ def _value(v) -> str:
 
 
 def scenario_text(urdf: str, tool_frame: str, arm, ref, q0, drives: dict | None, package_dirs, locked,
-                  direction: str) -> str:
+                  direction: str, xacro_args: dict | None = None) -> str:
     """The commented TOML of a scenario (drives written per joint when given)."""
     umax = float(arm.drive_arrays.voltage_limit.min())
     start = starting_vsc(arm, q0)
@@ -156,6 +156,8 @@ def scenario_text(urdf: str, tool_frame: str, arm, ref, q0, drives: dict | None,
              "[arm]", f"urdf = {_value(urdf)}", f"tool_frame = {_value(tool_frame)}",
              f"package_dirs = {_value(list(package_dirs))}     # folders holding package:// meshes",
              f"locked_joints = {_value(list(locked))}     # joints held still (removed from the model)",
+             *([f"xacro_args = {_value(dict(xacro_args))}     # the xacro file's name:=value arguments"]
+               if xacro_args else []),
              f"# payload = {{ frame = {_value(tool_frame)}, mass = 0.5, offset = [0.0, 0.0, 0.0] }}"
              "   # a point mass [kg] at offset [m] in the frame", ""]
     if drives:
@@ -196,13 +198,23 @@ def scenario_text(urdf: str, tool_frame: str, arm, ref, q0, drives: dict | None,
 
 
 def _relative(path: Path, folder: Path) -> str:
-    """``path`` relative to ``folder`` when inside it (the pair moves together), else absolute."""
+    """``path`` relative to ``folder``, with ``..`` where needed (the scenario and the arm move together).
+
+    Written with ``/`` on every system (a TOML file travels); absolute only
+    where no relative path exists (another drive on Windows).
+    """
+    import os
+
     path, folder = Path(path).resolve(), Path(folder).resolve()
-    return str(path.relative_to(folder)) if path.is_relative_to(folder) else str(path)
+    try:
+        return Path(os.path.relpath(path, folder)).as_posix()
+    except ValueError:
+        return str(path)
 
 
 def init_scenario(urdf: str, tool_frame: str, out, drives: str = "file", locked=(), package_dirs=(),
-                  q0=None, length: float = 0.08, direction: str | None = None, log=print) -> Path:
+                  q0=None, length: float = 0.08, direction: str | None = None, log=print,
+                  xacro_args=None) -> Path:
     """Write a scenario for ``urdf`` to ``out`` and check that it runs as written.
 
     Args:
@@ -215,6 +227,8 @@ def init_scenario(urdf: str, tool_frame: str, out, drives: str = "file", locked=
         q0: the start posture (default: :func:`choose_posture`).
         length, direction: the tool line [m] and its direction (default: the
             first feasible of :data:`DIRECTIONS`).
+        xacro_args: ``name -> value`` arguments of a xacro ``urdf``, written
+            to the scenario's ``[arm] xacro_args``.
     """
     from .autodrive import auto_drives, drive_table
     from .io import write_text
@@ -222,19 +236,21 @@ def init_scenario(urdf: str, tool_frame: str, out, drives: str = "file", locked=
     from .scenario import load_scenario
     from .scenario_build import build_arm, build_reference, resolve_urdf
     from .urdf import read_drives, read_xml
+    from .xacro_files import xacro_arguments
 
+    xargs = xacro_arguments(xacro_args, "--xacro-arg")
     if drives not in ("file", "auto"):
         raise ScenarioError(f"--drives {drives!r}; valid: file, auto")
     out = Path(out)
     dirs = [str(Path(d).resolve()) for d in package_dirs]
     path, all_dirs = resolve_urdf(urdf, Path.cwd(), dirs, "--urdf")
-    check_meshes(read_xml(path), path, all_dirs)  # before any work
+    check_meshes(read_xml(path, all_dirs, xargs), path, all_dirs)  # before any work
     motors = None
-    full, _ = build_model(path)
+    full, _ = build_model(path, all_dirs, xargs)
     model = _reduced_model(full, _locked_positions(full, list(locked)))
     names = list(model.names)[1:]
     if drives == "file":
-        missing = [n for n in names if n not in read_drives(read_xml(path))]
+        missing = [n for n in names if n not in read_drives(read_xml(path, all_dirs, xargs))]
         if missing:
             raise ScenarioError(f"the URDF has no drive data for joints {missing}: run `pinvsc init` with "
                                 "--drives auto to derive drives from their effort and velocity limits, or add "
@@ -245,7 +261,7 @@ def init_scenario(urdf: str, tool_frame: str, out, drives: str = "file", locked=
         log("drives derived from the URDF's effort and velocity limits (--drives auto, rule in "
             "docs/bring-your-own-arm.md); stall = N K_t U_max / R [N m] is set to the effort limit:")
         log(drive_table(motors, effort))
-    arm = load_robot(path, tool_frame, motors, list(locked) or None, None, all_dirs)
+    arm = load_robot(path, tool_frame, motors, list(locked) or None, None, all_dirs, xacro_args=xargs)
     if q0 is None:
         q = choose_posture(arm)
     else:
@@ -256,7 +272,7 @@ def init_scenario(urdf: str, tool_frame: str, out, drives: str = "file", locked=
     name = urdf if Path(path) != (Path.cwd() / urdf).resolve() and not Path(urdf).is_file() else \
         _relative(path, out.parent)
     text = scenario_text(name, tool_frame, arm, ref, q, motors, [_relative(d, out.parent) for d in dirs],
-                         list(locked), direction)
+                         list(locked), direction, xargs)
     trial = out.with_name(f".{out.name}.trial.toml")  # beside out: its relative paths hold
     write_text(trial, text)
     try:

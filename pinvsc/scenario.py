@@ -10,7 +10,8 @@ choices, never a stray exception later.
 Sections and keys (all optional except ``[arm] urdf``, ``[arm] tool_frame``
 and a path end)::
 
-    [arm]        urdf, package_dirs, tool_frame, locked_joints,
+    [arm]        urdf (a URDF or xacro file), package_dirs, tool_frame, locked_joints,
+                 xacro_args = { name = "value" } (a xacro file's name:=value),
                  payload = { frame, mass [kg], offset [m] in the frame }
     [drives]     the DCMotor fields for every joint, and
     [drives.joints.NAME]  per-joint overrides of any of them
@@ -39,7 +40,7 @@ from .errors import ScenarioError
 DRIVE_FIELDS = ("gear_ratio", "rotor_inertia", "resistance", "inductance", "torque_constant",
                 "back_emf_constant", "voltage_limit")
 SECTIONS = {
-    "arm": ("urdf", "package_dirs", "tool_frame", "locked_joints", "payload"),
+    "arm": ("urdf", "package_dirs", "tool_frame", "locked_joints", "payload", "xacro_args"),
     "drives": DRIVE_FIELDS + ("joints",),
     "path": ("start", "end", "offset", "duration", "profile", "blend", "q0", "tool_rpy", "hold"),
     "controller": None,  # type + the chosen controller's parameters, checked against it

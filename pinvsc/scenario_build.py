@@ -28,7 +28,7 @@ def resolve_urdf(name: str, folder: Path, dirs: list[str], where: str) -> tuple[
     if name == PAPER_ARM:
         return paper_arm_urdf(), dirs
     path = (Path(folder) / name).expanduser()
-    if path.is_file() or name.endswith(".urdf") or "/" in name:
+    if path.is_file() or name.endswith((".urdf", ".xacro")) or "/" in name:
         if not path.is_file():
             raise ScenarioError(f"{where} = {name!r}: no such file {str(path)!r}")
         return path.resolve(), dirs
@@ -37,6 +37,20 @@ def resolve_urdf(name: str, folder: Path, dirs: list[str], where: str) -> tuple[
     except PinvscError as exc:
         raise ScenarioError(f"{where} = {name!r}: no such file in {str(folder)!r}; {exc}") from None
     return urdf, dirs + pkg
+
+
+def xacro_args(sc: Scenario) -> dict[str, str]:
+    """``[arm] xacro_args``: a table ``name = "value"`` (a xacro file's ``name:=value``)."""
+    from .xacro_files import xacro_arguments
+
+    args = sc.section("arm").get("xacro_args", {})
+    where = sc.where("arm", "xacro_args")
+    if not isinstance(args, dict):
+        raise ScenarioError(f'{where} must be a table, e.g. xacro_args = {{ prefix = "left_" }}')
+    try:
+        return xacro_arguments(args, where)
+    except PinvscError as exc:
+        raise ScenarioError(str(exc)) from None
 
 
 def urdf_location(sc: Scenario) -> tuple[Path, list[str]]:
@@ -119,14 +133,15 @@ def build_arm(sc: Scenario):
     from .urdf import read_drives, read_xml
 
     urdf, dirs = urdf_location(sc)
+    xargs = xacro_args(sc)
     arm = sc.section("arm")
     locked = arm.get("locked_joints", [])
     if not isinstance(locked, (list, dict)):
         raise ScenarioError(f"{sc.where('arm', 'locked_joints')} must be a list of joint names or a table "
                             "name = position")
     locked_names = locked if isinstance(locked, list) else list(locked)
-    names = [n for n in list(build_model(urdf)[0].names)[1:] if n not in locked_names]
-    file_drives = read_drives(read_xml(urdf))
+    names = [n for n in list(build_model(urdf, dirs, xargs)[0].names)[1:] if n not in locked_names]
+    file_drives = read_drives(read_xml(urdf, dirs, xargs))
     spec = drive_spec(sc) or {"default": {}, "joints": {}}
     for jname in spec["joints"]:
         if jname not in names:
@@ -149,7 +164,7 @@ def build_arm(sc: Scenario):
                                 f"(give them in [drives] or [drives.joints.{jname}])")
         drives[jname] = DCMotor.from_dict(fields, f"{sc.where('drives.joints', jname)}")
     robot = load_robot(urdf, tool_frame=arm["tool_frame"], drives=drives, locked_joints=locked or None,
-                       package_dirs=dirs, sim_settings=None)
+                       package_dirs=dirs, sim_settings=None, xacro_args=xargs)
     return add_payload(sc, robot)
 
 

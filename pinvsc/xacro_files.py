@@ -87,7 +87,8 @@ def package_error(name: str, given: Sequence[str], searched: Sequence[str], what
     else:
         advice = (f"give the folder that contains {name}/ with package_dirs=[...] (scenario: package_dirs, "
                   "CLI: --package-dir)")
-    return PackageNotFound(f"{what}: package {name!r} not found in {list(searched)}: {advice}")
+    return PackageNotFound(f"{what}: package {name!r} not found in the folders searched {list(searched)}: "
+                           f"{advice}")
 
 
 def _hand_expansion(path: Path, args: Mapping[str, str]) -> str:

@@ -208,7 +208,8 @@ def _orientation_comment(arm, ref) -> str:
 
 
 def scenario_text(urdf: str, tool_frame: str, arm, ref, q0, drives: dict | None, package_dirs, locked,
-                  direction: str, auto_locked: dict | None = None) -> str:
+                  direction: str, auto_locked: dict | None = None,
+                  xacro_args: dict | None = None) -> str:
     """The commented TOML of a scenario (drives written per joint when given).
 
     ``locked`` are all the locked joints, ``auto_locked`` (name -> position)
@@ -222,6 +223,8 @@ def scenario_text(urdf: str, tool_frame: str, arm, ref, q0, drives: dict | None,
              "[arm]", f"urdf = {_value(urdf)}", f"tool_frame = {_value(tool_frame)}",
              f"package_dirs = {_value(list(package_dirs))}     # folders holding package:// meshes",
              f"locked_joints = {_value(list(locked))}     # {_locked_comment(auto_locked or {}, tool_frame)}",
+             *([f"xacro_args = {_value(dict(xacro_args))}     # the xacro file's name:=value arguments"]
+               if xacro_args else []),
              f"# payload = {{ frame = {_value(tool_frame)}, mass = 0.5, offset = [0.0, 0.0, 0.0] }}"
              "   # a point mass [kg] at offset [m] in the frame", ""]
     if drives:
@@ -277,9 +280,18 @@ def drive_report(arm, rule: bool = False) -> str:
 
 
 def _relative(path: Path, folder: Path) -> str:
-    """``path`` relative to ``folder`` when inside it (the pair moves together), else absolute."""
+    """``path`` relative to ``folder``, with ``..`` where needed (the scenario and the arm move together).
+
+    Written with ``/`` on every system (a TOML file travels); absolute only
+    where no relative path exists (another drive on Windows).
+    """
+    import os
+
     path, folder = Path(path).resolve(), Path(folder).resolve()
-    return str(path.relative_to(folder)) if path.is_relative_to(folder) else str(path)
+    try:
+        return Path(os.path.relpath(path, folder)).as_posix()
+    except ValueError:
+        return str(path)
 
 
 def moving_chain(full, tool_frame: str, locked=(), log=print) -> tuple[list[str], dict]:
@@ -301,7 +313,8 @@ def moving_chain(full, tool_frame: str, locked=(), log=print) -> tuple[list[str]
 
 
 def init_scenario(urdf: str, tool_frame: str, out, drives: str = "file", locked=(), package_dirs=(),
-                  q0=None, length: float = 0.08, direction: str | None = None, log=print) -> Path:
+                  q0=None, length: float = 0.08, direction: str | None = None, log=print,
+                  xacro_args=None) -> Path:
     """Write a scenario for ``urdf`` to ``out`` and check that it runs as written.
 
     Args:
@@ -315,33 +328,38 @@ def init_scenario(urdf: str, tool_frame: str, out, drives: str = "file", locked=
         q0: the start posture (default: :func:`choose_posture`).
         length, direction: the tool line [m] and its direction (default: the
             first feasible of :data:`DIRECTIONS`).
+        xacro_args: ``name -> value`` arguments of a xacro ``urdf``, written
+            to the scenario's ``[arm] xacro_args``.
     """
     from .io import write_text
     from .loading import _locked_positions, _reduced_model, build_model, check_meshes, load_robot
     from .scenario import load_scenario
     from .scenario_build import build_arm, build_reference, resolve_urdf
     from .urdf import DRIVE_FIELD_NAMES, read_drive_data, read_xml
+    from .xacro_files import xacro_arguments
 
+    xargs = xacro_arguments(xacro_args, "--xacro-arg")
     if drives not in ("file", "auto"):
         raise ScenarioError(f"--drives {drives!r}; valid: file, auto")
     out = Path(out)
     dirs = [str(Path(d).resolve()) for d in package_dirs]
     path, all_dirs = resolve_urdf(urdf, Path.cwd(), dirs, "--urdf")
-    check_meshes(read_xml(path), path, all_dirs)  # before any work
-    full, _ = build_model(path)
+    check_meshes(read_xml(path, all_dirs, xargs), path, all_dirs)  # before any work
+    full, _ = build_model(path, all_dirs, xargs)
     locked, auto = moving_chain(full, tool_frame, locked, log)
     model = _reduced_model(full, _locked_positions(full, locked))
     names = list(model.names)[1:]
     written = None
     if drives == "file":
-        fields = read_drive_data(read_xml(path))[0]
+        fields = read_drive_data(read_xml(path, all_dirs, xargs))[0]
         missing = [n for n in names if len(fields.get(n, {})) < len(DRIVE_FIELD_NAMES)]
         if missing:
             raise ScenarioError(f"the URDF has no drive data (or not all of it) for joints {missing}: run "
                                 "`pinvsc init` with --drives auto to fill in what is missing from their effort "
                                 "and velocity limits, or add <transmission> drive data "
                                 "(docs/urdf-drive-format.md), or --lock them")
-    arm = load_robot(path, tool_frame, "auto" if drives == "auto" else None, locked or None, None, all_dirs)
+    arm = load_robot(path, tool_frame, "auto" if drives == "auto" else None, locked or None, None, all_dirs,
+                     xacro_args=xargs)
     if drives == "auto":
         written = {n: {k: getattr(d, k) for k, src in arm.drive_sources[n].items() if src == "auto"}
                    for n, d in zip(arm.joint_names, arm.drives)}
@@ -356,7 +374,7 @@ def init_scenario(urdf: str, tool_frame: str, out, drives: str = "file", locked=
     name = urdf if Path(path) != (Path.cwd() / urdf).resolve() and not Path(urdf).is_file() else \
         _relative(path, out.parent)
     text = scenario_text(name, tool_frame, arm, ref, q, written, [_relative(d, out.parent) for d in dirs],
-                         locked, direction, auto)
+                         locked, direction, auto, xargs)
     trial = out.with_name(f".{out.name}.trial.toml")  # beside out: its relative paths hold
     write_text(trial, text)
     try:

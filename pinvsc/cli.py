@@ -28,6 +28,7 @@ SPACES = ("tool", "joint")
 LAYOUTS = ("shared", "per-loop", "joint-per-loop", "mixed")
 METHODS = ("nelder-mead", "differential-evolution")
 SWITCHES = ("sat", "sign")
+VIEWS = ("iso", "front", "side", "top")
 SCENARIO_HELP = "scenario file (TOML, see `pinvsc init`); default: the paper's (bundled paper_arm.toml)"
 
 
@@ -199,6 +200,11 @@ def _parser_animate(sub):
                    help="draw the tool-path deviation from the reference x this (1 = true path; default: "
                         "the 1-2-5 step that draws the largest deviation at about a tenth of the path's length)")
     p.add_argument("--loop", action="store_true", help="replay the animation endlessly")
+    p.add_argument("--view", choices=VIEWS, default="iso",
+                   help="the camera's initial view, framing the whole arm and the path: iso (default), "
+                        "front (from -y), side (from +x), top (from +z)")
+    p.add_argument("--face-budget", type=int, default=20000, metavar="N",
+                   help="most triangles drawn per mesh file; bigger meshes are decimated for display (default 20000)")
     p.set_defaults(command_name="animate")
 
 

@@ -380,7 +380,7 @@ def auto_magnify(ref, ew_max_mm: float) -> float:
 
 
 def cmd_animate(args) -> int:
-    from .animate import export_html
+    from .animate.export import export_report
     from .simulate import simulate
 
     check_output_file(args.out)
@@ -390,8 +390,12 @@ def cmd_animate(args) -> int:
     res = simulate(s.arm, s.ref, ctl, check_limits=False, **s.sim)
     m = res.metrics()
     magnify = args.magnify if args.magnify is not None else auto_magnify(s.ref, m["ew_max_mm"])
-    out = export_html(res, args.out, fps=args.fps, speed=args.speed, magnify=magnify, loop=args.loop)
+    view = getattr(args, "view", "iso")
+    out, report = export_report(res, args.out, fps=args.fps, speed=args.speed, magnify=magnify, loop=args.loop,
+                                view=view, face_budget=getattr(args, "face_budget", 20000))
     _warn_limits(s.arm, m)
     print(f"{sw or type(ctl).__name__}: e_wmax = {m['ew_max_mm']:.4f} mm, deviation drawn x{magnify:g}; wrote {out} "
-          f"(a static page: open it in any browser, no server needed)")
+          f"({report['bytes'] / 1e6:.2f} MB, view {view}; a static page: open it in any browser, no server needed)")
+    for d in report["decimated"]:
+        print(f"  decimated for display: {d['visual']} ({d['file']}): {d['faces']} -> {d['drawn']} triangles")
     return 0

@@ -108,6 +108,10 @@ class LimitWarning(UserWarning):
     """A run asked more torque or current than the arm's limits allow."""
 
 
+class MeshWarning(UserWarning):
+    """A visual mesh is not drawn exactly as its file gives it (the message names the file and the fallback)."""
+
+
 class ScenarioError(PinvscError):
     """A scenario file (TOML) or a command-line override of it is wrong."""
 

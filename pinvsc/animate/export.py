@@ -9,6 +9,8 @@ import numbers
 from pathlib import Path
 
 from ..errors import ParameterError
+from .geometry import VIEWS
+from .mesh_files import FACE_BUDGET
 from .page import page_html, write_page
 from .scene import build_scene, import_meshcat
 
@@ -44,7 +46,8 @@ def _check_args(res, k, fps, speed, magnify):
 
 
 def export_html(res, path, k: int = 0, fps: float = 30.0, speed: float = 1.0,
-                magnify: float = 1.0, loop: bool = False) -> Path:
+                magnify: float = 1.0, loop: bool = False, view: str = "iso",
+                face_budget: int = FACE_BUDGET) -> Path:
     """Write run ``k`` of ``res`` as a static, offline Meshcat HTML animation.
 
     The arm's visual geometry (from ``res.arm.urdf_path``; locked joints at
@@ -67,21 +70,45 @@ def export_html(res, path, k: int = 0, fps: float = 30.0, speed: float = 1.0,
             visible); 1 draws the true path. The arm itself is never
             magnified. > 0.
         loop: replay the animation endlessly instead of once.
+        view: the camera's initial view: ``"iso"`` (default, from the front
+            right and above), ``"front"`` (from -y), ``"side"`` (from +x) or
+            ``"top"`` (from +z); each frames the whole arm and the path.
+        face_budget: most triangles drawn per mesh file; bigger meshes are
+            decimated for display (vertex clustering), >= 100.
 
     Returns:
-        The path written.
+        The path written. The page's JSON block lists what was decimated
+        (``"decimated"``); :func:`export_report` gives it with the size.
 
     Raises:
-        ParameterError: ``res``, ``k``, ``fps``, ``speed`` or ``magnify`` out
-            of range, or ``path`` cannot be written.
+        ParameterError: ``res``, ``k``, ``fps``, ``speed``, ``magnify``,
+            ``view`` or ``face_budget`` out of range, or ``path`` cannot be
+            written.
         RobotFileError: the arm's URDF or meshes can no longer be loaded.
+    """
+    return export_report(res, path, k, fps, speed, magnify, loop, view, face_budget)[0]
+
+
+def export_report(res, path, k: int = 0, fps: float = 30.0, speed: float = 1.0, magnify: float = 1.0,
+                  loop: bool = False, view: str = "iso", face_budget: int = FACE_BUDGET):
+    """:func:`export_html`, also returning what the page holds.
+
+    Returns:
+        ``(path, report)``: the report has ``"bytes"`` (the page's size) and
+        ``"decimated"`` (per decimated visual: ``visual``, ``file``,
+        ``faces`` in the file, ``drawn``).
     """
     import_meshcat()
     k, fps, speed, magnify = _check_args(res, k, fps, speed, magnify)
+    if view not in VIEWS:
+        raise ParameterError(f"view={view!r} is not valid; valid: {', '.join(map(repr, VIEWS))}")
+    if isinstance(face_budget, bool) or not isinstance(face_budget, numbers.Integral) or face_budget < 100:
+        raise ParameterError(f"face_budget={face_budget!r} is not valid; valid: an integer >= 100")
     path = Path(path)
     # Checked before the (slow) scene is built; the parent folders are
     # checked by write_page.
     if path.is_dir():
         raise ParameterError(f"path={str(path)!r} is a directory; give the .html file to write")
-    scene = build_scene(res, k, fps, speed, magnify, loop)
-    return write_page(path, page_html(res, k, scene, fps, speed, magnify, loop))
+    scene = build_scene(res, k, fps, speed, magnify, loop, view, int(face_budget))
+    out = write_page(path, page_html(res, k, scene, fps, speed, magnify, loop))
+    return out, {"bytes": out.stat().st_size, "decimated": scene.decimated}

@@ -130,15 +130,24 @@ def _to_full_q(arm, full: pin.Model):
     return to_full
 
 
-def _local_boxes(geom) -> list[np.ndarray | None]:
-    """The 8 corners ``(8, 3)`` of each geometry's local bounding box (scaled), or None."""
+def _local_boxes(geom, meshes=None) -> list[np.ndarray | None]:
+    """The 8 corners ``(8, 3)`` of each geometry's local bounding box (scaled), or None.
+
+    ``meshes`` (per geometry, the drawn parts or None) gives the box of the
+    drawn vertices (a glTF turned +Z up), else Pinocchio's box is used.
+    """
     signs = np.array([[i >> 2 & 1, i >> 1 & 1, i & 1] for i in range(8)], dtype=float)
     out = []
-    for g in geom.geometryObjects:
+    for i, g in enumerate(geom.geometryObjects):
+        parts = meshes[i] if meshes is not None else None
         try:
-            g.geometry.computeLocalAABB()
-            lo = np.asarray(g.geometry.aabb_local.min_, dtype=float)
-            hi = np.asarray(g.geometry.aabb_local.max_, dtype=float)
+            if parts:
+                points = np.concatenate([p.vertices for p in parts]).astype(float)
+                lo, hi = points.min(axis=0), points.max(axis=0)
+            else:
+                g.geometry.computeLocalAABB()
+                lo = np.asarray(g.geometry.aabb_local.min_, dtype=float)
+                hi = np.asarray(g.geometry.aabb_local.max_, dtype=float)
             scale = np.asarray(g.meshScale, dtype=float).ravel()
             corners = (lo + signs * (hi - lo)) * scale
             out.append(corners if np.isfinite(corners).all() else None)
@@ -147,7 +156,7 @@ def _local_boxes(geom) -> list[np.ndarray | None]:
     return out
 
 
-def _placements(full, geom, to_full, q_frames: np.ndarray):
+def _placements(full, geom, to_full, q_frames: np.ndarray, meshes=None):
     """The world placement of every geometry object at every frame.
 
     Args:
@@ -155,6 +164,8 @@ def _placements(full, geom, to_full, q_frames: np.ndarray):
         geom: the visual GeometryModel.
         to_full: the reduced-to-full configuration map of :func:`_to_full_q`.
         q_frames: the arm's joint positions at each frame ``(F, nv)``.
+        meshes: per geometry object, its drawn parts or None (their boxes
+            bound the scene instead of Pinocchio's).
 
     Returns:
         ``(placements, joint_points, box_points)``: per frame, the list of
@@ -163,7 +174,7 @@ def _placements(full, geom, to_full, q_frames: np.ndarray):
         geometry at up to 12 frames ``(P, 3)`` [m], for the camera.
     """
     data, gdata = full.createData(), geom.createData()
-    boxes = _local_boxes(geom)
+    boxes = _local_boxes(geom, meshes)
     box_frames = set(np.linspace(0, len(q_frames) - 1, min(len(q_frames), 12)).round().astype(int))
     placements = []  # per frame: list of SE3 per geometry object
     joint_points, box_points = [], []
@@ -197,39 +208,46 @@ def _check_tool_frame(arm, full, to_full, q: np.ndarray) -> None:
 
 
 
-def _camera(extent_points: np.ndarray, motion_points: np.ndarray):
+# The directions the camera looks from (world frame, towards the scene's centre):
+# iso from the front right and above; front from -y (the x-z plane face on:
+# x to the right, z up); side from +x (y to the right); top from +z (x to the
+# right, y up), tilted a little so that the orbit controls keep z as "up".
+VIEWS = {"iso": (1.0, -0.7, 0.6), "front": (0.0, -1.0, 0.15), "side": (1.0, 0.0, 0.15),
+         "top": (0.0, -0.05, 1.0)}
+
+
+def _camera(extent_points: np.ndarray, view: str = "iso"):
     """Orbit centre and camera offset (world frame) that frame the scene.
 
-    ``extent_points`` bound the scene (geometry box corners, paths);
-    ``motion_points`` (joint origins, paths) decide the view direction: a
-    planar motion is seen face on, along the normal of its plane. The
+    ``extent_points`` bound the scene (drawn geometry box corners, paths).
+    The camera looks from the direction :data:`VIEWS` gives ``view``; the
     distance fits the box of ``extent_points`` (its diagonal, + 30 %) in the
-    vertical field of view, whatever the arm's size; the orbit centre is
-    raised so that the box's centre shows :data:`VIEW_DROP` of the
-    half-height below the middle of the view, clear of the legend (top left).
+    vertical field of view, whatever the arm's size, so the whole arm, its
+    base and the path are in view. The orbit centre is raised so that the
+    box's centre shows :data:`VIEW_DROP` of the half-height below the
+    middle of the view, clear of the legend (top left).
 
     Returns:
         ``(center, offset)``, each ``(3,)`` [m]: the camera is at
         ``center + offset`` and looks at ``center``.
+
+    Raises:
+        ParameterError: ``view`` is not one of :data:`VIEWS`.
     """
+    from ..errors import ParameterError
+
+    if view not in VIEWS:
+        raise ParameterError(f"view={view!r} is not valid; valid: {', '.join(map(repr, VIEWS))}")
     lo, hi = extent_points.min(axis=0), extent_points.max(axis=0)
     center = 0.5 * (lo + hi)
     diag = max(float(np.linalg.norm(hi - lo)), 0.05)
-    points = motion_points
-    _, s, vt = np.linalg.svd(points - points.mean(axis=0), full_matrices=False)
-    if len(s) == 3 and s[2] < 0.05 * s[0]:
-        view = vt[2]
-        if view @ np.array([0.1, -1.0, 0.3]) < 0:
-            view = -view
-        view = view + (0.25 * np.array([0, 0, 1.0]) if abs(view[2]) < 0.9 else 0.3 * np.array([0, -1.0, 0]))
-    else:
-        view = np.array([1.0, -0.7, 0.6])
-    view /= np.linalg.norm(view)
+    direction = np.array(VIEWS[view], dtype=float)
+    direction /= np.linalg.norm(direction)
     half_height = math.tan(math.radians(CAMERA_FOV_DEG) / 2)  # at unit distance
     dist = 0.5 * diag / half_height * 1.3
-    up = np.array([0, 0, 1.0]) - view[2] * view  # the view's up direction
-    up = up / np.linalg.norm(up) if np.linalg.norm(up) > 1e-6 else np.array([0, 1.0, 0])
-    return center + VIEW_DROP * half_height * dist * up, dist * view
+    up = np.array([0, 0, 1.0]) - direction[2] * direction  # the view's up direction
+    up = up / np.linalg.norm(up)
+    return center + VIEW_DROP * half_height * dist * up, dist * direction
 
 
 def _nice_step(x: float) -> float:

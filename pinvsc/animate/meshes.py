@@ -24,30 +24,14 @@ URDF's colour.
 from __future__ import annotations
 
 import warnings
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
 
-from ..errors import RobotFileError
-
-
-@dataclass(frozen=True)
-class MeshPart:
-    """Triangles of one colour.
-
-    Attributes:
-        vertices: ``(n, 3)`` float32 [m, mesh frame].
-        normals: ``(n, 3)`` float32, unit.
-        faces: ``(m, 3)`` uint32 into ``vertices``.
-        rgba: the colour, each in [0, 1].
-    """
-
-    vertices: np.ndarray
-    normals: np.ndarray
-    faces: np.ndarray
-    rgba: tuple[float, float, float, float]
+from ..errors import MeshWarning, RobotFileError
+from .mesh_files import (FACE_BUDGET, GLTF_SUFFIXES, GLTF_TO_URDF, TRIMESH_SUFFIXES, MeshPart, decimate,
+                         group_parts, trimesh_parts, unit, vertex_normals)
 
 
 def _diffuse(material) -> tuple[float, float, float, float] | None:
@@ -57,16 +41,6 @@ def _diffuse(material) -> tuple[float, float, float, float] | None:
         return None
     alpha = float(diffuse[3]) if len(diffuse) > 3 else 1.0
     return (float(diffuse[0]), float(diffuse[1]), float(diffuse[2]), alpha if alpha > 0 else 1.0)
-
-
-def _vertex_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
-    """Area-weighted vertex normals of a triangle mesh (for files without normals)."""
-    v = vertices[faces]
-    face_n = np.cross(v[:, 1] - v[:, 0], v[:, 2] - v[:, 0])
-    normals = np.zeros_like(vertices)
-    for k in range(3):
-        np.add.at(normals, faces[:, k], face_n)
-    return normals
 
 
 def _indexed(prim) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -81,10 +55,8 @@ def _indexed(prim) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         used, inverse = np.unique(vi.ravel(), return_inverse=True)
         faces = inverse.reshape(-1, 3)
         vertices = prim.vertex[used]
-        normals = _vertex_normals(vertices, faces)
-    length = np.linalg.norm(normals, axis=1, keepdims=True)
-    normals = np.divide(normals, length, out=np.zeros_like(normals), where=length > 0)
-    return vertices, normals, faces
+        normals = vertex_normals(vertices, faces)
+    return vertices, unit(normals), faces
 
 
 def _triangle_sets(path: Path):
@@ -131,19 +103,12 @@ def collada_parts(path, default_rgba) -> list[MeshPart]:
     if not prims:
         raise RobotFileError(f"Collada mesh {str(path)!r} has no triangles to draw")
     default = tuple(float(c) for c in default_rgba)
-    by_colour: dict[tuple, list] = {}
-    for prim in prims:
-        rgba = _diffuse(prim.material) or default
-        by_colour.setdefault(tuple(round(c, 4) for c in rgba), []).append(_indexed(prim))
-    parts = []
-    for rgba, pieces in by_colour.items():
-        offsets = np.cumsum([0] + [len(v) for v, _, _ in pieces[:-1]])
-        parts.append(MeshPart(
-            np.concatenate([v for v, _, _ in pieces]).astype(np.float32),
-            np.concatenate([n for _, n, _ in pieces]).astype(np.float32),
-            np.concatenate([f + o for (_, _, f), o in zip(pieces, offsets)]).astype(np.uint32),
-            rgba))
-    return parts
+    textured = [p for p in prims if p.material is not None and _diffuse(p.material) is None
+                and getattr(getattr(p.material, "effect", None), "diffuse", None) is not None]
+    if textured:
+        warnings.warn(MeshWarning(f"Collada mesh {str(path)!r}: {len(textured)} triangle set(s) have a texture, "
+                                  f"which is not drawn; the URDF colour {default} is used instead"), stacklevel=3)
+    return group_parts([(_diffuse(p.material) or default, _indexed(p)) for p in prims])
 
 
 def _coal_parts(g) -> list[MeshPart]:
@@ -154,11 +119,8 @@ def _coal_parts(g) -> list[MeshPart]:
         return []
     vertices = np.asarray(mesh.vertices(), dtype=float)
     faces = np.array([[t[i] for i in range(3)] for t in map(mesh.tri_indices, range(n_tris))], dtype=np.int64)
-    normals = _vertex_normals(vertices, faces)
-    length = np.linalg.norm(normals, axis=1, keepdims=True)
-    normals = np.divide(normals, length, out=np.zeros_like(normals), where=length > 0)
-    return [MeshPart(vertices.astype(np.float32), normals.astype(np.float32), faces.astype(np.uint32),
-                     tuple(float(c) for c in g.meshColor))]
+    return [MeshPart(vertices.astype(np.float32), vertex_normals(vertices, faces).astype(np.float32),
+                     faces.astype(np.uint32), tuple(float(c) for c in g.meshColor))]
 
 
 def visual_parts(g) -> list[MeshPart]:
@@ -177,8 +139,8 @@ def visual_parts(g) -> list[MeshPart]:
         parts = _coal_parts(g)
         if not parts:
             raise RobotFileError(f"visual {g.name!r}: {exc}") from None
-        warnings.warn(f"visual {g.name!r}: {exc}; drawn from Pinocchio's mesh in the URDF colour",
-                      UserWarning, stacklevel=3)
+        warnings.warn(MeshWarning(f"visual {g.name!r}: {exc}; drawn from Pinocchio's mesh in the URDF colour"),
+                      stacklevel=3)
         return parts
 
 
@@ -239,8 +201,70 @@ def _packed(array: np.ndarray, item_size: int, normalized: bool = False) -> dict
             "normalized": normalized}
 
 
-def _is_collada(g) -> bool:
-    return Path(g.meshPath).suffix.lower() == ".dae" and Path(g.meshPath).is_file()
+def _suffix(g) -> str | None:
+    """The lower-case suffix of a visual's mesh file, or None (a primitive, a missing file)."""
+    path = Path(g.meshPath)
+    return path.suffix.lower() if path.suffix and path.is_file() else None
+
+
+def _fallback(g, exc, rotate: bool) -> list[MeshPart]:
+    """Pinocchio's mesh of ``g`` in the URDF colour, with a :class:`MeshWarning` naming ``exc``."""
+    parts = _coal_parts(g)
+    if not parts:
+        raise RobotFileError(f"visual {g.name!r}: {exc}") from None
+    if rotate:  # assimp reads a glTF's vertices as they are: turned to +Z up as trimesh's are
+        R = GLTF_TO_URDF[:3, :3].astype(np.float32)
+        parts = [MeshPart(p.vertices @ R.T, p.normals @ R.T, p.faces, p.rgba) for p in parts]
+    warnings.warn(MeshWarning(f"visual {g.name!r}: {exc}; drawn from Pinocchio's mesh in the URDF colour"
+                              + (" (turned +Z up; node transforms as assimp applied them)" if rotate else "")),
+                  stacklevel=3)
+    return parts
+
+
+def own_parts(g, budget: int = FACE_BUDGET) -> list[MeshPart] | None:
+    """The triangles pinvsc draws itself for visual ``g``, or None (Pinocchio's loader draws it).
+
+    Collada through pycollada; glTF, GLB and OBJ through trimesh; an STL
+    over the face budget, or a mesh of any other format, from Pinocchio's
+    mesh (the latter with a :class:`MeshWarning`). Primitives and STL files
+    within the budget return None.
+
+    Raises:
+        RobotFileError: the visual cannot be read by any reader (named).
+    """
+    suffix = _suffix(g)
+    if suffix is None:
+        return None
+    if suffix == ".dae":
+        return visual_parts(g)
+    if suffix in TRIMESH_SUFFIXES:
+        try:
+            return trimesh_parts(g.meshPath, g.meshColor)
+        except RobotFileError as exc:
+            return _fallback(g, exc, rotate=suffix in GLTF_SUFFIXES)
+    if suffix == ".stl":
+        return _coal_parts(g) if int(getattr(g.geometry, "num_tris", 0) or 0) > budget else None
+    return _fallback(g, f"mesh {g.meshPath!r}: the {suffix} format is not read by pinvsc", rotate=False)
+
+
+def visual_meshes(geom, budget: int = FACE_BUDGET) -> tuple[list, list[dict]]:
+    """The drawn triangles of each visual (None: Pinocchio's loader), decimated to ``budget`` faces a file.
+
+    Returns:
+        ``(parts, decimated)``: per geometry object its parts or None; and,
+        for each decimated visual, ``{"visual", "file", "faces", "drawn"}``.
+    """
+    out, decimated = [], []
+    for g in geom.geometryObjects:
+        parts = own_parts(g, budget)
+        if parts is not None:
+            faces = sum(len(p.faces) for p in parts)
+            if faces > budget:
+                parts = decimate(parts, budget)
+                decimated.append({"visual": g.name, "file": str(g.meshPath), "faces": faces,
+                                  "drawn": sum(len(p.faces) for p in parts)})
+        out.append(parts)
+    return out, decimated
 
 
 def _load_other(viz, g, node: str, recorder) -> None:
@@ -254,7 +278,7 @@ def _load_other(viz, g, node: str, recorder) -> None:
                              f"cannot be drawn: {why}")
 
 
-def load_arm(vis, full, geom, root: str, first: list) -> list[str]:
+def load_arm(vis, full, geom, root: str, first: list, meshes: list) -> list[str]:
     """Load the arm's visual geometry into ``vis`` at its first-frame placements.
 
     Args:
@@ -265,6 +289,8 @@ def load_arm(vis, full, geom, root: str, first: list) -> list[str]:
         root: the arm's node name under ``/meshcat``.
         first: the ``pin.SE3`` of each geometry object at the first frame
             (also the still pose).
+        meshes: the parts of each geometry object (:func:`visual_meshes`),
+            None for those Pinocchio's loader draws.
 
     Returns:
         The viewer node of each geometry object, one per object.
@@ -281,10 +307,10 @@ def load_arm(vis, full, geom, root: str, first: list) -> list[str]:
     viz.viewerRootNodeName = root
     viz.viewerVisualGroupName = root + "/visuals"
     nodes = []
-    for g, M in zip(geom.geometryObjects, first):
+    for g, M, parts in zip(geom.geometryObjects, first, meshes):
         node = viz.getViewerNodeName(g, pin.GeometryType.VISUAL)
-        if _is_collada(g):
-            vis.window.send(_SetMesh(vis[node].path.lower(), visual_parts(g)))
+        if parts is not None:
+            vis.window.send(_SetMesh(vis[node].path.lower(), parts))
         else:
             _load_other(viz, g, vis[node].path.lower(), vis.window)
         T = M.homogeneous.copy()

@@ -171,7 +171,7 @@ def _meta(res, k: int, scene: Scene, desc: dict, fps: float, speed: float, magni
         "frames": int(len(frames.key_t)), "fps": fps, "speed": speed, "magnify": magnify,
         "t_start": frames.t0, "t_end": frames.t_end, "duration_s": float(frames.key_t[-1] / fps),
         "ew_max_mm": scene.ew_max_mm, "controller": desc, "nodes": scene.nodes, "loop": bool(loop),
-        "diverged": bool(res.diverged[k]),
+        "diverged": bool(res.diverged[k]), "view": scene.view, "decimated": scene.decimated,
     }
 
 

@@ -21,7 +21,8 @@ import numpy as np
 
 from ..errors import ParameterError
 from .geometry import _camera, _check_tool_frame, _floor, _placements, _to_full_q, _visual_model
-from .meshes import load_arm
+from .meshes import load_arm, visual_meshes
+from .mesh_files import FACE_BUDGET
 from .recorder import _SceneRecorder
 
 # Colours of the two paths (0xRRGGBB); the legend swatches use the same.
@@ -102,6 +103,9 @@ class Scene:
         nodes: the viewer node of each visual geometry object.
         frames: the sampled run (instants, joints, markers).
         ew_max_mm: the largest true tool-tip error of the run [mm].
+        decimated: the visuals decimated for display, each
+            ``{"visual", "file", "faces", "drawn"}``.
+        view: the camera's view (:data:`~pinvsc.animate.geometry.VIEWS`).
     """
 
     commands: list[bytes]
@@ -109,6 +113,8 @@ class Scene:
     nodes: list[str]
     frames: Frames
     ew_max_mm: float
+    decimated: list
+    view: str
 
 
 def _run(res, k: int, magnify: float) -> Run:
@@ -325,7 +331,8 @@ def _animate(vis, nodes: list[str], placements: list, frames: Frames, fps: float
     vis.set_animation(anim, play=True, repetitions=math.inf if loop else 1)
 
 
-def build_scene(res, k: int, fps: float, speed: float, magnify: float, loop: bool) -> Scene:
+def build_scene(res, k: int, fps: float, speed: float, magnify: float, loop: bool,
+                view: str = "iso", face_budget: int = FACE_BUDGET) -> Scene:
     """Record the Meshcat scene of run ``k`` of ``res``, without a server.
 
     Args:
@@ -335,6 +342,8 @@ def build_scene(res, k: int, fps: float, speed: float, magnify: float, loop: boo
         speed: simulated seconds per second of playback (checked).
         magnify: the drawn deviation factor of the actual path (checked).
         loop: replay the animation endlessly instead of once.
+        view: the camera's view, ``"iso"``, ``"front"``, ``"side"`` or ``"top"``.
+        face_budget: most triangles drawn per mesh file (bigger ones are decimated).
 
     Returns:
         The recorded scene.
@@ -351,21 +360,21 @@ def build_scene(res, k: int, fps: float, speed: float, magnify: float, loop: boo
     frames = _frames(run, fps, speed)
     full, geom = _visual_model(arm)
     to_full = _to_full_q(arm, full)
-    placements, joint_points, box_points = _placements(full, geom, to_full, frames.q)
+    meshes, decimated = visual_meshes(geom, face_budget)  # the drawn triangles, also for the camera
+    placements, _, box_points = _placements(full, geom, to_full, frames.q, meshes)
     _check_tool_frame(arm, full, to_full, frames.q[0])  # the full model must agree with the simulated one
 
     paths_xyz = np.concatenate([run.x_ref, run.x_shown])
-    center, offset = _camera(np.concatenate([box_points, paths_xyz]),
-                             np.concatenate([joint_points, paths_xyz]))
+    center, offset = _camera(np.concatenate([box_points, paths_xyz]), view)
     radius = max(2e-4, 0.0035 * float(np.linalg.norm(offset)))
 
     recorder = _SceneRecorder()
     vis = meshcat.Visualizer(window=recorder)
     root = arm.model.name or "robot"
-    nodes = load_arm(vis, full, geom, root, placements[0])
+    nodes = load_arm(vis, full, geom, root, placements[0], meshes)
     _draw_paths(vis, run, frames, radius)
     origin, half, cell = _floor(full, np.concatenate([box_points, paths_xyz]), center, offset)
     _draw_floor(vis, origin, half, cell)
     _aim_camera(vis, center, offset, axes=2 * cell)
     _animate(vis, nodes, placements, frames, fps, loop)
-    return Scene(recorder.commands(), root, nodes, frames, run.ew_max_mm)
+    return Scene(recorder.commands(), root, nodes, frames, run.ew_max_mm, decimated, view)

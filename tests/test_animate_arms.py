@@ -74,6 +74,8 @@ class Page:
         self.root = res.arm.model.name or "robot"
         self.visuals = {c["path"]: c["object"] for c in self.cmds
                         if c["type"] == "set_object" and c["path"].startswith(f"/meshcat/{self.root}/visuals/")}
+        self.meta = json.loads(re.search(r'id="pinvsc-animation">(.*?)</script>', self.text, re.S).group(1))
+        self.decimated = {d["visual"] for d in self.meta["decimated"]}
 
 
 def _simulate(name: str):
@@ -155,10 +157,13 @@ def test_every_visual_is_one_scene_object_with_geometry(pages, name):
             assert len(groups) == len(materials) >= 1, g.name
             assert sum(gr["count"] for gr in groups) == len(index) and all(gr["count"] > 0 for gr in groups)
             assert {m["uuid"] for m in obj["materials"]} == set(materials)
-            # The vertices are the mesh Pinocchio loaded: the same bounding box.
+            # The vertices are the mesh Pinocchio loaded: the same bounding box (a
+            # decimated mesh's within 3 % of its size: vertex clustering averages).
             g.geometry.computeLocalAABB()
-            np.testing.assert_allclose(xyz.min(axis=0), g.geometry.aabb_local.min_, atol=1e-5, err_msg=g.name)
-            np.testing.assert_allclose(xyz.max(axis=0), g.geometry.aabb_local.max_, atol=1e-5, err_msg=g.name)
+            lo, hi = np.array(g.geometry.aabb_local.min_), np.array(g.geometry.aabb_local.max_)
+            atol = 0.03 * np.linalg.norm(hi - lo) if g.name in page.decimated else 1e-5
+            np.testing.assert_allclose(xyz.min(axis=0), lo, atol=atol, err_msg=g.name)
+            np.testing.assert_allclose(xyz.max(axis=0), hi, atol=atol, err_msg=g.name)
         elif obj["geometries"][0]["type"] in ("_meshfile", "_meshfile_geometry"):  # STL, OBJ: the file
             raw = obj["geometries"][0]["data"]
             assert len(getattr(raw, "data", raw)) > 84, g.name  # more than an STL's header
@@ -273,7 +278,7 @@ window.addEventListener("load", function () { setTimeout(function () {
     var all = pixels();
     meta.nodes.forEach(function (path) {
       var obj = viewer.scene_tree.find(["meshcat"].concat(path.split("/"))).object;
-      var info = {meshes: 0, vertices: 0, bad_materials: 0, ndc: null, changed: 0};
+      var info = {meshes: 0, vertices: 0, bad_materials: 0, ndc: null, changed: 0, rgb: [0, 0, 0], world: null};
       obj.traverse(function (o) {
         if (!o.isMesh) return;
         info.meshes += 1;
@@ -291,14 +296,28 @@ window.addEventListener("load", function () { setTimeout(function () {
           for (var k = 0; k < 3; k++) { lo[k] = Math.min(lo[k], v[k]); hi[k] = Math.max(hi[k], v[k]); }
         }
         info.ndc = [lo, hi];
+        // the box in the arm's world frame (z up), undoing /meshcat's shift and three.js's y-up
+        // (the vertices' own box, not the transformed local box)
+        var inv = viewer.scene_tree.find(["meshcat"]).object.matrixWorld.clone().invert();
+        var wb = new THREE.Box3(), p = new THREE.Vector3();
+        obj.traverse(function (o) {
+          if (!o.isMesh || !o.geometry.attributes.position) return;
+          var m = inv.clone().multiply(o.matrixWorld), a = o.geometry.attributes.position;
+          for (var q = 0; q < a.count; q++) wb.expandByPoint(p.fromBufferAttribute(a, q).applyMatrix4(m));
+        });
+        info.world = [wb.min.toArray(), wb.max.toArray()];
       }
       obj.visible = false;
       var hidden = pixels();
       obj.visible = true;
       for (var i = 0; i < all.length; i += 4) {
         if (Math.abs(all[i] - hidden[i]) + Math.abs(all[i + 1] - hidden[i + 1]) +
-            Math.abs(all[i + 2] - hidden[i + 2]) > 24) info.changed += 1;
+            Math.abs(all[i + 2] - hidden[i + 2]) > 24) {
+          info.changed += 1;
+          for (var k = 0; k < 3; k++) info.rgb[k] += all[i + k];
+        }
       }
+      for (var k = 0; k < 3; k++) info.rgb[k] /= Math.max(info.changed, 1);
       out.nodes[path] = info;
     });
     out.pixels = w * h;
@@ -436,3 +455,183 @@ def test_without_pycollada_the_mesh_pinocchio_loaded_is_drawn(tmp_path, monkeypa
     assert len(_array(obj["geometries"][0]["data"]["index"])) == 3 * 3  # the quad and the triangle
     rgb = [obj["materials"][0]["color"] >> k & 255 for k in (16, 8, 0)]
     np.testing.assert_allclose(rgb, np.array([0.2, 0.7, 0.3]) * 255, atol=1)  # the URDF's tool_green
+
+
+# ------------------------------------------- Drake's iiwa14: glTF meshes
+DRAKE = Path(__file__).parent / "data" / "drake_iiwa"
+DRAKE_URDF = DRAKE / "drake_models" / "iiwa_description" / "urdf" / "iiwa14_no_collision.urdf"
+DRAKE_MOTOR = pinvsc.DCMotor(gear_ratio=160, rotor_inertia=1.321e-4, resistance=0.3, inductance=3e-4,
+                             torque_constant=0.1, back_emf_constant=0.1, voltage_limit=48)
+# glTF +Y up -> URDF +Z up: +90 degrees about x (Drake's RenderEngineVtk::ImplementGltf)
+ROT_X90 = np.array([[1.0, 0, 0], [0, 0, -1.0], [0, 1.0, 0]])
+
+
+@pytest.fixture(scope="module")
+def drake_page(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("drake")
+    # The <transmission> elements carry drake:gear_ratio / drake:rotor_inertia
+    # but no motor: Robot.from_urdf refuses them until the Drake drive tags
+    # load. A copy without them, with explicit drives, the meshes found by
+    # package://drake_models/... in tests/data/drake_iiwa.
+    urdf = folder / "iiwa14_no_transmission.urdf"
+    urdf.write_text(re.sub(r"<transmission.*?</transmission>", "", DRAKE_URDF.read_text(), flags=re.S))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)
+        arm = pinvsc.Robot.from_urdf(urdf, tool_frame="iiwa_link_ee", drives=DRAKE_MOTOR,
+                                     package_dirs=[str(DRAKE.resolve())])
+        q0 = np.array([0, 0.6, 0, -1.2, 0, 0.9, 0])
+        p0 = arm.tool_position(q0)
+        ref = pinvsc.line_reference(arm, p0, p0 + np.array([0, 0.08, 0]), duration=1.0, q0=q0)
+        res = pinvsc.simulate(arm, ref, pinvsc.VSC(lam=20, gamma=6, k_sigma=0.01, delta=0.05), horizon=HORIZON)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", pinvsc.errors.MeshWarning)  # every mesh is drawn as its file says
+        return Page("drake_iiwa", res, export_html(res, folder / "iiwa.html", fps=FPS))
+
+
+def _gltf_expected(page: Page, i: int = 0):
+    """Per glTF visual: its world box at the first frame by Drake's rule, and its file's baseColorFactor.
+
+    Read independently of pinvsc: the file's JSON (colour) and trimesh's raw
+    scene (vertices), turned +90 degrees about x, placed by Pinocchio.
+    """
+    import trimesh
+
+    model, geom = _pinocchio_visuals(page.res.arm)
+    data, gdata = model.createData(), geom.createData()
+    pin.updateGeometryPlacements(model, data, geom, gdata, page.res.traces["q"][0, i])
+    out = {}
+    for g, M in zip(geom.geometryObjects, gdata.oMg):
+        scene = trimesh.load(g.meshPath, force="scene", process=False)
+        xyz = scene.to_geometry().vertices @ ROT_X90.T
+        world = xyz @ M.rotation.T + M.translation
+        (material,) = json.loads(Path(g.meshPath).read_text())["materials"]
+        out[g.name] = (world.min(axis=0), world.max(axis=0), material["pbrMetallicRoughness"]["baseColorFactor"])
+    return model, data, out
+
+
+def test_drake_gltf_visuals_are_placed_and_coloured_as_drake_draws_them(drake_page):
+    page = drake_page
+    model, data, expected = _gltf_expected(page)
+    assert len(expected) == 15 and len(page.visuals) == 15  # 15 <visual>s, all .gltf
+    tf = _transforms(page.cmds)
+    for name, (lo, hi, factor) in expected.items():
+        obj = page.visuals[f"/meshcat/{page.root}/visuals/{name}"]
+        xyz = _array(obj["geometries"][0]["data"]["attributes"]["position"]).reshape(-1, 3)
+        T = tf[f"/meshcat/{page.root}/visuals/{name}"]
+        world = xyz @ T[:3, :3].T + T[:3, 3]
+        np.testing.assert_allclose(world.min(axis=0), lo, atol=1e-5, err_msg=name)
+        np.testing.assert_allclose(world.max(axis=0), hi, atol=1e-5, err_msg=name)
+        # The file's baseColorFactor, not the URDF default (white): orange 1 0.15 0, greys, black.
+        (material,) = obj["materials"]
+        np.testing.assert_allclose([material["color"] >> k & 255 for k in (16, 8, 0)],
+                                   np.array(factor[:3]) * 255, atol=1, err_msg=name)
+    # The arm is in one piece: each moving link's drawn box (all its visuals) holds the
+    # origin of the joint that carries it (a glTF left +Y up would leave link 1 beside joint 2).
+    for j in range(1, model.njoints):
+        link = f"iiwa_link_{j}_"
+        lo = np.min([v[0] for k, v in expected.items() if k.startswith(link)], axis=0)
+        hi = np.max([v[1] for k, v in expected.items() if k.startswith(link)], axis=0)
+        origin = data.oMi[j].translation
+        assert (origin > lo - 0.01).all() and (origin < hi + 0.01).all(), (link, origin, lo, hi)
+
+
+def test_drake_page_is_small_and_decimates_nothing(drake_page):
+    assert drake_page.meta["decimated"] == [] and drake_page.meta["view"] == "iso"
+    assert drake_page.path.stat().st_size < 2.0e6
+
+
+@pytest.mark.skipif(not CHROMIUM.exists() or shutil.which(str(CHROMIUM)) is None,
+                    reason="needs /usr/bin/chromium (Debian package chromium)")
+def test_headless_chromium_draws_the_drake_arm_in_place_and_in_colour(drake_page, tmp_path):
+    page = drake_page
+    probe, log = _chromium_probe(page.path, tmp_path)
+    consoles = [ln for ln in log.splitlines() if ":CONSOLE" in ln]
+    assert not [ln for ln in consoles if "Uncaught" in ln or "Error" in ln], consoles
+    assert probe["error"] is None, probe["error"]
+    model, data, expected = _gltf_expected(page, -1)  # the page has played its 0.1 s: the last frame
+    seen, orange = [], []
+    for path, info in probe["nodes"].items():
+        name = path.rsplit("/", 1)[-1]
+        lo, hi, factor = expected[name]
+        assert info["meshes"] == 1 and info["bad_materials"] == 0, (path, info)
+        (nlo, nhi) = info["ndc"]
+        assert -1 < min(nlo[:2]) and max(nhi[:2]) < 1, (path, info)  # in view
+        # The box three.js draws (the arm's world frame) is the expected one: the
+        # link's vertices lie around its frame, by the file's transforms and Drake's rule.
+        # A glTF left +Y up, or without its node transforms, is off by about the link's size.
+        np.testing.assert_allclose(np.array(info["world"]), [lo, hi], atol=1e-3, err_msg=name)
+        if info["changed"] < 0.0005 * probe["pixels"]:  # hidden behind the arm in this view, or tiny
+            continue
+        seen.append(name)
+        rgb = np.array(info["rgb"]) / 255  # the mean colour of the pixels the visual covers
+        assert rgb.min() < 0.6, (name, rgb)  # not white: the file's colours
+        if factor[1] < 0.2:  # the orange covers
+            orange.append(name)
+            assert rgb[0] > 0.5 and rgb[0] > 2 * rgb[1] and rgb[0] > 2 * rgb[2], (name, rgb)
+    assert len(seen) >= 10 and orange, (seen, orange)
+
+
+# ------------------------------------------------- glTF and OBJ, in small
+def test_gltf_node_transform_and_base_colour(tmp_path):
+    import trimesh
+
+    from pinvsc.animate.mesh_files import trimesh_parts
+
+    box = trimesh.creation.box((0.1, 0.2, 0.3))
+    box.visual = trimesh.visual.TextureVisuals(material=trimesh.visual.material.PBRMaterial(
+        baseColorFactor=[1.0, 0.5, 0.0, 1.0]))
+    scene = trimesh.Scene()
+    T = trimesh.transformations.rotation_matrix(np.pi / 2, [0, 0, 1])
+    T[:3, 3] = [0.0, 0.5, 0.0]
+    scene.add_geometry(box, node_name="n", transform=T)
+    for name in ("box.gltf", "box.glb"):
+        scene.export(tmp_path / name)
+        assert "matrix" in json.dumps(json.loads((tmp_path / "box.gltf").read_text())["nodes"])
+        (part,) = trimesh_parts(tmp_path / name, (0.5, 0.5, 0.5, 1.0))
+        np.testing.assert_allclose(part.rgba, (1.0, 128 / 255, 0.0, 1.0), atol=1e-3)
+        # the node turns the box 90 deg about y-up's z and moves it +0.5 along glTF y (up),
+        # then glTF +Y up becomes +Z up: (x, y, z) -> (x, -z, y)
+        world = (np.asarray(box.vertices) @ T[:3, :3].T + T[:3, 3]) @ ROT_X90.T
+        np.testing.assert_allclose(part.vertices.min(axis=0), world.min(axis=0), atol=1e-6)
+        np.testing.assert_allclose(part.vertices.max(axis=0), world.max(axis=0), atol=1e-6)
+        np.testing.assert_allclose(0.5 * (part.vertices.min(axis=0) + part.vertices.max(axis=0)), [0, 0, 0.5],
+                                   atol=1e-6)
+        np.testing.assert_allclose(np.linalg.norm(part.normals, axis=1), 1, atol=1e-5)
+
+
+def test_obj_mtl_colours_and_a_texture_warns(tmp_path):
+    from pinvsc.animate.mesh_files import trimesh_parts
+    from pinvsc.errors import MeshWarning
+
+    (tmp_path / "t.mtl").write_text("newmtl red\nKd 0.8 0.1 0.1\nnewmtl blue\nKd 0.1 0.2 0.9\n")
+    (tmp_path / "t.obj").write_text("mtllib t.mtl\nv 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nv 0 0 1\n"
+                                    "usemtl red\nf 1 2 3\nf 1 3 4\nusemtl blue\nf 1 2 5\n")
+    parts = sorted(trimesh_parts(tmp_path / "t.obj", (1, 1, 1, 1)), key=lambda p: len(p.faces))
+    assert [len(p.faces) for p in parts] == [1, 2]
+    np.testing.assert_allclose(parts[0].rgba[:3], [0.1, 0.2, 0.9], atol=3e-3)
+    np.testing.assert_allclose(parts[1].rgba[:3], [0.8, 0.1, 0.1], atol=3e-3)
+    np.testing.assert_allclose(parts[1].vertices.max(axis=0), [1, 1, 0])  # OBJ: no axis change
+    # A texture is not drawn: its mean colour, with a warning naming the file.
+    from PIL import Image
+
+    Image.new("RGB", (4, 4), (0, 255, 0)).save(tmp_path / "green.png")
+    (tmp_path / "t.mtl").write_text("newmtl red\nKd 1 1 1\nmap_Kd green.png\nnewmtl blue\nKd 0.1 0.2 0.9\n")
+    (tmp_path / "t.obj").write_text((tmp_path / "t.obj").read_text().replace("v 0 0 1\n", "v 0 0 1\nvt 0 0\nvt 1 0\nvt 1 1\n")
+                                    .replace("f 1 2 3\nf 1 3 4", "f 1/1 2/2 3/3\nf 1/1 3/3 4/2"))
+    with pytest.warns(MeshWarning, match=r"t\.obj.*texture is not drawn.*mean colour"):
+        parts = trimesh_parts(tmp_path / "t.obj", (1, 1, 1, 1))
+    assert any(np.allclose(p.rgba[:3], [0, 1, 0], atol=0.02) for p in parts), [p.rgba for p in parts]
+
+
+def test_decimation_keeps_the_shape_within_the_budget():
+    import trimesh
+
+    from pinvsc.animate.mesh_files import MeshPart, decimate
+
+    sphere = trimesh.creation.icosphere(subdivisions=6, radius=0.1)  # 81920 faces
+    part = MeshPart(sphere.vertices.astype(np.float32), sphere.vertex_normals.astype(np.float32),
+                    sphere.faces.astype(np.uint32), (1, 0, 0, 1))
+    (small,) = decimate([part], 5000)
+    assert 2500 < len(small.faces) <= 5000 and small.rgba == (1, 0, 0, 1)
+    np.testing.assert_allclose(np.linalg.norm(small.vertices, axis=1), 0.1, atol=0.004)
+    assert decimate([part], 100_000) == [part]

@@ -15,8 +15,12 @@ is the Collada material's diffuse colour; the URDF ``<material>`` colour
 serves the groups without one (no material, or a texture), as in RViz.
 
 Should pycollada be missing, or fail on a file Pinocchio read, the mesh
-Pinocchio loaded is drawn instead, in the URDF colour (a warning says so).
-STL and OBJ meshes and the primitives (box, cylinder, sphere, ...) go
+Pinocchio loaded is drawn instead, in the URDF colour (a
+:class:`~pinvsc.errors.MeshWarning` says so). glTF, GLB and OBJ files are
+read by :mod:`~pinvsc.animate.mesh_files` (trimesh: scene graph, glTF +Y up
+turned +Z up as Drake does, material colours) into the same kind of mesh.
+Any mesh over the face budget is decimated (:func:`visual_meshes`). STL
+meshes within the budget and the primitives (box, cylinder, sphere, ...) go
 through Pinocchio's ``MeshcatVisualizer.loadViewerGeometryObject``, in the
 URDF's colour.
 """

@@ -15,7 +15,6 @@ from __future__ import annotations
 import base64
 import json
 import math
-import re
 import shutil
 import subprocess
 import warnings
@@ -469,15 +468,12 @@ ROT_X90 = np.array([[1.0, 0, 0], [0, 0, -1.0], [0, 1.0, 0]])
 @pytest.fixture(scope="module")
 def drake_page(tmp_path_factory):
     folder = tmp_path_factory.mktemp("drake")
-    # The <transmission> elements carry drake:gear_ratio / drake:rotor_inertia
-    # but no motor: Robot.from_urdf refuses them until the Drake drive tags
-    # load. A copy without them, with explicit drives, the meshes found by
-    # package://drake_models/... in tests/data/drake_iiwa.
-    urdf = folder / "iiwa14_no_transmission.urdf"
-    urdf.write_text(re.sub(r"<transmission.*?</transmission>", "", DRAKE_URDF.read_text(), flags=re.S))
+    # The file as it is: its <transmission> elements carry drake:gear_ratio /
+    # drake:rotor_inertia, the motor comes from the explicit drives; the meshes
+    # are found by package://drake_models/... in tests/data/drake_iiwa.
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", UserWarning)
-        arm = pinvsc.Robot.from_urdf(urdf, tool_frame="iiwa_link_ee", drives=DRAKE_MOTOR,
+        arm = pinvsc.Robot.from_urdf(DRAKE_URDF, tool_frame="iiwa_link_ee", drives=DRAKE_MOTOR,
                                      package_dirs=[str(DRAKE.resolve())])
         q0 = np.array([0, 0.6, 0, -1.2, 0, 0.9, 0])
         p0 = arm.tool_position(q0)

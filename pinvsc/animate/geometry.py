@@ -50,12 +50,15 @@ def _visual_model(arm):
             found a mesh somewhere else than that rule says.
     """
     from ..loading import build_model
+    from ..urdf import urdf_bytes
 
     urdf = Path(arm.urdf_path)
     dirs = [str(d) for d in arm.package_dirs] + [str(p) for p in urdf.resolve().parents]
-    full, _ = build_model(urdf)
-    try:
-        geom = pin.buildGeomFromUrdf(full, str(urdf), pin.GeometryType.VISUAL, package_dirs=dirs)
+    xargs = dict(getattr(arm, "xacro_args", {}) or {})
+    full, _ = build_model(urdf, arm.package_dirs, xargs)
+    try:  # from the expanded text: a xacro file is URDF only after expansion
+        text = urdf_bytes(urdf, arm.package_dirs, xargs).decode("utf-8")
+        geom = pin.buildGeomFromUrdfString(full, text, pin.GeometryType.VISUAL, package_dirs=dirs)
     except Exception as exc:  # urdfdom / mesh lookup errors carry a useful text
         raise RobotFileError(
             f"the visual geometry of {str(urdf)!r} could not be loaded (package_dirs "

@@ -51,6 +51,10 @@ BACK_EMF_SHARE = 0.7  # of U_max at the velocity limit
 ELECTRICAL_TIME = 1e-3  # L / R [s]
 MECHANICAL_TIME = 5e-3  # R J_m / (K_t K_e) [s]
 RULE_RANGES = {"resistance": (5.0, 20.2), "power": (5.0, 320.0)}  # R [Ohm] for P [W] in this span
+# The smallest armature resistance the rule gives [Ohm]: small catalogue DC motors sit above it. An
+# effort limit that would need less (a placeholder such as 1000 N m on a 0.5 kg hobby arm) is not
+# followed: the stall torque then stays below the effort limit, and the printed table shows it.
+MIN_RESISTANCE = 0.3
 
 
 def voltage_class(power: float) -> float:
@@ -67,7 +71,7 @@ def auto_drive(effort: float, velocity: float, prismatic: bool = False, voltage:
         n = float(np.clip(n, *GEAR_RANGE))
     n = float(max(1.0, round(n)))
     k = BACK_EMF_SHARE * voltage / (n * velocity)
-    r = n * k * voltage / effort
+    r = max(n * k * voltage / effort, MIN_RESISTANCE)
     return DCMotor(gear_ratio=n, rotor_inertia=float(f"{MECHANICAL_TIME * k * k / r:.3g}"),
                    resistance=float(f"{r:.4g}"), inductance=float(f"{ELECTRICAL_TIME * r:.3g}"),
                    torque_constant=float(f"{k:.4g}"), back_emf_constant=float(f"{k:.4g}"),
@@ -86,7 +90,7 @@ def rule_text(model=None) -> str:
     text = (f"auto rule (docs/bring-your-own-arm.md): P = effort x velocity; U_max {classes}; "
             f"moving mass < {HOBBY_MASS:g} kg: {HOBBY_VOLTAGE:g} V (hobby arm); N = {MOTOR_SPEED:g} rad/s / v_max "
             f"in [{GEAR_RANGE[0]:g}, {GEAR_RANGE[1]:g}];\n  K_t = K_e = {BACK_EMF_SHARE:g} U_max / (N v_max); "
-            f"R = N K_t U_max / effort (stall = effort); L = {ELECTRICAL_TIME * 1e3:g} ms x R; "
+            f"R = N K_t U_max / effort (stall = effort), at least {MIN_RESISTANCE:g} Ohm; L = {ELECTRICAL_TIME * 1e3:g} ms x R; "
             f"J_m = {MECHANICAL_TIME * 1e3:g} ms x K_t K_e / R")
     if model is not None and moving_mass(model) < HOBBY_MASS:
         text += (f"\n  this arm's moving links weigh {moving_mass(model):.3g} kg: a hobby arm, {HOBBY_VOLTAGE:g} V "

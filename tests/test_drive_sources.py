@@ -11,7 +11,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import pinvsc
-from pinvsc.autodrive import GEAR_RANGE, RULE_RANGES, auto_drive, drive_table, voltage_class
+from pinvsc.autodrive import MIN_RESISTANCE, GEAR_RANGE, RULE_RANGES, auto_drive, drive_table, voltage_class
 from pinvsc.cli import main
 from pinvsc.errors import DriveError, PinvscError
 from pinvsc.scenario import bundled_scenario
@@ -163,8 +163,12 @@ def test_rule_stays_in_its_documented_ranges(effort, velocity):
     assert d.voltage_limit == voltage_class(p) == (12.0 if p < 20 else 24.0 if p < 80 else 48.0)
     assert GEAR_RANGE[0] <= d.gear_ratio <= GEAR_RANGE[1]
     assert d.torque_constant == d.back_emf_constant
-    assert d.gear_ratio * d.torque_constant * d.voltage_limit / d.resistance == pytest.approx(effort, rel=2e-3)
-    assert d.resistance == pytest.approx(0.7 * d.voltage_limit**2 / p, rel=2e-3)  # R = 0.7 U^2 / P
+    stall = d.gear_ratio * d.torque_constant * d.voltage_limit / d.resistance
+    if 0.7 * d.voltage_limit**2 / p >= MIN_RESISTANCE * 1.002:  # R = 0.7 U^2 / P, stall = effort
+        assert stall == pytest.approx(effort, rel=2e-3)
+        assert d.resistance == pytest.approx(0.7 * d.voltage_limit**2 / p, rel=2e-3)
+    else:  # an effort beyond any small catalogue motor: R at its floor, the stall below the effort
+        assert d.resistance == MIN_RESISTANCE and stall < effort
     lo, hi = RULE_RANGES["power"]
     if lo <= p <= hi:
         r_lo, r_hi = RULE_RANGES["resistance"]

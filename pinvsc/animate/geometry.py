@@ -25,6 +25,8 @@ CAMERA_FOV_DEG = 75.0
 # Where the scene's centre shows below the middle of the view, as a fraction
 # of the half-height (the legend takes the top left).
 VIEW_DROP = 0.15
+FIT_SHARE = 0.75  # of the view's half height (and half width) the scene's box may fill
+MIN_ASPECT = 1.2  # width / height of the page's view, at least (a browser window is wider than tall)
 
 
 def _visual_model(arm):
@@ -144,14 +146,15 @@ def _local_boxes(geom, meshes=None) -> list[np.ndarray | None]:
     for i, g in enumerate(geom.geometryObjects):
         parts = meshes[i] if meshes is not None else None
         try:
-            if parts:
+            if parts:  # the file's vertices: the URDF's mesh scale still to apply
                 points = np.concatenate([p.vertices for p in parts]).astype(float)
                 lo, hi = points.min(axis=0), points.max(axis=0)
-            else:
+                scale = np.asarray(g.meshScale, dtype=float).ravel()
+            else:  # Pinocchio's mesh, loaded with the scale applied already
                 g.geometry.computeLocalAABB()
                 lo = np.asarray(g.geometry.aabb_local.min_, dtype=float)
                 hi = np.asarray(g.geometry.aabb_local.max_, dtype=float)
-            scale = np.asarray(g.meshScale, dtype=float).ravel()
+                scale = np.ones(3)
             corners = (lo + signs * (hi - lo)) * scale
             out.append(corners if np.isfinite(corners).all() else None)
         except Exception:  # a geometry type without a bounding box: its origin only
@@ -224,9 +227,10 @@ def _camera(extent_points: np.ndarray, view: str = "iso"):
 
     ``extent_points`` bound the scene (drawn geometry box corners, paths).
     The camera looks from the direction :data:`VIEWS` gives ``view``; the
-    distance fits the box of ``extent_points`` (its diagonal, + 30 %) in the
-    vertical field of view, whatever the arm's size, so the whole arm, its
-    base and the path are in view. The orbit centre is raised so that the
+    distance puts every corner of the box of ``extent_points`` inside
+    :data:`FIT_SHARE` of the view, in perspective (a near corner looks
+    larger), whatever the arm's size, so the whole arm, its base and the
+    path are in view. The orbit centre is raised so that the
     box's centre shows :data:`VIEW_DROP` of the half-height below the
     middle of the view, clear of the legend (top left).
 
@@ -247,9 +251,16 @@ def _camera(extent_points: np.ndarray, view: str = "iso"):
     direction = np.array(VIEWS[view], dtype=float)
     direction /= np.linalg.norm(direction)
     half_height = math.tan(math.radians(CAMERA_FOV_DEG) / 2)  # at unit distance
-    dist = 0.5 * diag / half_height * 1.3
     up = np.array([0, 0, 1.0]) - direction[2] * direction  # the view's up direction
     up = up / np.linalg.norm(up)
+    right = np.cross(direction, up)
+    # Every corner of the box inside the view, in perspective: a corner nearer the camera by
+    # `depth` looks larger, so the distance is fitted corner by corner (FIT_SHARE of the half
+    # height, the rest leaves room for VIEW_DROP and a margin), not by the diagonal alone.
+    corners = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])]) - center
+    depth, vert, horiz = corners @ direction, np.abs(corners @ up), np.abs(corners @ right)
+    reach = np.maximum(vert / FIT_SHARE, horiz / (FIT_SHARE * MIN_ASPECT)) / half_height
+    dist = max(float(np.max(reach + depth)), 0.5 * diag / half_height)
     return center + VIEW_DROP * half_height * dist * up, dist * direction
 
 

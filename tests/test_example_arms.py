@@ -16,7 +16,7 @@ from pinvsc.scenario_build import build_arm, build_controller, build_reference, 
 ARMS = Path(__file__).resolve().parents[1] / "examples" / "arms"
 SCENARIOS = sorted(ARMS.glob("*/*.toml"))
 # The gains `pinvsc optimize NAME.toml` returned with the default constraints (examples/arms/README.md)
-TUNED = {"ur5": (36.896560267754225, 22.388525495842302), "so100": (244.12264676936928, 15.383321533057575)}
+TUNED = {"ur5": (36.896560267754225, 22.388525495842302), "so101": (57.75298003327373, 2.924585531373996), "so100": (44.08870613574982, 12.0)}
 
 
 def test_the_four_arms_are_there():
@@ -34,6 +34,7 @@ def test_scenario_loads_with_its_hold_and_demand(setup):
     name, sc, arm, ref = setup
     assert sc.section("path")["hold"] == ref.hold >= 1.0
     assert sc.section("optimize")["demand_mm"] > 0 and "maxiter" not in sc.section("optimize")
+    assert sc.section("path")["orientation"] == ("free" if arm.nv < 6 else "hold")
     m = pinvsc.simulate(arm, ref, build_controller(sc), record="metrics", **sim_kwargs(sc)).metrics()
     assert not m["diverged"] and m["current_ratio_max"] < 1
 

@@ -1,5 +1,11 @@
 """Property-based fuzz test (issue 10): a mutated paper-arm URDF raises nothing but PinvscError.
 
+The paper arm's transmissions carry Drake's ``drake:gear_ratio`` /
+``drake:rotor_inertia`` and pinvsc's ``pinvsc:motor``: the mutations delete,
+duplicate and corrupt them (a Drake-only transmission when pinvsc:motor goes),
+turn a transmission into a ROS one (``mechanicalReduction``, no drive data),
+and half the cases load with ``drives="auto"`` (the rule fills in what is missing).
+
 Each case runs in a forked child (pinvsc imported, and its kernels compiled,
 once in this process), which loads the mutated file and, if it loads, builds
 the paper reference and simulates 0.02 s. The child reports through its exit
@@ -37,6 +43,7 @@ NUMERIC = [(i, a) for i, a in ATTRIBUTES if a not in ("name", "link", "joint", "
 NAMES = sorted({el.get("name") for el in ELEMENTS if el.get("name")} | {"ghost", ""})
 REFERENCES = [(i, a) for i, a in ATTRIBUTES if a in ("name", "link", "joint")]
 JOINTS = [i for i, el in enumerate(ELEMENTS) if el.tag == "joint" and el.get("type")]
+ACTUATORS = [i for i, el in enumerate(ELEMENTS) if el.tag == "actuator"]
 BAD_NUMBERS = ["nan", "inf", "-inf", "NaN", "1e300", "-1e300", "1e-300", "0", "-0", "-1", "-0.5",
                "1e6", "text", "", " ", "1_0", "0x10", "1 2", "1 2 3 4"]
 ENCODINGS = ["utf-8", "UTF-8", "ascii", "UTF-16", "utf-16-le", "UTF-32", "latin-1", "klingon", ""]
@@ -54,7 +61,9 @@ def _numeric_value(original: str):
 @st.composite
 def _edit(draw):
     kind = draw(st.sampled_from(["number", "number", "number", "del_attr", "del_elem", "dup_elem",
-                                 "joint_type", "rename", "mimic"]))
+                                 "joint_type", "rename", "mimic", "ros"]))
+    if kind == "ros":  # a ROS transmission: its actuator's drive data replaced by a mechanicalReduction
+        return kind, draw(st.sampled_from(ACTUATORS)), None, draw(st.sampled_from(["100", "1"] + BAD_NUMBERS))
     if kind == "number":
         i, attr = draw(st.sampled_from(NUMERIC))
         return kind, i, attr, draw(_numeric_value(ELEMENTS[i].get(attr)))
@@ -73,10 +82,10 @@ def _edit(draw):
 
 @st.composite
 def mutations(draw):
-    """``(edits, encoding declaration or None, whether the bytes use that encoding)``."""
+    """``(edits, encoding declaration or None, whether the bytes use that encoding, drives="auto")``."""
     edits = draw(st.lists(_edit(), min_size=1, max_size=3))
     encoding = draw(st.sampled_from(ENCODINGS)) if draw(st.integers(0, 4)) == 0 else None  # 1 in 5
-    return edits, encoding, draw(st.booleans())
+    return edits, encoding, draw(st.booleans()), draw(st.booleans())
 
 
 def _apply(edits) -> ET.Element:
@@ -95,13 +104,17 @@ def _apply(edits) -> ET.Element:
                 parent.insert(list(parent).index(el) + 1, copy.deepcopy(el))
         elif kind == "mimic":
             ET.SubElement(el, "mimic", {attr: value})
+        elif kind == "ros":
+            for child in list(el):
+                el.remove(child)
+            ET.SubElement(el, "mechanicalReduction").text = value
         elif kind not in ("del_elem", "dup_elem"):
             el.set(attr, value)
     return root
 
 
 def _write(case, path: Path) -> None:
-    edits, encoding, encoded = case
+    edits, encoding, encoded = case[:3]
     text = ET.tostring(_apply(edits), encoding="unicode")
     if encoding is None:
         path.write_text(text, encoding="utf-8")
@@ -114,11 +127,11 @@ def _write(case, path: Path) -> None:
     path.write_bytes(data)
 
 
-def _child(path: str, conn) -> None:
+def _child(path: str, auto: bool, conn) -> None:
     warnings.simplefilter("ignore")
     code, stage, text = 0, "load", ""
     try:
-        arm = pinvsc.Robot.from_urdf(path, tool_frame="tool")
+        arm = pinvsc.Robot.from_urdf(path, tool_frame="tool", drives="auto" if auto else None)
         stage = "reference/simulate"
         ref = pinvsc.paper_reference(arm)
         pinvsc.simulate(arm, ref, pinvsc.paper_vsc("sat"), horizon=HORIZON, threads=1)
@@ -130,10 +143,10 @@ def _child(path: str, conn) -> None:
     conn.close()
 
 
-def _run_case(path: Path) -> tuple[int, str]:
+def _run_case(path: Path, auto: bool = False) -> tuple[int, str]:
     ctx = multiprocessing.get_context("fork")
     receive, send = ctx.Pipe(duplex=False)
-    proc = ctx.Process(target=_child, args=(str(path), send), daemon=True)
+    proc = ctx.Process(target=_child, args=(str(path), auto, send), daemon=True)
     proc.start()
     send.close()
     report = receive.recv() if receive.poll(CASE_TIMEOUT) else None
@@ -174,8 +187,22 @@ def test_mutated_urdfs_raise_only_pinvsc_errors(tmp_path, warm):
     def run(case):
         path = tmp_path / f"case{len(outcomes)}.urdf"
         _write(case, path)
-        outcomes.append(_run_case(path)[0])
+        outcomes.append(_run_case(path, case[3])[0])
 
     run()
     assert len(outcomes) >= N_CASES
-    assert outcomes.count(1) > N_CASES // 3  # most mutations are refused, cleanly
+    assert outcomes.count(1) > N_CASES // 4  # many mutations are refused, cleanly
+    assert outcomes.count(0) > N_CASES // 10  # and some load (auto drives fill in what a mutation took)
+
+
+def test_ros_and_drake_only_transmissions_load_with_auto_drives(tmp_path, warm):
+    """The paper arm with every transmission made ROS-style, and with every pinvsc:motor removed."""
+    path = tmp_path / "ros.urdf"
+    _write(([("ros", i, None, "100") for i in ACTUATORS], None, False), path)
+    assert _run_case(path, auto=True) == (0, "")
+    code, text = _run_case(path, auto=False)
+    assert code == 1 and "drive" in text
+    motors = [i for i, el in enumerate(ELEMENTS) if el.tag.endswith("motor")]
+    path = tmp_path / "drake_only.urdf"
+    _write(([("del_elem", i, None, None) for i in motors], None, False), path)
+    assert _run_case(path, auto=True) == (0, "")

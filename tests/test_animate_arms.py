@@ -28,7 +28,7 @@ import pytest
 import umsgpack
 
 import pinvsc
-from pinvsc.animate import export_html
+from pinvsc.animate import export_html, geometry
 from pinvsc.loading import example_robot
 
 CHROMIUM = Path("/usr/bin/chromium")
@@ -632,3 +632,30 @@ def test_decimation_keeps_the_shape_within_the_budget():
     assert 2500 < len(small.faces) <= 5000 and small.rgba == (1, 0, 0, 1)
     np.testing.assert_allclose(np.linalg.norm(small.vertices, axis=1), 0.1, atol=0.004)
     assert decimate([part], 100_000) == [part]
+
+
+def test_scaled_stl_boxes_and_the_camera_fit_a_xacro_arm():
+    """OpenManipulator-X (xacro, STL in mm with scale 0.001): Pinocchio loads its meshes scaled, so
+    their boxes are not scaled again; the camera puts every corner of the scene inside the view."""
+    from pinvsc.animate.geometry import FIT_SHARE, _camera, _local_boxes, _visual_model
+
+    omx = Path(__file__).parent / "data" / "open_manipulator_x"
+    arm = pinvsc.Robot.from_urdf(
+        omx / "open_manipulator_description/urdf/open_manipulator_x/open_manipulator_x.urdf.xacro",
+        tool_frame="end_effector_link", drives="auto", package_dirs=[str(omx)],
+        locked_joints=["gripper_left_joint", "gripper_right_joint"])
+    full, geom = _visual_model(arm)
+    boxes = [b for b in _local_boxes(geom) if b is not None]
+    sizes = [float(np.linalg.norm(b.max(axis=0) - b.min(axis=0))) for b in boxes]
+    assert 0.01 < max(sizes) < 0.5  # metres: a link of a 0.4 m arm, not of a 400 m one
+    points = np.concatenate(boxes)
+    for view in ("iso", "front", "side", "top"):
+        center, offset = _camera(points, view)
+        d = offset / np.linalg.norm(offset)
+        up = np.array([0, 0, 1.0]) - d[2] * d
+        up /= np.linalg.norm(up)
+        rel = points - (center + offset)  # from the camera
+        along = -(rel @ d)  # distance in front of the camera
+        tan_half = math.tan(math.radians(geometry.CAMERA_FOV_DEG) / 2)
+        assert np.all(along > 0) and np.all(np.abs(rel @ up) / along <= tan_half)
+        assert FIT_SHARE < 1

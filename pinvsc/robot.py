@@ -2,12 +2,14 @@
 
 :class:`Robot` holds what is built once (the Pinocchio ``Model`` with
 ``armature = N^2 J_m``, the drives, the friction parameters, the tool frame);
-scratch ``Data`` is created per call site, one per batch worker, as in
-Pinocchio itself.
+scratch ``Data`` is one per thread (created on a thread's first call, kept in a
+``threading.local``), so the helpers may be called from several threads at once,
+as in Pinocchio itself (one ``Data`` per worker).
 """
 
 from __future__ import annotations
 
+import threading
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -50,6 +52,14 @@ def _apply_perturbation(arm: "Robot", record: dict) -> "Robot":
     return arm.perturbed(**record)
 
 
+class _Scratch(threading.local):
+    """One scratch ``pin.Data`` of ``model`` per thread: ``threading.local`` calls ``__init__``
+    again, with the same ``model``, the first time each thread reads ``.data``."""
+
+    def __init__(self, model: pin.Model):
+        self.data = model.createData()
+
+
 def tool_frame_id(model: pin.Model, name: str) -> int:
     """Index of the frame ``name``; where a link and a joint share it, the link's (BODY) frame."""
     ids = [i for i, f in enumerate(model.frames) if f.name == name]
@@ -83,6 +93,8 @@ class Robot:
             or ``"scenario"`` (a scenario's ``[drives]``).
         drive_notes: one line per URDF ``<transmission>`` pinvsc ignored
             (ROS transmissions without drive data).
+        data: the calling thread's scratch ``pin.Data`` (each thread has its
+            own, so the helpers below are thread-safe).
     """
 
     model: pin.Model
@@ -101,7 +113,7 @@ class Robot:
 
     def __post_init__(self) -> None:
         self.tool_frame_id = tool_frame_id(self.model, self.tool_frame)
-        self.data = self.model.createData()
+        self._scratch = _Scratch(self.model)  # one scratch Data per thread (see data)
         self.drive_arrays = DriveArrays.stack(self.drives)
         self.friction_arrays = FrictionArrays.stack(self.frictions)
 
@@ -226,6 +238,11 @@ class Robot:
     velocity_limits = _model_vector("velocityLimit", "Velocity limits [rad/s or m/s], ``(n,)``.")
     effort_limits = _model_vector("effortLimit", "Effort limits [N m or N], ``(n,)`` (the URDF's).")
 
+    @property
+    def data(self) -> pin.Data:
+        """This thread's scratch ``pin.Data`` of ``model`` (created on the thread's first use)."""
+        return self._scratch.data
+
     # ------------------------------------------------------------- dynamics
     def _batched(self, fn, *arrays):
         arrays = [np.asarray(a, dtype=float) for a in arrays]
@@ -238,20 +255,23 @@ class Robot:
 
         Shapes ``(n,)`` or batch-first ``(K, n)``.
         """
-        return self._batched(lambda q_, v_, a_: pin.rnea(self.model, self.data, q_, v_, a_), q, v, a)
+        model, data = self.model, self._scratch.data
+        return self._batched(lambda q_, v_, a_: pin.rnea(model, data, q_, v_, a_), q, v, a)
 
     def aba(self, q, v, tau) -> np.ndarray:
         """Joint accelerations for joint torques ``tau`` (rigid body + armature)."""
-        return self._batched(lambda q_, v_, t_: pin.aba(self.model, self.data, q_, v_, t_), q, v, tau)
+        model, data = self.model, self._scratch.data
+        return self._batched(lambda q_, v_, t_: pin.aba(model, data, q_, v_, t_), q, v, tau)
 
     def mass_matrix(self, q) -> np.ndarray:
         """Joint-space inertia M(q) including armature, symmetric, ``(n, n)``."""
-        M = pin.crba(self.model, self.data, np.asarray(q, dtype=float))
+        M = pin.crba(self.model, self._scratch.data, np.asarray(q, dtype=float))  # this thread's data.M
         return np.triu(M) + np.triu(M, 1).T
 
     def gravity(self, q) -> np.ndarray:
         """Gravity torques g(q), ``(n,)`` or ``(K, n)``."""
-        return self._batched(lambda q_: pin.computeGeneralizedGravity(self.model, self.data, q_), q)
+        model, data = self.model, self._scratch.data
+        return self._batched(lambda q_: pin.computeGeneralizedGravity(model, data, q_), q)
 
     def friction(self, v) -> np.ndarray:
         """Joint friction torques b(v) opposing motion, shape of ``v`` (``(..., n)``)."""
@@ -260,24 +280,25 @@ class Robot:
     # ------------------------------------------------------------ kinematics
     def tool_pose(self, q) -> pin.SE3:
         """Pose of the tool frame in the world for one configuration."""
-        pin.framesForwardKinematics(self.model, self.data, np.asarray(q, dtype=float))
-        return self.data.oMf[self.tool_frame_id].copy()
+        data = self._scratch.data
+        pin.framesForwardKinematics(self.model, data, np.asarray(q, dtype=float))
+        return data.oMf[self.tool_frame_id].copy()
 
     def tool_position(self, q) -> np.ndarray:
         """Tool-tip position [m], ``(3,)`` for ``(n,)``, ``(..., 3)`` for ``(..., n)``."""
         q = np.asarray(q, dtype=float)
         flat = q.reshape(-1, self.model.nq)
         out = np.empty((flat.shape[0], 3))
-        fid = self.tool_frame_id
+        model, data, fid = self.model, self._scratch.data, self.tool_frame_id
         for k, qk in enumerate(flat):
-            pin.forwardKinematics(self.model, self.data, qk)
-            out[k] = pin.updateFramePlacement(self.model, self.data, fid).translation
+            pin.forwardKinematics(model, data, qk)
+            out[k] = pin.updateFramePlacement(model, data, fid).translation
         return out.reshape(q.shape[:-1] + (3,))
 
     def tool_jacobian(self, q) -> np.ndarray:
         """6 x n Jacobian of the tool frame, LOCAL_WORLD_ALIGNED (linear rows first)."""
         q = np.asarray(q, dtype=float)
-        J = pin.computeFrameJacobian(self.model, self.data, q, self.tool_frame_id, pin.LOCAL_WORLD_ALIGNED)
+        J = pin.computeFrameJacobian(self.model, self._scratch.data, q, self.tool_frame_id, pin.LOCAL_WORLD_ALIGNED)
         return np.reshape(J, (6, self.model.nv))  # eigenpy returns a 6x1 Jacobian as (6,)
 
     def neutral(self) -> np.ndarray:

@@ -351,3 +351,38 @@ def test_the_bundled_arm_pickles_by_name_not_by_this_machines_path():
     back = pickle.loads(blob)
     assert back.drives == arm.drives and back.sim_settings == arm.sim_settings
     np.testing.assert_array_equal(back.model.armature, arm.model.armature)
+
+
+def test_helpers_from_several_threads_equal_single_thread(arm):
+    """Robot's helpers called from 6 threads at once (1200 calls, interleaved, a tiny GIL switch interval)
+    give the single-thread results: each thread computes in its own pin.Data."""
+    import sys
+    from concurrent.futures import ThreadPoolExecutor
+
+    rng = np.random.default_rng(11)
+    Q = rng.uniform(-np.pi, np.pi, (40, arm.nv))
+    V = rng.uniform(-3, 3, (40, arm.nv))
+    A = rng.uniform(-10, 10, (40, arm.nv))
+
+    def work(k):
+        q, v, a = Q[k], V[k], A[k]
+        return {"rnea": arm.rnea(q, v, a), "aba": arm.aba(q, v, a), "gravity": arm.gravity(q),
+                "mass_matrix": arm.mass_matrix(q), "tool_pose": arm.tool_pose(q).homogeneous,
+                "tool_position": arm.tool_position(q), "tool_jacobian": arm.tool_jacobian(q),
+                "tool_position_batch": arm.tool_position(Q[k:k + 5]), "gravity_batch": arm.gravity(Q[k:k + 5])}
+
+    jobs = [k % len(Q) for k in range(30 * len(Q))]
+    single = {k: work(k) for k in range(len(Q))}
+    interval = sys.getswitchinterval()
+    sys.setswitchinterval(1e-6)  # switch threads as often as possible: a shared Data would be overwritten mid-call
+    try:
+        with ThreadPoolExecutor(max_workers=6) as pool:
+            threaded = list(pool.map(work, jobs))
+    finally:
+        sys.setswitchinterval(interval)
+    for k, got in zip(jobs, threaded):
+        for name, value in got.items():
+            np.testing.assert_array_equal(value, single[k][name], err_msg=f"{name} of row {k}")
+    # and each thread had its own Data (the calling thread's is not another's)
+    with ThreadPoolExecutor(max_workers=2) as pool:
+        assert pool.submit(lambda: arm.data).result() is not arm.data

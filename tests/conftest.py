@@ -20,14 +20,17 @@ def paper_runs(arm, ref):
     return {sw: pinvsc.simulate(arm, ref, pinvsc.paper_vsc(sw)) for sw in ("sat", "sign")}
 
 
-@pytest.fixture
-def falling(tmp_path):
+@pytest.fixture(scope="session")
+def falling(tmp_path_factory):
     """The paper arm with joint 1 limited to [1.0, 2.5] rad, its line, and a batch of two: the paper's
-    gains, and zero gains (the arm falls out of the limits): ``(arm, reference, controller)``."""
+    gains, and zero gains (the arm falls out of the limits): ``(arm, reference, controller)``.
+
+    Built once per session (a URDF and the line's inverse kinematics): tests read it, never mutate it
+    (derive a new arm with ``perturbed`` or a new controller with ``replace`` instead)."""
     text = pinvsc.paper_arm_urdf().read_text().replace(
         '<limit lower="-3.1416" upper="3.1416" velocity="2.0" effort="40.0"/>',
         '<limit lower="1.0" upper="2.5" velocity="2.0" effort="40.0"/>', 1)
-    path = tmp_path / "tight.urdf"
+    path = tmp_path_factory.mktemp("falling") / "tight.urdf"
     path.write_text(text)
     tight = pinvsc.Robot.from_urdf(path)
     ctl = pinvsc.VSC(lam=np.array([[13.74], [0.0]]), gamma=np.array([[3.837], [0.0]]), switch="sat")

@@ -12,13 +12,17 @@ from pinvsc.results import CRITERIA
 
 @pytest.mark.parametrize("switch", ["sat", "sign"])
 def test_tool_space_shared_meets_demand_all_criteria(arm, ref, switch):
-    """C3 on a quick setting: every criterion's optimum meets e_wmax <= 0.5 mm."""
+    """C3 on a quick setting: every criterion's optimum meets e_wmax <= 0.5 mm, and improves on
+    the paper's start gains by a margin (their costs computed here by a run of their own)."""
+    start = pinvsc.simulate(arm, ref, pinvsc.paper_vsc(switch), record="metrics").metrics()
     for criterion in CRITERIA:
         opt = optimize(arm, ref, criterion=criterion, space="tool", switch=switch, layout="shared",
                        maxiter=8, basin_check=0)
         assert opt.metrics["ew_max_mm"] <= 0.5, (criterion, opt.metrics["ew_max_mm"])
-        # the search improved on (or kept) the start
-        assert opt.fun <= opt.history[0][1] * (1 + 1e-12)
+        # the search starts at the paper's gains (its first cost is theirs, unpenalised) ...
+        assert opt.history[0][1] == pytest.approx(start[criterion], rel=1e-9), criterion
+        # ... and 8 evaluations cut the cost by at least 20 % (they cut it by 43 to 88 %)
+        assert opt.fun <= 0.8 * start[criterion], (criterion, opt.fun, start[criterion])
         assert opt.x_names == ["lam", "gamma"] and opt.nfev >= 8
 
 
@@ -161,11 +165,16 @@ def test_basin_check_reports_a_better_point_elsewhere(arm, ref):
                    basin_check=16, seed=3)
     b = opt.basin
     assert b is not None and b["n_points"] == 16 and len(b["grid_best_x"]) == 2
-    assert b["better_elsewhere"] == (b["grid_best_fun"] < b["fun"])
-    if b["better_elsewhere"]:
-        assert "coarse scan" in opt.message
-    # the scan's costs are not mixed into the search's own history
-    assert opt.history[-1][1] >= min(h[1] for h in opt.history)
+    # seed 3: the scan's best (ITAE ~1.2e-6) beats the two-evaluation search's (~6.6e-6), and says so
+    assert b["better_elsewhere"] and b["grid_best_fun"] < b["fun"]
+    assert "coarse scan" in opt.message and f"{b['grid_best_fun']:.4g}" in opt.message
+    # the scan rescored the search's own best point: the history's last best-so-far
+    assert b["fun"] == pytest.approx(opt.history[-1][1], rel=1e-9)
+    # the scan's costs are not mixed into the search's own history: none of its entries reaches the
+    # scan's best, and all were recorded before the scan's 16 + 1 (and 9 line) runs were counted
+    assert min(h[1] for h in opt.history) > b["grid_best_fun"]
+    assert opt.history[-1][0] <= opt.nfev - (16 + 1)
+    assert [h[1] for h in opt.history] == sorted((h[1] for h in opt.history), reverse=True)  # best so far
     assert optimize(arm, ref, maxiter=2, horizon=0.3, basin_check=0).basin is None
 
 

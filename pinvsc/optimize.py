@@ -106,7 +106,8 @@ class TuningResult(OptimizeResult):
 
 
 def _check_choice(name, value, valid):
-    if value not in valid:
+    # every choice is a name: anything else (an array, which `in` cannot compare) is refused as such
+    if not isinstance(value, str) or value not in valid:
         raise ChoiceError(name, value, valid)
 
 

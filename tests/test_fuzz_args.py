@@ -1,8 +1,15 @@
 """Property-based fuzzing of the API's arguments (issue 10): a bad value in any one
 argument of line_reference, simulate, SimSettings, optimize, VSC, PD, SuperTwisting
 or Sensor raises a PinvscError (or the call succeeds), never anything else, and
-each case finishes within its deadline."""
+each case finishes within its deadline.
 
+The oracle is two-sided: a value that no argument of these calls accepts (NaN, an
+infinity, a negative number, a complex number, bytes, an arbitrary object, words
+that name nothing, a list or array holding a NaN or an infinity) must be refused with a
+PinvscError (success is a failure: it was accepted silently); the other bad values
+(0, huge numbers, None, booleans, short text, lists) may pass, as some arguments take them."""
+
+import math
 import warnings
 from datetime import timedelta
 
@@ -15,31 +22,62 @@ import pinvsc
 from pinvsc.errors import PinvscError
 from pinvsc.reference import PAPER_END, PAPER_Q0, PAPER_START
 
-SPECIAL = [np.nan, np.inf, -np.inf, -1.0, 0.0, -1e300, 1e300, 1e12, 2**70, "", "text", "1.0", None, True, False,
-           [], [1.0], [1.0, 2.0], [1.0, 2.0, 3.0, 4.0], [[1.0, 2.0]], (np.nan, 0.0, 0.0), {}, {"lam": 1.0},
-           np.eye(2), np.full((3, 3), np.inf), b"x", 1j, object()]
-# bad values: special ones, negative or huge numbers, text, lists of any length
-BAD = st.one_of(
-    st.sampled_from(SPECIAL),
-    st.floats(max_value=0.0),
-    st.floats(min_value=1e12),
+# Values every fuzzed argument must refuse (no argument takes them: not a finite number >= 0, a
+# choice, a flag, a list of finite numbers or names, None, an object of pinvsc's).
+REFUSED_SPECIAL = [np.nan, np.inf, -np.inf, -1.0, -1e300, "text", (np.nan, 0.0, 0.0), np.full((3, 3), np.inf),
+                   b"x", 1j, object()]
+# Bad values some argument may take (a flag, None for a default, 0 for a delay, a huge limit, a short list).
+MAY_PASS_SPECIAL = [0.0, 1e300, 1e12, 2**70, "", "1.0", None, True, False, [], [1.0], [1.0, 2.0],
+                    [1.0, 2.0, 3.0, 4.0], [[1.0, 2.0]], {}, {"lam": 1.0}, np.eye(2)]
+SPECIAL = REFUSED_SPECIAL + MAY_PASS_SPECIAL
+NONFINITE = st.sampled_from([math.nan, math.inf, -math.inf])
+
+
+@st.composite
+def _with_a_nonfinite(draw):
+    """A list of finite floats with a NaN or an infinity put in somewhere."""
+    xs = draw(st.lists(st.floats(allow_nan=False, allow_infinity=False), max_size=4))
+    xs.insert(draw(st.integers(0, len(xs))), draw(NONFINITE))
+    return xs
+
+
+MUST_REFUSE = st.one_of(
+    st.sampled_from(REFUSED_SPECIAL),
+    NONFINITE,
+    st.floats(max_value=-1e-3, allow_infinity=False),
     st.integers(max_value=-1),
-    st.text(max_size=4),
-    st.lists(st.floats(), max_size=5),
+    st.sampled_from(["text", "nan", "inf", "-1", "word", "bad value"]),
+    _with_a_nonfinite(),
 )
+MAY_PASS = st.one_of(
+    st.sampled_from(MAY_PASS_SPECIAL),
+    st.floats(min_value=-1e-3, max_value=0.0),
+    st.floats(min_value=1e12, allow_infinity=False),
+    st.text(max_size=4),
+    st.lists(st.floats(allow_nan=False, allow_infinity=False), max_size=5),
+)
+# bad values, each drawn with whether it must be refused: ``(must_refuse, value)``
+BAD = st.one_of(MUST_REFUSE.map(lambda v: (True, v)), MAY_PASS.map(lambda v: (False, v)))
 FUZZ = settings(max_examples=300, derandomize=True, deadline=timedelta(seconds=8), database=None,
                 suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])
 TINY = dict(horizon=0.02, record="metrics")
+REFUSED = object()  # what only_pinvsc_errors returns for a refusal
 
 
 def only_pinvsc_errors(fn, *args, **kwargs):
-    """Call; a PinvscError is a valid answer to bad input, any other exception fails the test."""
+    """Call; a PinvscError is a valid answer to bad input (returns REFUSED), any other exception fails the test."""
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         try:
             return fn(*args, **kwargs)
         except PinvscError:
-            return None
+            return REFUSED
+
+
+def oracle(must_refuse: bool, outcome, what: str) -> None:
+    """A value that must be refused was refused (somewhere along the calls that took it)."""
+    if must_refuse:
+        assert outcome is REFUSED, f"{what}: a clearly invalid value was accepted silently"
 
 
 class Setup(tuple):
@@ -66,9 +104,10 @@ LINE_ARGS = ("start", "end", "duration", "profile", "blend", "q0", "rotation", "
 @given(name=st.sampled_from(LINE_ARGS), value=BAD)
 def test_line_reference(warm, name, value):
     arm, _ = warm
+    must, value = value
     kw = dict(start=PAPER_START, end=PAPER_END, duration=4.44, q0=np.array(PAPER_Q0), n_knots=11)
     kw[name] = value
-    only_pinvsc_errors(pinvsc.line_reference, arm, **kw)
+    oracle(must, only_pinvsc_errors(pinvsc.line_reference, arm, **kw), f"line_reference({name}={value!r})")
 
 
 SIM_ARGS = ("arm", "ref", "controller", "settings", "sample_period", "substeps", "delay", "record_period",
@@ -79,9 +118,10 @@ SIM_ARGS = ("arm", "ref", "controller", "settings", "sample_period", "substeps",
 @given(name=st.sampled_from(SIM_ARGS), value=BAD)
 def test_simulate(warm, name, value):
     arm, ref = warm
+    must, value = value
     kw = dict(arm=arm, ref=ref, controller=pinvsc.paper_vsc(), **TINY)
     kw[name] = value
-    only_pinvsc_errors(pinvsc.simulate, **kw)
+    oracle(must, only_pinvsc_errors(pinvsc.simulate, **kw), f"simulate({name}={value!r})")
 
 
 @FUZZ
@@ -89,10 +129,12 @@ def test_simulate(warm, name, value):
                             tuple(pinvsc.SimSettings.__dataclass_fields__)), value=BAD)
 def test_sim_settings(warm, name, value):
     arm, ref = warm
-    st_ = only_pinvsc_errors(pinvsc.SimSettings, **{"sample_period": 8e-4, "substeps": 8, name: value})
-    if st_ is not None:
+    must, value = value
+    out = st_ = only_pinvsc_errors(pinvsc.SimSettings, **{"sample_period": 8e-4, "substeps": 8, name: value})
+    if st_ is not REFUSED:
         extra = {} if name == "horizon" else {"horizon": 0.02}
-        only_pinvsc_errors(pinvsc.simulate, arm, ref, pinvsc.paper_vsc(), st_, record="metrics", **extra)
+        out = only_pinvsc_errors(pinvsc.simulate, arm, ref, pinvsc.paper_vsc(), st_, record="metrics", **extra)
+    oracle(must, out, f"SimSettings({name}={value!r}) and simulate")
 
 
 OPT_ARGS = ("criterion", "space", "switch", "layout", "method", "bounds", "x0", "seed", "ew_max_limit",
@@ -106,9 +148,10 @@ OPT_ARGS = ("criterion", "space", "switch", "layout", "method", "bounds", "x0", 
 @given(name=st.sampled_from(OPT_ARGS), value=BAD)
 def test_optimize(warm, name, value):
     arm, ref = warm
+    must, value = value
     kw = dict(maxiter=2, popsize=2, basin_check=0, progress=False, horizon=0.02)
     kw[name] = value
-    only_pinvsc_errors(pinvsc.optimize, arm, ref, **kw)
+    oracle(must, only_pinvsc_errors(pinvsc.optimize, arm, ref, **kw), f"optimize({name}={value!r})")
 
 
 @FUZZ
@@ -117,17 +160,20 @@ def test_controllers(warm, cls, data):
     arm, ref = warm
     names = list(cls.params) + (["switch"] if cls is pinvsc.VSC else [])
     name = data.draw(st.sampled_from(names), label="argument")
-    value = data.draw(BAD, label="value")
-    ctl = only_pinvsc_errors(cls, **{name: value})
-    if ctl is not None:
-        only_pinvsc_errors(pinvsc.simulate, arm, ref, ctl, **TINY)
+    must, value = data.draw(BAD, label="value")
+    out = ctl = only_pinvsc_errors(cls, **{name: value})
+    if ctl is not REFUSED:
+        out = only_pinvsc_errors(pinvsc.simulate, arm, ref, ctl, **TINY)
+    oracle(must, out, f"{cls.__name__}({name}={value!r}) and simulate")
 
 
 @FUZZ
 @given(name=st.sampled_from(("counts_per_rev", "velocity", "cutoff_hz", "noise_std", "seed")), value=BAD)
 def test_sensor(warm, name, value):
     arm, ref = warm
+    must, value = value
     base = {"velocity": "filtered", "cutoff_hz": 100.0} if name == "cutoff_hz" else {}
-    sensor = only_pinvsc_errors(pinvsc.Sensor, **{**base, name: value})
-    if sensor is not None:
-        only_pinvsc_errors(pinvsc.simulate, arm, ref, pinvsc.paper_vsc(), sensor=sensor, **TINY)
+    out = sensor = only_pinvsc_errors(pinvsc.Sensor, **{**base, name: value})
+    if sensor is not REFUSED:
+        out = only_pinvsc_errors(pinvsc.simulate, arm, ref, pinvsc.paper_vsc(), sensor=sensor, **TINY)
+    oracle(must, out, f"Sensor({name}={value!r}) and simulate")

@@ -14,8 +14,14 @@ from . import checks
 from .errors import ChoiceError
 
 INITIAL_STATES = ("equilibrium", "holding", "reference")
-# Largest thread count accepted (a typo guard, not a hardware limit).
-MAX_THREADS = 4096
+# The ranges SimSettings accepts, the single source of them (the URDF's
+# <pinvsc:controller>, scenarios and the CLI are checked through SimSettings).
+# The upper limits are typo guards, not physical or hardware limits.
+SAMPLE_PERIOD_MAX = 1.0  # [s] T_s in (0, SAMPLE_PERIOD_MAX]
+SUBSTEPS_MAX = 10_000  # plant steps per sample, in [1, SUBSTEPS_MAX]
+DELAY_MAX = 10_000  # [samples] computation delay, in [0, DELAY_MAX]
+MAX_THREADS = 4096  # threads, in [1, MAX_THREADS]
+DYNAMICS_EVERY_MAX = 1_000_000  # plant steps between rigid-body evaluations, in [1, DYNAMICS_EVERY_MAX]
 
 @dataclass(frozen=True)
 class SimSettings:
@@ -64,15 +70,15 @@ class SimSettings:
 
     def __post_init__(self) -> None:
         # field by field; what depends on the reference (horizon vs T_s, memory) is checked by simulate
-        checks.real("sample_period", self.sample_period, 0.0, 1.0, lo_open=True, unit="s")
-        checks.whole("substeps", self.substeps, 1, 10_000)
-        checks.whole("delay", self.delay, 0, 10_000, what="a whole number of samples")
+        checks.real("sample_period", self.sample_period, 0.0, SAMPLE_PERIOD_MAX, lo_open=True, unit="s")
+        checks.whole("substeps", self.substeps, 1, SUBSTEPS_MAX)
+        checks.whole("delay", self.delay, 0, DELAY_MAX, what="a whole number of samples")
         checks.real("record_period", self.record_period, 0.0, lo_open=True, allow_none=True, unit="s")
         checks.real("horizon", self.horizon, 0.0, lo_open=True, allow_none=True, unit="s")
         if not isinstance(self.initial, str) or self.initial not in INITIAL_STATES:
             raise ChoiceError("initial", self.initial, INITIAL_STATES)
         checks.whole("threads", self.threads, 1, MAX_THREADS, allow_none=True)
-        checks.whole("dynamics_every", self.dynamics_every, 1, 1_000_000, allow_none=True)
+        checks.whole("dynamics_every", self.dynamics_every, 1, DYNAMICS_EVERY_MAX, allow_none=True)
         checks.real("divergence_margin", self.divergence_margin, 0.0, lo_open=True, unit="rad or m")
 
     @property

@@ -35,7 +35,7 @@ from pathlib import Path
 
 from .drives import DCMotor, Friction
 from .settings import SimSettings
-from .errors import DriveError, RobotFileError
+from .errors import DriveError, ParameterError, RobotFileError
 
 DRAKE_NS = "http://drake.mit.edu"
 PINVSC_NS = "https://github.com/pinvsc/pinvsc/xmlns/drive/1"
@@ -273,11 +273,10 @@ def read_controller(root: ET.Element) -> SimSettings | None:
     period = _float_attr(el, "sample_period", where)
     delay = _float_attr(el, "delay", where, 0.0)
     substeps = _float_attr(el, "substeps", where, 1.0)
-    if not (period > 0 and period < 1.0):
-        raise RobotFileError(f"{where}: sample_period={period!r} must be in (0, 1) s")
-    for name, value, lo in (("delay", delay, 0), ("substeps", substeps, 1)):
-        if value != int(value) or value < lo or value > 1000:
-            raise RobotFileError(f"{where}: {name}={value!r} must be a whole number in [{lo}, 1000]")
+    try:  # SimSettings checks the ranges (pinvsc.settings, their single source)
+        SimSettings(sample_period=period, substeps=substeps, delay=delay)
+    except ParameterError as exc:
+        raise RobotFileError(f"{where}: {exc}") from None
     return SimSettings(sample_period=period, substeps=int(substeps), delay=int(delay))
 
 

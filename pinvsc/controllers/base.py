@@ -111,9 +111,6 @@ class Controller(ABC):
                 raise ParameterError(f"gain {nm} has a batch of {a.shape[0]}, others have {K}")
         return np.ascontiguousarray(np.stack([np.broadcast_to(a, (K, n)) for a in g]))
 
-    def batch_size(self, n: int) -> int:
-        return self.gains(n).shape[1]
-
     def replace(self, **values) -> "Controller":
         """The same controller with some parameters (or other fields) replaced."""
         valid = [f.name for f in fields(self)]

@@ -25,7 +25,9 @@ from __future__ import annotations
 
 import math
 
-DEMAND_MM = 0.5  # [mm] tool-tip error allowed (the paper's)
+from .paper_data import EW_MAX_DEMAND_MM
+
+DEMAND_MM = EW_MAX_DEMAND_MM  # [mm] tool-tip error allowed: the paper's demand (0.5 mm)
 CHATTERING_HZ = 5.0  # [1/s] voltage reversals per second above which a motor chatters
 SETTLE_SHARE = 0.2  # settled: the tool moves at most this share of the demand over the hold's last half
 DRIVE_RATIO = 1.0  # peak current / stall current and peak torque / effort limit

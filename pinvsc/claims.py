@@ -10,14 +10,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from . import paper_data as P
-
-DEMAND = P.EW_MAX_DEMAND_MM
+from .acceptance import CHATTERING_HZ, DEMAND_MM
 
 CLAIMS = {
-    "C1": "With the non-optimal gains, saturation meets e_wmax < 0.5 mm without chattering, and sign "
+    "C1": f"With the non-optimal gains, saturation meets e_wmax < {DEMAND_MM:g} mm without chattering, and sign "
           "draws far more energy (paper: 51.2 J against 19.0 J).",
-    "C2": "Joint-space optimisation (Tables 1-2) does not meet the 0.5 mm demand and raises the energy; "
+    "C2": f"Joint-space optimisation (Tables 1-2) does not meet the {DEMAND_MM:g} mm demand and raises the energy; "
           "saturation helps only a little there.",
     "C3": "Tool-space optimisation with shared gains (Tables 3-4) meets the demand for every criterion, "
           "and the four criteria give very similar results.",
@@ -42,7 +40,7 @@ def _e(t):
 def _c1(b, T, t3, t4, t5, t6, crit):
     sat, sign = b["sat"]["metrics"], b["sign"]["metrics"]
     ratio = sign["energy_J"] / sat["energy_J"]
-    return (sat["ew_max_mm"] < DEMAND and sat["chattering_hz"] < 5 and ratio > 1.5,
+    return (sat["ew_max_mm"] < DEMAND_MM and sat["chattering_hz"] < CHATTERING_HZ and ratio > 1.5,
             f"sat e_wmax {sat['ew_max_mm']:.4f} mm, chattering {sat['chattering_hz']:.1f} reversals/s; "
             f"E_sign/E_sat = {sign['energy_J']:.2f}/{sat['energy_J']:.2f} J = {ratio:.2f} (paper 2.69; "
             "'far more' taken as > 1.5)")
@@ -55,7 +53,8 @@ def _c2(b, T, t3, t4, t5, t6, crit):
     for tid, sw in (("T1", "sign"), ("T2", "sat")):
         cols = [s["metrics"]["ew_max_mm"] for s in T[tid]["stages"]]
         comb = T[tid]["metrics"]
-        ok &= comb["ew_max_mm"] > DEMAND and max(cols[:2]) > DEMAND and comb["energy_J"] > b[sw]["metrics"]["energy_J"]
+        ok &= (comb["ew_max_mm"] > DEMAND_MM and max(cols[:2]) > DEMAND_MM
+               and comb["energy_J"] > b[sw]["metrics"]["energy_J"])
         parts.append(f"{sw}: all loops tuned e_wmax {comb['ew_max_mm']:.4f} mm, loop columns "
                      f"{', '.join(f'{c:.4f}' for c in cols)} mm; E {comb['energy_J']:.2f} J vs "
                      f"non-optimal {b[sw]['metrics']['energy_J']:.2f} J")
@@ -67,7 +66,7 @@ def _c2(b, T, t3, t4, t5, t6, crit):
 def _c3(b, T, t3, t4, t5, t6, crit):
     ews = {"sign": [_ew(t) for t in t3], "sat": [_ew(t) for t in t4]}
     es = {"sign": [_e(t) for t in t3], "sat": [_e(t) for t in t4]}
-    meets = all(v <= DEMAND for vs in ews.values() for v in vs)
+    meets = all(v <= DEMAND_MM for vs in ews.values() for v in vs)
     spread = {sw: (max(ews[sw]) / min(ews[sw]), max(es[sw]) / min(es[sw])) for sw in ews}
     similar = all(a <= 1.5 and e <= 1.5 for a, e in spread.values())
     return (meets and similar,

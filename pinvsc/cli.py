@@ -140,6 +140,8 @@ def _parser_paper(sub):
 
 
 def _parser_optimize(sub):
+    from .acceptance import CHATTERING_HZ, DEMAND_MM
+
     p = sub.add_parser("optimize", help="tune the gains of a scenario (default: the paper's)")
     _add_scenario_args(p, switch="one")
     p.add_argument("--criterion", default=None, help="IAE, ISE, ITAE, ITSE or a registered one (default: [optimize])")
@@ -150,9 +152,10 @@ def _parser_optimize(sub):
     p.add_argument("--maxiter", type=int, default=None)
     p.add_argument("--demand", "--ew-max-limit", dest="ew_max_limit", type=float, default=None,
                    help="the tracking demand: e_wmax over path and hold <= this [mm] (default: [optimize] demand_mm, "
-                        "else 0.5)")
+                        f"else {DEMAND_MM:g})")
     p.add_argument("--chattering-limit", type=float, default=None,
-                   help="constraint: every motor's voltage reverses sign at most this often [1/s] (default 5)")
+                   help="constraint: every motor's voltage reverses sign at most this often [1/s] "
+                        f"(default {CHATTERING_HZ:g})")
     p.add_argument("--within-limits", action="store_true",
                    help="constraints: peak torque <= URDF effort limit, peak current <= U_max/R (on by default; "
                         "this keeps them with --no-default-constraints)")

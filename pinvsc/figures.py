@@ -89,6 +89,7 @@ def _tradeoffs(out: Path, results: dict) -> list[str]:
     """The robustness figure (share within the demand against payload; e_wmax boxes at the heaviest)
     and the e_wmax-E Pareto front with the paper's Table 4 optima."""
     from . import paper_data as P
+    from .acceptance import DEMAND_MM
     from .pareto import ParetoFront
     from .plotting import _pyplot
     from .report_tradeoffs import PARETO_FIGURE, ROBUSTNESS_FIGURE
@@ -103,13 +104,13 @@ def _tradeoffs(out: Path, results: dict) -> list[str]:
         for name in names:
             a1.plot([100 * lv for lv in levels], [100 * r["summary"][name]["share_meeting_demand"]
                                                   for r in rob.values()], "o-", label=name)
-        a1.set(xlabel="payload [% of m_3]", ylabel="plants within 0.5 mm [%]", ylim=(-5, 105))
+        a1.set(xlabel="payload [% of m_3]", ylabel=f"plants within {DEMAND_MM:g} mm [%]", ylim=(-5, 105))
         a1.legend(fontsize=8)
         a1.grid(alpha=0.3)
         last = list(rob.values())[-1]["metrics"]
         a2.boxplot([np.asarray(last[n]["ew_max_mm"], float) for n in names])
         a2.set_xticks(range(1, len(names) + 1), names)
-        a2.axhline(0.5, color="red", ls="--", lw=1)
+        a2.axhline(DEMAND_MM, color="red", ls="--", lw=1)
         a2.set(yscale="log", ylabel="e_w,max [mm]", title=f"payload +{100 * levels[-1]:.0f} % m_3")
         fig.tight_layout()
         save_figure(fig, out / ROBUSTNESS_FIGURE)

@@ -46,6 +46,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .acceptance import CHATTERING_HZ
 from .errors import PinvscError, ScenarioError
 
 DIRECTIONS = {"+y": (0, 1, 0), "-y": (0, -1, 0), "+x": (1, 0, 0), "-x": (-1, 0, 0),
@@ -258,7 +259,8 @@ def scenario_text(urdf: str, tool_frame: str, arm, ref, q0, drives: dict | None,
               f"bounds = {_value({'lam': [1.0, 1000.0], 'gamma': [0.2, umax]})}     # gamma up to the supply U_max",
               f"demand_mm = {default_demand_mm(arm)!r}     # the tracking demand e_wmax over path and hold [mm] "
               "(0.1 % of the reach; put your task's tolerance)",
-              "# Kept by default besides the demand: no chattering (<= 5 voltage reversals/s per motor),",
+              f"# Kept by default besides the demand: no chattering (<= {CHATTERING_HZ:g} voltage reversals/s "
+              "per motor),",
               "# settled in the hold, peak current <= U_max/R, peak torque <= the URDF effort limit.",
               "# Change one with constraints = { chattering_max_hz = 10 }, drop one with = false,",
               "# all with default_constraints = false.", ""]

@@ -4,8 +4,9 @@
 on a grid of two VSC gains (the others fixed), one :func:`simulate` call per
 chunk of the grid; chunks go through any ``concurrent.futures.Executor``.
 :meth:`Landscape.plot` draws the heat map an engineer reads to see what
-bounds the gains: the criterion in log colour, the 0.5 mm contour of e_wmax,
-the onset of chattering, and marked points (the start gains, our optimum,
+bounds the gains: the criterion in log colour, the contour of e_wmax at the
+tracking demand (:data:`pinvsc.acceptance.DEMAND_MM`), the onset of chattering
+(:data:`pinvsc.acceptance.CHATTERING_HZ`), and marked points (the start gains, our optimum,
 the paper's).
 """
 
@@ -23,13 +24,10 @@ from .reference import Reference
 from .robot import Robot
 from .simulate import SIMULATE_KEYWORDS, simulate
 
-GAINS = VSC.params
 # The grid the issue's first measurement used: lambda 5-200 [1/s], gamma 1-12 [V], log-spaced.
 DEFAULT_GRID = {"lam": np.geomspace(5.0, 200.0, 14), "gamma": np.geomspace(1.0, 12.0, 10)}
 # Points of a default grid spanning search bounds (a scenario's [optimize] bounds).
 DEFAULT_POINTS = {"lam": 14, "gamma": 10}
-# "No chattering": no motor's voltage reverses sign more often than this [1/s].
-CHATTERING_ONSET_HZ = 5.0
 # Metrics kept per grid point (scalars per run).
 KEPT = ("IAE", "ISE", "ITAE", "ITSE", "ew_max_mm", "ew_rms_mm", "energy_J", "peak_voltage_V",
         "chattering_hz", "chattering_max_hz", "diverged")
@@ -84,7 +82,7 @@ class Landscape:
                    d["fixed"], d["settings"], d["wall_time_s"], d.get("marks", {}))
 
     def plot(self, metric: str = "ITAE", marks: dict | None = None, ax=None, title: str | None = None):
-        """Heat map of ``metric`` (log colour) with the e_wmax = 0.5 mm contour, the
+        """Heat map of ``metric`` (log colour) with the e_wmax contour at the demand, the
         chattering onset and ``marks`` (``label -> (x, y)``; default: the stored ones)."""
         from .plotting import plot_landscape
 

@@ -314,8 +314,9 @@ def optimize(
             e.g. ``{"ew_max_mm": 0.5, "chattering_max_hz": 5}`` (penalties),
             merged over the defaults; a limit of None switches that default off.
         default_constraints: keep, over the path and the reference's hold,
-            the tracking demand (``ew_max_mm`` <= 0.5 mm or the given
-            ``ew_max_mm``), no chattering (<= 5 reversals/s on every motor;
+            the tracking demand (``ew_max_mm`` <= :data:`pinvsc.acceptance.DEMAND_MM`
+            or the given ``ew_max_mm``), no chattering (<= :data:`pinvsc.acceptance.CHATTERING_HZ`
+            reversals/s on every motor;
             for the sign law reported, not constrained), settled in the hold
             and inside the drives' current and effort limits
             (:func:`pinvsc.acceptance.default_constraints`). False: only

@@ -1,13 +1,18 @@
 """The source paper's published numbers (Tables 1-6 and the non-optimal run).
 
-Transcribed from ``shared/paper``; used by the study report to put the
-paper's value beside ours. Gains per loop are lists over loops 1-3; tables
+Transcribed from the source paper, *Comparison of different criterions for
+parameter optimization of variable-structure robot controllers*; used by the
+study report to put the paper's value beside ours. Gains per loop are lists over loops 1-3; tables
 with one column per criterion are dicts keyed by criterion.
 """
 
+# The paper's tracking demand on the tool tip, e_wmax [mm]; the toolkit's default demand
+# (pinvsc.acceptance.DEMAND_MM) is defined from it.
+EW_MAX_DEMAND_MM = 0.5
+
 NONOPTIMAL = {
     "gains": {"k_sigma": 0.01, "lam": 13.74, "gamma": 3.837, "delta": 0.05},
-    "sat": {"ew_max_mm_below": 0.5, "energy_J": 19.023},
+    "sat": {"ew_max_mm_below": EW_MAX_DEMAND_MM, "energy_J": 19.023},
     "sign": {"energy_J": 51.193},
 }
 
@@ -44,5 +49,3 @@ TABLE6 = {
     "ITAE": {"lam": [24.13, 31.75, 106.9], "gamma": [5.36, 3.99, 4.71], "ew_max_mm": 0.027014, "energy_J": 43.1381},
     "ITSE": {"lam": [17.1, 19.5, 106.9], "gamma": [7.79, 7.04, 4.4], "ew_max_mm": 0.030728, "energy_J": 66.6271},
 }
-
-EW_MAX_DEMAND_MM = 0.5

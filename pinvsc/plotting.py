@@ -168,6 +168,8 @@ def plot_result(res, k: int = 0, fig=None, label: str | None = None, paper: bool
 
 def plot_comparison(results: dict, path=None):
     """Overlay several K = 1 results (e.g. sign vs sat): e_w, errors, voltages (the hold shaded)."""
+    from .acceptance import DEMAND_MM
+
     plt = _pyplot()
     fig, axes = plt.subplots(3, 1, figsize=(10, 9), layout="constrained", sharex=True)
     for label, res in results.items():
@@ -176,7 +178,7 @@ def plot_comparison(results: dict, path=None):
         axes[2].plot(res.t, res.traces["voltage"][0, :, 0], lw=0.5, label=f"{label}: U_1")
     spans = [sp for sp in (hold_span(r) for r in results.values()) if sp is not None]
     span = (min(a for a, _ in spans), max(b for _, b in spans)) if spans else None
-    axes[0].axhline(0.5, color="r", lw=0.8, ls=":", label="0.5 mm")
+    axes[0].axhline(DEMAND_MM, color="r", lw=0.8, ls=":", label=f"{DEMAND_MM:g} mm")
     axes[0].set(ylabel="e_w [mm]", title="Tool-tip error")
     axes[1].set(ylabel="e_1 [motor rad]", title="Motor 1 angle error")
     axes[2].set(ylabel="U_1 [V]", xlabel="t [s]", title="Motor 1 voltage")
@@ -193,14 +195,15 @@ def plot_comparison(results: dict, path=None):
 def plot_landscape(land, metric: str = "ITAE", marks: dict | None = None, ax=None, title: str | None = None):
     """Heat map of ``metric`` over a :class:`pinvsc.landscape.Landscape` (log colour).
 
-    Drawn on top: the e_wmax = 0.5 mm contour (the paper's demand), the
-    chattering onset (the contour where the busiest motor's voltage starts
-    reversing sign more than 5 times a second), diverged runs hatched, the
+    Drawn on top: the contour of e_wmax at :data:`pinvsc.acceptance.DEMAND_MM`
+    (the paper's demand), the chattering onset (the contour where the busiest
+    motor's voltage starts reversing sign more than
+    :data:`pinvsc.acceptance.CHATTERING_HZ` times a second), diverged runs hatched, the
     grid's minimum, and ``marks`` (``label -> (x, y)``).
     """
     from matplotlib.colors import LogNorm
 
-    from .landscape import CHATTERING_ONSET_HZ
+    from .acceptance import CHATTERING_HZ, DEMAND_MM
 
     plt = _pyplot()
     if ax is None:
@@ -217,13 +220,13 @@ def plot_landscape(land, metric: str = "ITAE", marks: dict | None = None, ax=Non
     if (~finite).any():
         ax.scatter(X[~finite], Y[~finite], marker="x", color="0.4", s=14, label="diverged")
     ew = np.where(np.isfinite(land.metrics["ew_max_mm"]), land.metrics["ew_max_mm"], 1e9)
-    if ew.min() < 0.5 < ew.max():
-        ax.contour(X, Y, ew, levels=[0.5], colors="cyan", linewidths=1.5)
-        ax.plot([], [], color="cyan", lw=1.5, label="e_wmax = 0.5 mm")
+    if ew.min() < DEMAND_MM < ew.max():
+        ax.contour(X, Y, ew, levels=[DEMAND_MM], colors="cyan", linewidths=1.5)
+        ax.plot([], [], color="cyan", lw=1.5, label=f"e_wmax = {DEMAND_MM:g} mm")
     ch = np.where(np.isfinite(land.metrics["chattering_max_hz"]), land.metrics["chattering_max_hz"], 1e9)
-    if ch.min() < CHATTERING_ONSET_HZ < ch.max():
-        ax.contour(X, Y, ch, levels=[CHATTERING_ONSET_HZ], colors="red", linewidths=1.5, linestyles="--")
-        ax.plot([], [], color="red", lw=1.5, ls="--", label=f"chattering onset ({CHATTERING_ONSET_HZ:g} reversals/s)")
+    if ch.min() < CHATTERING_HZ < ch.max():
+        ax.contour(X, Y, ch, levels=[CHATTERING_HZ], colors="red", linewidths=1.5, linestyles="--")
+        ax.plot([], [], color="red", lw=1.5, ls="--", label=f"chattering onset ({CHATTERING_HZ:g} reversals/s)")
     i, j = np.unravel_index(np.argmin(np.where(finite, Z, np.inf)), Z.shape)
     ax.plot(land.x[i], land.y[j], "s", mfc="none", mec="white", ms=11, mew=1.5, label="grid minimum")
     styles = ["o", "*", "^", "D", "v", "P"]

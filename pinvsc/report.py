@@ -9,12 +9,10 @@ import numpy as np
 
 from .report_tradeoffs import PARETO_FIGURE, ROBUSTNESS_FIGURE, pareto_section, robustness_section
 from . import paper_data as P
+from .acceptance import CHATTERING_HZ, DEMAND_MM
 from .claims import check_claims  # noqa: F401  (the report's verdicts; re-exported)
 from .figures import landscape_figure_name
 from .io import write_text
-
-DEMAND = P.EW_MAX_DEMAND_MM
-
 
 def _f(v, digits=4):
     if v is None:
@@ -40,17 +38,12 @@ def _table(header, rows):
     return "\n".join(lines)
 
 
-def _gains(task, loop):
-    c = task["controller"]
-    return np.atleast_1d(c["lam"])[loop], np.atleast_1d(c["gamma"])[loop]
-
-
 # ------------------------------------------------------------------ tables
 def _baseline_table(b):
     rows = []
     for sw in ("sign", "sat"):
         m = b[sw]["metrics"]
-        paper_ew = "< 0.5" if sw == "sat" else None
+        paper_ew = f"< {P.NONOPTIMAL['sat']['ew_max_mm_below']:g}" if sw == "sat" else None
         rows.append([sw, _cell(m["ew_max_mm"], paper_ew), _cell(m["energy_J"], P.NONOPTIMAL[sw]["energy_J"]),
                      _f(m["ITAE"]), _f(m["chattering_hz"], 3), _f(m["peak_voltage_V"], 3)])
     return _table(["switch", "e_wmax [mm]", "E [J]", "ITAE [m s²]", "chattering [1/s]", "peak U [V]"], rows)
@@ -126,7 +119,7 @@ def _on_bounds(tasks: dict) -> dict:
 
 def _landscape_section(results: dict) -> list[str]:
     """What the maps of Tables 3-4 say, in words, with their figures."""
-    from .landscape import CHATTERING_ONSET_HZ, Landscape
+    from .landscape import Landscape
 
     lines = []
     for table, data in (results.get("landscapes") or {}).items():
@@ -137,8 +130,8 @@ def _landscape_section(results: dict) -> list[str]:
         ch = land.metrics["chattering_max_hz"]
         ew = land.metrics["ew_max_mm"]
         edge = land.min_on_edge("ITAE")
-        smooth = [land.x[k] for k in range(len(land.x)) if ch[k, j] <= CHATTERING_ONSET_HZ]
-        rough = [land.x[k] for k in range(len(land.x)) if ch[k, j] > CHATTERING_ONSET_HZ]
+        smooth = [land.x[k] for k in range(len(land.x)) if ch[k, j] <= CHATTERING_HZ]
+        rough = [land.x[k] for k in range(len(land.x)) if ch[k, j] > CHATTERING_HZ]
         words = (f"**Table {table[1]} ({land.switch})**: over λ ∈ [{land.x[0]:.3g}, {land.x[-1]:.3g}] 1/s × "
                  f"γ ∈ [{land.y[0]:.3g}, {land.y[-1]:.3g}] V ({land.x.size * land.y.size} runs, one batched "
                  f"call, {land.wall_time:.1f} s), the smallest ITAE lies at λ = {lx:.3g}, γ = {ly:.3g} V, "
@@ -150,7 +143,7 @@ def _landscape_section(results: dict) -> list[str]:
                       "edge, so the map says only that the optimum lies beyond it.")
         elif rough and smooth and max(smooth) < min(rough):
             words += (f"Along γ = {ly:.3g} V the motors run smooth up to λ ≈ {max(smooth):.3g} 1/s and "
-                      f"chatter (more than {CHATTERING_ONSET_HZ:g} reversals/s) from λ ≈ {min(rough):.3g} 1/s "
+                      f"chatter (more than {CHATTERING_HZ:g} reversals/s) from λ ≈ {min(rough):.3g} 1/s "
                       "on; the optimum sits at that onset. Beyond it the sampled loops limit-cycle at the "
                       "controller period and the criterion rises again: what bounds the gains is the lag of "
                       "the digital controller (zero-order hold at its sample period) with the drives' "
@@ -161,12 +154,12 @@ def _landscape_section(results: dict) -> list[str]:
                       "of the sampled loops grows with the gains and the criterion rises again.")
         elif rough:
             words += (f"Along γ = {ly:.3g} V the busiest motor reverses its voltage more than "
-                      f"{CHATTERING_ONSET_HZ:g} times a second for λ in {min(rough):.3g}-{max(rough):.3g} 1/s; "
+                      f"{CHATTERING_HZ:g} times a second for λ in {min(rough):.3g}-{max(rough):.3g} 1/s; "
                       "the criterion rises where the sampled loops limit-cycle, which is what bounds the gains.")
         else:
             words += f"No run along γ = {ly:.3g} V chatters."
-        share = float(np.mean(ew <= 0.5))
-        words += f" {100 * share:.0f} % of the grid meets e_wmax ≤ 0.5 mm."
+        share = float(np.mean(ew <= DEMAND_MM))
+        words += f" {100 * share:.0f} % of the grid meets e_wmax ≤ {DEMAND_MM:g} mm."
         lines += [words, "", f"![{name}]({name})", ""]
     return lines
 
@@ -298,7 +291,8 @@ def _beyond_the_paper(results: dict) -> list[str]:
     if all(tasks_c.values()):
         lines += ["## Beyond the paper: Table 4 with a no-chattering constraint", "",
                   "Table 4 again, with the constraint that no motor's voltage reverses sign more than "
-                  "5 times per second (`optimize(chattering_limit=5)`), as the paper's saturation "
+                  f"{CHATTERING_HZ:g} times per second (`optimize(chattering_limit={CHATTERING_HZ:g})`), as the "
+                  "paper's saturation "
                   "results show no chattering. The claims that rest on Table 4, re-checked with it "
                   "(marked *), follow.", "", _shared_table(tasks_c, P.TABLE4, crit), ""]
         if results.get("claims_no_chattering"):
@@ -307,7 +301,7 @@ def _beyond_the_paper(results: dict) -> list[str]:
     if land_lines:
         lines += ["## Where the tool-space optimum sits", "",
                   "The ITAE of e_w over a grid of shared gains, sign and saturation: log colour, the "
-                  "0.5 mm contour of e_wmax (cyan), the chattering onset (red dashes), the non-optimal "
+                  f"{DEMAND_MM:g} mm contour of e_wmax (cyan), the chattering onset (red dashes), the non-optimal "
                   "gains, our optimum and the paper's.", ""] + land_lines
     return (lines + _sensitivity_section(results) + _super_twisting_section(results)
             + robustness_section(results) + pareto_section(results))

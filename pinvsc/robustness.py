@@ -34,9 +34,9 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
+from .acceptance import DEMAND_MM
 from .errors import ParameterError
 
-DEMAND_MM = 0.5  # the paper's tool-tip demand [mm]
 MIN_REFERENCE_KG = 1e-3  # a payload factor needs a reference mass of at least 1 g
 
 

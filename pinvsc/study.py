@@ -16,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .acceptance import CHATTERING_HZ
 from .controllers import PD, SuperTwisting, from_description, paper_vsc
 from .errors import ResumeError
 from .io import check_output_dir, read_json, write_json
@@ -23,10 +24,6 @@ from .optimize import optimize_many
 from .reference import paper_reference
 from .criteria import PAPER_CRITERIA as CRITERIA
 from .simulate import simulate
-
-
-# "No chattering": no motor's voltage reverses sign more than this often [1/s]
-NO_CHATTERING_HZ = 5.0
 
 
 @dataclass(frozen=True)
@@ -139,7 +136,7 @@ def _tasks(config: StudyConfig, arm, ref, done: dict) -> dict[str, dict]:
     # Beyond the paper: Table 4 again with a no-chattering constraint
     for c in config.criteria:
         tasks[f"T4c-{c}"] = {**common, "criterion": c, "switch": "sat", "layout": "shared", "space": "tool",
-                             "maxiter": config.maxfev_2d, "chattering_limit": NO_CHATTERING_HZ}
+                             "maxiter": config.maxfev_2d, "chattering_limit": CHATTERING_HZ}
     for table, joint_table, switch in (("T5", "T1", "sign"), ("T6", "T2", "sat")):
         if joint_table not in done:
             continue

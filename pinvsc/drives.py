@@ -106,7 +106,7 @@ class Friction:
     The ``tanh`` replaces ``sign`` so that friction is a smooth, single-valued
     function of velocity: at ``v = 0`` it is exactly zero, and it reaches 99 %
     of its sliding value at ``|v| = 2.65 v_eps``. ``v_eps`` is a numerical
-    regularisation (see docs/models.md), not a physical parameter.
+    regularisation (see docs/simulation.md, "The model"), not a physical parameter.
 
     Attributes:
         viscous: b_v [N m s / rad], >= 0 (URDF ``<dynamics damping>``).

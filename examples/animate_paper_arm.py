@@ -7,12 +7,15 @@ that any browser opens from disk, offline. The actual tool-tip path is drawn
 with its deviation from the reference magnified 100 times (the real error is
 below a millimetre).
 
-Run:  python examples/animate_paper_arm.py
+Run:  python examples/animate_paper_arm.py     # PINVSC_QUICK=1: a short smoke run (the tests)
 """
 
+import os
 from pathlib import Path
 
 import pinvsc
+
+QUICK = os.environ.get("PINVSC_QUICK") == "1"  # the first 0.3 s only
 
 try:
     from pinvsc import export_html
@@ -21,7 +24,7 @@ except ImportError:  # until pinvsc/__init__.py re-exports it
 
 arm = pinvsc.load_paper_arm()
 ref = pinvsc.paper_reference(arm)
-res = pinvsc.simulate(arm, ref, pinvsc.paper_vsc("sat"))
+res = pinvsc.simulate(arm, ref, pinvsc.paper_vsc("sat"), horizon=0.3 if QUICK else None)
 
 m = res.metrics()
 print(f"sat: e_wmax = {m['ew_max_mm']:.4f} mm, E = {m['energy_J']:.3f} J, "

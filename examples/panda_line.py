@@ -2,12 +2,13 @@
 given in Python (a stronger motor on the four 87 N m joints than on the
 12 N m wrist), fingers locked, following a 10 cm tool line.
 
-    python examples/panda_line.py
+    python examples/panda_line.py     # PINVSC_QUICK=1: a short smoke run (the tests)
 
 (``panda_setup()`` is also the 7-axis arm of the tests and of
 benchmarks/bench_multirate.py.)
 """
 
+import os
 from pathlib import Path
 
 import example_robot_data as erd
@@ -17,6 +18,7 @@ import pinvsc
 
 Q0 = np.array([0.0, -0.4, 0.0, -2.2, 0.0, 1.8, 0.8])
 LINE = np.array([0.0, 0.1, 0.0])  # [m], from the tool's position at Q0
+QUICK = os.environ.get("PINVSC_QUICK") == "1"  # the first 0.3 s only
 
 
 def panda_setup():
@@ -44,7 +46,7 @@ if __name__ == "__main__":
     start = panda.tool_position(Q0)
     print(f"shortest duration the joint limits allow: "
           f"{pinvsc.shortest_duration(panda, start, start + LINE, q0=Q0):.3f} s")
-    res = pinvsc.simulate(panda, ref, ctl, sample_period=1e-3, substeps=4)
+    res = pinvsc.simulate(panda, ref, ctl, sample_period=1e-3, substeps=4, horizon=0.3 if QUICK else None)
     m = res.metrics()
     print(f"Panda: e_wmax = {m['ew_max_mm']:.4f} mm, E = {m['energy_J']:.2f} J, "
           f"peak U = {m['peak_voltage_V']:.2f} V, peak torque/effort = {m['effort_ratio_max']:.2f}, "

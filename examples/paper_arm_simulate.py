@@ -3,10 +3,14 @@
 Runs both controllers on the paper's line (A -> B in 4.44 s), prints the
 indices the paper reports, and saves Figures 3-5 as PNG.
 
-    python examples/paper_arm_simulate.py
+    python examples/paper_arm_simulate.py     # PINVSC_QUICK=1: a short smoke run (the tests)
 """
 
+import os
+
 import pinvsc
+
+QUICK = os.environ.get("PINVSC_QUICK") == "1"  # the first 0.3 s only
 
 arm = pinvsc.load_paper_arm()
 print(arm.summary())
@@ -14,7 +18,7 @@ print(arm.summary())
 ref = pinvsc.paper_reference(arm)  # tool-tip line, IK to joint and motor references
 for switch in ("sat", "sign"):
     ctl = pinvsc.VSC(lam=13.74, gamma=3.837, k_sigma=0.01, delta=0.05, switch=switch)
-    res = pinvsc.simulate(arm, ref, ctl)  # sample period 0.1 ms, zero-order hold
+    res = pinvsc.simulate(arm, ref, ctl, horizon=0.3 if QUICK else None)  # sample period 0.1 ms, zero-order hold
     m = res.metrics()
     print(f"{switch}: e_wmax = {m['ew_max_mm']:.4f} mm, E = {m['energy_J']:.2f} J, "
           f"ITAE = {m['ITAE']:.3e} m s^2, chattering = {m['chattering_hz']:.0f} reversals/s")

@@ -2,8 +2,9 @@
 
 Transcribed from the source paper, *Comparison of different criterions for
 parameter optimization of variable-structure robot controllers*; used by the
-study report to put the paper's value beside ours. Gains per loop are lists over loops 1-3; tables
-with one column per criterion are dicts keyed by criterion.
+study report to put the paper's value beside ours. Gains per loop are lists
+over loops 1-3; tables with one column per criterion are dicts keyed by
+criterion.
 """
 
 # The paper's tracking demand on the tool tip, e_wmax [mm]; the toolkit's default demand

@@ -27,6 +27,7 @@ from __future__ import annotations
 import math
 import sys
 import time
+from collections.abc import Mapping
 
 import numpy as np
 from scipy.optimize import OptimizeResult
@@ -35,7 +36,7 @@ from . import acceptance, checks
 from .controllers import PAPER_DELTA, PAPER_GAMMA, PAPER_K_SIGMA, PAPER_LAMBDA, SWITCHES, VSC, Controller
 from .criteria import criteria
 from .errors import ChoiceError, OptimizationError, ParameterError
-from .objective import Objective, Stage, at_supply, bounds_message, gains_on_bounds, run_search
+from .objective import Objective, Stage, at_supply, bounds_message, gains_on_bounds, method_name, run_search
 from .objective import CONSTRAINABLE, check_constraints as _constraints  # noqa: F401 (CONSTRAINABLE re-exported)
 from .objective import basin_check as scan_basin
 from .reference import Reference
@@ -46,6 +47,8 @@ from .simulate import SIMULATE_KEYWORDS, simulate
 SPACES = ("tool", "joint")
 LAYOUTS = ("shared", "per-loop", "joint-per-loop", "mixed")
 METHODS = ("nelder-mead", "differential-evolution")
+# The solver knobs ``options=`` may carry for the built-in methods, with their keywords' defaults.
+OPTION_DEFAULTS = {"maxiter": None, "popsize": 10, "xatol": 1e-3, "fatol": 1e-4}
 DEFAULT_BOUNDS = dict(VSC.bounds)  # the VSC's; each controller class carries its own
 
 
@@ -265,6 +268,7 @@ def optimize(
     constraints: dict | None = None,
     default_constraints: bool = True,
     warm_start: bool = True,
+    options: dict | None = None,
     **sim_kwargs,
 ) -> TuningResult:
     """Tune a controller's parameters by minimising an integral criterion.
@@ -279,7 +283,32 @@ def optimize(
         layout: see the module doc.
         method: ``"nelder-mead"`` (a simplex search from the start values, as
             MATLAB's fminsearch) or ``"differential-evolution"`` (global; each
-            generation's whole population is one batched simulation).
+            generation's whole population is one batched simulation), or a
+            search of your own: a callable
+            ``method(cost, x0, bounds, options) -> result``, called once per
+            stage, where
+
+            - ``cost(X)`` scores a population ``X (S, dim)`` (one point
+              ``(dim,)`` is ``S = 1``) in ONE batched simulation and returns
+              ``(S,)`` costs: the criterion scaled by its value at the start
+              (the start scores 1), plus the constraints' penalties; a
+              diverged run scores 1e12. Every point must be finite and
+              inside ``bounds`` (else :class:`OptimizationError`);
+            - ``x0 (dim,)`` is the stage's start, ``bounds (dim, 2)`` its
+              box (rows ``lo, hi`` in the order of the result's ``x_names``);
+            - ``options`` is a copy of ``options=``, plus ``maxiter`` and
+              ``seed`` when those keywords are given;
+            - ``result`` is a :class:`scipy.optimize.OptimizeResult` or any
+              object (or dict) with ``x``, ``nit``, ``success``, ``message``
+              and optionally ``status`` (default 0 when ``success``, else 1:
+              stopped on its budget).
+
+            The stage's ``x`` is the best point ``cost`` evaluated (the
+            result's ``x`` when it evaluated none), ``nfev`` counts every
+            run (the start's included), and ``method`` in the result is the
+            function's ``module:qualname``. ``callback`` does not apply (the
+            search is your loop); ``basin_check`` defaults to 0. Example:
+            docs/controllers.md, "Your own search".
         bounds: ``{name: (lo, hi)}`` of the tuned parameters, finite with
             0 <= lo < hi <= 1e12 and hi/lo <= 1e12; default the controller
             class's ``bounds``. The start values must lie inside; the
@@ -296,7 +325,8 @@ def optimize(
             generations (default 40, each of popsize x dim runs). A search
             that stops on it says so (``status`` 1, ``success`` False).
         popsize: DE population multiplier (population = popsize x dim).
-        xatol, fatol: Nelder-Mead tolerances (fatol relative to the start cost).
+        xatol, fatol: Nelder-Mead tolerances (fatol relative to the start cost;
+            DE stops when the population's spread of costs falls below fatol).
         tool_loops, joint_loops: for ``layout="mixed"`` (0-based loop indices).
         joint_gains: for ``layout="mixed"``: ``{loop: (values of tune)}``
             already tuned in joint space; those joint stages are skipped.
@@ -324,6 +354,13 @@ def optimize(
             from a shared search's optimum, so that they can only improve
             on shared gains (False: from the start values, as the paper's
             Tables 5-6; ignored when ``x0`` is given).
+        options: solver knobs as one dict. For the built-in methods its keys
+            are ``maxiter``, ``popsize``, ``xatol``, ``fatol`` (the keywords
+            of the same names; another key is a :class:`ParameterError`);
+            a knob given both ways with different values is a
+            :class:`ParameterError` (a keyword left at its default yields
+            to ``options``). For a callable ``method`` any keys go through
+            to it.
         **sim_kwargs: passed to :func:`pinvsc.simulate` (``settings``,
             ``sample_period``, ``delay``, ``sensor`` ...; default the arm's own);
             an unknown keyword raises :class:`ParameterError` listing the valid ones.
@@ -334,6 +371,8 @@ def optimize(
     Returns:
         :class:`TuningResult`.
     """
+    maxiter, popsize, xatol, fatol, search_options = _knobs(
+        method, options, dict(maxiter=maxiter, popsize=popsize, xatol=xatol, fatol=fatol), seed, callback)
     loops = checks.optimize_args(arm, ref, dict(
         seed=seed, maxiter=maxiter, popsize=popsize, basin_check=basin_check, xatol=xatol, fatol=fatol,
         progress=progress, callback=callback, tune=tune, bounds=bounds, joint_gains=joint_gains,
@@ -343,7 +382,8 @@ def optimize(
     if space is not None:
         _check_choice("space", space, SPACES)
     _check_choice("layout", layout, LAYOUTS)
-    _check_choice("method", method, METHODS)
+    if not callable(method):
+        _check_choice("method", method, METHODS)
     base_ctl, tune = _base_controller(controller, switch, lam0, gamma0, k_sigma, delta, tune)
     b = _bounds(base_ctl, tune, bounds)
     checks.flag("default_constraints", default_constraints)
@@ -368,15 +408,65 @@ def optimize(
                       dtype=float)
         start = _stage_start(stage, base, x0, sb, si)
         search = run_search(obj, start, sb, method, rng, maxiter, popsize, xatol, fatol, progress,
-                            f"{layout}/{criterion} stage {si + 1}/{len(stages)}", callback)
+                            f"{layout}/{criterion} stage {si + 1}/{len(stages)}", callback, search_options)
         basin = (scan_basin(obj, search[0], sb, n_basin, seed if isinstance(seed, int) else None)
                  if n_basin > 0 else None)
         subs.append(_stage_result(obj, stage, search, sb, basin, arm, ref, sim_kwargs, criterion, ts0))
         tuned = stage.apply(search[0][None], obj.base)
         if layout != "joint-per-loop":  # joint-per-loop: each loop against the start values
             base = {k: v[0] for k, v in tuned.items()}
-    return _final(arm, ref, base_ctl, tune, layout, stages, subs, start_base, base, criterion, method, switch,
+    return _final(arm, ref, base_ctl, tune, layout, stages, subs, start_base, base, criterion,
+                  method_name(method), switch,
                   b, cons, seed, maxiter, popsize, sim_kwargs, t0)
+
+
+def _differs(a, b) -> bool:
+    """``a != b`` for any two values (arrays and odd objects included)."""
+    if a is b:
+        return False
+    try:
+        return not bool(a == b)
+    except Exception:  # noqa: BLE001 (an array's ambiguous truth, a broken __eq__)
+        return True
+
+
+def _knobs(method, options, given: dict, seed, callback):
+    """The solver knobs (``maxiter``, ``popsize``, ``xatol``, ``fatol``) from the keywords
+    ``given`` and ``options``, and the options a callable ``method`` receives (else None)."""
+    if options is None:
+        options = {}
+    if not isinstance(options, Mapping):
+        raise ParameterError(f"options={options!r} must be a dict of solver knobs, e.g. {{'xatol': 1e-4}}, "
+                             f"got {type(options).__name__}")
+    own = callable(method)
+    for key in options:
+        if not isinstance(key, str):
+            raise ParameterError(f"options: key {key!r} must be a string")
+        if not own and key not in OPTION_DEFAULTS:
+            raise ParameterError(f"options: unknown key {key!r}; method {method!r} takes "
+                                 + ", ".join(repr(k) for k in OPTION_DEFAULTS))
+    knobs = dict(given)
+    for key, default in OPTION_DEFAULTS.items():
+        if key not in options:
+            continue
+        if _differs(given[key], default) and _differs(given[key], options[key]):
+            raise ParameterError(f"{key} is given twice: {key}={given[key]!r} and options[{key!r}]="
+                                 f"{options[key]!r}; give it once")
+        knobs[key] = options[key]
+    search_options = None
+    if own:
+        if callback is not None:
+            raise ParameterError("callback applies to the built-in methods; a method of your own is its own "
+                                 "loop (see its cost function)")
+        if "seed" in options and seed is not None and _differs(seed, options["seed"]):
+            raise ParameterError(f"seed is given twice: seed={seed!r} and options['seed']={options['seed']!r}; "
+                                 "give it once")
+        search_options = dict(options)
+        if knobs["maxiter"] is not None:
+            search_options["maxiter"] = knobs["maxiter"]
+        if seed is not None:
+            search_options.setdefault("seed", seed)
+    return knobs["maxiter"], knobs["popsize"], knobs["xatol"], knobs["fatol"], search_options
 
 
 def _defaults(controller, ref, constraints, ew_max_limit) -> dict:

@@ -11,6 +11,7 @@ The paper's study pins its own four (:data:`PAPER_CRITERIA`).
 
 from __future__ import annotations
 
+import sys
 from collections.abc import Callable
 
 import numpy as np
@@ -72,3 +73,56 @@ def unregister_criterion(name: str) -> None:
     if name in PAPER_CRITERIA:
         raise ParameterError(f"criterion {name!r} is one of the paper's and cannot be removed")
     _REGISTRY.pop(name, None)
+
+
+def _importable(fn) -> bool:
+    """Does ``fn`` pickle by reference: found again as ``module.qualname`` by a fresh process?"""
+    import importlib
+    import pickle
+
+    module, qualname = getattr(fn, "__module__", None), getattr(fn, "__qualname__", "")
+    if not module or "<" in qualname:  # a lambda or a function defined inside another
+        return False
+    if module == "__main__" and not getattr(sys.modules.get("__main__"), "__file__", None):
+        return False  # an interactive session's: a spawned worker cannot import it
+    try:
+        obj = sys.modules.get(module) or importlib.import_module(module)
+        for part in qualname.split("."):
+            obj = getattr(obj, part)
+        pickle.dumps(fn)
+    except Exception:  # noqa: BLE001 (not importable, not found, or not picklable)
+        return False
+    return obj is fn
+
+
+def portable_criteria() -> tuple[tuple[str, Callable], ...]:
+    """The criteria registered beyond the paper's four, as ``(name, fn)`` pairs a worker process can load.
+
+    :func:`pinvsc.optimize_many` sends them with each task and the worker
+    registers them (:func:`install_criteria`) before it runs, so a worker
+    computes the same metrics as this process.
+
+    Raises:
+        ParameterError: a criterion is not a module-level function of an
+            importable module (a lambda, a nested function, one typed into an
+            interactive session): a worker could not load it.
+    """
+    out = []
+    for name, fn in _REGISTRY.items():
+        if name in PAPER_CRITERIA:
+            continue
+        if not _importable(fn):
+            raise ParameterError(
+                f"criterion {name!r} ({fn!r}) cannot be sent to worker processes: it must be a "
+                "module-level function in an importable module (def it at the top level of a .py file "
+                "on the workers' sys.path / PYTHONPATH, not a lambda or a nested function)")
+        out.append((name, fn))
+    return tuple(out)
+
+
+def install_criteria(pairs) -> None:
+    """Register the ``(name, fn)`` pairs of :func:`portable_criteria` here (a worker), replacing
+    a registration of the same name by another function; the paper's four are left alone."""
+    for name, fn in pairs:
+        if name not in PAPER_CRITERIA and _REGISTRY.get(name) is not fn:
+            _REGISTRY[name] = fn

@@ -34,7 +34,11 @@ def _stop_pool(executor) -> None:
             p.join(timeout=5)
 
 
-def _optimize_task(kwargs: dict):
+def _optimize_task(kwargs: dict, criteria=()):
+    """One :func:`optimize` call in a worker, the parent's registered ``criteria`` (``(name, fn)``) first."""
+    from .criteria import install_criteria
+
+    install_criteria(criteria)
     kwargs = dict(kwargs)
     kwargs.setdefault("threads", 1)
     kwargs.setdefault("progress", False)
@@ -57,15 +61,27 @@ def optimize_many(tasks: list[dict], executor=None, max_workers: int | None = No
         progress: one bar over the tasks (default: when stderr is a terminal).
         on_result: called as ``on_result(index, result)`` as each one finishes.
 
+    Criteria added with :func:`pinvsc.criteria.register_criterion` go with
+    each task (by reference: the worker imports the function's module) and
+    are registered in the worker before the task runs, for the process pool
+    and Dask alike; the module must be importable there (on the workers'
+    ``sys.path`` / ``PYTHONPATH``, or installed on a cluster's machines).
+
     Returns:
         the results in the order of ``tasks``.
+
+    Raises:
+        ParameterError: before any task is sent, when a registered criterion
+            is not a module-level function of an importable module (a lambda).
     """
     import concurrent.futures as cf
     import multiprocessing as mp
     import os
 
+    from .criteria import portable_criteria
     from .objective import _progress
 
+    criteria = portable_criteria()  # a criterion no worker can load is refused before any work starts
     own = executor is None
     if own:
         workers = max_workers or min(len(tasks), os.cpu_count() or 1)
@@ -81,7 +97,7 @@ def optimize_many(tasks: list[dict], executor=None, max_workers: int | None = No
     bar = _progress(progress, len(tasks), "optimisations")
     futures = []
     try:
-        futures = [executor.submit(_optimize_task, t) for t in tasks]
+        futures = [executor.submit(_optimize_task, t, criteria) for t in tasks]
         index = {f: i for i, f in enumerate(futures)}
         results = [None] * len(tasks)
         for f in cf.as_completed(futures):

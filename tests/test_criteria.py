@@ -1,11 +1,16 @@
 """The criteria registry: a criterion added by name reaches metrics and optimize; the study keeps the paper's four."""
 
+import importlib
+import os
+import sys
+
 import numpy as np
 import pytest
 
 import pinvsc
 from pinvsc.criteria import PAPER_CRITERIA, criteria, criterion, register_criterion, unregister_criterion
 from pinvsc.errors import ChoiceError, ParameterError
+from pinvsc.parallel import optimize_many
 
 
 def test_paper_criteria_by_their_equations():
@@ -58,3 +63,70 @@ def test_constraints_argument(arm, ref):
         pinvsc.optimize(arm, ref, maxiter=3, horizon=0.3, constraints={"tracking": 1.0})
     with pytest.raises(ParameterError, match="chattering_limit"):
         pinvsc.optimize(arm, ref, maxiter=3, horizon=0.3, chattering_limit=-1.0)
+
+
+# A criterion in a module of its own, as a user writes one: workers import it by name.
+_PEAK_MODULE = """
+import numpy as np
+
+
+def peak(err, t):
+    return np.max(np.abs(err), axis=-1)
+"""
+
+
+@pytest.fixture
+def module_criterion(tmp_path, monkeypatch):
+    name = "pinvsc_test_module_criterion"
+    (tmp_path / f"{name}.py").write_text(_PEAK_MODULE)
+    monkeypatch.syspath_prepend(str(tmp_path))
+    monkeypatch.setenv("PYTHONPATH", os.pathsep.join(filter(None, [str(tmp_path), os.environ.get("PYTHONPATH")])))
+    register_criterion("PEAKM", importlib.import_module(name).peak)
+    yield "PEAKM"
+    unregister_criterion("PEAKM")
+    sys.modules.pop(name, None)
+
+
+def test_a_registered_criterion_reaches_the_pool_workers(arm, ref, module_criterion):
+    """Spawned workers see only the paper's four unless the task brings the parent's criteria."""
+    tasks = [dict(arm=arm, ref=ref, criterion="PEAKM", switch=sw, maxiter=3, horizon=0.2, basin_check=0)
+             for sw in ("sat", "sign")]
+    pooled = optimize_many(tasks, max_workers=2, progress=False)
+    for task, r in zip(tasks, pooled):
+        serial = pinvsc.optimize(**task, progress=False)
+        np.testing.assert_array_equal(r.x, serial.x)
+        assert r.criterion == "PEAKM" and r.fun == serial.fun and r.nfev == serial.nfev
+        assert r.metrics["PEAKM"] == serial.metrics["PEAKM"]
+
+
+def test_a_lambda_criterion_is_refused_before_any_work(arm, ref, peak_criterion):
+    import concurrent.futures as cf
+
+    task = dict(arm=arm, ref=ref, criterion="IAE", maxiter=2, horizon=0.2)
+    with cf.ThreadPoolExecutor(1) as ex:
+        for kw in (dict(max_workers=2), dict(executor=ex)):
+            with pytest.raises(ParameterError, match="'PEAK'.*module-level function in an importable module"):
+                optimize_many([task], progress=False, **kw)
+
+
+def test_portable_criteria_and_install():
+    from pinvsc.criteria import install_criteria, portable_criteria
+
+    def nested(err, t):
+        return np.sum(err, axis=-1)
+
+    assert portable_criteria() == ()
+    register_criterion("NESTED", nested)
+    try:
+        with pytest.raises(ParameterError, match="'NESTED'"):
+            portable_criteria()
+    finally:
+        unregister_criterion("NESTED")
+    # a worker installs what it is sent, replacing a stale function of the same name; the paper's stay
+    install_criteria([("NESTED", nested), ("IAE", nested)])
+    try:
+        assert criteria()[-1] == "NESTED" and criterion(np.ones(3), np.arange(3.0), "IAE") == 2.0
+        install_criteria([("NESTED", lambda err, t: np.max(err, axis=-1))])
+        assert criterion(np.arange(3.0), np.arange(3.0), "NESTED") == 2.0
+    finally:
+        unregister_criterion("NESTED")

@@ -99,7 +99,7 @@ OPT_ARGS = ("criterion", "space", "switch", "layout", "method", "bounds", "x0", 
             "chattering_limit", "k_sigma", "delta", "lam0", "gamma0", "maxiter", "popsize", "xatol", "fatol",
             "tool_loops", "joint_loops", "joint_gains", "progress", "callback", "basin_check", "controller",
             "tune", "constraints", "default_constraints", "warm_start", "horizon", "threads", "sensor",
-            "not_an_argument")
+            "options", "not_an_argument")
 
 
 @FUZZ

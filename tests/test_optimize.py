@@ -176,3 +176,77 @@ def test_cli_warns_on_a_bound(capsys):
                  "--horizon", "0.3"]) == 0
     err = capsys.readouterr().err
     assert "warning" in err and "search bound" in err
+
+
+def random_search(cost, x0, bounds, options):
+    """docs/controllers.md's example: 20 points uniform over the box, scored in one batched run."""
+    from scipy.optimize import OptimizeResult
+
+    rng = np.random.default_rng(options.get("seed", 0))
+    lo, hi = bounds[:, 0], bounds[:, 1]
+    X = lo + rng.random((options.get("points", 20), len(x0))) * (hi - lo)
+    f = cost(X)
+    i = int(np.argmin(f))
+    return OptimizeResult(x=X[i], nit=1, success=True, message=f"best of {len(X)} random points")
+
+
+def test_a_search_of_your_own(arm, ref):
+    kw = dict(criterion="ITAE", horizon=0.3, basin_check=0, progress=False)
+    opt = optimize(arm, ref, method=random_search, seed=1, **kw)
+    lo, hi = np.array([pinvsc.VSC.bounds["lam"], pinvsc.VSC.bounds["gamma"]]).T
+    assert np.all(opt.x >= lo) and np.all(opt.x <= hi)
+    assert opt.nfev == 21 and opt.nit == 1 and opt.success and opt.status == 0  # the start's run + 20
+    assert opt.method == f"{__name__}:random_search" and "20 random points" in opt.message
+    # its fun is the objective's criterion at x
+    stage = Stage((0, 1, 2), True, "tool", (0, 1, 2))
+    obj = Objective(arm, ref, stage, "ITAE", pinvsc.paper_vsc("sat"), _BASE, {}, {"horizon": 0.3})
+    assert obj.raw(opt.x[None])[0][0] == opt.fun
+    # the same seed, the same answer; options reach the search
+    again = optimize(arm, ref, method=random_search, options={"seed": 1}, **kw)
+    np.testing.assert_array_equal(again.x, opt.x)
+    assert optimize(arm, ref, method=random_search, options={"points": 5}, **kw).nfev == 6
+    assert opt.to_json()["method"] == opt.method
+
+
+
+
+
+def test_a_search_of_your_own_is_checked(arm, ref):
+    kw = dict(horizon=0.1, basin_check=0, progress=False)
+
+    def outside(cost, x0, bounds, options):
+        return cost(bounds[:, 1] * 2)
+
+    def no_message(cost, x0, bounds, options):
+        return {"x": x0, "nit": 0, "success": True}
+
+    def budget(cost, x0, bounds, options):
+        cost(x0)
+        return {"x": x0, "nit": 1, "success": False, "message": "out of points"}
+
+    with pytest.raises(OptimizationError, match="outside the bounds"):
+        optimize(arm, ref, method=outside, **kw)
+    with pytest.raises(OptimizationError, match="without message"):
+        optimize(arm, ref, method=no_message, **kw)
+    r = optimize(arm, ref, method=budget, maxiter=1, **kw)
+    assert r.status == 1 and not r.success and "budget (maxiter = 1): out of points" in r.message
+    with pytest.raises(ParameterError, match="callback"):
+        optimize(arm, ref, method=budget, callback=print, **kw)
+
+
+def test_options_carry_the_knobs(arm, ref):
+    kw = dict(horizon=0.3, basin_check=0, progress=False)
+    a = optimize(arm, ref, maxiter=3, xatol=1e-2, **kw)
+    b = optimize(arm, ref, options={"maxiter": 3, "xatol": 1e-2}, **kw)
+    np.testing.assert_array_equal(a.x, b.x)
+    assert a.fun == b.fun and b.settings["maxiter"] == 3
+    # the same value both ways is no conflict; a keyword at its default yields
+    optimize(arm, ref, maxiter=3, options={"maxiter": 3}, **kw)
+    with pytest.raises(ParameterError, match=r"maxiter is given twice"):
+        optimize(arm, ref, maxiter=3, options={"maxiter": 4}, **kw)
+    with pytest.raises(ParameterError, match=r"unknown key 'points'.*'xatol'"):
+        optimize(arm, ref, options={"points": 3}, **kw)
+    with pytest.raises(ParameterError, match="options"):
+        optimize(arm, ref, options=[("maxiter", 3)], **kw)
+    with pytest.raises(ParameterError, match="popsize"):
+        optimize(arm, ref, options={"popsize": 0}, **kw)

@@ -95,12 +95,26 @@ def _importable(fn) -> bool:
     return obj is fn
 
 
-def portable_criteria() -> tuple[tuple[str, Callable], ...]:
-    """The criteria registered beyond the paper's four, as ``(name, fn)`` pairs a worker process can load.
+def _resolve(ref: str):
+    import importlib
 
-    :func:`pinvsc.optimize_many` sends them with each task and the worker
-    registers them (:func:`install_criteria`) before it runs, so a worker
-    computes the same metrics as this process.
+    module, qualname = ref.split(":")
+    obj = importlib.import_module(module)
+    for part in qualname.split("."):
+        obj = getattr(obj, part)
+    return obj
+
+
+def portable_criteria() -> tuple[tuple[str, object], ...]:
+    """The criteria registered beyond the paper's four, as ``(name, reference)`` pairs a worker can load.
+
+    The reference is ``"module:qualname"`` (the worker imports the module;
+    one that fails there is a :class:`ParameterError` of the task, naming
+    it, not a worker that cannot read its task), or for a script's
+    ``__main__`` the function itself (a spawned worker re-imports the script;
+    Dask pickles it by value). :func:`pinvsc.optimize_many` sends them with
+    each task and the worker registers them (:func:`install_criteria`)
+    before it runs, so a worker computes the same metrics as this process.
 
     Raises:
         ParameterError: a criterion is not a module-level function of an
@@ -116,13 +130,30 @@ def portable_criteria() -> tuple[tuple[str, Callable], ...]:
                 f"criterion {name!r} ({fn!r}) cannot be sent to worker processes: it must be a "
                 "module-level function in an importable module (def it at the top level of a .py file "
                 "on the workers' sys.path / PYTHONPATH, not a lambda or a nested function)")
-        out.append((name, fn))
+        out.append((name, fn if fn.__module__ == "__main__" else f"{fn.__module__}:{fn.__qualname__}"))
     return tuple(out)
 
 
 def install_criteria(pairs) -> None:
-    """Register the ``(name, fn)`` pairs of :func:`portable_criteria` here (a worker), replacing
-    a registration of the same name by another function; the paper's four are left alone."""
-    for name, fn in pairs:
-        if name not in PAPER_CRITERIA and _REGISTRY.get(name) is not fn:
+    """Register the ``(name, reference)`` pairs of :func:`portable_criteria` here (a worker),
+    replacing a registration of the same name by another function; the paper's four are left alone.
+
+    A reference is a function or ``"module:qualname"``.
+
+    Raises:
+        ParameterError: a module cannot be imported here, or lacks the function.
+    """
+    for name, ref in pairs:
+        if name in PAPER_CRITERIA:
+            continue
+        if isinstance(ref, str):
+            try:
+                fn = _resolve(ref)
+            except Exception as e:  # noqa: BLE001 (any failure of the user's module)
+                raise ParameterError(
+                    f"criterion {name!r}: cannot load {ref} in this worker ({type(e).__name__}: {e}); install "
+                    "its module on the workers or put its folder on their PYTHONPATH") from None
+        else:
+            fn = ref
+        if _REGISTRY.get(name) is not fn:
             _REGISTRY[name] = fn

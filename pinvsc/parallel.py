@@ -62,7 +62,9 @@ def optimize_many(tasks: list[dict], executor=None, max_workers: int | None = No
         on_result: called as ``on_result(index, result)`` as each one finishes.
 
     Criteria added with :func:`pinvsc.criteria.register_criterion` go with
-    each task (by reference: the worker imports the function's module) and
+    each task (by reference, ``"module:qualname"``: the worker imports the
+    function's module, and one it cannot import fails that task with a
+    :class:`ParameterError`) and
     are registered in the worker before the task runs, for the process pool
     and Dask alike; the module must be importable there (on the workers'
     ``sys.path`` / ``PYTHONPATH``, or installed on a cluster's machines).

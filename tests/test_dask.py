@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 import pinvsc
-from pinvsc.errors import ClusterError, PinvscError
+from pinvsc.errors import ClusterError, ParameterError, PinvscError
 from pinvsc.landscape import landscape
 from pinvsc.parallel import dask_executor, optimize_many
 
@@ -116,3 +116,32 @@ def test_cli_dask_flag_runs_optimize_and_landscape_on_the_cluster(cluster, tmp_p
     assert (tmp_path / "maps" / "landscape_sat.json").is_file()
     assert main(["optimize", *quick, "--dask", "tcp://127.0.0.1:1"]) == 2
     assert "127.0.0.1:1" in capsys.readouterr().err
+
+
+def test_a_registered_criterion_reaches_the_cluster(cluster, paper, tmp_path, monkeypatch):
+    """A criterion registered here is registered on the workers too (its module installed there)."""
+    import importlib
+    import sys
+
+    from pinvsc.criteria import register_criterion, unregister_criterion
+
+    name = "pinvsc_test_dask_criterion"
+    (tmp_path / f"{name}.py").write_text("import numpy as np\n\n\ndef peak(err, t):\n"
+                                         "    return np.max(np.abs(err), axis=-1)\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    arm, ref = paper
+    tasks = [dict(arm=arm, ref=ref, criterion="PEAKD", switch="sat", maxiter=3, horizon=0.2, basin_check=0)]
+    register_criterion("PEAKD", importlib.import_module(name).peak)
+    try:
+        with distributed.Client(cluster.scheduler_address, set_as_default=False) as client:
+            with dask_executor(cluster.scheduler_address) as ex, pytest.raises(ParameterError, match=name):
+                optimize_many(tasks, executor=ex, progress=False)  # not installed there: the task says so
+            client.run(lambda p: sys.path.insert(0, p), str(tmp_path))  # "installed on the cluster's machines"
+            with dask_executor(cluster.scheduler_address) as ex:
+                remote = optimize_many(tasks, executor=ex, progress=False)
+        local = pinvsc.optimize(**tasks[0], progress=False)
+    finally:
+        unregister_criterion("PEAKD")
+        sys.modules.pop(name, None)
+    np.testing.assert_array_equal(remote[0].x, local.x)
+    assert remote[0].fun == local.fun and remote[0].metrics["PEAKD"] == local.metrics["PEAKD"]

@@ -326,7 +326,7 @@ def optimize(
             that stops on it says so (``status`` 1, ``success`` False).
         popsize: DE population multiplier (population = popsize x dim).
         xatol, fatol: Nelder-Mead tolerances (fatol relative to the start cost;
-            DE stops when the population's spread of costs falls below fatol).
+            fatol is also DE's relative tolerance ``tol``).
         tool_loops, joint_loops: for ``layout="mixed"`` (0-based loop indices).
         joint_gains: for ``layout="mixed"``: ``{loop: (values of tune)}``
             already tuned in joint space; those joint stages are skipped.

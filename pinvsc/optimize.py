@@ -24,7 +24,6 @@ call (:mod:`pinvsc.objective`).
 
 from __future__ import annotations
 
-import math
 import sys
 import time
 from collections.abc import Mapping
@@ -390,8 +389,9 @@ def optimize(
     b = _bounds(base_ctl, tune, bounds)
     checks.flag("default_constraints", default_constraints)
     checks.flag("warm_start", warm_start)
+    demand = _constraints(constraints, ew_max_limit, chattering_limit).get("ew_max_mm")  # the given ones, checked
     cons = _constraints(constraints, ew_max_limit, chattering_limit,
-                        _defaults(base_ctl, ref, constraints, ew_max_limit) if default_constraints else None)
+                        _defaults(base_ctl, ref, demand) if default_constraints else None)
     n = arm.nv
     base = _start_values(base_ctl, tune, n, b, joint_gains, layout)
     stages = _stages(layout, space, n, tool_loops, joint_loops, tune, warm=warm_start and x0 is None)
@@ -471,12 +471,8 @@ def _knobs(method, options, given: dict, seed, callback):
     return knobs["maxiter"], knobs["popsize"], knobs["xatol"], knobs["fatol"], search_options
 
 
-def _defaults(controller, ref, constraints, ew_max_limit) -> dict:
-    """The default constraints for this controller and reference, at the demand the caller gives."""
-    given = constraints if isinstance(constraints, dict) else {}  # its type is checked with its values
-    demand = ew_max_limit if ew_max_limit is not None else given.get("ew_max_mm")
-    if not (checks._is_real(demand) and math.isfinite(float(demand)) and demand > 0):
-        demand = None  # a bad demand is refused by check_constraints, naming it
+def _defaults(controller, ref, demand: float | None) -> dict:
+    """The default constraints for this controller and reference, at the demand the caller gives (or the default)."""
     return acceptance.default_constraints(acceptance.DEMAND_MM if demand is None else demand,
                                           getattr(controller, "switch", None), ref.hold)
 

@@ -23,7 +23,7 @@ ROOT = Path(__file__).resolve().parents[1]
 
 def study_cases(results: Path, tids=None):
     """The non-optimal runs, then the optima of a study's results.json (``tids``, default every Table 3-4 one)."""
-    from pinvsc.controllers import from_description
+    from pinvsc.control import from_description
 
     cases = [(f"non-optimal {sw}", pinvsc.paper_vsc(sw)) for sw in ("sat", "sign")]
     if results.is_file():

@@ -1,7 +1,7 @@
 """Error control of the multirate integrator: the study's runs and a 7-axis arm.
 
 For each run, e_wmax, E and ITAE with the default multirate step (the
-rigid-body model every m plant steps, ``pinvsc.multirate``), against the
+rigid-body model every m plant steps, ``pinvsc.sim.multirate``), against the
 reference method (m = 1) and, for scale, against the reference method with
 the plant step halved. Runs that chatter (sign, and the saturation optima
 whose loops limit-cycle) are sensitive to any change of integrator, so
@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 
 import pinvsc
-from pinvsc.multirate import default_every
+from pinvsc.sim.multirate import default_every
 
 ROOT = Path(__file__).resolve().parents[1]
 KEYS = ("ew_max_mm", "energy_J", "ITAE")

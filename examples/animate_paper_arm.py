@@ -20,7 +20,7 @@ QUICK = os.environ.get("PINVSC_QUICK") == "1"  # the first 0.3 s only
 try:
     from pinvsc import export_html
 except ImportError:  # until pinvsc/__init__.py re-exports it
-    from pinvsc.animate import export_html
+    from pinvsc.viz.animate import export_html
 
 arm = pinvsc.load_paper_arm()
 ref = pinvsc.paper_reference(arm)

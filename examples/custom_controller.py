@@ -19,7 +19,7 @@ from numba import njit
 
 import pinvsc
 import pinvsc.io
-from pinvsc.controllers import Controller
+from pinvsc.control import Controller
 
 
 @njit
@@ -78,5 +78,5 @@ def main():
           + (" --horizon 0.5" if quick else ""))
 
 
-if __name__ == "__main__":  # the class above loads without running this (pinvsc.controllers.from_description)
+if __name__ == "__main__":  # the class above loads without running this (pinvsc.control.from_description)
     main()

@@ -12,9 +12,9 @@ limits, and write the tuned run as a static HTML animation.
 import os
 
 import pinvsc
-from pinvsc.autodrive import drive_table
-from pinvsc.init_scenario import choose_posture, default_line, starting_vsc
-from pinvsc.loading import example_robot
+from pinvsc.model.autodrive import drive_table
+from pinvsc.scenario.starter import choose_posture, default_line, starting_vsc
+from pinvsc.model.loading import example_robot
 
 QUICK = os.environ.get("PINVSC_QUICK") == "1"
 

@@ -12,22 +12,25 @@ numba and scipy.
 from __future__ import annotations
 
 import importlib
-import sys
-from types import ModuleType
 
-from . import errors
-from .errors import PinvscError
+from pinvsc import errors
+from pinvsc.errors import PinvscError
 
 _EXPORTS = {
-    "export_html": "animate", "PD": "controllers", "VSC": "controllers", "Controller": "controllers",
-    "SuperTwisting": "controllers", "paper_vsc": "controllers", "DCMotor": "drives", "Friction": "drives",
-    "Landscape": "landscape", "landscape": "landscape", "TuningResult": "optimize", "optimize": "optimize",
-    "optimize_many": "optimize", "Reference": "reference", "line_reference": "reference",
-    "paper_reference": "reference", "shortest_duration": "reference", "SimResult": "results",
-    "Sensor": "sensors", "Robot": "robot", "load_paper_arm": "robot", "paper_arm_urdf": "robot",
-    "SimSettings": "settings", "simulate": "simulate", "Scenario": "scenario",
-    "load_scenario": "scenario", "init_scenario": "init_scenario", "robustness": "robustness",
-    "Perturbations": "robustness", "pareto": "pareto",
+    "export_html": "viz.animate", "PD": "control", "VSC": "control", "Controller": "control",
+    "SuperTwisting": "control", "paper_vsc": "control", "Sensor": "control.sensors",
+    "DCMotor": "model.drives", "Friction": "model.drives", "Robot": "model.robot",
+    "load_paper_arm": "model.loading", "paper_arm_urdf": "model.loading", "example_robot": "model.loading",
+    "Reference": "paths.reference", "line_reference": "paths.reference",
+    "paper_reference": "paths.reference", "shortest_duration": "paths.reference",
+    "SimSettings": "sim.settings", "simulate": "sim.loop", "SimResult": "sim.results",
+    "register_criterion": "sim.integrals",
+    "TuningResult": "tuning.search", "optimize": "tuning.search", "optimize_many": "tuning.parallel",
+    "dask_executor": "tuning.parallel",
+    "Landscape": "analyses.gain_map", "landscape": "analyses.gain_map", "robustness": "analyses.monte_carlo",
+    "Perturbations": "analyses.monte_carlo", "pareto": "analyses.tradeoff",
+    "Scenario": "scenario.schema", "load_scenario": "scenario.schema", "init_scenario": "scenario.starter",
+    "run_study": "paper.study",
 }
 
 __all__ = sorted(["errors", "PinvscError", *_EXPORTS])
@@ -45,21 +48,3 @@ def __getattr__(name: str):
 
 def __dir__():
     return __all__
-
-
-class _Package(ModuleType):
-    """``pinvsc.simulate`` is the function even once the module ``pinvsc.simulate`` is imported.
-
-    The import system binds each imported submodule on its package
-    (``setattr(pinvsc, "simulate", <module>)``); for the functions that share
-    a module's name that binding is skipped, so the attribute stays (or
-    becomes, through ``__getattr__``) the function.
-    """
-
-    def __setattr__(self, name, value):
-        if isinstance(value, ModuleType) and _EXPORTS.get(name) == name:
-            return
-        super().__setattr__(name, value)
-
-
-sys.modules[__name__].__class__ = _Package

@@ -15,7 +15,7 @@ from collections.abc import Iterable, Mapping
 
 import numpy as np
 
-from .errors import OptimizationError, ParameterError, ResourceError
+from pinvsc.errors import OptimizationError, ParameterError, ResourceError
 
 GIB = 2.0**30
 # A run refuses to start when its arrays would take more than this [bytes]
@@ -184,8 +184,8 @@ def optimize_args(arm, ref, a: dict, sim_kwargs: dict, sim_keywords) -> dict:
 
     ``a`` holds them by name; returns those normalised (loop indices as ints).
     """
-    from .reference import Reference
-    from .robot import Robot
+    from pinvsc.paths.reference import Reference
+    from pinvsc.model.robot import Robot
 
     keywords("optimize (keywords passed on to simulate)", sim_kwargs, sim_keywords)
     if not isinstance(arm, Robot):

@@ -109,7 +109,7 @@ def read_json(path):
 
 def _writable_ancestor(path: Path, flag: str) -> None:
     """The nearest existing ancestor of ``path`` is a folder this process may write in."""
-    from .errors import OutputError
+    from pinvsc.errors import OutputError
 
     for parent in path.parents:
         if parent.exists():
@@ -123,7 +123,7 @@ def _writable_ancestor(path: Path, flag: str) -> None:
 
 def check_output_dir(path, flag: str = "--out") -> Path:
     """Raise :class:`~pinvsc.errors.OutputError` now if ``path`` cannot become an output folder."""
-    from .errors import OutputError
+    from pinvsc.errors import OutputError
 
     path = Path(path)
     if path.exists():
@@ -138,7 +138,7 @@ def check_output_dir(path, flag: str = "--out") -> Path:
 
 def check_output_file(path, flag: str = "--out") -> Path:
     """Raise :class:`~pinvsc.errors.OutputError` now if ``path`` cannot be written as a file."""
-    from .errors import OutputError
+    from pinvsc.errors import OutputError
 
     path = Path(path)
     if path.is_dir():

@@ -1,4 +1,4 @@
-"""The hold phase, its metrics, and the default constraints of a tuning (pinvsc.acceptance).
+"""The hold phase, its metrics, and the default constraints of a tuning (pinvsc.sim.acceptance).
 
 Each default constraint rejects a gain set built to break it; the path's
 share of a run is the same with or without a hold; the search's budget
@@ -15,10 +15,10 @@ import numpy as np
 import pytest
 
 import pinvsc
-from pinvsc import acceptance
+from pinvsc.sim import acceptance
 from pinvsc.errors import ParameterError, ScenarioError
-from pinvsc.objective import STATUS_BUDGET, Objective, Stage, default_budget
-from pinvsc.reference import PAPER_Q0, PAPER_START, default_hold
+from pinvsc.tuning.objective import STATUS_BUDGET, Objective, Stage, default_budget
+from pinvsc.paths.reference import PAPER_Q0, PAPER_START, default_hold
 
 
 @pytest.fixture(scope="module")
@@ -152,15 +152,15 @@ def test_gamma_at_the_supply_is_named_as_the_supply(arm, short):
                           bounds={"gamma": (0.2, umax)}, default_constraints=False)
     if opt.x[1] >= umax * (1 - 1e-3):
         assert "supply voltage" in opt.message and "gamma" not in opt.on_bounds
-    from pinvsc.objective import bounds_message
+    from pinvsc.tuning.objective import bounds_message
 
     text = bounds_message([13.74, umax], ["lam", "gamma"], [(1.0, 200.0), (0.2, umax)], umax)
     assert "supply voltage U_max" in text and "Widen" not in text
 
 
 def test_scenario_keys_hold_demand_and_constraints(tmp_path):
-    from pinvsc.scenario import bundled_scenario, load_scenario
-    from pinvsc.scenario_build import build_arm, build_reference, optimize_kwargs
+    from pinvsc.scenario.schema import bundled_scenario, load_scenario
+    from pinvsc.scenario.build import build_arm, build_reference, optimize_kwargs
 
     text = bundled_scenario().read_text()
     text = text.replace("hold = 0.0 ", "hold = 0.25 ").replace("demand_mm = 0.5 ", "demand_mm = 0.4 ")
@@ -181,7 +181,7 @@ def test_scenario_keys_hold_demand_and_constraints(tmp_path):
 
 
 def test_cli_prints_the_verdict_and_warns_on_the_budget(tmp_path, capsys):
-    from pinvsc.cli import main
+    from pinvsc.cli.parser import main
 
     out = tmp_path / "o.json"
     code = main(["optimize", "--maxiter", "3", "--quiet", "--set", "optimize.basin_check=0",
@@ -197,7 +197,7 @@ def test_cli_prints_the_verdict_and_warns_on_the_budget(tmp_path, capsys):
 
 
 def test_cli_refuses_a_bad_constraint_and_writes_nothing(tmp_path, capsys):
-    from pinvsc.cli import main
+    from pinvsc.cli.parser import main
 
     out = tmp_path / "o.json"
     assert main(["optimize", "--constraint", "bogus=1", "--out", str(out)]) != 0

@@ -1,4 +1,4 @@
-"""Tests of pinvsc.animate: static, offline Meshcat HTML animations.
+"""Tests of pinvsc.viz.animate: static, offline Meshcat HTML animations.
 
 The exported page is checked three ways: as text (self-contained, no
 network script), by decoding the Meshcat commands it embeds (the animation
@@ -22,7 +22,7 @@ import pytest
 import umsgpack
 
 import pinvsc
-from pinvsc.animate import export_html
+from pinvsc.viz.animate import export_html
 from pinvsc.errors import ParameterError, PinvscError
 
 CHROMIUM = Path("/usr/bin/chromium")

@@ -28,8 +28,8 @@ import pytest
 import umsgpack
 
 import pinvsc
-from pinvsc.animate import export_html, geometry
-from pinvsc.loading import example_robot
+from pinvsc.viz.animate import export_html, geometry
+from pinvsc.model.loading import example_robot
 
 CHROMIUM = Path("/usr/bin/chromium")
 HORIZON = 0.1
@@ -393,7 +393,7 @@ _LINES_ONLY = '<lines count="1"><input semantic="VERTEX" source="#v" offset="0"/
 
 
 def test_collada_parts_one_per_colour_with_normals(tmp_path):
-    from pinvsc.animate.meshes import collada_parts
+    from pinvsc.viz.animate.meshes import collada_parts
 
     dae = tmp_path / "quad.dae"
     dae.write_text(_DAE.format(primitives=_QUAD_AND_TRIANGLE))
@@ -406,7 +406,7 @@ def test_collada_parts_one_per_colour_with_normals(tmp_path):
 
 
 def test_collada_files_that_cannot_be_drawn_are_named(tmp_path):
-    from pinvsc.animate.meshes import collada_parts
+    from pinvsc.viz.animate.meshes import collada_parts
     from pinvsc.errors import RobotFileError
 
     lines = tmp_path / "lines.dae"
@@ -421,7 +421,7 @@ def test_collada_files_that_cannot_be_drawn_are_named(tmp_path):
 
 def _paper_arm_with_a_collada_tool(tmp_path):
     """A short run of the paper arm whose tool box is a small Collada file beside its URDF."""
-    from pinvsc.loading import paper_arm_urdf
+    from pinvsc.model.loading import paper_arm_urdf
 
     urdf = tmp_path / "arm.urdf"
     urdf.write_text(paper_arm_urdf().read_text().replace(
@@ -572,7 +572,7 @@ def test_headless_chromium_draws_the_drake_arm_in_place_and_in_colour(drake_page
 def test_gltf_node_transform_and_base_colour(tmp_path):
     import trimesh
 
-    from pinvsc.animate.mesh_files import trimesh_parts
+    from pinvsc.viz.animate.mesh_files import trimesh_parts
 
     box = trimesh.creation.box((0.1, 0.2, 0.3))
     box.visual = trimesh.visual.TextureVisuals(material=trimesh.visual.material.PBRMaterial(
@@ -597,7 +597,7 @@ def test_gltf_node_transform_and_base_colour(tmp_path):
 
 
 def test_obj_mtl_colours_and_a_texture_warns(tmp_path):
-    from pinvsc.animate.mesh_files import trimesh_parts
+    from pinvsc.viz.animate.mesh_files import trimesh_parts
     from pinvsc.errors import MeshWarning
 
     (tmp_path / "t.mtl").write_text("newmtl red\nKd 0.8 0.1 0.1\nnewmtl blue\nKd 0.1 0.2 0.9\n")
@@ -623,7 +623,7 @@ def test_obj_mtl_colours_and_a_texture_warns(tmp_path):
 def test_decimation_keeps_the_shape_within_the_budget():
     import trimesh
 
-    from pinvsc.animate.mesh_files import MeshPart, decimate
+    from pinvsc.viz.animate.mesh_files import MeshPart, decimate
 
     sphere = trimesh.creation.icosphere(subdivisions=6, radius=0.1)  # 81920 faces
     part = MeshPart(sphere.vertices.astype(np.float32), sphere.vertex_normals.astype(np.float32),
@@ -637,7 +637,7 @@ def test_decimation_keeps_the_shape_within_the_budget():
 def test_scaled_stl_boxes_and_the_camera_fit_a_xacro_arm():
     """OpenManipulator-X (xacro, STL in mm with scale 0.001): Pinocchio loads its meshes scaled, so
     their boxes are not scaled again; the camera puts every corner of the scene inside the view."""
-    from pinvsc.animate.geometry import FIT_SHARE, _camera, _local_boxes, _visual_model
+    from pinvsc.viz.animate.geometry import FIT_SHARE, _camera, _local_boxes, _visual_model
 
     omx = Path(__file__).parent / "data" / "open_manipulator_x"
     arm = pinvsc.Robot.from_urdf(

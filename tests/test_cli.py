@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from pinvsc import cli
-from pinvsc.cli import main
+from pinvsc.cli.parser import main
 
 # quick settings: a 0.3 s horizon, 3 Nelder-Mead iterations, no basin scan
 QUICK_OPT = ["--maxiter", "3", "--horizon", "0.3", "--quiet", "--set", "optimize.basin_check=0"]
@@ -36,8 +36,8 @@ def test_help_imports_nothing_heavy():
 
 
 def test_parser_choices_match_the_library():
-    from pinvsc.controllers.vsc import SWITCHES
-    from pinvsc.optimize import LAYOUTS, METHODS, SPACES
+    from pinvsc.control.vsc import SWITCHES
+    from pinvsc.tuning.search import LAYOUTS, METHODS, SPACES
 
     assert (cli.SPACES, cli.LAYOUTS, cli.METHODS) == (SPACES, LAYOUTS, METHODS)
     assert set(cli.SWITCHES) == set(SWITCHES)
@@ -103,7 +103,7 @@ def test_cli_errors_name_the_culprit(tmp_path, capsys, monkeypatch, argv, match)
 def test_animation_magnification_follows_the_error(ref):
     from types import SimpleNamespace
 
-    from pinvsc.cli_commands import auto_magnify
+    from pinvsc.cli.commands import auto_magnify
 
     assert auto_magnify(ref, 0.3186) == 100.0  # 0.4 m line, 0.32 mm: drawn at 32 mm
     line = SimpleNamespace(start=np.zeros(3), end=np.array([0.0, 0.08, 0.0]))

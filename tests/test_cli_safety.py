@@ -14,8 +14,8 @@ from dataclasses import asdict
 
 import pytest
 
-from pinvsc.cli import main
-from pinvsc.study import StudyConfig
+from pinvsc.cli.parser import main
+from pinvsc.paper.study import StudyConfig
 
 
 def _quick_config() -> dict:

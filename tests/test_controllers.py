@@ -9,8 +9,8 @@ import pytest
 from numba import njit
 
 import pinvsc
-from pinvsc import _kernels as kern
-from pinvsc.controllers import Controller
+from pinvsc.sim import kernels as kern
+from pinvsc.control import Controller
 from pinvsc.errors import ChoiceError, ParameterError
 
 
@@ -94,8 +94,8 @@ def test_pd_rejects_negative():
 
 
 def test_kernel_friction_equals_friction_torque(arm, rng):
-    """The compiled friction of the plant kernels is pinvsc.drives.friction_torque."""
-    from pinvsc.simulate import _plant_parameters
+    """The compiled friction of the plant kernels is pinvsc.model.drives.friction_torque."""
+    from pinvsc.sim.loop import _plant_parameters
 
     P = _plant_parameters(arm, 1e-4)
     v = rng.uniform(-0.5, 0.5, (40, arm.nv))

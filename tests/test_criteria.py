@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 
 import pinvsc
-from pinvsc.criteria import PAPER_CRITERIA, criteria, criterion, register_criterion, unregister_criterion
+from pinvsc.sim.integrals import PAPER_CRITERIA, criteria, criterion, register_criterion, unregister_criterion
 from pinvsc.errors import ChoiceError, ParameterError
-from pinvsc.parallel import optimize_many
+from pinvsc.tuning.parallel import optimize_many
 
 
 def test_paper_criteria_by_their_equations():
@@ -39,7 +39,7 @@ def test_a_registered_criterion_reaches_metrics_and_optimize(arm, ref, peak_crit
     opt = pinvsc.optimize(arm, ref, criterion="PEAK", maxiter=3, horizon=0.3, basin_check=0, progress=False)
     assert opt.criterion == "PEAK" and np.isfinite(opt.fun)
     # the study pins the paper's four whatever is registered
-    from pinvsc.study import StudyConfig
+    from pinvsc.paper.study import StudyConfig
 
     assert tuple(StudyConfig().criteria) == PAPER_CRITERIA
 
@@ -110,7 +110,7 @@ def test_a_lambda_criterion_is_refused_before_any_work(arm, ref, peak_criterion)
 
 
 def test_portable_criteria_and_install():
-    from pinvsc.criteria import install_criteria, portable_criteria
+    from pinvsc.sim.integrals import install_criteria, portable_criteria
 
     def nested(err, t):
         return np.sum(err, axis=-1)

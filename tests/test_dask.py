@@ -1,4 +1,4 @@
-"""Work on a Dask cluster: pinvsc.parallel.dask_executor on a LocalCluster gives the
+"""Work on a Dask cluster: pinvsc.tuning.parallel.dask_executor on a LocalCluster gives the
 same optimisations and landscape as this machine, and a clear error where no
 scheduler answers."""
 
@@ -10,8 +10,8 @@ import pytest
 
 import pinvsc
 from pinvsc.errors import ClusterError, ParameterError, PinvscError
-from pinvsc.landscape import landscape
-from pinvsc.parallel import dask_executor, optimize_many
+from pinvsc.analyses.gain_map import landscape
+from pinvsc.tuning.parallel import dask_executor, optimize_many
 
 distributed = pytest.importorskip("distributed")
 
@@ -104,7 +104,7 @@ def test_dask_missing_says_how_to_install(monkeypatch):
 
 
 def test_cli_dask_flag_runs_optimize_and_landscape_on_the_cluster(cluster, tmp_path, capsys):
-    from pinvsc.cli import main
+    from pinvsc.cli.parser import main
 
     quick = ["--horizon", "0.3", "--maxiter", "2", "--quiet", "--set", "optimize.basin_check=0"]
     assert main(["optimize", *quick, "--out", str(tmp_path / "local.json")]) == 0
@@ -123,7 +123,7 @@ def test_a_registered_criterion_reaches_the_cluster(cluster, paper, tmp_path, mo
     import importlib
     import sys
 
-    from pinvsc.criteria import register_criterion, unregister_criterion
+    from pinvsc.sim.integrals import register_criterion, unregister_criterion
 
     name = "pinvsc_test_dask_criterion"
     (tmp_path / f"{name}.py").write_text("import numpy as np\n\n\ndef peak(err, t):\n"

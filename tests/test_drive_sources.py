@@ -11,10 +11,10 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import pinvsc
-from pinvsc.autodrive import MIN_RESISTANCE, GEAR_RANGE, RULE_RANGES, auto_drive, drive_table, voltage_class
-from pinvsc.cli import main
+from pinvsc.model.autodrive import MIN_RESISTANCE, GEAR_RANGE, RULE_RANGES, auto_drive, drive_table, voltage_class
+from pinvsc.cli.parser import main
 from pinvsc.errors import DriveError, PinvscError
-from pinvsc.scenario import bundled_scenario
+from pinvsc.scenario.schema import bundled_scenario
 
 PAPER = pinvsc.paper_arm_urdf().read_text()
 MOTOR = re.compile(r"<pinvsc:motor[^>]*/>", re.S)
@@ -92,8 +92,8 @@ voltage_limit = 12
 
 
 def test_drake_tags_with_scenario_drives_and_info(tmp_path, capsys):
-    from pinvsc.scenario import load_scenario
-    from pinvsc.scenario_build import build_arm
+    from pinvsc.scenario.schema import load_scenario
+    from pinvsc.scenario.build import build_arm
 
     path = _scenario(tmp_path, drake_only(tmp_path), MOTOR_TABLE)
     arm = build_arm(load_scenario(path))
@@ -131,7 +131,7 @@ def test_ros_transmission_is_ignored_with_a_note(tmp_path):
 
 
 def test_init_prints_sources_rule_and_note(tmp_path, capsys):
-    from pinvsc.init_scenario import init_scenario
+    from pinvsc.scenario.starter import init_scenario
 
     lines = []
     init_scenario(str(ros_only(tmp_path)), "tool", tmp_path / "a.toml", drives="auto",

@@ -1,4 +1,4 @@
-"""Tests of pinvsc.drives: DCMotor validation and the friction model."""
+"""Tests of pinvsc.model.drives: DCMotor validation and the friction model."""
 
 from __future__ import annotations
 
@@ -12,7 +12,7 @@ from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
 import pinvsc
-from pinvsc.drives import DCMotor, DriveArrays, Friction, FrictionArrays, friction_torque
+from pinvsc.model.drives import DCMotor, DriveArrays, Friction, FrictionArrays, friction_torque
 from pinvsc.errors import DriveError, PinvscError
 
 SETTINGS = settings(max_examples=50, deadline=None)

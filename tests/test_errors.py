@@ -12,15 +12,7 @@ import pytest
 import pinvsc
 from pinvsc import DCMotor, Robot
 from pinvsc import errors
-from pinvsc.errors import (
-    ChoiceError,
-    DriveError,
-    FrameNotFound,
-    JointLimitError,
-    JointNotFound,
-    PinvscError,
-    RobotFileError,
-)
+from pinvsc.errors import ChoiceError, DriveError, FrameNotFound, JointLimitError, JointNotFound, PinvscError, RobotFileError
 
 PAPER_TEXT = pinvsc.paper_arm_urdf().read_text()
 PAPER_JOINTS = ["joint1", "joint2", "joint3"]

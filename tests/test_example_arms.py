@@ -9,9 +9,9 @@ from pathlib import Path
 import pytest
 
 import pinvsc
-from pinvsc import acceptance
-from pinvsc.scenario import load_scenario
-from pinvsc.scenario_build import build_arm, build_controller, build_reference, sim_kwargs
+from pinvsc.sim import acceptance
+from pinvsc.scenario.schema import load_scenario
+from pinvsc.scenario.build import build_arm, build_controller, build_reference, sim_kwargs
 
 ARMS = Path(__file__).resolve().parents[1] / "examples" / "arms"
 SCENARIOS = sorted(ARMS.glob("*/*.toml"))

@@ -20,7 +20,7 @@ from hypothesis import strategies as st
 
 import pinvsc
 from pinvsc.errors import PinvscError
-from pinvsc.reference import PAPER_END, PAPER_Q0, PAPER_START
+from pinvsc.paths.reference import PAPER_END, PAPER_Q0, PAPER_START
 
 # Values every fuzzed argument must refuse (no argument takes them: not a finite number >= 0, a
 # choice, a flag, a list of finite numbers or names, None, an object of pinvsc's).

@@ -29,7 +29,7 @@ from hypothesis import strategies as st
 
 import pinvsc
 from pinvsc.errors import PinvscError
-from pinvsc.urdf import DRAKE_NS, PINVSC_NS
+from pinvsc.model.urdf import DRAKE_NS, PINVSC_NS
 
 N_CASES = 300
 CASE_TIMEOUT = 20.0  # s

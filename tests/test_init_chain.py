@@ -14,10 +14,10 @@ import pytest
 
 import pinvsc
 from pinvsc.errors import ChoiceError, ScenarioError, TrajectoryError
-from pinvsc.loading import build_model, off_chain_joints, tool_chain
-from pinvsc.reference import IK_ROTATION_TOL, _solve_ik, ik_residuals, paper_reference, position_tolerance
-from pinvsc.scenario import bundled_scenario, load_scenario
-from pinvsc.scenario_build import build_arm, build_controller, build_reference, sim_kwargs
+from pinvsc.model.loading import build_model, off_chain_joints, tool_chain
+from pinvsc.paths.reference import IK_ROTATION_TOL, _solve_ik, ik_residuals, paper_reference, position_tolerance
+from pinvsc.scenario.schema import bundled_scenario, load_scenario
+from pinvsc.scenario.build import build_arm, build_controller, build_reference, sim_kwargs
 
 ARMS = Path(__file__).resolve().parent.parent / "examples" / "arms"
 SO101 = ARMS / "so101" / "so101_new_calib.urdf"

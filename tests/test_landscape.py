@@ -6,11 +6,11 @@ import numpy as np
 import pytest
 
 import pinvsc
-from pinvsc.cli import main
+from pinvsc.cli.parser import main
 from pinvsc.errors import ChoiceError, ParameterError
 from pinvsc.io import read_json
-from pinvsc.landscape import DEFAULT_GRID, Landscape, landscape
-from pinvsc.optimize import optimize
+from pinvsc.analyses.gain_map import DEFAULT_GRID, Landscape, landscape
+from pinvsc.tuning.search import optimize
 
 
 def test_grid_point_equals_a_single_run(arm, ref):
@@ -102,7 +102,7 @@ def test_cli_landscape_writes_maps(tmp_path, capsys):
 
 # --------------------------------------------- the default grid of a scenario
 def test_default_grid_spans_the_bounds():
-    from pinvsc.landscape import default_grid
+    from pinvsc.analyses.gain_map import default_grid
 
     np.testing.assert_allclose(default_grid("lam", {"lam": (2.0, 800.0)}), np.geomspace(2.0, 800.0, 14))
     assert default_grid("gamma", {"lam": (2.0, 800.0)}).tolist() == DEFAULT_GRID["gamma"].tolist()
@@ -117,9 +117,9 @@ def test_landscape_default_grid_from_bounds(arm, ref):
 
 
 def test_cli_landscape_grid_is_the_scenarios_bounds(tmp_path, capsys):
-    from pinvsc.cli import build_parser
-    from pinvsc.cli_commands import landscape_grids, scenario_from_args
-    from pinvsc.scenario import bundled_scenario
+    from pinvsc.cli.parser import build_parser
+    from pinvsc.cli.commands import landscape_grids, scenario_from_args
+    from pinvsc.scenario.schema import bundled_scenario
 
     text = bundled_scenario().read_text()
     old = "bounds = { lam = [1.0, 200.0], gamma = [0.2, 12.0] }"

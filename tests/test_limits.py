@@ -12,7 +12,7 @@ import pytest
 
 import pinvsc
 from pinvsc.errors import HoldingError, LimitWarning
-from pinvsc.limits import limit_violations, stall_torque
+from pinvsc.model.limits import limit_violations, stall_torque
 
 
 def _with_drives(arm, **changes):

@@ -8,7 +8,7 @@ import pytest
 
 import pinvsc
 from pinvsc.errors import DriveError, JointLimitError, ModelError, PinvscError, RobotFileError
-from pinvsc.loading import example_robot, load_robot
+from pinvsc.model.loading import example_robot, load_robot
 
 PAPER = pinvsc.paper_arm_urdf().read_text()
 LINK1_INERTIA = '<inertia ixx="0" ixy="0" ixz="0" iyy="0.01125" iyz="0" izz="0.01125"/>'
@@ -102,7 +102,7 @@ def test_parser_diagnostics_are_in_the_message(tmp_path):
 def test_build_model_restores_stderr(tmp_path, capfd):
     import os
 
-    from pinvsc.loading import build_model
+    from pinvsc.model.loading import build_model
 
     path = _mutated(tmp_path, 'name="link3"', 'name="link2"')
     before = os.fstat(2)

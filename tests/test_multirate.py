@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 import pinvsc
-from pinvsc import multirate
+from pinvsc.sim import multirate
 from pinvsc.errors import ParameterError
 
 KEYS = ("ew_max_mm", "energy_J", "ITAE")
@@ -29,7 +29,7 @@ def test_paper_arm_saturation_equals_the_reference_method(arm, ref, every):
 
 def test_paper_arm_optimal_gains_equal_the_reference_method(arm, ref):
     """Table 4's ITAE optimum (the paper's gains): a stiff loop, same criteria within 0.1 %."""
-    from pinvsc import paper_data
+    from pinvsc.paper import data as paper_data
 
     g = paper_data.TABLE4["ITAE"]
     ctl = pinvsc.VSC(lam=g["lam"], gamma=g["gamma"], switch="sat")
@@ -138,7 +138,7 @@ def test_a_law_of_another_shape_is_a_clear_error(arm, ref):
         return 0
 
     @dataclass(frozen=True)
-    class IntLaw(pinvsc.controllers.Controller):
+    class IntLaw(pinvsc.control.Controller):
         kp: object = 1.0
         params: ClassVar = ("kp",)
 

@@ -6,8 +6,8 @@ import pytest
 
 import pinvsc
 from pinvsc.errors import ChoiceError, OptimizationError, ParameterError
-from pinvsc.optimize import Objective, Stage, optimize, optimize_many
-from pinvsc.results import CRITERIA
+from pinvsc.tuning.search import Objective, Stage, optimize, optimize_many
+from pinvsc.sim.results import CRITERIA
 
 
 @pytest.mark.parametrize("switch", ["sat", "sign"])
@@ -151,7 +151,7 @@ def test_optimum_on_a_bound_is_never_silent(arm, ref):
 
 
 def test_gains_on_bounds_helper():
-    from pinvsc.optimize import gains_on_bounds
+    from pinvsc.tuning.search import gains_on_bounds
 
     b = [(1.0, 200.0), (0.2, 12.0)]
     assert gains_on_bounds([200.0, 5.0], ["lam", "gamma"], b) == ["lam"]
@@ -179,7 +179,7 @@ def test_basin_check_reports_a_better_point_elsewhere(arm, ref):
 
 
 def test_cli_warns_on_a_bound(capsys):
-    from pinvsc.cli import main
+    from pinvsc.cli.parser import main
 
     assert main(["optimize", "--maxiter", "4", "--quiet", "--lam-bounds", "10", "14",
                  "--horizon", "0.3"]) == 0

@@ -7,9 +7,9 @@ import numpy as np
 import pytest
 
 import pinvsc
-from pinvsc.criteria import criteria
+from pinvsc.sim.integrals import criteria
 from pinvsc.errors import ParameterError
-from pinvsc.pareto import non_dominated, pareto
+from pinvsc.analyses.tradeoff import non_dominated, pareto
 
 QUICK = dict(budgets=3, grid=5, maxiter=8, horizon=1.5)
 
@@ -71,7 +71,7 @@ def test_bad_pareto_arguments(arm, ref):
 def test_cli_pareto(tmp_path, capsys):
     import json
 
-    from pinvsc.cli import main
+    from pinvsc.cli.parser import main
 
     assert main(["pareto", "--budgets", "2", "--grid", "4", "--maxiter", "4", "--horizon", "0.5", "--quiet",
                  "--out", str(tmp_path)]) == 0

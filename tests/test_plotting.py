@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 import pinvsc
-from pinvsc.plotting import hold_span, is_paper_arm, path_plane, plot_comparison, plot_result
+from pinvsc.viz.plotting import hold_span, is_paper_arm, path_plane, plot_comparison, plot_result
 
 PAPER_MARKS = ("Fig. 3", "Fig. 4", "Fig. 5", "paper y", "eq. 11")
 

@@ -3,7 +3,7 @@ import pytest
 
 import pinvsc
 from pinvsc.errors import ChoiceError, ParameterError, TrajectoryError
-from pinvsc.reference import PAPER_Q0, time_scaling
+from pinvsc.paths.reference import PAPER_Q0, time_scaling
 
 
 @pytest.mark.parametrize("profile", ["trapezoid", "quintic"])

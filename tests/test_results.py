@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 
 import pinvsc
-from pinvsc.results import criterion
+from pinvsc.sim.results import criterion
 
 
 # The criteria against closed forms of synthetic error traces (never the library's own quadrature).

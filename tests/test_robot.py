@@ -1,4 +1,4 @@
-"""Tests of pinvsc.robot: the paper arm's dynamics against the paper's
+"""Tests of pinvsc.model.robot: the paper arm's dynamics against the paper's
 closed form (13)-(15), Pinocchio identities, batching, kinematics, and
 loading public arms (Panda, UR5) with explicit drive specs."""
 

@@ -12,7 +12,7 @@ import pytest
 
 import pinvsc
 from pinvsc.errors import ParameterError
-from pinvsc.robustness import Perturbations, draw, plant, robustness
+from pinvsc.analyses.monte_carlo import Perturbations, draw, plant, robustness
 
 MODEL_ERROR = dict(link_mass=0.2, friction=0.2, motor=0.2)
 
@@ -95,7 +95,7 @@ def test_a_payload_at_a_massless_link_needs_its_mass(arm, ref, controllers):
 
 
 def test_cli_robustness_with_a_tuned_controller(tmp_path, capsys):
-    from pinvsc.cli import main
+    from pinvsc.cli.parser import main
 
     assert main(["optimize", "--maxiter", "2", "--horizon", "0.3", "--quiet", "--set", "optimize.basin_check=0",
                  "--out", str(tmp_path / "tuned.json")]) == 0
@@ -161,7 +161,7 @@ def test_bad_payload_kg_is_named(kwargs, match):
 
 
 def test_cli_robustness_payload_kg(tmp_path, capsys):
-    from pinvsc.cli import main
+    from pinvsc.cli.parser import main
 
     out = tmp_path / "rob"
     assert main(["robustness", "--switch", "sat", "--payload-kg", "0.1", "0.2", "-n", "1", "--horizon", "0.2",

@@ -14,9 +14,9 @@ import numpy as np
 import pytest
 
 import pinvsc
-from pinvsc.cli import main
-from pinvsc.cli_robustness import controller_from_file
-from pinvsc.controllers import from_description
+from pinvsc.cli.parser import main
+from pinvsc.cli.analyses import controller_from_file
+from pinvsc.control import from_description
 from pinvsc.errors import ParameterError, ScenarioError
 from pinvsc.io import read_json
 
@@ -25,7 +25,7 @@ QUICK = ["--horizon", "1.0"]
 # examples/custom_controller.py as a user's script whose main part prints the PID's description
 _EXAMPLE = (ROOT / "examples" / "custom_controller.py").read_text()
 _MAIN = ('if __name__ == "__main__":  # the class above loads without running this '
-         '(pinvsc.controllers.from_description)\n    main()')
+         '(pinvsc.control.from_description)\n    main()')
 assert _MAIN in _EXAMPLE
 PID_SOURCE = _EXAMPLE.replace(_MAIN, 'if __name__ == "__main__":\n    import json\n\n'
                               '    print(json.dumps(PID(kp=np.array([1.5, 0.1 + 0.2, 1 / 3]), ki=2.0 ** -30).describe()))')
@@ -54,7 +54,7 @@ def _python(code: str, cwd) -> str:
 def test_api_json_round_trip_is_bit_for_bit(arm, ref):
     opt = pinvsc.optimize(arm, ref, maxiter=8, basin_check=0, horizon=1.0, progress=False)
     desc = json.loads(json.dumps(opt.to_json()))["controller"]
-    assert desc["class"] == "pinvsc.controllers.vsc:VSC" and "source" not in desc
+    assert desc["class"] == "pinvsc.control.vsc:VSC" and "source" not in desc
     ctl = from_description(desc)
     assert ctl.describe() == opt.controller.describe()
     _assert_same_metrics(pinvsc.simulate(arm, ref, ctl, horizon=1.0).metrics(), opt.metrics)
@@ -97,7 +97,7 @@ def test_optimize_out_folder_and_relative_urdf(tmp_path, capsys, monkeypatch):
     sc = pinvsc.scenario.load_scenario(tmp_path / "res" / "tuned.toml")
     assert sc.data["arm"]["urdf"] == str(tmp_path / "arms" / "arm.urdf")
     assert sc.data["simulation"] == {"horizon": 0.3}
-    from pinvsc.scenario_build import build_controller, urdf_location
+    from pinvsc.scenario.build import build_controller, urdf_location
 
     assert urdf_location(sc)[0] == (tmp_path / "arms" / "arm.urdf").resolve()
     assert build_controller(sc).describe() == read_json(tmp_path / "res" / "optimum.json")["controller"]
@@ -122,23 +122,23 @@ def test_user_controller_round_trips_in_a_fresh_process(tmp_path):
     assert desc["source"] == str((tmp_path / "mypid.py").resolve())
     elsewhere = tmp_path / "elsewhere"
     elsewhere.mkdir()  # not the script's folder: only the source path finds it
-    code = ("import json, sys; from pinvsc.controllers import from_description; "
+    code = ("import json, sys; from pinvsc.control import from_description; "
             f"c = from_description(json.loads({json.dumps(out.stdout)})); "
             "print(json.dumps([type(c).__name__, c.describe()]))")
     name, back = json.loads(_python(code, elsewhere))
     assert name == "PID" and back["source"] == desc["source"]
     assert {k: v for k, v in back.items() if k != "class"} == {k: v for k, v in desc.items() if k != "class"}
     assert back["kp"] == [1.5, 0.1 + 0.2, 1 / 3] and back["ki"] == 2.0 ** -30  # floats exactly
-    code = ("import json; from pinvsc.controllers import from_description; "
+    code = ("import json; from pinvsc.control import from_description; "
             f"print(from_description(json.loads({json.dumps(json.dumps(back))})).describe() == "
             f"json.loads({json.dumps(json.dumps(back))}))")
     assert _python(code, elsewhere).strip() == "True"  # the rebuilt one's description loads again
 
 
 def test_scenario_type_names_a_user_class_file(tmp_path):
-    from pinvsc.scenario import load_scenario
-    from pinvsc.scenario_build import build_controller
-    from pinvsc.scenario_write import toml_text, tuned_scenario
+    from pinvsc.scenario.schema import load_scenario
+    from pinvsc.scenario.build import build_controller
+    from pinvsc.scenario.write import toml_text, tuned_scenario
 
     (tmp_path / "ctl").mkdir()
     (tmp_path / "ctl" / "mypid.py").write_text(PID_SOURCE)
@@ -212,7 +212,7 @@ def test_errors_are_scenario_errors_and_robustness_checks_the_arm_too(tmp_path, 
 
 
 def test_a_registered_namesake_does_not_hide_the_described_file(tmp_path):
-    from pinvsc.controllers import Controller, registry
+    from pinvsc.control import Controller, registry
 
     (tmp_path / "mypid.py").write_text(PID_SOURCE)
     namesake = type("PID", (Controller,), {"__module__": "__main__", "__qualname__": "PID", "law": None})

@@ -9,8 +9,8 @@ import pytest
 
 import pinvsc
 from pinvsc.errors import PinvscError, ScenarioError
-from pinvsc.scenario import bundled_scenario, load_scenario
-from pinvsc.scenario_build import build_arm, build_controller, build_reference, optimize_kwargs, sim_kwargs
+from pinvsc.scenario.schema import bundled_scenario, load_scenario
+from pinvsc.scenario.build import build_arm, build_controller, build_reference, optimize_kwargs, sim_kwargs
 
 PAPER_TEXT = bundled_scenario().read_text()
 
@@ -112,7 +112,7 @@ def test_init_writes_a_scenario_that_runs(tmp_path):
 
 
 def test_auto_drives_follow_the_documented_rule():
-    from pinvsc.autodrive import auto_drive
+    from pinvsc.model.autodrive import auto_drive
 
     d = auto_drive(effort=150.0, velocity=3.15)
     assert d.gear_ratio == 190.0  # 600 rad/s / 3.15 rad/s, rounded

@@ -105,7 +105,7 @@ def test_divergence_is_flagged_not_raised(falling):
 
 def test_initial_equilibrium_holds_still(arm, ref):
     """At rest at A with the equilibrium initial state, the arm does not move."""
-    still = pinvsc.line_reference(arm, (0.2, 0, 0), (0.2, 0, 0.4), 4.44, q0=pinvsc.reference.PAPER_Q0,
+    still = pinvsc.line_reference(arm, (0.2, 0, 0), (0.2, 0, 0.4), 4.44, q0=pinvsc.paths.reference.PAPER_Q0,
                                   rotation=ref.rotation)
     res = pinvsc.simulate(arm, still, pinvsc.paper_vsc("sat"), horizon=0.2,
                           initial="equilibrium")
@@ -196,7 +196,7 @@ def test_panda_follows_a_10cm_line():
 
 def test_paper_arm_meets_its_calibration_targets(paper_runs):
     """docs/paper-arm.md: the non-optimal run, the only calibration target (NOTES.md)."""
-    from pinvsc import paper_data as P
+    from pinvsc.paper import data as P
 
     sat, sign = paper_runs["sat"].metrics(), paper_runs["sign"].metrics()
     assert sat["ew_max_mm"] < P.EW_MAX_DEMAND_MM and sat["chattering_max_hz"] < 5

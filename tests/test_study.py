@@ -5,9 +5,9 @@ import json
 
 import pytest
 
-from pinvsc.cli import main
+from pinvsc.cli.parser import main
 from pinvsc.io import read_json
-from pinvsc.report import check_claims
+from pinvsc.paper.report import check_claims
 
 
 @pytest.fixture(scope="module")

@@ -1,4 +1,4 @@
-"""Tests of pinvsc.urdf: reading drive/friction data and writing it back."""
+"""Tests of pinvsc.model.urdf: reading drive/friction data and writing it back."""
 
 from __future__ import annotations
 
@@ -12,8 +12,8 @@ from hypothesis import strategies as st
 
 import pinvsc
 from pinvsc import DCMotor, Robot
-from pinvsc.loading import example_robot
-from pinvsc.urdf import add_drives_to_urdf, read_drives, read_joints, read_xml
+from pinvsc.model.loading import example_robot
+from pinvsc.model.urdf import add_drives_to_urdf, read_drives, read_joints, read_xml
 from pinvsc.errors import PinvscError, RobotFileError
 
 
@@ -172,7 +172,7 @@ def _with_controller(tmp_path, element: str):
 
 
 def test_paper_arm_reads_its_digital_controller():
-    from pinvsc.urdf import read_controller, read_xml
+    from pinvsc.model.urdf import read_controller, read_xml
 
     arm = pinvsc.load_paper_arm()
     st = read_controller(read_xml(pinvsc.paper_arm_urdf()))

@@ -9,7 +9,7 @@ import pytest
 import pinvsc
 from pinvsc import checks
 from pinvsc.errors import ChoiceError, OptimizationError, ParameterError, PinvscError, ResourceError
-from pinvsc.reference import PAPER_END, PAPER_Q0, PAPER_START
+from pinvsc.paths.reference import PAPER_END, PAPER_Q0, PAPER_START
 
 
 def line(arm, **kw):
@@ -177,7 +177,7 @@ def test_bad_optimize_arguments(arm, ref, kw, err, words):
 
 
 def test_landscape_checks_its_simulate_keywords(arm, ref):
-    from pinvsc.landscape import landscape
+    from pinvsc.analyses.gain_map import landscape
 
     raises(ParameterError, ["landscape", "'horizn'", "horizon"], landscape, arm, ref, horizn=0.1)
     raises(ParameterError, ["chunk=0.5"], landscape, arm, ref, chunk=0.5, horizon=0.01)
@@ -221,7 +221,7 @@ def test_every_metric_of_a_nan_run_is_inf(arm, ref):
 
 def test_lost_tracking_is_divergence(arm, ref):
     """Runs that fall more than LOST_TRACKING from the path are flagged where they cross it."""
-    from pinvsc.simulate import LOST_TRACKING
+    from pinvsc.sim.loop import LOST_TRACKING
 
     res = pinvsc.simulate(arm, ref, pinvsc.PD(kp=0.0, kd=0.0), horizon=1.0, record_period=8e-4)
     err = np.abs(res.traces["q"][0] - res.ref["q"]).max(axis=1)

@@ -1,4 +1,4 @@
-"""xacro descriptions (pinvsc.xacro_files), package folders one level off, portable scenarios."""
+"""xacro descriptions (pinvsc.model.xacro_files), package folders one level off, portable scenarios."""
 
 from __future__ import annotations
 
@@ -10,9 +10,9 @@ from pathlib import Path
 import pytest
 
 import pinvsc
-from pinvsc import xacro_files
+from pinvsc.model import xacro_files
 from pinvsc.errors import PackageNotFound, PinvscError, RobotFileError
-from pinvsc.loading import build_model
+from pinvsc.model.loading import build_model
 
 DATA = Path(__file__).parent / "data" / "open_manipulator_x"
 PKG = "open_manipulator_description"
@@ -116,7 +116,7 @@ def test_mesh_package_one_level_off_differs_from_a_missing_mesh(tmp_path):
 
 
 def _init(tmp_path, *extra) -> Path:
-    from pinvsc.cli import main
+    from pinvsc.cli.parser import main
 
     out = tmp_path / "scenarios" / "omx.toml"
     out.parent.mkdir(parents=True)
@@ -129,8 +129,8 @@ def _init(tmp_path, *extra) -> Path:
 
 
 def test_init_writes_relative_paths_that_survive_a_move(tmp_path):
-    from pinvsc.scenario import load_scenario
-    from pinvsc.scenario_build import build_arm
+    from pinvsc.scenario.schema import load_scenario
+    from pinvsc.scenario.build import build_arm
 
     shutil.copytree(DATA, tmp_path / "a" / "arm")
     out = _init(tmp_path / "a", "--xacro-arg", "prefix:=")
@@ -146,8 +146,8 @@ def test_init_writes_relative_paths_that_survive_a_move(tmp_path):
 
 def test_scenario_xacro_args_are_checked(tmp_path):
     from pinvsc.errors import ScenarioError
-    from pinvsc.scenario import load_scenario
-    from pinvsc.scenario_build import build_arm
+    from pinvsc.scenario.schema import load_scenario
+    from pinvsc.scenario.build import build_arm
 
     sc = tmp_path / "s.toml"
     sc.write_text(f'[arm]\nurdf = "{XACRO}"\ntool_frame = "end_effector_link"\nxacro_args = ["prefix"]\n'
@@ -157,10 +157,10 @@ def test_scenario_xacro_args_are_checked(tmp_path):
 
 
 def test_bad_xacro_arg_flag():
-    from pinvsc.cli import main
+    from pinvsc.cli.parser import main
 
     with pytest.raises(PinvscError, match="NAME:=VALUE"):
-        from pinvsc.cli_commands import xacro_flags
+        from pinvsc.cli.commands import xacro_flags
 
         xacro_flags(["prefix=left_"])
     assert main(["init", "--urdf", str(XACRO), "--tool-frame", "x", "--xacro-arg", "oops"]) != 0

@@ -52,16 +52,16 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 import pinvsc  # noqa: E402
-from pinvsc import paper_data  # noqa: E402
-from pinvsc.controllers import paper_vsc  # noqa: E402
-from pinvsc.reference import paper_reference  # noqa: E402
-from pinvsc.robot import Robot  # noqa: E402
-from pinvsc.simulate import simulate  # noqa: E402
+from pinvsc.paper import data as paper_data  # noqa: E402
+from pinvsc.control import paper_vsc  # noqa: E402
+from pinvsc.paths.reference import paper_reference  # noqa: E402
+from pinvsc.model.robot import Robot  # noqa: E402
+from pinvsc.sim.loop import simulate  # noqa: E402
 
 URDF_PATH = pinvsc.paper_arm_urdf()
 BASE_TEXT = URDF_PATH.read_text()
 
-# Paper targets (non-optimal gains), from pinvsc.paper_data
+# Paper targets (non-optimal gains), from pinvsc.paper.data
 E_SAT_TARGET = paper_data.NONOPTIMAL["sat"]["energy_J"]  # [J]
 E_SIGN_TARGET = paper_data.NONOPTIMAL["sign"]["energy_J"]  # [J]
 EW_LIMIT_MM = paper_data.EW_MAX_DEMAND_MM  # paper's demand
@@ -200,7 +200,7 @@ GRID_GAMMA = np.geomspace(1.0, 12.0, 10)
 
 def interior(p: dict, threads: int = 1) -> dict:
     """Where the ITAE of e_w is smallest on the (lambda, gamma) grid, sign and sat."""
-    from pinvsc.landscape import landscape
+    from pinvsc.analyses.gain_map import landscape
 
     arm = load_variant(p)
     ref = paper_reference(arm)

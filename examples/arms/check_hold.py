@@ -3,7 +3,7 @@
     python examples/arms/check_hold.py SCENARIO.toml OPT.json [--hold 1.0]
 
 OPT.json is what ``pinvsc optimize SCENARIO.toml --out OPT.json`` wrote; its
-``controller`` is rebuilt with ``pinvsc.controllers.from_description``. The
+``controller`` is rebuilt with ``pinvsc.control.from_description``. The
 arm, reference and ``[simulation]`` settings are the scenario's. The run goes
 on to ``horizon = ref.duration + hold``: the reference holds its end point
 past its duration. Printed:
@@ -25,9 +25,9 @@ import json
 import numpy as np
 
 from pinvsc import simulate
-from pinvsc.controllers import from_description
-from pinvsc.scenario import load_scenario
-from pinvsc.scenario_build import build_arm, build_reference, sim_kwargs
+from pinvsc.control import from_description
+from pinvsc.scenario.schema import load_scenario
+from pinvsc.scenario.build import build_arm, build_reference, sim_kwargs
 
 
 def reversals_per_s(u, t, t_from):

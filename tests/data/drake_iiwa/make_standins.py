@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from pinvsc.animate.mesh_files import MeshPart, decimate, vertex_normals
+from pinvsc.viz.animate.mesh_files import MeshPart, decimate, vertex_normals
 
 OUT = Path(__file__).parent / "drake_models" / "iiwa_description" / "meshes" / "iiwa14" / "visual"
 DTYPES = {5126: np.float32, 5125: np.uint32, 5123: np.uint16}

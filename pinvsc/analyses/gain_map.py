@@ -1,0 +1,216 @@
+"""Where the optimum sits: a metric over a grid of two gains, in batched runs.
+
+:func:`landscape` evaluates every metric of :meth:`SimResult.metrics_arrays`
+on a grid of two VSC gains (the others fixed), one :func:`simulate` call per
+chunk of the grid; chunks go through any ``concurrent.futures.Executor``.
+:meth:`Landscape.plot` draws the heat map an engineer reads to see what
+bounds the gains: the criterion in log colour, the contour of e_wmax at the
+tracking demand (:data:`pinvsc.sim.acceptance.DEMAND_MM`), the onset of chattering
+(:data:`pinvsc.sim.acceptance.CHATTERING_HZ`), and marked points (the start gains, our optimum,
+the paper's).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from pinvsc import checks
+from pinvsc.control import SWITCHES, VSC, Controller
+from pinvsc.errors import ChoiceError, ParameterError
+from pinvsc.paths.reference import Reference
+from pinvsc.model.robot import Robot
+from pinvsc.sim.loop import SIMULATE_KEYWORDS, simulate
+
+# The grid the issue's first measurement used: lambda 5-200 [1/s], gamma 1-12 [V], log-spaced.
+DEFAULT_GRID = {"lam": np.geomspace(5.0, 200.0, 14), "gamma": np.geomspace(1.0, 12.0, 10)}
+# Points of a default grid spanning search bounds (a scenario's [optimize] bounds).
+DEFAULT_POINTS = {"lam": 14, "gamma": 10}
+# Metrics kept per grid point (scalars per run).
+KEPT = ("IAE", "ISE", "ITAE", "ITSE", "ew_max_mm", "ew_rms_mm", "energy_J", "peak_voltage_V",
+        "chattering_hz", "chattering_max_hz", "diverged")
+
+
+@dataclass
+class Landscape:
+    """Metrics of a controller over a grid of two of its parameters (shared by every loop).
+
+    Attributes:
+        x_name, y_name: the two parameters (for the VSC ``lam``, ``gamma``, ``k_sigma``, ``delta``).
+        x, y: grid values, ``(nx,)`` and ``(ny,)``.
+        metrics: ``name -> (nx, ny)`` array (criteria, ``ew_max_mm``,
+            ``energy_J``, ``chattering_max_hz`` ...; diverged runs inf).
+        switch: the VSC's ``"sign"`` or ``"sat"`` (None for other controllers).
+        fixed: the other parameters' values.
+        settings: the simulation settings of the runs.
+        wall_time: seconds for the whole grid.
+    """
+
+    x_name: str
+    y_name: str
+    x: np.ndarray
+    y: np.ndarray
+    metrics: dict
+    switch: str
+    fixed: dict
+    settings: dict
+    wall_time: float
+    marks: dict = field(default_factory=dict)
+
+    def argmin(self, metric: str = "ITAE") -> tuple[float, float]:
+        """Grid point ``(x, y)`` of the smallest value of ``metric``."""
+        i, j = np.unravel_index(np.argmin(self.metrics[metric]), self.metrics[metric].shape)
+        return float(self.x[i]), float(self.y[j])
+
+    def min_on_edge(self, metric: str = "ITAE") -> bool:
+        """Whether the grid's smallest ``metric`` lies on the grid's edge."""
+        i, j = np.unravel_index(np.argmin(self.metrics[metric]), self.metrics[metric].shape)
+        return i in (0, len(self.x) - 1) or j in (0, len(self.y) - 1)
+
+    def to_json(self) -> dict:
+        return {"x_name": self.x_name, "y_name": self.y_name, "x": self.x.tolist(), "y": self.y.tolist(),
+                "metrics": {k: np.asarray(v).tolist() for k, v in self.metrics.items()},
+                "switch": self.switch, "fixed": self.fixed, "settings": self.settings,
+                "wall_time_s": self.wall_time, "marks": self.marks}
+
+    @classmethod
+    def from_json(cls, d: dict) -> "Landscape":
+        return cls(d["x_name"], d["y_name"], np.asarray(d["x"]), np.asarray(d["y"]),
+                   {k: np.asarray(v, dtype=float) for k, v in d["metrics"].items()}, d["switch"],
+                   d["fixed"], d["settings"], d["wall_time_s"], d.get("marks", {}))
+
+    def plot(self, metric: str = "ITAE", marks: dict | None = None, ax=None, title: str | None = None):
+        """Heat map of ``metric`` (log colour) with the e_wmax contour at the demand, the
+        chattering onset and ``marks`` (``label -> (x, y)``; default: the stored ones)."""
+        from pinvsc.viz.plotting import plot_landscape
+
+        return plot_landscape(self, metric, self.marks if marks is None else marks, ax=ax, title=title)
+
+
+def default_grid(name: str, bounds: dict | None = None, where: str = "bounds") -> np.ndarray:
+    """The grid of gain ``name`` when none is given: log-spaced over ``bounds[name]`` (``(lo, hi)``,
+    e.g. a scenario's ``[optimize] bounds``; ``DEFAULT_POINTS`` points), else ``DEFAULT_GRID``'s.
+
+    ``where`` names the bounds in errors (a log grid needs 0 < lo < hi).
+    """
+    if bounds and name in bounds:
+        pair = bounds[name]
+        ok = (isinstance(pair, (tuple, list)) and len(pair) == 2
+              and all(isinstance(v, (int, float)) and np.isfinite(v) for v in pair) and 0 < pair[0] < pair[1])
+        if not ok:
+            raise ParameterError(f"{where}.{name} = {pair!r}: a log grid over the bounds needs 0 < lo < hi; "
+                                 f"give the grid values of {name!r} instead (pinvsc landscape --{name} lo:hi:n)")
+        return np.geomspace(float(pair[0]), float(pair[1]), DEFAULT_POINTS.get(name, 10))
+    if name not in DEFAULT_GRID:
+        raise ParameterError(f"give the grid values of {name!r} (defaults exist for lam and gamma)")
+    return DEFAULT_GRID[name].copy()
+
+
+def _grid_values(name: str, values, params, bounds: dict | None = None) -> np.ndarray:
+    if not isinstance(name, str) or name not in params:
+        raise ChoiceError("landscape gain", name, params)
+    if values is None:
+        return default_grid(name, bounds)
+    try:
+        arr = np.asarray(values, dtype=float)
+    except (TypeError, ValueError):
+        raise ParameterError(f"grid values of {name!r} must be numbers, got {values!r}") from None
+    if arr.ndim != 1 or arr.size < 2 or not np.all(np.isfinite(arr)) or np.any(arr <= 0):
+        raise ParameterError(f"grid values of {name!r} must be a 1-D array of at least 2 finite values > 0")
+    return arr
+
+
+def _chunk_metrics(arm, ref, base: Controller, gains: dict, sim_kwargs):
+    """Metrics of one chunk of the grid: one batched :func:`simulate` call."""
+    ctl = base.replace(**{k: np.asarray(v, dtype=float)[:, None] for k, v in gains.items()})
+    res = simulate(arm, ref, ctl, **{**sim_kwargs, "record": "metrics"})
+    m = res.metrics_arrays()
+    return {k: np.asarray(m[k], dtype=float) for k in KEPT}, res.settings
+
+
+def landscape(
+    arm: Robot,
+    ref: Reference,
+    x: str = "lam",
+    y: str = "gamma",
+    x_values=None,
+    y_values=None,
+    switch: str = "sat",
+    controller: Controller | None = None,
+    fixed: dict | None = None,
+    chunk: int | None = None,
+    executor=None,
+    bounds: dict | None = None,
+    **sim_kwargs,
+) -> Landscape:
+    """Every metric of a VSC over the grid ``x_values`` x ``y_values`` of two gains.
+
+    Args:
+        arm, ref: the robot and the reference.
+        x, y: the gains on the axes (``lam``, ``gamma``, ``k_sigma``, ``delta``);
+            one value shared by every loop.
+        x_values, y_values: grid values (default: log-spaced over ``bounds``
+            of that gain; else for lam 14 from 5 to 200 1/s, for gamma 10
+            from 1 to 12 V, the paper arm's box).
+        switch: ``"sign"`` or ``"sat"`` (the default VSC's).
+        controller: any controller (K = 1) whose parameters ``x``, ``y`` span
+            the grid; default the VSC with ``switch`` and the paper's gains.
+        fixed: values of the other gains (default: the controller's).
+        chunk: runs per :func:`simulate` call (default: the whole grid in one call).
+        executor: a ``concurrent.futures.Executor`` for the chunks (default:
+            this process, one chunk after the other).
+        bounds: ``{gain: (lo, hi)}`` (e.g. a scenario's ``[optimize] bounds``)
+            the default grids span (:func:`default_grid`).
+        **sim_kwargs: passed to :func:`simulate` (``settings``, ``sample_period`` ...).
+
+    Returns:
+        :class:`Landscape` with ``(nx, ny)`` arrays of every metric.
+    """
+    checks.keywords("landscape (keywords passed on to simulate)", sim_kwargs, SIMULATE_KEYWORDS)
+    if not isinstance(arm, Robot) or not isinstance(ref, Reference):
+        raise ParameterError(f"arm and ref must be a pinvsc.Robot and a pinvsc.Reference, got "
+                             f"{type(arm).__name__} and {type(ref).__name__}")
+    if executor is not None and not callable(getattr(executor, "submit", None)):
+        raise ParameterError(f"executor={executor!r} must be a concurrent.futures.Executor or None")
+    if controller is None:
+        if not isinstance(switch, str) or switch not in SWITCHES:
+            raise ChoiceError("switch", switch, SWITCHES)
+        controller = VSC(switch=switch)
+    elif not isinstance(controller, Controller):
+        raise ParameterError(f"controller must be a pinvsc controller, got {type(controller).__name__}")
+    params = controller.params
+    if x == y:
+        raise ParameterError(f"the two landscape gains must differ, got x = y = {x!r}")
+    if bounds is not None and not isinstance(bounds, dict):
+        raise ParameterError(f"bounds={bounds!r} must be a dict {{gain: (lo, hi)}} or None")
+    xv, yv = _grid_values(x, x_values, params, bounds), _grid_values(y, y_values, params, bounds)
+    if fixed is not None and not isinstance(fixed, dict):
+        raise ParameterError(f"fixed={fixed!r} must be a dict {{gain: value}} or None")
+    fixed = dict(fixed or {})
+    for k in fixed:
+        if k not in params or k in (x, y):
+            raise ChoiceError("fixed gain", k, [g for g in params if g not in (x, y)])
+    controller = controller.replace(**fixed) if fixed else controller
+    G = controller.gains(arm.nv)
+    if G.shape[1] != 1:
+        raise ParameterError("the landscape's controller must be one gain set, not a batch")
+    base = {nm: float(G[i, 0, 0]) if np.all(G[i] == G[i, 0, 0]) else G[i, 0].tolist()
+            for i, nm in enumerate(params) if nm not in (x, y)}
+    X, Y = np.meshgrid(xv, yv, indexing="ij")
+    n_runs = X.size
+    gains = {x: X.ravel(), y: Y.ravel()}
+    size = n_runs if chunk is None else checks.whole("chunk", chunk, 1)
+    parts = [slice(a, min(a + size, n_runs)) for a in range(0, n_runs, size)]
+    t0 = time.perf_counter()
+    jobs = [(arm, ref, controller, {k: v[sl] for k, v in gains.items()}, sim_kwargs) for sl in parts]
+    if executor is None:
+        outs = [_chunk_metrics(*job) for job in jobs]
+    else:
+        futures = [executor.submit(_chunk_metrics, *job) for job in jobs]
+        outs = [f.result() for f in futures]
+    metrics = {k: np.concatenate([o[0][k] for o in outs]).reshape(X.shape) for k in KEPT}
+    return Landscape(x, y, xv, yv, metrics, getattr(controller, "switch", None), base, outs[0][1],
+                     time.perf_counter() - t0)
+

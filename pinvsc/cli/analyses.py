@@ -1,0 +1,140 @@
+"""``pinvsc robustness`` and ``pinvsc pareto``: :mod:`pinvsc.robustness` and :mod:`pinvsc.pareto` from the command line."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from pinvsc.errors import ScenarioError
+
+
+def controller_from_description(d: dict, where: str):
+    """A controller from its :meth:`~pinvsc.control.Controller.describe` dict, errors naming ``where``."""
+    from pinvsc.control import from_description
+    from pinvsc.errors import PinvscError
+
+    try:
+        return from_description(d)
+    except PinvscError as exc:
+        raise ScenarioError(f"{where}: {exc}") from None
+
+
+def check_fits(ctl, arm, where: str) -> None:
+    """A :class:`ScenarioError` naming ``where`` if a per-joint parameter's length is not the arm's joint count."""
+    import numpy as np
+
+    n = arm.nv
+    for name in ctl.params:
+        shape = np.shape(getattr(ctl, name))
+        if (len(shape) == 1 and shape[0] != n) or (len(shape) == 2 and shape[1] not in (1, n)):
+            size = shape[0] if len(shape) == 1 else shape[1]
+            raise ScenarioError(f"{where}: the controller's {name} has {size} per-joint values but the arm "
+                                f"has {n} joints (a controller for another arm?)")
+
+
+def controller_from_file(path: str, arm=None, flag: str = "--controller"):
+    """``(name, controller)`` from an ``optimize --out`` JSON or a scenario's ``[controller]``.
+
+    With ``arm``, the controller's per-joint parameters must have its joint count.
+    """
+    from pinvsc.errors import PinvscError
+
+    p = Path(path)
+    where = f"{flag} {path!r}"
+    if not p.is_file():
+        raise ScenarioError(f"{where}: no such file")
+    if p.suffix == ".toml":
+        from pinvsc.scenario.schema import load_scenario
+        from pinvsc.scenario.build import build_controller
+
+        try:
+            ctl = build_controller(load_scenario(p))
+        except PinvscError as exc:
+            raise ScenarioError(f"{where}: {exc}") from None
+    else:
+        try:
+            data = json.loads(p.read_text(encoding="utf-8"))
+        except (ValueError, UnicodeDecodeError) as exc:
+            raise ScenarioError(f"{where} is neither a scenario TOML (.toml) nor JSON ({exc}); "
+                                "give an `optimize --out` JSON or a scenario TOML") from None
+        if not isinstance(data, dict) or "controller" not in data:
+            raise ScenarioError(f"{where} is JSON without a 'controller' entry; give an `optimize --out` "
+                                "JSON or a scenario TOML")
+        ctl = controller_from_description(data["controller"], where)
+    if arm is not None:
+        check_fits(ctl, arm, where)
+    return p.stem, ctl
+
+
+def _value_or_range(values: list[float], flag: str):
+    if len(values) not in (1, 2):
+        raise ScenarioError(f"{flag} takes a value or LO HI, got {len(values)} numbers")
+    return values[0] if len(values) == 1 else tuple(values)
+
+
+def perturbations(args):
+    from pinvsc.analyses.monte_carlo import Perturbations
+
+    kg = None if args.payload_kg is None else _value_or_range(args.payload_kg, "--payload-kg")
+    return Perturbations(payload=_value_or_range(args.payload, "--payload"), payload_mass=args.payload_mass,
+                         payload_kg=kg,
+                         payload_frame=args.payload_frame, link_mass=args.link_mass, friction=args.friction,
+                         motor=args.motor, counts_per_rev=tuple(args.counts) if args.counts else (None,),
+                         noise_std=_value_or_range(args.noise, "--noise"),
+                         sample_period=_value_or_range(args.period, "--period"))
+
+
+def cmd_robustness(args) -> int:
+    from pinvsc.cli.commands import _executor, _switches, check_output_dir, scenario_from_args
+    from pinvsc.io import save_figure, write_json
+    from pinvsc.analyses.monte_carlo import robustness
+
+    out = check_output_dir(args.out)
+    s = scenario_from_args(args)
+    controllers = {}
+    for sw in _switches(s, args.switch):
+        ctl = s.controller if sw is None else s.controller.replace(switch=sw)
+        controllers[sw or type(ctl).__name__.lower()] = ctl
+    for path in args.controller:
+        name, ctl = controller_from_file(path, s.arm)
+        controllers[name] = ctl
+    with _executor(args.dask) as ex:
+        rob = robustness(s.arm, s.ref, controllers, perturbations(args), n=args.samples, seed=args.seed,
+                         executor=ex, progress=not args.quiet, **s.sim)
+    for name, summary in rob.summary.items():
+        q = summary["ew_max_mm_p5_p50_p95"]
+        spread = f"e_wmax p5/p50/p95 {q[0]:.3f}/{q[1]:.3f}/{q[2]:.3f} mm" if q else "some runs diverged"
+        print(f"{name:>8}: {summary['share_meeting_demand']:.0%} of {len(rob.samples)} plants within "
+              f"{rob.demand_mm:g} mm; {spread}; worst {summary['worst']['ew_max_mm']:.3f} mm "
+              f"(plant {summary['worst']['index']})")
+    write_json(out / "robustness.json", rob.to_json())
+    save_figure(rob.plot(), out / "robustness.png")
+    print(f"wrote robustness.json and robustness.png in {out}/ ({rob.wall_time:.1f} s)")
+    return 0
+
+
+def cmd_pareto(args) -> int:
+    from pinvsc.cli.commands import check_output_dir, scenario_from_args
+    from pinvsc.io import save_figure, write_json
+    from pinvsc.analyses.tradeoff import pareto
+    from pinvsc.scenario.build import optimize_kwargs
+
+    out = check_output_dir(args.out)
+    s = scenario_from_args(args)
+    marks = {"scenario gains" if not s.paper else "non-optimal (paper)": s.controller}
+    for path in args.controller:
+        name, ctl = controller_from_file(path, s.arm)
+        marks[name] = ctl
+    bounds = optimize_kwargs(s.scenario).get("bounds")
+    front = pareto(s.arm, s.ref, controller=s.controller, bounds=bounds, budgets=args.budgets, grid=args.grid,
+                   maxiter=args.maxiter, marks=marks, progress=not args.quiet, **s.sim)
+    for p in front.front_points():
+        gains = ", ".join(f"{k} = {v:.4g}" for k, v in p["x"].items())
+        print(f"  E = {p['energy_J']:9.4f} J   e_wmax = {p['ew_max_mm']:.4f} mm   {gains}   ({p['source']})")
+    for name, p in front.marks.items():
+        where = "on the front" if p in front.front_points() else "dominated by the front"
+        print(f"{name}: E = {p['energy_J']:.4f} J, e_wmax = {p['ew_max_mm']:.4f} mm ({where})")
+    write_json(out / "pareto.json", front.to_json())
+    save_figure(front.plot(), out / "pareto.png")
+    print(f"wrote pareto.json and pareto.png in {out}/ ({len(front.points)} candidates, {front.wall_time:.1f} s)")
+    return 0

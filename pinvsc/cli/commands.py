@@ -1,0 +1,420 @@
+"""The commands behind :mod:`pinvsc.cli`, each ``cmd_NAME(args) -> exit code``.
+
+Every command that runs an arm starts from a scenario (the given TOML file,
+else the bundled paper scenario) with the command line's flags applied as
+overrides of its fields (:func:`scenario_from_args`).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import sys
+import time
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+
+from pinvsc.errors import ScenarioError
+from pinvsc.io import check_output_dir, check_output_file
+
+# flag -> scenario field it overrides
+FLAG_FIELDS = {"lam": "controller.lam", "gamma": "controller.gamma", "k_sigma": "controller.k_sigma",
+               "delta": "controller.delta", "sample_period": "simulation.sample_period",
+               "substeps": "simulation.substeps", "delay": "simulation.delay", "horizon": "simulation.horizon",
+               "dynamics_every": "simulation.dynamics_every", "hold": "path.hold"}
+
+
+def _parse_set(item: str) -> tuple[str, object]:
+    key, sep, text = item.partition("=")
+    if not sep or "." not in key:
+        raise ScenarioError(f"--set {item!r}: give SECTION.KEY=VALUE, e.g. --set path.duration=2.0")
+    try:
+        value = tomllib.loads(f"v = {text}")["v"]
+    except tomllib.TOMLDecodeError:
+        value = text  # a bare word is text
+    return key.strip(), value
+
+
+def xacro_flags(items) -> dict[str, str]:
+    """``--xacro-arg NAME:=VALUE`` flags as a mapping (a repeated name: the last one)."""
+    out = {}
+    for item in items:
+        name, sep, value = item.partition(":=")
+        if not sep or not name.strip():
+            raise ScenarioError(f"--xacro-arg {item!r}: give NAME:=VALUE, e.g. --xacro-arg prefix:=left_")
+        out[name.strip()] = value
+    return out
+
+
+def overrides(args) -> dict:
+    """The scenario fields the flags of ``args`` set (``"section.key" -> value``)."""
+    out = {}
+    if getattr(args, "urdf", None):
+        p = Path(args.urdf)
+        out["arm.urdf"] = str(p.resolve()) if p.exists() else args.urdf
+    if getattr(args, "tool_frame", None):
+        out["arm.tool_frame"] = args.tool_frame
+    for flag, key in FLAG_FIELDS.items():
+        if getattr(args, flag, None) is not None:
+            out[key] = getattr(args, flag)
+    if getattr(args, "switch", None) in ("sat", "sign"):
+        out["controller.switch"] = args.switch
+    for item in getattr(args, "set", []):
+        key, value = _parse_set(item)
+        out[key] = value
+    return out
+
+
+@dataclass
+class Setup:
+    """What a command runs: the scenario and the objects built from it."""
+
+    scenario: object
+    arm: object
+    ref: object
+    controller: object
+    sim: dict
+    paper: bool
+    controller_file: str | None = None  # --controller FILE: the controller came from it
+
+
+def _file_controller(args, arm):
+    """The controller of ``--controller FILE`` (None without it), checked against the arm."""
+    from pinvsc.cli.analyses import controller_from_file
+
+    path = getattr(args, "controller_file", None)
+    if path is None:
+        return None
+    gains = [f"--{f.replace('_', '-')}" for f in ("lam", "gamma", "k_sigma", "delta") if getattr(args, f, None) is not None]
+    gains += [f"--set {item}" for item in getattr(args, "set", []) if item.strip().startswith("controller.")]
+    if gains:
+        raise ScenarioError(f"{', '.join(gains)} and --controller {path!r} both set the controller; give one")
+    return controller_from_file(path, arm)[1]
+
+
+def scenario_from_args(args, reference: bool = True) -> Setup:
+    from pinvsc.scenario.schema import bundled_scenario, load_scenario
+    from pinvsc.scenario.build import build_arm, build_controller, build_reference, sim_kwargs
+
+    paper = args.scenario is None
+    sc = load_scenario(bundled_scenario() if paper else args.scenario, overrides(args))
+    arm = build_arm(sc)
+    from_file = _file_controller(args, arm)  # before the reference: a wrong file fails fast
+    ref = build_reference(sc, arm) if reference else None
+    ctl = build_controller(sc) if from_file is None else from_file
+    return Setup(sc, arm, ref, ctl, sim_kwargs(sc), paper, getattr(args, "controller_file", None))
+
+
+def _warn_limits(arm, metrics, label: str = "") -> None:
+    from pinvsc.model.limits import limit_violations
+
+    for text in limit_violations(arm, metrics):
+        print(f"pinvsc: warning: {label}{text}", file=sys.stderr)
+
+
+def cmd_init(args) -> int:
+    from pinvsc.scenario.starter import init_scenario
+
+    check_output_file(args.out, "-o")
+    init_scenario(args.urdf, args.tool_frame, args.out, drives=args.drives, locked=args.lock,
+                  package_dirs=args.package_dir, q0=args.q0, length=args.length, direction=args.direction,
+                  xacro_args=xacro_flags(args.xacro_arg))
+    print(f"next: pinvsc simulate {args.out}")
+    return 0
+
+
+def cmd_info(args) -> int:
+    from pinvsc.scenario.starter import drive_report
+    from pinvsc.scenario.build import start_posture
+
+    s = scenario_from_args(args)  # everything simulate builds, the reference included
+    q0 = start_posture(s.scenario, s.arm)
+    label = "[path] q0" if q0 is not None else "the neutral posture ([path] has no q0)"
+    print(s.arm.summary(q0, label))
+    print(drive_report(s.arm))
+    return 0
+
+
+def _switches(setup: Setup, switch: str | None) -> list[str | None]:
+    from pinvsc.control import VSC
+
+    if not isinstance(setup.controller, VSC):
+        if switch is not None:
+            raise ScenarioError(f"--switch applies to the VSC; the scenario's controller is "
+                                f"{type(setup.controller).__name__}")
+        return [None]
+    if switch == "both" or (switch is None and setup.paper and setup.controller_file is None):
+        return ["sat", "sign"]
+    return [switch or setup.controller.switch]
+
+
+def cmd_simulate(args) -> int:
+    from pinvsc.io import save_figure, write_json
+    from pinvsc.viz.plotting import plot_comparison, plot_result
+    from pinvsc.sim.loop import simulate
+
+    out = check_output_dir(args.out)
+    s = scenario_from_args(args)
+    results, summary = {}, {}
+    for sw in _switches(s, args.switch):
+        ctl = s.controller if sw is None else s.controller.replace(switch=sw)
+        label = sw or type(ctl).__name__.lower()
+        res = simulate(s.arm, s.ref, ctl, check_limits=False, **s.sim)
+        m = res.metrics()
+        results[label] = res
+        summary[label] = {"metrics": m, "controller": ctl.describe(), "settings": res.settings,
+                          "wall_time_s": res.wall_time}
+        print(f"{label:>4}: e_wmax = {m['ew_max_mm']:.4f} mm   E = {m['energy_J']:.3f} J   "
+              f"ITAE = {m['ITAE']:.4g} m s^2   peak U = {m['peak_voltage_V']:.2f} V   "
+              f"peak torque/effort = {m['effort_ratio_max']:.2f}   "
+              f"chattering = {m['chattering_hz']:.0f} /s   ({res.wall_time:.2f} s)"
+              + ("   DIVERGED" if m["diverged"] else ""))
+        if m["hold_s"] > 0:
+            print(f"      path e_wmax = {m['ew_path_max_mm']:.4f} mm; {m['hold_s']:g} s hold: error at the end "
+                  f"{m['ew_end_mm']:.4f} mm, worst motor's reversals {m['chattering_hold_hz']:.0f} /s, "
+                  f"E = {m['energy_hold_J']:.3f} J, tool motion over its last half {m['hold_motion_mm']:.3g} mm")
+        _warn_limits(s.arm, m, f"{label}: ")
+        demand = s.scenario.section("optimize").get("demand_mm")
+        save_figure(plot_result(res, demand_mm=demand), out / f"figures_{label}.png")
+    if len(results) > 1:
+        plot_comparison(results, out / "sign_vs_sat.png")
+    write_json(out / "metrics.json", summary)
+    print(f"wrote {out / 'metrics.json'} and figures in {out}/")
+    return 0
+
+
+@contextlib.contextmanager
+def _executor(address: str | None):
+    if address is None:
+        yield None
+        return
+    from pinvsc.tuning.parallel import dask_executor
+
+    with dask_executor(address) as ex:
+        yield ex
+
+
+def cmd_paper(args) -> int:
+    from pinvsc.paper.study import run_study
+
+    t0 = time.perf_counter()
+    with _executor(args.dask) as ex:
+        results = run_study(args.out, quick=args.quick, resume=args.resume, force=args.force,
+                            max_workers=args.workers, executor=ex)
+    for c in results.get("claims", []):
+        print(f"{c['id']}: {'holds' if c['holds'] else 'does NOT hold'}")
+    print(f"report: {Path(args.out) / 'report.md'} ({time.perf_counter() - t0:.0f} s)")
+    return 0
+
+
+def _optimize_args(args, s: Setup) -> dict:
+    from pinvsc.scenario.build import optimize_kwargs
+
+    kw = optimize_kwargs(s.scenario)
+    for key in ("criterion", "space", "layout", "method", "seed", "maxiter"):
+        if getattr(args, key) is not None:
+            kw[key] = getattr(args, key)
+    bounds = dict(kw.get("bounds", {}))
+    bounds.update({k: tuple(v) for k, v in (("lam", args.lam_bounds), ("gamma", args.gamma_bounds)) if v})
+    if bounds:
+        kw["bounds"] = bounds
+    cons = dict(kw.get("constraints", {}))
+    if args.ew_max_limit is not None:
+        cons["ew_max_mm"] = args.ew_max_limit
+    if args.chattering_limit is not None:
+        cons["chattering_max_hz"] = args.chattering_limit
+    if args.within_limits:
+        cons.update(effort_ratio_max=1.0, current_ratio_max=1.0)
+    for item in args.constraint:
+        cons.update([_parse_constraint(item)])
+    if args.no_default_constraints:
+        kw["default_constraints"] = False
+    if cons:
+        kw["constraints"] = cons
+    return {**kw, **s.sim, "controller": s.controller, "progress": not args.quiet and args.dask is None}
+
+
+def _parse_constraint(item: str) -> tuple[str, float | None]:
+    """``METRIC=LIMIT`` (a number, or ``off``) of ``--constraint``."""
+    from pinvsc.tuning.objective import CONSTRAINABLE
+
+    key, sep, text = item.partition("=")
+    if not sep or key.strip() not in CONSTRAINABLE:
+        raise ScenarioError(f"--constraint {item!r}: give METRIC=LIMIT or METRIC=off with METRIC one of "
+                            f"{', '.join(CONSTRAINABLE)}")
+    if text.strip().lower() == "off":
+        return key.strip(), None
+    try:
+        return key.strip(), float(text)
+    except ValueError:
+        raise ScenarioError(f"--constraint {item!r}: the limit must be a number or 'off'") from None
+
+
+def _report_optimum(opt) -> None:
+    from pinvsc.sim.acceptance import format_block
+
+    m = opt.metrics
+    if opt.get("status", 0) == 1:
+        print("pinvsc: warning: the search stopped on its evaluation budget, not on its tolerances: raise "
+              "--maxiter (or [optimize] maxiter) to let it finish", file=sys.stderr)
+    if opt.on_bounds:
+        print(f"pinvsc: warning: the optimum has {', '.join(opt.on_bounds)} on a search bound: the "
+              "answer is set by the box, not by the arm. Widen the bounds, or model what limits the "
+              "gains (the controller's --sample-period and --delay)", file=sys.stderr)
+    if opt.basin is not None and opt.basin["better_elsewhere"]:
+        print(f"pinvsc: warning: a coarse scan found a lower cost at {opt.basin['grid_best_x']}"
+              + (" in another basin" if opt.basin["other_basin"] else "")
+              + "; try --method differential-evolution", file=sys.stderr)
+    for text in opt.get("limits", []):
+        print(f"pinvsc: warning: at the optimum {text}; add --within-limits to keep the search inside",
+              file=sys.stderr)
+    print(f"{opt.layout} {opt.criterion} ({opt.space} space) {opt.switch or ''}: "
+          + ", ".join(f"{n} = {v:.4f}" for n, v in zip(opt.x_names, opt.x)))
+    print(f"criterion {opt.fun:.5g}, e_wmax {m['ew_max_mm']:.4f} mm, E {m['energy_J']:.2f} J, "
+          f"{opt.nfev} runs, {opt.wall_time:.1f} s; {opt.message}")
+    if opt.get("checks"):
+        print("\n".join(format_block(opt.checks)))
+
+
+def optimize_outputs(out: str | None, scenario_path) -> tuple[Path, Path] | None:
+    """Where ``optimize --out`` writes: ``(X.json, X.toml)``, or ``(DIR/optimum.json, DIR/tuned.toml)``
+    for a name without ``.json``; checked before the search runs."""
+    from pinvsc.errors import OutputError
+
+    if out is None:
+        return None
+    if Path(out).suffix == ".json":
+        result, tuned = check_output_file(out), check_output_file(Path(out).with_suffix(".toml"), "--out")
+    else:
+        folder = check_output_dir(out)
+        result, tuned = folder / "optimum.json", folder / "tuned.toml"
+        for path in (result, tuned):
+            check_output_file(path)
+    if tuned.resolve() == Path(scenario_path).resolve():
+        raise OutputError(f"--out {out!r} would write the tuned scenario over the input scenario "
+                          f"{str(scenario_path)!r}; choose another name")
+    return result, tuned
+
+
+def cmd_optimize(args) -> int:
+    from pinvsc.io import write_json, write_text
+    from pinvsc.tuning.search import optimize
+    from pinvsc.tuning.parallel import optimize_many
+    from pinvsc.scenario.schema import bundled_scenario
+    from pinvsc.scenario.write import toml_text, tuned_scenario
+
+    outs = optimize_outputs(args.out, args.scenario or bundled_scenario())
+    s = scenario_from_args(args)
+    kw = _optimize_args(args, s)
+    with _executor(args.dask) as ex:
+        if ex is None:
+            opt = optimize(s.arm, s.ref, **kw)
+        else:
+            (opt,) = optimize_many([{"arm": s.arm, "ref": s.ref, **kw, "progress": False}], executor=ex)
+    _report_optimum(opt)
+    if outs is not None:
+        text = toml_text(tuned_scenario(s.scenario, opt.controller))  # before writing: all or nothing
+        write_json(outs[0], opt.to_json())
+        write_text(outs[1], text)
+        print(f"wrote {outs[0]} and the tuned scenario {outs[1]} "
+              f"(pinvsc simulate {outs[1]}, or --controller {outs[0]})")
+    return 0
+
+
+def _grid(text: str, name: str):
+    """``lo:hi:n`` (log-spaced) or a comma list of values."""
+    import numpy as np
+
+    from pinvsc.errors import ParameterError
+
+    try:
+        if ":" in text:
+            lo, hi, n = text.split(":")
+            return np.geomspace(float(lo), float(hi), int(n))
+        return np.array([float(v) for v in text.split(",")])
+    except ValueError:
+        raise ParameterError(f"--{name} {text!r}: give lo:hi:n (log-spaced) or v1,v2,...") from None
+
+
+def _landscape_marks(s: Setup, ctl) -> dict:
+    """The point marked on the map: a --controller file's (lam, gamma) when shared, else the paper's gains."""
+    import numpy as np
+
+    if s.controller_file is not None:
+        values = [np.unique(np.asarray(getattr(ctl, g, np.nan), dtype=float)) for g in ("lam", "gamma")]
+        if all(v.size == 1 and np.isfinite(v[0]) for v in values):
+            return {Path(s.controller_file).stem: (float(values[0][0]), float(values[1][0]))}
+        return {}
+    return {"non-optimal (paper)": (13.74, 3.837)} if s.paper else {}
+
+
+def landscape_grids(args, s: Setup):
+    """The (lambda, gamma) grids: the flags', else log grids over the scenario's ``[optimize] bounds``
+    (the paper scenario: the paper arm's box, :data:`pinvsc.analyses.gain_map.DEFAULT_GRID`)."""
+    from pinvsc.analyses.gain_map import default_grid
+    from pinvsc.scenario.build import optimize_kwargs
+
+    bounds = {} if s.paper else optimize_kwargs(s.scenario).get("bounds", {})
+    where = s.scenario.where("optimize", "bounds")
+    return [_grid(text, name) if text is not None else default_grid(name, bounds, where)
+            for text, name in ((args.lam_grid, "lam"), (args.gamma_grid, "gamma"))]
+
+
+def cmd_landscape(args) -> int:
+    from pinvsc.io import save_figure, write_json
+    from pinvsc.analyses.gain_map import landscape
+
+    out = check_output_dir(args.out)
+    s = scenario_from_args(args)
+    xs, ys = landscape_grids(args, s)
+    print(f"grid: lam {xs[0]:.4g}-{xs[-1]:.4g} ({xs.size}), gamma {ys[0]:.4g}-{ys[-1]:.4g} ({ys.size})")
+    with _executor(args.dask) as ex:
+        for sw in _switches(s, args.switch):
+            ctl = s.controller if sw is None else s.controller.replace(switch=sw)
+            label = sw or type(ctl).__name__.lower()
+            chunk = None if ex is None else max(1, -(-xs.size * ys.size // 8))
+            land = landscape(s.arm, s.ref, x="lam", y="gamma", x_values=xs, y_values=ys, controller=ctl,
+                             chunk=chunk, executor=ex, **s.sim)
+            lx, ly = land.argmin(args.criterion)
+            where = "on the grid's edge" if land.min_on_edge(args.criterion) else "inside the grid"
+            print(f"{label:>4}: {land.x.size} x {land.y.size} = {land.x.size * land.y.size} runs in "
+                  f"{land.wall_time:.1f} s; smallest {args.criterion} at lam = {lx:.4g}, gamma = {ly:.4g} ({where})")
+            land.marks = _landscape_marks(s, ctl)
+            write_json(out / f"landscape_{label}.json", land.to_json())
+            save_figure(land.plot(args.criterion), out / f"landscape_{label}.png")
+    print(f"wrote landscape_*.json and landscape_*.png in {out}/")
+    return 0
+
+
+def auto_magnify(ref, ew_max_mm: float) -> float:
+    """The 1-2-5 step that draws the largest tool-path deviation at about a tenth of the path's length."""
+    import math
+
+    length = float(sum((a - b) ** 2 for a, b in zip(ref.end, ref.start)) ** 0.5)
+    if not (ew_max_mm > 0 and math.isfinite(ew_max_mm)):
+        return 1.0
+    want = min(max(0.1 * length / (ew_max_mm * 1e-3), 1.0), 1000.0)
+    decade = 10 ** math.floor(math.log10(want))
+    return float(max(s * decade for s in (1, 2, 5) if s * decade <= want))
+
+
+def cmd_animate(args) -> int:
+    from pinvsc.viz.animate.export import export_report
+    from pinvsc.sim.loop import simulate
+
+    check_output_file(args.out)
+    s = scenario_from_args(args)
+    (sw,) = _switches(s, args.switch) if args.switch or not s.paper or s.controller_file else ["sat"]
+    ctl = s.controller if sw is None else s.controller.replace(switch=sw)
+    res = simulate(s.arm, s.ref, ctl, check_limits=False, **s.sim)
+    m = res.metrics()
+    magnify = args.magnify if args.magnify is not None else auto_magnify(s.ref, m["ew_max_mm"])
+    view = getattr(args, "view", "iso")
+    out, report = export_report(res, args.out, fps=args.fps, speed=args.speed, magnify=magnify, loop=args.loop,
+                                view=view, face_budget=getattr(args, "face_budget", 20000))
+    _warn_limits(s.arm, m)
+    print(f"{sw or type(ctl).__name__}: e_wmax = {m['ew_max_mm']:.4f} mm, deviation drawn x{magnify:g}; wrote {out} "
+          f"({report['bytes'] / 1e6:.2f} MB, view {view}; a static page: open it in any browser, no server needed)")
+    for d in report["decimated"]:
+        print(f"  decimated for display: {d['visual']} ({d['file']}): {d['faces']} -> {d['drawn']} triangles")
+    return 0

@@ -1,0 +1,47 @@
+"""Controllers: each law in its own class and file (see :mod:`.base` for the interface).
+
+All act on motor-shaft errors (eqs. 1-2 of the paper), ``e = theta_r -
+theta`` and ``ed = thetad_r - thetad`` with ``theta = N q`` [motor rad], as
+measured by the sensor, and output the armature voltage [V], clipped to the
+drive's ``U_max``. Gains are scalars (the same in every loop), per-joint
+vectors ``(n,)``, or a batch of K gain sets ``(K, n)`` (``(K, 1)`` for K
+shared gain sets): a batched controller makes :func:`pinvsc.simulate` run K
+arms in lock-step.
+"""
+
+from pinvsc.control.base import Controller, as_gain, expand_gain
+from pinvsc.control.pd import PD
+from pinvsc.control.super_twisting import SuperTwisting
+from pinvsc.control.vsc import PAPER_DELTA, PAPER_GAMMA, PAPER_K_SIGMA, PAPER_LAMBDA, SWITCHES, VSC, paper_vsc
+from pinvsc.control.registry import DESCRIPTION_KEYS, known_types, lookup, register, resolve_class
+
+SCENARIO_NAMES = {"vsc": VSC, "pd": PD, "super-twisting": SuperTwisting}  # the scenario's [controller] type
+for _name, _cls in SCENARIO_NAMES.items():
+    register(_cls, _name)
+
+
+def from_description(d: dict):
+    """The controller a :meth:`Controller.describe` dict (a TuningResult's ``controller``) describes.
+
+    The class is found by its ``class`` entry (``"module:QualName"``: registered,
+    importable, or loaded from the ``source`` file), else by ``type`` (a
+    registered class name, as in descriptions written before ``class`` existed).
+    """
+    import numpy as np
+
+    from pinvsc.errors import ParameterError
+
+    if not isinstance(d, dict):
+        raise ParameterError(f"controller description of type {type(d).__name__!r} (not a table); "
+                             f"known types: {', '.join(known_types())}")
+    cls = resolve_class(d)
+    kwargs = {k: (np.asarray(v, dtype=float) if isinstance(v, list) else v)
+              for k, v in d.items() if k not in DESCRIPTION_KEYS}
+    try:
+        return cls(**kwargs)
+    except TypeError as exc:
+        raise ParameterError(f"controller description {d!r} cannot be rebuilt: {exc}") from None
+
+
+__all__ = ["Controller", "PD", "from_description", "PAPER_DELTA", "PAPER_GAMMA", "PAPER_K_SIGMA", "PAPER_LAMBDA", "SWITCHES",
+           "SuperTwisting", "VSC", "as_gain", "expand_gain", "known_types", "lookup", "paper_vsc", "register"]

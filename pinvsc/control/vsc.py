@@ -1,0 +1,110 @@
+"""Variable-structure (sliding-mode) controller of the paper (eqs. 3, 5, 6)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import ClassVar
+
+import numpy as np
+from numba import njit
+
+from pinvsc.errors import ChoiceError
+from pinvsc.control.base import Controller
+
+SWITCHES = ("sign", "sat")
+
+# The paper's non-optimal gains, used in every loop (NOTES.md).
+PAPER_K_SIGMA = 0.01
+PAPER_LAMBDA = 13.74
+PAPER_GAMMA = 3.837
+PAPER_DELTA = 0.05
+
+# G rows: lam, gamma, k_sigma, delta; O rows: sigma, u1, u2
+_LAM, _GAMMA, _KS, _DELTA = range(4)
+
+
+@njit(cache=True, inline="always")
+def sliding_terms(e, ed, lam, ks):
+    """``sigma = K_sigma (lambda e + ed)`` (eq. 3) and the law's ``u2 = K_sigma lambda ed`` (eq. 5)."""
+    return ks * (lam * e + ed), ks * lam * ed
+
+
+@njit(cache=True, inline="always")
+def record_sigma_u1_u2(O, k, j, s, a1, a2):
+    """Record the traces ``sigma``, ``u1``, ``u2``; return ``u1 + u2``."""
+    O[0, k, j] = s
+    O[1, k, j] = a1
+    O[2, k, j] = a2
+    return a1 + a2
+
+
+@njit(cache=True)
+def law_sign(e, ed, G, S, O, k, j, dt):
+    """``u = gamma sgn(sigma) + K_sigma lambda ed``, ``sigma = K_sigma (lambda e + ed)``."""
+    s, a2 = sliding_terms(e, ed, G[_LAM, k, j], G[_KS, k, j])
+    return record_sigma_u1_u2(O, k, j, s, G[_GAMMA, k, j] * ((s > 0.0) - (s < 0.0)), a2)
+
+
+@njit(cache=True)
+def law_sat(e, ed, G, S, O, k, j, dt):
+    """``u = gamma sat(sigma / delta) + K_sigma lambda ed``."""
+    s, a2 = sliding_terms(e, ed, G[_LAM, k, j], G[_KS, k, j])
+    x = min(max(s / G[_DELTA, k, j], -1.0), 1.0)
+    return record_sigma_u1_u2(O, k, j, s, G[_GAMMA, k, j] * x, a2)
+
+
+@dataclass(frozen=True)
+class VSC(Controller):
+    """Variable-structure controller (eqs. 3, 5, 6).
+
+    .. math::
+        \\sigma = K_\\sigma (\\lambda e + \\dot e), \\qquad
+        U = \\gamma\\,\\mathrm{sgn}(\\sigma) + K_\\sigma \\lambda \\dot e
+        \\quad\\text{or}\\quad
+        U = \\gamma\\,\\mathrm{sat}(\\sigma/\\delta) + K_\\sigma \\lambda \\dot e
+
+    Args:
+        lam: lambda, slope of the sliding line [1/s].
+        gamma: switching amplitude [V].
+        k_sigma: K_sigma, scale of sigma (units as in the paper, errors in motor rad), > 0
+            (at 0 the law outputs U = 0 whatever the error).
+        delta: boundary layer of ``sat`` (ignored by ``sign``), > 0.
+        switch: ``"sign"`` or ``"sat"``.
+
+    Traces: ``sigma``, ``u1`` (the switching part), ``u2`` (K_sigma lambda ed).
+    """
+
+    lam: object = PAPER_LAMBDA
+    gamma: object = PAPER_GAMMA
+    k_sigma: object = PAPER_K_SIGMA
+    delta: object = PAPER_DELTA
+    switch: str = "sat"
+
+    params: ClassVar[tuple[str, ...]] = ("lam", "gamma", "k_sigma", "delta")
+    # K_sigma = 0 makes sigma and u2 vanish: U = 0, no control at all (the arm falls): refused
+    positive: ClassVar[tuple[str, ...]] = ("k_sigma", "delta")
+    traces: ClassVar[tuple[str, ...]] = ("sigma", "u1", "u2")
+    bounds: ClassVar[dict] = {"lam": (1.0, 200.0), "gamma": (0.2, 12.0), "k_sigma": (1e-3, 0.1),
+                              "delta": (1e-3, 1.0)}  # [1/s], [V], [-], [-]; the paper reports lambda up to 147
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.switch, str) or self.switch not in SWITCHES:
+            raise ChoiceError("switch", self.switch, SWITCHES)
+        super().__post_init__()
+
+    @property
+    def law(self):
+        return law_sign if self.switch == "sign" else law_sat
+
+    def holding_error(self, u_hold: np.ndarray, G: np.ndarray) -> np.ndarray:
+        """Inside the boundary layer the law is ``gamma K_sigma lambda e / delta``; sign holds at e = 0."""
+        if self.switch == "sign":
+            return np.zeros_like(u_hold)
+        gain = G[_GAMMA] * G[_KS] * G[_LAM] / G[_DELTA]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            return np.where((np.abs(u_hold) < G[_GAMMA]) & (gain > 0), u_hold / gain, 0.0)
+
+
+def paper_vsc(switch: str = "sat") -> VSC:
+    """The paper's non-optimal gains in all loops (K_sigma 0.01, lambda 13.74, gamma 3.837, delta 0.05)."""
+    return VSC(PAPER_LAMBDA, PAPER_GAMMA, PAPER_K_SIGMA, PAPER_DELTA, switch)

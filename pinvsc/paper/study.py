@@ -1,0 +1,366 @@
+"""The paper's whole study on the paper arm: baseline, Tables 1-6, claims C1-C7.
+
+:func:`run_study` runs every optimisation through an executor, keeps
+``results.json`` up to date after each one (atomically: an interrupted run
+keeps what is done, and ``resume=True`` continues from it), then writes the
+report (:mod:`pinvsc.paper.report`) and figures.
+"""
+
+from __future__ import annotations
+
+import json
+import platform
+import time
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+
+from pinvsc.sim.acceptance import CHATTERING_HZ
+from pinvsc.control import PD, SuperTwisting, from_description, paper_vsc
+from pinvsc.errors import ResumeError
+from pinvsc.io import check_output_dir, read_json, write_json
+from pinvsc.tuning.search import optimize_many
+from pinvsc.paths.reference import paper_reference
+from pinvsc.sim.integrals import PAPER_CRITERIA as CRITERIA
+from pinvsc.sim.loop import simulate
+
+
+@dataclass(frozen=True)
+class StudyConfig:
+    """Settings of a study run (stored in results.json).
+
+    Attributes:
+        quick: the quick mode (short searches: a smoke run of the whole pipeline).
+        sample_period: controller period [s]; None: the paper arm's own
+            digital controller (period, delay and plant step from its URDF).
+        maxfev_2d, maxfev_3d, maxfev_4d: Nelder-Mead evaluations per 2-, 3- and 4-parameter search.
+        method: optimisation method (the paper's simplex search by default).
+        seed: seed of stochastic methods.
+        criteria: the criteria of Tables 3-6.
+        sensitivity_maxfev: Nelder-Mead evaluations of each search of the
+            sensitivity table (beyond the paper), 0 to skip it.
+        landscape_shape: (lambda, gamma) grid points of the maps of Tables 3-4.
+        basin_points: gain sets of the coarse scan after each search
+            (``optimize(basin_check=...)``).
+        robustness_payloads, robustness_samples: the robustness section's
+            payload levels (Delta m / m_3) and perturbed plants per level
+            (+-20 % on link masses, friction and motor constants), 0 samples to skip it.
+        pareto_shape: (energy budgets, scan points per gain, iterations per
+            search) of the e_wmax-E front, budgets 0 to skip it.
+    """
+
+    quick: bool = False
+    sample_period: float | None = None
+    maxfev_2d: int = 150
+    maxfev_3d: int = 220
+    maxfev_4d: int = 300
+    method: str = "nelder-mead"
+    seed: int = 0
+    criteria: tuple = CRITERIA
+    sensitivity_maxfev: int = 60
+    landscape_shape: tuple = (14, 10)
+    basin_points: int = 32
+    robustness_payloads: tuple = (0.0, 0.25, 0.5, 0.75, 1.0)
+    robustness_samples: int = 16
+    pareto_shape: tuple = (6, 8, 40)
+
+    @classmethod
+    def make(cls, quick: bool) -> "StudyConfig":
+        if quick:
+            return cls(quick=True, maxfev_2d=6, maxfev_3d=6, maxfev_4d=8, sensitivity_maxfev=3,
+                       landscape_shape=(5, 4), basin_points=2, robustness_payloads=(0.0, 1.0),
+                       robustness_samples=2, pareto_shape=(2, 4, 4))
+        return cls()
+
+
+# Beyond the paper: how the tool-space optima move with the digital
+# controller and the drives' electrical time constant. Each variant changes
+# one thing of the paper arm: name -> (sample-period factor, delay [samples]
+# or None to keep, inductance factor).
+SENSITIVITY = {
+    "T_s / 2": (0.5, None, 1.0),
+    "T_s x 2": (2.0, None, 1.0),
+    "delay +1 sample": (1.0, 1, 1.0),
+    "tau_e / 2": (1.0, None, 0.5),
+    "tau_e x 2": (1.0, None, 2.0),
+}
+
+
+def variant_arm(arm, name: str):
+    """The paper arm with one sensitivity change (see ``SENSITIVITY``)."""
+    from dataclasses import replace
+
+    from pinvsc.model.robot import Robot
+
+    period_factor, delay, l_factor = SENSITIVITY[name]
+    st = arm.sim_settings
+    plant_step = st.sample_period / st.substeps
+    period = st.sample_period * period_factor
+    settings = replace(st, sample_period=period, substeps=max(1, int(round(period / plant_step))),
+                       delay=st.delay + delay if delay is not None else st.delay)
+    drives = {j: replace(d, inductance=d.inductance * l_factor) for j, d in zip(arm.joint_names, arm.drives)}
+    return Robot.from_urdf(arm.urdf_path, tool_frame=arm.tool_frame, drives=drives, sim_settings=settings)
+
+
+def _tasks(config: StudyConfig, arm, ref, done: dict) -> dict[str, dict]:
+    """Optimisation tasks keyed by id; mixed tasks need T1/T2's loop-3 result."""
+    tasks = {}
+    # The paper's own problem: no default constraints (Tables 3-4 unconstrained as in the paper, Table 4c
+    # with its chattering constraint) and per-loop searches from the non-optimal gains, as the paper's.
+    common = {"arm": arm, "ref": ref, "method": config.method, "seed": config.seed,
+              "sample_period": config.sample_period, "basin_check": config.basin_points,
+              "default_constraints": False, "warm_start": False}
+    if config.sensitivity_maxfev:
+        for name in SENSITIVITY:
+            v_arm = variant_arm(arm, name)
+            for table, switch in (("T3", "sign"), ("T4", "sat")):
+                tasks[f"S-{table}-{name}"] = {**common, "arm": v_arm, "ref": paper_reference(v_arm),
+                                              "criterion": "ITAE", "switch": switch, "layout": "shared",
+                                              "space": "tool", "maxiter": config.sensitivity_maxfev,
+                                              "basin_check": 0}
+    for table, switch in (("T1", "sign"), ("T2", "sat")):
+        tasks[table] = {**common, "criterion": "IAE", "switch": switch, "layout": "joint-per-loop",
+                        "maxiter": config.maxfev_2d}
+    for table, switch in (("T3", "sign"), ("T4", "sat")):
+        for c in config.criteria:
+            tasks[f"{table}-{c}"] = {**common, "criterion": c, "switch": switch, "layout": "shared",
+                                     "space": "tool", "maxiter": config.maxfev_2d}
+    # Beyond the paper: the super-twisting controller on the same sigma, tuned with the same criterion
+    tasks["STA-ITAE"] = {**common, "criterion": "ITAE", "layout": "shared", "space": "tool",
+                         "controller": SuperTwisting(), "tune": ("lam", "alpha", "beta"),
+                         "maxiter": config.maxfev_3d}
+    # Beyond the paper: the PD baseline tuned the same way (for the robustness section)
+    tasks["PD-ITAE"] = {**common, "criterion": "ITAE", "layout": "shared", "space": "tool",
+                        "controller": PD(), "tune": ("kp", "kd"), "maxiter": config.maxfev_2d}
+    # Beyond the paper: Table 4 again with a no-chattering constraint
+    for c in config.criteria:
+        tasks[f"T4c-{c}"] = {**common, "criterion": c, "switch": "sat", "layout": "shared", "space": "tool",
+                             "maxiter": config.maxfev_2d, "chattering_limit": CHATTERING_HZ}
+    for table, joint_table, switch in (("T5", "T1", "sign"), ("T6", "T2", "sat")):
+        if joint_table not in done:
+            continue
+        lam3, gamma3 = done[joint_table]["x"][4:6]
+        for c in config.criteria:
+            tasks[f"{table}-{c}"] = {**common, "criterion": c, "switch": switch, "layout": "mixed",
+                                     "joint_gains": {2: (lam3, gamma3)}, "maxiter": config.maxfev_4d}
+    return tasks
+
+
+def _landscapes(config: StudyConfig, arm, ref, tasks: dict, log) -> dict:
+    """The ITAE maps of Tables 3 (sign) and 4 (sat) over (lambda, gamma), one batched run each."""
+    from pinvsc.paper import data as P
+    from pinvsc.analyses.gain_map import DEFAULT_GRID, landscape
+
+    nl, ng = config.landscape_shape
+    lam = np.geomspace(DEFAULT_GRID["lam"][0], DEFAULT_GRID["lam"][-1], nl)
+    gam = np.geomspace(DEFAULT_GRID["gamma"][0], DEFAULT_GRID["gamma"][-1], ng)
+    out = {}
+    for table, switch, paper in (("T3", "sign", P.TABLE3), ("T4", "sat", P.TABLE4)):
+        land = landscape(arm, ref, "lam", "gamma", lam, gam, switch=switch, sample_period=config.sample_period)
+        land.marks = {"non-optimal": (P.NONOPTIMAL["gains"]["lam"], P.NONOPTIMAL["gains"]["gamma"])}
+        opt = tasks.get(f"{table}-ITAE")
+        if opt is not None:
+            land.marks["our ITAE optimum"] = tuple(opt["x"])
+        land.marks["paper's ITAE optimum"] = (paper["ITAE"]["lam"], paper["ITAE"]["gamma"])
+        log(f"  landscape {table} ({switch}): {lam.size * gam.size} runs in {land.wall_time:.1f} s")
+        out[table] = land.to_json()
+    return out
+
+
+# The robustness section's controllers: each at its tool-space ITAE optimum.
+ROBUST_CONTROLLERS = (("PD", "PD-ITAE"), ("sign", "T3-ITAE"), ("sat", "T4-ITAE"), ("super-twisting", "STA-ITAE"))
+MODEL_ERROR = {"link_mass": 0.2, "friction": 0.2, "motor": 0.2}  # +-20 %
+
+
+def _robustness(config: StudyConfig, arm, ref, tasks: dict, log) -> dict:
+    """Each controller at its optimum over perturbed plants, per payload level (figures, no verdicts)."""
+    from pinvsc.analyses.monte_carlo import Perturbations, robustness
+
+    ctls = {name: from_description(tasks[tid]["controller"]) for name, tid in ROBUST_CONTROLLERS if tid in tasks}
+    out = {}
+    for level in config.robustness_payloads:
+        p = Perturbations(payload=level, payload_frame="wrist_mass", **MODEL_ERROR)
+        rob = robustness(arm, ref, ctls, p, n=config.robustness_samples, seed=config.seed, progress=False,
+                         sample_period=config.sample_period)
+        log(f"  robustness, payload +{level:.0%} m_3: " + ", ".join(
+            f"{k} {v['share_meeting_demand']:.0%}" for k, v in rob.summary.items()) + f" ({rob.wall_time:.1f} s)")
+        out[f"{level:g}"] = rob.to_json()
+    return out
+
+
+def _pareto(config: StudyConfig, arm, ref, tasks: dict, log) -> dict:
+    """The e_wmax-E front of the saturation VSC's shared (lambda, gamma), Table 4's optima marked."""
+    from pinvsc.analyses.tradeoff import pareto
+
+    budgets, grid, maxiter = config.pareto_shape
+    marks = {"non-optimal": paper_vsc("sat"), **{f"{c} optimum": from_description(tasks[f"T4-{c}"]["controller"])
+                                                 for c in config.criteria if f"T4-{c}" in tasks}}
+    front = pareto(arm, ref, switch="sat", budgets=budgets, grid=grid, maxiter=maxiter, marks=marks,
+                   progress=False, sample_period=config.sample_period)
+    log(f"  Pareto front: {len(front.front)} of {len(front.points)} candidates ({front.wall_time:.1f} s)")
+    return front.to_json()
+
+
+def _versions() -> dict:
+    import importlib.metadata as md
+
+    import os
+
+    out = {"python": platform.python_version(), "platform": platform.platform(), "cpus": os.cpu_count()}
+    for pkg in ("pinvsc", "pin", "numpy", "scipy", "numba", "matplotlib", "meshcat"):
+        try:
+            out[pkg] = md.version(pkg)
+        except md.PackageNotFoundError:
+            out[pkg] = None
+    return out
+
+
+def _read_previous(path: Path) -> dict | None:
+    """``path``'s results (None if absent); :class:`ResumeError` if it is not a study's results file."""
+    if not path.exists():
+        return None
+    try:
+        old = read_json(path)
+    except (ValueError, UnicodeDecodeError, OSError) as exc:  # JSONDecodeError is a ValueError
+        reason = f"not valid JSON ({exc})"
+    else:
+        if isinstance(old, dict) and isinstance(old.get("config"), dict) and isinstance(old.get("tasks"), dict):
+            return old
+        reason = "not a pinvsc study's results (no config and tasks)"
+    raise ResumeError(f"{str(path)!r} is damaged: {reason}. Nothing was changed; move it away, or run with "
+                      "--force to start afresh (its content is overwritten)")
+
+
+def _start(out: Path, config: StudyConfig, resume: bool, force: bool, log) -> dict:
+    """A fresh results dictionary, or the one in ``out/results.json`` when resuming with the same settings.
+
+    Finished optimisations are never overwritten on their own: a results file
+    that is damaged, made with other settings (with ``resume``) or holding
+    finished work (without it) is a :class:`ResumeError` unless ``force``.
+    """
+    path = out / "results.json"
+    # the config as it reads back from JSON (tuples become lists), to compare on resume
+    results = {"config": json.loads(json.dumps(asdict(config))), "versions": _versions(), "baseline": {},
+               "tasks": {}, "started": time.strftime("%Y-%m-%d %H:%M:%S")}
+    if force:
+        return results
+    old = _read_previous(path)
+    if old is None:
+        return results
+    if not resume:
+        if old["tasks"]:
+            raise ResumeError(f"{str(path)!r} holds {len(old['tasks'])} finished optimisations: --resume to "
+                              "continue them, --force to start afresh (they are overwritten), or another --out")
+        return results
+    if old["config"] != results["config"]:
+        differ = sorted(k for k in set(old["config"]) | set(results["config"])
+                        if old["config"].get(k) != results["config"].get(k))
+        raise ResumeError(f"--resume: {str(path)!r} was made with other settings (differing: {', '.join(differ)}; "
+                          f"{'quick' if old['config'].get('quick') else 'full'} mode there). Nothing was changed; "
+                          "resume with the same mode, use another --out, or --force to start afresh")
+    for key in ("tasks", "baseline", "landscapes", "robustness", "pareto"):
+        results[key] = old.get(key, results.get(key, {}))
+    results["wall_time_before_s"] = old.get("wall_time_s", old.get("wall_time_before_s", 0.0))
+    log(f"resuming: {len(results['tasks'])} optimisations already in {path}")
+    return results
+
+
+def _baseline(results: dict, arm, ref, config: StudyConfig) -> None:
+    for sw in ("sat", "sign"):
+        res = simulate(arm, ref, paper_vsc(sw), sample_period=config.sample_period)
+        results["baseline"][sw] = {"metrics": res.metrics(), "controller": res.controller.describe(),
+                                   "settings": res.settings, "wall_time_s": res.wall_time}
+
+
+def _phases(results: dict, path: Path, config: StudyConfig, arm, ref, executor, max_workers, progress, log):
+    """The optimisations, in two phases (the mixed tables need Tables 1-2); each kept as it finishes."""
+    for phase in (1, 2):
+        tasks = {k: v for k, v in _tasks(config, arm, ref, results["tasks"]).items() if k not in results["tasks"]}
+        if not tasks:
+            continue
+        ids = list(tasks)
+        log(f"phase {phase}: {len(ids)} optimisations ({', '.join(ids)})")
+        t0 = time.perf_counter()
+
+        def keep(i, opt, ids=ids):
+            results["tasks"][ids[i]] = opt.to_json()
+            write_json(path, results)
+            log(f"  {ids[i]:<8} {str(opt.switch or type(opt.controller).__name__):<4} {opt.layout:<15} "
+                f"{opt.criterion:<4} e_wmax {opt.metrics['ew_max_mm']:.4f} mm  E {opt.metrics['energy_J']:.2f} J  "
+                f"nfev {opt.nfev}  {opt.wall_time:.1f} s")
+
+        optimize_many([tasks[i] for i in ids], executor=executor, max_workers=max_workers,
+                      progress=progress, on_result=keep)
+        log(f"phase {phase} done in {time.perf_counter() - t0:.1f} s")
+
+
+def paper_setup():
+    """The study's arm and line, from the bundled paper scenario (``scenarios/paper_arm.toml``)."""
+    from pinvsc.scenario.schema import bundled_scenario, load_scenario
+    from pinvsc.scenario.build import build_arm, build_reference
+
+    sc = load_scenario(bundled_scenario())
+    arm = build_arm(sc)
+    return arm, build_reference(sc, arm)
+
+
+def run_study(out_dir, quick: bool = False, resume: bool = False, executor=None,
+              max_workers: int | None = None, progress: bool | None = None, log=print,
+              force: bool = False) -> dict:
+    """Run the study, write ``results.json``, ``report.md`` and figures into ``out_dir``.
+
+    Args:
+        out_dir: output folder (created).
+        quick: the quick mode (a smoke run of the whole pipeline).
+        resume: keep the optimisations already in ``out_dir/results.json``
+            (made with the same settings) and run only the rest; a damaged
+            or mismatched file is a :class:`~pinvsc.errors.ResumeError`.
+        force: start afresh even if ``out_dir/results.json`` holds finished
+            optimisations (otherwise an error: they are never overwritten on
+            their own).
+        executor: a ``concurrent.futures.Executor`` (default: a process pool).
+        progress: progress bars (default: when stderr is a terminal).
+        log: where one-line status messages go.
+
+    Returns:
+        the results dictionary written to ``results.json``.
+    """
+    from pinvsc.paper.figures import study_figures
+    from pinvsc.paper.report import check_claims, write_report
+
+    out = check_output_dir(out_dir)
+    config = StudyConfig.make(quick)
+    path = out / "results.json"
+    results = _start(out, config, resume, force, log)  # before anything is written
+    out.mkdir(parents=True, exist_ok=True)
+    arm, ref = paper_setup()
+    t_start = time.perf_counter()
+    if not results["baseline"]:
+        _baseline(results, arm, ref, config)
+        write_json(path, results)
+    try:
+        _phases(results, path, config, arm, ref, executor, max_workers, progress, log)
+    except KeyboardInterrupt:
+        results["interrupted"] = True
+        results["wall_time_s"] = time.perf_counter() - t_start + results.get("wall_time_before_s", 0.0)
+        write_json(path, results)
+        log(f"interrupted: {len(results['tasks'])} optimisations kept in {path}; rerun with --resume to continue")
+        raise
+    for key, make, wanted in (("landscapes", _landscapes, True),
+                              ("robustness", _robustness, config.robustness_samples > 0),
+                              ("pareto", _pareto, config.pareto_shape[0] > 0)):
+        if wanted and not results.get(key):
+            results[key] = make(config, arm, ref, results["tasks"], log)
+            write_json(path, results)
+    # total over this run and the runs it resumed
+    results["wall_time_s"] = time.perf_counter() - t_start + results.get("wall_time_before_s", 0.0)
+    results.pop("interrupted", None)
+    results["claims"] = check_claims(results)
+    if all(f"T4c-{c}" in results["tasks"] for c in config.criteria):
+        results["claims_no_chattering"] = [c for c in check_claims(results, sat_table="T4c", suffix="*")
+                                           if c["id"] in ("C3*", "C4*", "C5*", "C6*", "C7*")]
+    results["figures"] = study_figures(out, results, arm, ref, config.sample_period)
+    write_json(path, results)
+    write_report(out, results, config)
+    return results

@@ -1,0 +1,174 @@
+"""Scenario files: an arm, a tool path, a controller and how to tune it, in one TOML file.
+
+A scenario is what the command line runs (``pinvsc simulate SCENARIO``,
+``optimize``, ``landscape``, ``animate``); ``pinvsc init`` writes one for any
+URDF, and the paper's study is the bundled ``scenarios/paper_arm.toml``. The
+format is in docs/bring-your-own-arm.md; every key is checked here, where the
+file enters, so a typo is an error naming the section, the key and the valid
+choices, never a stray exception later.
+
+Sections and keys (all optional except ``[arm] urdf``, ``[arm] tool_frame``
+and a path end)::
+
+    [arm]        urdf (a URDF or xacro file), package_dirs, tool_frame, locked_joints,
+                 xacro_args = { name = "value" } (a xacro file's name:=value),
+                 payload = { frame, mass [kg], offset [m] in the frame }
+    [drives]     the DCMotor fields for every joint, and
+    [drives.joints.NAME]  per-joint overrides of any of them
+    [path]       start, end | offset, duration (s or "shortest"), profile,
+                 blend, q0, tool_rpy, hold (s after the path; default
+                 max(1 s, 25 % of the duration)), orientation (hold | free)
+    [controller] type (vsc | pd | super-twisting | "file.py:ClassName", a user
+                 class, the file relative to the scenario), and the
+                 controller's parameters (lam, gamma, ...)
+    [simulation] sample_period, substeps, delay, horizon, dynamics_every
+    [optimize]   criterion, space, layout, method, maxiter, seed, bounds,
+                 constraints (metric = limit, or false to switch a default
+                 off), demand_mm, default_constraints, tune, basin_check, popsize
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+
+from pinvsc.errors import ScenarioError
+
+DRIVE_FIELDS = ("gear_ratio", "rotor_inertia", "resistance", "inductance", "torque_constant",
+                "back_emf_constant", "voltage_limit")
+SECTIONS = {
+    "arm": ("urdf", "package_dirs", "tool_frame", "locked_joints", "payload", "xacro_args"),
+    "drives": DRIVE_FIELDS + ("joints",),
+    "path": ("start", "end", "offset", "duration", "profile", "blend", "q0", "tool_rpy", "hold", "orientation"),
+    "controller": None,  # type + the chosen controller's parameters, checked against it
+    "simulation": ("sample_period", "substeps", "delay", "horizon", "dynamics_every"),
+    "optimize": ("criterion", "space", "layout", "method", "maxiter", "seed", "bounds", "constraints",
+                 "tune", "basin_check", "popsize", "demand_mm", "default_constraints"),
+}
+CONTROLLER_TYPES = ("vsc", "pd", "super-twisting")
+PAYLOAD_KEYS = ("frame", "mass", "offset")  # [arm] payload = { frame = "...", mass = KG, offset = [x, y, z] }
+PAYLOAD_MAX_KG = 1e4  # a payload heavier than this is a typo (grams for kilograms), not a load
+PAPER_ARM = "paper_arm"  # [arm] urdf = "paper_arm": the bundled arm
+
+
+def bundled_scenario(name: str = "paper_arm") -> Path:
+    """Path of a scenario shipped with pinvsc (``scenarios/NAME.toml``)."""
+    return Path(str(resources.files("pinvsc").joinpath("scenarios", f"{name}.toml")))
+
+
+@dataclass
+class Scenario:
+    """A parsed, checked scenario file.
+
+    Attributes:
+        source: the file it came from (relative paths in it are relative to
+            its folder).
+        data: the sections as read, with command-line overrides applied.
+    """
+
+    source: Path
+    data: dict = field(default_factory=dict)
+
+    def section(self, name: str) -> dict:
+        return dict(self.data.get(name, {}))
+
+    def where(self, section: str, key: str | None = None) -> str:
+        return f"{self.source.name}: [{section}]" + (f" {key}" if key else "")
+
+
+def load_scenario(path: str | Path, overrides: dict | None = None) -> Scenario:
+    """Read and check a scenario file; ``overrides`` maps ``"section.key"`` to a value."""
+    path = Path(path)
+    if not path.is_file():
+        raise ScenarioError(f"scenario file {str(path)!r} does not exist or is not a file")
+    try:
+        with path.open("rb") as fh:
+            data = tomllib.load(fh)
+    except tomllib.TOMLDecodeError as exc:
+        raise ScenarioError(f"scenario file {str(path)!r} is not valid TOML: {exc}") from None
+    except UnicodeDecodeError as exc:
+        raise ScenarioError(f"scenario file {str(path)!r} is not UTF-8 text: {exc}") from None
+    for dotted, value in (overrides or {}).items():
+        if value is None:
+            continue
+        *parents, key = dotted.split(".")
+        node = data
+        for part in parents:
+            node = node.setdefault(part, {})
+            if not isinstance(node, dict):
+                raise ScenarioError(f"override {dotted}: {part!r} is a value in {path.name}, not a section")
+        node[key] = value
+    scenario = Scenario(path.resolve(), data)
+    check_structure(scenario)
+    from pinvsc.scenario.build import build_controller, optimize_kwargs, path_hold, path_orientation, payload_spec, sim_kwargs
+
+    for check in (build_controller, sim_kwargs, optimize_kwargs, path_hold, path_orientation, payload_spec):  # every value, before any work
+        check(scenario)
+    return scenario
+
+
+def check_structure(sc: Scenario) -> None:
+    """Known sections and keys, with the types each key takes."""
+    for name, value in sc.data.items():
+        if name not in SECTIONS:
+            raise ScenarioError(f"{sc.source.name}: unknown section [{name}]; valid: "
+                                f"{', '.join(f'[{s}]' for s in SECTIONS)}")
+        if not isinstance(value, dict):
+            raise ScenarioError(f"{sc.source.name}: {name} must be a section [{name}], not a value")
+        keys = SECTIONS[name]
+        if keys is not None:
+            for key in value:
+                if key not in keys:
+                    raise ScenarioError(f"{sc.where(name, key)}: unknown key; valid: {', '.join(keys)}")
+    arm = sc.section("arm")
+    for key in ("urdf", "tool_frame"):
+        if not isinstance(arm.get(key), str) or not arm.get(key):
+            raise ScenarioError(f"{sc.where('arm', key)} is required: a text value")
+    drives = sc.section("drives")
+    for key in DRIVE_FIELDS:
+        if key in drives:
+            number(sc, "drives", key, drives[key])
+    joints = drives.get("joints", {})
+    if not isinstance(joints, dict):
+        raise ScenarioError(f"{sc.where('drives', 'joints')}: give [drives.joints.NAME] tables")
+    for jname, spec in joints.items():
+        if not isinstance(spec, dict):
+            raise ScenarioError(f"{sc.where('drives.joints', jname)}: give a table of drive fields")
+        for key, value in spec.items():
+            if key not in DRIVE_FIELDS:
+                raise ScenarioError(f"{sc.where(f'drives.joints.{jname}', key)}: unknown key; valid: "
+                                    f"{', '.join(DRIVE_FIELDS)}")
+            number(sc, f"drives.joints.{jname}", key, value)
+
+
+def number(sc: Scenario, section: str, key: str, value, positive: bool = True, integer: bool = False):
+    """``value`` as a finite float (or int), else :class:`ScenarioError` naming the key."""
+    ok = isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+    if ok and integer:
+        ok = float(value).is_integer()
+    if ok and positive:
+        ok = value > 0
+    if not ok:
+        kind = "a whole number" if integer else "a finite number"
+        raise ScenarioError(f"{sc.where(section, key)} = {value!r} must be {kind}"
+                            + (" > 0" if positive else ""))
+    return int(value) if integer else float(value)
+
+
+def vector(sc: Scenario, section: str, key: str, value, size: int | None = None) -> list[float]:
+    """A list of finite numbers (of length ``size``), else :class:`ScenarioError`."""
+    if not isinstance(value, list):
+        raise ScenarioError(f"{sc.where(section, key)} = {value!r} must be a list of numbers")
+    out = [number(sc, section, key, v, positive=False) for v in value]
+    if size is not None and len(out) != size:
+        raise ScenarioError(f"{sc.where(section, key)} has {len(out)} values; give {size}")
+    return out
+
+
+def choice(sc: Scenario, section: str, key: str, value, valid) -> str:
+    if value not in valid:
+        raise ScenarioError(f"{sc.where(section, key)} = {value!r}; valid: {', '.join(map(str, valid))}")
+    return value

@@ -1,0 +1,390 @@
+"""``pinvsc init``: a commented scenario for any URDF, that runs as written.
+
+The scenario's default path is a short straight tool line from a posture
+inside the workspace and the limits: the given ``q0``, else the best of the
+neutral posture, the middle of the limits and seeded random postures,
+scored by the manipulability of the tool Jacobian (the product of its
+largest ``min(n, 6)`` singular values: wrist singularities count) among
+those at least 10 % of each joint's range from its limits and needing at
+most half of each drive's stall torque to hold against gravity. The line
+runs along the first of +y, -y, +x, -x, +z, -z that the tool can follow
+with its orientation held (then, none feasible, free: position-only IK;
+free from the start for fewer than 6 moving joints), without a singularity
+and inside the limits. Joints that cannot move the tool frame (not its
+ancestors: grippers, joints past the tool) are locked (:func:`moving_chain`);
+its duration is twice the shortest the velocity limits allow, at least 1 s.
+
+The controller is a VSC with a boundary layer, ``lambda = 20 1/s``,
+``gamma = U_max / 2``, ``delta = 0.05``, and ``K_sigma`` per joint so that
+in the boundary layer the derivative part of each loop,
+``K_d = gamma K_sigma / delta`` [V s/rad], damps the motor at a quarter of
+what one sample period can take: ``K_t K_d / R * T_s / J = 0.25`` with
+``J = M_ii(q0) / N^2`` the inertia the motor sees. Shared gains in volts
+per motor radian cannot suit a 150 N m shoulder and a 28 N m wrist at once
+(one chatters, the other lags), so this start is per joint; ``pinvsc
+optimize`` then tunes lambda and gamma. The scenario's controller runs at
+1 kHz with one sample of computation delay (the voltage computed from a
+sample is applied at the next): without that delay the criteria keep
+falling as the gains grow and the optimum sits on the search bound (on
+the UR5: lambda = 200 on its bound; with it lambda = 230, gamma = 16 V inside
+the box).
+
+The path is followed by a hold of max(1 s, 25 % of the duration)
+(:func:`pinvsc.paths.reference.default_hold`), and the tracking demand
+``[optimize] demand_mm`` is the 1-2-5 step nearest 0.1 % of the arm's reach
+(the summed joint offsets from the base to the tool: 0.5 mm for the paper's
+0.6 m arm, 1 mm for a UR5): a starting point to replace by the task's own
+tolerance. ``pinvsc optimize`` then keeps its default constraints
+(:mod:`pinvsc.sim.acceptance`): the demand, no chattering, settled in the hold,
+inside the drives' current and effort limits.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+
+from pinvsc.sim.acceptance import CHATTERING_HZ
+from pinvsc.errors import PinvscError, ScenarioError
+
+DIRECTIONS = {"+y": (0, 1, 0), "-y": (0, -1, 0), "+x": (1, 0, 0), "-x": (-1, 0, 0),
+              "+z": (0, 0, 1), "-z": (0, 0, -1)}
+LIMIT_MARGIN = 0.1  # of each joint's range
+HOLD_SHARE = 0.4  # of the stall torque, at most, to hold the start posture (below gamma = U_max / 2)
+SAMPLE_PERIOD = 1e-3  # [s] the scenario's controller period
+DAMPING_SHARE = 0.25  # K_t K_d / R * T_s / J of each loop
+
+
+def _sampling_box(arm):
+    lo, hi = arm.lower_limits, arm.upper_limits
+    lo = np.where(np.isfinite(lo), lo, -np.pi)
+    hi = np.where(np.isfinite(hi), hi, np.pi)
+    return lo, hi
+
+
+def _rows(orientation: str) -> int:
+    return 3 if orientation == "free" else 6  # a free orientation: the position Jacobian
+
+
+def _rank(arm, cands, orientation: str) -> int:
+    """The tool Jacobian's rank at its most dexterous candidate (a planar arm's position Jacobian: 2)."""
+    ranks = []
+    for q in cands:
+        sv = np.linalg.svd(arm.tool_jacobian(q)[:_rows(orientation)], compute_uv=False)
+        ranks.append(int(np.sum(sv > 1e-9 * max(sv[0], 1e-300))))
+    return max(ranks)
+
+
+def _score(arm, q, lo, hi, orientation: str = "hold", rank: int | None = None) -> float:
+    from pinvsc.model.limits import stall_torque
+
+    span = hi - lo
+    if np.any(q < lo + LIMIT_MARGIN * span) or np.any(q > hi - LIMIT_MARGIN * span):
+        return -1.0
+    if np.any(np.abs(arm.gravity(q)) > HOLD_SHARE * stall_torque(arm)):
+        return -1.0
+    rows = _rows(orientation)
+    sv = np.linalg.svd(arm.tool_jacobian(q)[:rows], compute_uv=False)
+    return float(np.prod(sv[:min(arm.nv, rows) if rank is None else rank]))
+
+
+def path_orientation(arm) -> str:
+    """The orientation :func:`init_scenario` first tries: ``"free"`` for fewer than 6 moving joints, else ``"hold"``."""
+    return "free" if arm.nv < 6 else "hold"
+
+
+def choose_posture(arm, seed: int = 0, samples: int = 200, orientation: str | None = None) -> np.ndarray:
+    """A start posture by the module's rule (the highest-scoring candidate).
+
+    The arm's joints are its moving ones (locked joints are not in its
+    model); ``orientation`` (default :func:`path_orientation`) ``"free"``
+    scores the position Jacobian (3 rows), ``"hold"`` the whole one: the
+    product of as many of its largest singular values as its rank at the
+    most dexterous candidate (a planar arm: 2 of the position Jacobian).
+    """
+    orientation = orientation or path_orientation(arm)
+    lo, hi = _sampling_box(arm)
+    rng = np.random.default_rng(seed)
+    cands = [np.clip(arm.neutral(), lo, hi), 0.5 * (lo + hi)] + list(rng.uniform(lo, hi, (samples, arm.nv)))
+    rank = _rank(arm, cands, orientation)
+    scores = [_score(arm, q, lo, hi, orientation, rank) for q in cands]
+    best = int(np.argmax(scores))
+    if scores[best] <= 0:
+        raise ScenarioError(
+            "no start posture found: every candidate is near a joint limit, singular, or needs more "
+            f"than {HOLD_SHARE:.0%} of a drive's stall torque against gravity; give one with --q0")
+    return np.round(cands[best], 4)
+
+
+def default_line(arm, q0, length: float = 0.08, direction: str | None = None, orientation: str | None = None):
+    """``(direction, reference)`` of the first feasible short line from ``q0``.
+
+    ``orientation`` (default :func:`path_orientation`): ``"hold"`` tries
+    every direction with the tool orientation held, then (none feasible)
+    every direction with it free; ``"free"`` only the latter. The
+    reference's ``orientation`` says which one was found.
+    """
+    if direction is not None and direction not in DIRECTIONS:
+        raise ScenarioError(f"--direction {direction!r}; valid: {', '.join(DIRECTIONS)}")
+    orientation = orientation or path_orientation(arm)
+    tried = []
+    for mode in (["hold", "free"] if orientation == "hold" else ["free"]):
+        for name in ([direction] if direction else list(DIRECTIONS)):
+            try:
+                return name, _line(arm, q0, length, name, mode)
+            except PinvscError as exc:
+                tried.append(f"{name} ({mode}): {exc}")
+    raise ScenarioError(f"no {length} m tool line from q0 = {np.round(q0, 4).tolist()} is feasible; "
+                        + "; ".join(tried))
+
+
+def _line(arm, q0, length, direction, orientation):
+    from pinvsc.paths.reference import line_reference, shortest_duration
+
+    start = arm.tool_position(q0)
+    end = start + length * np.array(DIRECTIONS[direction], dtype=float)
+    t_min = shortest_duration(arm, start, end, q0=q0, orientation=orientation)
+    duration = max(1.0, math.ceil(20 * t_min) / 10)
+    return line_reference(arm, start, end, duration, q0=q0, orientation=orientation)
+
+
+def starting_vsc(arm, q0, sample_period: float = SAMPLE_PERIOD):
+    """The module's starting VSC for ``arm`` at posture ``q0`` (per-joint ``K_sigma``)."""
+    from pinvsc.control import VSC
+
+    D = arm.drive_arrays
+    gamma, delta = 0.5 * float(D.voltage_limit.min()), 0.05
+    inertia = np.diag(arm.mass_matrix(q0)) / D.gear_ratio**2
+    k_sigma = DAMPING_SHARE * inertia * D.resistance / (D.torque_constant * sample_period) * delta / gamma
+    return VSC(lam=20.0, gamma=gamma, k_sigma=np.array([float(f"{k:.3g}") for k in k_sigma]), delta=delta)
+
+
+def reach(arm) -> float:
+    """The arm's reach [m]: the joint offsets summed along the chain from the base to the tool frame."""
+    model = arm.model
+    frame = model.frames[arm.tool_frame_id]
+    total, j = float(np.linalg.norm(frame.placement.translation)), frame.parentJoint
+    while j > 0:
+        total += float(np.linalg.norm(model.jointPlacements[j].translation))
+        j = model.parents[j]
+    return total
+
+
+def default_demand_mm(arm) -> float:
+    """The 1-2-5 step [mm] nearest (in log) 0.1 % of :func:`reach`."""
+    want = max(reach(arm), 1e-3)  # 0.1 % of the reach in m is the reach in mm
+    steps = [s * 10.0**e for e in range(-2, 4) for s in (1, 2, 5)]
+    return float(min(steps, key=lambda v: abs(math.log(v / want))))
+
+
+def _value(v) -> str:
+    if isinstance(v, str):
+        return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    if isinstance(v, (list, tuple, np.ndarray)):
+        return "[" + ", ".join(_value(x) for x in v) + "]"
+    if isinstance(v, dict):
+        return "{ " + ", ".join(f"{k} = {_value(x)}" for k, x in v.items()) + " }"
+    return repr(float(v)) if isinstance(v, (float, np.floating)) else str(v)
+
+
+ORIENTATION_NOTE = {"hold": "the tool orientation kept from the start all along the line",
+                    "free": "the tool position alone; the orientation follows"}
+
+
+def _locked_comment(auto_locked: dict, tool_frame: str) -> str:
+    if not auto_locked:
+        return "joints held still (removed from the model)"
+    where = ", ".join(f"{n} at {v:g}" for n, v in auto_locked.items())
+    return (f"joints held still (removed from the model); locked by init ({where}): they cannot move "
+            f"the tool frame {tool_frame!r} (not on the chain from the base to it)")
+
+
+def _orientation_comment(arm, ref) -> str:
+    if ref.orientation == "hold":
+        return f"hold ({arm.nv} moving joints) | free: the tool position alone, the orientation follows"
+    why = (f"the arm has {arm.nv} moving joints (< 6)" if arm.nv < 6 else "no candidate line was feasible with it held")
+    return f"free: {why} | hold: the tool orientation kept constant"
+
+
+def scenario_text(urdf: str, tool_frame: str, arm, ref, q0, drives: dict | None, package_dirs, locked,
+                  direction: str, auto_locked: dict | None = None,
+                  xacro_args: dict | None = None) -> str:
+    """The commented TOML of a scenario (drives written per joint when given).
+
+    ``locked`` are all the locked joints, ``auto_locked`` (name -> position)
+    those init locked because they cannot move the tool frame.
+    """
+    umax = float(arm.drive_arrays.voltage_limit.min())
+    start = starting_vsc(arm, q0)
+    lines = ["# pinvsc scenario written by `pinvsc init`; edit it, then run",
+             "#   pinvsc simulate THIS_FILE   pinvsc optimize THIS_FILE   pinvsc animate THIS_FILE",
+             "# Format: docs/bring-your-own-arm.md. Lengths m, angles rad, times s, voltages V.", "",
+             "[arm]", f"urdf = {_value(urdf)}", f"tool_frame = {_value(tool_frame)}",
+             f"package_dirs = {_value(list(package_dirs))}     # folders holding package:// meshes",
+             f"locked_joints = {_value(list(locked))}     # {_locked_comment(auto_locked or {}, tool_frame)}",
+             *([f"xacro_args = {_value(dict(xacro_args))}     # the xacro file's name:=value arguments"]
+               if xacro_args else []),
+             f"# payload = {{ frame = {_value(tool_frame)}, mass = 0.5, offset = [0.0, 0.0, 0.0] }}"
+             "   # a point mass [kg] at offset [m] in the frame", ""]
+    if drives:
+        lines += ["# Drives derived by `--drives auto` from each joint's effort and velocity limits",
+                  "# (rule: docs/bring-your-own-arm.md): replace them by your motors' data sheets.",
+                  "# Fields the URDF's <transmission> gives are not repeated here (the URDF's stand);",
+                  "# a [drives] table with the same keys sets one default for every joint."]
+        for name, values in drives.items():
+            if values:
+                lines += [f"[drives.joints.{name}]"] + [f"{k} = {_value(v)}" for k, v in values.items()] + [""]
+    lines += [f"[path]   # a straight tool line, {ORIENTATION_NOTE[ref.orientation]}",
+              f"orientation = {_value(ref.orientation)}     # {_orientation_comment(arm, ref)}",
+              f"q0 = {_value(np.round(q0, 4).tolist())}     # start posture (IK seed)",
+              f"offset = {_value(np.round(ref.end - ref.start, 6).tolist())}     # end - start [m] ({direction}); "
+              "or start = [x, y, z] and end = [x, y, z]",
+              f"duration = {ref.duration!r}     # [s], or \"shortest\" (what the velocity limits allow)",
+              f"hold = {ref.hold!r}     # [s] the end point held after the path: what the gains do once the arm "
+              "stops (max(1 s, 25 % of the duration))",
+              'profile = "trapezoid"     # or "quintic"', "",
+              "[controller]", 'type = "vsc"     # vsc | pd | super-twisting', 'switch = "sat"     # sat | sign']
+    lines += [f"lam = {float(np.ravel(start.lam)[0])!r}     # [1/s]", f"gamma = {float(np.ravel(start.gamma)[0])!r}     # [V]",
+              f"k_sigma = {_value(np.ravel(start.k_sigma).tolist())}     # per joint (rule: pinvsc.init_scenario)",
+              f"delta = {float(np.ravel(start.delta)[0])!r}"]
+    lines += ["", "[simulation]     # the digital controller: period, plant steps per period, delay",
+              f"sample_period = {SAMPLE_PERIOD!r}", "substeps = 4",
+              "delay = 1     # the voltage computed from a sample is applied at the next one", "",
+              "[optimize]", 'criterion = "ITAE"     # IAE | ISE | ITAE | ITSE', 'space = "tool"     # tool | joint',
+              'layout = "shared"     # shared | per-loop | joint-per-loop | mixed',
+              'method = "nelder-mead"     # or differential-evolution', "seed = 0",
+              "# maxiter: the evaluation budget (default 200 per tuned gain)",
+              f"bounds = {_value({'lam': [1.0, 1000.0], 'gamma': [0.2, umax]})}     # gamma up to the supply U_max",
+              f"demand_mm = {default_demand_mm(arm)!r}     # the tracking demand e_wmax over path and hold [mm] "
+              "(0.1 % of the reach; put your task's tolerance)",
+              f"# Kept by default besides the demand: no chattering (<= {CHATTERING_HZ:g} voltage reversals/s "
+              "per motor),",
+              "# settled in the hold, peak current <= U_max/R, peak torque <= the URDF effort limit.",
+              "# Change one with constraints = { chattering_max_hz = 10 }, drop one with = false,",
+              "# all with default_constraints = false.", ""]
+    return "\n".join(lines)
+
+
+def drive_report(arm, rule: bool = False) -> str:
+    """The drive table with each value's source (and the auto rule when ``rule``), as init and info print it."""
+    from pinvsc.model.autodrive import drive_table, rule_text
+
+    effort = dict(zip(arm.joint_names, arm.effort_limits.tolist()))
+    lines = list(arm.drive_notes)
+    if rule:
+        lines.append(rule_text(arm.model))
+    lines.append("drives (stall = N K_t U_max / R [N m], effort = the URDF limit; source: drake / pinvsc:motor = "
+                 "the URDF, auto = the rule, scenario = [drives], given = drives=):")
+    lines.append(drive_table(dict(zip(arm.joint_names, arm.drives)), effort, arm.drive_sources))
+    return "\n".join(lines)
+
+
+def _relative(path: Path, folder: Path) -> str:
+    """``path`` relative to ``folder``, with ``..`` where needed (the scenario and the arm move together).
+
+    Written with ``/`` on every system (a TOML file travels); absolute only
+    where no relative path exists (another drive on Windows).
+    """
+    import os
+
+    path, folder = Path(path).resolve(), Path(folder).resolve()
+    try:
+        return Path(os.path.relpath(path, folder)).as_posix()
+    except ValueError:
+        return str(path)
+
+
+def moving_chain(full, tool_frame: str, locked=(), log=print) -> tuple[list[str], dict]:
+    """``(locked, auto)``: the joints to lock, ``locked`` and those that cannot move ``tool_frame``.
+
+    ``auto`` maps each joint init locks itself (not an ancestor of the tool
+    frame: gripper fingers, joints past the tool, their mimic joints) to its
+    position: 0 when inside its limits, else the middle of them.
+    """
+    from pinvsc.model.loading import _locked_positions, off_chain_joints
+
+    locked = list(locked)
+    off = [n for n in off_chain_joints(full, tool_frame) if n not in locked]
+    auto = _locked_positions(full, off)
+    if auto:
+        log(f"locked joints that cannot move the tool frame {tool_frame!r} (not on the chain from the base to "
+            f"it; [arm] locked_joints): {', '.join(f'{n} at {v:g}' for n, v in auto.items())}")
+    return locked + off, auto
+
+
+def init_scenario(urdf: str, tool_frame: str, out, drives: str = "file", locked=(), package_dirs=(),
+                  q0=None, length: float = 0.08, direction: str | None = None, log=print,
+                  xacro_args=None) -> Path:
+    """Write a scenario for ``urdf`` to ``out`` and check that it runs as written.
+
+    Args:
+        urdf: a URDF file or an example-robot-data name (``"ur5"``).
+        tool_frame: the tool frame's name.
+        out: the TOML file to write (written to a temporary file, then renamed).
+        drives: ``"file"`` (the URDF's ``<transmission>`` data) or ``"auto"``
+            (:mod:`pinvsc.model.autodrive`'s rule, printed through ``log``).
+        locked, package_dirs: as in :meth:`pinvsc.Robot.from_urdf`; joints
+            that cannot move the tool frame are locked besides (:func:`moving_chain`).
+        q0: the start posture (default: :func:`choose_posture`).
+        length, direction: the tool line [m] and its direction (default: the
+            first feasible of :data:`DIRECTIONS`).
+        xacro_args: ``name -> value`` arguments of a xacro ``urdf``, written
+            to the scenario's ``[arm] xacro_args``.
+    """
+    from pinvsc.io import write_text
+    from pinvsc.model.loading import _locked_positions, _reduced_model, build_model, check_meshes, load_robot
+    from pinvsc.scenario.schema import load_scenario
+    from pinvsc.scenario.build import build_arm, build_reference, resolve_urdf
+    from pinvsc.model.urdf import DRIVE_FIELD_NAMES, read_drive_data, read_xml
+    from pinvsc.model.xacro_files import xacro_arguments
+
+    xargs = xacro_arguments(xacro_args, "--xacro-arg")
+    if drives not in ("file", "auto"):
+        raise ScenarioError(f"--drives {drives!r}; valid: file, auto")
+    out = Path(out)
+    dirs = [str(Path(d).resolve()) for d in package_dirs]
+    path, all_dirs = resolve_urdf(urdf, Path.cwd(), dirs, "--urdf")
+    check_meshes(read_xml(path, all_dirs, xargs), path, all_dirs)  # before any work
+    full, _ = build_model(path, all_dirs, xargs)
+    locked, auto = moving_chain(full, tool_frame, locked, log)
+    model = _reduced_model(full, _locked_positions(full, locked))
+    names = list(model.names)[1:]
+    written = None
+    if drives == "file":
+        fields = read_drive_data(read_xml(path, all_dirs, xargs))[0]
+        missing = [n for n in names if len(fields.get(n, {})) < len(DRIVE_FIELD_NAMES)]
+        if missing:
+            raise ScenarioError(f"the URDF has no drive data (or not all of it) for joints {missing}: run "
+                                "`pinvsc init` with --drives auto to fill in what is missing from their effort "
+                                "and velocity limits, or add <transmission> drive data "
+                                "(docs/urdf-drive-format.md), or --lock them")
+    arm = load_robot(path, tool_frame, "auto" if drives == "auto" else None, locked or None, None, all_dirs,
+                     xacro_args=xargs)
+    if drives == "auto":
+        written = {n: {k: getattr(d, k) for k, src in arm.drive_sources[n].items() if src == "auto"}
+                   for n, d in zip(arm.joint_names, arm.drives)}
+    log(drive_report(arm, drives == "auto"))
+    if q0 is None:
+        q = choose_posture(arm)
+    else:
+        q = np.asarray(q0, dtype=float)
+        if q.shape != (arm.nv,):
+            raise ScenarioError(f"--q0 has {q.size} values; the arm has {arm.nv} joints: {arm.joint_names}")
+    direction, ref = default_line(arm, q, length, direction)
+    name = urdf if Path(path) != (Path.cwd() / urdf).resolve() and not Path(urdf).is_file() else \
+        _relative(path, out.parent)
+    text = scenario_text(name, tool_frame, arm, ref, q, written, [_relative(d, out.parent) for d in dirs],
+                         locked, direction, auto, xargs)
+    trial = out.with_name(f".{out.name}.trial.toml")  # beside out: its relative paths hold
+    write_text(trial, text)
+    try:
+        sc = load_scenario(trial)
+        build_reference(sc, build_arm(sc))  # it runs as written
+        trial.replace(out)
+    finally:
+        trial.unlink(missing_ok=True)
+    log(f"start posture q0 = {np.round(q, 4).tolist()}, tool line {length} m along {direction} in "
+        f"{ref.duration:g} s, orientation {ref.orientation} ({ORIENTATION_NOTE[ref.orientation]}); wrote {out}")
+    return out

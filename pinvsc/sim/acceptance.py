@@ -1,0 +1,138 @@
+"""What a tuned answer must meet to be trusted, and the verdict on it.
+
+Gains are only as good as what they do once the arm stops. Every reference
+has a hold phase (:func:`pinvsc.paths.reference.default_hold`), and by default
+:func:`pinvsc.optimize` keeps its answer, over the path and the hold:
+
+- within the tracking demand, ``ew_max_mm <= demand_mm`` (0.5 mm, the
+  paper's demand, unless a scenario or the caller gives another);
+- free of chattering, ``chattering_max_hz <= 5`` voltage reversals per
+  second on every motor over the whole run, and ``chattering_hold_hz <= 5``
+  over the hold alone (where a limit cycle shows; the sign law reverses by design: for it the
+  default reports chattering instead of constraining it);
+- settled at the end of the hold, ``hold_motion_mm <= 0.2 demand_mm``: over
+  the last half of the hold the tool stays that close to where it ends (a
+  limit cycle moves it);
+- inside the drives, ``current_ratio_max <= 1`` (peak current against
+  U_max / R) and ``effort_ratio_max <= 1`` (peak torque against the URDF
+  effort limit).
+
+These are the single sources of those numbers; :func:`verdict` turns a
+run's metrics into the block that ``pinvsc optimize`` prints and stores.
+"""
+
+from __future__ import annotations
+
+import math
+
+from pinvsc.paper.data import EW_MAX_DEMAND_MM
+
+DEMAND_MM = EW_MAX_DEMAND_MM  # [mm] tool-tip error allowed: the paper's demand (0.5 mm)
+CHATTERING_HZ = 5.0  # [1/s] voltage reversals per second above which a motor chatters
+SETTLE_SHARE = 0.2  # settled: the tool moves at most this share of the demand over the hold's last half
+DRIVE_RATIO = 1.0  # peak current / stall current and peak torque / effort limit
+
+# The constraints optimize sets by default, in the order the verdict names them.
+DEFAULT_KEYS = ("ew_max_mm", "chattering_max_hz", "chattering_hold_hz", "hold_motion_mm", "current_ratio_max",
+                "effort_ratio_max")
+LABELS = {"ew_max_mm": "tracking demand (e_wmax, path and hold)", "chattering_max_hz": "no chattering",
+          "chattering_hold_hz": "no chattering in the hold",
+          "hold_motion_mm": "settled in the hold", "current_ratio_max": "peak current <= U_max/R",
+          "effort_ratio_max": "peak torque <= effort limit"}
+UNITS = {"ew_max_mm": "mm", "chattering_max_hz": "/s", "chattering_hold_hz": "/s", "hold_motion_mm": "mm", "current_ratio_max": "",
+         "effort_ratio_max": ""}
+
+
+def default_constraints(demand_mm: float = DEMAND_MM, switch: str | None = None, hold: float = 1.0) -> dict:
+    """The default constraints ``metric -> limit`` for a tuning of ``switch`` on a reference with ``hold`` [s]."""
+    out = {"ew_max_mm": float(demand_mm), "chattering_max_hz": CHATTERING_HZ, "chattering_hold_hz": CHATTERING_HZ,
+           "hold_motion_mm": SETTLE_SHARE * float(demand_mm), "current_ratio_max": DRIVE_RATIO,
+           "effort_ratio_max": DRIVE_RATIO}
+    drop = set()
+    if switch == "sign":  # reported, not constrained: the law reverses by design
+        drop |= {"chattering_max_hz", "chattering_hold_hz"}
+    if hold <= 0:  # nothing to settle in
+        drop |= {"hold_motion_mm", "chattering_hold_hz"}
+    out = {k: v for k, v in out.items() if k not in drop}
+    return {key: out[key] for key in DEFAULT_KEYS if key in out}
+
+
+def _fmt(value: float, unit: str) -> str:
+    if not math.isfinite(value):
+        return "inf"
+    return f"{value:.4g}{(' ' + unit) if unit else ''}"
+
+
+def verdict(metrics: dict, constraints: dict) -> dict:
+    """The constraints met and missed by a run's ``metrics`` (a K = 1 :meth:`SimResult.metrics`).
+
+    Returns ``{"meets_all", "missed": [{metric, value, limit, over}], "text"}``:
+    ``text`` is "meets every constraint" or names each constraint missed and by how much.
+    """
+    missed = []
+    if metrics.get("diverged"):
+        return {"meets_all": False, "missed": [{"metric": "diverged"}], "text": "the run DIVERGED"}
+    for key, limit in constraints.items():
+        value = float(metrics[key])
+        if not value <= limit:
+            over = value / limit - 1.0 if limit > 0 else math.inf
+            missed.append({"metric": key, "value": value, "limit": float(limit), "over": over})
+    if not missed:
+        return {"meets_all": True, "missed": [], "text": f"meets every constraint ({', '.join(constraints)})"
+                if constraints else "no constraints were set"}
+    parts = [f"{LABELS.get(m['metric'], m['metric'])}: {m['metric']} = {_fmt(m['value'], UNITS.get(m['metric'], ''))}"
+             f" > {_fmt(m['limit'], UNITS.get(m['metric'], ''))}"
+             + (f" (+{m['over']:.0%})" if math.isfinite(m["over"]) else "") for m in missed]
+    return {"meets_all": False, "missed": missed, "text": "MISSES " + "; ".join(parts)}
+
+
+# The figures the verdict rests on, in the order they are printed.
+BLOCK_KEYS = ("ew_path_max_mm", "ew_max_mm", "ew_end_mm", "settle_time_s", "hold_motion_mm", "energy_path_J",
+              "energy_hold_J", "chattering_path_hz", "chattering_hold_hz", "current_ratio_max",
+              "effort_ratio_max", "hold_s", "diverged")
+
+
+def checks_block(metrics: dict, constraints: dict, status: int, on_bounds, controller, ref) -> dict:
+    """What ``pinvsc optimize`` prints and stores about tuned gains: the figures, the search, the verdict."""
+    from pinvsc.tuning.objective import STATUS_TEXT
+
+    block = {key: metrics[key] for key in BLOCK_KEYS if key in metrics}
+    notes = []
+    if getattr(controller, "switch", None) == "sign" and "chattering_max_hz" not in constraints:
+        notes.append("sign law: it reverses by design, so chattering is reported, not constrained")
+    demand = constraints.get("ew_max_mm", DEMAND_MM)
+    end, motion = metrics.get("ew_end_mm", 0.0), metrics.get("hold_motion_mm", math.inf)
+    if ref.hold > 0 and end > demand and motion <= SETTLE_SHARE * demand:
+        notes.append(f"at rest the tool stays {end:.3g} mm from its target (a steady error: the holding "
+                     "voltage against a law without integral action); a stiffer boundary layer "
+                     "(larger k_sigma or smaller delta) or the super-twisting law can shrink it")
+    if ref.hold <= 0:
+        notes.append("no hold phase: the run ends with the path (nothing shows what the gains do once the arm stops)")
+    block.update(status=int(status), search=STATUS_TEXT.get(int(status), str(status)), on_bounds=list(on_bounds),
+                 notes=notes, **{f"verdict_{k}": v for k, v in verdict(metrics, constraints).items()})
+    return block
+
+
+def format_block(block: dict) -> list[str]:
+    """The lines ``pinvsc optimize`` prints for a :func:`checks_block`."""
+    def v(key, unit="", fmt=".4g"):
+        x = block.get(key)
+        return "n/a" if x is None else ("inf" if not math.isfinite(x) else f"{x:{fmt}}{unit}")
+
+    hold = block.get("hold_s", 0.0)
+    lines = [
+        f"  e_wmax: path {v('ew_path_max_mm', ' mm')}, path + {hold:g} s hold {v('ew_max_mm', ' mm')}; "
+        f"end error {v('ew_end_mm', ' mm')}, "
+        + (f"within the demand {v('settle_time_s', ' s')} after the path, " if math.isfinite(
+            block.get("settle_time_s", math.inf)) else "NOT within the demand at the end, ")
+        + f"motion over the hold's last half {v('hold_motion_mm', ' mm')}",
+        f"  energy: path {v('energy_path_J', ' J')}, hold {v('energy_hold_J', ' J')}; chattering (worst motor): "
+        f"path {v('chattering_path_hz', ' /s', '.3g')}, hold {v('chattering_hold_hz', ' /s', '.3g')}",
+        f"  drives: peak current {v('current_ratio_max', ' x U_max/R', '.3g')}, "
+        f"peak torque {v('effort_ratio_max', ' x effort limit', '.3g')}",
+        f"  search: {block.get('search')}" + (f"; on a search bound: {', '.join(block['on_bounds'])}"
+                                             if block.get("on_bounds") else "; interior optimum"),
+    ]
+    lines += [f"  note: {n}" for n in block.get("notes", [])]
+    lines.append(f"verdict: {block.get('verdict_text')}")
+    return lines

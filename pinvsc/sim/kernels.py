@@ -1,0 +1,292 @@
+"""Compiled inner loops of the simulation (numba), one call per stage.
+
+The rigid-body dynamics are not here: Pinocchio's ``abaInParallel`` is
+called between these stages (see :mod:`pinvsc.simulate`). Arrays are packed
+so that a call passes few arguments (numba's per-argument cost dominates a
+3-joint arm):
+
+* ``P (13, n)`` per-joint parameters, rows ``P_*`` below;
+* ``G (P, K, n)`` controller parameters; ``X (3, K, n)`` state q, v, I;
+* ``S (8, K, n)`` stage buffers; ``C (3, K, n)`` applied voltage and measured errors;
+* ``A (7, K, n)`` accumulators (energy, losses, voltage statistics).
+"""
+
+from __future__ import annotations
+
+import math
+
+from numba import njit
+
+# rows of P: E = exp(-h/tau_e), TAUH = tau_e / h, OME = (1 - E) tau_e / h, tau_e = L / R
+P_N, P_KT, P_KE, P_R, P_E, P_TAUH, P_BV, P_FC, P_FS, P_VS, P_VEPS, P_UMAX, P_OME = range(13)
+# rows of X
+X_Q, X_V, X_I = range(3)
+# rows of S
+S_TAU0, S_A0, S_QS, S_VS, S_TAU1, S_A1, S_IBAR, S_B0 = range(8)
+N_STAGE_ROWS = 8
+# rows of C (the controller's own signals are in its trace array O)
+C_U, C_E, C_ED = range(3)
+# rows of A
+A_EPOS, A_ESIGNED, A_LOSSR, A_LOSSF, A_PEAK, A_SATTIME, A_REV, A_IPEAK = range(8)
+N_ACCUMULATORS = 8
+
+
+@njit(cache=True, inline="always")
+def _friction(v, P, j):
+    x = v / P[P_VS, j]
+    stribeck = P[P_FC, j] + (P[P_FS, j] - P[P_FC, j]) * math.exp(-x * x)
+    return P[P_BV, j] * v + stribeck * math.tanh(v / P[P_VEPS, j])
+
+
+_CONTROL_KERNELS: dict = {}
+
+
+def control_kernel(law, measured: bool = True):
+    """The compiled control step for one law (compiled once per law and process).
+
+    ``law(e, ed, G, S, O, k, j, dt) -> u`` is the controller's numba
+    function (:mod:`pinvsc.control.base`); the step is :func:`control`
+    with the law and ``measured`` fixed, for the reference method's
+    per-sample calls from Python.
+    """
+    kernel = _CONTROL_KERNELS.get((law, measured))
+    if kernel is None:
+        kernel = _CONTROL_KERNELS[(law, measured)] = _make_control(law, measured)
+    return kernel
+
+
+def _make_control(law, measured):
+    @njit
+    def step(theta_r, theta_rd, Mt, P, G, S, O, alive, C, A, period, B, slot):
+        control(law, measured, theta_r, theta_rd, Mt, P, G, S, O, alive, C, A, period, B, slot)
+
+    return step
+
+
+@njit(cache=True)
+def control(law, measured, theta_r, theta_rd, Mt, P, G, S, O, alive, C, A, period, B, slot):
+    """Armature voltage of every loop, clipped to +-U_max.
+
+    The step reads the measured motor angle and rate ``Mt (2, K, n)``
+    (``measured``; a sensor's output) or, for the perfect sensor, the plant
+    state ``X`` itself (pass ``X`` as ``Mt``: the motor angle and rate are
+    N q, N v), and calls ``law`` for every loop.
+
+    Computation delay: with ``B`` of shape ``(d, K, n)`` (d >= 1 samples),
+    the voltage computed now is stored in ``B[slot]`` and the one computed
+    d samples ago (read from the same slot) is applied; ``d = 0`` (an
+    empty ``B``) applies it at once. ``C[C_U]`` is always the applied
+    voltage. Also accumulates, per loop, the peak |U|, the time at the
+    voltage limit and the number of sign reversals of U.
+    """
+    for k in range(C.shape[1]):
+        control_k(law, measured, theta_r, theta_rd, Mt, P, G, S, O, alive, C, A, period, B, slot, k)
+
+
+@njit(cache=True, inline="always")
+def control_k(law, measured, theta_r, theta_rd, Mt, P, G, S, O, alive, C, A, period, B, slot, k):
+    """:func:`control` of run k."""
+    n = C.shape[2]
+    for j in range(n):
+        if measured:
+            th, om = Mt[0, k, j], Mt[1, k, j]
+        else:
+            th, om = P[P_N, j] * Mt[X_Q, k, j], P[P_N, j] * Mt[X_V, k, j]
+        e = theta_r[j] - th
+        ed = theta_rd[j] - om
+        u = law(e, ed, G, S, O, k, j, period)
+        umax = P[P_UMAX, j]
+        if u > umax:
+            u = umax
+        elif u < -umax:
+            u = -umax
+        if not alive[k]:
+            u = 0.0
+        if B.shape[0] > 0:
+            applied = B[slot, k, j]
+            B[slot, k, j] = u
+            u = applied if alive[k] else 0.0
+        prev = C[C_U, k, j]
+        if (u > 0.0 and prev < 0.0) or (u < 0.0 and prev > 0.0):
+            A[A_REV, k, j] += 1.0
+        if abs(u) > A[A_PEAK, k, j]:
+            A[A_PEAK, k, j] = abs(u)
+        if abs(u) >= umax:
+            A[A_SATTIME, k, j] += period
+        C[C_U, k, j] = u
+        C[C_E, k, j] = e
+        C[C_ED, k, j] = ed
+
+
+@njit(cache=True, inline="always")
+def stage0_kj(X, C, P, S, k, j):
+    v = X[X_V, k, j]
+    f0 = C[C_U, k, j] - P[P_KE, j] * P[P_N, j] * v
+    i_ss = f0 / P[P_R, j]
+    ibar = i_ss + (X[X_I, k, j] - i_ss) * P[P_OME, j]
+    # b(v) at the step's start: the previous corrector's end-of-step friction
+    # (same v, same value), or init_friction's / a freeze's
+    S[S_TAU0, k, j] = P[P_N, j] * P[P_KT, j] * ibar - S[S_B0, k, j]
+
+
+@njit(cache=True)
+def stage0(X, C, P, S):
+    """First-stage joint torque ``N K_t Ibar0 - b(v)`` into ``S[S_TAU0]``.
+
+    ``Ibar0`` is the mean current over the step for a back-EMF frozen at the
+    step's start (ETD1), ``f0/R + (I0 - f0/R) (1 - E) tau_e / h``.
+    """
+    K, n = X.shape[1], X.shape[2]
+    for k in range(K):
+        for j in range(n):
+            stage0_kj(X, C, P, S, k, j)
+
+
+@njit(cache=True, inline="always")
+def _current_shape(i0, f0, f1, R, tauh, h):
+    """Coefficients of ``I(s) = alpha + beta s + c exp(-s / tau_e)`` over a step."""
+    df = (f1 - f0) / R
+    alpha = f0 / R - df * tauh
+    beta = df / h
+    c = i0 - f0 / R + df * tauh
+    return alpha, beta, c
+
+
+@njit(cache=True, inline="always")
+def predictor_kj(h, X, C, P, S, k, j):
+    v = X[X_V, k, j]
+    S[S_QS, k, j] = X[X_Q, k, j] + h * v
+    vs = v + h * S[S_A0, k, j]
+    S[S_VS, k, j] = vs
+    U = C[C_U, k, j]
+    f0 = U - P[P_KE, j] * P[P_N, j] * v
+    f1 = U - P[P_KE, j] * P[P_N, j] * vs
+    alpha, beta, c = _current_shape(X[X_I, k, j], f0, f1, P[P_R, j], P[P_TAUH, j], h)
+    ibar = alpha + 0.5 * beta * h + c * P[P_OME, j]
+    S[S_IBAR, k, j] = ibar
+    S[S_TAU1, k, j] = P[P_N, j] * P[P_KT, j] * ibar - _friction(vs, P, j)
+
+
+@njit(cache=True)
+def predictor(h, X, C, P, S):
+    """Heun predictor for (q, v); mean current over the step for the second stage.
+
+    With the back-EMF linear between the step's start and the predicted end,
+    the current is ``I(s) = alpha + beta s + c exp(-s / tau_e)`` (ETD2) and
+    the second stage uses its exact mean ``Ibar``.
+    """
+    K, n = X.shape[1], X.shape[2]
+    for k in range(K):
+        for j in range(n):
+            predictor_kj(h, X, C, P, S, k, j)
+
+
+@njit(cache=True, inline="always")
+def corrector_kj(h, X, C, P, S, A, k, j):
+    N, R, E, tauh = P[P_N, j], P[P_R, j], P[P_E, j], P[P_TAUH, j]
+    U = C[C_U, k, j]
+    v0 = X[X_V, k, j]
+    i0 = X[X_I, k, j]
+    vs = S[S_VS, k, j]
+    f0 = U - P[P_KE, j] * N * v0
+    f1 = U - P[P_KE, j] * N * vs
+    alpha, beta, c = _current_shape(i0, f0, f1, R, tauh, h)
+    i1 = alpha + beta * h + c * E
+    v1 = v0 + 0.5 * h * (S[S_A0, k, j] + S[S_A1, k, j])
+    X[X_Q, k, j] += 0.5 * h * (v0 + vs)
+    X[X_V, k, j] = v1
+    X[X_I, k, j] = i1
+    if abs(i1) > A[A_IPEAK, k, j]:
+        A[A_IPEAK, k, j] = abs(i1)
+    ome = P[P_OME, j]  # (1 - E) tau_e / h
+    tau = tauh * h
+    int_i = h * S[S_IBAR, k, j]
+    int_i2 = (alpha * alpha * h + alpha * beta * h * h + beta * beta * h * h * h / 3.0
+              + 2.0 * c * (alpha * ome * h + beta * (tau * ome * h - tau * h * E))
+              + c * c * 0.5 * tau * (1.0 - E * E))
+    work = U * int_i
+    A[A_ESIGNED, k, j] += work
+    if i0 * i1 >= 0.0:
+        A[A_EPOS, k, j] += max(work, 0.0)
+    else:
+        A[A_EPOS, k, j] += 0.5 * h * (max(U * i0, 0.0) + max(U * i1, 0.0))
+    A[A_LOSSR, k, j] += R * int_i2
+    b1 = _friction(v1, P, j)
+    A[A_LOSSF, k, j] += 0.5 * h * (S[S_B0, k, j] * v0 + b1 * v1)
+    S[S_B0, k, j] = b1  # the next step's b(v0)
+
+
+@njit(cache=True)
+def corrector(h, X, C, P, S, A):
+    """Heun corrector for (q, v), ETD2 end current, exact energy integrals.
+
+    ``int U I ds = U h Ibar`` and ``int R I^2 ds`` are integrated exactly for
+    the current's shape over the step (so fast current ripple under sign
+    control is counted right); eq. (12) counts ``U h Ibar`` when it is
+    positive and the current keeps its sign over the step, else the
+    trapezoidal rule of the positive part. Friction loss: trapezoidal rule.
+    Updates X in place.
+    """
+    K, n = X.shape[1], X.shape[2]
+    for k in range(K):
+        for j in range(n):
+            corrector_kj(h, X, C, P, S, A, k, j)
+
+
+@njit(cache=True)
+def check_alive(X, S, lower, upper, margin, alive):
+    """Flag runs whose state is not finite or left the joint limits by ``margin``.
+
+    A dead run is frozen: velocity and current zeroed, position kept finite.
+    Returns the number of runs that died in this call.
+    """
+    died = 0
+    for k in range(X.shape[1]):
+        if alive[k] and not check_alive_k(X, S, lower, upper, margin, alive, k):
+            died += 1
+    return died
+
+
+@njit(cache=True, inline="always")
+def check_alive_k(X, S, lower, upper, margin, alive, k):
+    """:func:`check_alive` of run k; False if it died now."""
+    n = X.shape[2]
+    bad = False
+    for j in range(n):
+        x = X[X_Q, k, j]
+        if not (math.isfinite(x) and math.isfinite(X[X_V, k, j]) and math.isfinite(X[X_I, k, j])):
+            bad = True
+        elif x < lower[j] - margin or x > upper[j] + margin:
+            bad = True
+    if bad:
+        alive[k] = False
+        for j in range(n):
+            if not math.isfinite(X[X_Q, k, j]):
+                X[X_Q, k, j] = 0.0
+        freeze_k(X, S, k)
+    return not bad
+
+
+@njit(cache=True)
+def freeze_dead(X, S, alive):
+    """Hold dead runs still (zero velocity and current) after a step."""
+    for k in range(X.shape[1]):
+        if not alive[k]:
+            freeze_k(X, S, k)
+
+
+@njit(cache=True, inline="always")
+def freeze_k(X, S, k):
+    """Zero the velocity and current of run k (and the friction kept for its next step: b(0) = 0)."""
+    for j in range(X.shape[2]):
+        X[X_V, k, j] = 0.0
+        X[X_I, k, j] = 0.0
+        S[S_B0, k, j] = 0.0
+
+
+@njit(cache=True)
+def init_friction(X, P, S):
+    """The friction at the initial velocity, for the first step (later steps reuse the corrector's)."""
+    for k in range(X.shape[1]):
+        for j in range(X.shape[2]):
+            S[S_B0, k, j] = _friction(X[X_V, k, j], P, j)

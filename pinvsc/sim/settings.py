@@ -1,0 +1,95 @@
+"""How a simulation is made: the digital controller and the plant step.
+
+:class:`SimSettings` is what :func:`pinvsc.simulate` takes and what every
+result stores. An arm carries its own (``Robot.sim_settings``): the paper
+arm's controller period, computation delay and plant step are parameters of
+the arm, kept in its URDF with its other parameters (docs/paper-arm.md).
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+from pinvsc import checks
+from pinvsc.errors import ChoiceError
+
+INITIAL_STATES = ("equilibrium", "holding", "reference")
+# The ranges SimSettings accepts, the single source of them (the URDF's
+# <pinvsc:controller>, scenarios and the CLI are checked through SimSettings).
+# The upper limits are typo guards, not physical or hardware limits.
+SAMPLE_PERIOD_MAX = 1.0  # [s] T_s in (0, SAMPLE_PERIOD_MAX]
+SUBSTEPS_MAX = 10_000  # plant steps per sample, in [1, SUBSTEPS_MAX]
+DELAY_MAX = 10_000  # [samples] computation delay, in [0, DELAY_MAX]
+MAX_THREADS = 4096  # threads, in [1, MAX_THREADS]
+DYNAMICS_EVERY_MAX = 1_000_000  # plant steps between rigid-body evaluations, in [1, DYNAMICS_EVERY_MAX]
+
+@dataclass(frozen=True)
+class SimSettings:
+    """How a simulation is made: the digital controller and the plant step.
+
+    An arm carries its own (``Robot.sim_settings``, read from the URDF's
+    ``<pinvsc:controller>`` element; docs/urdf-drive-format.md):
+    :func:`simulate` starts from them and the caller overrides fields. Every
+    :class:`SimResult` stores the settings it was made with.
+
+    Attributes:
+        sample_period: T_s, controller period, zero-order hold [s].
+        substeps: plant steps per sample; step h = T_s / substeps [s].
+        record_period: spacing of the recorded traces and of the criteria's
+            quadrature [s], a multiple of T_s (None: the multiple nearest 1 ms).
+        horizon: simulated time [s]; criteria integrate over [0, horizon]
+            (None: the reference's duration).
+        initial: ``"equilibrium"`` (arm at rest at the start point, holding
+            itself against gravity with the error the controller needs),
+            ``"holding"`` (zero error, holding current), ``"reference"``
+            (zero error, zero current).
+        threads: threads of ``pin.abaInParallel`` (None: 1 for K < 32, else
+            all cores).
+        divergence_margin: a run whose joint leaves its limits by more than
+            this [rad or m], or whose state is not finite, is flagged diverged.
+        delay: computation delay in whole samples [-]: the voltage computed
+            from the measurement at sample k is applied from sample k + delay
+            until k + delay + 1 (0: applied at once).
+        dynamics_every: plant steps between two evaluations of the rigid-body
+            dynamics (multirate integration, :mod:`pinvsc.sim.multirate`); 1 is
+            the reference method (ABA at both stages of every plant step);
+            None: the default rule, ``pinvsc.sim.multirate.default_every``
+            (at least every 2 ms of simulated time and before the
+            reference's fastest joint moves 5 mrad, at most 100 steps).
+    """
+
+    sample_period: float = 1e-4
+    substeps: int = 1
+    record_period: float | None = None
+    horizon: float | None = None
+    initial: str = "equilibrium"
+    threads: int | None = None
+    divergence_margin: float = 0.1
+    delay: int = 0
+    dynamics_every: int | None = None
+
+    def __post_init__(self) -> None:
+        # field by field; what depends on the reference (horizon vs T_s, memory) is checked by simulate
+        checks.real("sample_period", self.sample_period, 0.0, SAMPLE_PERIOD_MAX, lo_open=True, unit="s")
+        checks.whole("substeps", self.substeps, 1, SUBSTEPS_MAX)
+        checks.whole("delay", self.delay, 0, DELAY_MAX, what="a whole number of samples")
+        checks.real("record_period", self.record_period, 0.0, lo_open=True, allow_none=True, unit="s")
+        checks.real("horizon", self.horizon, 0.0, lo_open=True, allow_none=True, unit="s")
+        if not isinstance(self.initial, str) or self.initial not in INITIAL_STATES:
+            raise ChoiceError("initial", self.initial, INITIAL_STATES)
+        checks.whole("threads", self.threads, 1, MAX_THREADS, allow_none=True)
+        checks.whole("dynamics_every", self.dynamics_every, 1, DYNAMICS_EVERY_MAX, allow_none=True)
+        checks.real("divergence_margin", self.divergence_margin, 0.0, lo_open=True, unit="rad or m")
+
+    @property
+    def plant_step(self) -> float:
+        """h = T_s / substeps [s]."""
+        return self.sample_period / self.substeps
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+SETTINGS_FIELDS = tuple(SimSettings.__dataclass_fields__)
+
+

@@ -1,0 +1,207 @@
+"""Many optimisations at once, through any ``concurrent.futures.Executor``.
+
+The default is a process pool of spawned workers on this machine, one
+simulation thread each; a dask cluster's ``Client.get_executor()`` sends
+the same tasks to more machines.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import sys
+
+from pinvsc.errors import ClusterError, ParameterError
+
+
+def _worker_init() -> None:
+    # Ctrl-C reaches the whole process group: the parent stops the workers itself
+    # (see _stop_pool), so a worker does not die mid-task printing a traceback.
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def _stop_pool(executor) -> None:
+    """Terminate a process pool's workers now (after an error, Ctrl-C or SIGTERM), queued work cancelled."""
+    processes = list((getattr(executor, "_processes", None) or {}).values())
+    executor.shutdown(wait=False, cancel_futures=True)
+    for p in processes:
+        p.terminate()
+    for p in processes:
+        p.join(timeout=5)
+        if p.is_alive():
+            p.kill()
+            p.join(timeout=5)
+
+
+def _optimize_task(kwargs: dict, criteria=()):
+    """One :func:`optimize` call in a worker, the parent's registered ``criteria`` (``(name, fn)``) first."""
+    from pinvsc.sim.integrals import install_criteria
+
+    install_criteria(criteria)
+    kwargs = dict(kwargs)
+    kwargs.setdefault("threads", 1)
+    kwargs.setdefault("progress", False)
+    from pinvsc.tuning.search import optimize
+
+    return optimize(**kwargs)
+
+
+def optimize_many(tasks: list[dict], executor=None, max_workers: int | None = None,
+                  progress: bool | None = None, on_result=None):
+    """Run several :func:`optimize` calls through a ``concurrent.futures.Executor``.
+
+    Args:
+        tasks: keyword arguments of each :func:`optimize` call (``arm`` and
+            ``ref`` included; both pickle).
+        executor: any ``concurrent.futures.Executor`` (a dask
+            ``Client.get_executor()`` for a cluster, see :func:`dask_executor`); default: a process pool
+            (spawned workers, one simulation thread each) on this machine.
+        max_workers: for the default pool (default: the number of cores).
+        progress: one bar over the tasks (default: when stderr is a terminal).
+        on_result: called as ``on_result(index, result)`` as each one finishes.
+
+    Criteria added with :func:`pinvsc.sim.integrals.register_criterion` go with
+    each task (by reference, ``"module:qualname"``: the worker imports the
+    function's module, and one it cannot import fails that task with a
+    :class:`ParameterError`) and
+    are registered in the worker before the task runs, for the process pool
+    and Dask alike; the module must be importable there (on the workers'
+    ``sys.path`` / ``PYTHONPATH``, or installed on a cluster's machines).
+
+    Returns:
+        the results in the order of ``tasks``.
+
+    Raises:
+        ParameterError: before any task is sent, when a registered criterion
+            is not a module-level function of an importable module (a lambda).
+    """
+    import concurrent.futures as cf
+    import multiprocessing as mp
+    import os
+
+    from pinvsc.sim.integrals import portable_criteria
+    from pinvsc.tuning.objective import _progress
+
+    criteria = portable_criteria()  # a criterion no worker can load is refused before any work starts
+    own = executor is None
+    if own:
+        workers = max_workers or min(len(tasks), os.cpu_count() or 1)
+        if workers > 1:
+            # Compile (or load) the simulation kernel here first: spawned workers then
+            # load it from numba's cache instead of each compiling it at once.
+            from pinvsc.sim.multirate import compiled_run
+
+            compiled_run()
+        executor = cf.ProcessPoolExecutor(max_workers=max(1, workers), mp_context=mp.get_context("spawn"),
+                                          initializer=_worker_init)
+    progress = sys.stderr.isatty() if progress is None else progress
+    bar = _progress(progress, len(tasks), "optimisations")
+    futures = []
+    try:
+        futures = [executor.submit(_optimize_task, t, criteria) for t in tasks]
+        index = {f: i for i, f in enumerate(futures)}
+        results = [None] * len(tasks)
+        for f in cf.as_completed(futures):
+            results[index[f]] = f.result()
+            if on_result is not None:
+                on_result(index[f], results[index[f]])
+            if bar is not None:
+                bar.update(1)
+        return results
+    except BaseException:
+        if own:  # the finished results were handed to on_result; the running ones are given up
+            _stop_pool(executor)
+        raise
+    finally:
+        if bar is not None:
+            bar.close()
+        if own:
+            executor.shutdown(wait=True, cancel_futures=True)  # a no-op after _stop_pool
+        else:  # after an error or Ctrl-C, leave no queued work on a shared executor (no-op when all done)
+            for f in futures:
+                f.cancel()
+
+
+_ADDRESS_HINT = "give the scheduler's address, e.g. tcp://HOST:8786"
+
+
+def _import_distributed(address: str):
+    try:
+        import distributed
+    except ImportError:
+        raise ClusterError(f"cannot use the Dask cluster at {address!r}: dask.distributed is not installed; "
+                           'pip install "dask[distributed]" (or pinvsc[cluster])') from None
+    return distributed
+
+
+def _knock(address: str, timeout: float) -> None:
+    """One handshake with ``address`` under a hard deadline, in a thread of its own (works
+    inside a running event loop, e.g. a notebook). ``Client`` alone hangs forever on a port that
+    accepts but does not answer (the dashboard's, dask/distributed#8071) and fails with a
+    MemoryError on one that speaks another protocol."""
+    import asyncio
+    import concurrent.futures as cf
+
+    from distributed import Security
+    from distributed.comm import connect
+
+    async def knock():
+        args = Security().get_connection_args("client")
+        try:
+            comm = await asyncio.wait_for(connect(address, timeout=timeout, **args), timeout + 1.0)
+        except (ValueError, TypeError) as e:
+            return f"{address!r} is not a valid Dask address ({e}); {_ADDRESS_HINT}"
+        except asyncio.TimeoutError:  # a TCP connection, but no Dask handshake
+            return (f"something listens at {address!r} but no Dask scheduler answered within {timeout:g} s "
+                    f"(the dashboard's port, 8787 by default, is not the scheduler's; {_ADDRESS_HINT})")
+        except OSError as e:
+            return f"no Dask scheduler reachable at {address!r} within {timeout:g} s: {e}"
+        except Exception as e:  # noqa: BLE001 (garbage from a server speaking another protocol)
+            return f"{address!r} does not answer as a Dask scheduler ({type(e).__name__}); {_ADDRESS_HINT}"
+        await comm.close()
+        return None
+
+    with cf.ThreadPoolExecutor(1) as pool:
+        problem = pool.submit(lambda: asyncio.run(knock())).result()
+    if problem:
+        raise ClusterError(problem)
+
+
+@contextlib.contextmanager
+def dask_executor(address: str, timeout: float = 10.0):
+    """A ``concurrent.futures.Executor`` on a running Dask cluster, for :func:`optimize_many`,
+    :func:`~pinvsc.analyses.gain_map.landscape` and :func:`~pinvsc.paper.study.run_study` (``executor=``).
+
+    ``with dask_executor("tcp://HOST:8786") as ex: optimize_many(tasks, executor=ex)``;
+    the client is closed (and any work still queued released) on leaving the block.
+
+    Args:
+        address: the scheduler's address (``tcp://HOST:8786``; docs/clusters.md).
+        timeout: seconds to wait for the scheduler to answer.
+
+    Raises:
+        ClusterError: dask.distributed is not installed, ``address`` is malformed,
+            or no Dask scheduler answers there within ``timeout``.
+    """
+    if not isinstance(address, str) or not address.strip():
+        raise ClusterError(f"{address!r} is not a Dask scheduler address; {_ADDRESS_HINT}")
+    if not timeout > 0:
+        raise ParameterError(f"timeout={timeout!r} must be > 0 s")
+    distributed = _import_distributed(address)
+    _knock(address, timeout)
+    problem = None
+    try:
+        client = distributed.Client(address, timeout=timeout, set_as_default=False)
+    except (OSError, TimeoutError) as e:
+        problem = f"no Dask scheduler reachable at {address!r} within {timeout:g} s: {e}"
+    except (ValueError, TypeError) as e:
+        problem = f"{address!r} is not a valid Dask address ({e}); {_ADDRESS_HINT}"
+    if problem:  # raised outside the except block: the failed Client is not kept alive by the traceback
+        raise ClusterError(problem)
+    try:
+        # pure=False: every submit is a task of its own (concurrent.futures semantics), never
+        # merged with an equal-looking one by dask's argument hashing
+        yield client.get_executor(pure=False)
+    finally:
+        client.close()

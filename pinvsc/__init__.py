@@ -20,7 +20,7 @@ _EXPORTS = {
     "export_html": "viz.animate", "PD": "control", "VSC": "control", "Controller": "control",
     "SuperTwisting": "control", "paper_vsc": "control", "Sensor": "control.sensors",
     "DCMotor": "model.drives", "Friction": "model.drives", "Robot": "model.robot",
-    "load_paper_arm": "model.loading", "paper_arm_urdf": "model.loading", "example_robot": "model.loading",
+    "load_paper_arm": "model.robot", "paper_arm_urdf": "model.loading", "example_robot": "model.loading",
     "Reference": "paths.reference", "line_reference": "paths.reference",
     "paper_reference": "paths.reference", "shortest_duration": "paths.reference",
     "SimSettings": "sim.settings", "simulate": "sim.loop", "SimResult": "sim.results",
@@ -29,7 +29,7 @@ _EXPORTS = {
     "dask_executor": "tuning.parallel",
     "Landscape": "analyses.gain_map", "landscape": "analyses.gain_map", "robustness": "analyses.monte_carlo",
     "Perturbations": "analyses.monte_carlo", "pareto": "analyses.tradeoff",
-    "Scenario": "scenario.schema", "load_scenario": "scenario.schema", "init_scenario": "scenario.starter",
+    "Scenario": "scenario.schema", "load_scenario": "scenario.files", "init_scenario": "scenario.starter",
     "run_study": "paper.study",
 }
 

@@ -26,7 +26,7 @@ MEMORY_LIMIT = 4 * 2**30
 BOUND_MAX = 1e12
 
 
-def _is_real(value) -> bool:
+def is_real(value) -> bool:
     if isinstance(value, (bool, np.bool_)):
         return False
     if isinstance(value, numbers.Real):
@@ -51,7 +51,7 @@ def real(name: str, value, lo=None, hi=None, *, lo_open=False, hi_open=False, al
     rng = _range_text(lo, hi, lo_open, hi_open)
     need = f"a finite number{' ' + rng if rng else ''}{f' [{unit}]' if unit else ''}" + (
         " or None" if allow_none else "")
-    if not _is_real(value):
+    if not is_real(value):
         raise ParameterError(f"{name}={value!r} is not valid: it must be {need}")
     x = float(value)
     bad = not math.isfinite(x)
@@ -68,7 +68,7 @@ def whole(name: str, value, lo=None, hi=None, *, allow_none=False, what: str = "
         return None
     rng = _range_text(lo, hi, False, False)
     need = f"{what}{' ' + rng if rng else ''}" + (" or None" if allow_none else "")
-    ok = _is_real(value) and math.isfinite(float(value)) and float(value) == int(value)
+    ok = is_real(value) and math.isfinite(float(value)) and float(value) == int(value)
     if ok:
         i = int(value)
         ok = (lo is None or i >= lo) and (hi is None or i <= hi)
@@ -172,50 +172,3 @@ def callable_or_none(name: str, value):
     if value is not None and not callable(value):
         raise ParameterError(f"{name}={value!r} must be a function or None")
     return value
-
-
-# Typo guards of pinvsc.optimize: beyond these a search would run for days.
-MAX_ITER = 100_000
-MAX_POPSIZE = 1_000
-
-
-def optimize_args(arm, ref, a: dict, sim_kwargs: dict, sim_keywords) -> dict:
-    """Check the arguments of :func:`pinvsc.optimize` not checked where they are used.
-
-    ``a`` holds them by name; returns those normalised (loop indices as ints).
-    """
-    from pinvsc.paths.reference import Reference
-    from pinvsc.model.robot import Robot
-
-    keywords("optimize (keywords passed on to simulate)", sim_kwargs, sim_keywords)
-    if not isinstance(arm, Robot):
-        raise ParameterError(f"arm must be a pinvsc.Robot (e.g. pinvsc.load_paper_arm()), got {type(arm).__name__}")
-    if not isinstance(ref, Reference):
-        raise ParameterError(f"ref must be a pinvsc.Reference, got {type(ref).__name__}")
-    seed("seed", a["seed"])
-    whole("maxiter", a["maxiter"], 1, MAX_ITER, allow_none=True)
-    whole("popsize", a["popsize"], 1, MAX_POPSIZE)
-    whole("basin_check", a["basin_check"], 0, MAX_ITER, allow_none=True)
-    real("xatol", a["xatol"], 0.0)
-    real("fatol", a["fatol"], 0.0)
-    flag("progress", a["progress"], allow_none=True)
-    callable_or_none("callback", a["callback"])
-    tune = a["tune"]
-    if tune is not None and (isinstance(tune, (str, bytes)) or not isinstance(tune, Iterable)
-                             or not all(isinstance(t, str) for t in tune)):
-        raise ParameterError(f"tune={tune!r} must be a sequence of parameter names, e.g. ('lam', 'gamma')")
-    if a["bounds"] is not None and not isinstance(a["bounds"], Mapping):
-        raise OptimizationError(f"bounds={a['bounds']!r} must be a dict {{name: (lo, hi)}}")
-    n = arm.nv
-    gains = a["joint_gains"]
-    if gains is not None:
-        if not isinstance(gains, Mapping):
-            raise OptimizationError(f"joint_gains={gains!r} must be a dict {{loop: (values of tune)}}")
-        for loop, values in gains.items():
-            whole("joint_gains loop", loop, 0, n - 1, what="a loop index")
-            if isinstance(values, (str, bytes)) or not isinstance(values, Iterable):
-                raise OptimizationError(f"joint_gains[{loop!r}]={values!r} must be a sequence of numbers")
-            for v in values:
-                real(f"joint_gains[{loop!r}] entry", v, 0.0)
-    return {"tool_loops": indices("tool_loops", a["tool_loops"], n),
-            "joint_loops": indices("joint_loops", a["joint_loops"], n)}

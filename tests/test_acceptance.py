@@ -159,7 +159,8 @@ def test_gamma_at_the_supply_is_named_as_the_supply(arm, short):
 
 
 def test_scenario_keys_hold_demand_and_constraints(tmp_path):
-    from pinvsc.scenario.schema import bundled_scenario, load_scenario
+    from pinvsc.scenario.files import load_scenario
+    from pinvsc.scenario.schema import bundled_scenario
     from pinvsc.scenario.build import build_arm, build_reference, optimize_kwargs
 
     text = bundled_scenario().read_text()

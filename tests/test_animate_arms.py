@@ -637,20 +637,20 @@ def test_decimation_keeps_the_shape_within_the_budget():
 def test_scaled_stl_boxes_and_the_camera_fit_a_xacro_arm():
     """OpenManipulator-X (xacro, STL in mm with scale 0.001): Pinocchio loads its meshes scaled, so
     their boxes are not scaled again; the camera puts every corner of the scene inside the view."""
-    from pinvsc.viz.animate.geometry import FIT_SHARE, _camera, _local_boxes, _visual_model
+    from pinvsc.viz.animate.geometry import FIT_SHARE, scene_camera, _local_boxes, visual_model
 
     omx = Path(__file__).parent / "data" / "open_manipulator_x"
     arm = pinvsc.Robot.from_urdf(
         omx / "open_manipulator_description/urdf/open_manipulator_x/open_manipulator_x.urdf.xacro",
         tool_frame="end_effector_link", drives="auto", package_dirs=[str(omx)],
         locked_joints=["gripper_left_joint", "gripper_right_joint"])
-    full, geom = _visual_model(arm)
+    full, geom = visual_model(arm)
     boxes = [b for b in _local_boxes(geom) if b is not None]
     sizes = [float(np.linalg.norm(b.max(axis=0) - b.min(axis=0))) for b in boxes]
     assert 0.01 < max(sizes) < 0.5  # metres: a link of a 0.4 m arm, not of a 400 m one
     points = np.concatenate(boxes)
     for view in ("iso", "front", "side", "top"):
-        center, offset = _camera(points, view)
+        center, offset = scene_camera(points, view)
         d = offset / np.linalg.norm(offset)
         up = np.array([0, 0, 1.0]) - d[2] * d
         up /= np.linalg.norm(up)

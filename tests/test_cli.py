@@ -12,7 +12,7 @@ import sys
 import numpy as np
 import pytest
 
-from pinvsc import cli
+from pinvsc.cli import parser as cli
 from pinvsc.cli.parser import main
 
 # quick settings: a 0.3 s horizon, 3 Nelder-Mead iterations, no basin scan
@@ -103,7 +103,7 @@ def test_cli_errors_name_the_culprit(tmp_path, capsys, monkeypatch, argv, match)
 def test_animation_magnification_follows_the_error(ref):
     from types import SimpleNamespace
 
-    from pinvsc.cli.commands import auto_magnify
+    from pinvsc.viz.plotting import auto_magnify
 
     assert auto_magnify(ref, 0.3186) == 100.0  # 0.4 m line, 0.32 mm: drawn at 32 mm
     line = SimpleNamespace(start=np.zeros(3), end=np.array([0.0, 0.08, 0.0]))

@@ -15,7 +15,7 @@ from dataclasses import asdict
 import pytest
 
 from pinvsc.cli.parser import main
-from pinvsc.paper.study import StudyConfig
+from pinvsc.paper.config import StudyConfig
 
 
 def _quick_config() -> dict:

@@ -39,7 +39,7 @@ def test_a_registered_criterion_reaches_metrics_and_optimize(arm, ref, peak_crit
     opt = pinvsc.optimize(arm, ref, criterion="PEAK", maxiter=3, horizon=0.3, basin_check=0, progress=False)
     assert opt.criterion == "PEAK" and np.isfinite(opt.fun)
     # the study pins the paper's four whatever is registered
-    from pinvsc.paper.study import StudyConfig
+    from pinvsc.paper.config import StudyConfig
 
     assert tuple(StudyConfig().criteria) == PAPER_CRITERIA
 

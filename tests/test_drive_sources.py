@@ -92,7 +92,7 @@ voltage_limit = 12
 
 
 def test_drake_tags_with_scenario_drives_and_info(tmp_path, capsys):
-    from pinvsc.scenario.schema import load_scenario
+    from pinvsc.scenario.files import load_scenario
     from pinvsc.scenario.build import build_arm
 
     path = _scenario(tmp_path, drake_only(tmp_path), MOTOR_TABLE)

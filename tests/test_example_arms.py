@@ -10,7 +10,7 @@ import pytest
 
 import pinvsc
 from pinvsc.sim import acceptance
-from pinvsc.scenario.schema import load_scenario
+from pinvsc.scenario.files import load_scenario
 from pinvsc.scenario.build import build_arm, build_controller, build_reference, sim_kwargs
 
 ARMS = Path(__file__).resolve().parents[1] / "examples" / "arms"

@@ -16,7 +16,8 @@ import pinvsc
 from pinvsc.errors import ChoiceError, ScenarioError, TrajectoryError
 from pinvsc.model.loading import build_model, off_chain_joints, tool_chain
 from pinvsc.paths.reference import IK_ROTATION_TOL, _solve_ik, ik_residuals, paper_reference, position_tolerance
-from pinvsc.scenario.schema import bundled_scenario, load_scenario
+from pinvsc.scenario.files import load_scenario
+from pinvsc.scenario.schema import bundled_scenario
 from pinvsc.scenario.build import build_arm, build_controller, build_reference, sim_kwargs
 
 ARMS = Path(__file__).resolve().parent.parent / "examples" / "arms"

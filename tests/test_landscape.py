@@ -118,7 +118,8 @@ def test_landscape_default_grid_from_bounds(arm, ref):
 
 def test_cli_landscape_grid_is_the_scenarios_bounds(tmp_path, capsys):
     from pinvsc.cli.parser import build_parser
-    from pinvsc.cli.commands import landscape_grids, scenario_from_args
+    from pinvsc.cli.commands import landscape_grids
+    from pinvsc.cli.setup import scenario_from_args
     from pinvsc.scenario.schema import bundled_scenario
 
     text = bundled_scenario().read_text()

@@ -8,7 +8,8 @@ import pytest
 
 import pinvsc
 from pinvsc.errors import DriveError, JointLimitError, ModelError, PinvscError, RobotFileError
-from pinvsc.model.loading import example_robot, load_robot
+from pinvsc.model.loading import example_robot
+from pinvsc.model.robot import load_robot
 
 PAPER = pinvsc.paper_arm_urdf().read_text()
 LINK1_INERTIA = '<inertia ixx="0" ixy="0" ixz="0" iyy="0.01125" iyz="0" izz="0.01125"/>'

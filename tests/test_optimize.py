@@ -6,7 +6,8 @@ import pytest
 
 import pinvsc
 from pinvsc.errors import ChoiceError, OptimizationError, ParameterError
-from pinvsc.tuning.search import Objective, Stage, optimize, optimize_many
+from pinvsc.tuning.parallel import optimize_many
+from pinvsc.tuning.search import Objective, Stage, optimize
 from pinvsc.sim.results import CRITERIA
 
 

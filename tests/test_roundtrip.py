@@ -136,7 +136,7 @@ def test_user_controller_round_trips_in_a_fresh_process(tmp_path):
 
 
 def test_scenario_type_names_a_user_class_file(tmp_path):
-    from pinvsc.scenario.schema import load_scenario
+    from pinvsc.scenario.files import load_scenario
     from pinvsc.scenario.build import build_controller
     from pinvsc.scenario.write import toml_text, tuned_scenario
 

@@ -9,7 +9,8 @@ import pytest
 
 import pinvsc
 from pinvsc.errors import PinvscError, ScenarioError
-from pinvsc.scenario.schema import bundled_scenario, load_scenario
+from pinvsc.scenario.files import load_scenario
+from pinvsc.scenario.schema import bundled_scenario
 from pinvsc.scenario.build import build_arm, build_controller, build_reference, optimize_kwargs, sim_kwargs
 
 PAPER_TEXT = bundled_scenario().read_text()

@@ -7,7 +7,7 @@ import pytest
 
 from pinvsc.cli.parser import main
 from pinvsc.io import read_json
-from pinvsc.paper.report import check_claims
+from pinvsc.paper.claims import check_claims
 
 
 @pytest.fixture(scope="module")

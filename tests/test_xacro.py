@@ -129,7 +129,7 @@ def _init(tmp_path, *extra) -> Path:
 
 
 def test_init_writes_relative_paths_that_survive_a_move(tmp_path):
-    from pinvsc.scenario.schema import load_scenario
+    from pinvsc.scenario.files import load_scenario
     from pinvsc.scenario.build import build_arm
 
     shutil.copytree(DATA, tmp_path / "a" / "arm")
@@ -146,7 +146,7 @@ def test_init_writes_relative_paths_that_survive_a_move(tmp_path):
 
 def test_scenario_xacro_args_are_checked(tmp_path):
     from pinvsc.errors import ScenarioError
-    from pinvsc.scenario.schema import load_scenario
+    from pinvsc.scenario.files import load_scenario
     from pinvsc.scenario.build import build_arm
 
     sc = tmp_path / "s.toml"
@@ -160,7 +160,7 @@ def test_bad_xacro_arg_flag():
     from pinvsc.cli.parser import main
 
     with pytest.raises(PinvscError, match="NAME:=VALUE"):
-        from pinvsc.cli.commands import xacro_flags
+        from pinvsc.cli.setup import xacro_flags
 
         xacro_flags(["prefix=left_"])
     assert main(["init", "--urdf", str(XACRO), "--tool-frame", "x", "--xacro-arg", "oops"]) != 0

@@ -26,7 +26,7 @@ import numpy as np
 
 from pinvsc import simulate
 from pinvsc.control import from_description
-from pinvsc.scenario.schema import load_scenario
+from pinvsc.scenario.files import load_scenario
 from pinvsc.scenario.build import build_arm, build_reference, sim_kwargs
 
 

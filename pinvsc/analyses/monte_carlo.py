@@ -236,7 +236,7 @@ def robustness(arm, ref, controllers: dict, perturbations: Perturbations | None 
     import sys
 
     from pinvsc.control import Controller
-    from pinvsc.tuning.objective import _progress
+    from pinvsc.tuning.objective import progress_bar
 
     p = Perturbations() if perturbations is None else perturbations
     if not isinstance(p, Perturbations):
@@ -247,7 +247,7 @@ def robustness(arm, ref, controllers: dict, perturbations: Perturbations | None 
     t0 = time.perf_counter()
     samples = draw(arm, p, n, seed)
     jobs = [(name, i) for name in controllers for i in range(n)]
-    bar = _progress(sys.stderr.isatty() if progress is None else progress, len(jobs), "robustness runs")
+    bar = progress_bar(sys.stderr.isatty() if progress is None else progress, len(jobs), "robustness runs")
     args = lambda name, i: (arm, ref, controllers[name], samples[i], p.payload_frame, sim_kwargs)  # noqa: E731
     if executor is None:
         rows = []

@@ -152,9 +152,9 @@ def pareto(arm, ref, controller=None, switch: str = "sat", tune=("lam", "gamma")
                   basin_check=0, progress=False, default_constraints=False, **sim_kwargs)
     import sys
 
-    from pinvsc.tuning.objective import _progress
+    from pinvsc.tuning.objective import progress_bar
 
-    bar = _progress(sys.stderr.isatty() if progress is None else progress, budgets + 1, "Pareto searches")
+    bar = progress_bar(sys.stderr.isatty() if progress is None else progress, budgets + 1, "Pareto searches")
     with _ewmax_criterion():
         best = min((p for p in points if p["source"] == "scan"), key=lambda p: p["ew_max_mm"])
         free = optimize(arm, ref, x0=[best["x"][n] for n in tune], **common)

@@ -6,6 +6,6 @@ heavy before the arguments are parsed, so ``--help`` is fast);
 over the API.
 """
 
-from pinvsc.cli.parser import main
+from pinvsc.cli.parser import build_parser, main
 
-__all__ = ["main"]
+__all__ = ["build_parser", "main"]

@@ -2,68 +2,9 @@
 
 from __future__ import annotations
 
-import json
-from pathlib import Path
 
+from pinvsc.cli.setup import controller_from_file
 from pinvsc.errors import ScenarioError
-
-
-def controller_from_description(d: dict, where: str):
-    """A controller from its :meth:`~pinvsc.control.Controller.describe` dict, errors naming ``where``."""
-    from pinvsc.control import from_description
-    from pinvsc.errors import PinvscError
-
-    try:
-        return from_description(d)
-    except PinvscError as exc:
-        raise ScenarioError(f"{where}: {exc}") from None
-
-
-def check_fits(ctl, arm, where: str) -> None:
-    """A :class:`ScenarioError` naming ``where`` if a per-joint parameter's length is not the arm's joint count."""
-    import numpy as np
-
-    n = arm.nv
-    for name in ctl.params:
-        shape = np.shape(getattr(ctl, name))
-        if (len(shape) == 1 and shape[0] != n) or (len(shape) == 2 and shape[1] not in (1, n)):
-            size = shape[0] if len(shape) == 1 else shape[1]
-            raise ScenarioError(f"{where}: the controller's {name} has {size} per-joint values but the arm "
-                                f"has {n} joints (a controller for another arm?)")
-
-
-def controller_from_file(path: str, arm=None, flag: str = "--controller"):
-    """``(name, controller)`` from an ``optimize --out`` JSON or a scenario's ``[controller]``.
-
-    With ``arm``, the controller's per-joint parameters must have its joint count.
-    """
-    from pinvsc.errors import PinvscError
-
-    p = Path(path)
-    where = f"{flag} {path!r}"
-    if not p.is_file():
-        raise ScenarioError(f"{where}: no such file")
-    if p.suffix == ".toml":
-        from pinvsc.scenario.schema import load_scenario
-        from pinvsc.scenario.build import build_controller
-
-        try:
-            ctl = build_controller(load_scenario(p))
-        except PinvscError as exc:
-            raise ScenarioError(f"{where}: {exc}") from None
-    else:
-        try:
-            data = json.loads(p.read_text(encoding="utf-8"))
-        except (ValueError, UnicodeDecodeError) as exc:
-            raise ScenarioError(f"{where} is neither a scenario TOML (.toml) nor JSON ({exc}); "
-                                "give an `optimize --out` JSON or a scenario TOML") from None
-        if not isinstance(data, dict) or "controller" not in data:
-            raise ScenarioError(f"{where} is JSON without a 'controller' entry; give an `optimize --out` "
-                                "JSON or a scenario TOML")
-        ctl = controller_from_description(data["controller"], where)
-    if arm is not None:
-        check_fits(ctl, arm, where)
-    return p.stem, ctl
 
 
 def _value_or_range(values: list[float], flag: str):
@@ -85,20 +26,20 @@ def perturbations(args):
 
 
 def cmd_robustness(args) -> int:
-    from pinvsc.cli.commands import _executor, _switches, check_output_dir, scenario_from_args
+    from pinvsc.cli.setup import check_output_dir, executor_for, scenario_from_args, switches_of
     from pinvsc.io import save_figure, write_json
     from pinvsc.analyses.monte_carlo import robustness
 
     out = check_output_dir(args.out)
     s = scenario_from_args(args)
     controllers = {}
-    for sw in _switches(s, args.switch):
+    for sw in switches_of(s, args.switch):
         ctl = s.controller if sw is None else s.controller.replace(switch=sw)
         controllers[sw or type(ctl).__name__.lower()] = ctl
     for path in args.controller:
         name, ctl = controller_from_file(path, s.arm)
         controllers[name] = ctl
-    with _executor(args.dask) as ex:
+    with executor_for(args.dask) as ex:
         rob = robustness(s.arm, s.ref, controllers, perturbations(args), n=args.samples, seed=args.seed,
                          executor=ex, progress=not args.quiet, **s.sim)
     for name, summary in rob.summary.items():
@@ -114,7 +55,7 @@ def cmd_robustness(args) -> int:
 
 
 def cmd_pareto(args) -> int:
-    from pinvsc.cli.commands import check_output_dir, scenario_from_args
+    from pinvsc.cli.setup import check_output_dir, scenario_from_args
     from pinvsc.io import save_figure, write_json
     from pinvsc.analyses.tradeoff import pareto
     from pinvsc.scenario.build import optimize_kwargs

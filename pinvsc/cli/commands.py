@@ -7,109 +7,13 @@ overrides of its fields (:func:`scenario_from_args`).
 
 from __future__ import annotations
 
-import contextlib
 import sys
 import time
-import tomllib
-from dataclasses import dataclass
 from pathlib import Path
 
+from pinvsc.cli.setup import Setup, executor_for, scenario_from_args, switches_of, warn_limits, xacro_flags
 from pinvsc.errors import ScenarioError
 from pinvsc.io import check_output_dir, check_output_file
-
-# flag -> scenario field it overrides
-FLAG_FIELDS = {"lam": "controller.lam", "gamma": "controller.gamma", "k_sigma": "controller.k_sigma",
-               "delta": "controller.delta", "sample_period": "simulation.sample_period",
-               "substeps": "simulation.substeps", "delay": "simulation.delay", "horizon": "simulation.horizon",
-               "dynamics_every": "simulation.dynamics_every", "hold": "path.hold"}
-
-
-def _parse_set(item: str) -> tuple[str, object]:
-    key, sep, text = item.partition("=")
-    if not sep or "." not in key:
-        raise ScenarioError(f"--set {item!r}: give SECTION.KEY=VALUE, e.g. --set path.duration=2.0")
-    try:
-        value = tomllib.loads(f"v = {text}")["v"]
-    except tomllib.TOMLDecodeError:
-        value = text  # a bare word is text
-    return key.strip(), value
-
-
-def xacro_flags(items) -> dict[str, str]:
-    """``--xacro-arg NAME:=VALUE`` flags as a mapping (a repeated name: the last one)."""
-    out = {}
-    for item in items:
-        name, sep, value = item.partition(":=")
-        if not sep or not name.strip():
-            raise ScenarioError(f"--xacro-arg {item!r}: give NAME:=VALUE, e.g. --xacro-arg prefix:=left_")
-        out[name.strip()] = value
-    return out
-
-
-def overrides(args) -> dict:
-    """The scenario fields the flags of ``args`` set (``"section.key" -> value``)."""
-    out = {}
-    if getattr(args, "urdf", None):
-        p = Path(args.urdf)
-        out["arm.urdf"] = str(p.resolve()) if p.exists() else args.urdf
-    if getattr(args, "tool_frame", None):
-        out["arm.tool_frame"] = args.tool_frame
-    for flag, key in FLAG_FIELDS.items():
-        if getattr(args, flag, None) is not None:
-            out[key] = getattr(args, flag)
-    if getattr(args, "switch", None) in ("sat", "sign"):
-        out["controller.switch"] = args.switch
-    for item in getattr(args, "set", []):
-        key, value = _parse_set(item)
-        out[key] = value
-    return out
-
-
-@dataclass
-class Setup:
-    """What a command runs: the scenario and the objects built from it."""
-
-    scenario: object
-    arm: object
-    ref: object
-    controller: object
-    sim: dict
-    paper: bool
-    controller_file: str | None = None  # --controller FILE: the controller came from it
-
-
-def _file_controller(args, arm):
-    """The controller of ``--controller FILE`` (None without it), checked against the arm."""
-    from pinvsc.cli.analyses import controller_from_file
-
-    path = getattr(args, "controller_file", None)
-    if path is None:
-        return None
-    gains = [f"--{f.replace('_', '-')}" for f in ("lam", "gamma", "k_sigma", "delta") if getattr(args, f, None) is not None]
-    gains += [f"--set {item}" for item in getattr(args, "set", []) if item.strip().startswith("controller.")]
-    if gains:
-        raise ScenarioError(f"{', '.join(gains)} and --controller {path!r} both set the controller; give one")
-    return controller_from_file(path, arm)[1]
-
-
-def scenario_from_args(args, reference: bool = True) -> Setup:
-    from pinvsc.scenario.schema import bundled_scenario, load_scenario
-    from pinvsc.scenario.build import build_arm, build_controller, build_reference, sim_kwargs
-
-    paper = args.scenario is None
-    sc = load_scenario(bundled_scenario() if paper else args.scenario, overrides(args))
-    arm = build_arm(sc)
-    from_file = _file_controller(args, arm)  # before the reference: a wrong file fails fast
-    ref = build_reference(sc, arm) if reference else None
-    ctl = build_controller(sc) if from_file is None else from_file
-    return Setup(sc, arm, ref, ctl, sim_kwargs(sc), paper, getattr(args, "controller_file", None))
-
-
-def _warn_limits(arm, metrics, label: str = "") -> None:
-    from pinvsc.model.limits import limit_violations
-
-    for text in limit_violations(arm, metrics):
-        print(f"pinvsc: warning: {label}{text}", file=sys.stderr)
 
 
 def cmd_init(args) -> int:
@@ -135,19 +39,6 @@ def cmd_info(args) -> int:
     return 0
 
 
-def _switches(setup: Setup, switch: str | None) -> list[str | None]:
-    from pinvsc.control import VSC
-
-    if not isinstance(setup.controller, VSC):
-        if switch is not None:
-            raise ScenarioError(f"--switch applies to the VSC; the scenario's controller is "
-                                f"{type(setup.controller).__name__}")
-        return [None]
-    if switch == "both" or (switch is None and setup.paper and setup.controller_file is None):
-        return ["sat", "sign"]
-    return [switch or setup.controller.switch]
-
-
 def cmd_simulate(args) -> int:
     from pinvsc.io import save_figure, write_json
     from pinvsc.viz.plotting import plot_comparison, plot_result
@@ -156,7 +47,7 @@ def cmd_simulate(args) -> int:
     out = check_output_dir(args.out)
     s = scenario_from_args(args)
     results, summary = {}, {}
-    for sw in _switches(s, args.switch):
+    for sw in switches_of(s, args.switch):
         ctl = s.controller if sw is None else s.controller.replace(switch=sw)
         label = sw or type(ctl).__name__.lower()
         res = simulate(s.arm, s.ref, ctl, check_limits=False, **s.sim)
@@ -173,7 +64,7 @@ def cmd_simulate(args) -> int:
             print(f"      path e_wmax = {m['ew_path_max_mm']:.4f} mm; {m['hold_s']:g} s hold: error at the end "
                   f"{m['ew_end_mm']:.4f} mm, worst motor's reversals {m['chattering_hold_hz']:.0f} /s, "
                   f"E = {m['energy_hold_J']:.3f} J, tool motion over its last half {m['hold_motion_mm']:.3g} mm")
-        _warn_limits(s.arm, m, f"{label}: ")
+        warn_limits(s.arm, m, f"{label}: ")
         demand = s.scenario.section("optimize").get("demand_mm")
         save_figure(plot_result(res, demand_mm=demand), out / f"figures_{label}.png")
     if len(results) > 1:
@@ -183,22 +74,11 @@ def cmd_simulate(args) -> int:
     return 0
 
 
-@contextlib.contextmanager
-def _executor(address: str | None):
-    if address is None:
-        yield None
-        return
-    from pinvsc.tuning.parallel import dask_executor
-
-    with dask_executor(address) as ex:
-        yield ex
-
-
 def cmd_paper(args) -> int:
     from pinvsc.paper.study import run_study
 
     t0 = time.perf_counter()
-    with _executor(args.dask) as ex:
+    with executor_for(args.dask) as ex:
         results = run_study(args.out, quick=args.quick, resume=args.resume, force=args.force,
                             max_workers=args.workers, executor=ex)
     for c in results.get("claims", []):
@@ -251,7 +131,7 @@ def _parse_constraint(item: str) -> tuple[str, float | None]:
 
 
 def _report_optimum(opt) -> None:
-    from pinvsc.sim.acceptance import format_block
+    from pinvsc.tuning.evidence import format_block
 
     m = opt.metrics
     if opt.get("status", 0) == 1:
@@ -306,7 +186,7 @@ def cmd_optimize(args) -> int:
     outs = optimize_outputs(args.out, args.scenario or bundled_scenario())
     s = scenario_from_args(args)
     kw = _optimize_args(args, s)
-    with _executor(args.dask) as ex:
+    with executor_for(args.dask) as ex:
         if ex is None:
             opt = optimize(s.arm, s.ref, **kw)
         else:
@@ -368,8 +248,8 @@ def cmd_landscape(args) -> int:
     s = scenario_from_args(args)
     xs, ys = landscape_grids(args, s)
     print(f"grid: lam {xs[0]:.4g}-{xs[-1]:.4g} ({xs.size}), gamma {ys[0]:.4g}-{ys[-1]:.4g} ({ys.size})")
-    with _executor(args.dask) as ex:
-        for sw in _switches(s, args.switch):
+    with executor_for(args.dask) as ex:
+        for sw in switches_of(s, args.switch):
             ctl = s.controller if sw is None else s.controller.replace(switch=sw)
             label = sw or type(ctl).__name__.lower()
             chunk = None if ex is None else max(1, -(-xs.size * ys.size // 8))
@@ -386,25 +266,14 @@ def cmd_landscape(args) -> int:
     return 0
 
 
-def auto_magnify(ref, ew_max_mm: float) -> float:
-    """The 1-2-5 step that draws the largest tool-path deviation at about a tenth of the path's length."""
-    import math
-
-    length = float(sum((a - b) ** 2 for a, b in zip(ref.end, ref.start)) ** 0.5)
-    if not (ew_max_mm > 0 and math.isfinite(ew_max_mm)):
-        return 1.0
-    want = min(max(0.1 * length / (ew_max_mm * 1e-3), 1.0), 1000.0)
-    decade = 10 ** math.floor(math.log10(want))
-    return float(max(s * decade for s in (1, 2, 5) if s * decade <= want))
-
-
 def cmd_animate(args) -> int:
     from pinvsc.viz.animate.export import export_report
+    from pinvsc.viz.plotting import auto_magnify
     from pinvsc.sim.loop import simulate
 
     check_output_file(args.out)
     s = scenario_from_args(args)
-    (sw,) = _switches(s, args.switch) if args.switch or not s.paper or s.controller_file else ["sat"]
+    (sw,) = switches_of(s, args.switch) if args.switch or not s.paper or s.controller_file else ["sat"]
     ctl = s.controller if sw is None else s.controller.replace(switch=sw)
     res = simulate(s.arm, s.ref, ctl, check_limits=False, **s.sim)
     m = res.metrics()
@@ -412,7 +281,7 @@ def cmd_animate(args) -> int:
     view = getattr(args, "view", "iso")
     out, report = export_report(res, args.out, fps=args.fps, speed=args.speed, magnify=magnify, loop=args.loop,
                                 view=view, face_budget=getattr(args, "face_budget", 20000))
-    _warn_limits(s.arm, m)
+    warn_limits(s.arm, m)
     print(f"{sw or type(ctl).__name__}: e_wmax = {m['ew_max_mm']:.4f} mm, deviation drawn x{magnify:g}; wrote {out} "
           f"({report['bytes'] / 1e6:.2f} MB, view {view}; a static page: open it in any browser, no server needed)")
     for d in report["decimated"]:

@@ -30,6 +30,7 @@ from typing import ClassVar
 
 import numpy as np
 
+from pinvsc.control.registry import class_path, register, source_file
 from pinvsc.errors import ParameterError
 
 
@@ -88,8 +89,6 @@ class Controller(ABC):
     def __init_subclass__(cls, **kwargs):
         """Register every subclass (:mod:`.registry`) so that its descriptions load back."""
         super().__init_subclass__(**kwargs)
-        from pinvsc.control.registry import register
-
         register(cls)
 
     def __post_init__(self) -> None:
@@ -132,8 +131,6 @@ class Controller(ABC):
         file: what :func:`pinvsc.control.from_description` needs to rebuild
         it in another process.
         """
-        from pinvsc.control.registry import class_path, source_file
-
         cls = type(self)
         out = {"type": cls.__name__, "class": class_path(cls)}
         if source_file(cls) is not None:

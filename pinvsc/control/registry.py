@@ -44,6 +44,11 @@ def register(cls, *names: str) -> type:
     return cls
 
 
+def is_registered(cls) -> bool:
+    """Whether ``cls`` is a controller class: every subclass of Controller registers itself when defined."""
+    return isinstance(cls, type) and _CLASSES.get(class_path(cls)) is cls
+
+
 def known_types() -> list[str]:
     """The names :func:`lookup` knows: the scenario names, then the class names."""
     return _ALIASES + sorted(n for n in _NAMES if n not in _ALIASES)
@@ -112,10 +117,8 @@ def _import_by_name(module_name: str):
 
 def class_from_file(path: Path, qualname: str, module_name: str | None = None):
     """The controller class ``qualname`` defined in the Python file ``path``."""
-    from pinvsc.control.base import Controller
-
     cls = _attribute(load_module_file(path, module_name), qualname)
-    if not (isinstance(cls, type) and issubclass(cls, Controller)):
+    if not is_registered(cls):
         raise ParameterError(f"controller source file {str(path)!r} defines no Controller class {qualname!r}; "
                              f"known types: {', '.join(known_types())}")
     return cls
@@ -123,8 +126,6 @@ def class_from_file(path: Path, qualname: str, module_name: str | None = None):
 
 def resolve_class(d: dict):
     """The class a description names: registered, importable by module name, or loaded from ``source``."""
-    from pinvsc.control.base import Controller
-
     path, source = d.get("class"), d.get("source")
     cls = lookup(path) if isinstance(path, str) else None
     if cls is not None and isinstance(source, str) and source_file(cls) != source and Path(source).is_file():
@@ -133,7 +134,7 @@ def resolve_class(d: dict):
         module_name, _, qualname = path.rpartition(":")
         module = _import_by_name(module_name)
         found = _attribute(module, qualname) if module is not None else None
-        if isinstance(found, type) and issubclass(found, Controller):
+        if is_registered(found):
             return found
         if isinstance(source, str):
             return class_from_file(Path(source), qualname, module_name)

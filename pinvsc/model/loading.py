@@ -1,10 +1,11 @@
 """Loading a :class:`~pinvsc.Robot` from a URDF: Pinocchio's model joined with the drive data.
 
-:func:`load_robot` (behind :meth:`pinvsc.Robot.from_urdf`) builds the model
-with :func:`build_model`, locks joints, resolves drives and friction, checks
-limits and finds every visual mesh, so that a broken arm is an error when it
-is loaded, not after a simulation. Imports go one way, robot -> loading: this
-module imports :class:`~pinvsc.model.robot.Robot` only inside :func:`load_robot`.
+:func:`robot_parts` (behind :meth:`pinvsc.Robot.from_urdf`) builds the model
+with :func:`build_model`, locks joints, resolves drives and friction
+(:mod:`.drive_spec`), checks limits and finds every visual mesh
+(:mod:`.packages`), so that a broken arm is an error when it is loaded, not
+after a simulation. Imports go one way, robot -> loading: this module returns
+the parts and :mod:`pinvsc.model.robot` builds the :class:`~pinvsc.Robot`.
 
 Continuous joints (URDF ``type="continuous"``) become revolute joints with
 no position limit: Pinocchio models them as a unit complex number (nq = 2,
@@ -23,22 +24,18 @@ from collections.abc import Iterator, Mapping, Sequence
 from contextlib import contextmanager
 from importlib import resources
 from pathlib import Path
-from typing import TYPE_CHECKING
 
 import numpy as np
 import pinocchio as pin
 
-from pinvsc.model.drives import DCMotor, Friction
-from pinvsc.errors import DriveError, FrameNotFound, JointLimitError, JointNotFound, RobotFileError
+from pinvsc.model.drives import Friction
+from pinvsc.errors import FrameNotFound, JointLimitError, JointNotFound, RobotFileError
+from pinvsc.model.drive_spec import DriveSpec, drive_fields, drive_motors, resolve_friction
+from pinvsc.model.packages import check_meshes
 from pinvsc.model.validation import check_mimic, check_urdf
 from pinvsc.sim.settings import SimSettings
-from pinvsc.model.urdf import DRIVE_FIELD_NAMES, UrdfJoint, read_controller, read_drive_data, read_joints, read_visual_meshes, read_xml, urdf_bytes
-from pinvsc.model.xacro_files import NOT_FOUND, find_package, package_error, search_dirs
+from pinvsc.model.urdf import UrdfJoint, read_controller, read_drive_data, read_joints, read_xml, urdf_bytes
 
-if TYPE_CHECKING:
-    from pinvsc.model.robot import Robot
-
-DriveSpec = DCMotor | Mapping[str, "DCMotor | Mapping[str, float]"] | str | None
 
 # Pinocchio's unbounded revolute joints and their bounded (nq = 1) twins.
 _UNBOUNDED = {"JointModelRUBX": pin.JointModelRX, "JointModelRUBY": pin.JointModelRY,
@@ -167,76 +164,18 @@ def _unbound(full: pin.Model) -> pin.Model:
     return model
 
 
-def resolve_mesh(filename: str, urdf: Path, package_dirs: Sequence[str]) -> tuple[Path | None, list[str]]:
-    """Where a URDF mesh filename points: ``(path or None, folders searched)``.
+def robot_parts(path: str | Path, tool_frame: str = "tool", drives: DriveSpec = None,
+                locked_joints: Sequence[str] | Mapping[str, float] | None = None,
+                friction: Friction | Mapping[str, Friction] | None = None,
+                package_dirs: Sequence[str] | None = None, sim_settings: SimSettings | None = None,
+                drive_label: str = "given", xacro_args: Mapping[str, str] | None = None) -> dict:
+    """What :class:`~pinvsc.Robot` is built of, read and checked from a URDF file: its constructor's arguments.
 
-    ``package://NAME/rest`` is looked up as ``DIR/NAME/rest`` for each DIR in
-    ``package_dirs`` and then each parent folder of the URDF (where
-    example-robot-data style trees keep their packages); ``file://`` and
-    absolute paths are taken as they are; a relative path is relative to the
-    URDF's folder.
-    """
-    if filename.startswith("package://"):
-        rest = filename[len("package://"):]
-        dirs = search_dirs(urdf, package_dirs)
-        for d in dirs:
-            if (Path(d) / rest).is_file():
-                return Path(d) / rest, dirs
-        return None, dirs
-    name = filename[len("file://"):] if filename.startswith("file://") else filename
-    p = Path(name) if Path(name).is_absolute() else urdf.resolve().parent / name
-    return (p if p.is_file() else None), [str(p.parent)]
-
-
-def check_meshes(root, urdf: Path, package_dirs: Sequence[str]) -> None:
-    """Every visual mesh of the URDF exists, else :class:`RobotFileError` naming the folders searched."""
-    missing = []
-    for link, filename in read_visual_meshes(root):
-        found, searched = resolve_mesh(filename, urdf, package_dirs)
-        if found is None:
-            missing.append((link, filename, searched))
-    if not missing:
-        return
-    link, filename, searched = missing[0]
-    more = f" (and {len(missing) - 1} more meshes)" if len(missing) > 1 else ""
-    package = _package_of(filename)
-    if package is not None and find_package(package, searched) is None:
-        raise package_error(package, package_dirs, searched, f"link {link!r}: mesh {filename!r}{more}")
-    if package is not None:
-        raise RobotFileError(f"link {link!r}: mesh {filename!r} not found{more}: package {package!r} is "
-                             f"{str(find_package(package, searched))!r} and has no such file")
-    raise RobotFileError(
-        f"link {link!r}: mesh {filename!r} not found{more}; folders searched: {searched}. "
-        "Give package_dirs=[...] (scenario: package_dirs, CLI: --package-dir) with the folder "
-        "that holds the package, or copy the meshes beside the URDF")
-
-
-def _package_of(filename: str) -> str | None:
-    """``PKG`` of ``package://PKG/...`` (None for other URIs); a $(find) marker names its package too."""
-    for prefix in ("package://", NOT_FOUND):
-        if prefix in filename:
-            return filename.split(prefix, 1)[1].split("/", 1)[0]
-    return None
-
-
-def load_robot(path: str | Path, tool_frame: str = "tool", drives: DriveSpec = None,
-               locked_joints: Sequence[str] | Mapping[str, float] | None = None,
-               friction: Friction | Mapping[str, Friction] | None = None,
-               package_dirs: Sequence[str] | None = None, sim_settings: SimSettings | None = None,
-               robot_cls: type | None = None, drive_label: str = "given",
-               xacro_args: Mapping[str, str] | None = None) -> Robot:
-    """Load an arm from a URDF file: the body of :meth:`pinvsc.Robot.from_urdf`.
-
-    Args are those of :meth:`~pinvsc.Robot.from_urdf`; ``robot_cls`` is the
-    class to build (default :class:`~pinvsc.Robot`, the classmethod passes its
-    own ``cls``); ``drive_label`` names the source of ``drives`` in
+    Args are those of :meth:`~pinvsc.Robot.from_urdf`; ``drive_label`` names the source of ``drives`` in
     ``Robot.drive_sources`` (``"scenario"`` for a scenario's ``[drives]``);
     ``xacro_args`` are the ``name:=value`` arguments of a
     xacro file (:mod:`pinvsc.model.xacro_files`).
     """
-    if robot_cls is None:
-        from pinvsc.model.robot import Robot  # here, not at the top: robot.py imports this module
-        robot_cls = Robot
     from pinvsc.model.xacro_files import xacro_arguments
 
     path = Path(path)
@@ -258,15 +197,15 @@ def load_robot(path: str | Path, tool_frame: str = "tool", drives: DriveSpec = N
             _no_limit(uj.name)
     check_meshes(root, path, dirs)
     full, continuous = build_model(path, dirs, xargs)
-    locked = _locked_positions(full, locked_joints)
+    locked = locked_positions(full, locked_joints)
     check_mimic(root, locked)
-    model = _reduced_model(full, locked)
+    model = reduced_model(full, locked)
     joint_names = list(model.names)[1:]
     _check_driven_joints(model, joint_names, urdf_joints)
     _check_limits(model, joint_names, set(continuous))
-    fields = _drive_fields(joint_names, file_fields, drives, list(full.names)[1:], model, drive_label)
-    motors, sources = _drive_motors(joint_names, fields, transmissions)
-    frictions = _resolve_friction(joint_names, urdf_joints, friction)
+    fields = drive_fields(joint_names, file_fields, drives, list(full.names)[1:], model, drive_label)
+    motors, sources = drive_motors(joint_names, fields, transmissions)
+    frictions = resolve_friction(joint_names, urdf_joints, friction)
     model.armature = np.array([m.armature for m in motors])
     # Pinocchio's own damping/friction fields are informative only here:
     # pinvsc applies friction itself (arm.friction), so zero them to make
@@ -276,8 +215,9 @@ def load_robot(path: str | Path, tool_frame: str = "tool", drives: DriveSpec = N
 
     if not model.existFrame(tool_frame):
         raise FrameNotFound(tool_frame, [f.name for f in model.frames])
-    return robot_cls(model, joint_names, motors, frictions, tool_frame, path, dirs, locked, settings,
-                     drive_sources=sources, drive_notes=notes, xacro_args=xargs)
+    return dict(model=model, joint_names=joint_names, drives=motors, frictions=frictions, tool_frame=tool_frame,
+                urdf_path=path, package_dirs=dirs, locked_joints=locked, sim_settings=settings,
+                drive_sources=sources, drive_notes=notes, xacro_args=xargs)
 
 
 def _no_limit(name: str) -> None:
@@ -285,7 +225,7 @@ def _no_limit(name: str) -> None:
                           "position, velocity and effort limits for every driven joint")
 
 
-def _reduced_model(full: pin.Model, locked: dict[str, float]) -> pin.Model:
+def reduced_model(full: pin.Model, locked: dict[str, float]) -> pin.Model:
     """``full`` with the ``locked`` joints removed (Pinocchio's reduced model).
 
     ``pin.buildReducedModel`` looks a locked joint's frame up by its name
@@ -316,8 +256,6 @@ _CLASH_TAG = "\x00pinvsc-renamed"  # a suffix no URDF name has
 
 def tool_chain(model: pin.Model, tool_frame: str) -> list[str]:
     """The joints on the chain from the base to ``tool_frame`` (its ancestors), base first."""
-    from pinvsc.model.robot import tool_frame_id  # here: robot.py imports this module
-
     chain, j = [], model.frames[tool_frame_id(model, tool_frame)].parentJoint
     while j > 0:
         chain.append(model.names[j])
@@ -342,7 +280,7 @@ def _check_driven_joints(model: pin.Model, joint_names: list[str], urdf_joints: 
             _no_limit(name)
 
 
-def _locked_positions(model: pin.Model, locked) -> dict[str, float]:
+def locked_positions(model: pin.Model, locked) -> dict[str, float]:
     if not locked:
         return {}
     names = list(model.names)[1:]
@@ -371,94 +309,10 @@ def _check_limits(model: pin.Model, joint_names: list[str], continuous: set[str]
             raise JointLimitError(f"joint {name!r}: effort limit {eff} must be > 0")
 
 
-DRIVE_OPTIONS = ("drives=\"auto\" (CLI: pinvsc init --drives auto), a [drives] or [drives.joints.NAME] table "
-                 "in the scenario (Python: drives=pinvsc.DCMotor(...) or {joint: {field: value}}), <transmission> "
-                 "drive data in the URDF (docs/urdf-drive-format.md), or lock the joint (--lock NAME, "
-                 "locked_joints=[...])")
-
-
-def _overrides(spec, joint_names, all_names) -> dict[str, dict[str, float]]:
-    """``joint -> {field: value}`` that an explicit ``drives=`` spec sets (any subset of the fields)."""
-    def fields_of(item, where):
-        if isinstance(item, DCMotor):
-            return {k: getattr(item, k) for k in DRIVE_FIELD_NAMES}
-        if isinstance(item, Mapping):
-            unknown = sorted(set(item) - set(DRIVE_FIELD_NAMES))
-            if unknown:
-                raise DriveError(f"{where}: unknown keys {unknown}; drive fields: {', '.join(DRIVE_FIELD_NAMES)}")
-            return dict(item)
-        raise DriveError(f"{where}: expected a DCMotor or a mapping of its fields, got {type(item).__name__}")
-
-    if isinstance(spec, DCMotor) or (isinstance(spec, Mapping) and spec and set(spec) <= set(DRIVE_FIELD_NAMES)):
-        one = fields_of(spec, "drive spec")  # one drive (or some fields) for every joint
-        return {n: dict(one) for n in joint_names}
-    if not isinstance(spec, Mapping):
-        got = repr(spec) if isinstance(spec, str) else type(spec).__name__
-        raise DriveError(f"drives= must be None, \"auto\", a DCMotor or a mapping joint -> DCMotor; got {got}")
-    for name in spec:
-        if name not in joint_names:
-            what = "drive spec joint" if name not in all_names else "drive spec joint (locked)"
-            raise JointNotFound(name, joint_names, what=what)
-    return {n: fields_of(item, f"drive spec for joint {n!r}") for n, item in spec.items()}
-
-
-def _drive_fields(joint_names, file_fields, spec, all_names, model, label) -> dict[str, dict]:
-    """``joint -> {field: (value, source)}``: the file's, then ``"auto"`` for what is missing, or ``spec`` over both."""
-    fields = {n: dict(file_fields.get(n, {})) for n in joint_names}
-    if isinstance(spec, str) and spec == "auto":
-        from pinvsc.model.autodrive import auto_drives
-
-        for name, motor in auto_drives(model, joint_names).items():
-            for k in DRIVE_FIELD_NAMES:
-                fields[name].setdefault(k, (getattr(motor, k), "auto"))
-    elif spec is not None:
-        for name, values in _overrides(spec, joint_names, all_names).items():
-            fields[name].update({k: (v, label) for k, v in values.items()})
-    return fields
-
-
-def _drive_motors(joint_names, fields, transmissions) -> tuple[list[DCMotor], dict[str, dict[str, str]]]:
-    """The DCMotor of each joint from its fields, and ``joint -> {field: source}``; errors name the joint."""
-    motors, sources = [], {}
-    for name in joint_names:
-        have = fields[name]
-        missing = [k for k in DRIVE_FIELD_NAMES if k not in have]
-        if missing:
-            given = (f"transmission {transmissions[name]!r} gives only {', '.join(have)}; "
-                     if name in transmissions else "no <transmission> drive data; ")
-            raise DriveError(f"joint {name!r} has no drive value for {', '.join(missing)} ({given}"
-                             f"give them with {DRIVE_OPTIONS})")
-        sources[name] = {k: have[k][1] for k in DRIVE_FIELD_NAMES}
-        try:
-            motors.append(DCMotor(**{k: have[k][0] for k in DRIVE_FIELD_NAMES}))
-        except DriveError as exc:
-            said = ", ".join(f"{k} from {s}" for k, s in sources[name].items())
-            raise DriveError(f"joint {name!r}: {exc} (values: {said})") from None
-    return motors, sources
-
-
-def _resolve_friction(joint_names, urdf_joints, spec) -> list[Friction]:
-    out = {n: (urdf_joints[n].friction if n in urdf_joints else Friction()) for n in joint_names}
-    if isinstance(spec, Friction):
-        out = {n: spec for n in joint_names}
-    elif isinstance(spec, Mapping):
-        for name, fr in spec.items():
-            if name not in joint_names:
-                raise JointNotFound(name, joint_names, what="friction spec joint")
-            out[name] = fr
-    elif spec is not None:
-        raise DriveError(f"friction= must be None, a Friction or a mapping; got {type(spec).__name__}")
-    return [out[n] for n in joint_names]
-
-
-def _rebuild_robot(path, tool_frame, drives, locked, frictions, package_dirs, sim_settings=None,
-                   xacro_args=None) -> Robot:
-    # Target of Robot.__reduce__: a pickled Robot is this recipe, rebuilt here.
-    return load_robot(path, tool_frame=tool_frame, drives=drives, locked_joints=locked or None,
-                      friction=frictions, package_dirs=package_dirs, sim_settings=sim_settings,
-                      xacro_args=xacro_args)
-
-
-def load_paper_arm(**kwargs) -> Robot:
-    """The paper's three-axis planar arm, from the bundled ``paper_arm.urdf``."""
-    return load_robot(paper_arm_urdf(), tool_frame="tool", **kwargs)
+def tool_frame_id(model: pin.Model, name: str) -> int:
+    """Index of the frame ``name``; where a link and a joint share it, the link's (BODY) frame."""
+    ids = [i for i, f in enumerate(model.frames) if f.name == name]
+    if not ids:
+        raise FrameNotFound(name, [f.name for f in model.frames])
+    bodies = [i for i in ids if model.frames[i].type == pin.FrameType.BODY]
+    return (bodies or ids)[0]

@@ -18,12 +18,9 @@ import numpy as np
 import pinocchio as pin
 
 from pinvsc.model.drives import DCMotor, DriveArrays, Friction, FrictionArrays, friction_torque
-from pinvsc.errors import FrameNotFound
 from pinvsc.sim.settings import SimSettings
-# Dependency goes robot -> loading at import time; loading.load_robot imports
-# Robot inside the function. load_paper_arm, paper_arm_urdf, DriveSpec and
-# _rebuild_robot are re-exported so `from pinvsc.model.robot import ...` keeps working.
-from pinvsc.model.loading import DriveSpec, _rebuild_robot, load_paper_arm, load_robot, paper_arm_urdf  # noqa: F401
+from pinvsc.model.drive_spec import DriveSpec
+from pinvsc.model.loading import paper_arm_urdf, robot_parts, tool_frame_id
 
 
 def _model_vector(attr: str, doc: str) -> property:
@@ -38,7 +35,7 @@ def _rebuild_bundled(path, tool_frame, drives, locked, frictions, package_dirs, 
                      perturbation=None, xacro_args=None) -> "Robot":
     # Target of Robot.__reduce__: the bundled arm by name, any other URDF by its path,
     # then the perturbation of the inertias (drives and friction are in the recipe).
-    arm = _rebuild_robot(str(paper_arm_urdf()) if path == BUNDLED_PAPER_ARM else path, tool_frame, drives,
+    arm = rebuild_robot(str(paper_arm_urdf()) if path == BUNDLED_PAPER_ARM else path, tool_frame, drives,
                          locked, frictions, package_dirs, sim_settings, xacro_args)
     return _apply_perturbation(arm, perturbation) if perturbation else arm
 
@@ -58,15 +55,6 @@ class _Scratch(threading.local):
 
     def __init__(self, model: pin.Model):
         self.data = model.createData()
-
-
-def tool_frame_id(model: pin.Model, name: str) -> int:
-    """Index of the frame ``name``; where a link and a joint share it, the link's (BODY) frame."""
-    ids = [i for i, f in enumerate(model.frames) if f.name == name]
-    if not ids:
-        raise FrameNotFound(name, [f.name for f in model.frames])
-    bodies = [i for i in ids if model.frames[i].type == pin.FrameType.BODY]
-    return (bodies or ids)[0]
 
 
 @dataclass
@@ -169,9 +157,9 @@ class Robot:
                 xacro namespace) is expanded in memory, ``$(find PKG)`` and
                 ``package://PKG`` found in ``package_dirs``.
         """
-        # The loading itself is pinvsc.model.loading.load_robot.
-        return load_robot(path, tool_frame, drives, locked_joints, friction, package_dirs,
-                          sim_settings, robot_cls=cls, xacro_args=xacro_args)
+        # The reading and checking is pinvsc.model.loading.robot_parts.
+        return cls(**robot_parts(path, tool_frame, drives, locked_joints, friction, package_dirs,
+                                 sim_settings, xacro_args=xacro_args))
 
     def perturbed(self, payload_kg: float = 0.0, payload_frame: str | None = None, body_scale=None,
                   drives: Sequence[DCMotor] | None = None, frictions: Sequence[Friction] | None = None,
@@ -326,3 +314,26 @@ class Robot:
         lines.append(f"tool position at q [m]: {np.array2string(self.tool_position(q), precision=4)}")
         return "\n".join(lines)
 
+
+def load_robot(path: str | Path, tool_frame: str = "tool", drives: DriveSpec = None,
+               locked_joints: Sequence[str] | Mapping[str, float] | None = None,
+               friction: Friction | Mapping[str, Friction] | None = None,
+               package_dirs: Sequence[str] | None = None, sim_settings: SimSettings | None = None,
+               drive_label: str = "given", xacro_args: Mapping[str, str] | None = None) -> Robot:
+    """:meth:`Robot.from_urdf` with ``drive_label``, the source ``Robot.drive_sources`` gives ``drives``
+    (``"scenario"`` for a scenario's ``[drives]``)."""
+    return Robot(**robot_parts(path, tool_frame, drives, locked_joints, friction, package_dirs, sim_settings,
+                               drive_label, xacro_args))
+
+
+def rebuild_robot(path, tool_frame, drives, locked, frictions, package_dirs, sim_settings=None,
+                  xacro_args=None) -> Robot:
+    """A pickled Robot's recipe, rebuilt (the target of ``Robot.__reduce__``)."""
+    return load_robot(path, tool_frame=tool_frame, drives=drives, locked_joints=locked or None,
+                      friction=frictions, package_dirs=package_dirs, sim_settings=sim_settings,
+                      xacro_args=xacro_args)
+
+
+def load_paper_arm(**kwargs) -> Robot:
+    """The paper's three-axis planar arm, from the bundled ``paper_arm.urdf``."""
+    return load_robot(paper_arm_urdf(), tool_frame="tool", **kwargs)

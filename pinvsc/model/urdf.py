@@ -238,7 +238,7 @@ def read_drives(root: ET.Element) -> dict[str, DCMotor]:
 
     A joint whose transmission gives only some drive fields (Drake's gear
     ratio and rotor inertia without ``pinvsc:motor``, say) is left out here;
-    :func:`pinvsc.model.loading.load_robot` fills its other fields from
+    :func:`pinvsc.model.robot.load_robot` fills its other fields from
     ``drives="auto"`` or a scenario's ``[drives]`` (:func:`read_drive_data`).
     """
     fields, _, _ = read_drive_data(root)

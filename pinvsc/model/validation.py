@@ -206,7 +206,7 @@ def check_mimic(root: ET.Element, locked: Iterable[str]) -> None:
 
 
 def check_urdf(root: ET.Element) -> None:
-    """All checks of a parsed URDF that need no Pinocchio model (:func:`pinvsc.model.loading.load_robot` runs them)."""
+    """All checks of a parsed URDF that need no Pinocchio model (:func:`pinvsc.model.robot.load_robot` runs them)."""
     check_numbers(root)
     for link in root.findall("link"):
         check_inertial(link)

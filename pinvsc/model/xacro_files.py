@@ -6,7 +6,7 @@ PyPI ``xacro`` package on it with ``name:=value`` arguments; ``$(find PKG)``,
 which xacro answers through ROS's package index, is answered here instead
 with the folder ``DIR/PKG`` of the first package folder DIR that has it
 (the given ``package_dirs``, then each parent folder of the file, as
-``package://`` meshes are found by :func:`pinvsc.model.loading.resolve_mesh`).
+``package://`` meshes are found by :func:`pinvsc.model.packages.resolve_mesh`).
 
 A package that is not found is not an error by itself (a ``$(find)`` in a
 Gazebo plugin's text is harmless): it is replaced by a marker, and named,

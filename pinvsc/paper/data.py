@@ -7,9 +7,11 @@ over loops 1-3; tables with one column per criterion are dicts keyed by
 criterion.
 """
 
-# The paper's tracking demand on the tool tip, e_wmax [mm]; the toolkit's default demand
-# (pinvsc.sim.acceptance.DEMAND_MM) is defined from it.
-EW_MAX_DEMAND_MM = 0.5
+from pinvsc.sim.acceptance import DEMAND_MM
+
+# The paper's tracking demand on the tool tip, e_wmax [mm]: the toolkit's default demand,
+# defined once in pinvsc.sim.acceptance.DEMAND_MM.
+EW_MAX_DEMAND_MM = DEMAND_MM
 
 NONOPTIMAL = {
     "gains": {"k_sigma": 0.01, "lam": 13.74, "gamma": 3.837, "delta": 0.05},

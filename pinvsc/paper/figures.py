@@ -15,7 +15,7 @@ import numpy as np
 from pinvsc.control import VSC, paper_vsc
 from pinvsc.io import save_figure
 from pinvsc.analyses.gain_map import Landscape
-from pinvsc.viz.plotting import _pyplot, plot_comparison, plot_result
+from pinvsc.viz.plotting import agg_pyplot, plot_comparison, plot_result
 from pinvsc.sim.loop import simulate
 
 
@@ -52,7 +52,7 @@ def _runs(out: Path, results, arm, ref, sample_period) -> list[str]:
 
 
 def _convergence(out: Path, tasks: dict) -> str:
-    plt = _pyplot()
+    plt = agg_pyplot()
     fig, axes = plt.subplots(2, 3, figsize=(14, 7.5), layout="constrained")
     for ax, table in zip(axes.ravel(), ("T1", "T3", "T5", "T2", "T4", "T6")):
         # T4c (the no-chattering variant) is drawn with Table 4
@@ -91,13 +91,13 @@ def _tradeoffs(out: Path, results: dict) -> list[str]:
     from pinvsc.paper import data as P
     from pinvsc.sim.acceptance import DEMAND_MM
     from pinvsc.analyses.tradeoff import ParetoFront
-    from pinvsc.viz.plotting import _pyplot
+    from pinvsc.viz.plotting import agg_pyplot
     from pinvsc.paper.report_sections import PARETO_FIGURE, ROBUSTNESS_FIGURE
 
     files = []
     rob = results.get("robustness") or {}
     if rob:
-        plt = _pyplot()
+        plt = agg_pyplot()
         fig, (a1, a2) = plt.subplots(1, 2, figsize=(10, 3.8))
         levels = [float(lv) for lv in rob]
         names = list(next(iter(rob.values()))["summary"])

@@ -10,7 +10,8 @@ import numpy as np
 from pinvsc.paper.report_sections import PARETO_FIGURE, ROBUSTNESS_FIGURE, pareto_section, robustness_section
 from pinvsc.paper import data as P
 from pinvsc.sim.acceptance import CHATTERING_HZ, DEMAND_MM
-from pinvsc.paper.claims import check_claims  # noqa: F401  (the report's verdicts; re-exported)
+from pinvsc.paper.claims import check_claims
+from pinvsc.paper.config import SENSITIVITY
 from pinvsc.paper.figures import landscape_figure_name
 from pinvsc.io import write_text
 
@@ -165,8 +166,6 @@ def _landscape_section(results: dict) -> list[str]:
 
 
 def _sensitivity_section(results: dict) -> list[str]:
-    from pinvsc.paper.study import SENSITIVITY
-
     T = results["tasks"]
     rows = []
     for name in ["nominal"] + list(SENSITIVITY):

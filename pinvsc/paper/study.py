@@ -11,80 +11,19 @@ from __future__ import annotations
 import json
 import platform
 import time
-from dataclasses import asdict, dataclass
+from dataclasses import asdict
 from pathlib import Path
 
 import numpy as np
 
+from pinvsc.paper.config import MODEL_ERROR, ROBUST_CONTROLLERS, SENSITIVITY, StudyConfig
 from pinvsc.sim.acceptance import CHATTERING_HZ
 from pinvsc.control import PD, SuperTwisting, from_description, paper_vsc
 from pinvsc.errors import ResumeError
 from pinvsc.io import check_output_dir, read_json, write_json
-from pinvsc.tuning.search import optimize_many
+from pinvsc.tuning.parallel import optimize_many
 from pinvsc.paths.reference import paper_reference
-from pinvsc.sim.integrals import PAPER_CRITERIA as CRITERIA
 from pinvsc.sim.loop import simulate
-
-
-@dataclass(frozen=True)
-class StudyConfig:
-    """Settings of a study run (stored in results.json).
-
-    Attributes:
-        quick: the quick mode (short searches: a smoke run of the whole pipeline).
-        sample_period: controller period [s]; None: the paper arm's own
-            digital controller (period, delay and plant step from its URDF).
-        maxfev_2d, maxfev_3d, maxfev_4d: Nelder-Mead evaluations per 2-, 3- and 4-parameter search.
-        method: optimisation method (the paper's simplex search by default).
-        seed: seed of stochastic methods.
-        criteria: the criteria of Tables 3-6.
-        sensitivity_maxfev: Nelder-Mead evaluations of each search of the
-            sensitivity table (beyond the paper), 0 to skip it.
-        landscape_shape: (lambda, gamma) grid points of the maps of Tables 3-4.
-        basin_points: gain sets of the coarse scan after each search
-            (``optimize(basin_check=...)``).
-        robustness_payloads, robustness_samples: the robustness section's
-            payload levels (Delta m / m_3) and perturbed plants per level
-            (+-20 % on link masses, friction and motor constants), 0 samples to skip it.
-        pareto_shape: (energy budgets, scan points per gain, iterations per
-            search) of the e_wmax-E front, budgets 0 to skip it.
-    """
-
-    quick: bool = False
-    sample_period: float | None = None
-    maxfev_2d: int = 150
-    maxfev_3d: int = 220
-    maxfev_4d: int = 300
-    method: str = "nelder-mead"
-    seed: int = 0
-    criteria: tuple = CRITERIA
-    sensitivity_maxfev: int = 60
-    landscape_shape: tuple = (14, 10)
-    basin_points: int = 32
-    robustness_payloads: tuple = (0.0, 0.25, 0.5, 0.75, 1.0)
-    robustness_samples: int = 16
-    pareto_shape: tuple = (6, 8, 40)
-
-    @classmethod
-    def make(cls, quick: bool) -> "StudyConfig":
-        if quick:
-            return cls(quick=True, maxfev_2d=6, maxfev_3d=6, maxfev_4d=8, sensitivity_maxfev=3,
-                       landscape_shape=(5, 4), basin_points=2, robustness_payloads=(0.0, 1.0),
-                       robustness_samples=2, pareto_shape=(2, 4, 4))
-        return cls()
-
-
-# Beyond the paper: how the tool-space optima move with the digital
-# controller and the drives' electrical time constant. Each variant changes
-# one thing of the paper arm: name -> (sample-period factor, delay [samples]
-# or None to keep, inductance factor).
-SENSITIVITY = {
-    "T_s / 2": (0.5, None, 1.0),
-    "T_s x 2": (2.0, None, 1.0),
-    "delay +1 sample": (1.0, 1, 1.0),
-    "tau_e / 2": (1.0, None, 0.5),
-    "tau_e x 2": (1.0, None, 2.0),
-}
 
 
 def variant_arm(arm, name: str):
@@ -166,11 +105,6 @@ def _landscapes(config: StudyConfig, arm, ref, tasks: dict, log) -> dict:
         log(f"  landscape {table} ({switch}): {lam.size * gam.size} runs in {land.wall_time:.1f} s")
         out[table] = land.to_json()
     return out
-
-
-# The robustness section's controllers: each at its tool-space ITAE optimum.
-ROBUST_CONTROLLERS = (("PD", "PD-ITAE"), ("sign", "T3-ITAE"), ("sat", "T4-ITAE"), ("super-twisting", "STA-ITAE"))
-MODEL_ERROR = {"link_mass": 0.2, "friction": 0.2, "motor": 0.2}  # +-20 %
 
 
 def _robustness(config: StudyConfig, arm, ref, tasks: dict, log) -> dict:
@@ -297,7 +231,8 @@ def _phases(results: dict, path: Path, config: StudyConfig, arm, ref, executor, 
 
 def paper_setup():
     """The study's arm and line, from the bundled paper scenario (``scenarios/paper_arm.toml``)."""
-    from pinvsc.scenario.schema import bundled_scenario, load_scenario
+    from pinvsc.scenario.files import load_scenario
+    from pinvsc.scenario.schema import bundled_scenario
     from pinvsc.scenario.build import build_arm, build_reference
 
     sc = load_scenario(bundled_scenario())
@@ -327,7 +262,8 @@ def run_study(out_dir, quick: bool = False, resume: bool = False, executor=None,
         the results dictionary written to ``results.json``.
     """
     from pinvsc.paper.figures import study_figures
-    from pinvsc.paper.report import check_claims, write_report
+    from pinvsc.paper.claims import check_claims
+    from pinvsc.paper.report import write_report
 
     out = check_output_dir(out_dir)
     config = StudyConfig.make(quick)

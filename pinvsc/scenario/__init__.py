@@ -5,6 +5,7 @@
 result back as a scenario, and :mod:`.starter` is ``pinvsc init``.
 """
 
-from pinvsc.scenario.schema import Scenario, bundled_scenario, load_scenario
+from pinvsc.scenario.files import load_scenario
+from pinvsc.scenario.schema import Scenario, bundled_scenario
 
 __all__ = ["Scenario", "bundled_scenario", "load_scenario"]

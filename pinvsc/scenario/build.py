@@ -128,7 +128,8 @@ def add_payload(sc: Scenario, arm):
 
 def build_arm(sc: Scenario):
     """The :class:`~pinvsc.Robot` of ``[arm]`` and ``[drives]``, with ``[arm] payload`` added."""
-    from pinvsc.model.loading import build_model, load_robot
+    from pinvsc.model.loading import build_model
+    from pinvsc.model.robot import load_robot
 
     urdf, dirs = urdf_location(sc)
     xargs = xacro_args(sc)

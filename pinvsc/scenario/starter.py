@@ -303,11 +303,11 @@ def moving_chain(full, tool_frame: str, locked=(), log=print) -> tuple[list[str]
     frame: gripper fingers, joints past the tool, their mimic joints) to its
     position: 0 when inside its limits, else the middle of them.
     """
-    from pinvsc.model.loading import _locked_positions, off_chain_joints
+    from pinvsc.model.loading import locked_positions, off_chain_joints
 
     locked = list(locked)
     off = [n for n in off_chain_joints(full, tool_frame) if n not in locked]
-    auto = _locked_positions(full, off)
+    auto = locked_positions(full, off)
     if auto:
         log(f"locked joints that cannot move the tool frame {tool_frame!r} (not on the chain from the base to "
             f"it; [arm] locked_joints): {', '.join(f'{n} at {v:g}' for n, v in auto.items())}")
@@ -334,8 +334,10 @@ def init_scenario(urdf: str, tool_frame: str, out, drives: str = "file", locked=
             to the scenario's ``[arm] xacro_args``.
     """
     from pinvsc.io import write_text
-    from pinvsc.model.loading import _locked_positions, _reduced_model, build_model, check_meshes, load_robot
-    from pinvsc.scenario.schema import load_scenario
+    from pinvsc.model.loading import build_model, locked_positions, reduced_model
+    from pinvsc.model.packages import check_meshes
+    from pinvsc.model.robot import load_robot
+    from pinvsc.scenario.files import load_scenario
     from pinvsc.scenario.build import build_arm, build_reference, resolve_urdf
     from pinvsc.model.urdf import DRIVE_FIELD_NAMES, read_drive_data, read_xml
     from pinvsc.model.xacro_files import xacro_arguments
@@ -349,7 +351,7 @@ def init_scenario(urdf: str, tool_frame: str, out, drives: str = "file", locked=
     check_meshes(read_xml(path, all_dirs, xargs), path, all_dirs)  # before any work
     full, _ = build_model(path, all_dirs, xargs)
     locked, auto = moving_chain(full, tool_frame, locked, log)
-    model = _reduced_model(full, _locked_positions(full, locked))
+    model = reduced_model(full, locked_positions(full, locked))
     names = list(model.names)[1:]
     written = None
     if drives == "file":

@@ -25,9 +25,7 @@ from __future__ import annotations
 
 import math
 
-from pinvsc.paper.data import EW_MAX_DEMAND_MM
-
-DEMAND_MM = EW_MAX_DEMAND_MM  # [mm] tool-tip error allowed: the paper's demand (0.5 mm)
+DEMAND_MM = 0.5  # [mm] tool-tip error allowed: the paper's demand (pinvsc.paper.data.EW_MAX_DEMAND_MM)
 CHATTERING_HZ = 5.0  # [1/s] voltage reversals per second above which a motor chatters
 SETTLE_SHARE = 0.2  # settled: the tool moves at most this share of the demand over the hold's last half
 DRIVE_RATIO = 1.0  # peak current / stall current and peak torque / effort limit
@@ -86,53 +84,3 @@ def verdict(metrics: dict, constraints: dict) -> dict:
     return {"meets_all": False, "missed": missed, "text": "MISSES " + "; ".join(parts)}
 
 
-# The figures the verdict rests on, in the order they are printed.
-BLOCK_KEYS = ("ew_path_max_mm", "ew_max_mm", "ew_end_mm", "settle_time_s", "hold_motion_mm", "energy_path_J",
-              "energy_hold_J", "chattering_path_hz", "chattering_hold_hz", "current_ratio_max",
-              "effort_ratio_max", "hold_s", "diverged")
-
-
-def checks_block(metrics: dict, constraints: dict, status: int, on_bounds, controller, ref) -> dict:
-    """What ``pinvsc optimize`` prints and stores about tuned gains: the figures, the search, the verdict."""
-    from pinvsc.tuning.objective import STATUS_TEXT
-
-    block = {key: metrics[key] for key in BLOCK_KEYS if key in metrics}
-    notes = []
-    if getattr(controller, "switch", None) == "sign" and "chattering_max_hz" not in constraints:
-        notes.append("sign law: it reverses by design, so chattering is reported, not constrained")
-    demand = constraints.get("ew_max_mm", DEMAND_MM)
-    end, motion = metrics.get("ew_end_mm", 0.0), metrics.get("hold_motion_mm", math.inf)
-    if ref.hold > 0 and end > demand and motion <= SETTLE_SHARE * demand:
-        notes.append(f"at rest the tool stays {end:.3g} mm from its target (a steady error: the holding "
-                     "voltage against a law without integral action); a stiffer boundary layer "
-                     "(larger k_sigma or smaller delta) or the super-twisting law can shrink it")
-    if ref.hold <= 0:
-        notes.append("no hold phase: the run ends with the path (nothing shows what the gains do once the arm stops)")
-    block.update(status=int(status), search=STATUS_TEXT.get(int(status), str(status)), on_bounds=list(on_bounds),
-                 notes=notes, **{f"verdict_{k}": v for k, v in verdict(metrics, constraints).items()})
-    return block
-
-
-def format_block(block: dict) -> list[str]:
-    """The lines ``pinvsc optimize`` prints for a :func:`checks_block`."""
-    def v(key, unit="", fmt=".4g"):
-        x = block.get(key)
-        return "n/a" if x is None else ("inf" if not math.isfinite(x) else f"{x:{fmt}}{unit}")
-
-    hold = block.get("hold_s", 0.0)
-    lines = [
-        f"  e_wmax: path {v('ew_path_max_mm', ' mm')}, path + {hold:g} s hold {v('ew_max_mm', ' mm')}; "
-        f"end error {v('ew_end_mm', ' mm')}, "
-        + (f"within the demand {v('settle_time_s', ' s')} after the path, " if math.isfinite(
-            block.get("settle_time_s", math.inf)) else "NOT within the demand at the end, ")
-        + f"motion over the hold's last half {v('hold_motion_mm', ' mm')}",
-        f"  energy: path {v('energy_path_J', ' J')}, hold {v('energy_hold_J', ' J')}; chattering (worst motor): "
-        f"path {v('chattering_path_hz', ' /s', '.3g')}, hold {v('chattering_hold_hz', ' /s', '.3g')}",
-        f"  drives: peak current {v('current_ratio_max', ' x U_max/R', '.3g')}, "
-        f"peak torque {v('effort_ratio_max', ' x effort limit', '.3g')}",
-        f"  search: {block.get('search')}" + (f"; on a search bound: {', '.join(block['on_bounds'])}"
-                                             if block.get("on_bounds") else "; interior optimum"),
-    ]
-    lines += [f"  note: {n}" for n in block.get("notes", [])]
-    lines.append(f"verdict: {block.get('verdict_text')}")
-    return lines

@@ -18,7 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import differential_evolution, minimize
 
-from pinvsc.checks import _is_real
+from pinvsc.checks import is_real
 from pinvsc.control import Controller
 from pinvsc.sim.integrals import criteria
 from pinvsc.errors import OptimizationError, ParameterError
@@ -148,7 +148,7 @@ class Objective:
         return out
 
 
-def _progress(enabled, total, desc):
+def progress_bar(enabled, total, desc):
     if not enabled:
         return None
     from tqdm import tqdm
@@ -295,7 +295,7 @@ def run_search(obj: Objective, x0, bounds, method, seed, maxiter, popsize, xatol
     obj.scale = float(cost0[0]) if np.isfinite(cost0[0]) and cost0[0] > 0 else 1.0
     own = callable(method)
     total = None if own else maxiter if maxiter is not None else default_budget(method, obj.stage.dim)
-    bar = _progress(progress, total, desc)
+    bar = progress_bar(progress, total, desc)
     try:
         if own:
             name = method_name(method)
@@ -431,6 +431,6 @@ def check_constraints(constraints, ew_max_limit, chattering_limit, defaults: dic
     out = {k: v for k, v in out.items() if v is not None}
     names = {"ew_max_mm": "ew_max_limit", "chattering_max_hz": "chattering_limit"}
     for key, value in out.items():
-        if not (_is_real(value) and np.isfinite(float(value)) and value > 0):
+        if not (is_real(value) and np.isfinite(float(value)) and value > 0):
             raise ParameterError(f"{names.get(key, f'constraints[{key!r}]')}={value!r} must be a finite number > 0")
     return out

@@ -81,7 +81,7 @@ def optimize_many(tasks: list[dict], executor=None, max_workers: int | None = No
     import os
 
     from pinvsc.sim.integrals import portable_criteria
-    from pinvsc.tuning.objective import _progress
+    from pinvsc.tuning.objective import progress_bar
 
     criteria = portable_criteria()  # a criterion no worker can load is refused before any work starts
     own = executor is None
@@ -96,7 +96,7 @@ def optimize_many(tasks: list[dict], executor=None, max_workers: int | None = No
         executor = cf.ProcessPoolExecutor(max_workers=max(1, workers), mp_context=mp.get_context("spawn"),
                                           initializer=_worker_init)
     progress = sys.stderr.isatty() if progress is None else progress
-    bar = _progress(progress, len(tasks), "optimisations")
+    bar = progress_bar(progress, len(tasks), "optimisations")
     futures = []
     try:
         futures = [executor.submit(_optimize_task, t, criteria) for t in tasks]

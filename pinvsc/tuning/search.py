@@ -36,6 +36,8 @@ from pinvsc import checks
 from pinvsc.control import PAPER_DELTA, PAPER_GAMMA, PAPER_K_SIGMA, PAPER_LAMBDA, SWITCHES, VSC, Controller
 from pinvsc.sim.integrals import criteria
 from pinvsc.errors import ChoiceError, OptimizationError, ParameterError
+from pinvsc.tuning.arguments import optimize_args
+from pinvsc.tuning.evidence import checks_block
 from pinvsc.tuning.objective import Objective, Stage, at_supply, bounds_message, gains_on_bounds, method_name, run_search
 from pinvsc.tuning.objective import CONSTRAINABLE, check_constraints as _constraints  # noqa: F401 (CONSTRAINABLE re-exported)
 from pinvsc.tuning.objective import basin_check as scan_basin
@@ -375,7 +377,7 @@ def optimize(
     """
     maxiter, popsize, xatol, fatol, search_options = _knobs(
         method, options, dict(maxiter=maxiter, popsize=popsize, xatol=xatol, fatol=fatol), seed, callback)
-    loops = checks.optimize_args(arm, ref, dict(
+    loops = optimize_args(arm, ref, dict(
         seed=seed, maxiter=maxiter, popsize=popsize, basin_check=basin_check, xatol=xatol, fatol=fatol,
         progress=progress, callback=callback, tune=tune, bounds=bounds, joint_gains=joint_gains,
         tool_loops=tool_loops, joint_loops=joint_loops), sim_kwargs, SIMULATE_KEYWORDS)
@@ -524,7 +526,7 @@ def _final(arm, ref, base_ctl, tune, layout, stages, subs, start_base, base, cri
     return TuningResult(
         x=x, x_names=x_names, fun=float(fun), nfev=sum(sr.nfev for sr in subs), nit=sum(sr.nit for sr in subs),
         success=all(sr.success for sr in subs), message="; ".join(sr.message for sr in subs), status=status,
-        constraints=cons, checks=acceptance.checks_block(metrics, cons, status, on_bounds, base_ctl, ref),
+        constraints=cons, checks=checks_block(metrics, cons, status, on_bounds, base_ctl, ref),
         history=[h for sr in subs for h in sr.history], controller=controller, metrics=metrics, stages=subs,
         on_bounds=on_bounds,
         basin=basins[-1] if basins else None, limits=limit_violations(arm, metrics),
@@ -537,4 +539,3 @@ def _final(arm, ref, base_ctl, tune, layout, stages, subs, start_base, base, cri
         wall_time=time.perf_counter() - t0)
 
 
-from pinvsc.tuning.parallel import optimize_many  # noqa: E402,F401  (re-exported: the API name; parallel imports optimize lazily)

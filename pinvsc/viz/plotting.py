@@ -23,7 +23,7 @@ PATH_MAGNIFICATION = 100.0
 HOLD_STYLE = dict(color="0.85", alpha=0.7, lw=0, zorder=0)
 
 
-def _pyplot():
+def agg_pyplot():
     import matplotlib
 
     if matplotlib.get_backend().lower() not in ("agg", "module://matplotlib_inline.backend_inline"):
@@ -101,8 +101,6 @@ def path_plane(ref_pts, tool_pts=None) -> tuple[np.ndarray, np.ndarray, np.ndarr
 def _path_panel(ax, res, k: int, title: str, paper: bool) -> None:
     """The paper arm: world x-z, the error x100 (Fig. 3); any other arm: the path's plane, the error
     magnified by the 1-2-5 step that draws it at about a tenth of the path's length."""
-    from pinvsc.cli.commands import auto_magnify
-
     tool, ref = res.tool[k], res.tool_ref
     gain = PATH_MAGNIFICATION if paper else auto_magnify(res.reference, float(res.ew[k].max()) * 1e3)
     magnified = ref + gain * (tool - ref)
@@ -133,7 +131,7 @@ def plot_result(res, k: int = 0, fig=None, label: str | None = None, paper: bool
     from pinvsc.sim.acceptance import DEMAND_MM
 
     demand_mm = DEMAND_MM if demand_mm is None else float(demand_mm)
-    plt = _pyplot()
+    plt = agg_pyplot()
     if fig is None:
         fig, axes = plt.subplots(2, 2, figsize=(11, 7.5), layout="constrained")
     else:
@@ -170,7 +168,7 @@ def plot_comparison(results: dict, path=None):
     """Overlay several K = 1 results (e.g. sign vs sat): e_w, errors, voltages (the hold shaded)."""
     from pinvsc.sim.acceptance import DEMAND_MM
 
-    plt = _pyplot()
+    plt = agg_pyplot()
     fig, axes = plt.subplots(3, 1, figsize=(10, 9), layout="constrained", sharex=True)
     for label, res in results.items():
         axes[0].plot(res.t, res.ew[0] * 1e3, lw=1, label=label)
@@ -205,7 +203,7 @@ def plot_landscape(land, metric: str = "ITAE", marks: dict | None = None, ax=Non
 
     from pinvsc.sim.acceptance import CHATTERING_HZ, DEMAND_MM
 
-    plt = _pyplot()
+    plt = agg_pyplot()
     if ax is None:
         fig, ax = plt.subplots(figsize=(7.2, 5.4), layout="constrained")
     else:
@@ -244,7 +242,7 @@ def plot_landscape(land, metric: str = "ITAE", marks: dict | None = None, ax=Non
 
 def plot_robustness(rob, fig=None):
     """Box plots of e_wmax and motor energy per controller over the drawn plants; the demand dashed."""
-    plt = _pyplot()
+    plt = agg_pyplot()
     fig = fig or plt.figure(figsize=(9, 3.8))
     names = list(rob.metrics)
     for i, (key, label) in enumerate((("ew_max_mm", "e_w,max [mm]"), ("energy_J", "E [J]"))):
@@ -264,7 +262,7 @@ def plot_robustness(rob, fig=None):
 
 def plot_pareto(front, ax=None, paper: dict | None = None):
     """The e_wmax-E candidates (grey), the front (line) and the marked controllers (labelled)."""
-    plt = _pyplot()
+    plt = agg_pyplot()
     if ax is None:
         _, ax = plt.subplots(figsize=(6.4, 4.4))
     pts = front.points
@@ -295,3 +293,15 @@ def plot_pareto(front, ax=None, paper: dict | None = None):
     ax.legend(fontsize=7)
     ax.figure.subplots_adjust(left=0.16, bottom=0.13)
     return ax.figure
+
+
+def auto_magnify(ref, ew_max_mm: float) -> float:
+    """The 1-2-5 step that draws the largest tool-path deviation at about a tenth of the path's length."""
+    import math
+
+    length = float(sum((a - b) ** 2 for a, b in zip(ref.end, ref.start)) ** 0.5)
+    if not (ew_max_mm > 0 and math.isfinite(ew_max_mm)):
+        return 1.0
+    want = min(max(0.1 * length / (ew_max_mm * 1e-3), 1.0), 1000.0)
+    decade = 10 ** math.floor(math.log10(want))
+    return float(max(s * decade for s in (1, 2, 5) if s * decade <= want))

@@ -7,7 +7,7 @@ geometry follows the recorded joint trajectory of one run, with the
 reference tool path and the actual tool-tip path drawn in the scene.
 
 No Meshcat server is started. :class:`meshcat.Visualizer` talks to a
-"window"; here the window is :class:`~pinvsc.viz.animate.recorder._SceneRecorder`,
+"window"; here the window is :class:`~pinvsc.viz.animate.recorder.SceneRecorder`,
 which keeps the scene tree exactly as Meshcat's zmq server would
 (``set_object`` / ``set_transform`` / ``set_property`` / ``delete`` /
 ``set_animation``) and hands it to the page writer, which produces the HTML
@@ -32,7 +32,7 @@ Modules:
 
 from pinvsc.viz.animate.export import export_html
 from pinvsc.viz.animate.geometry import CAMERA_FOV_DEG
-from pinvsc.viz.animate.recorder import _SceneRecorder
+from pinvsc.viz.animate.recorder import SceneRecorder
 from pinvsc.viz.animate.scene import MAX_FRAMES, MAX_PATH_POINTS, REF_COLOR, TOOL_COLOR
 
 __all__ = ["export_html"]

@@ -5,7 +5,7 @@ included, held at their locked positions; continuous joints as unlimited
 revolute ones, as :func:`pinvsc.model.loading.build_model` builds it), so the parts
 the locked joints carry sit where the reduced, simulated model has them. The
 placements of every frame also give the scene's extent, from which
-:func:`_camera` frames the view and :func:`_floor` lays the grid under the
+:func:`scene_camera` frames the view and :func:`floor_grid` lays the grid under the
 arm.
 """
 
@@ -18,7 +18,7 @@ import numpy as np
 import pinocchio as pin
 
 from pinvsc.errors import RobotFileError
-from pinvsc.model.robot import tool_frame_id
+from pinvsc.model.loading import tool_frame_id
 
 # Vertical field of view of Meshcat's default camera [deg].
 CAMERA_FOV_DEG = 75.0
@@ -29,15 +29,15 @@ FIT_SHARE = 0.75  # of the view's half height (and half width) the scene's box m
 MIN_ASPECT = 1.2  # width / height of the page's view, at least (a browser window is wider than tall)
 
 
-def _visual_model(arm):
+def visual_model(arm):
     """The FULL model of the arm's URDF and its visual GeometryModel.
 
     The model is :func:`pinvsc.model.loading.build_model`'s, the one the arm was
     reduced from (continuous joints as unlimited revolute ones, nq = nv), so
     the arm's joint angles map onto it one to one. Locked joints stay in this
-    model; :func:`_to_full_q` puts them at their locked positions, which
+    model; :func:`to_full_q` puts them at their locked positions, which
     places the geometry exactly as the reduced model the arm simulates with.
-    Meshes are looked up by :func:`pinvsc.model.loading.resolve_mesh`'s rule (the
+    Meshes are looked up by :func:`pinvsc.model.packages.resolve_mesh`'s rule (the
     arm's ``package_dirs``, then the URDF's parent folders).
 
     Args:
@@ -71,7 +71,7 @@ def _visual_model(arm):
 
 
 def _check_mesh_paths(arm, geom) -> None:
-    """Each mesh Pinocchio loaded is a file :func:`pinvsc.model.loading.resolve_mesh` finds.
+    """Each mesh Pinocchio loaded is a file :func:`pinvsc.model.packages.resolve_mesh` finds.
 
     Pinocchio also searches ``ROS_PACKAGE_PATH`` and the like; a package
     found there but not by the rule would animate other meshes than the ones
@@ -80,7 +80,7 @@ def _check_mesh_paths(arm, geom) -> None:
     Raises:
         RobotFileError: a mesh of ``geom`` is not one the rule resolves.
     """
-    from pinvsc.model.loading import resolve_mesh
+    from pinvsc.model.packages import resolve_mesh
     from pinvsc.model.urdf import read_visual_meshes, read_xml
 
     urdf = Path(arm.urdf_path)
@@ -98,7 +98,7 @@ def _check_mesh_paths(arm, geom) -> None:
                 f"{list(arm.package_dirs)}, then the URDF's parent folders)")
 
 
-def _to_full_q(arm, full: pin.Model):
+def to_full_q(arm, full: pin.Model):
     """A function mapping the arm's (reduced) configuration to the full model's.
 
     Args:
@@ -162,13 +162,13 @@ def _local_boxes(geom, meshes=None) -> list[np.ndarray | None]:
     return out
 
 
-def _placements(full, geom, to_full, q_frames: np.ndarray, meshes=None):
+def frame_placements(full, geom, to_full, q_frames: np.ndarray, meshes=None):
     """The world placement of every geometry object at every frame.
 
     Args:
         full: the full model; ``geom`` its visual GeometryModel.
         geom: the visual GeometryModel.
-        to_full: the reduced-to-full configuration map of :func:`_to_full_q`.
+        to_full: the reduced-to-full configuration map of :func:`to_full_q`.
         q_frames: the arm's joint positions at each frame ``(F, nv)``.
         meshes: per geometry object, its drawn parts or None (their boxes
             bound the scene instead of Pinocchio's).
@@ -196,7 +196,7 @@ def _placements(full, geom, to_full, q_frames: np.ndarray, meshes=None):
     return placements, np.array(joint_points), np.concatenate(box_points)
 
 
-def _check_tool_frame(arm, full, to_full, q: np.ndarray) -> None:
+def check_tool_frame(arm, full, to_full, q: np.ndarray) -> None:
     """Check that the full model puts the tool frame where the simulated arm has it.
 
     Raises:
@@ -222,7 +222,7 @@ VIEWS = {"iso": (1.0, -0.7, 0.6), "front": (0.0, -1.0, 0.15), "side": (1.0, 0.0,
          "top": (0.0, -0.05, 1.0)}
 
 
-def _camera(extent_points: np.ndarray, view: str = "iso"):
+def scene_camera(extent_points: np.ndarray, view: str = "iso"):
     """Orbit centre and camera offset (world frame) that frame the scene.
 
     ``extent_points`` bound the scene (drawn geometry box corners, paths).
@@ -270,7 +270,7 @@ def _nice_step(x: float) -> float:
     return max(m * 10.0 ** k for m in (1, 2, 5) if m * 10.0 ** k <= x * (1 + 1e-9))
 
 
-def _floor(full, extent_points: np.ndarray, center: np.ndarray, offset: np.ndarray):
+def floor_grid(full, extent_points: np.ndarray, center: np.ndarray, offset: np.ndarray):
     """The floor grid under the arm: ``(origin, half, cell)`` [m].
 
     The grid lies at the scene's lowest point (the bottom of the base for an
@@ -284,7 +284,7 @@ def _floor(full, extent_points: np.ndarray, center: np.ndarray, offset: np.ndarr
         full: the full model (its first joint is the base).
         extent_points: the points that bound the scene ``(P, 3)`` [m].
         center: the orbit centre; ``offset`` the camera's offset from it.
-        offset: the camera offset of :func:`_camera` [m].
+        offset: the camera offset of :func:`scene_camera` [m].
 
     Returns:
         The grid's centre ``(3,)``, half its side and its cell size [m].

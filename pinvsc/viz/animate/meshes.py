@@ -286,7 +286,7 @@ def load_arm(vis, full, geom, root: str, first: list, meshes: list) -> list[str]
 
     Args:
         vis: the ``meshcat.Visualizer`` (window: a
-            :class:`~pinvsc.viz.animate.recorder._SceneRecorder`).
+            :class:`~pinvsc.viz.animate.recorder.SceneRecorder`).
         full: the full model; ``geom`` its visual GeometryModel.
         geom: the visual GeometryModel.
         root: the arm's node name under ``/meshcat``.

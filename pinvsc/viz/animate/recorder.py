@@ -1,7 +1,7 @@
 """A server-less Meshcat "window" that records the scene for a static page.
 
 :class:`meshcat.Visualizer` talks to a "window"; here the window is
-:class:`_SceneRecorder`, which keeps the scene tree exactly as Meshcat's zmq
+:class:`SceneRecorder`, which keeps the scene tree exactly as Meshcat's zmq
 server would (``set_object`` / ``set_transform`` / ``set_property`` /
 ``delete`` / ``set_animation``) and hands it out as the msgpack command
 blobs the server's ``static_html()`` embeds, except that the animation is
@@ -11,10 +11,10 @@ replayed last, after the objects it moves.
 from __future__ import annotations
 
 
-class _SceneRecorder:
+class SceneRecorder:
     """A server-less stand-in for ``meshcat.visualizer.ViewerWindow``.
 
-    ``meshcat.Visualizer(window=_SceneRecorder())`` sends every command here;
+    ``meshcat.Visualizer(window=SceneRecorder())`` sends every command here;
     the recorder keeps Meshcat's scene tree (the same bookkeeping as
     ``meshcat.servers.zmqserver.ZMQWebSocketBridge``) and turns it into the
     msgpack command blobs a viewer replays.

@@ -3,7 +3,7 @@
 The arm's visual geometry (loaded and placed by
 :mod:`pinvsc.viz.animate.geometry`, turned into Meshcat objects by
 :mod:`pinvsc.viz.animate.meshes`) goes into a Meshcat viewer whose window is a
-:class:`~pinvsc.viz.animate.recorder._SceneRecorder` (no server is started).
+:class:`~pinvsc.viz.animate.recorder.SceneRecorder` (no server is started).
 The scene also holds the reference tool path and the actual tool-tip path
 as tubes, a marker sphere on each, a floor grid under the arm, the camera
 placement and one animation keyframe per playback frame.
@@ -20,10 +20,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from pinvsc.errors import ParameterError
-from pinvsc.viz.animate.geometry import _camera, _check_tool_frame, _floor, _placements, _to_full_q, _visual_model
+from pinvsc.viz.animate.geometry import scene_camera, check_tool_frame, floor_grid, frame_placements, to_full_q, visual_model
 from pinvsc.viz.animate.meshes import load_arm, visual_meshes
 from pinvsc.viz.animate.mesh_files import FACE_BUDGET
-from pinvsc.viz.animate.recorder import _SceneRecorder
+from pinvsc.viz.animate.recorder import SceneRecorder
 
 # Colours of the two paths (0xRRGGBB); the legend swatches use the same.
 REF_COLOR = 0x202020
@@ -272,7 +272,7 @@ def _draw_paths(vis, run: Run, frames: Frames, radius: float) -> None:
 
 
 def _draw_floor(vis, origin: np.ndarray, half: float, cell: float) -> None:
-    """Meshcat's grid replaced by one under the arm (:func:`~pinvsc.viz.animate.geometry._floor`).
+    """Meshcat's grid replaced by one under the arm (:func:`~pinvsc.viz.animate.geometry.floor_grid`).
 
     Lines every ``cell`` over a square of side ``2 * half`` centred on
     ``origin``, the two through the centre darker.
@@ -358,22 +358,22 @@ def build_scene(res, k: int, fps: float, speed: float, magnify: float, loop: boo
     arm = res.arm
     run = _run(res, k, magnify)
     frames = _frames(run, fps, speed)
-    full, geom = _visual_model(arm)
-    to_full = _to_full_q(arm, full)
+    full, geom = visual_model(arm)
+    to_full = to_full_q(arm, full)
     meshes, decimated = visual_meshes(geom, face_budget)  # the drawn triangles, also for the camera
-    placements, _, box_points = _placements(full, geom, to_full, frames.q, meshes)
-    _check_tool_frame(arm, full, to_full, frames.q[0])  # the full model must agree with the simulated one
+    placements, _, box_points = frame_placements(full, geom, to_full, frames.q, meshes)
+    check_tool_frame(arm, full, to_full, frames.q[0])  # the full model must agree with the simulated one
 
     paths_xyz = np.concatenate([run.x_ref, run.x_shown])
-    center, offset = _camera(np.concatenate([box_points, paths_xyz]), view)
+    center, offset = scene_camera(np.concatenate([box_points, paths_xyz]), view)
     radius = max(2e-4, 0.0035 * float(np.linalg.norm(offset)))
 
-    recorder = _SceneRecorder()
+    recorder = SceneRecorder()
     vis = meshcat.Visualizer(window=recorder)
     root = arm.model.name or "robot"
     nodes = load_arm(vis, full, geom, root, placements[0], meshes)
     _draw_paths(vis, run, frames, radius)
-    origin, half, cell = _floor(full, np.concatenate([box_points, paths_xyz]), center, offset)
+    origin, half, cell = floor_grid(full, np.concatenate([box_points, paths_xyz]), center, offset)
     _draw_floor(vis, origin, half, cell)
     _aim_camera(vis, center, offset, axes=2 * cell)
     _animate(vis, nodes, placements, frames, fps, loop)

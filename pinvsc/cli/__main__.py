@@ -1,0 +1,7 @@
+"""``python -m pinvsc.cli``: the ``pinvsc`` command."""
+
+import sys
+
+from pinvsc.cli.parser import main
+
+sys.exit(main())

@@ -1,0 +1,190 @@
+"""What every command starts from: the scenario with the flags applied, and the choices they share."""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import sys
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+
+from pinvsc.errors import ScenarioError
+from pinvsc.io import check_output_dir  # noqa: F401 (the commands' output check, with the setup)
+
+
+# flag -> scenario field it overrides
+FLAG_FIELDS = {"lam": "controller.lam", "gamma": "controller.gamma", "k_sigma": "controller.k_sigma",
+               "delta": "controller.delta", "sample_period": "simulation.sample_period",
+               "substeps": "simulation.substeps", "delay": "simulation.delay", "horizon": "simulation.horizon",
+               "dynamics_every": "simulation.dynamics_every", "hold": "path.hold"}
+
+
+def _parse_set(item: str) -> tuple[str, object]:
+    key, sep, text = item.partition("=")
+    if not sep or "." not in key:
+        raise ScenarioError(f"--set {item!r}: give SECTION.KEY=VALUE, e.g. --set path.duration=2.0")
+    try:
+        value = tomllib.loads(f"v = {text}")["v"]
+    except tomllib.TOMLDecodeError:
+        value = text  # a bare word is text
+    return key.strip(), value
+
+
+def xacro_flags(items) -> dict[str, str]:
+    """``--xacro-arg NAME:=VALUE`` flags as a mapping (a repeated name: the last one)."""
+    out = {}
+    for item in items:
+        name, sep, value = item.partition(":=")
+        if not sep or not name.strip():
+            raise ScenarioError(f"--xacro-arg {item!r}: give NAME:=VALUE, e.g. --xacro-arg prefix:=left_")
+        out[name.strip()] = value
+    return out
+
+
+def overrides(args) -> dict:
+    """The scenario fields the flags of ``args`` set (``"section.key" -> value``)."""
+    out = {}
+    if getattr(args, "urdf", None):
+        p = Path(args.urdf)
+        out["arm.urdf"] = str(p.resolve()) if p.exists() else args.urdf
+    if getattr(args, "tool_frame", None):
+        out["arm.tool_frame"] = args.tool_frame
+    for flag, key in FLAG_FIELDS.items():
+        if getattr(args, flag, None) is not None:
+            out[key] = getattr(args, flag)
+    if getattr(args, "switch", None) in ("sat", "sign"):
+        out["controller.switch"] = args.switch
+    for item in getattr(args, "set", []):
+        key, value = _parse_set(item)
+        out[key] = value
+    return out
+
+
+@dataclass
+class Setup:
+    """What a command runs: the scenario and the objects built from it."""
+
+    scenario: object
+    arm: object
+    ref: object
+    controller: object
+    sim: dict
+    paper: bool
+    controller_file: str | None = None  # --controller FILE: the controller came from it
+
+
+def file_controller(args, arm):
+    """The controller of ``--controller FILE`` (None without it), checked against the arm."""
+
+    path = getattr(args, "controller_file", None)
+    if path is None:
+        return None
+    gains = [f"--{f.replace('_', '-')}" for f in ("lam", "gamma", "k_sigma", "delta") if getattr(args, f, None) is not None]
+    gains += [f"--set {item}" for item in getattr(args, "set", []) if item.strip().startswith("controller.")]
+    if gains:
+        raise ScenarioError(f"{', '.join(gains)} and --controller {path!r} both set the controller; give one")
+    return controller_from_file(path, arm)[1]
+
+
+def scenario_from_args(args, reference: bool = True) -> Setup:
+    from pinvsc.scenario.files import load_scenario
+    from pinvsc.scenario.schema import bundled_scenario
+    from pinvsc.scenario.build import build_arm, build_controller, build_reference, sim_kwargs
+
+    paper = args.scenario is None
+    sc = load_scenario(bundled_scenario() if paper else args.scenario, overrides(args))
+    arm = build_arm(sc)
+    from_file = file_controller(args, arm)  # before the reference: a wrong file fails fast
+    ref = build_reference(sc, arm) if reference else None
+    ctl = build_controller(sc) if from_file is None else from_file
+    return Setup(sc, arm, ref, ctl, sim_kwargs(sc), paper, getattr(args, "controller_file", None))
+
+
+def warn_limits(arm, metrics, label: str = "") -> None:
+    from pinvsc.model.limits import limit_violations
+
+    for text in limit_violations(arm, metrics):
+        print(f"pinvsc: warning: {label}{text}", file=sys.stderr)
+
+
+def switches_of(setup: Setup, switch: str | None) -> list[str | None]:
+    from pinvsc.control import VSC
+
+    if not isinstance(setup.controller, VSC):
+        if switch is not None:
+            raise ScenarioError(f"--switch applies to the VSC; the scenario's controller is "
+                                f"{type(setup.controller).__name__}")
+        return [None]
+    if switch == "both" or (switch is None and setup.paper and setup.controller_file is None):
+        return ["sat", "sign"]
+    return [switch or setup.controller.switch]
+
+
+@contextlib.contextmanager
+def executor_for(address: str | None):
+    if address is None:
+        yield None
+        return
+    from pinvsc.tuning.parallel import dask_executor
+
+    with dask_executor(address) as ex:
+        yield ex
+
+
+def controller_from_description(d: dict, where: str):
+    """A controller from its :meth:`~pinvsc.control.Controller.describe` dict, errors naming ``where``."""
+    from pinvsc.control import from_description
+    from pinvsc.errors import PinvscError
+
+    try:
+        return from_description(d)
+    except PinvscError as exc:
+        raise ScenarioError(f"{where}: {exc}") from None
+
+
+def check_fits(ctl, arm, where: str) -> None:
+    """A :class:`ScenarioError` naming ``where`` if a per-joint parameter's length is not the arm's joint count."""
+    import numpy as np
+
+    n = arm.nv
+    for name in ctl.params:
+        shape = np.shape(getattr(ctl, name))
+        if (len(shape) == 1 and shape[0] != n) or (len(shape) == 2 and shape[1] not in (1, n)):
+            size = shape[0] if len(shape) == 1 else shape[1]
+            raise ScenarioError(f"{where}: the controller's {name} has {size} per-joint values but the arm "
+                                f"has {n} joints (a controller for another arm?)")
+
+
+def controller_from_file(path: str, arm=None, flag: str = "--controller"):
+    """``(name, controller)`` from an ``optimize --out`` JSON or a scenario's ``[controller]``.
+
+    With ``arm``, the controller's per-joint parameters must have its joint count.
+    """
+    from pinvsc.errors import PinvscError
+
+    p = Path(path)
+    where = f"{flag} {path!r}"
+    if not p.is_file():
+        raise ScenarioError(f"{where}: no such file")
+    if p.suffix == ".toml":
+        from pinvsc.scenario.files import load_scenario
+        from pinvsc.scenario.build import build_controller
+
+        try:
+            ctl = build_controller(load_scenario(p))
+        except PinvscError as exc:
+            raise ScenarioError(f"{where}: {exc}") from None
+    else:
+        try:
+            data = json.loads(p.read_text(encoding="utf-8"))
+        except (ValueError, UnicodeDecodeError) as exc:
+            raise ScenarioError(f"{where} is neither a scenario TOML (.toml) nor JSON ({exc}); "
+                                "give an `optimize --out` JSON or a scenario TOML") from None
+        if not isinstance(data, dict) or "controller" not in data:
+            raise ScenarioError(f"{where} is JSON without a 'controller' entry; give an `optimize --out` "
+                                "JSON or a scenario TOML")
+        ctl = controller_from_description(data["controller"], where)
+    if arm is not None:
+        check_fits(ctl, arm, where)
+    return p.stem, ctl

@@ -1,0 +1,95 @@
+"""Which drive and friction each joint gets: the file's data, a caller's ``drives=`` / ``friction=`` spec, or the ``"auto"`` rule.
+
+Every value keeps its source (``Robot.drive_sources``), so a report can say
+where each number came from.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+
+from pinvsc.errors import DriveError, JointNotFound
+from pinvsc.model.drives import DCMotor, Friction
+from pinvsc.model.urdf import DRIVE_FIELD_NAMES
+
+DriveSpec = DCMotor | Mapping[str, "DCMotor | Mapping[str, float]"] | str | None
+
+
+DRIVE_OPTIONS = ("drives=\"auto\" (CLI: pinvsc init --drives auto), a [drives] or [drives.joints.NAME] table "
+                 "in the scenario (Python: drives=pinvsc.DCMotor(...) or {joint: {field: value}}), <transmission> "
+                 "drive data in the URDF (docs/urdf-drive-format.md), or lock the joint (--lock NAME, "
+                 "locked_joints=[...])")
+
+
+def drive_overrides(spec, joint_names, all_names) -> dict[str, dict[str, float]]:
+    """``joint -> {field: value}`` that an explicit ``drives=`` spec sets (any subset of the fields)."""
+    def fields_of(item, where):
+        if isinstance(item, DCMotor):
+            return {k: getattr(item, k) for k in DRIVE_FIELD_NAMES}
+        if isinstance(item, Mapping):
+            unknown = sorted(set(item) - set(DRIVE_FIELD_NAMES))
+            if unknown:
+                raise DriveError(f"{where}: unknown keys {unknown}; drive fields: {', '.join(DRIVE_FIELD_NAMES)}")
+            return dict(item)
+        raise DriveError(f"{where}: expected a DCMotor or a mapping of its fields, got {type(item).__name__}")
+
+    if isinstance(spec, DCMotor) or (isinstance(spec, Mapping) and spec and set(spec) <= set(DRIVE_FIELD_NAMES)):
+        one = fields_of(spec, "drive spec")  # one drive (or some fields) for every joint
+        return {n: dict(one) for n in joint_names}
+    if not isinstance(spec, Mapping):
+        got = repr(spec) if isinstance(spec, str) else type(spec).__name__
+        raise DriveError(f"drives= must be None, \"auto\", a DCMotor or a mapping joint -> DCMotor; got {got}")
+    for name in spec:
+        if name not in joint_names:
+            what = "drive spec joint" if name not in all_names else "drive spec joint (locked)"
+            raise JointNotFound(name, joint_names, what=what)
+    return {n: fields_of(item, f"drive spec for joint {n!r}") for n, item in spec.items()}
+
+
+def drive_fields(joint_names, file_fields, spec, all_names, model, label) -> dict[str, dict]:
+    """``joint -> {field: (value, source)}``: the file's, then ``"auto"`` for what is missing, or ``spec`` over both."""
+    fields = {n: dict(file_fields.get(n, {})) for n in joint_names}
+    if isinstance(spec, str) and spec == "auto":
+        from pinvsc.model.autodrive import auto_drives
+
+        for name, motor in auto_drives(model, joint_names).items():
+            for k in DRIVE_FIELD_NAMES:
+                fields[name].setdefault(k, (getattr(motor, k), "auto"))
+    elif spec is not None:
+        for name, values in drive_overrides(spec, joint_names, all_names).items():
+            fields[name].update({k: (v, label) for k, v in values.items()})
+    return fields
+
+
+def drive_motors(joint_names, fields, transmissions) -> tuple[list[DCMotor], dict[str, dict[str, str]]]:
+    """The DCMotor of each joint from its fields, and ``joint -> {field: source}``; errors name the joint."""
+    motors, sources = [], {}
+    for name in joint_names:
+        have = fields[name]
+        missing = [k for k in DRIVE_FIELD_NAMES if k not in have]
+        if missing:
+            given = (f"transmission {transmissions[name]!r} gives only {', '.join(have)}; "
+                     if name in transmissions else "no <transmission> drive data; ")
+            raise DriveError(f"joint {name!r} has no drive value for {', '.join(missing)} ({given}"
+                             f"give them with {DRIVE_OPTIONS})")
+        sources[name] = {k: have[k][1] for k in DRIVE_FIELD_NAMES}
+        try:
+            motors.append(DCMotor(**{k: have[k][0] for k in DRIVE_FIELD_NAMES}))
+        except DriveError as exc:
+            said = ", ".join(f"{k} from {s}" for k, s in sources[name].items())
+            raise DriveError(f"joint {name!r}: {exc} (values: {said})") from None
+    return motors, sources
+
+
+def resolve_friction(joint_names, urdf_joints, spec) -> list[Friction]:
+    out = {n: (urdf_joints[n].friction if n in urdf_joints else Friction()) for n in joint_names}
+    if isinstance(spec, Friction):
+        out = {n: spec for n in joint_names}
+    elif isinstance(spec, Mapping):
+        for name, fr in spec.items():
+            if name not in joint_names:
+                raise JointNotFound(name, joint_names, what="friction spec joint")
+            out[name] = fr
+    elif spec is not None:
+        raise DriveError(f"friction= must be None, a Friction or a mapping; got {type(spec).__name__}")
+    return [out[n] for n in joint_names]

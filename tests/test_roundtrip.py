@@ -225,3 +225,14 @@ def test_a_registered_namesake_does_not_hide_the_described_file(tmp_path):
         registry._CLASSES.pop("__main__:PID", None)
         if registry._NAMES.get("PID") is namesake:
             del registry._NAMES["PID"]
+
+
+def test_descriptions_written_before_the_layout_load_as_todays_classes():
+    # results.json files of before the subpackage layout name pinvsc.controllers.*; they rebuild
+    # today's classes (not a second copy of the module imported under the old name)
+    from pinvsc.control import PD, VSC, from_description
+
+    old = {"type": "VSC", "class": "pinvsc.controllers.vsc:VSC", "lam": 13.74, "gamma": 3.837,
+           "k_sigma": 0.01, "delta": 0.05, "switch": "sat"}
+    assert type(from_description(old)) is VSC
+    assert type(from_description({"type": "PD", "class": "pinvsc.controllers.pd:PD", "kp": 1.0, "kd": 0.1})) is PD

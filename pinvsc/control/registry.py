@@ -54,8 +54,21 @@ def known_types() -> list[str]:
     return _ALIASES + sorted(n for n in _NAMES if n not in _ALIASES)
 
 
+# Module paths before the subpackage layout (results.json files written then name them).
+LEGACY_MODULES = {"pinvsc.controllers.": "pinvsc.control."}
+
+
+def current_path(name: str) -> str:
+    """``name`` with a module path of before the layout replaced by today's."""
+    for old, new in LEGACY_MODULES.items():
+        if name.startswith(old):
+            return new + name[len(old):]
+    return name
+
+
 def lookup(name: str):
     """The class registered as ``name`` (a scenario or class name, or ``module:QualName``), or None."""
+    name = current_path(name)
     return _CLASSES.get(name) or _NAMES.get(name)
 
 
@@ -127,6 +140,7 @@ def class_from_file(path: Path, qualname: str, module_name: str | None = None):
 def resolve_class(d: dict):
     """The class a description names: registered, importable by module name, or loaded from ``source``."""
     path, source = d.get("class"), d.get("source")
+    path = current_path(path) if isinstance(path, str) else path
     cls = lookup(path) if isinstance(path, str) else None
     if cls is not None and isinstance(source, str) and source_file(cls) != source and Path(source).is_file():
         cls = None  # another class of that name (another script's __main__:PID): the described file's

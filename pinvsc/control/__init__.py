@@ -13,7 +13,7 @@ from pinvsc.control.base import Controller, as_gain, expand_gain
 from pinvsc.control.pd import PD
 from pinvsc.control.super_twisting import SuperTwisting
 from pinvsc.control.vsc import PAPER_DELTA, PAPER_GAMMA, PAPER_K_SIGMA, PAPER_LAMBDA, SWITCHES, VSC, paper_vsc
-from pinvsc.control.registry import DESCRIPTION_KEYS, known_types, lookup, register, resolve_class
+from pinvsc.control.registry import known_types, lookup, register
 
 SCENARIO_NAMES = {"vsc": VSC, "pd": PD, "super-twisting": SuperTwisting}  # the scenario's [controller] type
 for _name, _cls in SCENARIO_NAMES.items():
@@ -29,18 +29,9 @@ def from_description(d: dict):
     """
     import numpy as np
 
-    from pinvsc.errors import ParameterError
+    from pinvsc.control.registry import CONTROLLERS
 
-    if not isinstance(d, dict):
-        raise ParameterError(f"controller description of type {type(d).__name__!r} (not a table); "
-                             f"known types: {', '.join(known_types())}")
-    cls = resolve_class(d)
-    kwargs = {k: (np.asarray(v, dtype=float) if isinstance(v, list) else v)
-              for k, v in d.items() if k not in DESCRIPTION_KEYS}
-    try:
-        return cls(**kwargs)
-    except TypeError as exc:
-        raise ParameterError(f"controller description {d!r} cannot be rebuilt: {exc}") from None
+    return CONTROLLERS.from_description(d, lambda v: np.asarray(v, dtype=float) if isinstance(v, list) else v)
 
 
 __all__ = ["Controller", "PD", "from_description", "PAPER_DELTA", "PAPER_GAMMA", "PAPER_K_SIGMA", "PAPER_LAMBDA", "SWITCHES",

@@ -30,7 +30,7 @@ from typing import ClassVar
 
 import numpy as np
 
-from pinvsc.control.registry import class_path, register, source_file
+from pinvsc.control.registry import class_path, register, source_file  # the plugins machinery, controller instance
 from pinvsc.errors import ParameterError
 
 

@@ -22,7 +22,7 @@ _EXPORTS = {
     "DCMotor": "model.drives", "Friction": "model.drives", "Robot": "model.robot",
     "load_paper_arm": "model.robot", "paper_arm_urdf": "model.loading", "example_robot": "model.loading",
     "Reference": "paths.reference", "line_reference": "paths.reference",
-    "paper_reference": "paths.reference", "shortest_duration": "paths.reference",
+    "paper_reference": "paths.reference", "shortest_duration": "paths.reference", "path_reference": "paths.reference",
     "SimSettings": "sim.settings", "simulate": "sim.loop", "SimResult": "sim.results",
     "register_criterion": "sim.integrals",
     "TuningResult": "tuning.search", "optimize": "tuning.search", "optimize_many": "tuning.parallel",

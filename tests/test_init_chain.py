@@ -15,7 +15,9 @@ import pytest
 import pinvsc
 from pinvsc.errors import ChoiceError, ScenarioError, TrajectoryError
 from pinvsc.model.loading import build_model, off_chain_joints, tool_chain
-from pinvsc.paths.reference import IK_ROTATION_TOL, _solve_ik, ik_residuals, paper_reference, position_tolerance
+from pinvsc.paths.ik import IK_ROTATION_TOL, ik_residuals, position_tolerance
+from pinvsc.paths.ik import solve_ik as _solve_ik
+from pinvsc.paths.reference import paper_reference
 from pinvsc.scenario.files import load_scenario
 from pinvsc.scenario.schema import bundled_scenario
 from pinvsc.scenario.build import build_arm, build_controller, build_reference, sim_kwargs

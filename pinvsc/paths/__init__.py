@@ -1,5 +1,15 @@
 """Tool-space references: path geometry, time scaling under joint limits, IK to motor references.
 
-:mod:`.reference` holds :class:`~pinvsc.Reference` and its constructors
-(:func:`~pinvsc.line_reference`, :func:`~pinvsc.paper_reference`).
+:mod:`.protocol` is the :class:`Path` contract (``p(s)``, tangent, ``R(s)``,
+length over ``s`` in [0, 1]) and ``PATHS``, the registry of shapes;
+:mod:`.line` its first shape, :class:`Line`; :mod:`.timing` the time
+scaling and the hold; :mod:`.ik` the IK along a path; :mod:`.reference`
+holds :class:`~pinvsc.Reference` and its constructors
+(:func:`~pinvsc.line_reference`, :func:`~pinvsc.paper_reference`,
+:func:`path_reference`).
 """
+
+from pinvsc.paths.line import Line
+from pinvsc.paths.protocol import PATHS, Path
+
+__all__ = ["Line", "PATHS", "Path"]

@@ -1,15 +1,15 @@
-"""Tool-space references: a straight tool-tip line, its timing, and IK.
+"""Tool-space references: a path, its timing, and IK to joint and motor references.
 
 A reference is built in two steps, as in textbook trajectory planning:
 
-1. the *path*: the tool tip on the segment ``x(s) = start + s (end - start)``,
-   ``s`` in [0, 1], with a constant tool orientation (``"hold"``) or the
-   position alone (``"free"``, :data:`ORIENTATIONS`), solved by inverse
-   kinematics at ``n_knots`` values of ``s`` (Pinocchio's frame Jacobian,
-   damped least squares, warm-started along the path), with the path
-   tangent ``q'(s) = J^+ x'(s)``;
+1. the *path*: a :class:`~pinvsc.paths.protocol.Path` over ``s`` in [0, 1]
+   (the straight :class:`~pinvsc.paths.line.Line` of :func:`line_reference`,
+   or any shape given to :func:`path_reference`), with a constant tool
+   orientation (``"hold"``) or the position alone (``"free"``,
+   :data:`ORIENTATIONS`), solved by inverse kinematics at ``n_knots`` values
+   of ``s`` (:mod:`pinvsc.paths.ik`), with the path tangent ``q'(s) = J^+ x'(s)``;
 2. the *timing*: ``s = s(t / T)`` with a trapezoidal-velocity or quintic
-   profile over the duration ``T``.
+   profile over the duration ``T`` (:mod:`pinvsc.paths.timing`).
 
 Joint references follow by the chain rule, ``q_r(t) = q(s(t))``,
 ``qd_r = q'(s) ds/dt``, ``qdd_r = q''(s) (ds/dt)^2 + q'(s) d2s/dt2``, and the
@@ -29,29 +29,14 @@ from scipy.interpolate import CubicHermiteSpline
 from pinvsc import checks
 from pinvsc.errors import ChoiceError, ParameterError, TrajectoryError
 from pinvsc.model.robot import Robot
+from pinvsc.paths.ik import (IK_POSITION_FLOOR, IK_POSITION_SHARE, IK_ROTATION_TOL, ORIENTATIONS,  # noqa: F401
+                             ik_residuals, joint_path, position_tolerance)
+from pinvsc.paths.line import Line
+from pinvsc.paths.protocol import Path
+from pinvsc.paths.timing import (HOLD_MIN, HOLD_SHARE, MAX_DURATION, MAX_HOLD, PROFILES,  # noqa: F401 (re-exported)
+                                 default_hold, time_scaling)
 
-PROFILES = ("trapezoid", "quintic")
-# The tool orientation along a path: "hold" keeps the start's (or the given
-# rotation), "free" solves the position alone and lets the orientation follow
-# (arms with fewer than 6 moving joints). The one list of choices.
-ORIENTATIONS = ("hold", "free")
-# IK acceptance, each residual in its unit (the solve itself iterates towards 1e-10):
-IK_POSITION_SHARE = 1e-7  # position tolerance, of the line's length
-IK_POSITION_FLOOR = 1e-9  # [m] at least
-IK_ROTATION_TOL = 1e-6  # [rad]
-STALL_STEP = 1e-13  # [rad] an IK step this small ends the solve (it has stalled)
-REFINE_ITERS = 10  # Gauss-Newton steps of the tolerance-weighted solve of a missed held point
-# The hold phase: after its duration a reference stays at its end point for
-# `hold` seconds, so that a run shows what the gains do once the arm stops
-# (docs/simulation.md, "The hold phase"). Default for any path but the paper's:
-HOLD_MIN = 1.0  # [s]
-HOLD_SHARE = 0.25  # of the path's duration
-MAX_HOLD = 1e6  # [s]
-
-
-def default_hold(duration: float) -> float:
-    """The default hold [s] after a path of ``duration`` [s]: max(1 s, 25 % of the duration)."""
-    return float(max(HOLD_MIN, HOLD_SHARE * float(duration)))
+MAX_KNOTS = 100_000  # IK knots along a path (each is one IK solve)
 
 # Paper values (NOTES.md): A -> B in the vertical plane, Ts = 4.44 s.
 PAPER_START = (0.2, 0.0, 0.0)  # world (x, y, z) [m]; paper (x, y) = world (x, z)
@@ -62,112 +47,13 @@ PAPER_Q0 = (1.23, -2.46, -0.34)
 PAPER_TOOL_ANGLE = -np.pi / 2  # q1 + q2 + q3, kept constant along the path [rad]
 
 
-def time_scaling(tau: np.ndarray, profile: str, blend: float = 0.25):
-    """Normalised timing ``s(tau)``, ``ds/dtau``, ``d2s/dtau2`` for tau in [0, 1].
-
-    ``trapezoid``: constant acceleration for the first ``blend`` of the time,
-    constant velocity, constant deceleration for the last ``blend``.
-    ``quintic``: ``s = 10 tau^3 - 15 tau^4 + 6 tau^5`` (zero velocity and
-    acceleration at both ends).
-    """
-    tau = np.clip(np.asarray(tau, dtype=float), 0.0, 1.0)
-    if profile == "quintic":
-        s = tau**3 * (10 - 15 * tau + 6 * tau**2)
-        sd = 30 * tau**2 * (1 - tau) ** 2
-        sdd = 60 * tau * (1 - tau) * (1 - 2 * tau)
-        return s, sd, sdd
-    if profile == "trapezoid":
-        if not 0 < blend <= 0.5:
-            raise ParameterError(f"blend={blend!r} must be in (0, 0.5] (fraction of the duration)")
-        vmax = 1.0 / (1.0 - blend)
-        amax = vmax / blend
-        s = np.where(
-            tau < blend,
-            0.5 * amax * tau**2,
-            np.where(tau <= 1 - blend, 0.5 * amax * blend**2 + vmax * (tau - blend),
-                     1.0 - 0.5 * amax * (1 - tau) ** 2),
-        )
-        sd = np.where(tau < blend, amax * tau, np.where(tau <= 1 - blend, vmax, amax * (1 - tau)))
-        sdd = np.where(tau < blend, amax, np.where(tau <= 1 - blend, 0.0, -amax))
-        return s, sd, sdd
-    raise ChoiceError("profile", profile, PROFILES)
-
-
-def _solve_ik(arm: Robot, target: pin.SE3, q_start: np.ndarray, position_only: bool,
-              tol: float = 1e-10, iters: int = 200, damping: float = 1e-8, rotation_weight: float = 1.0):
-    """Damped least squares IK of the tool frame; returns (q, residual norm).
-
-    ``rotation_weight`` scales the rotation rows [m/rad] (1: metres and
-    radians alike, as the path's IK has always done).
-    """
-    model, data, fid = arm.model, arm.model.createData(), arm.tool_frame_id
-    q = q_start.copy()
-    err = np.inf
-    for _ in range(iters):
-        pin.forwardKinematics(model, data, q)
-        oMf = pin.updateFramePlacement(model, data, fid)
-        J = np.reshape(pin.computeFrameJacobian(model, data, q, fid, pin.LOCAL_WORLD_ALIGNED), (6, model.nv))
-        e = np.concatenate([target.translation - oMf.translation,
-                            pin.log3(target.rotation @ oMf.rotation.T)])
-        if position_only:
-            e, J = e[:3], J[:3]
-        elif rotation_weight != 1.0:
-            e, J = e * _row_weights(rotation_weight), J * _row_weights(rotation_weight)[:, None]
-        err = np.linalg.norm(e)
-        if err < tol:
-            break
-        dq = J.T @ np.linalg.solve(J @ J.T + damping * np.eye(J.shape[0]), e)
-        step = np.linalg.norm(dq)
-        if step < STALL_STEP:  # a least-squares optimum short of the target: more steps do not move
-            break
-        if step > 0.5:  # keep Newton steps local: the path is followed, not jumped
-            dq *= 0.5 / step
-        q = pin.integrate(model, q, dq)
-    return q, err
-
-
-def _row_weights(rotation_weight: float) -> np.ndarray:
-    return np.array([1.0, 1.0, 1.0, rotation_weight, rotation_weight, rotation_weight])
-
-
-def position_tolerance(length: float) -> float:
-    """The IK's position acceptance [m] on a line of ``length`` [m]: 1e-7 of it, at least 1e-9 m."""
-    return max(IK_POSITION_SHARE * float(length), IK_POSITION_FLOOR)
-
-
-def ik_residuals(arm: Robot, target: pin.SE3, q) -> tuple[float, float]:
-    """``(position [m], rotation [rad])`` residuals of the tool frame at ``q`` against ``target``."""
-    pose = arm.tool_pose(q)
-    return (float(np.linalg.norm(target.translation - pose.translation)),
-            float(np.linalg.norm(pin.log3(target.rotation @ pose.rotation.T))))
-
-
-def _solve_point(arm: Robot, target: pin.SE3, q, orientation: str, pos_tol: float):
-    """IK of one path point, accepted on its residuals in units: ``(q, position [m], rotation [rad], ok)``.
-
-    A held orientation the first solve misses (e.g. a 5-joint arm whose
-    rounded URDF angles tilt its plane by a few microradians) is solved
-    again with the rows weighted by their tolerances, so that the miss goes
-    where the tolerance is; a point the first solve reaches is not touched.
-    """
-    free = orientation == "free"
-    q, _ = _solve_ik(arm, target, q, position_only=free)
-    pos, rot = ik_residuals(arm, target, q)
-    if not free and (pos > pos_tol or rot > IK_ROTATION_TOL):
-        q2, _ = _solve_ik(arm, target, q, position_only=False, iters=REFINE_ITERS,
-                          rotation_weight=pos_tol / IK_ROTATION_TOL)
-        pos2, rot2 = ik_residuals(arm, target, q2)
-        if max(pos2 / pos_tol, rot2 / IK_ROTATION_TOL) < max(pos / pos_tol, rot / IK_ROTATION_TOL):
-            q, pos, rot = q2, pos2, rot2
-    return q, pos, rot, pos <= pos_tol and (free or rot <= IK_ROTATION_TOL)
-
 
 @dataclass(frozen=True)
 class Reference:
     """A timed tool-tip reference with its joint and motor references.
 
     Attributes:
-        start, end: tool-tip line end points in the world [m], ``(3,)``.
+        start, end: the tool-tip path's end points in the world [m], ``(3,)``.
         duration: T [s] of the path.
         hold: seconds after the path during which the reference stays at
             its end point (the simulated horizon is ``duration + hold``).
@@ -179,6 +65,8 @@ class Reference:
         gear_ratio: N per joint, for motor references ``theta = N q``.
         orientation: ``"hold"`` (the tool keeps ``rotation`` all along) or
             ``"free"`` (position-only IK: the orientation follows), :data:`ORIENTATIONS`.
+        path: the :class:`~pinvsc.paths.protocol.Path` the tool follows
+            (default: the :class:`~pinvsc.paths.line.Line` from ``start`` to ``end``).
     """
 
     start: np.ndarray
@@ -197,6 +85,11 @@ class Reference:
     # expansion at the recorded instants), so that repeated simulations of
     # one reference, as an optimiser makes, compute them once.
     cache: dict = field(default_factory=dict, compare=False, repr=False)
+    path: Path | None = field(default=None, compare=False, repr=False)
+
+    def __post_init__(self) -> None:
+        if self.path is None:
+            object.__setattr__(self, "path", Line(self.start, self.end))
 
     def __getstate__(self):
         state = dict(self.__dict__)
@@ -206,6 +99,8 @@ class Reference:
     def __setstate__(self, state):
         state.setdefault("hold", 0.0)  # pickles made before the hold phase
         state.setdefault("orientation", "hold")  # and before the free orientation
+        if state.get("path") is None:  # and before the Path protocol
+            state["path"] = Line(state["start"], state["end"])
         self.__dict__.update(state)
 
     @property
@@ -242,11 +137,10 @@ class Reference:
         ddq = spl(s, 2)
         qd = dq * sd[:, None]
         qdd = ddq * sd[:, None] ** 2 + dq * sdd[:, None]
-        delta = self.end - self.start
         return {
             "t": t,
-            "x": self.start + s[:, None] * delta,
-            "xd": sd[:, None] * delta,
+            "x": self.path.position(s),
+            "xd": sd[:, None] * self.path.tangent(s),
             "q": q,
             "qd": qd,
             "qdd": qdd,
@@ -283,70 +177,6 @@ class Reference:
                     f"[{lo[j]:.4g}, {hi[j]:.4g}] at t = {t[k]:.3f} s (value {values[k, j]:.4g}); "
                     f"a longer duration (see pinvsc.shortest_duration) or another path is needed"
                 )
-
-
-def _path_rotation(arm: Robot, start, q_guess, rotation, orientation, pos_tol):
-    """The orientation of a path: the given one ("hold"), else the tool's at the start point reached from the guess."""
-    if rotation is not None and orientation == "hold":
-        return checks.rotation("rotation", rotation)
-    q_first, _ = _solve_ik(arm, pin.SE3(np.eye(3), start), q_guess, position_only=True)
-    err = float(np.linalg.norm(start - arm.tool_position(q_first)))
-    if err > pos_tol:
-        raise TrajectoryError(
-            f"the start point {start.tolist()} is not reachable by the tool frame "
-            f"{arm.tool_frame!r} (IK residual {err:.3g} m at t = 0, tolerance {pos_tol:.3g} m)"
-        )
-    return arm.tool_pose(q_first).rotation
-
-
-def _unreachable(point, s, pos, rot, pos_tol, orientation) -> TrajectoryError:
-    held = orientation == "hold"
-    return TrajectoryError(
-        f"the tool path leaves the workspace: point {np.round(point, 6).tolist()} "
-        f"(s = {s:.3f} along the line) is not reachable "
-        + ("with the tool orientation kept constant" if held else "by the tool (orientation free)")
-        + f" (IK residuals: position {pos:.3g} m, tolerance {pos_tol:.3g} m; rotation {rot:.3g} rad"
-        + (f", tolerance {IK_ROTATION_TOL:.3g} rad)" if held else ", not held)")
-    )
-
-
-def _joint_path(arm: Robot, start, end, q0, rotation, n_knots, orientation="hold"):
-    """IK along the line: joint knots, tangents and the orientation used (the start's when free)."""
-    start, end = np.asarray(start, float), np.asarray(end, float)
-    q_guess = arm.neutral() if q0 is None else checks.array("q0", q0, (arm.model.nq,), what="numbers (joint angles)")
-    pos_tol = position_tolerance(np.linalg.norm(end - start))
-    rotation = _path_rotation(arm, start, q_guess, rotation, orientation, pos_tol)
-    rows = slice(0, 3) if orientation == "free" else slice(0, 6)
-    s_knots = np.linspace(0.0, 1.0, n_knots)
-    q_knots = np.empty((n_knots, arm.nv))
-    dq_knots = np.empty((n_knots, arm.nv))
-    twist = np.concatenate([end - start, np.zeros(3)])[rows]
-    q = q_guess
-    sigma_ref = None
-    for i, s in enumerate(s_knots):
-        point = start + s * (end - start)
-        q, pos, rot, ok = _solve_point(arm, pin.SE3(rotation, point), q, orientation, pos_tol)
-        if not ok:
-            raise _unreachable(point, s, pos, rot, pos_tol, orientation)
-        J = arm.tool_jacobian(q)[rows]
-        sv = np.linalg.svd(J, compute_uv=False)
-        rank = int(np.sum(sv > 1e-9 * sv[0]))
-        if sigma_ref is None:
-            sigma_ref = (rank, sv[rank - 1] / sv[0])
-        elif rank < sigma_ref[0] or sv[sigma_ref[0] - 1] / sv[0] < 1e-3 * sigma_ref[1]:
-            raise TrajectoryError(
-                f"the tool path crosses a singularity near point {np.round(point, 6).tolist()} "
-                f"(s = {s:.3f} along the line): the tool Jacobian loses rank there"
-            )
-        q_knots[i] = q
-        dq_knots[i] = np.linalg.lstsq(J, twist, rcond=None)[0]
-    if orientation == "free":
-        rotation = arm.tool_pose(q_knots[0]).rotation
-    return s_knots, q_knots, dq_knots, rotation
-
-
-MAX_KNOTS = 100_000  # IK knots along a line (each is one IK solve)
-MAX_DURATION = 1e9  # [s] (about 30 years): beyond, the timing's 1/T^2 arithmetic overflows
 
 
 def _check_line_args(arm, profile, blend, n_knots, acceleration_limits, check) -> int:
@@ -411,20 +241,44 @@ def line_reference(
             1e-9 m) and, when held, its rotation residual at most 1e-6 rad;
             else :class:`TrajectoryError` names s and both residuals.
     """
+    n_knots, duration, hold = _check_reference_args(arm, profile, blend, n_knots, acceleration_limits, check,
+                                                     orientation, duration, hold)
+    return path_reference(arm, Line(start, end), duration, profile, blend, q0, rotation, n_knots,
+                          acceleration_limits, check, hold, orientation)
+
+
+def _check_reference_args(arm, profile, blend, n_knots, acceleration_limits, check, orientation, duration, hold):
+    """The checks every reference makes but the path's: ``(n_knots, duration, hold)`` as numbers."""
     n_knots = _check_line_args(arm, profile, blend, n_knots, acceleration_limits, check)
     if not isinstance(orientation, str) or orientation not in ORIENTATIONS:
         raise ChoiceError("orientation", orientation, ORIENTATIONS)
     duration = checks.real("duration", duration, 0.0, MAX_DURATION, lo_open=True, unit="s")
     hold = default_hold(duration) if hold is None else checks.real("hold", hold, 0.0, MAX_HOLD, unit="s")
-    start_a, end_a = checks.array("start", start, (3,), what="numbers (a 3D point [m])"), checks.array(
-        "end", end, (3,), what="numbers (a 3D point [m])")
-    if np.linalg.norm(end_a - start_a) == 0:
-        raise ParameterError("start and end are the same point; the line has zero length")
+    return n_knots, duration, hold
+
+
+def path_reference(arm: Robot, path: Path, duration: float, profile: str = "trapezoid", blend: float = 0.25,
+                   q0=None, rotation=None, n_knots: int = 201, acceleration_limits=None, check: bool = True,
+                   hold: float | None = None, orientation: str = "hold") -> Reference:
+    """The tool on ``path`` (a :class:`~pinvsc.paths.protocol.Path`) in ``duration`` [s].
+
+    The arguments but ``path`` are :func:`line_reference`'s; the orientation
+    is the path's ``R(s)`` where it prescribes one, else ``rotation``, else
+    the tool's at the start. ``line_reference(arm, a, b, T)`` is
+    ``path_reference(arm, Line(a, b), T)``.
+    """
+    n_knots, duration, hold = _check_reference_args(arm, profile, blend, n_knots, acceleration_limits, check,
+                                                     orientation, duration, hold)
+    if not isinstance(path, Path):
+        raise ParameterError(f"path must be a pinvsc.paths.Path (e.g. pinvsc.paths.Line(start, end)), "
+                             f"got {type(path).__name__}")
     time_scaling(np.array([0.0]), profile, blend)  # validates blend
-    s_knots, q_knots, dq_knots, rot = _joint_path(arm, start_a, end_a, q0, rotation, n_knots,
-                                                   orientation)
-    ref = Reference(start_a, end_a, duration, profile, blend, rot, s_knots, q_knots, dq_knots,
-                    arm.gear_ratios.copy(), hold, orientation)
+    s_knots, q_knots, dq_knots, rot = joint_path(arm, path, q0, rotation, n_knots, orientation)
+    start, end = (np.array(path.position(s), dtype=float) for s in (0.0, 1.0))
+    if isinstance(path, Line):
+        start, end = path.start, path.end  # the line's own points, bit for bit
+    ref = Reference(start, end, duration, profile, blend, rot, s_knots, q_knots, dq_knots,
+                    arm.gear_ratios.copy(), hold, orientation, path=path)
     if check:
         ref.check_limits(arm, acceleration_limits)
     return ref

@@ -1,0 +1,164 @@
+"""Inverse kinematics along a path: the joint knots and tangents the reference's spline interpolates.
+
+At ``n_knots`` values of ``s`` the tool frame is solved onto the path
+(Pinocchio's frame Jacobian, damped least squares, warm-started along the
+path) with a constant tool orientation (``"hold"``) or the position alone
+(``"free"``, :data:`ORIENTATIONS`); the joint tangent is ``q'(s) = J^+
+x'(s)``, with ``x'(s)`` the path's tangent and angular rate.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+
+from pinvsc import checks
+from pinvsc.errors import TrajectoryError
+from pinvsc.model.robot import Robot
+
+# The tool orientation along a path: "hold" keeps the start's (or the given
+# rotation), "free" solves the position alone and lets the orientation follow
+# (arms with fewer than 6 moving joints). The one list of choices.
+ORIENTATIONS = ("hold", "free")
+# IK acceptance, each residual in its unit (the solve itself iterates towards 1e-10):
+IK_POSITION_SHARE = 1e-7  # position tolerance, of the line's length
+IK_POSITION_FLOOR = 1e-9  # [m] at least
+IK_ROTATION_TOL = 1e-6  # [rad]
+STALL_STEP = 1e-13  # [rad] an IK step this small ends the solve (it has stalled)
+REFINE_ITERS = 10  # Gauss-Newton steps of the tolerance-weighted solve of a missed held point
+
+
+def solve_ik(arm: Robot, target: pin.SE3, q_start: np.ndarray, position_only: bool,
+              tol: float = 1e-10, iters: int = 200, damping: float = 1e-8, rotation_weight: float = 1.0):
+    """Damped least squares IK of the tool frame; returns (q, residual norm).
+
+    ``rotation_weight`` scales the rotation rows [m/rad] (1: metres and
+    radians alike, as the path's IK has always done).
+    """
+    model, data, fid = arm.model, arm.model.createData(), arm.tool_frame_id
+    q = q_start.copy()
+    err = np.inf
+    for _ in range(iters):
+        pin.forwardKinematics(model, data, q)
+        oMf = pin.updateFramePlacement(model, data, fid)
+        J = np.reshape(pin.computeFrameJacobian(model, data, q, fid, pin.LOCAL_WORLD_ALIGNED), (6, model.nv))
+        e = np.concatenate([target.translation - oMf.translation,
+                            pin.log3(target.rotation @ oMf.rotation.T)])
+        if position_only:
+            e, J = e[:3], J[:3]
+        elif rotation_weight != 1.0:
+            e, J = e * row_weights(rotation_weight), J * row_weights(rotation_weight)[:, None]
+        err = np.linalg.norm(e)
+        if err < tol:
+            break
+        dq = J.T @ np.linalg.solve(J @ J.T + damping * np.eye(J.shape[0]), e)
+        step = np.linalg.norm(dq)
+        if step < STALL_STEP:  # a least-squares optimum short of the target: more steps do not move
+            break
+        if step > 0.5:  # keep Newton steps local: the path is followed, not jumped
+            dq *= 0.5 / step
+        q = pin.integrate(model, q, dq)
+    return q, err
+
+
+def row_weights(rotation_weight: float) -> np.ndarray:
+    return np.array([1.0, 1.0, 1.0, rotation_weight, rotation_weight, rotation_weight])
+
+
+def position_tolerance(length: float) -> float:
+    """The IK's position acceptance [m] on a line of ``length`` [m]: 1e-7 of it, at least 1e-9 m."""
+    return max(IK_POSITION_SHARE * float(length), IK_POSITION_FLOOR)
+
+
+def ik_residuals(arm: Robot, target: pin.SE3, q) -> tuple[float, float]:
+    """``(position [m], rotation [rad])`` residuals of the tool frame at ``q`` against ``target``."""
+    pose = arm.tool_pose(q)
+    return (float(np.linalg.norm(target.translation - pose.translation)),
+            float(np.linalg.norm(pin.log3(target.rotation @ pose.rotation.T))))
+
+
+def solve_point(arm: Robot, target: pin.SE3, q, orientation: str, pos_tol: float):
+    """IK of one path point, accepted on its residuals in units: ``(q, position [m], rotation [rad], ok)``.
+
+    A held orientation the first solve misses (e.g. a 5-joint arm whose
+    rounded URDF angles tilt its plane by a few microradians) is solved
+    again with the rows weighted by their tolerances, so that the miss goes
+    where the tolerance is; a point the first solve reaches is not touched.
+    """
+    free = orientation == "free"
+    q, _ = solve_ik(arm, target, q, position_only=free)
+    pos, rot = ik_residuals(arm, target, q)
+    if not free and (pos > pos_tol or rot > IK_ROTATION_TOL):
+        q2, _ = solve_ik(arm, target, q, position_only=False, iters=REFINE_ITERS,
+                          rotation_weight=pos_tol / IK_ROTATION_TOL)
+        pos2, rot2 = ik_residuals(arm, target, q2)
+        if max(pos2 / pos_tol, rot2 / IK_ROTATION_TOL) < max(pos / pos_tol, rot / IK_ROTATION_TOL):
+            q, pos, rot = q2, pos2, rot2
+    return q, pos, rot, pos <= pos_tol and (free or rot <= IK_ROTATION_TOL)
+
+
+def path_rotation(arm: Robot, start, q_guess, rotation, orientation, pos_tol):
+    """The orientation of a path: the given one ("hold"), else the tool's at the start point reached from the guess."""
+    if rotation is not None and orientation == "hold":
+        return checks.rotation("rotation", rotation)
+    q_first, _ = solve_ik(arm, pin.SE3(np.eye(3), start), q_guess, position_only=True)
+    err = float(np.linalg.norm(start - arm.tool_position(q_first)))
+    if err > pos_tol:
+        raise TrajectoryError(
+            f"the start point {start.tolist()} is not reachable by the tool frame "
+            f"{arm.tool_frame!r} (IK residual {err:.3g} m at t = 0, tolerance {pos_tol:.3g} m)"
+        )
+    return arm.tool_pose(q_first).rotation
+
+
+def unreachable(point, s, pos, rot, pos_tol, orientation, kind: str = "line") -> TrajectoryError:
+    held = orientation == "hold"
+    return TrajectoryError(
+        f"the tool path leaves the workspace: point {np.round(point, 6).tolist()} "
+        f"(s = {s:.3f} along the {kind or 'path'}) is not reachable "
+        + ("with the tool orientation kept constant" if held else "by the tool (orientation free)")
+        + f" (IK residuals: position {pos:.3g} m, tolerance {pos_tol:.3g} m; rotation {rot:.3g} rad"
+        + (f", tolerance {IK_ROTATION_TOL:.3g} rad)" if held else ", not held)")
+    )
+
+
+def joint_path(arm: Robot, path, q0, rotation, n_knots, orientation="hold"):
+    """IK along a :class:`~pinvsc.paths.protocol.Path`: joint knots, tangents and the orientation used.
+
+    The orientation is the path's ``R(s)`` where it prescribes one, else
+    ``rotation`` (held), else the tool's at the start (held, or only
+    reported when ``"free"``).
+    """
+    start = path.position(0.0)
+    q_guess = arm.neutral() if q0 is None else checks.array("q0", q0, (arm.model.nq,), what="numbers (joint angles)")
+    pos_tol = position_tolerance(path.length)
+    rotation = path_rotation(arm, start, q_guess, rotation, orientation, pos_tol)
+    rows = slice(0, 3) if orientation == "free" else slice(0, 6)
+    s_knots = np.linspace(0.0, 1.0, n_knots)
+    q_knots = np.empty((n_knots, arm.nv))
+    dq_knots = np.empty((n_knots, arm.nv))
+    q = q_guess
+    sigma_ref = None
+    for i, s in enumerate(s_knots):
+        point = path.position(s)
+        R = path.rotation(s)
+        target = pin.SE3(rotation if R is None else R, point)
+        q, pos, rot, ok = solve_point(arm, target, q, orientation, pos_tol)
+        if not ok:
+            raise unreachable(point, s, pos, rot, pos_tol, orientation, path.kind)
+        J = arm.tool_jacobian(q)[rows]
+        sv = np.linalg.svd(J, compute_uv=False)
+        rank = int(np.sum(sv > 1e-9 * sv[0]))
+        if sigma_ref is None:
+            sigma_ref = (rank, sv[rank - 1] / sv[0])
+        elif rank < sigma_ref[0] or sv[sigma_ref[0] - 1] / sv[0] < 1e-3 * sigma_ref[1]:
+            raise TrajectoryError(
+                f"the tool path crosses a singularity near point {np.round(point, 6).tolist()} "
+                f"(s = {s:.3f} along the {path.kind or 'path'}): the tool Jacobian loses rank there"
+            )
+        q_knots[i] = q
+        twist = np.concatenate([path.tangent(s), path.angular_rate(s)])[rows]
+        dq_knots[i] = np.linalg.lstsq(J, twist, rcond=None)[0]
+    if orientation == "free":
+        rotation = arm.tool_pose(q_knots[0]).rotation
+    return s_knots, q_knots, dq_knots, rotation

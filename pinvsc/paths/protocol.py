@@ -1,0 +1,78 @@
+"""The ``Path`` protocol: the tool's way through space, apart from its timing.
+
+A path is a curve of the tool in world coordinates over a path parameter
+``s`` in [0, 1] (proportional to arc length for a position path): its
+position ``p(s)``, its tangent ``p'(s) = dp/ds``, and, when the path
+prescribes it, the tool orientation ``R(s)`` with its rate ``w(s)`` (the
+angular velocity per unit of ``s``). The reference layer
+(:mod:`pinvsc.paths.reference`) solves the IK at knots of ``s`` and times
+``s(t)`` separately (:mod:`pinvsc.paths.timing`), so a new shape is one
+class: a subclass of :class:`Path` that implements ``position``,
+``tangent`` and ``length`` (and ``rotation``/``angular_rate`` when it
+turns the tool).
+
+Every subclass registers itself in ``PATHS`` (a :class:`pinvsc.plugins.Registry`)
+under its class name, ``module:QualName`` and its ``kind`` (the scenario's
+``[path] kind``: ``"line"`` for :class:`~pinvsc.paths.line.Line`).
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from dataclasses import fields
+from typing import ClassVar
+
+import numpy as np
+
+from pinvsc.plugins import Registry, describe_class
+
+PATHS = Registry("path", "Path")
+
+
+class Path(ABC):
+    """A tool path over ``s`` in [0, 1] (module doc): subclasses implement position, tangent and length.
+
+    Class attributes:
+        kind: the scenario name it registers under (``[path] kind``), "" for none.
+    """
+
+    kind: ClassVar[str] = ""
+
+    def __init_subclass__(cls, **kwargs):
+        super().__init_subclass__(**kwargs)
+        PATHS.register(cls, *((cls.kind,) if cls.__dict__.get("kind") else ()))
+
+    @abstractmethod
+    def position(self, s):
+        """Tool position ``p(s)`` [m]: ``(3,)`` for a scalar ``s``, ``(S, 3)`` for ``(S,)``."""
+
+    @abstractmethod
+    def tangent(self, s):
+        """``dp/ds`` [m per unit s], shaped like :meth:`position`."""
+
+    @property
+    @abstractmethod
+    def length(self) -> float:
+        """The path's length [m] (it scales the IK's position tolerance)."""
+
+    def rotation(self, s):
+        """The tool orientation ``R(s)`` the path prescribes, ``(3, 3)``; None: not prescribed
+        (the reference holds the tool's start orientation, or leaves it free)."""
+        return None
+
+    def angular_rate(self, s):
+        """The tool's angular velocity per unit ``s`` [rad], ``(3,)`` (zero: a constant orientation)."""
+        return np.zeros(3)
+
+    def describe(self) -> dict:
+        """The path's class and fields, JSON-ready (:data:`PATHS` rebuilds it: ``PATHS.from_description``)."""
+        out = describe_class(type(self))
+        for f in fields(self):
+            v = getattr(self, f.name)
+            out[f.name] = np.asarray(v).tolist() if isinstance(v, np.ndarray) else v
+        return out
+
+
+def path_from_description(d: dict) -> Path:
+    """The path a :meth:`Path.describe` dict describes (lists become arrays)."""
+    return PATHS.from_description(d, lambda v: np.asarray(v, dtype=float) if isinstance(v, list) else v)

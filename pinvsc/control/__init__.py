@@ -7,13 +7,18 @@ drive's ``U_max``. Gains are scalars (the same in every loop), per-joint
 vectors ``(n,)``, or a batch of K gain sets ``(K, n)`` (``(K, 1)`` for K
 shared gain sets): a batched controller makes :func:`pinvsc.simulate` run K
 arms in lock-step.
+
+Sensors follow the same contract (:mod:`.sensor_base`: ``SensorModel``, the
+``SENSORS`` registry); :class:`Sensor` (:mod:`.sensors`) is the encoder.
 """
 
 from pinvsc.control.base import Controller, as_gain, expand_gain
 from pinvsc.control.pd import PD
 from pinvsc.control.super_twisting import SuperTwisting
 from pinvsc.control.vsc import PAPER_DELTA, PAPER_GAMMA, PAPER_K_SIGMA, PAPER_LAMBDA, SWITCHES, VSC, paper_vsc
-from pinvsc.control.registry import known_types, lookup, register
+from pinvsc.control.registry import CONTROLLERS, known_types, lookup, register
+from pinvsc.control.sensor_base import SENSORS, SensorModel, sensor_from_description
+from pinvsc.control.sensors import Sensor  # registers the "encoder"
 
 SCENARIO_NAMES = {"vsc": VSC, "pd": PD, "super-twisting": SuperTwisting}  # the scenario's [controller] type
 for _name, _cls in SCENARIO_NAMES.items():
@@ -29,10 +34,9 @@ def from_description(d: dict):
     """
     import numpy as np
 
-    from pinvsc.control.registry import CONTROLLERS
-
     return CONTROLLERS.from_description(d, lambda v: np.asarray(v, dtype=float) if isinstance(v, list) else v)
 
 
-__all__ = ["Controller", "PD", "from_description", "PAPER_DELTA", "PAPER_GAMMA", "PAPER_K_SIGMA", "PAPER_LAMBDA", "SWITCHES",
-           "SuperTwisting", "VSC", "as_gain", "expand_gain", "known_types", "lookup", "paper_vsc", "register"]
+__all__ = ["CONTROLLERS", "Controller", "PD", "from_description", "PAPER_DELTA", "PAPER_GAMMA", "PAPER_K_SIGMA",
+           "PAPER_LAMBDA", "SENSORS", "SWITCHES", "Sensor", "SensorModel", "SuperTwisting", "VSC", "as_gain",
+           "expand_gain", "known_types", "lookup", "paper_vsc", "register", "sensor_from_description"]

@@ -1,7 +1,8 @@
 """What the controller measures: the motor-shaft angle and its rate.
 
-:class:`Sensor` sits between the plant and the control law, sampled with
-the controller. It models an incremental encoder on the motor shaft
+:class:`Sensor`, the first :class:`~pinvsc.control.sensor_base.SensorModel`
+(registered as ``"encoder"``), sits between the plant and the control law,
+sampled with the controller. It models an incremental encoder on the motor shaft
 (quantisation to ``2 pi / counts_per_rev`` motor rad), additive Gaussian
 noise on the angle, and how the rate is obtained: exactly (a tachometer, or
 the perfect sensor of an ideal simulation), by a backward difference of the
@@ -20,6 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
+from pinvsc.control.sensor_base import SensorModel
 from pinvsc.errors import ChoiceError, ParameterError
 
 VELOCITY = ("exact", "difference", "filtered")
@@ -28,8 +30,8 @@ Z_THETA, Z_OMEGA = range(2)
 
 
 @dataclass(frozen=True)
-class Sensor:
-    """Measurement of the motor-shaft angle and rate, sampled with the controller.
+class Sensor(SensorModel):
+    """Measurement of the motor-shaft angle and rate, sampled with the controller (an encoder).
 
     Args:
         counts_per_rev: encoder counts per motor revolution (None: no
@@ -49,6 +51,16 @@ class Sensor:
     cutoff_hz: float | None = None
     noise_std: float = 0.0
     seed: object = None
+    kind = "encoder"
+    n_states = 2  # Z_THETA, Z_OMEGA
+
+    @property
+    def law(self):
+        """:func:`encoder_k`, its parameters ``S = (mode, resolution, filter gain)``."""
+        return encoder_k
+
+    def parameters(self, period: float) -> np.ndarray:
+        return np.array([float(self.mode()), self.resolution, self.filter_gain(period)])
 
     def __post_init__(self) -> None:
         if not isinstance(self.velocity, str) or self.velocity not in VELOCITY:
@@ -123,6 +135,8 @@ class Sensor:
         return [int(s) for s in seeds]
 
     def describe(self) -> dict:
+        """The fields alone, as before the sensor registry (:func:`sensor_from_description` reads them
+        as an ``"encoder"``)."""
         seed = self.seed if self.seed is None or isinstance(self.seed, int) else [int(s) for s in self.seed]
         return {"counts_per_rev": self.counts_per_rev, "velocity": self.velocity,
                 "cutoff_hz": self.cutoff_hz, "noise_std": self.noise_std, "seed": seed}
@@ -161,3 +175,10 @@ def measure_k(X, N, mode, resolution, alpha, noise, period, Mt, Z, first, k):
         Z[Z_THETA, k, j] = th
         Mt[0, k, j] = th
         Mt[1, k, j] = om
+
+
+@njit(cache=True)
+def encoder_k(X, N, S, noise, period, Mt, Z, first, k):
+    """The encoder's law in the sensor contract (:mod:`.sensor_base`): :func:`measure_k` with
+    ``S = (mode, resolution, alpha)``."""
+    measure_k(X, N, int(S[0]), S[1], S[2], noise, period, Mt, Z, first, k)

@@ -19,7 +19,10 @@ controller on each of them with its gains unchanged:
   ``U(1 - motor, 1 + motor)``;
 - **sensor**: encoder counts per revolution drawn from ``counts_per_rev``,
   angle noise ``noise_std`` [motor rad];
-- **controller period**: ``sample_period`` times a factor (plant step kept).
+- **controller period**: ``sample_period`` times a factor (plant step kept);
+- **extra**: any user :class:`~pinvsc.analyses.perturbation.Perturbation`
+  (a draw/apply pair, one class), drawn from a generator of its own so that
+  the built-ins draw the same numbers with or without it.
 
 A value given as a pair ``(lo, hi)`` is drawn uniformly in it; a single
 value is fixed. Each (plant, controller) pair is one :func:`pinvsc.simulate`
@@ -30,10 +33,12 @@ this process or through any ``concurrent.futures.Executor``.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 
 import numpy as np
 
+from pinvsc.analyses.perturbation import (ARM_PARTS, PERTURBATIONS, AngleNoise, EncoderCounts, FrictionScale,
+                                          LinkMass, MotorConstants, Payload, PeriodScale, Perturbation, Trial)
 from pinvsc.sim.acceptance import DEMAND_MM
 from pinvsc.errors import ParameterError
 
@@ -54,6 +59,7 @@ class Perturbations:
     counts_per_rev: tuple = (None,)
     noise_std: float | tuple = 0.0
     sample_period: float | tuple = 1.0
+    extra: tuple = ()
 
     def __post_init__(self):
         for name in ("link_mass", "friction", "motor"):
@@ -71,6 +77,19 @@ class Perturbations:
                                      f"{self.payload_kg!r}) or as a factor (payload, payload_mass), not both")
         if not isinstance(self.counts_per_rev, tuple) or not self.counts_per_rev:
             raise ParameterError("Perturbations counts_per_rev must be a non-empty tuple of counts (None: exact)")
+        if not isinstance(self.extra, tuple) or not all(isinstance(e, Perturbation) for e in self.extra):
+            raise ParameterError(f"Perturbations extra={self.extra!r} must be a tuple of Perturbation instances "
+                                 f"(pinvsc.analyses.perturbation; registered types: "
+                                 f"{', '.join(PERTURBATIONS.known_types())})")
+
+    def parts(self, arm) -> list:
+        """The built-in perturbations these fields make for ``arm``, in their drawing order."""
+        in_kg = self.payload_kg is not None
+        lo, hi = _range(self.payload_kg if in_kg else self.payload, "payload_kg" if in_kg else "payload", 0.0)
+        return [Payload(lo, hi, _payload_mass(arm, self), in_kg), LinkMass(self.link_mass),
+                FrictionScale(self.friction), MotorConstants(self.motor), EncoderCounts(self.counts_per_rev),
+                AngleNoise(*_range(self.noise_std, "noise_std", 0.0)),
+                PeriodScale(*_range(self.sample_period, "sample_period", 1e-9))]
 
 
 def _range(value, name: str, lo: float) -> tuple[float, float]:
@@ -111,56 +130,53 @@ def _payload_mass(arm, p: Perturbations) -> float:
 
 
 def draw(arm, p: Perturbations, n: int, seed: int) -> list[dict]:
-    """``n`` perturbed plants, each a dict of what was drawn (the same for a given seed)."""
+    """``n`` perturbed plants, each a dict of what was drawn (the same for a given seed).
+
+    The built-ins draw from ``default_rng(seed)``, one plant after the other;
+    ``p.extra`` from ``default_rng((seed, 1))``, so that they leave those draws alone.
+    """
     if not (isinstance(n, int) and n >= 1):
         raise ParameterError(f"n={n!r} must be a whole number of samples >= 1")
-    rng = np.random.default_rng(seed)
-    m_ref, nv = _payload_mass(arm, p), arm.nv
+    rng, rng_extra = np.random.default_rng(seed), np.random.default_rng((int(seed), 1))
+    parts = p.parts(arm)
     out = []
-    in_kg = p.payload_kg is not None
     for i in range(n):
-        lo, hi = _range(p.payload_kg if in_kg else p.payload, "payload_kg" if in_kg else "payload", 0.0)
-        u = lambda a, size=nv: rng.uniform(1 - a, 1 + a, size)  # noqa: E731
-        out.append({"payload": float(rng.uniform(lo, hi)), "payload_kg": 0.0, "body_scale": u(p.link_mass).tolist(),
-                    "friction_scale": u(p.friction).tolist(), "motor_scale": u(p.motor, (nv, 3)).tolist(),
-                    "counts_per_rev": p.counts_per_rev[int(rng.integers(len(p.counts_per_rev)))],
-                    "noise_std": float(rng.uniform(*_range(p.noise_std, "noise_std", 0.0))),
-                    "period_factor": float(rng.uniform(*_range(p.sample_period, "sample_period", 1e-9))),
-                    "sensor_seed": int(seed) * 100003 + i})
-        out[-1]["payload_kg"] = out[-1]["payload"] * m_ref
-        if in_kg:
-            out[-1]["payload"] = None  # drawn in kilograms, not as a factor
+        sample = {}
+        for part in parts:
+            sample.update(part.draw(rng, arm))
+        sample["sensor_seed"] = int(seed) * 100003 + i
+        for part in p.extra:
+            sample.update(part.draw(rng_extra, arm))
+        out.append(sample)
     return out
 
 
 def plant(arm, sample: dict, payload_frame: str | None = None):
     """The perturbed arm of one drawn sample."""
-    from pinvsc.model.drives import Friction
-
-    drives = [replace(d, torque_constant=d.torque_constant * s[0], back_emf_constant=d.back_emf_constant * s[1],
-                      resistance=d.resistance * s[2]) for d, s in zip(arm.drives, sample["motor_scale"])]
-    frictions = [Friction(f.viscous * s, f.coulomb * s, f.static * s, f.stribeck_velocity, f.regularization_velocity)
-                 for f, s in zip(arm.frictions, sample["friction_scale"])]
-    return arm.perturbed(payload_kg=sample["payload_kg"], payload_frame=payload_frame,
-                         body_scale=sample["body_scale"], drives=drives, frictions=frictions)
+    t = Trial(arm, payload_frame)
+    for part in ARM_PARTS:
+        part.apply(sample, t)
+    return t.perturbed_arm()
 
 
-def _run_one(arm, ref, controller, sample: dict, payload_frame, sim_kwargs: dict) -> dict:
+def _run_one(arm, ref, controller, sample: dict, p: Perturbations, sim_kwargs: dict) -> dict:
     from pinvsc.control.sensors import Sensor
     from pinvsc.sim.loop import resolve_settings, simulate
 
-    perturbed = plant(arm, sample, payload_frame)
+    t = Trial(arm, p.payload_frame)
+    for part in (*ARM_PARTS, EncoderCounts(), AngleNoise(), PeriodScale(), *p.extra):
+        part.apply(sample, t)
+    perturbed = t.perturbed_arm()
     st = resolve_settings(arm, sim_kwargs.get("settings"), **{k: v for k, v in sim_kwargs.items() if k != "settings"})
-    sensor = Sensor(counts_per_rev=sample["counts_per_rev"], noise_std=sample["noise_std"], seed=sample["sensor_seed"]) \
-        if (sample["counts_per_rev"] is not None or sample["noise_std"] > 0) else None
-    kw = {k: v for k, v in sim_kwargs.items() if k not in ("settings", "sample_period", "substeps")}
-    period = st.sample_period * sample["period_factor"]
+    sensor = Sensor(seed=sample["sensor_seed"], **t.sensor)
+    sensor = None if sensor.perfect else sensor
+    kw = {k: v for k, v in sim_kwargs.items() if k not in ("settings", "sample_period", "substeps")} | t.settings
+    period = st.sample_period * t.period_factor
     substeps = max(1, int(round(period / (st.sample_period / st.substeps))))  # the plant step kept
     res = simulate(perturbed, ref, controller, st, sample_period=period, substeps=substeps,
                    sensor=sensor, record="metrics", check_limits=False, **kw)
     m = res.metrics()
-    return {k: m[k] for k in ("ew_max_mm", "energy_J", "chattering_max_hz", "diverged", "ITAE",
-                               "effort_ratio_max", "current_ratio_max")}
+    return {k: m[k] for k in KEPT}
 
 
 KEPT = ("ew_max_mm", "energy_J", "chattering_max_hz", "diverged", "ITAE", "effort_ratio_max", "current_ratio_max")
@@ -248,7 +264,7 @@ def robustness(arm, ref, controllers: dict, perturbations: Perturbations | None 
     samples = draw(arm, p, n, seed)
     jobs = [(name, i) for name in controllers for i in range(n)]
     bar = progress_bar(sys.stderr.isatty() if progress is None else progress, len(jobs), "robustness runs")
-    args = lambda name, i: (arm, ref, controllers[name], samples[i], p.payload_frame, sim_kwargs)  # noqa: E731
+    args = lambda name, i: (arm, ref, controllers[name], samples[i], p, sim_kwargs)  # noqa: E731
     if executor is None:
         rows = []
         for name, i in jobs:
@@ -267,6 +283,10 @@ def robustness(arm, ref, controllers: dict, perturbations: Perturbations | None 
 
 
 def _describe(p: Perturbations) -> dict:
-    from dataclasses import asdict
+    from dataclasses import fields
 
-    return {k: (list(v) if isinstance(v, tuple) else v) for k, v in asdict(p).items()}
+    out = {f.name: getattr(p, f.name) for f in fields(p) if f.name != "extra"}
+    out = {k: (list(v) if isinstance(v, tuple) else v) for k, v in out.items()}
+    if p.extra:  # absent when empty: descriptions written before it stay the same
+        out["extra"] = [e.describe() for e in p.extra]
+    return out

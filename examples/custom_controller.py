@@ -1,6 +1,6 @@
 """A controller pinvsc does not ship, in one class: a PID on the motor shaft.
 
-The law is a numba function of one loop (see docs/controllers.md); the class
+The law is a numba function of one loop (see docs/extending.md); the class
 names its parameters, its state (the integral) and its traces. pinvsc then
 simulates it, batches it and tunes it by parameter name like its own
 controllers.

@@ -189,7 +189,7 @@ def test_cli_warns_on_a_bound(capsys):
 
 
 def random_search(cost, x0, bounds, options):
-    """docs/controllers.md's example: 20 points uniform over the box, scored in one batched run."""
+    """docs/extending.md's example: 20 points uniform over the box, scored in one batched run."""
     from scipy.optimize import OptimizeResult
 
     rng = np.random.default_rng(options.get("seed", 0))

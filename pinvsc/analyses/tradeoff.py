@@ -1,7 +1,7 @@
 """The e_wmax-E trade-off: the Pareto front of tuned gains, tool-tip error against motor energy.
 
 :func:`pareto` finds it by an epsilon-constraint sweep with the existing
-optimisers (docs/controllers.md says why not a multi-objective library):
+optimisers (docs/robustness.md says why not a multi-objective library):
 
 1. a coarse log-spaced scan of the search box (one batched simulation)
    gives the energy range and first candidates;

@@ -27,6 +27,12 @@ class Line(Path):
         object.__setattr__(self, "start", start)
         object.__setattr__(self, "end", end)
 
+    def __eq__(self, other) -> bool:
+        return type(other) is type(self) and np.array_equal(self.start, other.start) and np.array_equal(
+            self.end, other.end)
+
+    __hash__ = None  # arrays: not hashable
+
     def position(self, s):
         s = np.asarray(s, dtype=float)
         return self.start + (s[..., None] if s.ndim else s) * (self.end - self.start)

@@ -13,7 +13,7 @@ sys.modules.setdefault("architecture", arch)  # its dataclasses look their modul
 _spec.loader.exec_module(arch)
 
 # Stage order (docs/architecture.md): a module may import its own stage or one below.
-RANK = {"errors": 0, "io": 0, "checks": 0, "model": 1, "paths": 2, "control": 3, "controllers": 3, "sim": 4,
+RANK = {"errors": 0, "io": 0, "checks": 0, "plugins": 0, "model": 1, "paths": 2, "control": 3, "controllers": 3, "sim": 4,
         "viz": 5, "animate": 5, "tuning": 6, "analyses": 7, "scenario": 8, "paper": 9, "cli": 10}
 # The upward imports docs/architecture.md names: the arm's digital controller, read from its URDF,
 # and SimResult.plot() calling viz.plotting (which imports no result module).
@@ -51,7 +51,7 @@ def test_no_private_names_across_modules(modules):
     assert arch.private_imports(modules) == []
 
 
-@pytest.mark.xfail(strict=True, reason="issue 19 in progress: optimize, simulate, reference.py, objective.py, search.py")
+@pytest.mark.xfail(strict=True, reason="issue 19 in progress: optimize, simulate, objective.py, search.py")
 def test_sizes(modules):
     assert arch.long_functions(modules, 60) == []
     assert arch.long_modules(modules, 400) == []

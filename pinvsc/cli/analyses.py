@@ -68,7 +68,7 @@ def cmd_pareto(args) -> int:
         marks[name] = ctl
     bounds = optimize_kwargs(s.scenario).get("bounds")
     front = pareto(s.arm, s.ref, controller=s.controller, bounds=bounds, budgets=args.budgets, grid=args.grid,
-                   maxiter=args.maxiter, marks=marks, progress=not args.quiet, **s.sim)
+                   maxiter=args.maxiter, marks=marks, progress=not args.quiet, settings=s.sim_settings)
     for p in front.front_points():
         gains = ", ".join(f"{k} = {v:.4g}" for k, v in p["x"].items())
         print(f"  E = {p['energy_J']:9.4f} J   e_wmax = {p['ew_max_mm']:.4f} mm   {gains}   ({p['source']})")

@@ -91,9 +91,11 @@ def _optimize_args(args, s: Setup) -> dict:
     from pinvsc.scenario.build import optimize_kwargs
 
     kw = optimize_kwargs(s.scenario)
-    for key in ("criterion", "space", "layout", "method", "seed", "maxiter"):
+    for key in ("criterion", "space", "layout", "method"):
         if getattr(args, key) is not None:
             kw[key] = getattr(args, key)
+    options = dict(kw.get("options", {}))
+    options.update({key: getattr(args, key) for key in ("seed", "maxiter") if getattr(args, key) is not None})
     bounds = dict(kw.get("bounds", {}))
     bounds.update({k: tuple(v) for k, v in (("lam", args.lam_bounds), ("gamma", args.gamma_bounds)) if v})
     if bounds:
@@ -111,7 +113,8 @@ def _optimize_args(args, s: Setup) -> dict:
         kw["default_constraints"] = False
     if cons:
         kw["constraints"] = cons
-    return {**kw, **s.sim, "controller": s.controller, "progress": not args.quiet and args.dask is None}
+    options["progress"] = not args.quiet and args.dask is None
+    return {**kw, "options": options, "settings": s.sim_settings, "controller": s.controller}
 
 
 def _parse_constraint(item: str) -> tuple[str, float | None]:
@@ -190,7 +193,7 @@ def cmd_optimize(args) -> int:
         if ex is None:
             opt = optimize(s.arm, s.ref, **kw)
         else:
-            (opt,) = optimize_many([{"arm": s.arm, "ref": s.ref, **kw, "progress": False}], executor=ex)
+            (opt,) = optimize_many([{"arm": s.arm, "ref": s.ref, **kw}], executor=ex)
     _report_optimum(opt)
     if outs is not None:
         text = toml_text(tuned_scenario(s.scenario, opt.controller))  # before writing: all or nothing

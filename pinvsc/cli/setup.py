@@ -73,6 +73,13 @@ class Setup:
     paper: bool
     controller_file: str | None = None  # --controller FILE: the controller came from it
 
+    @property
+    def sim_settings(self):
+        """``sim`` over the arm's own :class:`pinvsc.SimSettings` (None when ``sim`` is empty: the arm's own)."""
+        from dataclasses import replace
+
+        return replace(self.arm.sim_settings, **self.sim) if self.sim else None
+
 
 def file_controller(args, arm):
     """The controller of ``--controller FILE`` (None without it), checked against the arm."""

@@ -11,16 +11,17 @@ from __future__ import annotations
 import json
 import platform
 import time
-from dataclasses import asdict
+from dataclasses import asdict, replace
 from pathlib import Path
 
 import numpy as np
 
 from pinvsc.paper.config import MODEL_ERROR, ROBUST_CONTROLLERS, SENSITIVITY, StudyConfig
 from pinvsc.sim.acceptance import CHATTERING_HZ
-from pinvsc.control import PD, SuperTwisting, from_description, paper_vsc
+from pinvsc.control import PD, VSC, SuperTwisting, from_description, paper_vsc
 from pinvsc.errors import ResumeError
 from pinvsc.io import check_output_dir, read_json, write_json
+from pinvsc.tuning.layouts import MixedLayout
 from pinvsc.tuning.parallel import optimize_many
 from pinvsc.paths.reference import paper_reference
 from pinvsc.sim.loop import simulate
@@ -42,47 +43,60 @@ def variant_arm(arm, name: str):
     return Robot.from_urdf(arm.urdf_path, tool_frame=arm.tool_frame, drives=drives, sim_settings=settings)
 
 
+def study_settings(arm, config: StudyConfig):
+    """The simulation settings of the study's runs on ``arm``: its own, at the study's sample period if set."""
+    if config.sample_period is None:
+        return None
+    return replace(arm.sim_settings, sample_period=config.sample_period)
+
+
 def _tasks(config: StudyConfig, arm, ref, done: dict) -> dict[str, dict]:
     """Optimisation tasks keyed by id; mixed tasks need T1/T2's loop-3 result."""
     tasks = {}
     # The paper's own problem: no default constraints (Tables 3-4 unconstrained as in the paper, Table 4c
     # with its chattering constraint) and per-loop searches from the non-optimal gains, as the paper's.
-    common = {"arm": arm, "ref": ref, "method": config.method, "seed": config.seed,
-              "sample_period": config.sample_period, "basin_check": config.basin_points,
-              "default_constraints": False, "warm_start": False}
+    common = {"arm": arm, "ref": ref, "method": config.method, "settings": study_settings(arm, config),
+              "default_constraints": False}
+
+    def options(maxiter, basin_check=config.basin_points):
+        return {"seed": config.seed, "basin_check": basin_check, "warm_start": False, "maxiter": maxiter}
+
     if config.sensitivity_maxfev:
         for name in SENSITIVITY:
             v_arm = variant_arm(arm, name)
             for table, switch in (("T3", "sign"), ("T4", "sat")):
                 tasks[f"S-{table}-{name}"] = {**common, "arm": v_arm, "ref": paper_reference(v_arm),
-                                              "criterion": "ITAE", "switch": switch, "layout": "shared",
-                                              "space": "tool", "maxiter": config.sensitivity_maxfev,
-                                              "basin_check": 0}
+                                              "settings": study_settings(v_arm, config),
+                                              "criterion": "ITAE", "controller": VSC(switch=switch),
+                                              "layout": "shared", "space": "tool",
+                                              "options": options(config.sensitivity_maxfev, 0)}
     for table, switch in (("T1", "sign"), ("T2", "sat")):
-        tasks[table] = {**common, "criterion": "IAE", "switch": switch, "layout": "joint-per-loop",
-                        "maxiter": config.maxfev_2d}
+        tasks[table] = {**common, "criterion": "IAE", "controller": VSC(switch=switch), "layout": "joint-per-loop",
+                        "options": options(config.maxfev_2d)}
     for table, switch in (("T3", "sign"), ("T4", "sat")):
         for c in config.criteria:
-            tasks[f"{table}-{c}"] = {**common, "criterion": c, "switch": switch, "layout": "shared",
-                                     "space": "tool", "maxiter": config.maxfev_2d}
+            tasks[f"{table}-{c}"] = {**common, "criterion": c, "controller": VSC(switch=switch), "layout": "shared",
+                                     "space": "tool", "options": options(config.maxfev_2d)}
     # Beyond the paper: the super-twisting controller on the same sigma, tuned with the same criterion
     tasks["STA-ITAE"] = {**common, "criterion": "ITAE", "layout": "shared", "space": "tool",
                          "controller": SuperTwisting(), "tune": ("lam", "alpha", "beta"),
-                         "maxiter": config.maxfev_3d}
+                         "options": options(config.maxfev_3d)}
     # Beyond the paper: the PD baseline tuned the same way (for the robustness section)
     tasks["PD-ITAE"] = {**common, "criterion": "ITAE", "layout": "shared", "space": "tool",
-                        "controller": PD(), "tune": ("kp", "kd"), "maxiter": config.maxfev_2d}
+                        "controller": PD(), "tune": ("kp", "kd"), "options": options(config.maxfev_2d)}
     # Beyond the paper: Table 4 again with a no-chattering constraint
     for c in config.criteria:
-        tasks[f"T4c-{c}"] = {**common, "criterion": c, "switch": "sat", "layout": "shared", "space": "tool",
-                             "maxiter": config.maxfev_2d, "chattering_limit": CHATTERING_HZ}
+        tasks[f"T4c-{c}"] = {**common, "criterion": c, "controller": VSC(switch="sat"), "layout": "shared",
+                             "space": "tool", "options": options(config.maxfev_2d),
+                             "constraints": {"chattering_max_hz": CHATTERING_HZ}}
     for table, joint_table, switch in (("T5", "T1", "sign"), ("T6", "T2", "sat")):
         if joint_table not in done:
             continue
         lam3, gamma3 = done[joint_table]["x"][4:6]
         for c in config.criteria:
-            tasks[f"{table}-{c}"] = {**common, "criterion": c, "switch": switch, "layout": "mixed",
-                                     "joint_gains": {2: (lam3, gamma3)}, "maxiter": config.maxfev_4d}
+            tasks[f"{table}-{c}"] = {**common, "criterion": c, "controller": VSC(switch=switch),
+                                     "layout": MixedLayout(joint_gains={2: (lam3, gamma3)}),
+                                     "options": options(config.maxfev_4d)}
     return tasks
 
 
@@ -131,7 +145,7 @@ def _pareto(config: StudyConfig, arm, ref, tasks: dict, log) -> dict:
     marks = {"non-optimal": paper_vsc("sat"), **{f"{c} optimum": from_description(tasks[f"T4-{c}"]["controller"])
                                                  for c in config.criteria if f"T4-{c}" in tasks}}
     front = pareto(arm, ref, switch="sat", budgets=budgets, grid=grid, maxiter=maxiter, marks=marks,
-                   progress=False, sample_period=config.sample_period)
+                   progress=False, settings=study_settings(arm, config))
     log(f"  Pareto front: {len(front.front)} of {len(front.points)} candidates ({front.wall_time:.1f} s)")
     return front.to_json()
 

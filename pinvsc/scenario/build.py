@@ -295,7 +295,8 @@ def sim_kwargs(sc: Scenario) -> dict:
 
 
 def optimize_kwargs(sc: Scenario) -> dict:
-    """``[optimize]`` as keyword arguments of :func:`pinvsc.optimize`."""
+    """``[optimize]`` as keyword arguments of :func:`pinvsc.optimize` (``maxiter``, ``seed``,
+    ``basin_check``, ``popsize`` in ``options``, ``demand_mm`` as the ``ew_max_mm`` constraint)."""
     from pinvsc.sim.integrals import criteria
     from pinvsc.tuning.search import LAYOUTS, METHODS, SPACES
 
@@ -304,9 +305,10 @@ def optimize_kwargs(sc: Scenario) -> dict:
     for key, valid in (("criterion", criteria()), ("space", SPACES), ("layout", LAYOUTS), ("method", METHODS)):
         if key in spec:
             out[key] = choice(sc, "optimize", key, spec[key], valid)
-    for key in ("maxiter", "seed", "basin_check", "popsize"):
-        if key in spec:
-            out[key] = number(sc, "optimize", key, spec[key], positive=key in ("maxiter", "popsize"), integer=True)
+    options = {key: number(sc, "optimize", key, spec[key], positive=key in ("maxiter", "popsize"), integer=True)
+               for key in ("maxiter", "seed", "basin_check", "popsize") if key in spec}
+    if options:
+        out["options"] = options
     for key in ("bounds", "constraints"):
         if key in spec and not isinstance(spec[key], dict):
             raise ScenarioError(f"{sc.where('optimize', key)} must be a table, e.g. {key} = "

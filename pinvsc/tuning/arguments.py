@@ -1,53 +1,138 @@
-"""The arguments of :func:`pinvsc.optimize` that are checked where they enter, not where they are used."""
+"""The arguments of :func:`pinvsc.optimize`: checked where they enter, the solver knobs of
+``options=``, the controller to tune, and where the keywords of the old signature went."""
 
 from __future__ import annotations
 
 from collections.abc import Iterable, Mapping
 
-from pinvsc.checks import callable_or_none, flag, indices, keywords, real, seed, whole
-from pinvsc.errors import OptimizationError, ParameterError
+from pinvsc import checks
+from pinvsc.checks import callable_or_none, flag, real, whole
+from pinvsc.control import VSC, Controller
+from pinvsc.control.sensors import Sensor
+from pinvsc.errors import ChoiceError, OptimizationError, ParameterError
 from pinvsc.model.robot import Robot
 from pinvsc.paths.reference import Reference
+from pinvsc.sim.settings import SETTINGS_FIELDS, SimSettings
 
 # Typo guards of pinvsc.optimize: beyond these a search would run for days.
 MAX_ITER = 100_000
 MAX_POPSIZE = 1_000
+# The keys of ``options=`` for the built-in methods, with their defaults: the solver's knobs
+# (maxiter None: the method's default budget) and the search's (basin_check None: 32 for
+# Nelder-Mead, 0 otherwise; progress None: a bar when stderr is a terminal).
+OPTION_DEFAULTS = {"maxiter": None, "popsize": 10, "xatol": 1e-3, "fatol": 1e-4, "seed": None,
+                   "basin_check": None, "warm_start": True, "callback": None, "progress": None}
+# The keys optimize itself reads, never passed on to a method of the caller's own.
+SEARCH_KEYS = ("basin_check", "warm_start", "callback", "progress")
 
 
-def optimize_args(arm, ref, a: dict, sim_kwargs: dict, sim_keywords) -> dict:
-    """Check the arguments of :func:`pinvsc.optimize` not checked where they are used.
+def _moved_to(key: str) -> str | None:
+    """Where a keyword of the old signature of :func:`pinvsc.optimize` went, or None."""
+    if key == "switch":
+        return "switch= moved: give controller=VSC(switch='sign') (default VSC(switch='sat'))"
+    if key in ("k_sigma", "delta"):
+        return f"{key}= moved: give controller=VSC({key}=...)"
+    if key in ("lam0", "gamma0"):
+        return f"{key}= moved: give controller=VSC({key[:-1]}=...) or the start x0=[...]"
+    if key in OPTION_DEFAULTS:
+        return f"{key}= moved into options={{{key!r}: ...}}"
+    if key in ("ew_max_limit", "chattering_limit"):
+        metric = "ew_max_mm" if key == "ew_max_limit" else "chattering_max_hz"
+        return f"{key}= moved into constraints={{{metric!r}: ...}}"
+    if key in ("tool_loops", "joint_loops", "joint_gains"):
+        return f"{key}= moved: give layout=pinvsc.MixedLayout({key}=...)"
+    if key in SETTINGS_FIELDS:
+        return (f"{key}= moved into settings=: give settings=dataclasses.replace(arm.sim_settings, {key}=...) "
+                "(a pinvsc.SimSettings)")
+    return None
 
-    ``a`` holds them by name; returns those normalised (loop indices as ints).
-    """
-    keywords("optimize (keywords passed on to simulate)", sim_kwargs, sim_keywords)
+
+def refuse_moved(where: str, given: Mapping, valid: Iterable[str], settings_only: bool = False) -> None:
+    """Refuse the keywords ``given`` that ``where`` does not take, saying where a moved one goes now
+    (``settings_only``: only the simulation settings moved, into ``settings=``)."""
+    for key in given:
+        moved = _moved_to(key) if key in SETTINGS_FIELDS or not settings_only else None
+        if moved is not None:
+            raise ParameterError(f"{where}: {moved}")
+    checks.keywords(where, given, valid)
+
+
+def solver_options(method, options) -> tuple[dict, dict | None]:
+    """The knobs of ``options=`` over :data:`OPTION_DEFAULTS`, checked, and the options a
+    callable ``method`` receives (every key but :data:`SEARCH_KEYS`; None for a built-in method)."""
+    if options is None:
+        options = {}
+    if not isinstance(options, Mapping):
+        raise ParameterError(f"options={options!r} must be a dict of solver knobs, e.g. {{'xatol': 1e-4}}, "
+                             f"got {type(options).__name__}")
+    own = callable(method)
+    for key in options:
+        if not isinstance(key, str):
+            raise ParameterError(f"options: key {key!r} must be a string")
+        if not own and key not in OPTION_DEFAULTS:
+            raise ParameterError(f"options: unknown key {key!r}; method {method!r} takes "
+                                 + ", ".join(repr(k) for k in OPTION_DEFAULTS))
+    knobs = {**OPTION_DEFAULTS, **{k: v for k, v in options.items() if k in OPTION_DEFAULTS}}
+    checks.seed("options['seed']", knobs["seed"])
+    whole("options['maxiter']", knobs["maxiter"], 1, MAX_ITER, allow_none=True)
+    whole("options['popsize']", knobs["popsize"], 1, MAX_POPSIZE)
+    whole("options['basin_check']", knobs["basin_check"], 0, MAX_ITER, allow_none=True)
+    real("options['xatol']", knobs["xatol"], 0.0)
+    real("options['fatol']", knobs["fatol"], 0.0)
+    flag("options['progress']", knobs["progress"], allow_none=True)
+    flag("options['warm_start']", knobs["warm_start"])
+    callable_or_none("options['callback']", knobs["callback"])
+    if own and knobs["callback"] is not None:
+        raise ParameterError("options['callback'] applies to the built-in methods; a method of your own is its "
+                             "own loop (see its cost function)")
+    return knobs, ({k: v for k, v in options.items() if k not in SEARCH_KEYS} if own else None)
+
+
+def check_inputs(arm, ref, tune, bounds, settings, sensor) -> None:
+    """Check the arguments of :func:`pinvsc.optimize` not checked where they are used."""
     if not isinstance(arm, Robot):
         raise ParameterError(f"arm must be a pinvsc.Robot (e.g. pinvsc.load_paper_arm()), got {type(arm).__name__}")
     if not isinstance(ref, Reference):
         raise ParameterError(f"ref must be a pinvsc.Reference, got {type(ref).__name__}")
-    seed("seed", a["seed"])
-    whole("maxiter", a["maxiter"], 1, MAX_ITER, allow_none=True)
-    whole("popsize", a["popsize"], 1, MAX_POPSIZE)
-    whole("basin_check", a["basin_check"], 0, MAX_ITER, allow_none=True)
-    real("xatol", a["xatol"], 0.0)
-    real("fatol", a["fatol"], 0.0)
-    flag("progress", a["progress"], allow_none=True)
-    callable_or_none("callback", a["callback"])
-    tune = a["tune"]
+    if settings is not None and not isinstance(settings, SimSettings):
+        raise ParameterError(f"settings must be a pinvsc.SimSettings (e.g. dataclasses.replace(arm.sim_settings, "
+                             f"sample_period=1e-3)), got {type(settings).__name__}")
+    if sensor is not None and not isinstance(sensor, Sensor):
+        raise ParameterError(f"sensor must be a pinvsc.Sensor, got {type(sensor).__name__}")
     if tune is not None and (isinstance(tune, (str, bytes)) or not isinstance(tune, Iterable)
                              or not all(isinstance(t, str) for t in tune)):
         raise ParameterError(f"tune={tune!r} must be a sequence of parameter names, e.g. ('lam', 'gamma')")
-    if a["bounds"] is not None and not isinstance(a["bounds"], Mapping):
-        raise OptimizationError(f"bounds={a['bounds']!r} must be a dict {{name: (lo, hi)}}")
-    n = arm.nv
-    gains = a["joint_gains"]
-    if gains is not None:
-        if not isinstance(gains, Mapping):
-            raise OptimizationError(f"joint_gains={gains!r} must be a dict {{loop: (values of tune)}}")
-        for loop, values in gains.items():
-            whole("joint_gains loop", loop, 0, n - 1, what="a loop index")
-            if isinstance(values, (str, bytes)) or not isinstance(values, Iterable):
-                raise OptimizationError(f"joint_gains[{loop!r}]={values!r} must be a sequence of numbers")
-            for v in values:
-                real(f"joint_gains[{loop!r}] entry", v, 0.0)
-    return {"tool_loops": indices("tool_loops", a["tool_loops"], n),
-            "joint_loops": indices("joint_loops", a["joint_loops"], n)}
+    if bounds is not None and not isinstance(bounds, Mapping):
+        raise OptimizationError(f"bounds={bounds!r} must be a dict {{name: (lo, hi)}}")
+
+
+def base_controller(controller, tune):
+    """The controller whose parameters are tuned (default the paper's ``VSC(switch="sat")``), and the tuned names."""
+    if controller is None:
+        controller = VSC()
+    elif not isinstance(controller, Controller):
+        raise ParameterError(f"controller must be a pinvsc controller, got {type(controller).__name__}")
+    tune = tuple(tune) if tune is not None else (("lam", "gamma") if {"lam", "gamma"} <= set(controller.params)
+                                                 else tuple(controller.params))
+    for name in tune:
+        if name not in controller.params:
+            raise ChoiceError("tuned parameter", name, controller.params)
+    if not tune or len(set(tune)) != len(tune):
+        raise ParameterError(f"tune={tune!r} must name distinct parameters of {type(controller).__name__}")
+    return controller, tune
+
+
+def search_bounds(controller, tune, bounds) -> dict:
+    """``{name: (lo, hi)}`` of the tuned parameters: the controller class's, updated by ``bounds``, checked."""
+    b = {name: controller.bounds.get(name) for name in tune}
+    if bounds is not None:
+        unknown = set(bounds) - set(tune)
+        if unknown:
+            raise OptimizationError(f"bounds has unknown keys {sorted(unknown)}; valid keys: "
+                                    + ", ".join(repr(t) for t in tune))
+        b.update(bounds)
+    for name, pair in b.items():
+        if pair is None:
+            raise OptimizationError(f"no search bounds for {name!r}: give bounds={{{name!r}: (lo, hi)}}")
+        b[name] = checks.bound_pair(f"bounds[{name!r}]", pair)
+    return b

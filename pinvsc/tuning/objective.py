@@ -1,12 +1,11 @@
-"""What one gain search minimises, and the searches themselves.
+"""What one gain search minimises, and how its answer is judged.
 
 :class:`Stage` says which parameters of which loops are free and what
 scores them; :class:`Objective` turns a population of free-parameter
-vectors into costs with ONE batched :func:`pinvsc.simulate` call;
-:func:`run_search` runs Nelder-Mead, differential evolution (the
-:data:`SEARCHES` table) or a search of the caller's own on it;
+vectors into costs with ONE batched :func:`pinvsc.simulate` call (the
+searches run on it: :mod:`pinvsc.tuning.methods`);
 :func:`gains_on_bounds` and :func:`basin_check` say whether the answer is
-the arm's or the search box's.
+the arm's or the search box's; :func:`check_constraints` what it must meet.
 """
 
 from __future__ import annotations
@@ -16,12 +15,11 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.optimize import differential_evolution, minimize
 
 from pinvsc.checks import is_real
 from pinvsc.control import Controller
 from pinvsc.sim.integrals import criteria
-from pinvsc.errors import OptimizationError, ParameterError
+from pinvsc.errors import ParameterError
 from pinvsc.sim.loop import simulate
 
 # Cost of a run that diverged (scored +inf for the record; the searches see
@@ -97,17 +95,17 @@ class Objective:
         base: the tuned parameters' per-loop values ``name -> (n,)``.
         constraints: ``metric -> limit`` (a metric of ``SimResult.metrics_arrays``
             that must stay <= limit), as penalties growing with the relative violation.
-        sim_kwargs: passed to :func:`simulate`.
+        settings, sensor: passed to :func:`simulate` (default the arm's settings, the perfect sensor).
     """
 
     def __init__(self, arm, ref, stage: Stage, criterion: str, controller: Controller, base: dict,
-                 constraints: dict, sim_kwargs: dict):
+                 constraints: dict, settings=None, sensor=None):
         self.arm, self.ref, self.stage, self.criterion = arm, ref, stage, criterion
         self.base_controller, self.base = controller, base
         self.constraints = dict(constraints)
         # the demand that settle_time_s is measured against (the ew_max_mm constraint's, else the default)
         self.demand_mm = self.constraints.get("ew_max_mm")
-        self.sim_kwargs = {**sim_kwargs, "record": "metrics"}
+        self.settings, self.sensor = settings, sensor
         self.nfev = 0
         self.n_converged = 0  # evaluated points whose run did not diverge
         self.best = (np.inf, None)
@@ -121,7 +119,8 @@ class Objective:
     def raw(self, X: np.ndarray):
         """Criterion values (inf when diverged) and the metrics arrays of a population."""
         X = np.atleast_2d(X)
-        res = simulate(self.arm, self.ref, self.controller(X), **self.sim_kwargs)
+        res = simulate(self.arm, self.ref, self.controller(X), settings=self.settings, sensor=self.sensor,
+                       record="metrics")
         m = res.metrics_arrays(self.demand_mm)
         self.nfev += X.shape[0]
         self.n_converged += int(np.sum(~m["diverged"]))
@@ -154,175 +153,6 @@ def progress_bar(enabled, total, desc):
     from tqdm import tqdm
 
     return tqdm(total=total, desc=desc, leave=False, file=sys.stderr, dynamic_ncols=True)
-
-
-def _nelder_mead(obj, x0, bounds, knobs, bar, callback):
-    maxiter, xatol, fatol = knobs["maxiter"], knobs["xatol"], knobs["fatol"]
-    dim = obj.stage.dim
-    maxfev = maxiter if maxiter is not None else default_budget("nelder-mead", dim)
-
-    def f(x):
-        val = obj(x[None])[0]
-        if bar is not None:
-            bar.update(1)
-            bar.set_postfix(best=f"{obj.best[0] * obj.scale:.4g}")
-        return val
-
-    # initial simplex: 20 % steps along each gain (what fminsearch does with 5 %,
-    # wider here because the optima lie far from the start)
-    simplex = np.vstack([x0] + [x0 * (1 + 0.2 * np.eye(dim)[i]) for i in range(dim)])
-    simplex = np.clip(simplex, bounds[:, 0], bounds[:, 1])
-    return minimize(f, x0, method="Nelder-Mead", bounds=bounds, callback=callback,
-                    options={"maxfev": maxfev, "xatol": xatol, "fatol": fatol,
-                             "initial_simplex": simplex, "adaptive": dim > 2})
-
-
-def _differential_evolution(obj, x0, bounds, knobs, bar, callback):
-    maxiter, popsize, seed, fatol = knobs["maxiter"], knobs["popsize"], knobs["seed"], knobs["fatol"]
-
-    def f(X):  # scipy passes (dim, S)
-        return obj(np.asarray(X).T)
-
-    def cb(intermediate_result=None, *args):
-        if bar is not None:
-            bar.update(1)
-            bar.set_postfix(best=f"{obj.best[0] * obj.scale:.4g}")
-        return callback(intermediate_result) if callback is not None else False
-
-    return differential_evolution(f, bounds, x0=x0, popsize=popsize,
-                                  maxiter=maxiter if maxiter is not None else default_budget("de", 0),
-                                  seed=seed, tol=fatol, vectorized=True, updating="deferred", polish=False,
-                                  callback=cb, init="sobol")
-
-
-# The built-in searches by name: each is ``fn(obj, x0, bounds, knobs, bar, callback) -> OptimizeResult``,
-# ``knobs`` holding ``maxiter``, ``popsize``, ``xatol``, ``fatol`` and ``seed``.
-SEARCHES = {"nelder-mead": _nelder_mead, "differential-evolution": _differential_evolution}
-# What a callable method's result must carry (``status`` is optional).
-RESULT_FIELDS = ("x", "nit", "success", "message")
-
-
-def method_name(method) -> str:
-    """A method's name: the string itself, or ``module:qualname`` of a callable (what results store)."""
-    if isinstance(method, str):
-        return method
-    name = getattr(method, "__qualname__", None) or type(method).__name__
-    module = getattr(method, "__module__", None)
-    return f"{module}:{name}" if module else name
-
-
-def population_cost(obj: Objective, bounds, bar=None, name: str = "method"):
-    """``cost(X (S, dim)) -> (S,)``: what a callable ``method`` minimises (one batched run per call).
-
-    The costs are :class:`Objective`'s (scaled by the start's cost, penalised by
-    the constraints, a diverged run ``DIVERGED_COST``) and are recorded in
-    ``obj.best`` and ``obj.history``; ``X (dim,)`` is one point (``S = 1``).
-    Points must be finite and inside ``bounds (dim, 2)``.
-    """
-    dim = obj.stage.dim
-    bounds = np.asarray(bounds, dtype=float)
-
-    def cost(X) -> np.ndarray:
-        try:
-            X = np.array(X, dtype=float)
-        except (TypeError, ValueError):
-            raise OptimizationError(f"{name}: cost(X) needs an array of numbers of shape (S, {dim})") from None
-        if X.ndim == 1:
-            X = X[None]
-        if X.ndim != 2 or X.shape[1] != dim or X.shape[0] == 0:
-            raise OptimizationError(f"{name}: cost(X) takes a population of shape (S, {dim}) (or one point "
-                                    f"({dim},)), got shape {X.shape}")
-        if not np.all(np.isfinite(X)):
-            raise OptimizationError(f"{name}: cost(X) got a point that is not finite (NaN or inf)")
-        outside = np.any((X < bounds[:, 0]) | (X > bounds[:, 1]), axis=1)
-        if np.any(outside):
-            raise OptimizationError(f"{name}: cost(X) got {X[outside][0].tolist()}, outside the bounds "
-                                    f"{bounds.tolist()}; keep the search inside them (e.g. np.clip)")
-        out = obj(X)
-        if bar is not None:
-            bar.update(X.shape[0])
-            bar.set_postfix(best=f"{obj.best[0] * obj.scale:.4g}")
-        return out
-
-    return cost
-
-
-def _field(r, key):
-    return r[key] if isinstance(r, Mapping) else getattr(r, key)
-
-
-def _has(r, key) -> bool:
-    return key in r if isinstance(r, Mapping) else hasattr(r, key)
-
-
-def _own_result(r, name: str, dim: int):
-    """``(x, nit, success, message, status)`` of a callable method's result, checked."""
-    missing = [key for key in RESULT_FIELDS if not _has(r, key)]
-    if missing:
-        raise OptimizationError(
-            f"{name} returned a {type(r).__name__} without {', '.join(missing)}: a method must return an "
-            "OptimizeResult-like object with x, nit, success, message (and optionally status)")
-    try:
-        x = np.array(_field(r, "x"), dtype=float)
-        nit = int(_field(r, "nit"))
-        status = int(_field(r, "status")) if _has(r, "status") and _field(r, "status") is not None else None
-    except (TypeError, ValueError) as e:
-        raise OptimizationError(f"{name} returned a result whose x, nit or status is not numeric: {e}") from None
-    if x.shape != (dim,) or not np.all(np.isfinite(x)):
-        raise OptimizationError(f"{name} returned x of shape {x.shape}; it must be finite, of shape ({dim},)")
-    ok = bool(_field(r, "success"))
-    if status is None:
-        status = STATUS_CONVERGED if ok else STATUS_BUDGET
-    return x, nit, ok, str(_field(r, "message")), status
-
-
-def run_search(obj: Objective, x0, bounds, method, seed, maxiter, popsize, xatol, fatol, progress, desc,
-               callback, options: dict | None = None):
-    """One search from ``x0`` within ``bounds (dim, 2)``; returns ``(x, nit, success, message, status)``.
-
-    ``method`` is a name of :data:`SEARCHES` or a callable
-    ``method(cost, x0, bounds, options)`` (see :func:`pinvsc.optimize`; ``cost``
-    is :func:`population_cost`, ``options`` a copy of ``options``).
-    ``x`` (the best point the search evaluated) lies inside ``bounds``;
-    ``success`` is False when every evaluated point diverged or the search
-    stopped on its budget; ``status`` is one of ``STATUS_TEXT`` (scipy's
-    codes: 0 converged, 1 budget; 3 all diverged).
-
-    The cost is scaled by its value at the start, so that the tolerances are relative.
-    """
-    x0 = np.asarray(x0, dtype=float)
-    cost0, _ = obj.raw(x0[None])
-    obj.scale = float(cost0[0]) if np.isfinite(cost0[0]) and cost0[0] > 0 else 1.0
-    own = callable(method)
-    total = None if own else maxiter if maxiter is not None else default_budget(method, obj.stage.dim)
-    bar = progress_bar(progress, total, desc)
-    try:
-        if own:
-            name = method_name(method)
-            r = method(population_cost(obj, bounds, bar, name), x0.copy(), np.array(bounds, dtype=float),
-                       dict(options or {}))
-        else:
-            knobs = {"maxiter": maxiter, "popsize": popsize, "xatol": xatol, "fatol": fatol, "seed": seed}
-            r = SEARCHES[method](obj, x0, bounds, knobs, bar, callback)
-    finally:
-        if bar is not None:
-            bar.close()
-    if own:
-        x_r, nit, ok, msg, status = _own_result(r, name, obj.stage.dim)
-    else:
-        x_r, nit, ok, msg = np.asarray(r.x), int(r.nit), bool(r.success), str(r.message)
-        status = STATUS_CONVERGED if ok else STATUS_BUDGET
-    x_best = obj.best[1] if obj.best[1] is not None else x_r
-    x_best = np.clip(x_best, bounds[:, 0], bounds[:, 1])  # never outside the box (a no-op for a search's own points)
-    if not ok and status == STATUS_BUDGET:
-        msg = (f"the search stopped on its evaluation budget (maxiter = {total}): {msg}" if not own else
-               "the search stopped on its evaluation budget"
-               + (f" (maxiter = {options['maxiter']})" if options and "maxiter" in options else "") + f": {msg}")
-    if obj.n_converged == 0:
-        ok, status = False, STATUS_DIVERGED
-        msg = (f"every one of the {obj.nfev} points evaluated diverged: no gains in the box "
-               f"{np.asarray(bounds).tolist()} keep the arm on the path; " + msg)
-    return x_best, nit, ok, msg, status
 
 
 def gains_on_bounds(x, names, bounds) -> list[str]:
@@ -412,25 +242,19 @@ CONSTRAINABLE = ("ew_max_mm", "ew_rms_mm", "energy_J", "signed_energy_J", "peak_
                  "hold_motion_mm", "energy_path_J", "energy_hold_J", "chattering_path_hz", "chattering_hold_hz")
 
 
-def check_constraints(constraints, ew_max_limit, chattering_limit, defaults: dict | None = None) -> dict:
+def check_constraints(constraints, defaults: dict | None = None) -> dict:
     """The constraints of :func:`pinvsc.optimize` as one dict metric -> limit, checked.
 
-    ``constraints`` is merged over ``defaults`` (a value of None switches
-    that default off); ``ew_max_limit``, ``chattering_limit`` are shorthands.
+    ``constraints`` is merged over ``defaults`` (a value of None switches that default off).
     """
-    if constraints is not None and not isinstance(constraints, dict):
+    if constraints is not None and not isinstance(constraints, Mapping):
         raise ParameterError(f"constraints must be a dict metric -> limit, got {type(constraints).__name__}")
     valid = CONSTRAINABLE + criteria()
     for key in constraints or {}:
         if key not in valid:
             raise ParameterError(f"constraints: unknown metric {key!r}; valid: {', '.join(repr(v) for v in valid)}")
-    out = {**(defaults or {}), **(constraints or {})}
-    for key, value in (("ew_max_mm", ew_max_limit), ("chattering_max_hz", chattering_limit)):
-        if value is not None:
-            out[key] = value
-    out = {k: v for k, v in out.items() if v is not None}
-    names = {"ew_max_mm": "ew_max_limit", "chattering_max_hz": "chattering_limit"}
+    out = {k: v for k, v in {**(defaults or {}), **(constraints or {})}.items() if v is not None}
     for key, value in out.items():
         if not (is_real(value) and np.isfinite(float(value)) and value > 0):
-            raise ParameterError(f"{names.get(key, f'constraints[{key!r}]')}={value!r} must be a finite number > 0")
+            raise ParameterError(f"constraints[{key!r}]={value!r} must be a finite number > 0")
     return out

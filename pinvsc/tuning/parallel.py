@@ -39,12 +39,28 @@ def _optimize_task(kwargs: dict, criteria=()):
     from pinvsc.sim.integrals import install_criteria
 
     install_criteria(criteria)
-    kwargs = dict(kwargs)
-    kwargs.setdefault("threads", 1)
-    kwargs.setdefault("progress", False)
     from pinvsc.tuning.search import optimize
 
-    return optimize(**kwargs)
+    return optimize(**_worker_kwargs(kwargs))
+
+
+def _worker_kwargs(kwargs: dict) -> dict:
+    """A task's keywords as a worker runs them: one simulation thread (unless the task's ``settings``
+    name a number) and no progress bar (unless its ``options`` ask for one)."""
+    from dataclasses import replace
+
+    from pinvsc.sim.settings import SimSettings
+
+    kwargs = dict(kwargs)
+    settings = kwargs.get("settings")
+    if settings is None or (isinstance(settings, SimSettings) and settings.threads is None):
+        base = settings if settings is not None else getattr(kwargs.get("arm"), "sim_settings", None)
+        if isinstance(base, SimSettings):
+            kwargs["settings"] = replace(base, threads=1)
+    options = kwargs.get("options")
+    if options is None or isinstance(options, dict):
+        kwargs["options"] = {"progress": False, **(options or {})}
+    return kwargs
 
 
 def optimize_many(tasks: list[dict], executor=None, max_workers: int | None = None,

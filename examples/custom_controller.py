@@ -9,6 +9,7 @@ controllers.
     pinvsc simulate --controller pid_tuned.json   # the tuned PID, reloaded from this file
 """
 
+import dataclasses
 from dataclasses import dataclass
 from typing import ClassVar
 
@@ -67,8 +68,9 @@ def main():
     print(f"PID(kp=10.5, ki=20, kd=0.9): e_wmax {m['ew_max_mm']:.4f} mm, E {m['energy_J']:.2f} J, "
           f"chattering {m['chattering_max_hz']:.0f} reversals/s")
     quick = os.environ.get("PINVSC_QUICK") == "1"  # a short smoke run (the tests)
-    opt = pinvsc.optimize(arm, ref, controller=PID(), tune=("kp", "ki"), criterion="ITAE", maxiter=3 if quick else 30,
-                          **(dict(horizon=0.5, basin_check=0) if quick else {}))
+    opt = pinvsc.optimize(arm, ref, controller=PID(), tune=("kp", "ki"), criterion="ITAE",
+                          options={"maxiter": 3, "basin_check": 0} if quick else {"maxiter": 30},
+                          settings=dataclasses.replace(arm.sim_settings, horizon=0.5) if quick else None)
     m = opt.metrics
     print(f"tuned: kp = {opt.x[0]:.3f} V/rad, ki = {opt.x[1]:.3f} V/(rad s), e_wmax {m['ew_max_mm']:.4f} mm, "
           f"E {m['energy_J']:.2f} J; on a bound: {opt.on_bounds or 'no'}; {opt.nfev} runs in {opt.wall_time:.1f} s")

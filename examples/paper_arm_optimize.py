@@ -9,24 +9,27 @@ no chattering (no motor's voltage reversing sign more than 5 times a second).
 """
 
 import os
+from dataclasses import replace
 
 import pinvsc
 
 QUICK = os.environ.get("PINVSC_QUICK") == "1"
-short = dict(horizon=0.5, basin_check=0) if QUICK else {}
 
 arm = pinvsc.load_paper_arm()
 ref = pinvsc.paper_reference(arm)
+settings = replace(arm.sim_settings, horizon=0.5) if QUICK else None  # None: the arm's own
+quick = {"basin_check": 0} if QUICK else {}
 
-local = pinvsc.optimize(arm, ref, criterion="ITAE", space="tool", switch="sat", layout="shared",
-                        method="nelder-mead", maxiter=3 if QUICK else 60, **short)
+local = pinvsc.optimize(arm, ref, pinvsc.VSC(switch="sat"), criterion="ITAE", space="tool", layout="shared",
+                        method="nelder-mead", options={"maxiter": 3 if QUICK else 60, **quick}, settings=settings)
 print(f"Nelder-Mead ({local.metrics['chattering_max_hz']:.0f} reversals/s): lam = {local.x[0]:.3f}, gamma = {local.x[1]:.3f} V, ITAE = {local.fun:.4e}, "
       f"e_wmax = {local.metrics['ew_max_mm']:.4f} mm, E = {local.metrics['energy_J']:.2f} J, "
       f"{local.nfev} runs in {local.wall_time:.1f} s")
 
-glob = pinvsc.optimize(arm, ref, criterion="ITAE", space="tool", switch="sat", layout="shared",
-                       method="differential-evolution", popsize=4 if QUICK else 8, maxiter=1 if QUICK else 8, seed=1, **short,
-                       ew_max_limit=0.5, chattering_limit=5)
+glob = pinvsc.optimize(arm, ref, pinvsc.VSC(switch="sat"), criterion="ITAE", space="tool", layout="shared",
+                       method="differential-evolution", settings=settings,
+                       options={"popsize": 4 if QUICK else 8, "maxiter": 1 if QUICK else 8, "seed": 1, **quick},
+                       constraints={"ew_max_mm": 0.5, "chattering_max_hz": 5})
 print(f"DE (no chattering: {glob.metrics['chattering_max_hz']:.1f} reversals/s): lam = {glob.x[0]:.3f}, gamma = {glob.x[1]:.3f} V, ITAE = {glob.fun:.4e}, "
       f"e_wmax = {glob.metrics['ew_max_mm']:.4f} mm, E = {glob.metrics['energy_J']:.2f} J, "
       f"{glob.nfev} runs in {glob.wall_time:.1f} s")

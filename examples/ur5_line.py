@@ -37,8 +37,8 @@ print(f"start gains: e_wmax = {m['ew_max_mm']:.3f} mm, E = {m['energy_J']:.1f} J
 
 opt = pinvsc.optimize(ur5, ref, controller=ctl, criterion="ITAE", bounds={"lam": (1, 200), "gamma": (0.2, 48)},
                       constraints={"effort_ratio_max": 1.0, "current_ratio_max": 1.0},
-                      maxiter=3 if QUICK else 60, basin_check=0 if QUICK else None, settings=settings,
-                      progress=False)
+                      options={"maxiter": 3 if QUICK else 60, "basin_check": 0 if QUICK else None, "progress": False},
+                      settings=settings)
 print(f"tuned: lam = {opt.x[0]:.2f}, gamma = {opt.x[1]:.2f} V, e_wmax = {opt.metrics['ew_max_mm']:.3f} mm, "
       f"{opt.nfev} runs; {opt.message}")
 

@@ -18,6 +18,8 @@ import pinvsc
 from pinvsc.sim import acceptance
 from pinvsc.errors import ParameterError, ScenarioError
 from pinvsc.tuning.objective import STATUS_BUDGET, Objective, Stage, default_budget
+
+QUICK4 = {"maxiter": 4, "basin_check": 0, "progress": False}
 from pinvsc.paths.reference import PAPER_Q0, PAPER_START, default_hold
 
 
@@ -93,8 +95,8 @@ def test_every_default_constraint_rejects_a_gain_set_built_to_break_it(arm, shor
     stage = Stage(tuple(range(plant.nv)), True, "tool", tuple(range(plant.nv)), tuple(names))
     base = {nm: ctl.gains(plant.nv)[ctl.params.index(nm), 0].copy() for nm in names}
     x = np.array([[base[nm][0] for nm in names]])
-    free = Objective(plant, ref, stage, "ITAE", ctl, base, {}, {}).cost(x)[0][0]
-    only = Objective(plant, ref, stage, "ITAE", ctl, base, {metric: cons[metric]}, {}).cost(x)[0][0]
+    free = Objective(plant, ref, stage, "ITAE", ctl, base, {}).cost(x)[0][0]
+    only = Objective(plant, ref, stage, "ITAE", ctl, base, {metric: cons[metric]}).cost(x)[0][0]
     assert only > free
 
 
@@ -112,20 +114,20 @@ def test_sign_law_reports_chattering_instead_of_constraining_it():
 
 def test_budget_scales_with_the_gains_and_a_budget_stop_is_reported(arm, short):
     assert default_budget("nelder-mead", 2) == 400 and default_budget("nelder-mead", 6) == 1200
-    opt = pinvsc.optimize(arm, short, maxiter=4, basin_check=0, progress=False)
+    opt = pinvsc.optimize(arm, short, options=QUICK4)
     assert opt.status == STATUS_BUDGET and not opt.success
     assert "evaluation budget" in opt.message and opt.checks["search"] == "stopped on its evaluation budget"
     assert opt.to_json()["status"] == STATUS_BUDGET and opt.to_json()["checks"]["verdict_text"]
 
 
 def test_default_constraints_are_kept_and_can_be_switched_off(arm, short):
-    opt = pinvsc.optimize(arm, short, maxiter=4, basin_check=0, progress=False,
+    opt = pinvsc.optimize(arm, short, options=QUICK4,
                           constraints={"chattering_max_hz": None, "settle_time_s": 0.5})
     assert "chattering_max_hz" not in opt.constraints and opt.constraints["settle_time_s"] == 0.5
     assert opt.constraints["ew_max_mm"] == acceptance.DEMAND_MM and "current_ratio_max" in opt.constraints
-    bare = pinvsc.optimize(arm, short, maxiter=4, basin_check=0, progress=False, default_constraints=False)
+    bare = pinvsc.optimize(arm, short, options=QUICK4, default_constraints=False)
     assert bare.constraints == {}
-    demand = pinvsc.optimize(arm, short, maxiter=4, basin_check=0, progress=False, ew_max_limit=0.3)
+    demand = pinvsc.optimize(arm, short, options=QUICK4, constraints={"ew_max_mm": 0.3})
     assert demand.constraints["ew_max_mm"] == 0.3 and demand.constraints["hold_motion_mm"] == pytest.approx(0.06)
 
 
@@ -133,11 +135,12 @@ def test_default_constraints_are_kept_and_can_be_switched_off(arm, short):
                                  {"chattering_max_hz": math.nan}])
 def test_bad_constraints_are_refused(arm, short, bad):
     with pytest.raises(ParameterError):
-        pinvsc.optimize(arm, short, maxiter=2, basin_check=0, progress=False, constraints=bad)
+        pinvsc.optimize(arm, short, options={"maxiter": 2, "basin_check": 0, "progress": False}, constraints=bad)
 
 
 def test_per_loop_starts_from_the_shared_optimum_and_cannot_end_worse(arm, short):
-    kw = dict(maxiter=30, basin_check=0, progress=False, horizon=1.5)
+    kw = dict(options={"maxiter": 30, "basin_check": 0, "progress": False},
+              settings=dataclasses.replace(arm.sim_settings, horizon=1.5))
     shared = pinvsc.optimize(arm, short, **kw)
     per_loop = pinvsc.optimize(arm, short, layout="per-loop", **kw)
     assert [st.x_names for st in per_loop.stages][0] == ["lam", "gamma"]  # the shared search first
@@ -148,7 +151,7 @@ def test_per_loop_starts_from_the_shared_optimum_and_cannot_end_worse(arm, short
 
 def test_gamma_at_the_supply_is_named_as_the_supply(arm, short):
     umax = float(arm.drive_arrays.voltage_limit.min())
-    opt = pinvsc.optimize(arm, short, x0=[13.74, umax], maxiter=2, basin_check=0, progress=False,
+    opt = pinvsc.optimize(arm, short, x0=[13.74, umax], options={"maxiter": 2, "basin_check": 0, "progress": False},
                           bounds={"gamma": (0.2, umax)}, default_constraints=False)
     if opt.x[1] >= umax * (1 - 1e-3):
         assert "supply voltage" in opt.message and "gamma" not in opt.on_bounds

@@ -66,7 +66,6 @@ def test_every_stage_is_ranked(modules):
     assert stages <= set(RANK)
 
 
-@pytest.mark.xfail(strict=True, reason="issue 19 in progress: optimize has 33 parameters")
 def test_optimize_signature():
     import pinvsc
 

@@ -1,7 +1,7 @@
 """Controllers as plug-ins: the laws, their interface, super-twisting, and a
 controller defined here, outside pinvsc, simulated and optimised unchanged."""
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import ClassVar
 
 import numpy as np
@@ -190,13 +190,13 @@ def test_a_new_controller_simulates_and_optimises_unchanged(arm, ref):
     e0 = res.traces["e"][0, 0]
     u_hold = arm.drive_arrays.resistance * res.initial_state["current"][0]
     np.testing.assert_allclose(10.0 * e0, u_hold, rtol=1e-6, atol=1e-9)
-    opt = pinvsc.optimize(arm, ref, controller=ctl, tune=("kp", "kd"), maxiter=6, horizon=0.3,
-                          basin_check=4, progress=False)
+    opt = pinvsc.optimize(arm, ref, controller=ctl, tune=("kp", "kd"), settings=replace(arm.sim_settings, horizon=0.3),
+                          options={"maxiter": 6, "basin_check": 4, "progress": False})
     assert opt.x_names == ["kp", "kd"] and isinstance(opt.controller, FilteredPD)
     assert opt.fun <= opt.history[0][1] * (1 + 1e-12)
     assert opt.to_json()["controller"]["type"] == "FilteredPD"
     with pytest.raises(pinvsc.errors.OptimizationError, match="tau"):
-        pinvsc.optimize(arm, ref, controller=ctl, tune=("kp", "tau"), maxiter=2, horizon=0.1)
+        pinvsc.optimize(arm, ref, controller=ctl, tune=("kp", "tau"), options={"maxiter": 2})
 
 
 def test_super_twisting_chatters_less_than_saturation_at_no_worse_tracking(arm, ref):

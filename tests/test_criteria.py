@@ -1,5 +1,6 @@
 """The criteria registry: a criterion added by name reaches metrics and optimize; the study keeps the paper's four."""
 
+import dataclasses
 import importlib
 import os
 import sys
@@ -11,6 +12,11 @@ import pinvsc
 from pinvsc.sim.integrals import PAPER_CRITERIA, criteria, criterion, register_criterion, unregister_criterion
 from pinvsc.errors import ChoiceError, ParameterError
 from pinvsc.tuning.parallel import optimize_many
+
+
+def short(arm, horizon):
+    """The arm's own simulation settings over a shorter horizon."""
+    return dataclasses.replace(arm.sim_settings, horizon=horizon)
 
 
 def test_paper_criteria_by_their_equations():
@@ -36,7 +42,8 @@ def test_a_registered_criterion_reaches_metrics_and_optimize(arm, ref, peak_crit
     res = pinvsc.simulate(arm, ref, pinvsc.paper_vsc("sat"), horizon=0.3, record="metrics")
     m = res.metrics()
     assert m["PEAK"] == pytest.approx(m["ew_max_mm"] * 1e-3, rel=1e-12)
-    opt = pinvsc.optimize(arm, ref, criterion="PEAK", maxiter=3, horizon=0.3, basin_check=0, progress=False)
+    opt = pinvsc.optimize(arm, ref, criterion="PEAK", settings=short(arm, 0.3),
+                          options={"maxiter": 3, "basin_check": 0, "progress": False})
     assert opt.criterion == "PEAK" and np.isfinite(opt.fun)
     # the study pins the paper's four whatever is registered
     from pinvsc.paper.config import StudyConfig
@@ -54,15 +61,16 @@ def test_registry_refuses_bad_names(peak_criterion):
 
 
 def test_constraints_argument(arm, ref):
-    opt = pinvsc.optimize(arm, ref, maxiter=3, horizon=0.3, basin_check=0, default_constraints=False,
-                          constraints={"ew_max_mm": 0.5, "chattering_max_hz": 5})
+    kw = dict(settings=short(arm, 0.3), options={"maxiter": 3, "basin_check": 0})
+    opt = pinvsc.optimize(arm, ref, default_constraints=False, constraints={"ew_max_mm": 0.5, "chattering_max_hz": 5},
+                          **kw)
     assert opt.settings["constraints"] == {"ew_max_mm": 0.5, "chattering_max_hz": 5}
-    kept = pinvsc.optimize(arm, ref, maxiter=3, horizon=0.3, basin_check=0, constraints={"ew_max_mm": 0.4})
+    kept = pinvsc.optimize(arm, ref, constraints={"ew_max_mm": 0.4}, **kw)
     assert kept.settings["constraints"]["ew_max_mm"] == 0.4 and "current_ratio_max" in kept.settings["constraints"]
     with pytest.raises(ParameterError, match="'ew_max_mm'"):
-        pinvsc.optimize(arm, ref, maxiter=3, horizon=0.3, constraints={"tracking": 1.0})
-    with pytest.raises(ParameterError, match="chattering_limit"):
-        pinvsc.optimize(arm, ref, maxiter=3, horizon=0.3, chattering_limit=-1.0)
+        pinvsc.optimize(arm, ref, constraints={"tracking": 1.0}, **kw)
+    with pytest.raises(ParameterError, match="chattering_max_hz"):
+        pinvsc.optimize(arm, ref, constraints={"chattering_max_hz": -1.0}, **kw)
 
 
 # A criterion in a module of its own, as a user writes one: workers import it by name.
@@ -89,11 +97,11 @@ def module_criterion(tmp_path, monkeypatch):
 
 def test_a_registered_criterion_reaches_the_pool_workers(arm, ref, module_criterion):
     """Spawned workers see only the paper's four unless the task brings the parent's criteria."""
-    tasks = [dict(arm=arm, ref=ref, criterion="PEAKM", switch=sw, maxiter=3, horizon=0.2, basin_check=0)
-             for sw in ("sat", "sign")]
+    tasks = [dict(arm=arm, ref=ref, criterion="PEAKM", controller=pinvsc.VSC(switch=sw), settings=short(arm, 0.2),
+                  options={"maxiter": 3, "basin_check": 0}) for sw in ("sat", "sign")]
     pooled = optimize_many(tasks, max_workers=2, progress=False)
     for task, r in zip(tasks, pooled):
-        serial = pinvsc.optimize(**task, progress=False)
+        serial = pinvsc.optimize(**{**task, "options": {**task["options"], "progress": False}})
         np.testing.assert_array_equal(r.x, serial.x)
         assert r.criterion == "PEAKM" and r.fun == serial.fun and r.nfev == serial.nfev
         assert r.metrics["PEAKM"] == serial.metrics["PEAKM"]
@@ -102,7 +110,7 @@ def test_a_registered_criterion_reaches_the_pool_workers(arm, ref, module_criter
 def test_a_lambda_criterion_is_refused_before_any_work(arm, ref, peak_criterion):
     import concurrent.futures as cf
 
-    task = dict(arm=arm, ref=ref, criterion="IAE", maxiter=2, horizon=0.2)
+    task = dict(arm=arm, ref=ref, criterion="IAE", options={"maxiter": 2}, settings=short(arm, 0.2))
     with cf.ThreadPoolExecutor(1) as ex:
         for kw in (dict(max_workers=2), dict(executor=ex)):
             with pytest.raises(ParameterError, match="'PEAK'.*module-level function in an importable module"):

@@ -4,6 +4,7 @@ scheduler answers."""
 
 import json
 import time
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -31,8 +32,8 @@ def paper():
 
 def test_optimisations_on_the_cluster_equal_local(cluster, paper):
     arm, ref = paper
-    tasks = [dict(arm=arm, ref=ref, criterion=c, switch="sat", layout="shared", maxiter=4, horizon=0.3,
-                  basin_check=0) for c in ("ITAE", "IAE")]
+    tasks = [dict(arm=arm, ref=ref, criterion=c, layout="shared", options={"maxiter": 4, "basin_check": 0},
+                  settings=replace(arm.sim_settings, horizon=0.3)) for c in ("ITAE", "IAE")]
     seen = []
     with dask_executor(cluster.scheduler_address) as ex:
         remote = optimize_many(tasks, executor=ex, progress=False, on_result=lambda i, r: seen.append(i))
@@ -130,7 +131,8 @@ def test_a_registered_criterion_reaches_the_cluster(cluster, paper, tmp_path, mo
                                          "    return np.max(np.abs(err), axis=-1)\n")
     monkeypatch.syspath_prepend(str(tmp_path))
     arm, ref = paper
-    tasks = [dict(arm=arm, ref=ref, criterion="PEAKD", switch="sat", maxiter=3, horizon=0.2, basin_check=0)]
+    tasks = [dict(arm=arm, ref=ref, criterion="PEAKD", options={"maxiter": 3, "basin_check": 0},
+                  settings=replace(arm.sim_settings, horizon=0.2))]
     register_criterion("PEAKD", importlib.import_module(name).peak)
     try:
         with distributed.Client(cluster.scheduler_address, set_as_default=False) as client:
@@ -139,7 +141,7 @@ def test_a_registered_criterion_reaches_the_cluster(cluster, paper, tmp_path, mo
             client.run(lambda p: sys.path.insert(0, p), str(tmp_path))  # "installed on the cluster's machines"
             with dask_executor(cluster.scheduler_address) as ex:
                 remote = optimize_many(tasks, executor=ex, progress=False)
-        local = pinvsc.optimize(**tasks[0], progress=False)
+        local = pinvsc.optimize(**{**tasks[0], "options": {**tasks[0]["options"], "progress": False}})
     finally:
         unregister_criterion("PEAKD")
         sys.modules.pop(name, None)

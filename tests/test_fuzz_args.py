@@ -11,6 +11,7 @@ PinvscError (success is a failure: it was accepted silently); the other bad valu
 
 import math
 import warnings
+from dataclasses import replace
 from datetime import timedelta
 
 import numpy as np
@@ -137,20 +138,29 @@ def test_sim_settings(warm, name, value):
     oracle(must, out, f"SimSettings({name}={value!r}) and simulate")
 
 
-OPT_ARGS = ("criterion", "space", "switch", "layout", "method", "bounds", "x0", "seed", "ew_max_limit",
-            "chattering_limit", "k_sigma", "delta", "lam0", "gamma0", "maxiter", "popsize", "xatol", "fatol",
-            "tool_loops", "joint_loops", "joint_gains", "progress", "callback", "basin_check", "controller",
-            "tune", "constraints", "default_constraints", "warm_start", "horizon", "threads", "sensor",
-            "options", "not_an_argument")
+OPT_ARGS = ("criterion", "space", "layout", "method", "bounds", "x0", "controller", "tune", "constraints",
+            "default_constraints", "settings", "sensor", "options", "options.maxiter", "options.popsize",
+            "options.xatol", "options.fatol", "options.seed", "options.basin_check", "options.warm_start",
+            "options.callback", "options.progress", "mixed.tool_loops", "mixed.joint_loops", "mixed.joint_gains",
+            "switch", "maxiter", "not_an_argument")
 
 
 @FUZZ
 @given(name=st.sampled_from(OPT_ARGS), value=BAD)
 def test_optimize(warm, name, value):
+    """Every keyword of optimize, every key of its options and every field of MixedLayout (and
+    keywords it no longer takes, always refused)."""
     arm, ref = warm
     must, value = value
-    kw = dict(maxiter=2, popsize=2, basin_check=0, progress=False, horizon=0.02)
-    kw[name] = value
+    kw = dict(options={"maxiter": 2, "popsize": 2, "basin_check": 0, "progress": False},
+              settings=replace(arm.sim_settings, horizon=0.02))
+    group, _, key = name.rpartition(".")
+    if group == "options":
+        kw["options"][key] = value
+    elif group == "mixed":
+        kw["layout"] = pinvsc.MixedLayout(**{key: value})
+    else:
+        kw[name] = value
     oracle(must, only_pinvsc_errors(pinvsc.optimize, arm, ref, **kw), f"optimize({name}={value!r})")
 
 

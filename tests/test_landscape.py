@@ -63,8 +63,8 @@ def optima(arm, ref, maps):
     out = {}
     for sw, land in maps.items():
         lam, gamma = land.argmin("ITAE")
-        out[sw] = optimize(arm, ref, criterion="ITAE", space="tool", switch=sw, layout="shared",
-                           lam0=lam, gamma0=gamma, maxiter=40, basin_check=0, progress=False,
+        out[sw] = optimize(arm, ref, pinvsc.VSC(lam=lam, gamma=gamma, switch=sw), criterion="ITAE", space="tool",
+                           layout="shared", options={"maxiter": 40, "basin_check": 0, "progress": False},
                            default_constraints=False)  # the paper's unconstrained Tables 3-4
     return out
 

@@ -84,7 +84,8 @@ def test_optimum_outside_the_limits_is_named(tmp_path, ref):
     urdf = tmp_path / "weak_wrist.urdf"
     urdf.write_text(text)
     arm = pinvsc.Robot.from_urdf(urdf, tool_frame="tool")
-    opt = pinvsc.optimize(arm, ref, switch="sign", maxiter=3, basin_check=0, horizon=0.5, progress=False)
+    opt = pinvsc.optimize(arm, ref, pinvsc.VSC(switch="sign"), settings=dataclasses.replace(arm.sim_settings, horizon=0.5),
+                          options={"maxiter": 3, "basin_check": 0, "progress": False})
     assert opt.limits and "joint3" in opt.limits[0]
     assert "at the optimum joint 'joint3'" in opt.message
     assert opt.to_json()["limits"] == opt.limits

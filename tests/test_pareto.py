@@ -3,6 +3,8 @@ criterion's optimum and the non-optimal gains, built from real runs."""
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
@@ -11,16 +13,18 @@ from pinvsc.sim.integrals import criteria
 from pinvsc.errors import ParameterError
 from pinvsc.analyses.tradeoff import non_dominated, pareto
 
-QUICK = dict(budgets=3, grid=5, maxiter=8, horizon=1.5)
+QUICK = dict(budgets=3, grid=5, maxiter=8)
 
 
 @pytest.fixture(scope="module")
 def front_and_optima(arm):
     ref = pinvsc.paper_reference(arm)
-    optima = {c: pinvsc.optimize(arm, ref, criterion=c, switch="sat", maxiter=8, basin_check=0, horizon=1.5,
-                                 progress=False).controller for c in ("IAE", "ISE", "ITAE", "ITSE")}
+    settings = replace(arm.sim_settings, horizon=1.5)
+    optima = {c: pinvsc.optimize(arm, ref, criterion=c, settings=settings,
+                                 options={"maxiter": 8, "basin_check": 0, "progress": False}).controller
+              for c in ("IAE", "ISE", "ITAE", "ITSE")}
     marks = {"non-optimal": pinvsc.paper_vsc("sat"), **{f"{c} optimum": ctl for c, ctl in optima.items()}}
-    return pareto(arm, ref, switch="sat", marks=marks, **QUICK), ref
+    return pareto(arm, ref, switch="sat", marks=marks, settings=settings, **QUICK), ref
 
 
 def test_the_front_is_monotone(front_and_optima):
@@ -66,6 +70,8 @@ def test_bad_pareto_arguments(arm, ref):
         pareto(arm, ref, budgets=0)
     with pytest.raises(ParameterError, match=r"bounds\['lam'\] = \(0.0, 10.0\)"):
         pareto(arm, ref, bounds={"lam": (0.0, 10.0)})
+    with pytest.raises(ParameterError, match="settings="):
+        pareto(arm, ref, horizon=1.0)
 
 
 def test_cli_pareto(tmp_path, capsys):

@@ -6,6 +6,7 @@ file is an error naming it, before anything is written."""
 from __future__ import annotations
 
 import json
+from dataclasses import replace
 import subprocess
 import sys
 from pathlib import Path
@@ -52,7 +53,8 @@ def _python(code: str, cwd) -> str:
 
 
 def test_api_json_round_trip_is_bit_for_bit(arm, ref):
-    opt = pinvsc.optimize(arm, ref, maxiter=8, basin_check=0, horizon=1.0, progress=False)
+    opt = pinvsc.optimize(arm, ref, settings=replace(arm.sim_settings, horizon=1.0),
+                          options={"maxiter": 8, "basin_check": 0, "progress": False})
     desc = json.loads(json.dumps(opt.to_json()))["controller"]
     assert desc["class"] == "pinvsc.control.vsc:VSC" and "source" not in desc
     ctl = from_description(desc)

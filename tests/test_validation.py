@@ -2,6 +2,7 @@
 diverged runs score inf in every metric; optimize stays in its bounds and says when nothing converged."""
 
 import warnings
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -144,7 +145,24 @@ def test_bad_sensor_seed_at_construction(seed):
 
 
 # ------------------------------------------------------------------- optimize
-FAST = dict(maxiter=2, horizon=0.05, basin_check=0, progress=False)
+FAST = {"options.maxiter": 2, "options.basin_check": 0, "options.progress": False}
+
+
+def _optimize_kwargs(arm, kw: dict) -> dict:
+    """``options.KEY`` into ``options``, ``mixed.FIELD`` into a MixedLayout, the rest as given."""
+    out = {"settings": replace(arm.sim_settings, horizon=0.05), "options": {}}
+    mixed = {}
+    for key, value in kw.items():
+        group, _, name = key.rpartition(".")
+        if group == "options":
+            out["options"][name] = value
+        elif group == "mixed":
+            mixed[name] = value
+        else:
+            out[key] = value
+    if mixed:
+        out["layout"] = pinvsc.MixedLayout(**mixed)
+    return out
 
 
 @pytest.mark.parametrize("kw, err, words", [
@@ -158,22 +176,23 @@ FAST = dict(maxiter=2, horizon=0.05, basin_check=0, progress=False)
     ({"bounds": {"lam": (1e-9, 1e5)}}, OptimizationError, ["bounds['lam']", "ratio"]),
     ({"x0": "abc"}, OptimizationError, ["x0='abc'"]),
     ({"x0": [13.74, np.nan]}, OptimizationError, ["x0", "finite"]),
-    ({"seed": -1, "method": "differential-evolution"}, ParameterError, ["seed=-1", ">= 0"]),
-    ({"seed": "0"}, ParameterError, ["seed='0'"]),
-    ({"layout": "mixed", "joint_loops": [1.5]}, ParameterError, ["joint_loops entry=1.5", "loop index"]),
-    ({"layout": "mixed", "tool_loops": 0}, ParameterError, ["tool_loops=0"]),
-    ({"foo": 1}, ParameterError, ["'foo'", "sample_period", "sensor"]),
-    ({"threads": "2"}, ParameterError, ["threads='2'"]),
-    ({"maxiter": 0}, ParameterError, ["maxiter=0"]),
-    ({"popsize": 2.5}, ParameterError, ["popsize=2.5"]),
-    ({"xatol": -1.0}, ParameterError, ["xatol=-1.0"]),
-    ({"callback": 3}, ParameterError, ["callback=3"]),
+    ({"options.seed": -1, "method": "differential-evolution"}, ParameterError, ["options['seed']=-1", ">= 0"]),
+    ({"options.seed": "0"}, ParameterError, ["options['seed']='0'"]),
+    ({"mixed.joint_loops": [1.5]}, ParameterError, ["joint_loops entry=1.5", "loop index"]),
+    ({"mixed.tool_loops": 0}, ParameterError, ["tool_loops=0"]),
+    ({"foo": 1}, ParameterError, ["'foo'", "settings", "sensor", "options"]),
+    ({"threads": "2"}, ParameterError, ["threads=", "settings="]),
+    ({"settings": "fast"}, ParameterError, ["settings", "SimSettings"]),
+    ({"options.maxiter": 0}, ParameterError, ["options['maxiter']=0"]),
+    ({"options.popsize": 2.5}, ParameterError, ["options['popsize']=2.5"]),
+    ({"options.xatol": -1.0}, ParameterError, ["options['xatol']=-1.0"]),
+    ({"options.callback": 3}, ParameterError, ["options['callback']=3"]),
     ({"tune": 5}, ParameterError, ["tune=5"]),
-    ({"k_sigma": 0.0}, ParameterError, ["k_sigma"]),
-    ({"joint_gains": {"x": (1.0, 2.0)}, "layout": "mixed"}, ParameterError, ["joint_gains loop='x'"]),
+    ({"k_sigma": 0.0}, ParameterError, ["k_sigma=", "controller=VSC(k_sigma="]),
+    ({"mixed.joint_gains": {"x": (1.0, 2.0)}}, ParameterError, ["joint_gains loop='x'"]),
 ])
 def test_bad_optimize_arguments(arm, ref, kw, err, words):
-    raises(err, words, pinvsc.optimize, arm, ref, **{**FAST, **kw})
+    raises(err, words, pinvsc.optimize, arm, ref, **_optimize_kwargs(arm, {**FAST, **kw}))
 
 
 def test_landscape_checks_its_simulate_keywords(arm, ref):
@@ -187,8 +206,9 @@ def test_differential_evolution_stays_inside_wide_bounds(arm, ref):
     b = {"lam": (1.0, 1e6), "gamma": (0.2, 12.0)}
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        r = pinvsc.optimize(arm, ref, method="differential-evolution", bounds=b, maxiter=1, popsize=2,
-                            seed=0, horizon=0.05, progress=False)
+        r = pinvsc.optimize(arm, ref, method="differential-evolution", bounds=b,
+                            options={"maxiter": 1, "popsize": 2, "seed": 0, "progress": False},
+                            settings=replace(arm.sim_settings, horizon=0.05))
     for v, name in zip(r.x, r.x_names):
         assert b[name][0] <= v <= b[name][1]
 
@@ -232,7 +252,8 @@ def test_lost_tracking_is_divergence(arm, ref):
 
 def test_optimize_says_failure_when_every_point_diverges(arm, ref):
     r = pinvsc.optimize(arm, ref, controller=pinvsc.PD(kp=1e-4, kd=0.0), tune=("kp",),
-                        bounds={"kp": (0.0, 1e-3)}, maxiter=3, horizon=1.0, basin_check=0, progress=False)
+                        bounds={"kp": (0.0, 1e-3)}, settings=replace(arm.sim_settings, horizon=1.0),
+                        options={"maxiter": 3, "basin_check": 0, "progress": False})
     assert r.success is False or r.success == np.False_
     assert "diverged" in r.message
     assert all(not s.success for s in r.stages)

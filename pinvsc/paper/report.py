@@ -290,7 +290,8 @@ def _beyond_the_paper(results: dict) -> list[str]:
     if all(tasks_c.values()):
         lines += ["## Beyond the paper: Table 4 with a no-chattering constraint", "",
                   "Table 4 again, with the constraint that no motor's voltage reverses sign more than "
-                  f"{CHATTERING_HZ:g} times per second (`optimize(chattering_limit={CHATTERING_HZ:g})`), as the "
+                  f"{CHATTERING_HZ:g} times per second (`optimize(constraints={{'chattering_max_hz': {CHATTERING_HZ:g}}})`), "
+                  "as the "
                   "paper's saturation "
                   "results show no chattering. The claims that rest on Table 4, re-checked with it "
                   "(marked *), follow.", "", _shared_table(tasks_c, P.TABLE4, crit), ""]

@@ -51,7 +51,7 @@ def test_no_private_names_across_modules(modules):
     assert arch.private_imports(modules) == []
 
 
-@pytest.mark.xfail(strict=True, reason="issue 19 in progress: optimize, simulate, objective.py, search.py")
+@pytest.mark.xfail(strict=True, reason="issue 19 in progress: simulate (sim/loop.py)")
 def test_sizes(modules):
     assert arch.long_functions(modules, 60) == []
     assert arch.long_modules(modules, 400) == []
@@ -66,7 +66,6 @@ def test_every_stage_is_ranked(modules):
     assert stages <= set(RANK)
 
 
-@pytest.mark.xfail(strict=True, reason="issue 19 in progress: optimize has 33 parameters")
 def test_optimize_signature():
     import pinvsc
 

@@ -57,7 +57,7 @@ def main() -> None:
     for label, ctl in study_cases(args.results):
         rows = []
         for f in (1, 2, 4):
-            res = pinvsc.simulate(arm, ref, ctl, substeps=st.substeps * f, record="metrics")
+            res = pinvsc.simulate(arm, ref, ctl, st.replace(substeps=st.substeps * f), record="metrics")
             rows.append((st.plant_step / f, res.metrics()))
         ref_m = rows[-1][1]
         for h, m in rows:
@@ -71,8 +71,8 @@ def main() -> None:
     for sw in ("sat", "sign"):
         for ts in (1e-4, 2.5e-4, 5e-4, 1e-3, 2e-3):
             sub = max(1, int(round(ts / st.plant_step)))
-            m = pinvsc.simulate(arm, ref, pinvsc.paper_vsc(sw), sample_period=ts, substeps=sub,
-                                record="metrics").metrics()
+            m = pinvsc.simulate(arm, ref, pinvsc.paper_vsc(sw), record="metrics",
+                                settings=arm.sim_settings.replace(sample_period=ts, substeps=sub)).metrics()
             print(f"{sw:<6} {ts * 1e3:>8g} {m['ew_max_mm']:>12.5f} {m['energy_J']:>9.3f} "
                   f"{m['chattering_max_hz']:>13.1f}")
 

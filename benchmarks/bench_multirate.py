@@ -45,7 +45,7 @@ def panda_case():
 
 def _run(arm, ref, ctl, kw, **extra):
     t0 = time.perf_counter()
-    res = pinvsc.simulate(arm, ref, ctl, record="metrics", check_limits=False, **kw, **extra)
+    res = pinvsc.simulate(arm, ref, ctl, arm.sim_settings.replace(**kw, **extra), record="metrics", check_limits=False)
     return res, time.perf_counter() - t0
 
 
@@ -71,7 +71,8 @@ def statistics(label, arm, ref, ctl, kw) -> None:
     batch = ctl.replace(lam=(NEIGHBOURS[:, None] * lam.reshape(1, -1)))
     for name, extra in (("default m", {}), ("m = 1", {"dynamics_every": 1}),
                         ("m = 1, h / 2", {"dynamics_every": 1, "substeps": 2 * sub})):
-        m = pinvsc.simulate(arm, ref, batch, record="metrics", check_limits=False, **{**kw, **extra}).metrics_arrays()
+        m = pinvsc.simulate(arm, ref, batch, arm.sim_settings.replace(**{**kw, **extra}), record="metrics",
+                            check_limits=False).metrics_arrays()
         e, E = np.asarray(m["ew_max_mm"]), np.asarray(m["energy_J"])
         print(f"{label:<22} {name:<13} e_wmax {e.mean():.5f} +- {e.std():.5f} mm   E {E.mean():.3f} +- {E.std():.3f} J")
 

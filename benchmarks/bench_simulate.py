@@ -74,8 +74,8 @@ def main() -> None:
     st = arm.sim_settings
     steps = int(round(ref.duration / st.sample_period)) * st.substeps
     for m in (1, None):
-        pinvsc.simulate(arm, ref, pinvsc.paper_vsc(), horizon=0.01, dynamics_every=m)  # compile / load the kernels
-    default_m = pinvsc.simulate(arm, ref, pinvsc.paper_vsc(), horizon=0.01).settings["dynamics_every"]
+        pinvsc.simulate(arm, ref, pinvsc.paper_vsc(), st.replace(horizon=0.01, dynamics_every=m))  # compile the kernels
+    default_m = pinvsc.simulate(arm, ref, pinvsc.paper_vsc(), st.replace(horizon=0.01)).settings["dynamics_every"]
     print(f"paper scenario: {ref.duration} s, sample period {st.sample_period * 1e3:g} ms, {st.substeps} substeps, "
           f"{steps} plant steps; multirate default m = {default_m}; {os.cpu_count()} cores, pinocchio {pin.__version__}")
     print(f"{'K':>5} {'threads':>7} {'reference [s]':>13} {'multirate [s]':>13} {'speed-up':>8} "
@@ -86,7 +86,8 @@ def main() -> None:
         reps = args.repeats if K < 64 else max(1, args.repeats - 2)
 
         def run(m):
-            return pinvsc.simulate(arm, ref, ctl, threads=threads, dynamics_every=m, record="metrics")
+            return pinvsc.simulate(arm, ref, ctl, record="metrics",
+                                   settings=arm.sim_settings.replace(threads=threads, dynamics_every=m))
 
         w_ref, c_ref, _ = timed(reps, lambda: run(1))
         w_mr, c_mr, _ = timed(reps, lambda: run(None))

@@ -24,7 +24,8 @@ except ImportError:  # until pinvsc/__init__.py re-exports it
 
 arm = pinvsc.load_paper_arm()
 ref = pinvsc.paper_reference(arm)
-res = pinvsc.simulate(arm, ref, pinvsc.paper_vsc("sat"), horizon=0.3 if QUICK else None)
+res = pinvsc.simulate(arm, ref, pinvsc.paper_vsc("sat"),
+                      settings=arm.sim_settings.replace(horizon=0.3 if QUICK else None))
 
 m = res.metrics()
 print(f"sat: e_wmax = {m['ew_max_mm']:.4f} mm, E = {m['energy_J']:.3f} J, "

@@ -68,7 +68,7 @@ def main():
           f"chattering {m['chattering_max_hz']:.0f} reversals/s")
     quick = os.environ.get("PINVSC_QUICK") == "1"  # a short smoke run (the tests)
     opt = pinvsc.optimize(arm, ref, controller=PID(), tune=("kp", "ki"), criterion="ITAE", maxiter=3 if quick else 30,
-                          **(dict(horizon=0.5, basin_check=0) if quick else {}))
+                          **(dict(settings=arm.sim_settings.replace(horizon=0.5), basin_check=0) if quick else {}))
     m = opt.metrics
     print(f"tuned: kp = {opt.x[0]:.3f} V/rad, ki = {opt.x[1]:.3f} V/(rad s), e_wmax {m['ew_max_mm']:.4f} mm, "
           f"E {m['energy_J']:.2f} J; on a bound: {opt.on_bounds or 'no'}; {opt.nfev} runs in {opt.wall_time:.1f} s")

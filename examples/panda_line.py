@@ -46,7 +46,8 @@ if __name__ == "__main__":
     start = panda.tool_position(Q0)
     print(f"shortest duration the joint limits allow: "
           f"{pinvsc.shortest_duration(panda, start, start + LINE, q0=Q0):.3f} s")
-    res = pinvsc.simulate(panda, ref, ctl, sample_period=1e-3, substeps=4, horizon=0.3 if QUICK else None)
+    settings = panda.sim_settings.replace(sample_period=1e-3, substeps=4, horizon=0.3 if QUICK else None)
+    res = pinvsc.simulate(panda, ref, ctl, settings)
     m = res.metrics()
     print(f"Panda: e_wmax = {m['ew_max_mm']:.4f} mm, E = {m['energy_J']:.2f} J, "
           f"peak U = {m['peak_voltage_V']:.2f} V, peak torque/effort = {m['effort_ratio_max']:.2f}, "

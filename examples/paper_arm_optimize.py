@@ -13,10 +13,9 @@ import os
 import pinvsc
 
 QUICK = os.environ.get("PINVSC_QUICK") == "1"
-short = dict(horizon=0.5, basin_check=0) if QUICK else {}
-
 arm = pinvsc.load_paper_arm()
 ref = pinvsc.paper_reference(arm)
+short = dict(settings=arm.sim_settings.replace(horizon=0.5), basin_check=0) if QUICK else {}
 
 local = pinvsc.optimize(arm, ref, criterion="ITAE", space="tool", switch="sat", layout="shared",
                         method="nelder-mead", maxiter=3 if QUICK else 60, **short)

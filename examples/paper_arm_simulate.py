@@ -18,7 +18,8 @@ print(arm.summary())
 ref = pinvsc.paper_reference(arm)  # tool-tip line, IK to joint and motor references
 for switch in ("sat", "sign"):
     ctl = pinvsc.VSC(lam=13.74, gamma=3.837, k_sigma=0.01, delta=0.05, switch=switch)
-    res = pinvsc.simulate(arm, ref, ctl, horizon=0.3 if QUICK else None)  # sample period 0.1 ms, zero-order hold
+    settings = arm.sim_settings.replace(horizon=0.3 if QUICK else None)  # the arm's own: its URDF's controller
+    res = pinvsc.simulate(arm, ref, ctl, settings)
     m = res.metrics()
     print(f"{switch}: e_wmax = {m['ew_max_mm']:.4f} mm, E = {m['energy_J']:.2f} J, "
           f"ITAE = {m['ITAE']:.3e} m s^2, chattering = {m['chattering_hz']:.0f} reversals/s")

@@ -29,7 +29,7 @@ _EXPORTS = {
     "dask_executor": "tuning.parallel",
     "Landscape": "analyses.gain_map", "landscape": "analyses.gain_map", "robustness": "analyses.monte_carlo",
     "Perturbations": "analyses.monte_carlo", "pareto": "analyses.tradeoff",
-    "Scenario": "scenario.schema", "load_scenario": "scenario.files", "init_scenario": "scenario.starter",
+    "Scenario": "scenario.spec", "load_scenario": "scenario.files", "init_scenario": "scenario.starter",
     "run_study": "paper.study",
 }
 

@@ -50,8 +50,8 @@ def test_bad_hold_is_refused(arm, short, bad):
 @pytest.mark.parametrize("every", [None, 1])
 def test_the_path_part_does_not_depend_on_the_hold(arm, short, every):
     ctl = pinvsc.paper_vsc()
-    with_hold = pinvsc.simulate(arm, short, ctl, dynamics_every=every).metrics()
-    alone = pinvsc.simulate(arm, short.with_hold(0.0), ctl, dynamics_every=every).metrics()
+    with_hold = pinvsc.simulate(arm, short, ctl, settings=arm.sim_settings.replace(dynamics_every=every)).metrics()
+    alone = pinvsc.simulate(arm, short.with_hold(0.0), ctl, settings=arm.sim_settings.replace(dynamics_every=every)).metrics()
     assert with_hold["energy_path_J"] == alone["energy_J"]  # bit for bit
     assert with_hold["ew_path_max_mm"] == alone["ew_max_mm"]
     assert with_hold["chattering_path_hz"] == alone["chattering_max_hz"]
@@ -137,7 +137,7 @@ def test_bad_constraints_are_refused(arm, short, bad):
 
 
 def test_per_loop_starts_from_the_shared_optimum_and_cannot_end_worse(arm, short):
-    kw = dict(maxiter=30, basin_check=0, progress=False, horizon=1.5)
+    kw = dict(maxiter=30, basin_check=0, progress=False, settings=arm.sim_settings.replace(horizon=1.5))
     shared = pinvsc.optimize(arm, short, **kw)
     per_loop = pinvsc.optimize(arm, short, layout="per-loop", **kw)
     assert [st.x_names for st in per_loop.stages][0] == ["lam", "gamma"]  # the shared search first
@@ -161,7 +161,6 @@ def test_gamma_at_the_supply_is_named_as_the_supply(arm, short):
 def test_scenario_keys_hold_demand_and_constraints(tmp_path):
     from pinvsc.scenario.files import load_scenario
     from pinvsc.scenario.schema import bundled_scenario
-    from pinvsc.scenario.build import build_arm, build_reference, optimize_kwargs
 
     text = bundled_scenario().read_text()
     text = text.replace("hold = 0.0 ", "hold = 0.25 ").replace("demand_mm = 0.5 ", "demand_mm = 0.4 ")
@@ -170,8 +169,8 @@ def test_scenario_keys_hold_demand_and_constraints(tmp_path):
     path.write_text(text.replace('seed = 0', 'seed = 0\nconstraints = { chattering_max_hz = false }\n'
                                                'default_constraints = true'))
     sc = load_scenario(path)
-    assert build_reference(sc, build_arm(sc)).hold == 0.25
-    kw = optimize_kwargs(sc)
+    assert sc.path.hold == 0.25 and sc.build()[1].hold == 0.25
+    kw = sc.optimize.kwargs
     assert kw["constraints"] == {"chattering_max_hz": None, "ew_max_mm": 0.4} and kw["default_constraints"]
     for key, value, match in (("path.hold", -1.0, r"\[path\] hold"), ("path.hold", "x", r"\[path\] hold"),
                               ("optimize.demand_mm", 0.0, "demand_mm"),

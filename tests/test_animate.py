@@ -69,7 +69,7 @@ def _key_times(clip: dict) -> np.ndarray:
 def sat_run():
     arm = pinvsc.load_paper_arm()
     ref = pinvsc.paper_reference(arm)
-    return pinvsc.simulate(arm, ref, pinvsc.paper_vsc("sat"), horizon=HORIZON)
+    return pinvsc.simulate(arm, ref, pinvsc.paper_vsc("sat"), settings=arm.sim_settings.replace(horizon=HORIZON))
 
 
 @pytest.fixture(scope="module")
@@ -90,7 +90,7 @@ def panda_run():
     q0 = np.array([0.0, -0.4, 0.0, -2.2, 0.0, 1.8, 0.8])
     start = panda.tool_position(q0)
     ref = pinvsc.line_reference(panda, start, start + np.array([0, 0.1, 0]), 2.0, q0=q0)
-    return pinvsc.simulate(panda, ref, pinvsc.VSC(lam=20.0, gamma=6.0), horizon=0.3)
+    return pinvsc.simulate(panda, ref, pinvsc.VSC(lam=20.0, gamma=6.0), settings=panda.sim_settings.replace(horizon=0.3))
 
 
 # --------------------------------------------------------------- paper arm

@@ -88,7 +88,7 @@ def _simulate(name: str):
         p0 = arm.tool_position(q0)
         ref = pinvsc.line_reference(arm, p0, p0 + np.array(step), duration=1.0, q0=q0)
         return pinvsc.simulate(arm, ref, pinvsc.VSC(lam=20, gamma=6, k_sigma=0.01, delta=0.05),
-                               horizon=HORIZON)
+                               settings=arm.sim_settings.replace(horizon=HORIZON))
 
 
 @pytest.fixture(scope="module")
@@ -428,7 +428,8 @@ def _paper_arm_with_a_collada_tool(tmp_path):
         '<geometry><box size="0.012 0.05 0.06"/></geometry>', '<geometry><mesh filename="tool.dae"/></geometry>'))
     (tmp_path / "tool.dae").write_text(_DAE.format(primitives=_QUAD_AND_TRIANGLE))
     arm = pinvsc.Robot.from_urdf(urdf, tool_frame="tool")
-    res = pinvsc.simulate(arm, pinvsc.paper_reference(arm), pinvsc.paper_vsc("sat"), horizon=0.01)
+    res = pinvsc.simulate(arm, pinvsc.paper_reference(arm), pinvsc.paper_vsc("sat"),
+                          settings=arm.sim_settings.replace(horizon=0.01))
     return res
 
 
@@ -479,7 +480,8 @@ def drake_page(tmp_path_factory):
         q0 = np.array([0, 0.6, 0, -1.2, 0, 0.9, 0])
         p0 = arm.tool_position(q0)
         ref = pinvsc.line_reference(arm, p0, p0 + np.array([0, 0.08, 0]), duration=1.0, q0=q0)
-        res = pinvsc.simulate(arm, ref, pinvsc.VSC(lam=20, gamma=6, k_sigma=0.01, delta=0.05), horizon=HORIZON)
+        res = pinvsc.simulate(arm, ref, pinvsc.VSC(lam=20, gamma=6, k_sigma=0.01, delta=0.05),
+                              settings=arm.sim_settings.replace(horizon=HORIZON))
     with warnings.catch_warnings():
         warnings.simplefilter("error", pinvsc.errors.MeshWarning)  # every mesh is drawn as its file says
         return Page("drake_iiwa", res, export_html(res, folder / "iiwa.html", fps=FPS))

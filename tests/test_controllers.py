@@ -121,7 +121,8 @@ BEFORE = {
 @pytest.mark.parametrize("name, delay", list(BEFORE))
 def test_results_unchanged_by_the_plugin_move(arm, ref, name, delay):
     ctl = pinvsc.PD(kp=10.5, kd=0.9) if name == "pd" else pinvsc.paper_vsc(name)
-    m = pinvsc.simulate(arm, ref, ctl, horizon=1.0, delay=delay, dynamics_every=1, record="metrics").metrics()
+    m = pinvsc.simulate(arm, ref, ctl, record="metrics",
+                        settings=arm.sim_settings.replace(horizon=1.0, delay=delay, dynamics_every=1)).metrics()
     itae, energy = BEFORE[(name, delay)]
     assert m["ITAE"] == pytest.approx(itae, rel=1e-12)
     assert m["energy_J"] == pytest.approx(energy, rel=1e-12)
@@ -131,7 +132,7 @@ def test_results_unchanged_by_the_plugin_move(arm, ref, name, delay):
 def test_super_twisting_sliding_variable_converges_on_a_step(arm, ref):
     """A step load: the arm starts with zero current (gravity unbalanced); sigma converges."""
     ctl = pinvsc.SuperTwisting(lam=40.0, alpha=2.0, beta=20.0)
-    res = pinvsc.simulate(arm, ref, ctl, initial="reference", horizon=1.5)
+    res = pinvsc.simulate(arm, ref, ctl, settings=arm.sim_settings.replace(initial="reference", horizon=1.5))
     t = res.t
     sigma = np.abs(res.traces["sigma"][0, :, :2])  # the loops that carry gravity
     early = sigma[t < 0.1].max()
@@ -184,19 +185,20 @@ def test_a_new_controller_simulates_and_optimises_unchanged(arm, ref):
     ctl = FilteredPD()
     # its start-up transient asks joint2 for more than its 25 N m rating: said, not hidden
     with pytest.warns(pinvsc.errors.LimitWarning, match="joint 'joint2': peak torque"):
-        res = pinvsc.simulate(arm, ref, ctl, horizon=0.5)
+        res = pinvsc.simulate(arm, ref, ctl, settings=arm.sim_settings.replace(horizon=0.5))
     assert "ed_filtered" in res.traces and not res.diverged[0]
     # the default equilibrium start found the holding error numerically (Newton on the law)
     e0 = res.traces["e"][0, 0]
     u_hold = arm.drive_arrays.resistance * res.initial_state["current"][0]
     np.testing.assert_allclose(10.0 * e0, u_hold, rtol=1e-6, atol=1e-9)
-    opt = pinvsc.optimize(arm, ref, controller=ctl, tune=("kp", "kd"), maxiter=6, horizon=0.3,
-                          basin_check=4, progress=False)
+    opt = pinvsc.optimize(arm, ref, controller=ctl, tune=("kp", "kd"), maxiter=6, basin_check=4, progress=False,
+                          settings=arm.sim_settings.replace(horizon=0.3))
     assert opt.x_names == ["kp", "kd"] and isinstance(opt.controller, FilteredPD)
     assert opt.fun <= opt.history[0][1] * (1 + 1e-12)
     assert opt.to_json()["controller"]["type"] == "FilteredPD"
     with pytest.raises(pinvsc.errors.OptimizationError, match="tau"):
-        pinvsc.optimize(arm, ref, controller=ctl, tune=("kp", "tau"), maxiter=2, horizon=0.1)
+        pinvsc.optimize(arm, ref, controller=ctl, tune=("kp", "tau"), maxiter=2,
+                        settings=arm.sim_settings.replace(horizon=0.1))
 
 
 def test_super_twisting_chatters_less_than_saturation_at_no_worse_tracking(arm, ref):

@@ -33,10 +33,12 @@ def peak_criterion():
 
 def test_a_registered_criterion_reaches_metrics_and_optimize(arm, ref, peak_criterion):
     assert "PEAK" in criteria()
-    res = pinvsc.simulate(arm, ref, pinvsc.paper_vsc("sat"), horizon=0.3, record="metrics")
+    res = pinvsc.simulate(arm, ref, pinvsc.paper_vsc("sat"), record="metrics",
+                          settings=arm.sim_settings.replace(horizon=0.3))
     m = res.metrics()
     assert m["PEAK"] == pytest.approx(m["ew_max_mm"] * 1e-3, rel=1e-12)
-    opt = pinvsc.optimize(arm, ref, criterion="PEAK", maxiter=3, horizon=0.3, basin_check=0, progress=False)
+    opt = pinvsc.optimize(arm, ref, criterion="PEAK", maxiter=3, basin_check=0, progress=False,
+                          settings=arm.sim_settings.replace(horizon=0.3))
     assert opt.criterion == "PEAK" and np.isfinite(opt.fun)
     # the study pins the paper's four whatever is registered
     from pinvsc.paper.config import StudyConfig
@@ -54,15 +56,17 @@ def test_registry_refuses_bad_names(peak_criterion):
 
 
 def test_constraints_argument(arm, ref):
-    opt = pinvsc.optimize(arm, ref, maxiter=3, horizon=0.3, basin_check=0, default_constraints=False,
-                          constraints={"ew_max_mm": 0.5, "chattering_max_hz": 5})
+    opt = pinvsc.optimize(arm, ref, maxiter=3, basin_check=0, default_constraints=False,
+                          constraints={"ew_max_mm": 0.5, "chattering_max_hz": 5},
+                          settings=arm.sim_settings.replace(horizon=0.3))
     assert opt.settings["constraints"] == {"ew_max_mm": 0.5, "chattering_max_hz": 5}
-    kept = pinvsc.optimize(arm, ref, maxiter=3, horizon=0.3, basin_check=0, constraints={"ew_max_mm": 0.4})
+    kept = pinvsc.optimize(arm, ref, maxiter=3, basin_check=0, constraints={"ew_max_mm": 0.4},
+                           settings=arm.sim_settings.replace(horizon=0.3))
     assert kept.settings["constraints"]["ew_max_mm"] == 0.4 and "current_ratio_max" in kept.settings["constraints"]
     with pytest.raises(ParameterError, match="'ew_max_mm'"):
-        pinvsc.optimize(arm, ref, maxiter=3, horizon=0.3, constraints={"tracking": 1.0})
+        pinvsc.optimize(arm, ref, maxiter=3, constraints={"tracking": 1.0}, settings=arm.sim_settings.replace(horizon=0.3))
     with pytest.raises(ParameterError, match="chattering_limit"):
-        pinvsc.optimize(arm, ref, maxiter=3, horizon=0.3, chattering_limit=-1.0)
+        pinvsc.optimize(arm, ref, maxiter=3, chattering_limit=-1.0, settings=arm.sim_settings.replace(horizon=0.3))
 
 
 # A criterion in a module of its own, as a user writes one: workers import it by name.
@@ -89,7 +93,7 @@ def module_criterion(tmp_path, monkeypatch):
 
 def test_a_registered_criterion_reaches_the_pool_workers(arm, ref, module_criterion):
     """Spawned workers see only the paper's four unless the task brings the parent's criteria."""
-    tasks = [dict(arm=arm, ref=ref, criterion="PEAKM", switch=sw, maxiter=3, horizon=0.2, basin_check=0)
+    tasks = [dict(arm=arm, ref=ref, criterion="PEAKM", switch=sw, maxiter=3, settings=arm.sim_settings.replace(horizon=0.2), basin_check=0)
              for sw in ("sat", "sign")]
     pooled = optimize_many(tasks, max_workers=2, progress=False)
     for task, r in zip(tasks, pooled):
@@ -102,7 +106,7 @@ def test_a_registered_criterion_reaches_the_pool_workers(arm, ref, module_criter
 def test_a_lambda_criterion_is_refused_before_any_work(arm, ref, peak_criterion):
     import concurrent.futures as cf
 
-    task = dict(arm=arm, ref=ref, criterion="IAE", maxiter=2, horizon=0.2)
+    task = dict(arm=arm, ref=ref, criterion="IAE", maxiter=2, settings=arm.sim_settings.replace(horizon=0.2))
     with cf.ThreadPoolExecutor(1) as ex:
         for kw in (dict(max_workers=2), dict(executor=ex)):
             with pytest.raises(ParameterError, match="'PEAK'.*module-level function in an importable module"):

@@ -31,7 +31,7 @@ def paper():
 
 def test_optimisations_on_the_cluster_equal_local(cluster, paper):
     arm, ref = paper
-    tasks = [dict(arm=arm, ref=ref, criterion=c, switch="sat", layout="shared", maxiter=4, horizon=0.3,
+    tasks = [dict(arm=arm, ref=ref, criterion=c, switch="sat", layout="shared", maxiter=4, settings=arm.sim_settings.replace(horizon=0.3),
                   basin_check=0) for c in ("ITAE", "IAE")]
     seen = []
     with dask_executor(cluster.scheduler_address) as ex:
@@ -46,7 +46,7 @@ def test_optimisations_on_the_cluster_equal_local(cluster, paper):
 
 def test_landscape_on_the_cluster_equals_local(cluster, paper):
     arm, ref = paper
-    kw = dict(x_values=[10.0, 40.0], y_values=[2.0, 5.0], switch="sat", horizon=0.2)
+    kw = dict(x_values=[10.0, 40.0], y_values=[2.0, 5.0], switch="sat", settings=arm.sim_settings.replace(horizon=0.2))
     local = landscape(arm, ref, **kw)
     with dask_executor(cluster.scheduler_address) as ex:
         remote = landscape(arm, ref, chunk=2, executor=ex, **kw)
@@ -130,7 +130,7 @@ def test_a_registered_criterion_reaches_the_cluster(cluster, paper, tmp_path, mo
                                          "    return np.max(np.abs(err), axis=-1)\n")
     monkeypatch.syspath_prepend(str(tmp_path))
     arm, ref = paper
-    tasks = [dict(arm=arm, ref=ref, criterion="PEAKD", switch="sat", maxiter=3, horizon=0.2, basin_check=0)]
+    tasks = [dict(arm=arm, ref=ref, criterion="PEAKD", switch="sat", maxiter=3, settings=arm.sim_settings.replace(horizon=0.2), basin_check=0)]
     register_criterion("PEAKD", importlib.import_module(name).peak)
     try:
         with distributed.Client(cluster.scheduler_address, set_as_default=False) as client:

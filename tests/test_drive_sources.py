@@ -93,10 +93,9 @@ voltage_limit = 12
 
 def test_drake_tags_with_scenario_drives_and_info(tmp_path, capsys):
     from pinvsc.scenario.files import load_scenario
-    from pinvsc.scenario.build import build_arm
 
     path = _scenario(tmp_path, drake_only(tmp_path), MOTOR_TABLE)
-    arm = build_arm(load_scenario(path))
+    arm = load_scenario(path).build_arm()
     assert arm.drive_sources["joint1"]["gear_ratio"] == "drake"
     assert arm.drive_sources["joint1"]["resistance"] == "scenario"
     assert arm.drives[2].voltage_limit == 12.0 and arm.drives[0].voltage_limit == 24.0

@@ -11,7 +11,6 @@ import pytest
 import pinvsc
 from pinvsc.sim import acceptance
 from pinvsc.scenario.files import load_scenario
-from pinvsc.scenario.build import build_arm, build_controller, build_reference, sim_kwargs
 
 ARMS = Path(__file__).resolve().parents[1] / "examples" / "arms"
 SCENARIOS = sorted(ARMS.glob("*/*.toml"))
@@ -26,26 +25,24 @@ def test_the_four_arms_are_there():
 @pytest.fixture(scope="module", params=SCENARIOS, ids=lambda p: p.stem)
 def setup(request):
     sc = load_scenario(request.param)
-    arm = build_arm(sc)
-    return request.param.stem, sc, arm, build_reference(sc, arm)
+    return (request.param.stem, sc, *sc.build())
 
 
 def test_scenario_loads_with_its_hold_and_demand(setup):
-    name, sc, arm, ref = setup
-    assert sc.section("path")["hold"] == ref.hold >= 1.0
-    assert sc.section("optimize")["demand_mm"] > 0 and "maxiter" not in sc.section("optimize")
-    assert sc.section("path")["orientation"] == ("free" if arm.nv < 6 else "hold")
-    m = pinvsc.simulate(arm, ref, build_controller(sc), record="metrics", **sim_kwargs(sc)).metrics()
+    name, sc, arm, ref, ctl, settings = setup
+    assert sc.path.hold == ref.hold >= 1.0
+    assert sc.optimize.demand_mm > 0 and "maxiter" not in sc.optimize.kwargs
+    assert sc.path.orientation == ("free" if arm.nv < 6 else "hold")
+    m = pinvsc.simulate(arm, ref, ctl, settings, sensor=sc.sensor, record="metrics").metrics()
     assert not m["diverged"] and m["current_ratio_max"] < 1
 
 
 @pytest.mark.parametrize("name", sorted(TUNED))
 def test_tuned_gains_settle_in_a_one_second_hold(name):
     sc = load_scenario(ARMS / name / f"{name}.toml")
-    arm = build_arm(sc)
-    ref = build_reference(sc, arm).with_hold(1.0)
+    arm, ref, ctl, settings = sc.build()
     lam, gamma = TUNED[name]
-    m = pinvsc.simulate(arm, ref, build_controller(sc).replace(lam=lam, gamma=gamma), record="metrics",
-                        **sim_kwargs(sc)).metrics()
+    m = pinvsc.simulate(arm, ref.with_hold(1.0), ctl.replace(lam=lam, gamma=gamma), settings, sensor=sc.sensor,
+                        record="metrics").metrics()
     assert m["chattering_hold_hz"] <= acceptance.CHATTERING_HZ
     assert m["ew_max_mm"] <= 1.5 * m["ew_path_max_mm"] and m["current_ratio_max"] <= 1 and not m["diverged"]

@@ -60,7 +60,8 @@ MAY_PASS = st.one_of(
 BAD = st.one_of(MUST_REFUSE.map(lambda v: (True, v)), MAY_PASS.map(lambda v: (False, v)))
 FUZZ = settings(max_examples=300, derandomize=True, deadline=timedelta(seconds=8), database=None,
                 suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])
-TINY = dict(horizon=0.02, record="metrics")
+# the paper arm's own settings (its URDF's), a short horizon
+TINY = dict(settings=pinvsc.SimSettings(sample_period=8e-4, substeps=8, horizon=0.02), record="metrics")
 REFUSED = object()  # what only_pinvsc_errors returns for a refusal
 
 
@@ -110,8 +111,9 @@ def test_line_reference(warm, name, value):
     oracle(must, only_pinvsc_errors(pinvsc.line_reference, arm, **kw), f"line_reference({name}={value!r})")
 
 
-SIM_ARGS = ("arm", "ref", "controller", "settings", "sample_period", "substeps", "delay", "record_period",
-            "horizon", "initial", "threads", "dynamics_every", "record", "sensor", "check_limits", "unknown_keyword")
+# horizon, threads: SimSettings fields, no keywords of simulate (refused, naming settings=)
+SIM_ARGS = ("arm", "ref", "controller", "settings", "record", "sensor", "check_limits", "horizon", "threads",
+            "unknown_keyword")
 
 
 @FUZZ
@@ -133,14 +135,14 @@ def test_sim_settings(warm, name, value):
     out = st_ = only_pinvsc_errors(pinvsc.SimSettings, **{"sample_period": 8e-4, "substeps": 8, name: value})
     if st_ is not REFUSED:
         extra = {} if name == "horizon" else {"horizon": 0.02}
-        out = only_pinvsc_errors(pinvsc.simulate, arm, ref, pinvsc.paper_vsc(), st_, record="metrics", **extra)
+        out = only_pinvsc_errors(pinvsc.simulate, arm, ref, pinvsc.paper_vsc(), st_.replace(**extra), record="metrics")
     oracle(must, out, f"SimSettings({name}={value!r}) and simulate")
 
 
 OPT_ARGS = ("criterion", "space", "switch", "layout", "method", "bounds", "x0", "seed", "ew_max_limit",
             "chattering_limit", "k_sigma", "delta", "lam0", "gamma0", "maxiter", "popsize", "xatol", "fatol",
             "tool_loops", "joint_loops", "joint_gains", "progress", "callback", "basin_check", "controller",
-            "tune", "constraints", "default_constraints", "warm_start", "horizon", "threads", "sensor",
+            "tune", "constraints", "default_constraints", "warm_start", "settings", "horizon", "threads", "sensor",
             "options", "not_an_argument")
 
 
@@ -149,7 +151,7 @@ OPT_ARGS = ("criterion", "space", "switch", "layout", "method", "bounds", "x0", 
 def test_optimize(warm, name, value):
     arm, ref = warm
     must, value = value
-    kw = dict(maxiter=2, popsize=2, basin_check=0, progress=False, horizon=0.02)
+    kw = dict(maxiter=2, popsize=2, basin_check=0, progress=False, settings=TINY["settings"])
     kw[name] = value
     oracle(must, only_pinvsc_errors(pinvsc.optimize, arm, ref, **kw), f"optimize({name}={value!r})")
 

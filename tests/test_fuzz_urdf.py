@@ -134,7 +134,7 @@ def _child(path: str, auto: bool, conn) -> None:
         arm = pinvsc.Robot.from_urdf(path, tool_frame="tool", drives="auto" if auto else None)
         stage = "reference/simulate"
         ref = pinvsc.paper_reference(arm)
-        pinvsc.simulate(arm, ref, pinvsc.paper_vsc("sat"), horizon=HORIZON, threads=1)
+        pinvsc.simulate(arm, ref, pinvsc.paper_vsc("sat"), settings=arm.sim_settings.replace(horizon=HORIZON, threads=1))
     except PinvscError as exc:
         code, text = 1, f"{type(exc).__name__}: {exc}"
     except BaseException:  # noqa: BLE001 - the subject of the test
@@ -169,7 +169,8 @@ def warm():
     arm = pinvsc.load_paper_arm()
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        pinvsc.simulate(arm, pinvsc.paper_reference(arm), pinvsc.paper_vsc("sat"), horizon=HORIZON, threads=1)
+        pinvsc.simulate(arm, pinvsc.paper_reference(arm), pinvsc.paper_vsc("sat"),
+                        settings=arm.sim_settings.replace(horizon=HORIZON, threads=1))
 
 
 def test_unmutated_paper_arm_runs_in_a_child(tmp_path, warm):

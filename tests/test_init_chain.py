@@ -18,7 +18,6 @@ from pinvsc.model.loading import build_model, off_chain_joints, tool_chain
 from pinvsc.paths.reference import IK_ROTATION_TOL, _solve_ik, ik_residuals, paper_reference, position_tolerance
 from pinvsc.scenario.files import load_scenario
 from pinvsc.scenario.schema import bundled_scenario
-from pinvsc.scenario.build import build_arm, build_controller, build_reference, sim_kwargs
 
 ARMS = Path(__file__).resolve().parent.parent / "examples" / "arms"
 SO101 = ARMS / "so101" / "so101_new_calib.urdf"
@@ -54,11 +53,10 @@ def test_init_locks_the_gripper_names_it_and_frees_the_orientation(tmp_path):
     assert "locked by init (gripper at 0): they cannot move the tool frame" in text
     assert "free: the arm has 5 moving joints (< 6)" in text
     sc = load_scenario(out)
-    arm = build_arm(sc)
-    ref = build_reference(sc, arm)
+    arm, ref, ctl, settings = sc.build()
     assert arm.nv == 5 and ref.orientation == "free"
     assert _on_line(arm, ref) < 1e-6
-    res = pinvsc.simulate(arm, ref, build_controller(sc), **{**sim_kwargs(sc), "horizon": 0.5})
+    res = pinvsc.simulate(arm, ref, ctl, settings.replace(horizon=0.5), sensor=sc.sensor)
     assert not res.metrics()["diverged"]
 
 
@@ -147,7 +145,5 @@ def test_a_free_scenario_builds_a_free_reference(tmp_path):
     text = text.replace("[path]", '[path]\norientation = "free"', 1)
     path = tmp_path / "s.toml"
     path.write_text(text)
-    sc = load_scenario(path)
-    arm = build_arm(sc)
-    ref = build_reference(sc, arm)
+    arm, ref, _, _ = load_scenario(path).build()
     assert ref.orientation == "free" and _on_line(arm, ref) < 1e-6

@@ -14,17 +14,18 @@ from pinvsc.tuning.search import optimize
 
 
 def test_grid_point_equals_a_single_run(arm, ref):
-    land = landscape(arm, ref, x_values=[10.0, 30.0, 60.0], y_values=[3.0, 5.0], switch="sat", horizon=0.3)
+    land = landscape(arm, ref, x_values=[10.0, 30.0, 60.0], y_values=[3.0, 5.0], switch="sat",
+                     settings=arm.sim_settings.replace(horizon=0.3))
     assert land.metrics["ITAE"].shape == (3, 2) and land.metrics["energy_J"].shape == (3, 2)
-    one = pinvsc.simulate(arm, ref, pinvsc.VSC(lam=30.0, gamma=5.0, switch="sat"), horizon=0.3,
-                          record="metrics").metrics()
+    one = pinvsc.simulate(arm, ref, pinvsc.VSC(lam=30.0, gamma=5.0, switch="sat"), record="metrics",
+                          settings=arm.sim_settings.replace(horizon=0.3)).metrics()
     for key in ("ITAE", "ew_max_mm", "energy_J", "chattering_max_hz"):
         assert land.metrics[key][1, 1] == pytest.approx(one[key], rel=1e-12), key
     assert land.settings["sample_period"] == arm.sim_settings.sample_period
 
 
 def test_chunks_through_an_executor_equal_one_call(arm, ref):
-    kw = dict(x="lam", y="delta", x_values=[10.0, 40.0], y_values=[0.02, 0.05, 0.1], switch="sat", horizon=0.2)
+    kw = dict(x="lam", y="delta", x_values=[10.0, 40.0], y_values=[0.02, 0.05, 0.1], switch="sat", settings=arm.sim_settings.replace(horizon=0.2))
     whole = landscape(arm, ref, **kw)
     with cf.ThreadPoolExecutor(2) as ex:
         chunked = landscape(arm, ref, chunk=4, executor=ex, **kw)
@@ -84,7 +85,8 @@ def test_step_convergence_at_the_optimum(arm, ref, optima, switch):
     """Halving the plant step at the tool-space optimum changes e_wmax and E by < 1 %."""
     ctl = optima[switch].controller
     coarse = pinvsc.simulate(arm, ref, ctl, record="metrics").metrics()
-    fine = pinvsc.simulate(arm, ref, ctl, substeps=2 * arm.sim_settings.substeps, record="metrics").metrics()
+    fine = pinvsc.simulate(arm, ref, ctl, record="metrics",
+                           settings=arm.sim_settings.replace(substeps=2 * arm.sim_settings.substeps)).metrics()
     for key in ("ew_max_mm", "energy_J"):
         assert abs(fine[key] - coarse[key]) < 0.01 * abs(fine[key]), (key, coarse[key], fine[key])
 
@@ -112,7 +114,8 @@ def test_default_grid_spans_the_bounds():
 
 
 def test_landscape_default_grid_from_bounds(arm, ref):
-    land = landscape(arm, ref, y_values=[3.0, 5.0], bounds={"lam": (10.0, 40.0)}, horizon=0.1)
+    land = landscape(arm, ref, y_values=[3.0, 5.0], bounds={"lam": (10.0, 40.0)},
+                     settings=arm.sim_settings.replace(horizon=0.1))
     np.testing.assert_allclose(land.x, np.geomspace(10.0, 40.0, 14))
 
 

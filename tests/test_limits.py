@@ -62,7 +62,8 @@ def test_current_above_stall_current_is_reported(arm, ref):
     # falls more than 1 rad behind and the run counts as diverged; 2 s is before that)
     weak = _with_drives(arm, voltage_limit=2.0)
     with pytest.warns(LimitWarning, match=r"peak current .* exceeds U_max/R"):
-        res = pinvsc.simulate(weak, ref, pinvsc.VSC(30.0, 2.0, 0.01, 0.05, "sign"), horizon=2.0)
+        res = pinvsc.simulate(weak, ref, pinvsc.VSC(30.0, 2.0, 0.01, 0.05, "sign"),
+                              settings=weak.sim_settings.replace(horizon=2.0))
     assert not res.diverged[0]
     m = res.metrics()
     assert m["current_ratio_max"] > 1
@@ -84,7 +85,8 @@ def test_optimum_outside_the_limits_is_named(tmp_path, ref):
     urdf = tmp_path / "weak_wrist.urdf"
     urdf.write_text(text)
     arm = pinvsc.Robot.from_urdf(urdf, tool_frame="tool")
-    opt = pinvsc.optimize(arm, ref, switch="sign", maxiter=3, basin_check=0, horizon=0.5, progress=False)
+    opt = pinvsc.optimize(arm, ref, switch="sign", maxiter=3, basin_check=0, progress=False,
+                          settings=arm.sim_settings.replace(horizon=0.5))
     assert opt.limits and "joint3" in opt.limits[0]
     assert "at the optimum joint 'joint3'" in opt.message
     assert opt.to_json()["limits"] == opt.limits

@@ -18,8 +18,8 @@ def _rel(a, b):
 def test_paper_arm_saturation_equals_the_reference_method(arm, ref, every):
     """e_wmax, E and ITAE within 0.1 % of m = 1 on the whole line, at the non-optimal gains."""
     ctl = pinvsc.paper_vsc("sat")
-    exact = pinvsc.simulate(arm, ref, ctl, dynamics_every=1, record="metrics").metrics()
-    fast = pinvsc.simulate(arm, ref, ctl, dynamics_every=every, record="metrics")
+    exact = pinvsc.simulate(arm, ref, ctl, record="metrics", settings=arm.sim_settings.replace(dynamics_every=1)).metrics()
+    fast = pinvsc.simulate(arm, ref, ctl, record="metrics", settings=arm.sim_settings.replace(dynamics_every=every))
     m = fast.metrics()
     for key in KEYS:
         assert _rel(m[key], exact[key]) < 1e-3, (key, m[key], exact[key])
@@ -33,7 +33,7 @@ def test_paper_arm_optimal_gains_equal_the_reference_method(arm, ref):
 
     g = paper_data.TABLE4["ITAE"]
     ctl = pinvsc.VSC(lam=g["lam"], gamma=g["gamma"], switch="sat")
-    exact = pinvsc.simulate(arm, ref, ctl, dynamics_every=1, record="metrics").metrics()
+    exact = pinvsc.simulate(arm, ref, ctl, record="metrics", settings=arm.sim_settings.replace(dynamics_every=1)).metrics()
     fast = pinvsc.simulate(arm, ref, ctl, record="metrics").metrics()
     for key in KEYS:
         assert _rel(fast[key], exact[key]) < 1e-3, key
@@ -42,10 +42,10 @@ def test_paper_arm_optimal_gains_equal_the_reference_method(arm, ref):
 def test_panda_saturation_equals_the_reference_method(panda):
     """A 7-axis arm with coupled inertia: e_wmax, E and ITAE within 0.1 % of m = 1."""
     arm7, ref7, ctl = panda
-    kw = dict(sample_period=1e-3, substeps=4, record="metrics")
-    exact = pinvsc.simulate(arm7, ref7, ctl, dynamics_every=1, **kw).metrics()
+    st, kw = arm7.sim_settings.replace(sample_period=1e-3, substeps=4), dict(record="metrics")
+    exact = pinvsc.simulate(arm7, ref7, ctl, st.replace(dynamics_every=1), **kw).metrics()
     for every in (None, 50):
-        m = pinvsc.simulate(arm7, ref7, ctl, dynamics_every=every, **kw).metrics()
+        m = pinvsc.simulate(arm7, ref7, ctl, st.replace(dynamics_every=every), **kw).metrics()
         for key in KEYS:
             assert _rel(m[key], exact[key]) < 1e-3, (every, key, m[key], exact[key])
 
@@ -54,9 +54,9 @@ def test_sign_runs_agree_in_their_statistics(arm, ref):
     """Chattering runs are compared over neighbouring gains: mean e_wmax and E within a spread."""
     lam = 13.74 * (1.0 + 0.01 * np.arange(-3, 4))[:, None]
     ctl = pinvsc.VSC(lam=lam, gamma=3.837, switch="sign")
-    kw = dict(horizon=2.0, record="metrics")
-    a = pinvsc.simulate(arm, ref, ctl, dynamics_every=1, **kw).metrics_arrays()
-    b = pinvsc.simulate(arm, ref, ctl, **kw).metrics_arrays()
+    st = arm.sim_settings.replace(horizon=2.0)
+    a = pinvsc.simulate(arm, ref, ctl, st.replace(dynamics_every=1), record="metrics").metrics_arrays()
+    b = pinvsc.simulate(arm, ref, ctl, st, record="metrics").metrics_arrays()
     for key in ("ew_max_mm", "energy_J"):
         spread = max(np.std(a[key]), 1e-3 * np.mean(a[key]))
         assert abs(np.mean(a[key]) - np.mean(b[key])) < 2 * spread, (key, a[key], b[key])
@@ -68,11 +68,11 @@ def test_batch_equals_single_runs_bit_for_bit(arm, ref, threads):
     lam = np.array([[10.0], [13.74], [25.0]])
     gamma = np.array([[3.0], [3.837], [5.0]])
     for switch in ("sat", "sign"):
-        batch = pinvsc.simulate(arm, ref, pinvsc.VSC(lam=lam, gamma=gamma, switch=switch), horizon=0.5,
-                                threads=threads)
+        batch = pinvsc.simulate(arm, ref, pinvsc.VSC(lam=lam, gamma=gamma, switch=switch),
+                                settings=arm.sim_settings.replace(horizon=0.5, threads=threads))
         for k in range(3):
             single = pinvsc.simulate(arm, ref, pinvsc.VSC(lam=lam[k, 0], gamma=gamma[k, 0], switch=switch),
-                                     horizon=0.5)
+                                     settings=arm.sim_settings.replace(horizon=0.5))
             for name in batch.traces:
                 np.testing.assert_array_equal(batch.traces[name][k], single.traces[name][0], err_msg=name)
             assert batch.energy_J[k] == single.energy_J[0]
@@ -82,9 +82,9 @@ def test_law_traces_filtered_sensor_and_delay_follow_the_reference_method(arm, r
     """The super-twisting law's traces, a filtered rate and a one-sample delay: same run as m = 1."""
     sensor = pinvsc.Sensor(velocity="filtered", cutoff_hz=200.0)
     ctl = pinvsc.SuperTwisting()
-    kw = dict(horizon=1.0, delay=1, sensor=sensor, check_limits=False)
-    a = pinvsc.simulate(arm, ref, ctl, dynamics_every=1, **kw)
-    b = pinvsc.simulate(arm, ref, ctl, **kw)
+    st, kw = arm.sim_settings.replace(horizon=1.0, delay=1), dict(sensor=sensor, check_limits=False)
+    a = pinvsc.simulate(arm, ref, ctl, st.replace(dynamics_every=1), **kw)
+    b = pinvsc.simulate(arm, ref, ctl, st, **kw)
     assert set(a.traces) == set(b.traces) and set(ctl.traces) <= set(b.traces)
     assert np.abs(a.traces["q"] - b.traces["q"]).max() < 1e-7
     for key in KEYS:
@@ -98,17 +98,19 @@ def test_quantising_encoder_runs_agree_as_closely_as_a_halved_plant_step(arm, re
     12 % and its e_wmax by 1 %, docs/simulation.md.)
     """
     sensor = pinvsc.Sensor(counts_per_rev=4096, velocity="filtered", cutoff_hz=200.0)
-    kw = dict(horizon=1.0, delay=1, sensor=sensor, check_limits=False, record="metrics")
-    a = pinvsc.simulate(arm, ref, pinvsc.paper_vsc("sat"), dynamics_every=1, **kw).metrics()
-    b = pinvsc.simulate(arm, ref, pinvsc.paper_vsc("sat"), **kw).metrics()
+    st = arm.sim_settings.replace(horizon=1.0, delay=1)
+    kw = dict(sensor=sensor, check_limits=False, record="metrics")
+    a = pinvsc.simulate(arm, ref, pinvsc.paper_vsc("sat"), st.replace(dynamics_every=1), **kw).metrics()
+    b = pinvsc.simulate(arm, ref, pinvsc.paper_vsc("sat"), st, **kw).metrics()
     assert _rel(b["energy_J"], a["energy_J"]) < 5e-3
     assert _rel(b["ew_max_mm"], a["ew_max_mm"]) < 5e-2
 
 
 def test_divergence_is_flagged_at_the_same_sample(falling):
     tight, ref, ctl = falling
-    a = pinvsc.simulate(tight, ref, ctl, horizon=2.0, initial="reference", dynamics_every=1)
-    b = pinvsc.simulate(tight, ref, ctl, horizon=2.0, initial="reference")
+    a = pinvsc.simulate(tight, ref, ctl,
+                        settings=tight.sim_settings.replace(horizon=2.0, initial="reference", dynamics_every=1))
+    b = pinvsc.simulate(tight, ref, ctl, settings=tight.sim_settings.replace(horizon=2.0, initial="reference"))
     np.testing.assert_array_equal(a.diverged, b.diverged)
     assert b.diverged_at[1] == pytest.approx(a.diverged_at[1], abs=2 * tight.sim_settings.sample_period)
 
@@ -123,7 +125,7 @@ def test_default_rule():
 @pytest.mark.parametrize("bad", [0, -3, 2.5, "ten", float("nan"), True])
 def test_dynamics_every_is_checked(arm, ref, bad):
     with pytest.raises(ParameterError, match="dynamics_every"):
-        pinvsc.simulate(arm, ref, pinvsc.paper_vsc(), horizon=0.01, dynamics_every=bad)
+        pinvsc.simulate(arm, ref, pinvsc.paper_vsc(), settings=arm.sim_settings.replace(horizon=0.01, dynamics_every=bad))
 
 
 def test_a_law_of_another_shape_is_a_clear_error(arm, ref):
@@ -147,6 +149,7 @@ def test_a_law_of_another_shape_is_a_clear_error(arm, ref):
             return law_int
 
     with pytest.raises(ParameterError, match="law_int.*does not compile as law"):
-        pinvsc.simulate(arm, ref, IntLaw(), horizon=0.01, check_limits=False)
+        pinvsc.simulate(arm, ref, IntLaw(), check_limits=False, settings=arm.sim_settings.replace(horizon=0.01))
     # the reference method casts the voltage and runs it
-    assert pinvsc.simulate(arm, ref, IntLaw(), horizon=0.01, dynamics_every=1, check_limits=False).K == 1
+    assert pinvsc.simulate(arm, ref, IntLaw(), check_limits=False,
+                           settings=arm.sim_settings.replace(horizon=0.01, dynamics_every=1)).K == 1

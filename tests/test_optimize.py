@@ -43,7 +43,7 @@ _BASE = {"lam": np.full(3, 13.74), "gamma": np.full(3, 3.837)}
 
 def test_batched_costs_equal_one_by_one(arm, ref):
     stage = Stage((0, 1, 2), True, "tool", (0, 1, 2))
-    obj = Objective(arm, ref, stage, "ISE", pinvsc.paper_vsc("sat"), _BASE, {}, {"horizon": 0.5})
+    obj = Objective(arm, ref, stage, "ISE", pinvsc.paper_vsc("sat"), _BASE, {}, arm.sim_settings.replace(horizon=0.5))
     X = np.array([[13.74, 3.837], [20.0, 4.0], [40.0, 5.5], [8.0, 2.0]])
     batched = obj(X)
     single = np.array([obj(x[None])[0] for x in X])
@@ -51,25 +51,25 @@ def test_batched_costs_equal_one_by_one(arm, ref):
 
 
 def test_joint_per_loop_and_mixed_layouts(arm, ref):
-    jpl = optimize(arm, ref, criterion="IAE", switch="sat", layout="joint-per-loop", maxiter=5,
-                   horizon=0.5, basin_check=0)
+    jpl = optimize(arm, ref, criterion="IAE", switch="sat", layout="joint-per-loop", maxiter=5, basin_check=0,
+                   settings=arm.sim_settings.replace(horizon=0.5))
     assert len(jpl.stages) == 3 and jpl.space == "joint" and len(jpl.x) == 6
     for i, st in enumerate(jpl.stages):
         assert st.loops == [i + 1] and st.space == "joint"
         np.testing.assert_allclose(jpl.x[2 * i:2 * i + 2], st.x)
-    mixed = optimize(arm, ref, criterion="ITAE", switch="sat", layout="mixed", maxiter=5, horizon=0.5,
-                     joint_gains={2: tuple(jpl.x[4:6])}, basin_check=0)
+    mixed = optimize(arm, ref, criterion="ITAE", switch="sat", layout="mixed", maxiter=5, joint_gains={2: tuple(jpl.x[4:6])},
+                     basin_check=0, settings=arm.sim_settings.replace(horizon=0.5))
     # the tool loops: a shared search first (warm start), then per loop from its optimum
     assert len(mixed.stages) == 2 and [st.loops for st in mixed.stages] == [[1, 2], [1, 2]]
     assert mixed.stages[0].x_names == ["lam", "gamma"] and mixed.stages[1].x_names[0] == "lam_1"
     np.testing.assert_allclose(mixed.x[4:6], jpl.x[4:6])
-    cold = optimize(arm, ref, criterion="ITAE", switch="sat", layout="mixed", maxiter=5, horizon=0.5,
-                    joint_gains={2: tuple(jpl.x[4:6])}, basin_check=0, warm_start=False)
+    cold = optimize(arm, ref, criterion="ITAE", switch="sat", layout="mixed", maxiter=5, joint_gains={2: tuple(jpl.x[4:6])},
+                    basin_check=0, warm_start=False, settings=arm.sim_settings.replace(horizon=0.5))
     assert len(cold.stages) == 1 and cold.stages[0].loops == [1, 2]
 
 
 def test_chattering_limit_keeps_saturation_smooth(arm, ref):
-    kw = dict(criterion="ITAE", switch="sat", layout="shared", maxiter=30, horizon=1.0, basin_check=0)
+    kw = dict(criterion="ITAE", switch="sat", layout="shared", maxiter=30, settings=arm.sim_settings.replace(horizon=1.0), basin_check=0)
     free = optimize(arm, ref, default_constraints=False, **kw)
     smooth = optimize(arm, ref, chattering_limit=5.0, default_constraints=False, **kw)
     # unconstrained, the gains run to where the sampled tool-roll loop chatters
@@ -82,8 +82,8 @@ def test_chattering_limit_keeps_saturation_smooth(arm, ref):
 
 def test_ew_max_limit_penalises(arm, ref):
     stage = Stage((0, 1, 2), True, "tool", (0, 1, 2))
-    free = Objective(arm, ref, stage, "IAE", pinvsc.paper_vsc("sat"), _BASE, {}, {"horizon": 0.5})
-    tight = Objective(arm, ref, stage, "IAE", pinvsc.paper_vsc("sat"), _BASE, {"ew_max_mm": 1e-3}, {"horizon": 0.5})
+    free = Objective(arm, ref, stage, "IAE", pinvsc.paper_vsc("sat"), _BASE, {}, arm.sim_settings.replace(horizon=0.5))
+    tight = Objective(arm, ref, stage, "IAE", pinvsc.paper_vsc("sat"), _BASE, {"ew_max_mm": 1e-3}, arm.sim_settings.replace(horizon=0.5))
     x = np.array([[13.74, 3.837]])
     assert tight(x)[0] > free(x)[0]
 
@@ -92,7 +92,7 @@ def test_two_optimisations_through_dask():
     distributed = pytest.importorskip("dask.distributed")
     arm = pinvsc.load_paper_arm()
     ref = pinvsc.paper_reference(arm)
-    tasks = [dict(arm=arm, ref=ref, criterion=c, switch="sat", layout="shared", maxiter=4, horizon=0.3)
+    tasks = [dict(arm=arm, ref=ref, criterion=c, switch="sat", layout="shared", maxiter=4, settings=arm.sim_settings.replace(horizon=0.3))
              for c in ("IAE", "ITSE")]
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
                                   dashboard_address=None) as cluster, distributed.Client(cluster) as client:
@@ -105,7 +105,7 @@ def test_two_optimisations_through_dask():
 def test_default_process_pool():
     arm = pinvsc.load_paper_arm()
     ref = pinvsc.paper_reference(arm)
-    tasks = [dict(arm=arm, ref=ref, criterion="IAE", switch=sw, maxiter=3, horizon=0.2) for sw in ("sat", "sign")]
+    tasks = [dict(arm=arm, ref=ref, criterion="IAE", switch=sw, maxiter=3, settings=arm.sim_settings.replace(horizon=0.2)) for sw in ("sat", "sign")]
     results = optimize_many(tasks, max_workers=2, progress=False)
     assert [r.switch for r in results] == ["sat", "sign"]
 
@@ -141,13 +141,14 @@ def test_mixed_needs_two_loops(tmp_path):
 
 def test_optimum_on_a_bound_is_never_silent(arm, ref):
     """A box too small for the arm: the optimum sits on the bound, and the result says so."""
-    opt = optimize(arm, ref, criterion="ITAE", switch="sat", layout="shared", maxiter=20, horizon=0.5,
-                   bounds={"lam": (10.0, 14.0), "gamma": (3.5, 4.0)}, basin_check=0)
+    opt = optimize(arm, ref, criterion="ITAE", switch="sat", layout="shared", maxiter=20,
+                   bounds={"lam": (10.0, 14.0), "gamma": (3.5, 4.0)}, basin_check=0,
+                   settings=arm.sim_settings.replace(horizon=0.5))
     assert "lam" in opt.on_bounds
     assert "search bound" in opt.message and "Widen bounds" in opt.message
     assert opt.stages[0].on_bounds == opt.on_bounds
-    inside = optimize(arm, ref, criterion="ITAE", switch="sat", layout="shared", maxiter=3, horizon=0.5,
-                      basin_check=0)
+    inside = optimize(arm, ref, criterion="ITAE", switch="sat", layout="shared", maxiter=3, basin_check=0,
+                      settings=arm.sim_settings.replace(horizon=0.5))
     assert inside.on_bounds == [] and "search bound" not in inside.message
 
 
@@ -162,8 +163,8 @@ def test_gains_on_bounds_helper():
 
 def test_basin_check_reports_a_better_point_elsewhere(arm, ref):
     """Stopped at the start (two evaluations), the local search has not found the grid's best."""
-    opt = optimize(arm, ref, criterion="ITAE", switch="sat", layout="shared", maxiter=2, horizon=0.3,
-                   basin_check=16, seed=3)
+    opt = optimize(arm, ref, criterion="ITAE", switch="sat", layout="shared", maxiter=2, basin_check=16, seed=3,
+                   settings=arm.sim_settings.replace(horizon=0.3))
     b = opt.basin
     assert b is not None and b["n_points"] == 16 and len(b["grid_best_x"]) == 2
     # seed 3: the scan's best (ITAE ~1.2e-6) beats the two-evaluation search's (~6.6e-6), and says so
@@ -176,7 +177,7 @@ def test_basin_check_reports_a_better_point_elsewhere(arm, ref):
     assert min(h[1] for h in opt.history) > b["grid_best_fun"]
     assert opt.history[-1][0] <= opt.nfev - (16 + 1)
     assert [h[1] for h in opt.history] == sorted((h[1] for h in opt.history), reverse=True)  # best so far
-    assert optimize(arm, ref, maxiter=2, horizon=0.3, basin_check=0).basin is None
+    assert optimize(arm, ref, maxiter=2, basin_check=0, settings=arm.sim_settings.replace(horizon=0.3)).basin is None
 
 
 def test_cli_warns_on_a_bound(capsys):
@@ -201,7 +202,7 @@ def random_search(cost, x0, bounds, options):
 
 
 def test_a_search_of_your_own(arm, ref):
-    kw = dict(criterion="ITAE", horizon=0.3, basin_check=0, progress=False)
+    kw = dict(criterion="ITAE", settings=arm.sim_settings.replace(horizon=0.3), basin_check=0, progress=False)
     opt = optimize(arm, ref, method=random_search, seed=1, **kw)
     lo, hi = np.array([pinvsc.VSC.bounds["lam"], pinvsc.VSC.bounds["gamma"]]).T
     assert np.all(opt.x >= lo) and np.all(opt.x <= hi)
@@ -209,7 +210,7 @@ def test_a_search_of_your_own(arm, ref):
     assert opt.method == f"{__name__}:random_search" and "20 random points" in opt.message
     # its fun is the objective's criterion at x
     stage = Stage((0, 1, 2), True, "tool", (0, 1, 2))
-    obj = Objective(arm, ref, stage, "ITAE", pinvsc.paper_vsc("sat"), _BASE, {}, {"horizon": 0.3})
+    obj = Objective(arm, ref, stage, "ITAE", pinvsc.paper_vsc("sat"), _BASE, {}, arm.sim_settings.replace(horizon=0.3))
     assert obj.raw(opt.x[None])[0][0] == opt.fun
     # the same seed, the same answer; options reach the search
     again = optimize(arm, ref, method=random_search, options={"seed": 1}, **kw)
@@ -222,7 +223,7 @@ def test_a_search_of_your_own(arm, ref):
 
 
 def test_a_search_of_your_own_is_checked(arm, ref):
-    kw = dict(horizon=0.1, basin_check=0, progress=False)
+    kw = dict(settings=arm.sim_settings.replace(horizon=0.1), basin_check=0, progress=False)
 
     def outside(cost, x0, bounds, options):
         return cost(bounds[:, 1] * 2)
@@ -245,7 +246,7 @@ def test_a_search_of_your_own_is_checked(arm, ref):
 
 
 def test_options_carry_the_knobs(arm, ref):
-    kw = dict(horizon=0.3, basin_check=0, progress=False)
+    kw = dict(settings=arm.sim_settings.replace(horizon=0.3), basin_check=0, progress=False)
     a = optimize(arm, ref, maxiter=3, xatol=1e-2, **kw)
     b = optimize(arm, ref, options={"maxiter": 3, "xatol": 1e-2}, **kw)
     np.testing.assert_array_equal(a.x, b.x)

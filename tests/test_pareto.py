@@ -11,16 +11,17 @@ from pinvsc.sim.integrals import criteria
 from pinvsc.errors import ParameterError
 from pinvsc.analyses.tradeoff import non_dominated, pareto
 
-QUICK = dict(budgets=3, grid=5, maxiter=8, horizon=1.5)
+QUICK = dict(budgets=3, grid=5, maxiter=8)
 
 
 @pytest.fixture(scope="module")
 def front_and_optima(arm):
     ref = pinvsc.paper_reference(arm)
-    optima = {c: pinvsc.optimize(arm, ref, criterion=c, switch="sat", maxiter=8, basin_check=0, horizon=1.5,
-                                 progress=False).controller for c in ("IAE", "ISE", "ITAE", "ITSE")}
+    short = arm.sim_settings.replace(horizon=1.5)
+    optima = {c: pinvsc.optimize(arm, ref, criterion=c, switch="sat", maxiter=8, basin_check=0, progress=False,
+                                 settings=short).controller for c in ("IAE", "ISE", "ITAE", "ITSE")}
     marks = {"non-optimal": pinvsc.paper_vsc("sat"), **{f"{c} optimum": ctl for c, ctl in optima.items()}}
-    return pareto(arm, ref, switch="sat", marks=marks, **QUICK), ref
+    return pareto(arm, ref, switch="sat", marks=marks, settings=short, **QUICK), ref
 
 
 def test_the_front_is_monotone(front_and_optima):
@@ -48,8 +49,8 @@ def test_the_front_contains_or_dominates_every_marked_optimum(front_and_optima):
 def test_front_points_are_real_runs(front_and_optima, arm):
     front, ref = front_and_optima
     p = front.front_points()[0]
-    m = pinvsc.simulate(arm, ref, pinvsc.paper_vsc("sat").replace(**p["x"]), horizon=1.5,
-                        record="metrics").metrics()
+    m = pinvsc.simulate(arm, ref, pinvsc.paper_vsc("sat").replace(**p["x"]), record="metrics",
+                        settings=arm.sim_settings.replace(horizon=1.5)).metrics()
     assert m["ew_max_mm"] == pytest.approx(p["ew_max_mm"], rel=1e-9)
     assert m["energy_J"] == pytest.approx(p["energy_J"], rel=1e-9)
     assert "EWMAX" not in criteria()  # the sweep's criterion was removed after it

@@ -27,7 +27,7 @@ def panda_line(panda):
     q0 = np.array([0.0, -0.4, 0.0, -2.2, 0.0, 1.8, 0.8])
     start = arm.tool_position(q0)
     ref = pinvsc.line_reference(arm, start, start + [0.0, 0.02, 0.0], duration=0.3, q0=q0)
-    return pinvsc.simulate(arm, ref, ctl, horizon=ref.duration + 0.5, check_limits=False)
+    return pinvsc.simulate(arm, ref, ctl, check_limits=False, settings=arm.sim_settings.replace(horizon=ref.duration + 0.5))
 
 
 def test_the_papers_labels_only_on_the_paper_arm(paper_runs, panda_line):

@@ -72,7 +72,8 @@ def test_tool_expansion_matches_exact_fk(paper_runs):
 
 
 def test_far_runs_use_exact_fk(arm, ref):
-    res = pinvsc.simulate(arm, ref, pinvsc.VSC(lam=0.0, gamma=0.0), horizon=1.0, initial="reference")
+    res = pinvsc.simulate(arm, ref, pinvsc.VSC(lam=0.0, gamma=0.0),
+                          settings=arm.sim_settings.replace(horizon=1.0, initial="reference"))
     dq = np.abs(res.traces["q"][0] - res.ref["q"]).max()
     assert dq > 0.01
     np.testing.assert_allclose(res.tool[0], arm.tool_position(res.traces["q"][0]), atol=1e-12)

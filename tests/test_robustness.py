@@ -27,22 +27,22 @@ def test_seeded_draws_and_runs_are_bit_for_bit(arm, ref, controllers):
     p = Perturbations(payload=(0.0, 1.0), payload_frame="wrist_mass", counts_per_rev=(None, 4096),
                       noise_std=(0.0, 1e-4), sample_period=(0.8, 1.2), **MODEL_ERROR)
     two = {"sat": controllers["sat"], "pd": controllers["pd"]}
-    a = robustness(arm, ref, two, p, n=3, seed=7, horizon=0.3)
-    b = robustness(arm, ref, two, p, n=3, seed=7, horizon=0.3)
+    a = robustness(arm, ref, two, p, n=3, seed=7, settings=arm.sim_settings.replace(horizon=0.3))
+    b = robustness(arm, ref, two, p, n=3, seed=7, settings=arm.sim_settings.replace(horizon=0.3))
     assert a.samples == b.samples
     for name in two:
         for key, values in a.metrics[name].items():
             np.testing.assert_array_equal(values, b.metrics[name][key])
-    c = robustness(arm, ref, two, p, n=3, seed=8, horizon=0.3)
+    c = robustness(arm, ref, two, p, n=3, seed=8, settings=arm.sim_settings.replace(horizon=0.3))
     assert c.samples != a.samples
 
 
 def test_the_monte_carlo_equals_the_perturbed_arms_run_one_by_one(arm, ref, controllers):
     p = Perturbations(payload=(0.0, 1.0), payload_frame="wrist_mass", **MODEL_ERROR)
-    res = robustness(arm, ref, {"sign": controllers["sign"]}, p, n=3, seed=3, horizon=0.5)
+    res = robustness(arm, ref, {"sign": controllers["sign"]}, p, n=3, seed=3, settings=arm.sim_settings.replace(horizon=0.5))
     for i, sample in enumerate(draw(arm, p, 3, 3)):
-        one = pinvsc.simulate(plant(arm, sample, "wrist_mass"), ref, controllers["sign"], horizon=0.5,
-                              record="metrics").metrics()
+        one = pinvsc.simulate(plant(arm, sample, "wrist_mass"), ref, controllers["sign"], record="metrics",
+                              settings=arm.sim_settings.replace(horizon=0.5)).metrics()
         assert res.metrics["sign"]["ew_max_mm"][i] == one["ew_max_mm"]
         assert res.metrics["sign"]["energy_J"][i] == one["energy_J"]
     # the perturbation is what was drawn: the wrist body gained the payload
@@ -90,7 +90,7 @@ def test_a_payload_at_a_massless_link_needs_its_mass(arm, ref, controllers):
     with pytest.raises(ParameterError, match="link 'tool' has no mass of its own.*payload_mass"):
         robustness(arm, ref, {"sat": controllers["sat"]}, Perturbations(payload=0.5), n=1)
     res = robustness(arm, ref, {"sat": controllers["sat"]}, Perturbations(payload=0.5, payload_mass=0.3), n=1,
-                     horizon=0.2)
+                     settings=arm.sim_settings.replace(horizon=0.2))
     assert res.samples[0]["payload_kg"] == pytest.approx(0.15)
 
 
@@ -145,7 +145,8 @@ def test_the_payload_in_kilograms(feather_tool, arm, ref, controllers):
     assert total(heavy) == pytest.approx(body + kg[0], rel=1e-12)
     fixed = draw(arm, Perturbations(payload_kg=0.25, payload_frame="wrist_mass"), 2, 0)
     assert [s["payload_kg"] for s in fixed] == [0.25, 0.25]
-    res = robustness(arm, ref, {"sat": controllers["sat"]}, Perturbations(payload_kg=0.25), n=1, horizon=0.2)
+    res = robustness(arm, ref, {"sat": controllers["sat"]}, Perturbations(payload_kg=0.25), n=1,
+                     settings=arm.sim_settings.replace(horizon=0.2))
     assert res.perturbations["payload_kg"] == 0.25
 
 

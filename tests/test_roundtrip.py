@@ -52,12 +52,12 @@ def _python(code: str, cwd) -> str:
 
 
 def test_api_json_round_trip_is_bit_for_bit(arm, ref):
-    opt = pinvsc.optimize(arm, ref, maxiter=8, basin_check=0, horizon=1.0, progress=False)
+    opt = pinvsc.optimize(arm, ref, maxiter=8, basin_check=0, progress=False, settings=arm.sim_settings.replace(horizon=1.0))
     desc = json.loads(json.dumps(opt.to_json()))["controller"]
     assert desc["class"] == "pinvsc.control.vsc:VSC" and "source" not in desc
     ctl = from_description(desc)
     assert ctl.describe() == opt.controller.describe()
-    _assert_same_metrics(pinvsc.simulate(arm, ref, ctl, horizon=1.0).metrics(), opt.metrics)
+    _assert_same_metrics(pinvsc.simulate(arm, ref, ctl, settings=arm.sim_settings.replace(horizon=1.0)).metrics(), opt.metrics)
 
 
 def test_cli_optimize_out_then_controller_and_tuned_toml(tmp_path, capsys):
@@ -97,10 +97,8 @@ def test_optimize_out_folder_and_relative_urdf(tmp_path, capsys, monkeypatch):
     sc = pinvsc.scenario.load_scenario(tmp_path / "res" / "tuned.toml")
     assert sc.data["arm"]["urdf"] == str(tmp_path / "arms" / "arm.urdf")
     assert sc.data["simulation"] == {"horizon": 0.3}
-    from pinvsc.scenario.build import build_controller, urdf_location
-
-    assert urdf_location(sc)[0] == (tmp_path / "arms" / "arm.urdf").resolve()
-    assert build_controller(sc).describe() == read_json(tmp_path / "res" / "optimum.json")["controller"]
+    assert sc.arm.urdf == (tmp_path / "arms" / "arm.urdf").resolve()
+    assert sc.controller.describe() == read_json(tmp_path / "res" / "optimum.json")["controller"]
 
 
 def test_optimize_out_never_overwrites_the_input_scenario(tmp_path, capsys):
@@ -137,19 +135,18 @@ def test_user_controller_round_trips_in_a_fresh_process(tmp_path):
 
 def test_scenario_type_names_a_user_class_file(tmp_path):
     from pinvsc.scenario.files import load_scenario
-    from pinvsc.scenario.build import build_controller
     from pinvsc.scenario.write import toml_text, tuned_scenario
 
     (tmp_path / "ctl").mkdir()
     (tmp_path / "ctl" / "mypid.py").write_text(PID_SOURCE)
     body = '[arm]\nurdf = "paper_arm"\ntool_frame = "tool"\n[path]\nend = [0.2, 0.0, 0.4]\n'
     (tmp_path / "sc.toml").write_text(body + '[controller]\ntype = "ctl/mypid.py:PID"\nkp = [1.0, 2.0, 3.0]\n')
-    ctl = build_controller(load_scenario(tmp_path / "sc.toml"))
+    ctl = load_scenario(tmp_path / "sc.toml").controller
     assert type(ctl).__name__ == "PID" and ctl.kp.tolist() == [1.0, 2.0, 3.0] and float(ctl.ki) == 20.0
     tuned = tmp_path / "out" / "tuned.toml"
     tuned.parent.mkdir()
     tuned.write_text(toml_text(tuned_scenario(load_scenario(tmp_path / "sc.toml"), ctl)))
-    assert build_controller(load_scenario(tuned)).describe() == ctl.describe()
+    assert load_scenario(tuned).controller.describe() == ctl.describe()
     (tmp_path / "bad.toml").write_text(body + '[controller]\ntype = "ctl/mypid.py:PID"\nkq = 1.0\n')
     with pytest.raises(ScenarioError, match=r"kq.*not a parameter of PID.*kp, ki, kd"):
         load_scenario(tmp_path / "bad.toml")

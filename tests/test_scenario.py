@@ -11,7 +11,6 @@ import pinvsc
 from pinvsc.errors import PinvscError, ScenarioError
 from pinvsc.scenario.files import load_scenario
 from pinvsc.scenario.schema import bundled_scenario
-from pinvsc.scenario.build import build_arm, build_controller, build_reference, optimize_kwargs, sim_kwargs
 
 PAPER_TEXT = bundled_scenario().read_text()
 
@@ -24,15 +23,14 @@ def _write(tmp_path, text: str, name: str = "s.toml"):
 
 def test_paper_scenario_is_the_papers_setup(arm, ref):
     sc = load_scenario(bundled_scenario())
-    a = build_arm(sc)
-    r = build_reference(sc, a)
-    assert a.drives == arm.drives and a.sim_settings == arm.sim_settings
+    a, r, ctl, settings = sc.build()
+    assert a.drives == arm.drives and a.sim_settings == arm.sim_settings == settings
     np.testing.assert_allclose(r.q_knots, ref.q_knots, atol=1e-12)
     np.testing.assert_allclose(r.rotation, ref.rotation, atol=1e-12)
     assert r.duration == ref.duration
-    assert build_controller(sc) == pinvsc.paper_vsc("sat")
-    assert sim_kwargs(sc) == {}
-    kw = optimize_kwargs(sc)
+    assert ctl == sc.controller == pinvsc.paper_vsc("sat")
+    assert sc.simulation == {} and sc.sensor is None
+    kw = sc.optimize.kwargs
     assert kw["criterion"] == "ITAE" and kw["bounds"] == {"lam": (1.0, 200.0), "gamma": (0.2, 12.0)}
 
 
@@ -59,10 +57,7 @@ def test_a_bad_field_is_an_error_naming_it(tmp_path, edit, match):
     assert old in PAPER_TEXT
     path = _write(tmp_path, PAPER_TEXT.replace(old, new, 1))
     with pytest.raises(PinvscError, match=match):
-        sc = load_scenario(path)
-        build_reference(sc, build_arm(sc))
-        build_controller(sc)
-        optimize_kwargs(sc)
+        load_scenario(path).build()
 
 
 def test_not_toml_and_missing_file(tmp_path):
@@ -78,10 +73,11 @@ def test_overrides_reach_nested_fields(tmp_path):
     sc = load_scenario(bundled_scenario(), {"controller.lam": 20.0, "path.duration": 3.0,
                                             "drives.joints.joint2.gear_ratio": 100.0,
                                             "simulation.sample_period": 5e-4})
-    arm = build_arm(sc)
-    assert build_controller(sc).lam == 20.0 and build_reference(sc, arm).duration == 3.0
+    arm, ref, ctl, settings = sc.build()
+    assert ctl.lam == 20.0 and ref.duration == 3.0
     assert arm.drives[1].gear_ratio == 100.0 and arm.drives[0].gear_ratio != 100.0
-    assert sim_kwargs(sc) == {"sample_period": 5e-4}
+    assert sc.simulation == {"sample_period": 5e-4}
+    assert settings == arm.sim_settings.replace(sample_period=5e-4)
 
 
 def test_bare_urdf_without_drives_says_how_to_get_them(tmp_path):
@@ -89,7 +85,7 @@ def test_bare_urdf_without_drives_says_how_to_get_them(tmp_path):
     sc = load_scenario(_write(tmp_path, text))
     with pytest.raises(ScenarioError, match=r"'shoulder_pan_joint' has no drive value.*\[drives\].*"
                                             r"`pinvsc init --urdf FILE --tool-frame NAME --drives auto"):
-        build_arm(sc)
+        sc.build_arm()
 
 
 def test_init_writes_a_scenario_that_runs(tmp_path):
@@ -101,9 +97,7 @@ def test_init_writes_a_scenario_that_runs(tmp_path):
     pinvsc.init_scenario(str(urdf), "tool", out, log=lines.append)
     assert "wrote" in lines[-1]
     sc = load_scenario(out)
-    arm = build_arm(sc)
-    ref = build_reference(sc, arm)
-    res = pinvsc.simulate(arm, ref, build_controller(sc), **sim_kwargs(sc))
+    res = pinvsc.simulate(*sc.build(), sensor=sc.sensor)
     m = res.metrics()
     assert not m["diverged"] and m["ew_max_mm"] < 10 and m["chattering_max_hz"] < 50
     # a URDF inside the scenario's folder is written relative to it: the pair moves together
@@ -148,7 +142,7 @@ def _point_mass_terms(arm, q, frame: str, mass: float, offset):
 def test_a_payload_changes_mass_matrix_and_gravity_by_a_point_mass(tmp_path, arm):
     offset = [0.02, 0.01, -0.03]
     sc = load_scenario(_with_payload(tmp_path, f'{{ frame = "tool", mass = 0.7, offset = {offset} }}'))
-    loaded = build_arm(sc)
+    loaded = sc.build_arm()
     q = np.array([1.23, -2.46, -0.34])
     dM, dg = _point_mass_terms(arm, q, "tool", 0.7, offset)
     np.testing.assert_allclose(loaded.mass_matrix(q) - arm.mass_matrix(q), dM, atol=1e-12)
@@ -162,9 +156,9 @@ def test_a_payload_changes_mass_matrix_and_gravity_by_a_point_mass(tmp_path, arm
     back = pickle.loads(pickle.dumps(twice))
     np.testing.assert_allclose(back.mass_matrix(q), twice.mass_matrix(q), atol=1e-12)
     # mass 0 is no payload; offset defaults to the frame's origin
-    plain = build_arm(load_scenario(_with_payload(tmp_path, '{ frame = "tool", mass = 0 }')))
+    plain = load_scenario(_with_payload(tmp_path, '{ frame = "tool", mass = 0 }')).build_arm()
     np.testing.assert_allclose(plain.mass_matrix(q), arm.mass_matrix(q), atol=0)
-    at_origin = build_arm(load_scenario(_with_payload(tmp_path, '{ frame = "tool", mass = 0.7 }')))
+    at_origin = load_scenario(_with_payload(tmp_path, '{ frame = "tool", mass = 0.7 }')).build_arm()
     np.testing.assert_allclose(at_origin.gravity(q) - arm.gravity(q),
                                _point_mass_terms(arm, q, "tool", 0.7, [0, 0, 0])[1], atol=1e-12)
 
@@ -192,7 +186,73 @@ def test_a_payload_frame_not_in_the_model_names_the_nearest(tmp_path):
     sc = load_scenario(_with_payload(tmp_path, '{ frame = "wrist_mas", mass = 1.0 }'))
     with pytest.raises(ScenarioError,
                        match=r"\[arm\] payload.frame = 'wrist_mas': no such frame .*nearest: wrist_mass"):
-        build_arm(sc)
+        sc.build_arm()
     sc = load_scenario(_with_payload(tmp_path, '{ frame = "gripper_xyz_42", mass = 1.0 }'))
     with pytest.raises(ScenarioError, match=r"no such frame in the model; frames: universe, base_link"):
-        build_arm(sc)
+        sc.build_arm()
+
+
+# ------------------------------------------------- read once, built once, info = simulate
+def test_load_scenario_is_typed_and_build_reads_the_urdf_once(monkeypatch):
+    import pinvsc.model.loading as loading
+
+    sc = pinvsc.load_scenario(bundled_scenario())
+    assert isinstance(sc, pinvsc.Scenario) and sc.source == bundled_scenario().resolve()
+    assert sc.arm.tool_frame == "tool" and sc.path.duration == 4.44 and sc.optimize.demand_mm == 0.5
+    with pytest.raises(AttributeError):
+        sc.path.duration = 1.0  # frozen: checked once, never changed behind the check
+    calls = []
+    real = loading.build_model
+    monkeypatch.setattr(loading, "build_model", lambda *a, **k: calls.append(a) or real(*a, **k))
+    arm, ref, ctl, settings = sc.build()
+    assert len(calls) == 1
+    assert settings == arm.sim_settings and ctl == pinvsc.paper_vsc("sat") and ref.duration == 4.44
+
+
+def test_drives_default_and_per_joint_tables_merge(tmp_path, arm):
+    text = PAPER_TEXT.replace("[arm]", "[drives]\nvoltage_limit = 30.0\n[drives.joints.joint2]\ngear_ratio = 100.0\n"
+                              "[arm]", 1)
+    built = load_scenario(_write(tmp_path, text)).build_arm()
+    assert [d.voltage_limit for d in built.drives] == [30.0] * 3
+    assert built.drives[1].gear_ratio == 100.0 and built.drives[0].gear_ratio == arm.drives[0].gear_ratio
+    assert built.drive_sources["joint1"]["voltage_limit"] == "scenario"
+
+
+def test_a_sensor_section_is_the_runs_sensor(tmp_path):
+    path = _write(tmp_path, PAPER_TEXT + '\n[sensor]\ncounts_per_rev = 4096\nvelocity = "filtered"\ncutoff_hz = 200.0\n')
+    sc = load_scenario(path)
+    assert sc.sensor == pinvsc.Sensor(counts_per_rev=4096, velocity="filtered", cutoff_hz=200.0)
+    arm, ref, ctl, settings = sc.build()
+    res = pinvsc.simulate(arm, ref, ctl, settings.replace(horizon=0.05), sensor=sc.sensor, record="metrics")
+    assert res.sensor == sc.sensor
+    with pytest.raises(ScenarioError, match=r"\[sensor\].*velocity"):
+        load_scenario(path, {"sensor.velocity": "guess"})
+    with pytest.raises(ScenarioError, match=r"\[sensor\] count: unknown key; valid: counts_per_rev"):
+        load_scenario(path, {"sensor.count": 3})
+
+
+# values that simulate refuses: info refuses each with the same error class
+BAD_VALUES = [
+    ("path.profile", '"wobbly"'), ("path.duration", "-1.0"), ("path.blend", "0"), ("path.q0", "[1.0, 2.0]"),
+    ("path.offset", "[0.0, 0.0, 0.1]"), ("path.hold", "-2.0"), ("path.orientation", '"loose"'),
+    ("simulation.delay", "-1"), ("simulation.sample_period", "2.0"), ("simulation.substeps", "0"),
+    ("simulation.horizon", "1e-5"), ("simulation.dynamics_every", "2.5"),
+    ("sensor.velocity", '"guess"'), ("sensor.noise_std", "-1.0"), ("sensor.counts_per_rev", "0"),
+    ("controller.lam", '"fast"'), ("controller.switch", '"tanh"'), ("optimize.method", '"newton"'),
+    ("arm.payload", '{ frame = "nowhere", mass = 1.0 }'), ("drives.joints.joint9.gear_ratio", "3.0"),
+    ("arm.locked_joints", "3"), ("arm.tool_frame", '"flange"'),
+]
+
+
+@pytest.mark.parametrize("key, value", BAD_VALUES, ids=[k for k, _ in BAD_VALUES])
+def test_info_refuses_what_simulate_refuses(tmp_path, key, value):
+    from pinvsc.cli.commands import cmd_info, cmd_simulate
+    from pinvsc.cli.parser import build_parser
+
+    def error(*argv):
+        args = build_parser().parse_args([*argv, str(bundled_scenario()), "--set", f"{key}={value}"])
+        with pytest.raises(PinvscError) as info:
+            (cmd_info if argv[0] == "info" else cmd_simulate)(args)
+        return type(info.value)
+
+    assert error("info") is error("simulate", "--out", str(tmp_path / "out"))

@@ -11,7 +11,7 @@ from pinvsc.control.sensors import measure
 
 
 def test_perfect_sensor_reproduces_the_default_bit_for_bit(arm, ref):
-    kw = dict(horizon=0.5, record="metrics")
+    kw = dict(settings=arm.sim_settings.replace(horizon=0.5), record="metrics")
     default = pinvsc.simulate(arm, ref, pinvsc.paper_vsc("sign"), **kw)
     explicit = pinvsc.simulate(arm, ref, pinvsc.paper_vsc("sign"),
                                sensor=pinvsc.Sensor(counts_per_rev=None, velocity="exact", noise_std=0.0), **kw)
@@ -30,7 +30,7 @@ class _ThroughTheSensor(pinvsc.Sensor):
 
 
 def test_measurement_kernel_with_infinite_resolution_and_no_noise_is_exact(arm, ref):
-    kw = dict(horizon=0.5, record="metrics")
+    kw = dict(settings=arm.sim_settings.replace(horizon=0.5), record="metrics")
     default = pinvsc.simulate(arm, ref, pinvsc.paper_vsc("sign"), **kw)
     measured = pinvsc.simulate(arm, ref, pinvsc.paper_vsc("sign"), sensor=_ThroughTheSensor(), **kw)
     for name in ("q", "e", "voltage"):
@@ -53,8 +53,8 @@ def test_quantisation_to_the_encoder_resolution():
 
 
 def test_quantisation_shows_in_the_run(arm, ref):
-    coarse = pinvsc.simulate(arm, ref, pinvsc.paper_vsc("sat"), sensor=pinvsc.Sensor(counts_per_rev=64),
-                             horizon=0.5, record="full")
+    coarse = pinvsc.simulate(arm, ref, pinvsc.paper_vsc("sat"), sensor=pinvsc.Sensor(counts_per_rev=64), record="full",
+                             settings=arm.sim_settings.replace(horizon=0.5))
     e = coarse.traces["e"][0]
     theta_r = coarse.ref["theta"]
     measured = theta_r - e  # what the controller saw
@@ -89,7 +89,7 @@ def test_difference_and_filtered_rates():
 def test_seeded_noise_batch_equals_single_runs(arm, ref):
     lam = np.array([[13.74], [20.0], [30.0]])
     sensor = pinvsc.Sensor(noise_std=2e-3, seed=11)
-    kw = dict(horizon=0.3, record="full")
+    kw = dict(settings=arm.sim_settings.replace(horizon=0.3), record="full")
     batch = pinvsc.simulate(arm, ref, pinvsc.VSC(lam=lam, switch="sat"), sensor=sensor, **kw)
     again = pinvsc.simulate(arm, ref, pinvsc.VSC(lam=lam, switch="sat"), sensor=sensor, **kw)
     np.testing.assert_array_equal(batch.traces["q"], again.traces["q"])
@@ -123,7 +123,7 @@ def test_bad_sensor(kwargs, err, word):
 
 def test_bad_seed_and_sensor_type(arm, ref):
     with pytest.raises(ParameterError, match="seed"):
-        pinvsc.simulate(arm, ref, pinvsc.VSC(lam=np.ones((2, 1))), horizon=0.05,
-                        sensor=pinvsc.Sensor(noise_std=1e-3, seed=[1, 2, 3]))
+        pinvsc.simulate(arm, ref, pinvsc.VSC(lam=np.ones((2, 1))), sensor=pinvsc.Sensor(noise_std=1e-3, seed=[1, 2, 3]),
+                        settings=arm.sim_settings.replace(horizon=0.05))
     with pytest.raises(ParameterError, match="sensor"):
-        pinvsc.simulate(arm, ref, pinvsc.paper_vsc(), horizon=0.05, sensor="encoder")
+        pinvsc.simulate(arm, ref, pinvsc.paper_vsc(), sensor="encoder", settings=arm.sim_settings.replace(horizon=0.05))

@@ -22,11 +22,12 @@ def test_batched_equals_single_runs(arm, ref):
     lam = np.array([[10.0], [13.74], [25.0]])
     gamma = np.array([[3.0], [3.837], [5.0]])
     for switch in ("sat", "sign"):
-        batch = pinvsc.simulate(arm, ref, pinvsc.VSC(lam=lam, gamma=gamma, switch=switch), horizon=1.0)
+        batch = pinvsc.simulate(arm, ref, pinvsc.VSC(lam=lam, gamma=gamma, switch=switch),
+                                settings=arm.sim_settings.replace(horizon=1.0))
         mb = batch.metrics_arrays()
         for k in range(3):
             single = pinvsc.simulate(arm, ref, pinvsc.VSC(lam=lam[k, 0], gamma=gamma[k, 0], switch=switch),
-                                     horizon=1.0)
+                                     settings=arm.sim_settings.replace(horizon=1.0))
             for name in ("q", "current", "voltage", "e"):
                 np.testing.assert_allclose(batch.traces[name][k], single.traces[name][0], rtol=0, atol=1e-12)
             ms = single.metrics()
@@ -37,8 +38,8 @@ def test_batched_equals_single_runs(arm, ref):
 
 
 def test_per_joint_gains_broadcast(arm, ref):
-    a = pinvsc.simulate(arm, ref, pinvsc.VSC(lam=[13.74] * 3, gamma=3.837), horizon=0.3)
-    b = pinvsc.simulate(arm, ref, pinvsc.VSC(lam=13.74, gamma=[3.837] * 3), horizon=0.3)
+    a = pinvsc.simulate(arm, ref, pinvsc.VSC(lam=[13.74] * 3, gamma=3.837), settings=arm.sim_settings.replace(horizon=0.3))
+    b = pinvsc.simulate(arm, ref, pinvsc.VSC(lam=13.74, gamma=[3.837] * 3), settings=arm.sim_settings.replace(horizon=0.3))
     np.testing.assert_array_equal(a.traces["q"], b.traces["q"])
 
 
@@ -47,7 +48,8 @@ def test_step_convergence_nonoptimal(arm, ref, switch):
     """Halving the plant step (controller period kept) changes e_wmax and E by < 1 %."""
     sub = arm.sim_settings.substeps
     coarse = pinvsc.simulate(arm, ref, pinvsc.paper_vsc(switch), record="metrics").metrics()
-    fine = pinvsc.simulate(arm, ref, pinvsc.paper_vsc(switch), substeps=2 * sub, record="metrics").metrics()
+    fine = pinvsc.simulate(arm, ref, pinvsc.paper_vsc(switch), record="metrics",
+                           settings=arm.sim_settings.replace(substeps=2 * sub)).metrics()
     for key in ("ew_max_mm", "energy_J"):
         assert abs(fine[key] - coarse[key]) < 0.01 * abs(fine[key]), key
 
@@ -81,7 +83,7 @@ def test_energy_bookkeeping(arm, ref, switch):
 
 
 def test_energy_positive_part_excludes_regeneration(arm, ref):
-    res = pinvsc.simulate(arm, ref, pinvsc.paper_vsc("sign"), horizon=1.0)
+    res = pinvsc.simulate(arm, ref, pinvsc.paper_vsc("sign"), settings=arm.sim_settings.replace(horizon=1.0))
     # sign control regenerates half the time: the positive part is well above the net
     assert res.energy_J[0] > 1.2 * res.signed_energy_per_motor.sum()
 
@@ -95,7 +97,7 @@ def test_pd_baseline_runs(arm, ref):
 def test_divergence_is_flagged_not_raised(falling):
     # joint 1 limited to [1.0, 2.5] rad; with zero gains the arm falls out of it
     tight, ref, ctl = falling
-    res = pinvsc.simulate(tight, ref, ctl, horizon=2.0, initial="reference")
+    res = pinvsc.simulate(tight, ref, ctl, settings=tight.sim_settings.replace(horizon=2.0, initial="reference"))
     m = res.metrics_arrays()
     assert not m["diverged"][0]
     assert m["diverged"][1] and np.isinf(m["ITAE"][1]) and np.isinf(m["energy_J"][1])
@@ -107,8 +109,8 @@ def test_initial_equilibrium_holds_still(arm, ref):
     """At rest at A with the equilibrium initial state, the arm does not move."""
     still = pinvsc.line_reference(arm, (0.2, 0, 0), (0.2, 0, 0.4), 4.44, q0=pinvsc.paths.reference.PAPER_Q0,
                                   rotation=ref.rotation)
-    res = pinvsc.simulate(arm, still, pinvsc.paper_vsc("sat"), horizon=0.2,
-                          initial="equilibrium")
+    res = pinvsc.simulate(arm, still, pinvsc.paper_vsc("sat"),
+                          settings=arm.sim_settings.replace(horizon=0.2, initial="equilibrium"))
     q = res.traces["q"][0]
     # the reference itself starts with zero velocity; over 20 ms the arm drifts < 1e-6 rad
     assert np.abs(q[:20] - q[0]).max() < 1e-4
@@ -127,7 +129,7 @@ def test_settings_object_and_overrides(arm, ref):
     st = pinvsc.SimSettings(sample_period=2e-4, substeps=2, delay=1, horizon=0.2)
     a = pinvsc.simulate(arm, ref, pinvsc.paper_vsc(), st)
     assert (a.settings["sample_period"], a.settings["substeps"], a.settings["delay"]) == (2e-4, 2, 1)
-    b = pinvsc.simulate(arm, ref, pinvsc.paper_vsc(), st, delay=0)
+    b = pinvsc.simulate(arm, ref, pinvsc.paper_vsc(), st.replace(delay=0))
     assert b.settings["delay"] == 0 and b.settings["sample_period"] == 2e-4
     assert not np.array_equal(a.traces["voltage"], b.traces["voltage"])
     with pytest.raises(ParameterError, match="settings"):
@@ -138,7 +140,8 @@ def test_settings_object_and_overrides(arm, ref):
 def test_delay_applies_the_voltage_computed_delay_samples_earlier(arm, ref, delay):
     """With a delay of d samples, U applied at sample k is the law's output at sample k - d."""
     ts = arm.sim_settings.sample_period
-    res = pinvsc.simulate(arm, ref, pinvsc.paper_vsc("sat"), delay=delay, record_period=ts, horizon=0.2)
+    res = pinvsc.simulate(arm, ref, pinvsc.paper_vsc("sat"),
+                          settings=arm.sim_settings.replace(delay=delay, record_period=ts, horizon=0.2))
     computed = np.clip(res.traces["u1"] + res.traces["u2"], -24.0, 24.0)[0]
     applied = res.traces["voltage"][0]
     np.testing.assert_array_equal(applied[delay:], computed[:-delay])
@@ -146,7 +149,8 @@ def test_delay_applies_the_voltage_computed_delay_samples_earlier(arm, ref, dela
     R = arm.drive_arrays.resistance
     np.testing.assert_allclose(applied[0], R * res.initial_state["current"][0])
     # and the lag shows in the run: the arm moves differently
-    undelayed = pinvsc.simulate(arm, ref, pinvsc.paper_vsc("sat"), record_period=ts, horizon=0.2)
+    undelayed = pinvsc.simulate(arm, ref, pinvsc.paper_vsc("sat"),
+                                settings=arm.sim_settings.replace(record_period=ts, horizon=0.2))
     assert not np.allclose(undelayed.traces["q"], res.traces["q"], rtol=0, atol=1e-12)
 
 

@@ -71,9 +71,19 @@ def test_a_slightly_perturbed_rotation_is_accepted(arm):
     ({"horizon": float("nan")}, ParameterError, ["horizon=nan"]),
     ({"record_period": -1e-3}, ParameterError, ["record_period"]),
     ({"initial": 3}, ChoiceError, ["initial=3", "'equilibrium'"]),
+    ({"horizn": 1.0}, ParameterError, ["'horizn'", "fields", "horizon"]),
+])
+def test_bad_simulation_settings(arm, kw, err, words):
+    raises(err, words, arm.sim_settings.replace, **kw)
+
+
+@pytest.mark.parametrize("kw, err, words", [
     ({"record": None}, ChoiceError, ["record", "'metrics'"]),
     ({"check_limits": "no"}, ParameterError, ["check_limits"]),
-    ({"foo": 1}, ParameterError, ["'foo'", "sample_period", "horizon", "sensor"]),
+    ({"settings": {"horizon": 1.0}}, ParameterError, ["settings", "SimSettings", "dict"]),
+    ({"foo": 1}, ParameterError, ["'foo'", "settings", "sensor", "record"]),
+    ({"horizon": 2.0}, ParameterError, ["'horizon'", "settings=", "replace(horizon="]),
+    ({"sample_period": 1e-3, "delay": 1}, ParameterError, ["'delay', 'sample_period'", "settings="]),
 ])
 def test_bad_simulate_arguments(arm, ref, kw, err, words):
     raises(err, words, pinvsc.simulate, arm, ref, pinvsc.paper_vsc(), **kw)
@@ -81,7 +91,7 @@ def test_bad_simulate_arguments(arm, ref, kw, err, words):
 
 def test_huge_horizon_is_refused_with_the_memory_it_would_take(arm, ref):
     e = raises(ResourceError, ["GiB", "record='metrics'", "record_period", "horizon"],
-               pinvsc.simulate, arm, ref, pinvsc.paper_vsc(), horizon=1e7)
+               pinvsc.simulate, arm, ref, pinvsc.paper_vsc(), arm.sim_settings.replace(horizon=1e7))
     assert isinstance(e, ParameterError)
     need = float(str(e).split("would need ")[1].split(" GiB")[0])
     assert need > checks.MEMORY_LIMIT / 2**30
@@ -90,7 +100,8 @@ def test_huge_horizon_is_refused_with_the_memory_it_would_take(arm, ref):
 def test_memory_estimate_counts_the_batch(arm, ref):
     # 0.2 s is small for one run; a batch of a million runs is not (and fails before allocating)
     ctl = pinvsc.VSC(lam=np.full((1_000_000, 1), 13.74))
-    raises(ResourceError, ["1000000 runs", "GiB"], pinvsc.simulate, arm, ref, ctl, horizon=0.2)
+    raises(ResourceError, ["1000000 runs", "GiB"], pinvsc.simulate, arm, ref, ctl,
+           arm.sim_settings.replace(horizon=0.2))
 
 
 @pytest.mark.parametrize("which", ["arm", "ref"])
@@ -112,8 +123,10 @@ def test_bad_sim_settings(kw, word):
 
 
 def test_whole_float_settings_still_accepted(arm, ref):
-    a = pinvsc.simulate(arm, ref, pinvsc.paper_vsc(), substeps=8.0, horizon=0.05, record="metrics")
-    b = pinvsc.simulate(arm, ref, pinvsc.paper_vsc(), substeps=8, horizon=0.05, record="metrics")
+    a = pinvsc.simulate(arm, ref, pinvsc.paper_vsc(), record="metrics",
+                        settings=arm.sim_settings.replace(substeps=8.0, horizon=0.05))
+    b = pinvsc.simulate(arm, ref, pinvsc.paper_vsc(), record="metrics",
+                        settings=arm.sim_settings.replace(substeps=8, horizon=0.05))
     np.testing.assert_array_equal(a.traces["q"], b.traces["q"])
     assert a.sim_settings.substeps == 8 and isinstance(a.sim_settings.substeps, int)
 
@@ -144,7 +157,7 @@ def test_bad_sensor_seed_at_construction(seed):
 
 
 # ------------------------------------------------------------------- optimize
-FAST = dict(maxiter=2, horizon=0.05, basin_check=0, progress=False)
+FAST = dict(maxiter=2, basin_check=0, progress=False)
 
 
 @pytest.mark.parametrize("kw, err, words", [
@@ -162,8 +175,8 @@ FAST = dict(maxiter=2, horizon=0.05, basin_check=0, progress=False)
     ({"seed": "0"}, ParameterError, ["seed='0'"]),
     ({"layout": "mixed", "joint_loops": [1.5]}, ParameterError, ["joint_loops entry=1.5", "loop index"]),
     ({"layout": "mixed", "tool_loops": 0}, ParameterError, ["tool_loops=0"]),
-    ({"foo": 1}, ParameterError, ["'foo'", "sample_period", "sensor"]),
-    ({"threads": "2"}, ParameterError, ["threads='2'"]),
+    ({"foo": 1}, ParameterError, ["'foo'", "settings", "sensor"]),
+    ({"threads": "2"}, ParameterError, ["'threads'", "settings"]),
     ({"maxiter": 0}, ParameterError, ["maxiter=0"]),
     ({"popsize": 2.5}, ParameterError, ["popsize=2.5"]),
     ({"xatol": -1.0}, ParameterError, ["xatol=-1.0"]),
@@ -173,22 +186,23 @@ FAST = dict(maxiter=2, horizon=0.05, basin_check=0, progress=False)
     ({"joint_gains": {"x": (1.0, 2.0)}, "layout": "mixed"}, ParameterError, ["joint_gains loop='x'"]),
 ])
 def test_bad_optimize_arguments(arm, ref, kw, err, words):
-    raises(err, words, pinvsc.optimize, arm, ref, **{**FAST, **kw})
+    raises(err, words, pinvsc.optimize, arm, ref, **{**FAST, "settings": arm.sim_settings.replace(horizon=0.05), **kw})
 
 
 def test_landscape_checks_its_simulate_keywords(arm, ref):
     from pinvsc.analyses.gain_map import landscape
 
-    raises(ParameterError, ["landscape", "'horizn'", "horizon"], landscape, arm, ref, horizn=0.1)
-    raises(ParameterError, ["chunk=0.5"], landscape, arm, ref, chunk=0.5, horizon=0.01)
+    raises(ParameterError, ["landscape", "'horizn'", "settings"], landscape, arm, ref, horizn=0.1)
+    raises(ParameterError, ["landscape", "'horizon'", "settings="], landscape, arm, ref, horizon=0.1)
+    raises(ParameterError, ["chunk=0.5"], landscape, arm, ref, chunk=0.5, settings=arm.sim_settings.replace(horizon=0.01))
 
 
 def test_differential_evolution_stays_inside_wide_bounds(arm, ref):
     b = {"lam": (1.0, 1e6), "gamma": (0.2, 12.0)}
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        r = pinvsc.optimize(arm, ref, method="differential-evolution", bounds=b, maxiter=1, popsize=2,
-                            seed=0, horizon=0.05, progress=False)
+        r = pinvsc.optimize(arm, ref, method="differential-evolution", bounds=b, maxiter=1, popsize=2, seed=0, progress=False,
+                            settings=arm.sim_settings.replace(horizon=0.05))
     for v, name in zip(r.x, r.x_names):
         assert b[name][0] <= v <= b[name][1]
 
@@ -196,7 +210,8 @@ def test_differential_evolution_stays_inside_wide_bounds(arm, ref):
 # --------------------------------------------------------------- diverged runs
 def test_every_metric_of_a_falling_arm_is_inf(arm, ref):
     """No control at all (PD with zero gains): the arm falls; every metric reads inf."""
-    res = pinvsc.simulate(arm, ref, pinvsc.PD(kp=0.0, kd=0.0), horizon=1.0, record="metrics")
+    res = pinvsc.simulate(arm, ref, pinvsc.PD(kp=0.0, kd=0.0), record="metrics",
+                          settings=arm.sim_settings.replace(horizon=1.0))
     assert res.diverged[0] and 0 < res.diverged_at[0] <= 1.0
     m = res.metrics()
     for key, val in m.items():
@@ -210,7 +225,7 @@ def test_every_metric_of_a_nan_run_is_inf(arm, ref):
     ctl = pinvsc.VSC(lam=np.array([[13.74], [1e300]]), k_sigma=np.array([[0.01], [1e300]]))
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        res = pinvsc.simulate(arm, ref, ctl, horizon=0.05, record="metrics")
+        res = pinvsc.simulate(arm, ref, ctl, record="metrics", settings=arm.sim_settings.replace(horizon=0.05))
     m = res.metrics_arrays()
     assert not m["diverged"][0] and m["diverged"][1]
     for key, val in m.items():
@@ -223,7 +238,8 @@ def test_lost_tracking_is_divergence(arm, ref):
     """Runs that fall more than LOST_TRACKING from the path are flagged where they cross it."""
     from pinvsc.sim.loop import LOST_TRACKING
 
-    res = pinvsc.simulate(arm, ref, pinvsc.PD(kp=0.0, kd=0.0), horizon=1.0, record_period=8e-4)
+    res = pinvsc.simulate(arm, ref, pinvsc.PD(kp=0.0, kd=0.0),
+                          settings=arm.sim_settings.replace(horizon=1.0, record_period=8e-4))
     err = np.abs(res.traces["q"][0] - res.ref["q"]).max(axis=1)
     k = int(np.argmax(err > LOST_TRACKING))
     assert err[k] > LOST_TRACKING and np.all(err[:k] <= LOST_TRACKING)
@@ -231,8 +247,8 @@ def test_lost_tracking_is_divergence(arm, ref):
 
 
 def test_optimize_says_failure_when_every_point_diverges(arm, ref):
-    r = pinvsc.optimize(arm, ref, controller=pinvsc.PD(kp=1e-4, kd=0.0), tune=("kp",),
-                        bounds={"kp": (0.0, 1e-3)}, maxiter=3, horizon=1.0, basin_check=0, progress=False)
+    r = pinvsc.optimize(arm, ref, controller=pinvsc.PD(kp=1e-4, kd=0.0), tune=("kp",), bounds={"kp": (0.0, 1e-3)},
+                        maxiter=3, basin_check=0, progress=False, settings=arm.sim_settings.replace(horizon=1.0))
     assert r.success is False or r.success == np.False_
     assert "diverged" in r.message
     assert all(not s.success for s in r.stages)

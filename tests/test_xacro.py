@@ -130,7 +130,6 @@ def _init(tmp_path, *extra) -> Path:
 
 def test_init_writes_relative_paths_that_survive_a_move(tmp_path):
     from pinvsc.scenario.files import load_scenario
-    from pinvsc.scenario.build import build_arm
 
     shutil.copytree(DATA, tmp_path / "a" / "arm")
     out = _init(tmp_path / "a", "--xacro-arg", "prefix:=")
@@ -139,7 +138,7 @@ def test_init_writes_relative_paths_that_survive_a_move(tmp_path):
     assert arm_section["package_dirs"] == ["../arm"]
     assert arm_section["xacro_args"] == {"prefix": ""}
     shutil.move(tmp_path / "a", tmp_path / "moved")
-    arm = build_arm(load_scenario(tmp_path / "moved" / "scenarios" / "omx.toml"))
+    arm = load_scenario(tmp_path / "moved" / "scenarios" / "omx.toml").build_arm()
     assert arm.joint_names == ARM_JOINTS
     assert Path(arm.urdf_path).is_relative_to(tmp_path / "moved")
 
@@ -147,13 +146,12 @@ def test_init_writes_relative_paths_that_survive_a_move(tmp_path):
 def test_scenario_xacro_args_are_checked(tmp_path):
     from pinvsc.errors import ScenarioError
     from pinvsc.scenario.files import load_scenario
-    from pinvsc.scenario.build import build_arm
 
     sc = tmp_path / "s.toml"
     sc.write_text(f'[arm]\nurdf = "{XACRO}"\ntool_frame = "end_effector_link"\nxacro_args = ["prefix"]\n'
                   "[path]\noffset = [0, 0, 0.01]\n")
     with pytest.raises(ScenarioError, match="xacro_args must be a table"):
-        build_arm(load_scenario(sc))
+        load_scenario(sc).build_arm()
 
 
 def test_bad_xacro_arg_flag():

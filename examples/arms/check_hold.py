@@ -26,8 +26,7 @@ import numpy as np
 
 from pinvsc import simulate
 from pinvsc.control import from_description
-from pinvsc.scenario.files import load_scenario
-from pinvsc.scenario.build import build_arm, build_reference, sim_kwargs
+from pinvsc import load_scenario
 
 
 def reversals_per_s(u, t, t_from):
@@ -44,15 +43,12 @@ def reversals_per_s(u, t, t_from):
 
 def check(scenario, opt_json, hold=1.0):
     sc = load_scenario(scenario)
-    arm = build_arm(sc)
-    ref = build_reference(sc, arm)
-    kw = sim_kwargs(sc)
-    kw.pop("horizon", None)
+    arm, ref, _, settings = sc.build()
     with open(opt_json) as f:
         ctl = from_description(json.load(f)["controller"])
     T = ref.duration
-    full = simulate(arm, ref, ctl, horizon=T + hold, **kw)
-    path = simulate(arm, ref, ctl, horizon=T, **kw)
+    full = simulate(arm, ref, ctl, settings.replace(horizon=T + hold), sensor=sc.sensor)
+    path = simulate(arm, ref, ctl, settings.replace(horizon=T), sensor=sc.sensor)
     t = full.t
     ew = full.ew[0]
     u = full.traces["voltage"][0]

@@ -22,7 +22,8 @@ from pinvsc.control import SWITCHES, VSC, Controller
 from pinvsc.errors import ChoiceError, ParameterError
 from pinvsc.paths.reference import Reference
 from pinvsc.model.robot import Robot
-from pinvsc.sim.loop import SIMULATE_KEYWORDS, simulate
+from pinvsc.sim.loop import simulate
+from pinvsc.sim.settings import refuse_keywords
 
 # The grid the issue's first measurement used: lambda 5-200 [1/s], gamma 1-12 [V], log-spaced.
 DEFAULT_GRID = {"lam": np.geomspace(5.0, 200.0, 14), "gamma": np.geomspace(1.0, 12.0, 10)}
@@ -122,10 +123,10 @@ def _grid_values(name: str, values, params, bounds: dict | None = None) -> np.nd
     return arr
 
 
-def _chunk_metrics(arm, ref, base: Controller, gains: dict, sim_kwargs):
+def _chunk_metrics(arm, ref, base: Controller, gains: dict, settings, sensor):
     """Metrics of one chunk of the grid: one batched :func:`simulate` call."""
     ctl = base.replace(**{k: np.asarray(v, dtype=float)[:, None] for k, v in gains.items()})
-    res = simulate(arm, ref, ctl, **{**sim_kwargs, "record": "metrics"})
+    res = simulate(arm, ref, ctl, settings, sensor=sensor, record="metrics")
     m = res.metrics_arrays()
     return {k: np.asarray(m[k], dtype=float) for k in KEPT}, res.settings
 
@@ -143,7 +144,7 @@ def landscape(
     chunk: int | None = None,
     executor=None,
     bounds: dict | None = None,
-    **sim_kwargs,
+    *, settings=None, sensor=None, **stale,
 ) -> Landscape:
     """Every metric of a VSC over the grid ``x_values`` x ``y_values`` of two gains.
 
@@ -163,12 +164,14 @@ def landscape(
             this process, one chunk after the other).
         bounds: ``{gain: (lo, hi)}`` (e.g. a scenario's ``[optimize] bounds``)
             the default grids span (:func:`default_grid`).
-        **sim_kwargs: passed to :func:`simulate` (``settings``, ``sample_period`` ...).
+        settings, sensor: of every run (:func:`simulate`'s; None: the arm's
+            own :class:`~pinvsc.SimSettings`, the perfect sensor), e.g.
+            ``settings=arm.sim_settings.replace(sample_period=5e-4)``.
 
     Returns:
         :class:`Landscape` with ``(nx, ny)`` arrays of every metric.
     """
-    checks.keywords("landscape (keywords passed on to simulate)", sim_kwargs, SIMULATE_KEYWORDS)
+    refuse_keywords("landscape", stale, ("settings", "sensor"))
     if not isinstance(arm, Robot) or not isinstance(ref, Reference):
         raise ParameterError(f"arm and ref must be a pinvsc.Robot and a pinvsc.Reference, got "
                              f"{type(arm).__name__} and {type(ref).__name__}")
@@ -204,7 +207,7 @@ def landscape(
     size = n_runs if chunk is None else checks.whole("chunk", chunk, 1)
     parts = [slice(a, min(a + size, n_runs)) for a in range(0, n_runs, size)]
     t0 = time.perf_counter()
-    jobs = [(arm, ref, controller, {k: v[sl] for k, v in gains.items()}, sim_kwargs) for sl in parts]
+    jobs = [(arm, ref, controller, {k: v[sl] for k, v in gains.items()}, settings, sensor) for sl in parts]
     if executor is None:
         outs = [_chunk_metrics(*job) for job in jobs]
     else:

@@ -145,19 +145,19 @@ def plant(arm, sample: dict, payload_frame: str | None = None):
                          body_scale=sample["body_scale"], drives=drives, frictions=frictions)
 
 
-def _run_one(arm, ref, controller, sample: dict, payload_frame, sim_kwargs: dict) -> dict:
+def _run_one(arm, ref, controller, sample: dict, payload_frame, settings, sensor) -> dict:
     from pinvsc.control.sensors import Sensor
     from pinvsc.sim.loop import resolve_settings, simulate
 
     perturbed = plant(arm, sample, payload_frame)
-    st = resolve_settings(arm, sim_kwargs.get("settings"), **{k: v for k, v in sim_kwargs.items() if k != "settings"})
-    sensor = Sensor(counts_per_rev=sample["counts_per_rev"], noise_std=sample["noise_std"], seed=sample["sensor_seed"]) \
-        if (sample["counts_per_rev"] is not None or sample["noise_std"] > 0) else None
-    kw = {k: v for k, v in sim_kwargs.items() if k not in ("settings", "sample_period", "substeps")}
+    st = resolve_settings(arm, settings)
+    if sample["counts_per_rev"] is not None or sample["noise_std"] > 0:
+        sensor = Sensor(counts_per_rev=sample["counts_per_rev"], noise_std=sample["noise_std"],
+                        seed=sample["sensor_seed"])
     period = st.sample_period * sample["period_factor"]
     substeps = max(1, int(round(period / (st.sample_period / st.substeps))))  # the plant step kept
-    res = simulate(perturbed, ref, controller, st, sample_period=period, substeps=substeps,
-                   sensor=sensor, record="metrics", check_limits=False, **kw)
+    res = simulate(perturbed, ref, controller, st.replace(sample_period=period, substeps=substeps),
+                   sensor=sensor, record="metrics", check_limits=False)
     m = res.metrics()
     return {k: m[k] for k in ("ew_max_mm", "energy_J", "chattering_max_hz", "diverged", "ITAE",
                                "effort_ratio_max", "current_ratio_max")}
@@ -220,7 +220,8 @@ class RobustnessResult:
 
 
 def robustness(arm, ref, controllers: dict, perturbations: Perturbations | None = None, n: int = 50,
-               seed: int = 0, executor=None, progress: bool | None = None, **sim_kwargs) -> RobustnessResult:
+               seed: int = 0, executor=None, progress: bool | None = None, *, settings=None, sensor=None,
+               **stale) -> RobustnessResult:
     """Seeded Monte Carlo of ``controllers`` (name -> controller, gains unchanged) over perturbed plants.
 
     Args:
@@ -231,13 +232,18 @@ def robustness(arm, ref, controllers: dict, perturbations: Perturbations | None 
         executor: a ``concurrent.futures.Executor`` for the (plant, controller) runs
             (default: this process, one after the other).
         progress: a progress bar (default: when stderr is a terminal).
-        **sim_kwargs: passed to :func:`pinvsc.simulate` (``settings``, ``horizon`` ...).
+        settings: the nominal :class:`~pinvsc.SimSettings` (None: the arm's own);
+            a drawn sample period scales its ``sample_period``, the plant step kept.
+        sensor: the nominal sensor (None: perfect); a plant that draws
+            encoder counts or noise gets its own sensor instead.
     """
     import sys
 
     from pinvsc.control import Controller
+    from pinvsc.sim.settings import refuse_keywords
     from pinvsc.tuning.objective import progress_bar
 
+    refuse_keywords("robustness", stale, ("settings", "sensor"))
     p = Perturbations() if perturbations is None else perturbations
     if not isinstance(p, Perturbations):
         raise ParameterError(f"perturbations must be a pinvsc.Perturbations, got {type(p).__name__}")
@@ -248,7 +254,7 @@ def robustness(arm, ref, controllers: dict, perturbations: Perturbations | None 
     samples = draw(arm, p, n, seed)
     jobs = [(name, i) for name in controllers for i in range(n)]
     bar = progress_bar(sys.stderr.isatty() if progress is None else progress, len(jobs), "robustness runs")
-    args = lambda name, i: (arm, ref, controllers[name], samples[i], p.payload_frame, sim_kwargs)  # noqa: E731
+    args = lambda name, i: (arm, ref, controllers[name], samples[i], p.payload_frame, settings, sensor)  # noqa: E731
     if executor is None:
         rows = []
         for name, i in jobs:

@@ -30,6 +30,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from pinvsc.errors import ParameterError
+from pinvsc.sim.settings import refuse_keywords
 
 SWEEP_CRITERION = "EWMAX"
 
@@ -101,13 +102,13 @@ def _point(x: dict, metrics: dict, source: str) -> dict:
             "energy_J": float(metrics["energy_J"]), "source": source}
 
 
-def _scan(arm, ref, controller, tune, bounds, grid: int, sim_kwargs) -> list[dict]:
+def _scan(arm, ref, controller, tune, bounds, grid: int, run: dict) -> list[dict]:
     from pinvsc.sim.loop import simulate
 
     axes = [np.geomspace(*bounds[name], grid) for name in tune]
     mesh = np.meshgrid(*axes, indexing="ij")
     values = {name: m.ravel()[:, None] for name, m in zip(tune, mesh)}
-    res = simulate(arm, ref, controller.replace(**values), record="metrics", check_limits=False, **sim_kwargs)
+    res = simulate(arm, ref, controller.replace(**values), record="metrics", check_limits=False, **run)
     m = res.metrics_arrays()
     return [_point({n: values[n][k, 0] for n in tune}, {"ew_max_mm": m["ew_max_mm"][k], "energy_J": m["energy_J"][k]},
                    "scan") for k in range(values[tune[0]].shape[0])]
@@ -115,7 +116,7 @@ def _scan(arm, ref, controller, tune, bounds, grid: int, sim_kwargs) -> list[dic
 
 def pareto(arm, ref, controller=None, switch: str = "sat", tune=("lam", "gamma"), bounds=None,
            budgets: int = 6, grid: int = 8, maxiter: int = 40, marks: dict | None = None,
-           progress: bool | None = None, **sim_kwargs) -> ParetoFront:
+           progress: bool | None = None, *, settings=None, sensor=None, **stale) -> ParetoFront:
     """The e_wmax-E Pareto front of ``controller``'s ``tune`` parameters (module docstring).
 
     Args:
@@ -126,12 +127,15 @@ def pareto(arm, ref, controller=None, switch: str = "sat", tune=("lam", "gamma")
         budgets: energy levels of the sweep; grid: scan points per axis; maxiter: per search.
         marks: ``{name: controller}`` to place among the candidates (the
             non-optimal gains, each criterion's optimum ...).
-        **sim_kwargs: passed to :func:`pinvsc.simulate`.
+        settings, sensor: of every run (:func:`pinvsc.simulate`'s; None: the
+            arm's own :class:`~pinvsc.SimSettings`, the perfect sensor).
     """
     from pinvsc.control import paper_vsc
     from pinvsc.tuning.search import optimize
     from pinvsc.sim.loop import simulate
 
+    refuse_keywords("pareto", stale, ("settings", "sensor"))
+    run = {"settings": settings, "sensor": sensor}  # simulate's and optimize's keywords
     t0 = time.perf_counter()
     ctl = paper_vsc(switch) if controller is None else controller
     tune = tuple(tune)
@@ -141,15 +145,15 @@ def pareto(arm, ref, controller=None, switch: str = "sat", tune=("lam", "gamma")
             raise ParameterError(f"pareto bounds[{name!r}] = ({lo}, {hi}) must be finite with 0 < lo < hi")
     if not (isinstance(budgets, int) and budgets >= 1 and isinstance(grid, int) and grid >= 2):
         raise ParameterError(f"budgets={budgets!r} must be >= 1 and grid={grid!r} >= 2 (whole numbers)")
-    points = _scan(arm, ref, ctl, tune, b, grid, sim_kwargs)
+    points = _scan(arm, ref, ctl, tune, b, grid, run)
     mark_points = {}
     for name, mc in (marks or {}).items():
-        m = simulate(arm, ref, mc, record="metrics", check_limits=False, **sim_kwargs).metrics()
+        m = simulate(arm, ref, mc, record="metrics", check_limits=False, **run).metrics()
         x = {n: float(np.ravel(getattr(mc, n))[0]) for n in tune if hasattr(mc, n)}
         mark_points[name] = _point(x, m, f"mark: {name}")
         points.append(mark_points[name])
     common = dict(controller=ctl, tune=tune, bounds=b, criterion=SWEEP_CRITERION, space="tool", maxiter=maxiter,
-                  basin_check=0, progress=False, default_constraints=False, **sim_kwargs)
+                  basin_check=0, progress=False, default_constraints=False, **run)
     import sys
 
     from pinvsc.tuning.objective import progress_bar

@@ -41,7 +41,7 @@ def cmd_robustness(args) -> int:
         controllers[name] = ctl
     with executor_for(args.dask) as ex:
         rob = robustness(s.arm, s.ref, controllers, perturbations(args), n=args.samples, seed=args.seed,
-                         executor=ex, progress=not args.quiet, **s.sim)
+                         executor=ex, progress=not args.quiet, **s.run)
     for name, summary in rob.summary.items():
         q = summary["ew_max_mm_p5_p50_p95"]
         spread = f"e_wmax p5/p50/p95 {q[0]:.3f}/{q[1]:.3f}/{q[2]:.3f} mm" if q else "some runs diverged"
@@ -58,7 +58,6 @@ def cmd_pareto(args) -> int:
     from pinvsc.cli.setup import check_output_dir, scenario_from_args
     from pinvsc.io import save_figure, write_json
     from pinvsc.analyses.tradeoff import pareto
-    from pinvsc.scenario.build import optimize_kwargs
 
     out = check_output_dir(args.out)
     s = scenario_from_args(args)
@@ -66,9 +65,9 @@ def cmd_pareto(args) -> int:
     for path in args.controller:
         name, ctl = controller_from_file(path, s.arm)
         marks[name] = ctl
-    bounds = optimize_kwargs(s.scenario).get("bounds")
+    bounds = s.scenario.optimize.kwargs.get("bounds")
     front = pareto(s.arm, s.ref, controller=s.controller, bounds=bounds, budgets=args.budgets, grid=args.grid,
-                   maxiter=args.maxiter, marks=marks, progress=not args.quiet, **s.sim)
+                   maxiter=args.maxiter, marks=marks, progress=not args.quiet, **s.run)
     for p in front.front_points():
         gains = ", ".join(f"{k} = {v:.4g}" for k, v in p["x"].items())
         print(f"  E = {p['energy_J']:9.4f} J   e_wmax = {p['ew_max_mm']:.4f} mm   {gains}   ({p['source']})")

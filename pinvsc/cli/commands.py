@@ -28,11 +28,13 @@ def cmd_init(args) -> int:
 
 
 def cmd_info(args) -> int:
-    from pinvsc.scenario.starter import drive_report
     from pinvsc.scenario.build import start_posture
+    from pinvsc.scenario.starter import drive_report
+    from pinvsc.sim.loop import check_run
 
-    s = scenario_from_args(args)  # everything simulate builds, the reference included
-    q0 = start_posture(s.scenario, s.arm)
+    s = scenario_from_args(args)  # everything simulate builds: arm, reference, controller, settings, sensor
+    check_run(s.arm, s.ref, s.controller, s.settings, sensor=s.sensor)  # and what simulate refuses before it runs
+    q0 = start_posture(s.scenario.path, s.arm, s.scenario.source)
     label = "[path] q0" if q0 is not None else "the neutral posture ([path] has no q0)"
     print(s.arm.summary(q0, label))
     print(drive_report(s.arm))
@@ -50,7 +52,7 @@ def cmd_simulate(args) -> int:
     for sw in switches_of(s, args.switch):
         ctl = s.controller if sw is None else s.controller.replace(switch=sw)
         label = sw or type(ctl).__name__.lower()
-        res = simulate(s.arm, s.ref, ctl, check_limits=False, **s.sim)
+        res = simulate(s.arm, s.ref, ctl, check_limits=False, **s.run)
         m = res.metrics()
         results[label] = res
         summary[label] = {"metrics": m, "controller": ctl.describe(), "settings": res.settings,
@@ -65,7 +67,7 @@ def cmd_simulate(args) -> int:
                   f"{m['ew_end_mm']:.4f} mm, worst motor's reversals {m['chattering_hold_hz']:.0f} /s, "
                   f"E = {m['energy_hold_J']:.3f} J, tool motion over its last half {m['hold_motion_mm']:.3g} mm")
         warn_limits(s.arm, m, f"{label}: ")
-        demand = s.scenario.section("optimize").get("demand_mm")
+        demand = s.scenario.optimize.demand_mm
         save_figure(plot_result(res, demand_mm=demand), out / f"figures_{label}.png")
     if len(results) > 1:
         plot_comparison(results, out / "sign_vs_sat.png")
@@ -88,9 +90,7 @@ def cmd_paper(args) -> int:
 
 
 def _optimize_args(args, s: Setup) -> dict:
-    from pinvsc.scenario.build import optimize_kwargs
-
-    kw = optimize_kwargs(s.scenario)
+    kw = dict(s.scenario.optimize.kwargs)
     for key in ("criterion", "space", "layout", "method", "seed", "maxiter"):
         if getattr(args, key) is not None:
             kw[key] = getattr(args, key)
@@ -111,7 +111,7 @@ def _optimize_args(args, s: Setup) -> dict:
         kw["default_constraints"] = False
     if cons:
         kw["constraints"] = cons
-    return {**kw, **s.sim, "controller": s.controller, "progress": not args.quiet and args.dask is None}
+    return {**kw, **s.run, "controller": s.controller, "progress": not args.quiet and args.dask is None}
 
 
 def _parse_constraint(item: str) -> tuple[str, float | None]:
@@ -232,9 +232,8 @@ def landscape_grids(args, s: Setup):
     """The (lambda, gamma) grids: the flags', else log grids over the scenario's ``[optimize] bounds``
     (the paper scenario: the paper arm's box, :data:`pinvsc.analyses.gain_map.DEFAULT_GRID`)."""
     from pinvsc.analyses.gain_map import default_grid
-    from pinvsc.scenario.build import optimize_kwargs
 
-    bounds = {} if s.paper else optimize_kwargs(s.scenario).get("bounds", {})
+    bounds = {} if s.paper else s.scenario.optimize.bounds
     where = s.scenario.where("optimize", "bounds")
     return [_grid(text, name) if text is not None else default_grid(name, bounds, where)
             for text, name in ((args.lam_grid, "lam"), (args.gamma_grid, "gamma"))]
@@ -254,7 +253,7 @@ def cmd_landscape(args) -> int:
             label = sw or type(ctl).__name__.lower()
             chunk = None if ex is None else max(1, -(-xs.size * ys.size // 8))
             land = landscape(s.arm, s.ref, x="lam", y="gamma", x_values=xs, y_values=ys, controller=ctl,
-                             chunk=chunk, executor=ex, **s.sim)
+                             chunk=chunk, executor=ex, **s.run)
             lx, ly = land.argmin(args.criterion)
             where = "on the grid's edge" if land.min_on_edge(args.criterion) else "inside the grid"
             print(f"{label:>4}: {land.x.size} x {land.y.size} = {land.x.size * land.y.size} runs in "
@@ -275,7 +274,7 @@ def cmd_animate(args) -> int:
     s = scenario_from_args(args)
     (sw,) = switches_of(s, args.switch) if args.switch or not s.paper or s.controller_file else ["sat"]
     ctl = s.controller if sw is None else s.controller.replace(switch=sw)
-    res = simulate(s.arm, s.ref, ctl, check_limits=False, **s.sim)
+    res = simulate(s.arm, s.ref, ctl, check_limits=False, **s.run)
     m = res.metrics()
     magnify = args.magnify if args.magnify is not None else auto_magnify(s.ref, m["ew_max_mm"])
     view = getattr(args, "view", "iso")

@@ -63,15 +63,26 @@ def overrides(args) -> dict:
 
 @dataclass
 class Setup:
-    """What a command runs: the scenario and the objects built from it."""
+    """What a command runs: the scenario and the objects built from it.
+
+    ``settings`` and ``sensor`` are :func:`pinvsc.simulate`'s (and every
+    analysis'): the arm's own settings with the scenario's ``[simulation]``,
+    and its ``[sensor]`` (None: the perfect sensor).
+    """
 
     scenario: object
     arm: object
     ref: object
     controller: object
-    sim: dict
+    settings: object
+    sensor: object
     paper: bool
     controller_file: str | None = None  # --controller FILE: the controller came from it
+
+    @property
+    def run(self) -> dict:
+        """``settings=`` and ``sensor=``, the keywords of every simulating call."""
+        return {"settings": self.settings, "sensor": self.sensor}
 
 
 def file_controller(args, arm):
@@ -87,18 +98,19 @@ def file_controller(args, arm):
     return controller_from_file(path, arm)[1]
 
 
-def scenario_from_args(args, reference: bool = True) -> Setup:
+def scenario_from_args(args) -> Setup:
+    """The scenario of ``args`` (the given file, else the bundled paper scenario) with its flags applied,
+    read and checked once, then built: the arm (its URDF read once), the reference and the settings."""
     from pinvsc.scenario.files import load_scenario
     from pinvsc.scenario.schema import bundled_scenario
-    from pinvsc.scenario.build import build_arm, build_controller, build_reference, sim_kwargs
 
     paper = args.scenario is None
     sc = load_scenario(bundled_scenario() if paper else args.scenario, overrides(args))
-    arm = build_arm(sc)
+    arm = sc.build_arm()
     from_file = file_controller(args, arm)  # before the reference: a wrong file fails fast
-    ref = build_reference(sc, arm) if reference else None
-    ctl = build_controller(sc) if from_file is None else from_file
-    return Setup(sc, arm, ref, ctl, sim_kwargs(sc), paper, getattr(args, "controller_file", None))
+    ref = sc.build_reference(arm)
+    ctl = sc.controller if from_file is None else from_file
+    return Setup(sc, arm, ref, ctl, sc.sim_settings(arm), sc.sensor, paper, getattr(args, "controller_file", None))
 
 
 def warn_limits(arm, metrics, label: str = "") -> None:
@@ -169,10 +181,9 @@ def controller_from_file(path: str, arm=None, flag: str = "--controller"):
         raise ScenarioError(f"{where}: no such file")
     if p.suffix == ".toml":
         from pinvsc.scenario.files import load_scenario
-        from pinvsc.scenario.build import build_controller
 
         try:
-            ctl = build_controller(load_scenario(p))
+            ctl = load_scenario(p).controller
         except PinvscError as exc:
             raise ScenarioError(f"{where}: {exc}") from None
     else:

@@ -21,6 +21,10 @@ DRIVE_OPTIONS = ("drives=\"auto\" (CLI: pinvsc init --drives auto), a [drives] o
                  "locked_joints=[...])")
 
 
+# In a mapping joint -> drive, the key "*" gives the fields every joint gets (under its own entry).
+EVERY_JOINT = "*"
+
+
 def drive_overrides(spec, joint_names, all_names) -> dict[str, dict[str, float]]:
     """``joint -> {field: value}`` that an explicit ``drives=`` spec sets (any subset of the fields)."""
     def fields_of(item, where):
@@ -39,11 +43,16 @@ def drive_overrides(spec, joint_names, all_names) -> dict[str, dict[str, float]]
     if not isinstance(spec, Mapping):
         got = repr(spec) if isinstance(spec, str) else type(spec).__name__
         raise DriveError(f"drives= must be None, \"auto\", a DCMotor or a mapping joint -> DCMotor; got {got}")
+    every = fields_of(spec[EVERY_JOINT], "drive spec for every joint ('*')") if EVERY_JOINT in spec else {}
     for name in spec:
-        if name not in joint_names:
+        if name not in joint_names and name != EVERY_JOINT:
             what = "drive spec joint" if name not in all_names else "drive spec joint (locked)"
             raise JointNotFound(name, joint_names, what=what)
-    return {n: fields_of(item, f"drive spec for joint {n!r}") for n, item in spec.items()}
+    out = {n: dict(every) for n in joint_names} if every else {}
+    for n, item in spec.items():
+        if n != EVERY_JOINT:
+            out[n] = {**every, **fields_of(item, f"drive spec for joint {n!r}")}
+    return out
 
 
 def drive_fields(joint_names, file_fields, spec, all_names, model, label) -> dict[str, dict]:

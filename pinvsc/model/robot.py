@@ -140,7 +140,8 @@ class Robot:
                 ``<transmission>`` data: one :class:`DCMotor` for every
                 joint, or a mapping ``joint name -> DCMotor`` (or a mapping of
                 DCMotor fields). Joints the mapping leaves out keep the file's
-                drive. A joint with no drive at all is an error. ``"auto"``:
+                drive; a key ``"*"`` gives fields every joint gets (a joint's
+                own entry wins). A joint with no drive at all is an error. ``"auto"``:
                 drives derived from each joint's URDF effort and velocity
                 limits by :mod:`pinvsc.model.autodrive`'s documented rule.
             locked_joints: joints to lock (removed through Pinocchio's reduced

@@ -23,11 +23,11 @@ def landscape_figure_name(table: str, switch: str) -> str:
     return f"landscape_{table}_{switch}.png"
 
 
-def _runs(out: Path, results, arm, ref, sample_period) -> list[str]:
+def _runs(out: Path, results, arm, ref, settings) -> list[str]:
     """Figures 3-5 of the non-optimal and tool-space ITAE runs (simulated again with full traces:
     the study keeps metrics, not traces)."""
     files = []
-    base = {sw: simulate(arm, ref, paper_vsc(sw), sample_period=sample_period) for sw in ("sign", "sat")}
+    base = {sw: simulate(arm, ref, paper_vsc(sw), settings) for sw in ("sign", "sat")}
     plot_comparison({f"non-optimal {sw}": r for sw, r in base.items()}, out / "baseline_sign_vs_sat.png")
     files.append("baseline_sign_vs_sat.png")
     for sw, r in base.items():
@@ -39,8 +39,7 @@ def _runs(out: Path, results, arm, ref, sample_period) -> list[str]:
         if task is None:
             continue
         c = task["controller"]
-        best[sw] = simulate(arm, ref, VSC(c["lam"], c["gamma"], c["k_sigma"], c["delta"], sw),
-                            sample_period=sample_period)
+        best[sw] = simulate(arm, ref, VSC(c["lam"], c["gamma"], c["k_sigma"], c["delta"], sw), settings)
         save_figure(plot_result(best[sw], label=f"tool-space ITAE optimum {sw}", paper=True),
                     out / f"fig3-5_tool_itae_{sw}.png")
         files.append(f"fig3-5_tool_itae_{sw}.png")
@@ -125,8 +124,8 @@ def _tradeoffs(out: Path, results: dict) -> list[str]:
     return files
 
 
-def study_figures(out, results: dict, arm, ref, sample_period=None) -> list[str]:
+def study_figures(out, results: dict, arm, ref, settings=None) -> list[str]:
     """Write every figure of the study into ``out``; returns their file names."""
     out = Path(out)
-    return (_runs(out, results, arm, ref, sample_period) + [_convergence(out, results["tasks"])]
+    return (_runs(out, results, arm, ref, settings) + [_convergence(out, results["tasks"])]
             + _maps(out, results.get("landscapes")) + _tradeoffs(out, results))

@@ -42,19 +42,26 @@ def variant_arm(arm, name: str):
     return Robot.from_urdf(arm.urdf_path, tool_frame=arm.tool_frame, drives=drives, sim_settings=settings)
 
 
+def study_settings(arm, config: StudyConfig):
+    """The arm's :class:`~pinvsc.SimSettings` with the study's sample period (None: the arm's own)."""
+    st = arm.sim_settings
+    return st if config.sample_period is None else st.replace(sample_period=config.sample_period)
+
+
 def _tasks(config: StudyConfig, arm, ref, done: dict) -> dict[str, dict]:
     """Optimisation tasks keyed by id; mixed tasks need T1/T2's loop-3 result."""
     tasks = {}
     # The paper's own problem: no default constraints (Tables 3-4 unconstrained as in the paper, Table 4c
     # with its chattering constraint) and per-loop searches from the non-optimal gains, as the paper's.
     common = {"arm": arm, "ref": ref, "method": config.method, "seed": config.seed,
-              "sample_period": config.sample_period, "basin_check": config.basin_points,
+              "settings": study_settings(arm, config), "basin_check": config.basin_points,
               "default_constraints": False, "warm_start": False}
     if config.sensitivity_maxfev:
         for name in SENSITIVITY:
             v_arm = variant_arm(arm, name)
             for table, switch in (("T3", "sign"), ("T4", "sat")):
                 tasks[f"S-{table}-{name}"] = {**common, "arm": v_arm, "ref": paper_reference(v_arm),
+                                              "settings": study_settings(v_arm, config),
                                               "criterion": "ITAE", "switch": switch, "layout": "shared",
                                               "space": "tool", "maxiter": config.sensitivity_maxfev,
                                               "basin_check": 0}
@@ -96,7 +103,8 @@ def _landscapes(config: StudyConfig, arm, ref, tasks: dict, log) -> dict:
     gam = np.geomspace(DEFAULT_GRID["gamma"][0], DEFAULT_GRID["gamma"][-1], ng)
     out = {}
     for table, switch, paper in (("T3", "sign", P.TABLE3), ("T4", "sat", P.TABLE4)):
-        land = landscape(arm, ref, "lam", "gamma", lam, gam, switch=switch, sample_period=config.sample_period)
+        land = landscape(arm, ref, "lam", "gamma", lam, gam, switch=switch,
+                         settings=study_settings(arm, config))
         land.marks = {"non-optimal": (P.NONOPTIMAL["gains"]["lam"], P.NONOPTIMAL["gains"]["gamma"])}
         opt = tasks.get(f"{table}-ITAE")
         if opt is not None:
@@ -116,7 +124,7 @@ def _robustness(config: StudyConfig, arm, ref, tasks: dict, log) -> dict:
     for level in config.robustness_payloads:
         p = Perturbations(payload=level, payload_frame="wrist_mass", **MODEL_ERROR)
         rob = robustness(arm, ref, ctls, p, n=config.robustness_samples, seed=config.seed, progress=False,
-                         sample_period=config.sample_period)
+                         settings=study_settings(arm, config))
         log(f"  robustness, payload +{level:.0%} m_3: " + ", ".join(
             f"{k} {v['share_meeting_demand']:.0%}" for k, v in rob.summary.items()) + f" ({rob.wall_time:.1f} s)")
         out[f"{level:g}"] = rob.to_json()
@@ -131,7 +139,7 @@ def _pareto(config: StudyConfig, arm, ref, tasks: dict, log) -> dict:
     marks = {"non-optimal": paper_vsc("sat"), **{f"{c} optimum": from_description(tasks[f"T4-{c}"]["controller"])
                                                  for c in config.criteria if f"T4-{c}" in tasks}}
     front = pareto(arm, ref, switch="sat", budgets=budgets, grid=grid, maxiter=maxiter, marks=marks,
-                   progress=False, sample_period=config.sample_period)
+                   progress=False, settings=study_settings(arm, config))
     log(f"  Pareto front: {len(front.front)} of {len(front.points)} candidates ({front.wall_time:.1f} s)")
     return front.to_json()
 
@@ -202,7 +210,7 @@ def _start(out: Path, config: StudyConfig, resume: bool, force: bool, log) -> di
 
 def _baseline(results: dict, arm, ref, config: StudyConfig) -> None:
     for sw in ("sat", "sign"):
-        res = simulate(arm, ref, paper_vsc(sw), sample_period=config.sample_period)
+        res = simulate(arm, ref, paper_vsc(sw), study_settings(arm, config))
         results["baseline"][sw] = {"metrics": res.metrics(), "controller": res.controller.describe(),
                                    "settings": res.settings, "wall_time_s": res.wall_time}
 
@@ -233,11 +241,9 @@ def paper_setup():
     """The study's arm and line, from the bundled paper scenario (``scenarios/paper_arm.toml``)."""
     from pinvsc.scenario.files import load_scenario
     from pinvsc.scenario.schema import bundled_scenario
-    from pinvsc.scenario.build import build_arm, build_reference
 
-    sc = load_scenario(bundled_scenario())
-    arm = build_arm(sc)
-    return arm, build_reference(sc, arm)
+    arm, ref, _, _ = load_scenario(bundled_scenario()).build()
+    return arm, ref
 
 
 def run_study(out_dir, quick: bool = False, resume: bool = False, executor=None,
@@ -296,7 +302,7 @@ def run_study(out_dir, quick: bool = False, resume: bool = False, executor=None,
     if all(f"T4c-{c}" in results["tasks"] for c in config.criteria):
         results["claims_no_chattering"] = [c for c in check_claims(results, sat_table="T4c", suffix="*")
                                            if c["id"] in ("C3*", "C4*", "C5*", "C6*", "C7*")]
-    results["figures"] = study_figures(out, results, arm, ref, config.sample_period)
+    results["figures"] = study_figures(out, results, arm, ref, study_settings(arm, config))
     write_json(path, results)
     write_report(out, results, config)
     return results

@@ -1,17 +1,27 @@
-"""Reading a scenario file: TOML parsed, command-line overrides applied, every section and value checked."""
+"""Reading a scenario file: TOML parsed, command-line overrides applied, every section parsed and checked once.
+
+:func:`load_scenario` returns the typed :class:`~pinvsc.Scenario`; the
+``*_spec`` functions here read one section each (one function a section,
+so that ``[path] kind`` and ``[sensor] type`` can later be looked up in a
+registry there), and every value is checked where it is read. What needs
+the arm (joint names and counts, frames, IK) is checked when the scenario is
+built (:mod:`pinvsc.scenario.build`).
+"""
 
 from __future__ import annotations
 
 import tomllib
 from pathlib import Path
 
-from pinvsc.errors import ScenarioError
-from pinvsc.scenario.build import build_controller, optimize_kwargs, path_hold, path_orientation, payload_spec, sim_kwargs
-from pinvsc.scenario.schema import Scenario, check_structure
+from pinvsc.errors import PinvscError, ScenarioError
+from pinvsc.scenario.schema import (DRIVE_FIELDS, PAPER_ARM, PAYLOAD_KEYS, PAYLOAD_MAX_KG, ArmSpec, PathSpec,
+                                     PayloadSpec, ScenarioFile, check_structure, choice, number, vector)
+from pinvsc.scenario.sections import controller_spec, optimize_spec, sensor_spec, simulation_spec
+from pinvsc.scenario.spec import Scenario
 
 
-def load_scenario(path: str | Path, overrides: dict | None = None) -> Scenario:
-    """Read and check a scenario file; ``overrides`` maps ``"section.key"`` to a value."""
+def read_file(path: str | Path, overrides: dict | None = None) -> ScenarioFile:
+    """The TOML tables of a scenario file with ``overrides`` (``"section.key" -> value``) applied, unchecked."""
     path = Path(path)
     if not path.is_file():
         raise ScenarioError(f"scenario file {str(path)!r} does not exist or is not a file")
@@ -32,8 +42,154 @@ def load_scenario(path: str | Path, overrides: dict | None = None) -> Scenario:
             if not isinstance(node, dict):
                 raise ScenarioError(f"override {dotted}: {part!r} is a value in {path.name}, not a section")
         node[key] = value
-    scenario = Scenario(path.resolve(), data)
-    check_structure(scenario)
-    for check in (build_controller, sim_kwargs, optimize_kwargs, path_hold, path_orientation, payload_spec):  # every value, before any work
-        check(scenario)
-    return scenario
+    return ScenarioFile(path.resolve(), data)
+
+
+def load_scenario(path: str | Path, overrides: dict | None = None) -> Scenario:
+    """Read a scenario file into a checked, typed :class:`~pinvsc.Scenario`.
+
+    ``overrides`` maps ``"section.key"`` to a value (the command line's
+    flags and ``--set``). ``load_scenario(path).build()`` gives
+    ``(arm, reference, controller, settings)``.
+
+    Raises:
+        ScenarioError: the file is missing, not TOML, or a section, key or
+            value is not valid (the message names the section and key, and the
+            valid choices).
+    """
+    sc = read_file(path, overrides)
+    check_structure(sc)
+    return Scenario(source=sc.source, arm=arm_spec(sc), path=path_spec(sc), controller=controller_spec(sc),
+                    simulation=simulation_spec(sc), sensor=sensor_spec(sc), optimize=optimize_spec(sc),
+                    data=sc.data)
+
+
+def resolve_urdf(name: str, folder: Path, dirs: list[str], where: str) -> tuple[Path, list[str]]:
+    """A URDF given as a path (relative to ``folder``), ``"paper_arm"`` or an example-robot-data name.
+
+    Returns the file and the package folders (``dirs`` plus the robot's own).
+    """
+    from pinvsc.model.loading import example_robot, paper_arm_urdf
+
+    if name == PAPER_ARM:
+        return paper_arm_urdf(), dirs
+    path = (Path(folder) / name).expanduser()
+    if path.is_file() or name.endswith((".urdf", ".xacro")) or "/" in name:
+        if not path.is_file():
+            raise ScenarioError(f"{where} = {name!r}: no such file {str(path)!r}")
+        return path.resolve(), dirs
+    try:
+        urdf, pkg = example_robot(name)
+    except PinvscError as exc:
+        raise ScenarioError(f"{where} = {name!r}: no such file in {str(folder)!r}; {exc}") from None
+    return urdf, dirs + pkg
+
+
+def xacro_args(sc: ScenarioFile) -> dict[str, str]:
+    """``[arm] xacro_args``: a table ``name = "value"`` (a xacro file's ``name:=value``)."""
+    from pinvsc.model.xacro_files import xacro_arguments
+
+    args = sc.section("arm").get("xacro_args", {})
+    where = sc.where("arm", "xacro_args")
+    if not isinstance(args, dict):
+        raise ScenarioError(f'{where} must be a table, e.g. xacro_args = {{ prefix = "left_" }}')
+    try:
+        return xacro_arguments(args, where)
+    except PinvscError as exc:
+        raise ScenarioError(str(exc)) from None
+
+
+def urdf_location(sc: ScenarioFile) -> tuple[Path, list[str]]:
+    """The URDF file and package folders the scenario's ``[arm]`` names."""
+    arm = sc.section("arm")
+    dirs = arm.get("package_dirs", [])
+    if not isinstance(dirs, list) or not all(isinstance(d, str) for d in dirs):
+        raise ScenarioError(f"{sc.where('arm', 'package_dirs')} must be a list of folder names")
+    dirs = [str((sc.source.parent / d).resolve()) for d in dirs]
+    return resolve_urdf(arm["urdf"], sc.source.parent, dirs, sc.where("arm", "urdf"))
+
+
+def locked_joints(sc: ScenarioFile) -> tuple | dict:
+    """``[arm] locked_joints``: a list of joint names, or a table ``name = position``."""
+    locked = sc.section("arm").get("locked_joints", [])
+    where = sc.where("arm", "locked_joints")
+    if isinstance(locked, list) and all(isinstance(n, str) for n in locked):
+        return tuple(locked)
+    if isinstance(locked, dict):
+        return {name: number(sc, "arm", f"locked_joints.{name}", v, positive=False) for name, v in locked.items()}
+    raise ScenarioError(f"{where} must be a list of joint names or a table name = position")
+
+
+def payload_spec(sc: ScenarioFile) -> PayloadSpec | None:
+    """``[arm] payload`` checked (None: no payload, or mass 0); the frame is checked against the model when built."""
+    if "payload" not in sc.section("arm"):
+        return None
+    spec = sc.section("arm")["payload"]
+    where = lambda key: f"{sc.where('arm', f'payload.{key}')}"  # noqa: E731
+    if not isinstance(spec, dict):
+        raise ScenarioError(f"{sc.where('arm', 'payload')} must be a table, e.g. payload = "
+                            '{ frame = "tool", mass = 0.5, offset = [0, 0, 0.02] }')
+    for key in spec:
+        if key not in PAYLOAD_KEYS:
+            raise ScenarioError(f"{where(key)}: unknown key; valid: {', '.join(PAYLOAD_KEYS)}")
+    for key in ("frame", "mass"):
+        if key not in spec:
+            raise ScenarioError(f"{where(key)} is required: "
+                                + ("the frame name the payload is fixed to" if key == "frame"
+                                   else f"the payload mass [kg], 0 <= mass <= {PAYLOAD_MAX_KG:g}"))
+    if not isinstance(spec["frame"], str) or not spec["frame"]:
+        raise ScenarioError(f"{where('frame')} = {spec['frame']!r} must be a frame name (text)")
+    mass = spec["mass"]
+    ok = isinstance(mass, (int, float)) and not isinstance(mass, bool) and abs(mass) < float("inf")
+    if not (ok and 0 <= mass <= PAYLOAD_MAX_KG):
+        raise ScenarioError(f"{where('mass')} = {mass!r} must be a finite mass [kg], "
+                            f"0 <= mass <= {PAYLOAD_MAX_KG:g} (0: no payload)")
+    offset = spec.get("offset", [0.0, 0.0, 0.0])
+    if not (isinstance(offset, list) and len(offset) == 3):
+        raise ScenarioError(f"{where('offset')} = {offset!r} must be 3 finite numbers [x, y, z] [m] in the frame")
+    offset = tuple(vector(sc, "arm", "payload.offset", offset, 3))
+    return PayloadSpec(spec["frame"], float(mass), offset) if mass > 0 else None
+
+
+def arm_spec(sc: ScenarioFile) -> ArmSpec:
+    """``[arm]`` and ``[drives]`` (their numbers are checked by :func:`check_structure`)."""
+    urdf, dirs = urdf_location(sc)
+    drives = sc.section("drives")
+    joints = drives.get("joints", {})
+    return ArmSpec(urdf=urdf, tool_frame=sc.section("arm")["tool_frame"], package_dirs=tuple(dirs),
+                   xacro_args=xacro_args(sc), locked_joints=locked_joints(sc),
+                   drives={k: float(drives[k]) for k in DRIVE_FIELDS if k in drives},
+                   joint_drives={j: {k: float(v) for k, v in t.items()} for j, t in joints.items()},
+                   payload=payload_spec(sc))
+
+
+def path_spec(sc: ScenarioFile) -> PathSpec:
+    """``[path]``: a tool line (the one kind of path so far), every value checked."""
+    from pinvsc.paths.reference import MAX_HOLD, ORIENTATIONS, PROFILES
+
+    path = sc.section("path")
+    if ("end" in path) == ("offset" in path):
+        raise ScenarioError(f"{sc.where('path')}: give exactly one of end = [x, y, z] or offset = [dx, dy, dz] [m]")
+    point = {k: tuple(vector(sc, "path", k, path[k], 3)) if k in path else None
+             for k in ("start", "end", "offset", "tool_rpy")}
+    orientation = path.get("orientation", "hold")
+    if not isinstance(orientation, str) or orientation not in ORIENTATIONS:
+        raise ScenarioError(f"{sc.where('path', 'orientation')} = {orientation!r}; valid: {', '.join(ORIENTATIONS)} "
+                            "(hold: the tool orientation kept constant; free: the tool position alone)")
+    if orientation == "free" and "tool_rpy" in path:
+        raise ScenarioError(f"{sc.where('path', 'tool_rpy')}: a tool orientation with orientation = \"free\" "
+                            "(which does not hold one); remove tool_rpy or set orientation = \"hold\"")
+    hold = None
+    if "hold" in path:
+        hold = number(sc, "path", "hold", path["hold"], positive=False)
+        if not 0.0 <= hold <= MAX_HOLD:
+            raise ScenarioError(f"{sc.where('path', 'hold')} = {path['hold']!r} must be a finite number of "
+                                f"seconds in [0, {MAX_HOLD:g}] (0: no hold)")
+    duration = path.get("duration", "shortest")
+    if duration != "shortest":
+        duration = number(sc, "path", "duration", duration)
+    return PathSpec(**point, duration=duration,
+                    profile=choice(sc, "path", "profile", path.get("profile", "trapezoid"), PROFILES),
+                    blend=number(sc, "path", "blend", path.get("blend", 0.25)),
+                    q0=tuple(vector(sc, "path", "q0", path["q0"])) if "q0" in path else None,
+                    hold=hold, orientation=orientation)

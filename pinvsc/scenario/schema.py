@@ -1,6 +1,10 @@
 """Scenario files: an arm, a tool path, a controller and how to tune it, in one TOML file.
 
-A scenario is what the command line runs (``pinvsc simulate SCENARIO``,
+The file is read once into the typed sections below (:class:`ArmSpec`,
+:class:`PathSpec`, :class:`OptimizeSpec`; the controller, the
+:class:`~pinvsc.SimSettings` fields and the :class:`~pinvsc.Sensor` as the
+API's own objects), held by :class:`pinvsc.Scenario`
+(:mod:`pinvsc.scenario.spec`). A scenario is what the command line runs (``pinvsc simulate SCENARIO``,
 ``optimize``, ``landscape``, ``animate``); ``pinvsc init`` writes one for any
 URDF, and the paper's study is the bundled ``scenarios/paper_arm.toml``. The
 format is in docs/bring-your-own-arm.md; every key is checked here, where the
@@ -22,6 +26,8 @@ and a path end)::
                  class, the file relative to the scenario), and the
                  controller's parameters (lam, gamma, ...)
     [simulation] sample_period, substeps, delay, horizon, dynamics_every
+    [sensor]     counts_per_rev, velocity (exact | difference | filtered), cutoff_hz,
+                 noise_std, seed (the fields of pinvsc.Sensor; default the perfect sensor)
     [optimize]   criterion, space, layout, method, maxiter, seed, bounds,
                  constraints (metric = limit, or false to switch a default
                  off), demand_mm, default_constraints, tune, basin_check, popsize
@@ -44,6 +50,7 @@ SECTIONS = {
     "path": ("start", "end", "offset", "duration", "profile", "blend", "q0", "tool_rpy", "hold", "orientation"),
     "controller": None,  # type + the chosen controller's parameters, checked against it
     "simulation": ("sample_period", "substeps", "delay", "horizon", "dynamics_every"),
+    "sensor": ("counts_per_rev", "velocity", "cutoff_hz", "noise_std", "seed"),
     "optimize": ("criterion", "space", "layout", "method", "maxiter", "seed", "bounds", "constraints",
                  "tune", "basin_check", "popsize", "demand_mm", "default_constraints"),
 }
@@ -59,8 +66,8 @@ def bundled_scenario(name: str = "paper_arm") -> Path:
 
 
 @dataclass
-class Scenario:
-    """A parsed, checked scenario file.
+class ScenarioFile:
+    """A scenario file as read: its TOML tables, command-line overrides applied (not yet checked).
 
     Attributes:
         source: the file it came from (relative paths in it are relative to
@@ -75,10 +82,86 @@ class Scenario:
         return dict(self.data.get(name, {}))
 
     def where(self, section: str, key: str | None = None) -> str:
-        return f"{self.source.name}: [{section}]" + (f" {key}" if key else "")
+        return where(self.source, section, key)
 
 
-def check_structure(sc: Scenario) -> None:
+def where(source: Path, section: str, key: str | None = None) -> str:
+    """``"FILE: [section] key"``, how every scenario error names its value."""
+    return f"{Path(source).name}: [{section}]" + (f" {key}" if key else "")
+
+
+@dataclass(frozen=True)
+class PayloadSpec:
+    """``[arm] payload``: a point mass [kg] at ``offset`` [m] in ``frame`` (checked against the model when built)."""
+
+    frame: str
+    mass: float
+    offset: tuple[float, float, float] = (0.0, 0.0, 0.0)
+
+
+@dataclass(frozen=True)
+class ArmSpec:
+    """``[arm]`` and ``[drives]``, checked: what :func:`pinvsc.scenario.build.build_arm` loads.
+
+    Attributes:
+        urdf: the URDF or xacro file (resolved: a path, ``paper_arm`` or an
+            example-robot-data name); package_dirs: where ``package://`` is resolved.
+        tool_frame, xacro_args: the tool frame and a xacro file's ``name:=value`` arguments.
+        locked_joints: names, or ``{name: position}``; empty: none.
+        drives: the ``[drives]`` fields every joint gets; joint_drives:
+            ``[drives.joints.NAME]`` overrides (joint names checked when built).
+        payload: ``[arm] payload`` (None: none, or mass 0).
+    """
+
+    urdf: Path
+    tool_frame: str
+    package_dirs: tuple[str, ...] = ()
+    xacro_args: dict = field(default_factory=dict)
+    locked_joints: tuple | dict = ()
+    drives: dict = field(default_factory=dict)
+    joint_drives: dict = field(default_factory=dict)
+    payload: PayloadSpec | None = None
+
+
+@dataclass(frozen=True)
+class PathSpec:
+    """``[path]``, checked: a tool line (sizes against the arm, IK and timing when built).
+
+    ``end`` and ``offset``: exactly one is given; ``start`` None: the tool at
+    ``q0`` (or the neutral posture); ``duration`` a time [s] or ``"shortest"``;
+    ``hold`` None: the default rule; ``tool_rpy`` None: the start orientation.
+    """
+
+    start: tuple[float, ...] | None = None
+    end: tuple[float, ...] | None = None
+    offset: tuple[float, ...] | None = None
+    duration: float | str = "shortest"
+    profile: str = "trapezoid"
+    blend: float = 0.25
+    q0: tuple[float, ...] | None = None
+    tool_rpy: tuple[float, float, float] | None = None
+    hold: float | None = None
+    orientation: str = "hold"
+
+
+@dataclass(frozen=True)
+class OptimizeSpec:
+    """``[optimize]``, checked: the keyword arguments of :func:`pinvsc.optimize` the file gives.
+
+    ``kwargs`` holds only the keys the file sets (``constraints`` with
+    ``demand_mm`` folded in as ``ew_max_mm``); ``demand_mm`` is the file's
+    tracking demand [mm] (None: the default).
+    """
+
+    kwargs: dict = field(default_factory=dict)
+    demand_mm: float | None = None
+
+    @property
+    def bounds(self) -> dict:
+        return dict(self.kwargs.get("bounds", {}))
+
+
+def check_structure(sc: ScenarioFile) -> None:
     """Known sections and keys, with the types each key takes."""
     for name, value in sc.data.items():
         if name not in SECTIONS:
@@ -112,7 +195,7 @@ def check_structure(sc: Scenario) -> None:
             number(sc, f"drives.joints.{jname}", key, value)
 
 
-def number(sc: Scenario, section: str, key: str, value, positive: bool = True, integer: bool = False):
+def number(sc: ScenarioFile, section: str, key: str, value, positive: bool = True, integer: bool = False):
     """``value`` as a finite float (or int), else :class:`ScenarioError` naming the key."""
     ok = isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
     if ok and integer:
@@ -126,7 +209,7 @@ def number(sc: Scenario, section: str, key: str, value, positive: bool = True, i
     return int(value) if integer else float(value)
 
 
-def vector(sc: Scenario, section: str, key: str, value, size: int | None = None) -> list[float]:
+def vector(sc: ScenarioFile, section: str, key: str, value, size: int | None = None) -> list[float]:
     """A list of finite numbers (of length ``size``), else :class:`ScenarioError`."""
     if not isinstance(value, list):
         raise ScenarioError(f"{sc.where(section, key)} = {value!r} must be a list of numbers")
@@ -136,7 +219,7 @@ def vector(sc: Scenario, section: str, key: str, value, size: int | None = None)
     return out
 
 
-def choice(sc: Scenario, section: str, key: str, value, valid) -> str:
+def choice(sc: ScenarioFile, section: str, key: str, value, valid) -> str:
     if value not in valid:
         raise ScenarioError(f"{sc.where(section, key)} = {value!r}; valid: {', '.join(map(str, valid))}")
     return value

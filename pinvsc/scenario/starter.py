@@ -337,8 +337,7 @@ def init_scenario(urdf: str, tool_frame: str, out, drives: str = "file", locked=
     from pinvsc.model.loading import build_model, locked_positions, reduced_model
     from pinvsc.model.packages import check_meshes
     from pinvsc.model.robot import load_robot
-    from pinvsc.scenario.files import load_scenario
-    from pinvsc.scenario.build import build_arm, build_reference, resolve_urdf
+    from pinvsc.scenario.files import load_scenario, resolve_urdf
     from pinvsc.model.urdf import DRIVE_FIELD_NAMES, read_drive_data, read_xml
     from pinvsc.model.xacro_files import xacro_arguments
 
@@ -382,8 +381,7 @@ def init_scenario(urdf: str, tool_frame: str, out, drives: str = "file", locked=
     trial = out.with_name(f".{out.name}.trial.toml")  # beside out: its relative paths hold
     write_text(trial, text)
     try:
-        sc = load_scenario(trial)
-        build_reference(sc, build_arm(sc))  # it runs as written
+        load_scenario(trial).build()  # it runs as written
         trial.replace(out)
     finally:
         trial.unlink(missing_ok=True)

@@ -36,7 +36,7 @@ from pinvsc.paths.reference import Reference
 from pinvsc.sim.results import SimResult
 from pinvsc.control.sensors import Sensor
 from pinvsc.control.sensors import measure as measure_kernel
-from pinvsc.sim.settings import INITIAL_STATES, SETTINGS_FIELDS, SimSettings  # noqa: F401 (INITIAL_STATES re-exported)
+from pinvsc.sim.settings import INITIAL_STATES, SimSettings, refuse_keywords  # noqa: F401 (INITIAL_STATES re-exported)
 from pinvsc.model.robot import Robot
 
 RECORDS = ("full", "metrics")
@@ -45,21 +45,20 @@ RECORD_PERIOD = 1e-3  # [s] default spacing of recorded traces (rounded to a mul
 # joint] at a recorded instant has lost the path (a falling arm, drives too
 # weak): it is flagged diverged like a run that left its limits.
 LOST_TRACKING = 1.0
-# The keywords simulate takes (optimize and landscape check their **sim_kwargs against them).
-SIMULATE_KEYWORDS = ("settings", *(f for f in SETTINGS_FIELDS if f != "divergence_margin"),
-                     "record", "sensor", "check_limits")
+# What optimize (pinvsc/tuning/search.py) passes on to simulate and checks its keywords against,
+# until it takes settings= and sensor= itself (issue 19); nothing else uses it.
+SIMULATE_KEYWORDS = ("settings", "sensor")
+# The keywords simulate takes besides arm, ref, controller.
+KEYWORDS = ("settings", "sensor", "record", "check_limits")
 
 
-def resolve_settings(arm: Robot, settings: SimSettings | None = None, **overrides) -> SimSettings:
-    """The arm's settings, replaced by ``settings`` if given, then by the non-None ``overrides``."""
+def resolve_settings(arm: Robot, settings: SimSettings | None = None) -> SimSettings:
+    """``settings``, or the arm's own (``arm.sim_settings``) when None; anything else is a ParameterError."""
     base = settings if settings is not None else getattr(arm, "sim_settings", None) or SimSettings()
     if not isinstance(base, SimSettings):
-        raise ParameterError(f"settings must be a pinvsc.SimSettings, got {type(base).__name__}")
-    unknown = set(overrides) - set(SETTINGS_FIELDS)
-    if unknown:
-        raise ParameterError(f"unknown simulation settings {sorted(unknown)}; valid: {', '.join(SETTINGS_FIELDS)}")
-    given = {k: v for k, v in overrides.items() if v is not None}
-    return replace(base, **given) if given else base
+        raise ParameterError(f"settings must be a pinvsc.SimSettings (e.g. arm.sim_settings.replace(horizon=2.0)), "
+                             f"got {type(base).__name__}")
+    return base
 
 
 def _validate(settings: SimSettings, ref: Reference) -> tuple[int, int, float]:
@@ -118,8 +117,7 @@ def _reference_samples(ref: Reference, M: int, period: float) -> tuple[np.ndarra
     return ref.cache[key]
 
 
-def _check_inputs(arm, ref, controller, record, sensor, check_limits, unknown) -> Sensor:
-    checks.keywords("simulate", unknown, SIMULATE_KEYWORDS)
+def _check_inputs(arm, ref, controller, record, sensor, check_limits) -> Sensor:
     if not isinstance(arm, Robot):
         raise ParameterError(f"arm must be a pinvsc.Robot (e.g. pinvsc.load_paper_arm()), got {type(arm).__name__}")
     if not isinstance(ref, Reference):
@@ -193,24 +191,33 @@ def _threads(settings: SimSettings, K: int) -> int:
     return int(max(1, min(threads, K)))
 
 
+def check_run(arm: Robot, ref: Reference, controller: Controller, settings: SimSettings | None = None, *,
+              sensor: Sensor | None = None, record: str = "full", check_limits: bool | None = None):
+    """Refuse what :func:`simulate` refuses, without running: the arguments, the horizon and the memory.
+
+    Returns ``(settings, sensor, G, M, every, horizon)``: the settings used
+    (the arm's own when None), the sensor (the perfect one when None), the
+    gains ``G``, the number of sample periods, the recording stride [samples]
+    and the horizon [s].
+    """
+    sensor = _check_inputs(arm, ref, controller, record, sensor, check_limits)
+    G = controller.gains(arm.nv)
+    settings = resolve_settings(arm, settings)
+    M, every, horizon = _validate(settings, ref)
+    _check_memory(M, every, G.shape[1], arm.nv, 3 if record == "metrics" else 6 + len(controller.traces), sensor)
+    return settings, sensor, G, M, every, horizon
+
+
 def simulate(
     arm: Robot,
     ref: Reference,
     controller: Controller,
     settings: SimSettings | None = None,
     *,
-    sample_period: float | None = None,
-    substeps: int | None = None,
-    delay: int | None = None,
-    record_period: float | None = None,
-    horizon: float | None = None,
-    initial: str | None = None,
-    threads: int | None = None,
-    dynamics_every: int | None = None,
-    record: str = "full",
     sensor: Sensor | None = None,
+    record: str = "full",
     check_limits: bool | None = None,
-    **unknown,
+    **stale,
 ) -> SimResult:
     """Simulate the arm following ``ref`` under ``controller`` (K runs at once).
 
@@ -222,9 +229,7 @@ def simulate(
         settings: a :class:`SimSettings`; default the arm's own
             (``arm.sim_settings``: for the paper arm its digital
             controller's period, delay and plant step, docs/paper-arm.md).
-        sample_period, substeps, delay, record_period, horizon, initial,
-            threads, dynamics_every: override the field of that name of ``settings`` (None
-            keeps it); see :class:`SimSettings`.
+            To change a field: ``settings=arm.sim_settings.replace(horizon=2.0)``.
         record: ``"full"`` records every trace; ``"metrics"`` only those the
             metrics need (q, e, U), for optimisation.
         sensor: what the controller measures (:class:`pinvsc.Sensor`);
@@ -239,7 +244,9 @@ def simulate(
         HoldingError: the drives cannot hold the start posture against
             gravity (``initial`` "equilibrium" or "holding").
         ParameterError: an argument of the wrong type or out of range, or
-            an unknown keyword (the message lists the valid ones).
+            an unknown keyword (the message lists the valid ones; a field of
+            :class:`SimSettings` given as a keyword shows how to pass it as
+            ``settings=``).
         ResourceError: the run's arrays would exceed
             ``pinvsc.checks.MEMORY_LIMIT`` (4 GiB; docs/simulation.md).
 
@@ -248,15 +255,10 @@ def simulate(
         beyond its limits by ``divergence_margin``, or a joint error beyond
         ``LOST_TRACKING`` = 1 rad) are flagged, never raised.
     """
-    sensor = _check_inputs(arm, ref, controller, record, sensor, check_limits, unknown)
-    n = arm.nv
-    G = controller.gains(n)
-    K = G.shape[1]
-    settings = resolve_settings(arm, settings, sample_period=sample_period, substeps=substeps,
-                                delay=delay, record_period=record_period, horizon=horizon,
-                                initial=initial, threads=threads, dynamics_every=dynamics_every)
-    M, every, horizon = _validate(settings, ref)
-    _check_memory(M, every, K, n, 3 if record == "metrics" else 6 + len(controller.traces), sensor)
+    refuse_keywords("simulate", stale, KEYWORDS)
+    settings, sensor, G, M, every, horizon = check_run(arm, ref, controller, settings, sensor=sensor,
+                                                       record=record, check_limits=check_limits)
+    n, K = arm.nv, G.shape[1]
     settings = replace(settings, threads=_threads(settings, K), substeps=int(settings.substeps),
                        sample_period=float(settings.sample_period),
                        divergence_margin=float(settings.divergence_margin),

@@ -8,10 +8,10 @@ the arm, kept in its URDF with its other parameters (docs/paper-arm.md).
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 
 from pinvsc import checks
-from pinvsc.errors import ChoiceError
+from pinvsc.errors import ChoiceError, ParameterError
 
 INITIAL_STATES = ("equilibrium", "holding", "reference")
 # The ranges SimSettings accepts, the single source of them (the URDF's
@@ -86,10 +86,37 @@ class SimSettings:
         """h = T_s / substeps [s]."""
         return self.sample_period / self.substeps
 
+    def replace(self, **changes) -> "SimSettings":
+        """These settings with the given fields changed (checked like any SimSettings), e.g.
+        ``simulate(arm, ref, ctl, arm.sim_settings.replace(horizon=2.0))``."""
+        unknown = sorted(set(changes) - set(SETTINGS_FIELDS))
+        if unknown:
+            raise ParameterError(f"SimSettings has no field(s) {', '.join(map(repr, unknown))}; "
+                                 f"fields: {', '.join(SETTINGS_FIELDS)}")
+        return replace(self, **changes)
+
     def to_dict(self) -> dict:
         return asdict(self)
 
 
 SETTINGS_FIELDS = tuple(SimSettings.__dataclass_fields__)
+
+
+def refuse_keywords(where: str, given, valid) -> None:
+    """A :class:`ParameterError` for keywords of ``given`` that ``where`` does not take.
+
+    A field of :class:`SimSettings` (the per-field keywords before
+    ``settings=``) gets a message showing how to give it now.
+    """
+    unknown = sorted(set(given) - set(valid))
+    if not unknown:
+        return
+    stale = [k for k in unknown if k in SETTINGS_FIELDS]
+    if stale:
+        example = ", ".join(f"{k}=..." for k in stale)
+        raise ParameterError(f"{where} takes no keyword {', '.join(map(repr, stale))}: simulation settings travel "
+                             f"as settings=, e.g. settings=arm.sim_settings.replace({example})")
+    raise ParameterError(f"{where}: unknown keyword argument(s) {', '.join(map(repr, unknown))}; "
+                         f"valid keywords: {', '.join(valid)}")
 
 

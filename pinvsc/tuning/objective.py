@@ -97,17 +97,19 @@ class Objective:
         base: the tuned parameters' per-loop values ``name -> (n,)``.
         constraints: ``metric -> limit`` (a metric of ``SimResult.metrics_arrays``
             that must stay <= limit), as penalties growing with the relative violation.
-        sim_kwargs: passed to :func:`simulate`.
+        settings, sensor: of every run (None: the arm's own :class:`~pinvsc.SimSettings`, the perfect sensor).
     """
 
     def __init__(self, arm, ref, stage: Stage, criterion: str, controller: Controller, base: dict,
-                 constraints: dict, sim_kwargs: dict):
-        self.arm, self.ref, self.stage, self.criterion = arm, ref, stage, criterion
+                 constraints: dict, settings=None, sensor=None):
+        if isinstance(settings, Mapping):  # tuning/search.py's keyword dict, until it passes settings=, sensor=
+            settings, sensor = settings.get("settings"), settings.get("sensor", sensor)
+        self.arm, self.ref, self.stage, self.criterion, self.settings, self.sensor = (
+            arm, ref, stage, criterion, settings, sensor)
         self.base_controller, self.base = controller, base
         self.constraints = dict(constraints)
         # the demand that settle_time_s is measured against (the ew_max_mm constraint's, else the default)
         self.demand_mm = self.constraints.get("ew_max_mm")
-        self.sim_kwargs = {**sim_kwargs, "record": "metrics"}
         self.nfev = 0
         self.n_converged = 0  # evaluated points whose run did not diverge
         self.best = (np.inf, None)
@@ -121,7 +123,7 @@ class Objective:
     def raw(self, X: np.ndarray):
         """Criterion values (inf when diverged) and the metrics arrays of a population."""
         X = np.atleast_2d(X)
-        res = simulate(self.arm, self.ref, self.controller(X), **self.sim_kwargs)
+        res = simulate(self.arm, self.ref, self.controller(X), self.settings, sensor=self.sensor, record="metrics")
         m = res.metrics_arrays(self.demand_mm)
         self.nfev += X.shape[0]
         self.n_converged += int(np.sum(~m["diverged"]))

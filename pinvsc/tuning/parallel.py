@@ -39,8 +39,12 @@ def _optimize_task(kwargs: dict, criteria=()):
     from pinvsc.sim.integrals import install_criteria
 
     install_criteria(criteria)
+    from pinvsc.sim.settings import SimSettings
+
     kwargs = dict(kwargs)
-    kwargs.setdefault("threads", 1)
+    settings = kwargs.get("settings") or getattr(kwargs.get("arm"), "sim_settings", None)
+    if isinstance(settings, SimSettings) and settings.threads is None:  # one simulation thread a worker
+        kwargs["settings"] = settings.replace(threads=1)
     kwargs.setdefault("progress", False)
     from pinvsc.tuning.search import optimize
 

@@ -1,0 +1,157 @@
+"""Reading the scenario sections that become the API's own objects: ``[controller]``, ``[simulation]``,
+``[sensor]`` and ``[optimize]``, each value checked where it is read."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from pinvsc.errors import PinvscError, ScenarioError
+from pinvsc.scenario.schema import CONTROLLER_TYPES, OptimizeSpec, ScenarioFile, choice, number, vector
+
+# [simulation] key -> (a whole number, > 0)
+SIMULATION_KEYS = {"sample_period": (False, True), "substeps": (True, True), "delay": (True, False),
+                   "horizon": (False, True), "dynamics_every": (True, True)}
+
+
+def controller_class(sc: ScenarioFile, kind):
+    """The class ``[controller] type`` names: a built-in name, ``"file.py:ClassName"`` (relative to the
+    scenario's folder) or ``"module:ClassName"`` (an importable module)."""
+    from pinvsc.control import SCENARIO_NAMES
+    from pinvsc.control.registry import class_from_file, resolve_class
+
+    valid = CONTROLLER_TYPES + ("path/to/file.py:ClassName",)
+    if not isinstance(kind, str) or (kind not in SCENARIO_NAMES and ":" not in kind):
+        choice(sc, "controller", "type", kind, valid)  # raises, listing the valid types
+    if kind in SCENARIO_NAMES:
+        return SCENARIO_NAMES[kind]
+    module, _, qualname = kind.rpartition(":")
+    try:
+        if module.endswith(".py"):
+            return class_from_file((sc.source.parent / module).expanduser(), qualname)
+        return resolve_class({"class": kind})
+    except PinvscError as exc:
+        raise ScenarioError(f"{sc.where('controller', 'type')} = {kind!r}: {exc}") from None
+
+
+def controller_value(sc: ScenarioFile, cls, key: str, value):
+    """One ``[controller]`` value for ``cls``: the VSC's switch, a parameter (number or per-joint list), or
+    another field of a user class (as written: the class checks it)."""
+    from pinvsc.control import VSC
+
+    if key == "switch" and issubclass(cls, VSC):
+        return choice(sc, "controller", key, value, ("sat", "sign"))
+    if key not in cls.params:
+        return value
+    if isinstance(value, list):
+        return np.array(vector(sc, "controller", key, value))
+    return number(sc, "controller", key, value, positive=False)
+
+
+def controller_spec(sc: ScenarioFile):
+    """The controller of ``[controller]`` (``type`` and its parameters), built and checked."""
+    from dataclasses import fields, is_dataclass
+
+    spec = sc.section("controller")
+    cls = controller_class(sc, spec.pop("type", "vsc"))
+    extra = [f.name for f in fields(cls) if f.name not in cls.params] if is_dataclass(cls) else []
+    valid = list(cls.params) + extra
+    kwargs = {}
+    for key, value in spec.items():
+        if key not in valid:
+            raise ScenarioError(f"{sc.where('controller', key)}: not a parameter of {cls.__name__}; "
+                                f"valid: {', '.join(valid)}")
+        kwargs[key] = controller_value(sc, cls, key, value)
+    try:
+        return cls(**kwargs)
+    except PinvscError as exc:
+        raise ScenarioError(f"{sc.where('controller')}: {exc}") from None
+    except TypeError as exc:
+        raise ScenarioError(f"{sc.where('controller')}: {cls.__name__} cannot be built: {exc}") from None
+
+
+def simulation_spec(sc: ScenarioFile) -> dict:
+    """``[simulation]``: the :class:`~pinvsc.SimSettings` fields the file sets (over the arm's own),
+    each checked by SimSettings' own ranges."""
+    from pinvsc.sim.settings import SimSettings
+
+    spec = sc.section("simulation")
+    out = {}
+    for key, (integer, positive) in SIMULATION_KEYS.items():
+        if key in spec:
+            out[key] = number(sc, "simulation", key, spec[key], positive=positive, integer=integer)
+    for key, value in out.items():
+        try:
+            SimSettings(**{key: value})
+        except PinvscError as exc:
+            raise ScenarioError(f"{sc.where('simulation', key)} = {spec[key]!r}: {exc}") from None
+    return out
+
+
+def sensor_spec(sc: ScenarioFile):
+    """``[sensor]``: a :class:`~pinvsc.Sensor` of its fields (None without the section: the perfect sensor)."""
+    if "sensor" not in sc.data:
+        return None
+    from pinvsc.control.sensors import Sensor
+
+    spec = sc.section("sensor")
+    kwargs = {}
+    for key, value in spec.items():
+        if key == "velocity":
+            kwargs[key] = value  # Sensor names the valid choices
+        elif key in ("counts_per_rev", "seed"):
+            kwargs[key] = number(sc, "sensor", key, value, positive=key == "counts_per_rev", integer=True)
+        else:
+            kwargs[key] = number(sc, "sensor", key, value, positive=key == "cutoff_hz")
+    try:
+        return Sensor(**kwargs)
+    except PinvscError as exc:
+        raise ScenarioError(f"{sc.where('sensor')}: {exc}") from None
+
+
+def optimize_spec(sc: ScenarioFile) -> OptimizeSpec:
+    """``[optimize]``: the keyword arguments of :func:`pinvsc.optimize` it sets, checked."""
+    from pinvsc.sim.integrals import criteria
+    from pinvsc.tuning.search import LAYOUTS, METHODS, SPACES
+
+    spec = sc.section("optimize")
+    out = {}
+    for key, valid in (("criterion", criteria()), ("space", SPACES), ("layout", LAYOUTS), ("method", METHODS)):
+        if key in spec:
+            out[key] = choice(sc, "optimize", key, spec[key], valid)
+    for key in ("maxiter", "seed", "basin_check", "popsize"):
+        if key in spec:
+            out[key] = number(sc, "optimize", key, spec[key], positive=key in ("maxiter", "popsize"), integer=True)
+    for key in ("bounds", "constraints"):
+        if key in spec and not isinstance(spec[key], dict):
+            raise ScenarioError(f"{sc.where('optimize', key)} must be a table, e.g. {key} = "
+                                + ("{ lam = [1, 200] }" if key == "bounds" else "{ effort_ratio_max = 1.0 }"))
+    if "bounds" in spec:
+        out["bounds"] = {k: tuple(vector(sc, "optimize", f"bounds.{k}", v, 2)) for k, v in spec["bounds"].items()}
+    out.update(constraints_spec(sc, spec))
+    if "default_constraints" in spec:
+        if not isinstance(spec["default_constraints"], bool):
+            raise ScenarioError(f"{sc.where('optimize', 'default_constraints')} = {spec['default_constraints']!r} "
+                                "must be true or false")
+        out["default_constraints"] = spec["default_constraints"]
+    if "tune" in spec:
+        if not isinstance(spec["tune"], list) or not all(isinstance(t, str) for t in spec["tune"]):
+            raise ScenarioError(f"{sc.where('optimize', 'tune')} must be a list of parameter names")
+        out["tune"] = list(spec["tune"])
+    demand = out.get("constraints", {}).get("ew_max_mm") if "demand_mm" in spec else None
+    return OptimizeSpec(out, demand)
+
+
+def constraints_spec(sc: ScenarioFile, spec: dict) -> dict:
+    """``[optimize] constraints`` (``metric = limit`` or ``false``: that default off) and ``demand_mm``."""
+    from pinvsc.sim.integrals import criteria
+    from pinvsc.tuning.objective import CONSTRAINABLE
+
+    cons = {}
+    for key, value in spec.get("constraints", {}).items():
+        if key not in CONSTRAINABLE + criteria():
+            raise ScenarioError(f"{sc.where('optimize', f'constraints.{key}')}: unknown metric; valid: "
+                                f"{', '.join(CONSTRAINABLE + criteria())}")
+        cons[key] = None if value is False else number(sc, "optimize", f"constraints.{key}", value)
+    if "demand_mm" in spec:
+        cons["ew_max_mm"] = number(sc, "optimize", "demand_mm", spec["demand_mm"])
+    return {"constraints": cons} if cons else {}

@@ -1,0 +1,73 @@
+"""A scenario, read and checked once: :class:`Scenario`, the one public way to load a scenario file.
+
+``pinvsc.load_scenario(path)`` returns it (:mod:`pinvsc.scenario.files`);
+``scenario.build()`` gives ``(arm, reference, controller, settings)``, the
+arguments of :func:`pinvsc.simulate` (with ``sensor=scenario.sensor``)::
+
+    sc = pinvsc.load_scenario("arm.toml")
+    arm, ref, ctl, settings = sc.build()
+    res = pinvsc.simulate(arm, ref, ctl, settings, sensor=sc.sensor)
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from pinvsc.scenario.build import build_arm, build_reference
+from pinvsc.scenario.schema import ArmSpec, OptimizeSpec, PathSpec, where
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A checked scenario file, as typed sections.
+
+    Attributes:
+        source: the file it came from (relative paths in it are relative to
+            its folder).
+        arm: ``[arm]`` and ``[drives]`` (:class:`~pinvsc.scenario.schema.ArmSpec`).
+        path: ``[path]`` (:class:`~pinvsc.scenario.schema.PathSpec`).
+        controller: ``[controller]``, the controller itself.
+        simulation: the :class:`~pinvsc.SimSettings` fields ``[simulation]``
+            sets, over the arm's own (:meth:`sim_settings`).
+        sensor: ``[sensor]``, a :class:`~pinvsc.Sensor` (None: the perfect sensor).
+        optimize: ``[optimize]`` (:class:`~pinvsc.scenario.schema.OptimizeSpec`;
+            ``optimize.kwargs`` are keyword arguments of :func:`pinvsc.optimize`).
+        data: the file's tables as read, command-line overrides applied (what
+            :mod:`pinvsc.scenario.write` writes back).
+    """
+
+    source: Path
+    arm: ArmSpec
+    path: PathSpec
+    controller: object
+    simulation: dict = field(default_factory=dict)
+    sensor: object = None
+    optimize: OptimizeSpec = field(default_factory=OptimizeSpec)
+    data: dict = field(default_factory=dict, repr=False, compare=False)
+
+    def where(self, section: str, key: str | None = None) -> str:
+        """``"FILE: [section] key"``, as the scenario's errors name a value."""
+        return where(self.source, section, key)
+
+    def section(self, name: str) -> dict:
+        """A section's table as read (a copy)."""
+        return dict(self.data.get(name, {}))
+
+    def build_arm(self):
+        """The :class:`~pinvsc.Robot` of ``[arm]`` and ``[drives]`` (the URDF read once), payload added."""
+        return build_arm(self.arm, self.source)
+
+    def build_reference(self, arm):
+        """The :class:`~pinvsc.Reference` of ``[path]`` for ``arm``."""
+        return build_reference(self.path, arm, self.source)
+
+    def sim_settings(self, arm):
+        """``arm``'s own :class:`~pinvsc.SimSettings` with the ``[simulation]`` fields."""
+        return arm.sim_settings.replace(**self.simulation) if self.simulation else arm.sim_settings
+
+    def build(self) -> tuple:
+        """``(arm, reference, controller, settings)``: what :func:`pinvsc.simulate` takes
+        (the sensor is :attr:`sensor`)."""
+        arm = self.build_arm()
+        return arm, self.build_reference(arm), self.controller, self.sim_settings(arm)

@@ -133,7 +133,7 @@ def test_cli_landscape_grid_is_the_scenarios_bounds(tmp_path, capsys):
 
     def grids(*argv):
         args = build_parser().parse_args(["landscape", *argv])
-        return landscape_grids(args, scenario_from_args(args, reference=False))
+        return landscape_grids(args, scenario_from_args(args))
 
     xs, ys = grids(str(path))
     np.testing.assert_allclose(xs, np.geomspace(2.0, 800.0, 14))

@@ -29,7 +29,7 @@ def test_tool_space_shared_meets_demand_all_criteria(arm, ref, switch):
 
 def test_same_seed_same_optimum(arm, ref):
     kw = dict(criterion="ITAE", switch="sat", layout="shared", method="differential-evolution",
-              popsize=3, maxiter=2, horizon=0.5)
+              popsize=3, maxiter=2, settings=arm.sim_settings.replace(horizon=0.5))
     a = optimize(arm, ref, seed=7, **kw)
     b = optimize(arm, ref, seed=7, **kw)
     np.testing.assert_array_equal(a.x, b.x)

@@ -167,7 +167,10 @@ def test_delay_applies_the_voltage_computed_delay_samples_earlier(arm, ref, dela
 ])
 def test_bad_settings(arm, ref, kwargs, err):
     with pytest.raises(err) as info:
-        pinvsc.simulate(arm, ref, pinvsc.paper_vsc(), **kwargs)
+        if "record" in kwargs:
+            pinvsc.simulate(arm, ref, pinvsc.paper_vsc(), **kwargs)
+        else:
+            pinvsc.simulate(arm, ref, pinvsc.paper_vsc(), arm.sim_settings.replace(**kwargs))
     assert next(iter(kwargs)) in str(info.value)
 
 

@@ -1,15 +1,16 @@
 """Scenario files: an arm, a tool path, a controller and how to tune it, in one TOML file.
 
-The file is read once into the typed sections below (:class:`ArmSpec`,
-:class:`PathSpec`, :class:`OptimizeSpec`; the controller, the
-:class:`~pinvsc.SimSettings` fields and the :class:`~pinvsc.Sensor` as the
-API's own objects), held by :class:`pinvsc.Scenario`
-(:mod:`pinvsc.scenario.spec`). A scenario is what the command line runs (``pinvsc simulate SCENARIO``,
+A scenario is what the command line runs (``pinvsc simulate SCENARIO``,
 ``optimize``, ``landscape``, ``animate``); ``pinvsc init`` writes one for any
 URDF, and the paper's study is the bundled ``scenarios/paper_arm.toml``. The
-format is in docs/bring-your-own-arm.md; every key is checked here, where the
-file enters, so a typo is an error naming the section, the key and the valid
-choices, never a stray exception later.
+format is in docs/bring-your-own-arm.md. Here are the sections and keys and
+the typed sections a file is read into, once (:class:`ArmSpec`,
+:class:`PathSpec`, :class:`OptimizeSpec`; the controller, the
+:class:`~pinvsc.SimSettings` fields and the :class:`~pinvsc.Sensor` are the
+API's own objects), held by :class:`pinvsc.Scenario`
+(:mod:`pinvsc.scenario.spec`). Every key and value is checked where the file
+is read (:mod:`pinvsc.scenario.files`), so a typo is an error naming the
+section, the key and the valid choices, never a stray exception later.
 
 Sections and keys (all optional except ``[arm] urdf``, ``[arm] tool_frame``
 and a path end)::

@@ -257,3 +257,15 @@ def test_optimize_says_failure_when_every_point_diverges(arm, ref):
 
 def test_the_resource_class_derives_from_the_pinvsc_base():
     assert issubclass(ResourceError, ParameterError) and issubclass(ParameterError, PinvscError)
+
+
+def test_analyses_take_settings_not_its_fields(arm, ref):
+    from pinvsc.analyses.monte_carlo import robustness
+    from pinvsc.analyses.tradeoff import pareto
+
+    ctl = {"sat": pinvsc.paper_vsc("sat")}
+    raises(ParameterError, ["robustness", "'horizon'", "settings=arm.sim_settings.replace(horizon="],
+           robustness, arm, ref, ctl, horizon=0.1)
+    raises(ParameterError, ["pareto", "'sample_period'", "settings="], pareto, arm, ref, sample_period=1e-3)
+    raises(ParameterError, ["pareto", "'foo'", "valid keywords: settings, sensor"], pareto, arm, ref, foo=1)
+    raises(ParameterError, ["'horizon'", "valid keywords: settings, sensor"], pinvsc.optimize, arm, ref, horizon=0.1)

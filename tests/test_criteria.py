@@ -39,7 +39,8 @@ def peak_criterion():
 
 def test_a_registered_criterion_reaches_metrics_and_optimize(arm, ref, peak_criterion):
     assert "PEAK" in criteria()
-    res = pinvsc.simulate(arm, ref, pinvsc.paper_vsc("sat"), horizon=0.3, record="metrics")
+    res = pinvsc.simulate(arm, ref, pinvsc.paper_vsc("sat"), record="metrics",
+                          settings=arm.sim_settings.replace(horizon=0.3))
     m = res.metrics()
     assert m["PEAK"] == pytest.approx(m["ew_max_mm"] * 1e-3, rel=1e-12)
     opt = pinvsc.optimize(arm, ref, criterion="PEAK", settings=short(arm, 0.3),

@@ -47,7 +47,7 @@ def test_optimisations_on_the_cluster_equal_local(cluster, paper):
 
 def test_landscape_on_the_cluster_equals_local(cluster, paper):
     arm, ref = paper
-    kw = dict(x_values=[10.0, 40.0], y_values=[2.0, 5.0], switch="sat", horizon=0.2)
+    kw = dict(x_values=[10.0, 40.0], y_values=[2.0, 5.0], switch="sat", settings=arm.sim_settings.replace(horizon=0.2))
     local = landscape(arm, ref, **kw)
     with dask_executor(cluster.scheduler_address) as ex:
         remote = landscape(arm, ref, chunk=2, executor=ex, **kw)

@@ -62,7 +62,8 @@ def test_current_above_stall_current_is_reported(arm, ref):
     # falls more than 1 rad behind and the run counts as diverged; 2 s is before that)
     weak = _with_drives(arm, voltage_limit=2.0)
     with pytest.warns(LimitWarning, match=r"peak current .* exceeds U_max/R"):
-        res = pinvsc.simulate(weak, ref, pinvsc.VSC(30.0, 2.0, 0.01, 0.05, "sign"), horizon=2.0)
+        res = pinvsc.simulate(weak, ref, pinvsc.VSC(30.0, 2.0, 0.01, 0.05, "sign"),
+                              settings=weak.sim_settings.replace(horizon=2.0))
     assert not res.diverged[0]
     m = res.metrics()
     assert m["current_ratio_max"] > 1

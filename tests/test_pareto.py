@@ -52,8 +52,8 @@ def test_the_front_contains_or_dominates_every_marked_optimum(front_and_optima):
 def test_front_points_are_real_runs(front_and_optima, arm):
     front, ref = front_and_optima
     p = front.front_points()[0]
-    m = pinvsc.simulate(arm, ref, pinvsc.paper_vsc("sat").replace(**p["x"]), horizon=1.5,
-                        record="metrics").metrics()
+    m = pinvsc.simulate(arm, ref, pinvsc.paper_vsc("sat").replace(**p["x"]), record="metrics",
+                        settings=arm.sim_settings.replace(horizon=1.5)).metrics()
     assert m["ew_max_mm"] == pytest.approx(p["ew_max_mm"], rel=1e-9)
     assert m["energy_J"] == pytest.approx(p["energy_J"], rel=1e-9)
     assert "EWMAX" not in criteria()  # the sweep's criterion was removed after it

@@ -72,9 +72,19 @@ def test_a_slightly_perturbed_rotation_is_accepted(arm):
     ({"horizon": float("nan")}, ParameterError, ["horizon=nan"]),
     ({"record_period": -1e-3}, ParameterError, ["record_period"]),
     ({"initial": 3}, ChoiceError, ["initial=3", "'equilibrium'"]),
+    ({"horizn": 1.0}, ParameterError, ["'horizn'", "fields", "horizon"]),
+])
+def test_bad_simulation_settings(arm, kw, err, words):
+    raises(err, words, arm.sim_settings.replace, **kw)
+
+
+@pytest.mark.parametrize("kw, err, words", [
     ({"record": None}, ChoiceError, ["record", "'metrics'"]),
     ({"check_limits": "no"}, ParameterError, ["check_limits"]),
-    ({"foo": 1}, ParameterError, ["'foo'", "sample_period", "horizon", "sensor"]),
+    ({"settings": {"horizon": 1.0}}, ParameterError, ["settings", "SimSettings", "dict"]),
+    ({"foo": 1}, ParameterError, ["'foo'", "settings", "sensor", "record"]),
+    ({"horizon": 2.0}, ParameterError, ["'horizon'", "settings=", "replace(horizon="]),
+    ({"sample_period": 1e-3, "delay": 1}, ParameterError, ["'delay', 'sample_period'", "settings="]),
 ])
 def test_bad_simulate_arguments(arm, ref, kw, err, words):
     raises(err, words, pinvsc.simulate, arm, ref, pinvsc.paper_vsc(), **kw)
@@ -82,7 +92,7 @@ def test_bad_simulate_arguments(arm, ref, kw, err, words):
 
 def test_huge_horizon_is_refused_with_the_memory_it_would_take(arm, ref):
     e = raises(ResourceError, ["GiB", "record='metrics'", "record_period", "horizon"],
-               pinvsc.simulate, arm, ref, pinvsc.paper_vsc(), horizon=1e7)
+               pinvsc.simulate, arm, ref, pinvsc.paper_vsc(), arm.sim_settings.replace(horizon=1e7))
     assert isinstance(e, ParameterError)
     need = float(str(e).split("would need ")[1].split(" GiB")[0])
     assert need > checks.MEMORY_LIMIT / 2**30
@@ -91,7 +101,8 @@ def test_huge_horizon_is_refused_with_the_memory_it_would_take(arm, ref):
 def test_memory_estimate_counts_the_batch(arm, ref):
     # 0.2 s is small for one run; a batch of a million runs is not (and fails before allocating)
     ctl = pinvsc.VSC(lam=np.full((1_000_000, 1), 13.74))
-    raises(ResourceError, ["1000000 runs", "GiB"], pinvsc.simulate, arm, ref, ctl, horizon=0.2)
+    raises(ResourceError, ["1000000 runs", "GiB"], pinvsc.simulate, arm, ref, ctl,
+           arm.sim_settings.replace(horizon=0.2))
 
 
 @pytest.mark.parametrize("which", ["arm", "ref"])
@@ -113,8 +124,10 @@ def test_bad_sim_settings(kw, word):
 
 
 def test_whole_float_settings_still_accepted(arm, ref):
-    a = pinvsc.simulate(arm, ref, pinvsc.paper_vsc(), substeps=8.0, horizon=0.05, record="metrics")
-    b = pinvsc.simulate(arm, ref, pinvsc.paper_vsc(), substeps=8, horizon=0.05, record="metrics")
+    a = pinvsc.simulate(arm, ref, pinvsc.paper_vsc(), record="metrics",
+                        settings=arm.sim_settings.replace(substeps=8.0, horizon=0.05))
+    b = pinvsc.simulate(arm, ref, pinvsc.paper_vsc(), record="metrics",
+                        settings=arm.sim_settings.replace(substeps=8, horizon=0.05))
     np.testing.assert_array_equal(a.traces["q"], b.traces["q"])
     assert a.sim_settings.substeps == 8 and isinstance(a.sim_settings.substeps, int)
 
@@ -198,8 +211,9 @@ def test_bad_optimize_arguments(arm, ref, kw, err, words):
 def test_landscape_checks_its_simulate_keywords(arm, ref):
     from pinvsc.analyses.gain_map import landscape
 
-    raises(ParameterError, ["landscape", "'horizn'", "horizon"], landscape, arm, ref, horizn=0.1)
-    raises(ParameterError, ["chunk=0.5"], landscape, arm, ref, chunk=0.5, horizon=0.01)
+    raises(ParameterError, ["landscape", "'horizn'", "settings"], landscape, arm, ref, horizn=0.1)
+    raises(ParameterError, ["landscape", "'horizon'", "settings="], landscape, arm, ref, horizon=0.1)
+    raises(ParameterError, ["chunk=0.5"], landscape, arm, ref, chunk=0.5, settings=arm.sim_settings.replace(horizon=0.01))
 
 
 def test_differential_evolution_stays_inside_wide_bounds(arm, ref):
@@ -216,7 +230,8 @@ def test_differential_evolution_stays_inside_wide_bounds(arm, ref):
 # --------------------------------------------------------------- diverged runs
 def test_every_metric_of_a_falling_arm_is_inf(arm, ref):
     """No control at all (PD with zero gains): the arm falls; every metric reads inf."""
-    res = pinvsc.simulate(arm, ref, pinvsc.PD(kp=0.0, kd=0.0), horizon=1.0, record="metrics")
+    res = pinvsc.simulate(arm, ref, pinvsc.PD(kp=0.0, kd=0.0), record="metrics",
+                          settings=arm.sim_settings.replace(horizon=1.0))
     assert res.diverged[0] and 0 < res.diverged_at[0] <= 1.0
     m = res.metrics()
     for key, val in m.items():
@@ -230,7 +245,7 @@ def test_every_metric_of_a_nan_run_is_inf(arm, ref):
     ctl = pinvsc.VSC(lam=np.array([[13.74], [1e300]]), k_sigma=np.array([[0.01], [1e300]]))
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        res = pinvsc.simulate(arm, ref, ctl, horizon=0.05, record="metrics")
+        res = pinvsc.simulate(arm, ref, ctl, record="metrics", settings=arm.sim_settings.replace(horizon=0.05))
     m = res.metrics_arrays()
     assert not m["diverged"][0] and m["diverged"][1]
     for key, val in m.items():
@@ -243,7 +258,8 @@ def test_lost_tracking_is_divergence(arm, ref):
     """Runs that fall more than LOST_TRACKING from the path are flagged where they cross it."""
     from pinvsc.sim.loop import LOST_TRACKING
 
-    res = pinvsc.simulate(arm, ref, pinvsc.PD(kp=0.0, kd=0.0), horizon=1.0, record_period=8e-4)
+    res = pinvsc.simulate(arm, ref, pinvsc.PD(kp=0.0, kd=0.0),
+                          settings=arm.sim_settings.replace(horizon=1.0, record_period=8e-4))
     err = np.abs(res.traces["q"][0] - res.ref["q"]).max(axis=1)
     k = int(np.argmax(err > LOST_TRACKING))
     assert err[k] > LOST_TRACKING and np.all(err[:k] <= LOST_TRACKING)
@@ -262,3 +278,15 @@ def test_optimize_says_failure_when_every_point_diverges(arm, ref):
 
 def test_the_resource_class_derives_from_the_pinvsc_base():
     assert issubclass(ResourceError, ParameterError) and issubclass(ParameterError, PinvscError)
+
+
+def test_analyses_take_settings_not_its_fields(arm, ref):
+    from pinvsc.analyses.monte_carlo import robustness
+    from pinvsc.analyses.tradeoff import pareto
+
+    ctl = {"sat": pinvsc.paper_vsc("sat")}
+    raises(ParameterError, ["robustness", "'horizon'", "settings=arm.sim_settings.replace(horizon="],
+           robustness, arm, ref, ctl, horizon=0.1)
+    raises(ParameterError, ["pareto", "'sample_period'", "settings="], pareto, arm, ref, sample_period=1e-3)
+    raises(ParameterError, ["pareto", "'foo'", "valid keywords: settings, sensor"], pareto, arm, ref, foo=1)
+    raises(ParameterError, ["'horizon'", "valid keywords: settings, sensor"], pinvsc.optimize, arm, ref, horizon=0.1)

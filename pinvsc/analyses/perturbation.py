@@ -42,7 +42,7 @@ class Trial:
         plant: keywords of ``arm.perturbed`` (``payload_kg``, ``body_scale``, ``drives``, ``frictions``).
         sensor: keywords of :class:`pinvsc.Sensor` (``counts_per_rev``, ``noise_std``, ``velocity`` ...).
         period_factor: the controller's sample period is multiplied by it (the plant step kept).
-        settings: other keywords of :func:`pinvsc.simulate` (``delay`` ...).
+        settings: fields of the run's :class:`~pinvsc.SimSettings` to change (``delay`` ...).
     """
 
     arm: object

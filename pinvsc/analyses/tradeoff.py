@@ -31,6 +31,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from pinvsc.errors import ParameterError
+from pinvsc.sim.settings import refuse_keywords
 
 SWEEP_CRITERION = "EWMAX"
 
@@ -131,11 +132,10 @@ def pareto(arm, ref, controller=None, switch: str = "sat", tune=("lam", "gamma")
             the perfect sensor).
     """
     from pinvsc.control import paper_vsc
-    from pinvsc.tuning.arguments import refuse_moved
     from pinvsc.tuning.search import optimize
     from pinvsc.sim.loop import simulate
 
-    refuse_moved("pareto", moved, tuple(inspect.signature(pareto).parameters)[2:-1], settings_only=True)
+    refuse_keywords("pareto", moved, tuple(inspect.signature(pareto).parameters)[2:-1])
     sim = {"settings": settings, "sensor": sensor}
     t0 = time.perf_counter()
     ctl = paper_vsc(switch) if controller is None else controller

@@ -110,7 +110,8 @@ def _landscapes(config: StudyConfig, arm, ref, tasks: dict, log) -> dict:
     gam = np.geomspace(DEFAULT_GRID["gamma"][0], DEFAULT_GRID["gamma"][-1], ng)
     out = {}
     for table, switch, paper in (("T3", "sign", P.TABLE3), ("T4", "sat", P.TABLE4)):
-        land = landscape(arm, ref, "lam", "gamma", lam, gam, switch=switch, sample_period=config.sample_period)
+        land = landscape(arm, ref, "lam", "gamma", lam, gam, switch=switch,
+                         settings=study_settings(arm, config))
         land.marks = {"non-optimal": (P.NONOPTIMAL["gains"]["lam"], P.NONOPTIMAL["gains"]["gamma"])}
         opt = tasks.get(f"{table}-ITAE")
         if opt is not None:
@@ -130,7 +131,7 @@ def _robustness(config: StudyConfig, arm, ref, tasks: dict, log) -> dict:
     for level in config.robustness_payloads:
         p = Perturbations(payload=level, payload_frame="wrist_mass", **MODEL_ERROR)
         rob = robustness(arm, ref, ctls, p, n=config.robustness_samples, seed=config.seed, progress=False,
-                         sample_period=config.sample_period)
+                         settings=study_settings(arm, config))
         log(f"  robustness, payload +{level:.0%} m_3: " + ", ".join(
             f"{k} {v['share_meeting_demand']:.0%}" for k, v in rob.summary.items()) + f" ({rob.wall_time:.1f} s)")
         out[f"{level:g}"] = rob.to_json()
@@ -216,7 +217,7 @@ def _start(out: Path, config: StudyConfig, resume: bool, force: bool, log) -> di
 
 def _baseline(results: dict, arm, ref, config: StudyConfig) -> None:
     for sw in ("sat", "sign"):
-        res = simulate(arm, ref, paper_vsc(sw), sample_period=config.sample_period)
+        res = simulate(arm, ref, paper_vsc(sw), study_settings(arm, config))
         results["baseline"][sw] = {"metrics": res.metrics(), "controller": res.controller.describe(),
                                    "settings": res.settings, "wall_time_s": res.wall_time}
 
@@ -247,11 +248,9 @@ def paper_setup():
     """The study's arm and line, from the bundled paper scenario (``scenarios/paper_arm.toml``)."""
     from pinvsc.scenario.files import load_scenario
     from pinvsc.scenario.schema import bundled_scenario
-    from pinvsc.scenario.build import build_arm, build_reference
 
-    sc = load_scenario(bundled_scenario())
-    arm = build_arm(sc)
-    return arm, build_reference(sc, arm)
+    arm, ref, _, _ = load_scenario(bundled_scenario()).build()
+    return arm, ref
 
 
 def run_study(out_dir, quick: bool = False, resume: bool = False, executor=None,
@@ -310,7 +309,7 @@ def run_study(out_dir, quick: bool = False, resume: bool = False, executor=None,
     if all(f"T4c-{c}" in results["tasks"] for c in config.criteria):
         results["claims_no_chattering"] = [c for c in check_claims(results, sat_table="T4c", suffix="*")
                                            if c["id"] in ("C3*", "C4*", "C5*", "C6*", "C7*")]
-    results["figures"] = study_figures(out, results, arm, ref, config.sample_period)
+    results["figures"] = study_figures(out, results, arm, ref, study_settings(arm, config))
     write_json(path, results)
     write_report(out, results, config)
     return results

@@ -45,9 +45,6 @@ RECORD_PERIOD = 1e-3  # [s] default spacing of recorded traces (rounded to a mul
 # joint] at a recorded instant has lost the path (a falling arm, drives too
 # weak): it is flagged diverged like a run that left its limits.
 LOST_TRACKING = 1.0
-# What optimize (pinvsc/tuning/search.py) passes on to simulate and checks its keywords against,
-# until it takes settings= and sensor= itself (issue 19); nothing else uses it.
-SIMULATE_KEYWORDS = ("settings", "sensor")
 # The keywords simulate takes besides arm, ref, controller.
 KEYWORDS = ("settings", "sensor", "record", "check_limits")
 

@@ -51,7 +51,6 @@ def test_no_private_names_across_modules(modules):
     assert arch.private_imports(modules) == []
 
 
-@pytest.mark.xfail(strict=True, reason="issue 19 in progress: simulate (sim/loop.py)")
 def test_sizes(modules):
     assert arch.long_functions(modules, 60) == []
     assert arch.long_modules(modules, 400) == []

@@ -289,4 +289,5 @@ def test_analyses_take_settings_not_its_fields(arm, ref):
            robustness, arm, ref, ctl, horizon=0.1)
     raises(ParameterError, ["pareto", "'sample_period'", "settings="], pareto, arm, ref, sample_period=1e-3)
     raises(ParameterError, ["pareto", "'foo'", "valid keywords: settings, sensor"], pareto, arm, ref, foo=1)
-    raises(ParameterError, ["'horizon'", "valid keywords: settings, sensor"], pinvsc.optimize, arm, ref, horizon=0.1)
+    raises(ParameterError, ["optimize", "'horizon'", "settings=arm.sim_settings.replace(horizon="],
+           pinvsc.optimize, arm, ref, horizon=0.1)

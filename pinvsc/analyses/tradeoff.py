@@ -24,7 +24,6 @@ tool-tip error over time), registered for the sweep and removed after.
 from __future__ import annotations
 
 import contextlib
-import inspect
 import time
 from dataclasses import dataclass, field
 
@@ -135,7 +134,7 @@ def pareto(arm, ref, controller=None, switch: str = "sat", tune=("lam", "gamma")
     from pinvsc.tuning.search import optimize
     from pinvsc.sim.loop import simulate
 
-    refuse_keywords("pareto", moved, tuple(inspect.signature(pareto).parameters)[2:-1])
+    refuse_keywords("pareto", moved, ("settings", "sensor"))
     sim = {"settings": settings, "sensor": sensor}
     t0 = time.perf_counter()
     ctl = paper_vsc(switch) if controller is None else controller

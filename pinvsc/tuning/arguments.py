@@ -12,7 +12,7 @@ from pinvsc.control.sensors import Sensor
 from pinvsc.errors import ChoiceError, OptimizationError, ParameterError
 from pinvsc.model.robot import Robot
 from pinvsc.paths.reference import Reference
-from pinvsc.sim.settings import SETTINGS_FIELDS, SimSettings
+from pinvsc.sim.settings import SimSettings, refuse_keywords
 
 # Typo guards of pinvsc.optimize: beyond these a search would run for days.
 MAX_ITER = 100_000
@@ -41,20 +41,18 @@ def _moved_to(key: str) -> str | None:
         return f"{key}= moved into constraints={{{metric!r}: ...}}"
     if key in ("tool_loops", "joint_loops", "joint_gains"):
         return f"{key}= moved: give layout=pinvsc.MixedLayout({key}=...)"
-    if key in SETTINGS_FIELDS:
-        return (f"{key}= moved into settings=: give settings=dataclasses.replace(arm.sim_settings, {key}=...) "
-                "(a pinvsc.SimSettings)")
     return None
 
 
-def refuse_moved(where: str, given: Mapping, valid: Iterable[str], settings_only: bool = False) -> None:
+def refuse_moved(where: str, given: Mapping, valid: Iterable[str]) -> None:
     """Refuse the keywords ``given`` that ``where`` does not take, saying where a moved one goes now
-    (``settings_only``: only the simulation settings moved, into ``settings=``)."""
+    (a simulation setting: :func:`pinvsc.sim.settings.refuse_keywords`'s message, as for every function
+    that takes ``settings=``)."""
     for key in given:
-        moved = _moved_to(key) if key in SETTINGS_FIELDS or not settings_only else None
+        moved = _moved_to(key)
         if moved is not None:
             raise ParameterError(f"{where}: {moved}")
-    checks.keywords(where, given, valid)
+    refuse_keywords(where, given, tuple(valid))
 
 
 def solver_options(method, options) -> tuple[dict, dict | None]:

@@ -146,3 +146,30 @@ def test_cli_landscape_grid_is_the_scenarios_bounds(tmp_path, capsys):
     path.write_text(text.replace(old, "bounds = { lam = [0.0, 200.0] }"))
     assert main(["landscape", str(path), "--out", str(tmp_path / "maps")]) == 2
     assert "[optimize] bounds.lam = (0.0, 200.0): a log grid" in capsys.readouterr().err
+
+
+def test_a_registered_criterion_is_mapped_in_process_workers(arm, ref, tmp_path, monkeypatch):
+    # landscape carries the criteria registered here to its workers (as optimize_many does): the
+    # worker imports the criterion's module by name, and the map holds it like the paper's four
+    import importlib
+    import sys
+
+    from pinvsc.sim.integrals import register_criterion, unregister_criterion
+
+    (tmp_path / "peak_criterion_mod.py").write_text("import numpy as np\n\n\ndef peak(err, t):\n"
+                                                    "    return np.max(np.abs(err), axis=-1)\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    monkeypatch.setenv("PYTHONPATH", f"{tmp_path}:{__import__('os').environ.get('PYTHONPATH', '')}")
+    register_criterion("PEAKL", importlib.import_module("peak_criterion_mod").peak)
+    kw = dict(x="lam", y="gamma", x_values=[10.0, 20.0], y_values=[3.0, 4.0], switch="sat",
+              settings=arm.sim_settings.replace(horizon=0.2))
+    try:
+        local = landscape(arm, ref, **kw)
+        spawn = __import__("multiprocessing").get_context("spawn")  # a fresh worker: nothing inherited
+        with cf.ProcessPoolExecutor(2, mp_context=spawn) as ex:
+            pooled = landscape(arm, ref, chunk=2, executor=ex, **kw)
+    finally:
+        unregister_criterion("PEAKL")
+        sys.modules.pop("peak_criterion_mod", None)
+    assert local.metrics["PEAKL"].shape == (2, 2) and np.all(local.metrics["PEAKL"] > 0)
+    np.testing.assert_array_equal(pooled.metrics["PEAKL"], local.metrics["PEAKL"])

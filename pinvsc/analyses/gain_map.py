@@ -22,6 +22,7 @@ from pinvsc.control import SWITCHES, VSC, Controller
 from pinvsc.errors import ChoiceError, ParameterError
 from pinvsc.paths.reference import Reference
 from pinvsc.model.robot import Robot
+from pinvsc.sim.integrals import criteria, install_criteria, portable_criteria
 from pinvsc.sim.loop import simulate
 from pinvsc.sim.settings import refuse_keywords
 
@@ -123,12 +124,14 @@ def _grid_values(name: str, values, params, bounds: dict | None = None) -> np.nd
     return arr
 
 
-def _chunk_metrics(arm, ref, base: Controller, gains: dict, settings, sensor):
-    """Metrics of one chunk of the grid: one batched :func:`simulate` call."""
+def _chunk_metrics(arm, ref, base: Controller, gains: dict, settings, sensor, kept=KEPT, carried=()):
+    """Metrics ``kept`` of one chunk of the grid: one batched :func:`simulate` call (in a worker, the
+    parent's registered criteria ``carried`` installed first, as :func:`pinvsc.optimize_many` does)."""
+    install_criteria(carried)
     ctl = base.replace(**{k: np.asarray(v, dtype=float)[:, None] for k, v in gains.items()})
     res = simulate(arm, ref, ctl, settings, sensor=sensor, record="metrics")
     m = res.metrics_arrays()
-    return {k: np.asarray(m[k], dtype=float) for k in KEPT}, res.settings
+    return {k: np.asarray(m[k], dtype=float) for k in kept}, res.settings
 
 
 def landscape(
@@ -207,13 +210,16 @@ def landscape(
     size = n_runs if chunk is None else checks.whole("chunk", chunk, 1)
     parts = [slice(a, min(a + size, n_runs)) for a in range(0, n_runs, size)]
     t0 = time.perf_counter()
-    jobs = [(arm, ref, controller, {k: v[sl] for k, v in gains.items()}, settings, sensor) for sl in parts]
+    kept = KEPT + tuple(c for c in criteria() if c not in KEPT)  # the criteria registered here too
+    carried = portable_criteria() if executor is not None else ()
+    jobs = [(arm, ref, controller, {k: v[sl] for k, v in gains.items()}, settings, sensor, kept, carried)
+            for sl in parts]
     if executor is None:
         outs = [_chunk_metrics(*job) for job in jobs]
     else:
         futures = [executor.submit(_chunk_metrics, *job) for job in jobs]
         outs = [f.result() for f in futures]
-    metrics = {k: np.concatenate([o[0][k] for o in outs]).reshape(X.shape) for k in KEPT}
+    metrics = {k: np.concatenate([o[0][k] for o in outs]).reshape(X.shape) for k in kept}
     return Landscape(x, y, xv, yv, metrics, getattr(controller, "switch", None), base, outs[0][1],
                      time.perf_counter() - t0)
 

@@ -95,7 +95,7 @@ def test_pd_rejects_negative():
 
 def test_kernel_friction_equals_friction_torque(arm, rng):
     """The compiled friction of the plant kernels is pinvsc.model.drives.friction_torque."""
-    from pinvsc.sim.loop import _plant_parameters
+    from pinvsc.sim.state import plant_parameters as _plant_parameters
 
     P = _plant_parameters(arm, 1e-4)
     v = rng.uniform(-0.5, 0.5, (40, arm.nv))

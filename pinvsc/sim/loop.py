@@ -24,18 +24,17 @@ import time
 from dataclasses import replace
 
 import numpy as np
-import pinocchio as pin
 
 from pinvsc.sim import kernels as kern
 from pinvsc import checks
-from pinvsc.sim import multirate
+from pinvsc.sim import multirate, stepping
+from pinvsc.sim import state as loop_state
 from pinvsc.control import Controller
 from pinvsc.errors import ChoiceError, ParameterError
 from pinvsc.model.limits import check_holding, warn_limits
 from pinvsc.paths.reference import Reference
 from pinvsc.sim.results import SimResult
 from pinvsc.control.sensors import Sensor
-from pinvsc.control.sensors import measure as measure_kernel
 from pinvsc.sim.settings import INITIAL_STATES, SETTINGS_FIELDS, SimSettings  # noqa: F401 (INITIAL_STATES re-exported)
 from pinvsc.model.robot import Robot
 
@@ -99,13 +98,13 @@ def _check_memory(M: int, every: int, K: int, n: int, n_traces: int, sensor: Sen
                   "a shorter horizon both")
 
 
-def _flag_lost(run: "_Run", q_ref: np.ndarray, t_rec: np.ndarray) -> None:
+def _flag_lost(q: np.ndarray, alive: np.ndarray, died_at: np.ndarray, q_ref: np.ndarray, t_rec: np.ndarray) -> None:
     """Flag diverged the runs whose joint error exceeds ``LOST_TRACKING`` at a recorded instant."""
-    err = np.abs(run.traces["q"] - q_ref[None]).max(axis=2)  # (K, T)
-    lost = (err > LOST_TRACKING).any(axis=1) & run.alive
+    err = np.abs(q - q_ref[None]).max(axis=2)  # (K, T)
+    lost = (err > LOST_TRACKING).any(axis=1) & alive
     for k in np.flatnonzero(lost):
-        run.alive[k] = False
-        run.died_at[k] = t_rec[int(np.argmax(err[k] > LOST_TRACKING))]
+        alive[k] = False
+        died_at[k] = t_rec[int(np.argmax(err[k] > LOST_TRACKING))]
 
 
 def _reference_samples(ref: Reference, M: int, period: float) -> tuple[np.ndarray, dict]:
@@ -168,19 +167,6 @@ def _initial_state(arm: Robot, ref0: dict, controller: Controller, G: np.ndarray
         I[moving] = arm.gravity(q[moving]) / scale
         moving &= step >= 1e-15
     return q, v, I, controller.initial_law_state(D.resistance * I, G)
-
-
-def _plant_parameters(arm: Robot, h: float) -> np.ndarray:
-    """The per-joint rows ``P (13, n)`` of :mod:`pinvsc.sim.kernels` for plant step h."""
-    D, F = arm.drive_arrays, arm.friction_arrays
-    tauh = D.inductance / D.resistance / h  # electrical time constant / step
-    with np.errstate(divide="ignore", over="ignore"):
-        E = np.where(tauh > 0, np.exp(-1.0 / np.where(tauh > 0, tauh, 1.0)), 0.0)
-        one_minus_E = np.where(tauh > 0, -np.expm1(-1.0 / np.where(tauh > 0, tauh, 1.0)), 1.0)
-    return np.ascontiguousarray(np.stack([
-        D.gear_ratio, D.torque_constant, D.back_emf_constant, D.resistance, E, tauh,
-        F.viscous, F.coulomb, F.static, F.stribeck_velocity, F.regularization_velocity,
-        D.voltage_limit, one_minus_E * tauh]))
 
 
 def _threads(settings: SimSettings, K: int) -> int:
@@ -266,127 +252,40 @@ def simulate(
     t_samples, r = _reference_samples(ref, M, settings.sample_period)
     if settings.dynamics_every is None:
         settings = replace(settings, dynamics_every=multirate.default_every(settings.plant_step, r["qd"]))
-    X = np.zeros((3, K, n))
-    X[kern.X_Q], X[kern.X_V], X[kern.X_I], law_state = _initial_state(
-        arm, {"q": r["q"][0], "qd": r["qd"][0]}, controller, G, settings.initial, K)
-    initial_state = {"q": X[kern.X_Q].copy(), "qd": X[kern.X_V].copy(), "current": X[kern.X_I].copy()}
-    run = _Run(arm, controller, sensor, settings, G, X, np.ascontiguousarray(law_state), M, every, record,
-               split=min(M, int(round(ref.duration / settings.sample_period))))
-    theta_r, theta_rd = np.ascontiguousarray(r["theta"]), np.ascontiguousarray(r["theta_d"])
-    if settings.dynamics_every == 1:
-        run.loop(theta_r, theta_rd)
-    else:
-        multirate.loop(run, theta_r, theta_rd, settings.dynamics_every)
-    _flag_lost(run, r["q"][run.rec_idx], t_samples[run.rec_idx])
-    q, v, I = X[kern.X_Q], X[kern.X_V], X[kern.X_I]
-    A = run.A
-    result = SimResult(
-        arm=arm, reference=ref, controller=controller, sensor=sensor, sim_settings=settings,
-        settings=settings.to_dict() | {"record": record, "sensor": sensor.describe()},
-        t=t_samples[run.rec_idx], ref={key: val[run.rec_idx] for key, val in r.items()},  # copies
-        traces=run.traces, diverged=~run.alive, diverged_at=run.died_at,
-        energy_per_motor=A[kern.A_EPOS].copy(), signed_energy_per_motor=A[kern.A_ESIGNED].copy(),
-        resistive_loss=A[kern.A_LOSSR].copy(), friction_loss=A[kern.A_LOSSF].copy(),
-        peak_voltage=A[kern.A_PEAK].copy(), saturation_time=A[kern.A_SATTIME].copy(),
-        reversals=A[kern.A_REV].copy(), peak_current=A[kern.A_IPEAK].copy(),
-        path_accumulators=run.A_path, path_end_index=run.split,
-        final_state={"q": q.copy(), "qd": v.copy(), "current": I.copy()},
-        initial_state=initial_state, wall_time=time.perf_counter() - wall0,
-    )
+    result = _run(arm, ref, controller, sensor, settings, G, M, every, record, t_samples, r, wall0)
     if record == "full" if check_limits is None else check_limits:
         warn_limits(result)
     return result
 
 
-class _Run:
-    """The buffers of one batched simulation and its lock-step loop."""
-
-    def __init__(self, arm, controller, sensor, settings, G, X, law_state, M, every, record, split):
-        K, n = X.shape[1], X.shape[2]
-        self.arm, self.sensor, self.settings, self.M = arm, sensor, settings, M
-        # The path ends at sample `split`; the accumulators there (energy of the
-        # plant steps before it, reversals of the samples before it) are kept in
-        # A_path, so that the hold's share is the whole run's minus the path's.
-        self.split, self.A_path = split, None
-        self.G, self.X, self.law_state = G, X, law_state
-        self.h = settings.sample_period / settings.substeps
-        self.P = _plant_parameters(arm, self.h)
-        self.law, self.law_traces = controller.law, tuple(controller.traces)
-        self.O = np.zeros((len(controller.traces), K, n))
-        self.S = np.zeros((kern.N_STAGE_ROWS, K, n))
-        kern.init_friction(X, self.P, self.S)
-        self.C = np.zeros((3, K, n))
-        self.A = np.zeros((kern.N_ACCUMULATORS, K, n))
-        self.A[kern.A_IPEAK] = np.abs(X[kern.X_I])
-        self.Mt = np.zeros((2, K, n))
-        self.Z = np.zeros((2, K, n))
-        # computation delay: the last `delay` computed voltages, in slot order;
-        # at rest they are the holding voltage R I
-        self.B = np.repeat((arm.drive_arrays.resistance * X[kern.X_I])[None], settings.delay, axis=0)
-        self.alive = np.ones(K, dtype=np.bool_)
-        self.died_at = np.full(K, np.nan)
-        rec_idx = sorted(set(range(0, M + 1, every)) | {M, split})  # the path's end is recorded
-        self.rec_idx = np.array(rec_idx)
-        names = ["q", "e", "voltage"] + (["qd", "current", "ed", *controller.traces] if record == "full" else [])
-        self.traces = {nm: np.empty((K, len(rec_idx), n)) for nm in names}
-        C, O = self.C, self.O
-        self.sources = {"q": X[kern.X_Q], "e": C[kern.C_E], "voltage": C[kern.C_U], "qd": X[kern.X_V],
-                        "current": X[kern.X_I], "ed": C[kern.C_ED],
-                        **{nm: O[i] for i, nm in enumerate(controller.traces)}}
-
-    def loop(self, theta_r: np.ndarray, theta_rd: np.ndarray) -> None:
-        """The hot loop: per sample, measure and control; per plant step, Heun + ETD2."""
-        X, P, S, C, A, G, O, B, Mt, Z = self.X, self.P, self.S, self.C, self.A, self.G, self.O, self.B, self.Mt, self.Z
-        st, sensor, M, h, alive = self.settings, self.sensor, self.M, self.h, self.alive
-        K, n = X.shape[1], X.shape[2]
-        threads = st.threads
-        ts = st.sample_period
-        q, v = X[kern.X_Q], X[kern.X_V]
-        pool = pin.ModelPool(self.arm.model, threads)
-        aba = pin.abaInParallel
-        # Transposed views share memory with the (K, n) blocks: Pinocchio reads
-        # and writes the (n, K) column-major matrices in place, no copies.
-        qT, vT = q.T, v.T
-        tau0T, a0T, qsT, vsT, tau1T, a1T = (S[i].T for i in (kern.S_TAU0, kern.S_A0, kern.S_QS,
-                                                            kern.S_VS, kern.S_TAU1, kern.S_A1))
-        perfect = sensor.perfect
-        control = kern.control_kernel(self.law, measured=not perfect)
-        Mt = X if perfect else Mt  # the perfect sensor reads the state itself
-        predictor, corrector, stage0, check_alive = kern.predictor, kern.corrector, kern.stage0, kern.check_alive
-        measure, N = measure_kernel, np.ascontiguousarray(P[kern.P_N])
-        s_mode, s_res, s_alpha = sensor.mode(), sensor.resolution, sensor.filter_gain(ts)
-        noise = sensor.noise(M + 1, K, n)
-        noisy = noise.shape[0] > 1
-        law_state = self.law_state
-        lower, upper = self.arm.lower_limits, self.arm.upper_limits
-        margin = st.divergence_margin
-        substeps_range = range(st.substeps)
-        rec_at = {idx: i for i, idx in enumerate(self.rec_idx.tolist())}
-        traces, sources = self.traces, self.sources
-        n_slots = max(st.delay, 1)
-        any_dead = False
-        for k in range(M + 1):
-            if k == self.split < M:
-                self.A_path = A.copy()
-            if not perfect:
-                measure(X, N, s_mode, s_res, s_alpha, noise[k] if noisy else noise[0], ts, Mt, Z, k == 0)
-            control(theta_r[k], theta_rd[k], Mt, P, G, law_state, O, alive, C, A, ts, B, k % n_slots)
-            ri = rec_at.get(k)
-            if ri is not None:
-                for nm in traces:
-                    traces[nm][:, ri] = sources[nm]
-            if k == M:
-                break
-            for _ in substeps_range:
-                stage0(X, C, P, S)
-                aba(threads, pool, qT, vT, tau0T, a0T)
-                predictor(h, X, C, P, S)
-                aba(threads, pool, qsT, vsT, tau1T, a1T)
-                corrector(h, X, C, P, S, A)
-            if check_alive(X, S, lower, upper, margin, alive):
-                self.died_at[np.isnan(self.died_at) & ~alive] = (k + 1) * ts
-                any_dead = True
-            if any_dead:
-                kern.freeze_dead(X, S, alive)
-        if self.A_path is None:  # the path ends with the run (no hold)
-            self.A_path = A.copy()
+def _run(arm, ref, controller, sensor, settings, G, M, every, record, t_samples, r, wall0) -> SimResult:
+    """The simulation proper: the initial state, the loop (:mod:`pinvsc.sim.stepping`) and its result."""
+    K, n = G.shape[1], arm.nv
+    X = np.zeros((3, K, n))
+    X[kern.X_Q], X[kern.X_V], X[kern.X_I], law_state = _initial_state(
+        arm, {"q": r["q"][0], "qd": r["qd"][0]}, controller, G, settings.initial, K)
+    initial_state = {"q": X[kern.X_Q].copy(), "qd": X[kern.X_V].copy(), "current": X[kern.X_I].copy()}
+    split = min(M, int(round(ref.duration / settings.sample_period)))  # the sample where the path ends
+    rec_idx = loop_state.recorded(M, every, split)
+    names = ["q", "e", "voltage"] + (["qd", "current", "ed", *controller.traces] if record == "full" else [])
+    spec, state = loop_state.build(arm, controller, sensor, settings, G, X, np.ascontiguousarray(law_state),
+                                   np.ascontiguousarray(r["theta"]), np.ascontiguousarray(r["theta_d"]), names,
+                                   rec_idx, split, stepping.chunks(K, settings.threads, settings.dynamics_every == 1))
+    stepping.integrate(arm, controller.law, spec, state, settings.threads)
+    traces = {nm: state.Rec[i] for i, nm in enumerate(names)}
+    _flag_lost(traces["q"], state.alive, state.died_at, r["q"][rec_idx], t_samples[rec_idx])
+    q, v, I = X[kern.X_Q], X[kern.X_V], X[kern.X_I]
+    A = state.A
+    return SimResult(
+        arm=arm, reference=ref, controller=controller, sensor=sensor, sim_settings=settings,
+        settings=settings.to_dict() | {"record": record, "sensor": sensor.describe()},
+        t=t_samples[rec_idx], ref={key: val[rec_idx] for key, val in r.items()},  # copies
+        traces=traces, diverged=~state.alive, diverged_at=state.died_at,
+        energy_per_motor=A[kern.A_EPOS].copy(), signed_energy_per_motor=A[kern.A_ESIGNED].copy(),
+        resistive_loss=A[kern.A_LOSSR].copy(), friction_loss=A[kern.A_LOSSF].copy(),
+        peak_voltage=A[kern.A_PEAK].copy(), saturation_time=A[kern.A_SATTIME].copy(),
+        reversals=A[kern.A_REV].copy(), peak_current=A[kern.A_IPEAK].copy(),
+        path_accumulators=state.A_path, path_end_index=split,
+        final_state={"q": q.copy(), "qd": v.copy(), "current": I.copy()},
+        initial_state=initial_state, wall_time=time.perf_counter() - wall0,
+    )

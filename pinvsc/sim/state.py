@@ -1,0 +1,137 @@
+"""The named state of one batched simulation: what the compiled loop reads and writes.
+
+The loop of :mod:`pinvsc.sim.stepping` takes two named tuples (numba
+types them by field, so every access is by name and compiles to a field
+read):
+
+* :data:`Spec`, what a run is: the reference at the samples, the plant's
+  and controller's parameters, the sensor, the limits, what is recorded,
+  the plant step and the integration mode; read only;
+* :data:`State`, what the loop updates: the plant state, the stage buffers,
+  the sensor's and law's states, the delay line, the accumulators (and
+  their copy at the path's end), the divergence flags and the recorded
+  traces.
+
+Field names and numba types are listed once, in ``SPEC_FIELDS`` and
+``STATE_FIELDS``; :func:`build` makes both at t = 0. The array layouts
+(rows ``P_*``, ``X_*``, ``S_*``, ``C_*``, ``A_*``) are those of
+:mod:`pinvsc.sim.kernels`.
+"""
+
+from __future__ import annotations
+
+from collections import namedtuple
+
+import numpy as np
+from numba import types
+
+from pinvsc.sim import kernels as kern
+
+f8_1, f8_2, f8_3, f8_4 = types.float64[::1], types.float64[:, ::1], types.float64[:, :, ::1], types.float64[:, :, :, ::1]
+i8_1, i8_2 = types.int64[::1], types.int64[:, ::1]
+# The law's type as a first-class function (pinvsc.control.base): the loop is compiled (and cached) once for every law.
+LAW_TYPE = types.FunctionType(types.float64(types.float64, types.float64, f8_3, f8_3, f8_3, types.int64,
+                                            types.int64, types.float64))
+
+SPEC_FIELDS = {
+    "theta_r": f8_2,  # (M + 1, n) motor-angle reference at the samples
+    "theta_rd": f8_2,  # (M + 1, n) its rate
+    "P": f8_2,  # (13, n) per-joint plant parameters, rows kern.P_*
+    "N": f8_1,  # (n,) gear ratios (the sensor's scale)
+    "G": f8_3,  # (rows, K, n) the controller's parameters
+    "noise": f8_3,  # (M + 1 or 1, K, n) the sensor's angle noise per sample
+    "lower": f8_1,  # (n,) joint limits
+    "upper": f8_1,
+    "rec_of": i8_1,  # (M + 1,) the recorded instant of each sample, -1 if none
+    "rec_src": i8_2,  # (traces, 2) what each trace records: kind (0 X, 1 C, 2 O) and row
+    "chunks": i8_1,  # run boundaries of the threads' chunks ([0, K]: one thread)
+    "h": types.float64,  # plant step [s]
+    "period": types.float64,  # sample period [s]
+    "margin": types.float64,  # divergence margin beyond the joint limits
+    "resolution": types.float64,  # the sensor's angle resolution (0: exact)
+    "alpha": types.float64,  # the sensor's rate filter gain
+    "substeps": types.int64,  # plant steps per sample
+    "every": types.int64,  # plant steps between two linearisations (multirate)
+    "split": types.int64,  # the plant step where the path ends (accumulators kept there)
+    "mode": types.int64,  # the sensor's rate method (pinvsc.control.sensors.VELOCITY)
+    "measured": types.boolean,  # False: the perfect sensor (the law reads the state itself)
+    "exact": types.boolean,  # the reference method: Pinocchio at both stages of every plant step
+}
+STATE_FIELDS = {
+    "X": f8_3,  # (3, K, n) q, v, I, rows kern.X_*
+    "Mt": f8_3,  # (2, K, n) measured motor angle and rate (X itself for the perfect sensor)
+    "Z": f8_3,  # (2, K, n) the sensor's state
+    "LS": f8_3,  # the law's per-loop state
+    "O": f8_3,  # (traces, K, n) the law's traced signals
+    "C": f8_3,  # (3, K, n) applied voltage and errors, rows kern.C_*
+    "S": f8_3,  # (8, K, n) stage buffers, rows kern.S_*
+    "B": f8_3,  # (delay, K, n) the voltages computed, not yet applied
+    "A": f8_3,  # (8, K, n) accumulators, rows kern.A_*
+    "A_path": f8_3,  # the accumulators at the path's end
+    "alive": types.boolean[::1],  # (K,) not diverged
+    "died_at": f8_1,  # (K,) time of divergence, NaN while alive
+    "Rec": f8_4,  # (traces, K, recorded instants, n) the recorded traces
+}
+Spec = namedtuple("Spec", SPEC_FIELDS)
+State = namedtuple("State", STATE_FIELDS)
+SPEC_TYPE = types.NamedTuple(tuple(SPEC_FIELDS.values()), Spec)
+STATE_TYPE = types.NamedTuple(tuple(STATE_FIELDS.values()), State)
+
+# Where each trace is read: (kind, row); kind 0 the state X, 1 the signals C, 2 the law's traces O.
+TRACE_SOURCES = {"q": (0, kern.X_Q), "qd": (0, kern.X_V), "current": (0, kern.X_I),
+                 "voltage": (1, kern.C_U), "e": (1, kern.C_E), "ed": (1, kern.C_ED)}
+
+
+def plant_parameters(arm, h: float) -> np.ndarray:
+    """The per-joint rows ``P (13, n)`` of :mod:`pinvsc.sim.kernels` for plant step h."""
+    D, F = arm.drive_arrays, arm.friction_arrays
+    tauh = D.inductance / D.resistance / h  # electrical time constant / step
+    with np.errstate(divide="ignore", over="ignore"):
+        E = np.where(tauh > 0, np.exp(-1.0 / np.where(tauh > 0, tauh, 1.0)), 0.0)
+        one_minus_E = np.where(tauh > 0, -np.expm1(-1.0 / np.where(tauh > 0, tauh, 1.0)), 1.0)
+    return np.ascontiguousarray(np.stack([
+        D.gear_ratio, D.torque_constant, D.back_emf_constant, D.resistance, E, tauh,
+        F.viscous, F.coulomb, F.static, F.stribeck_velocity, F.regularization_velocity,
+        D.voltage_limit, one_minus_E * tauh]))
+
+
+def recorded(M: int, every: int, split: int) -> np.ndarray:
+    """The recorded sample indices: every ``every``-th, the last and the path's end."""
+    return np.array(sorted(set(range(0, M + 1, every)) | {M, split}))
+
+
+def build(arm, controller, sensor, settings, G, X, law_state, theta_r, theta_rd, names, rec_idx, split, chunks):
+    """The loop's :data:`Spec` and :data:`State` at t = 0.
+
+    ``X (3, K, n)`` is the initial state (updated in place by the loop),
+    ``names`` the recorded traces, ``rec_idx`` the recorded samples,
+    ``split`` the sample where the path ends, ``chunks`` the threads' runs.
+    """
+    K, n = X.shape[1], X.shape[2]
+    M = theta_r.shape[0] - 1
+    h = settings.sample_period / settings.substeps
+    P = plant_parameters(arm, h)
+    rec_of = np.full(M + 1, -1, dtype=np.int64)
+    rec_of[rec_idx] = np.arange(len(rec_idx))
+    traces = tuple(controller.traces)
+    rec_src = np.array([TRACE_SOURCES[nm] if nm in TRACE_SOURCES else (2, traces.index(nm)) for nm in names],
+                       dtype=np.int64).reshape(len(names), 2)
+    every = settings.dynamics_every
+    spec = Spec(theta_r=theta_r, theta_rd=theta_rd, P=P, N=np.ascontiguousarray(P[kern.P_N]), G=G,
+                noise=sensor.noise(M + 1, K, n), lower=arm.lower_limits, upper=arm.upper_limits,
+                rec_of=rec_of, rec_src=rec_src, chunks=chunks, h=float(h), period=float(settings.sample_period),
+                margin=float(settings.divergence_margin), resolution=float(sensor.resolution),
+                alpha=float(sensor.filter_gain(settings.sample_period)), substeps=int(settings.substeps),
+                every=int(every), split=int(split * settings.substeps), mode=int(sensor.mode()),
+                measured=not sensor.perfect, exact=every == 1)
+    S = np.zeros((kern.N_STAGE_ROWS, K, n))
+    kern.init_friction(X, P, S)
+    A = np.zeros((kern.N_ACCUMULATORS, K, n))
+    A[kern.A_IPEAK] = np.abs(X[kern.X_I])
+    state = State(X=X, Mt=X if sensor.perfect else np.zeros((2, K, n)), Z=np.zeros((2, K, n)), LS=law_state,
+                  O=np.zeros((len(traces), K, n)), C=np.zeros((3, K, n)), S=S,
+                  # the computation delay's voltages, in slot order; at rest the holding voltage R I
+                  B=np.repeat((arm.drive_arrays.resistance * X[kern.X_I])[None], settings.delay, axis=0),
+                  A=A, A_path=np.zeros_like(A), alive=np.ones(K, dtype=np.bool_), died_at=np.full(K, np.nan),
+                  Rec=np.empty((len(names), K, len(rec_idx), n)))
+    return spec, state

@@ -44,75 +44,78 @@ from pinvsc.sim.state import LAW_TYPE, SPEC_TYPE, STATE_TYPE
 LINEARISE, STAGE0, STAGE1 = 0, 1, 2
 
 
+# The parts of a plant step :func:`_steps` does (bits): the sample, if one is due, and the first stage;
+# the predictor; the corrector and, at a sample's end, the divergence check (after the last step, the last sample).
+FIRST, SECOND, LAST = 1, 2, 4
+
+
 @njit(cache=True, inline="always")
-def _sample(k, r, law, spec, state):
+def _sample(k, r, law, measured, X, Mt, Z, LS, O, C, A, B, alive, Rec, spec):
     """Measure, control and record run r at sample k."""
-    if spec.measured:
-        measure_k(state.X, spec.N, spec.mode, spec.resolution, spec.alpha,
-                  spec.noise[k if spec.noise.shape[0] > 1 else 0], spec.period, state.Mt, state.Z, k == 0, r)
-    kern.control_k(law, spec.measured, spec.theta_r[k], spec.theta_rd[k], state.Mt, spec.P, spec.G, state.LS,
-                   state.O, state.alive, state.C, state.A, spec.period, state.B, k % max(state.B.shape[0], 1), r)
+    if measured:
+        measure_k(X, spec.N, spec.mode, spec.resolution, spec.alpha,
+                  spec.noise[k if spec.noise.shape[0] > 1 else 0], spec.period, Mt, Z, k == 0, r)
+    kern.control_k(law, measured, spec.theta_r[k], spec.theta_rd[k], Mt, spec.P, spec.G, LS, O, alive, C, A,
+                   spec.period, B, k % max(B.shape[0], 1), r)
     i = spec.rec_of[k]
     if i >= 0:
-        X, C, O, Rec, rec_src = state.X, state.C, state.O, state.Rec, spec.rec_src
+        rec_src = spec.rec_src
         for t in range(rec_src.shape[0]):
             kind, row = rec_src[t, 0], rec_src[t, 1]
             for j in range(X.shape[2]):
                 Rec[t, r, i, j] = X[row, r, j] if kind == 0 else (C[row, r, j] if kind == 1 else O[row, r, j])
 
 
-@njit(cache=True, inline="always")
-def _first_stage(p, r, law, spec, state, lin):
-    """Plant step p of run r, up to the first stage's accelerations (the sample first, if one is due)."""
-    if p % spec.substeps == 0:
-        _sample(p // spec.substeps, r, law, spec, state)
-    X, S = state.X, state.S
-    for j in range(X.shape[2]):
-        kern.stage0_kj(X, state.C, spec.P, S, r, j)
-    if not spec.exact:
-        linearised_accelerations(lin, X, kern.X_Q, kern.X_V, S, kern.S_TAU0, kern.S_A0, r)
-
-
-@njit(cache=True, inline="always")
-def _second_stage(r, spec, state, lin):
-    """The predictor of run r and the second stage's accelerations."""
-    X, S = state.X, state.S
-    for j in range(X.shape[2]):
-        kern.predictor_kj(spec.h, X, state.C, spec.P, S, r, j)
-    if not spec.exact:
-        linearised_accelerations(lin, S, kern.S_QS, kern.S_VS, S, kern.S_TAU1, kern.S_A1, r)
-
-
-@njit(cache=True, inline="always")
-def _last_stage(p, r, spec, state):
-    """The corrector of run r at plant step p; at a sample's end, the divergence check."""
-    X, S, alive = state.X, state.S, state.alive
-    for j in range(X.shape[2]):
-        kern.corrector_kj(spec.h, X, state.C, spec.P, S, state.A, r, j)
-    if (p + 1) % spec.substeps == 0:
-        if alive[r] and not kern.check_alive_k(X, S, spec.lower, spec.upper, spec.margin, alive, r):
-            state.died_at[r] = ((p + 1) // spec.substeps) * spec.period
-        if not alive[r]:
-            kern.freeze_k(X, S, r)
-
-
 @njit(cache=True)
-def _segment(k0, k1, p0, p1, law, spec, state, lin):
-    """Runs ``[k0, k1)`` over plant steps ``[p0, p1)`` on the model linearised at step p0, run after run."""
+def _steps(k0, k1, p0, p1, parts, law, spec, state, lin):
+    """Plant steps ``[p0, p1)`` of runs ``[k0, k1)``, run after run, the ``parts`` of each step.
+
+    The rigid-body accelerations are the linearised model's (multirate) or,
+    for the reference method (``spec.exact``), Pinocchio's, computed between
+    the parts. The named tuples are unpacked here, once per call (an array
+    taken from a tuple costs a reference count).
+    """
+    X, Mt, Z, LS, O, C, S, B, A = state.X, state.Mt, state.Z, state.LS, state.O, state.C, state.S, state.B, state.A
+    alive, died_at, Rec = state.alive, state.died_at, state.Rec
+    P, lower, upper, h, sub, measured = spec.P, spec.lower, spec.upper, spec.h, spec.substeps, spec.measured
+    linear = not spec.exact
+    n = X.shape[2]
+    total = (spec.theta_r.shape[0] - 1) * sub
     for r in range(k0, k1):
         for p in range(p0, p1):
-            _first_stage(p, r, law, spec, state, lin)
-            _second_stage(r, spec, state, lin)
-            _last_stage(p, r, spec, state)
-        keep_state(lin, state.X, state.S, r)
+            if parts & FIRST:
+                if p % sub == 0:
+                    _sample(p // sub, r, law, measured, X, Mt, Z, LS, O, C, A, B, alive, Rec, spec)
+                for j in range(n):
+                    kern.stage0_kj(X, C, P, S, r, j)
+                if linear:
+                    linearised_accelerations(lin, X, kern.X_Q, kern.X_V, S, kern.S_TAU0, kern.S_A0, r)
+            if parts & SECOND:
+                for j in range(n):
+                    kern.predictor_kj(h, X, C, P, S, r, j)
+                if linear:
+                    linearised_accelerations(lin, S, kern.S_QS, kern.S_VS, S, kern.S_TAU1, kern.S_A1, r)
+            if parts & LAST:
+                for j in range(n):
+                    kern.corrector_kj(h, X, C, P, S, A, r, j)
+                if (p + 1) % sub == 0:
+                    if alive[r] and not kern.check_alive_k(X, S, lower, upper, spec.margin, alive, r):
+                        died_at[r] = ((p + 1) // sub) * spec.period
+                    if not alive[r]:
+                        kern.freeze_k(X, S, r)
+        if parts & LAST:
+            if linear:
+                keep_state(lin, X, S, r)
+            if p1 == total:
+                _sample(p1 // sub, r, law, measured, X, Mt, Z, LS, O, C, A, B, alive, Rec, spec)
 
 
 @njit(cache=True, parallel=True)
-def _segment_parallel(p0, p1, law, spec, state, lin):
-    """:func:`_segment` over the run chunks ``[chunks[c], chunks[c + 1])``, one thread each."""
+def _steps_parallel(p0, p1, law, spec, state, lin):
+    """:func:`_steps` (whole steps) over the run chunks ``[chunks[c], chunks[c + 1])``, one thread each."""
     chunks = spec.chunks
     for c in prange(chunks.shape[0] - 1):
-        _segment(chunks[c], chunks[c + 1], p0, p1, law, spec, state, lin)
+        _steps(chunks[c], chunks[c + 1], p0, p1, FIRST | SECOND | LAST, law, spec, state, lin)
 
 
 @njit(cache=True)
@@ -121,24 +124,20 @@ def run(law, spec, state, lin):
 
     Multirate segments are ``every`` plant steps long, except that one ends
     at plant step ``split`` (the path's end); the reference method yields
-    twice per plant step. The last sample is done after the last step.
+    twice per plant step.
     """
     K = state.alive.shape[0]
-    M = spec.theta_r.shape[0] - 1
-    total = M * spec.substeps
+    total = (spec.theta_r.shape[0] - 1) * spec.substeps
     p0 = 0
     while p0 < total:
         if p0 == spec.split:
             state.A_path[:] = state.A
         if spec.exact:
-            for r in range(K):
-                _first_stage(p0, r, law, spec, state, lin)
+            _steps(0, K, p0, p0 + 1, FIRST, law, spec, state, lin)
             yield STAGE0
-            for r in range(K):
-                _second_stage(r, spec, state, lin)
+            _steps(0, K, p0, p0 + 1, SECOND, law, spec, state, lin)
             yield STAGE1
-            for r in range(K):
-                _last_stage(p0, r, spec, state)
+            _steps(0, K, p0, p0 + 1, LAST, law, spec, state, lin)
             p0 += 1
         else:
             yield LINEARISE
@@ -146,12 +145,10 @@ def run(law, spec, state, lin):
             if p0 < spec.split < p1:
                 p1 = spec.split
             if spec.chunks.shape[0] > 2:
-                _segment_parallel(p0, p1, law, spec, state, lin)
+                _steps_parallel(p0, p1, law, spec, state, lin)
             else:
-                _segment(0, K, p0, p1, law, spec, state, lin)
+                _steps(0, K, p0, p1, FIRST | SECOND | LAST, law, spec, state, lin)
             p0 = p1
-    for r in range(K):
-        _sample(M, r, law, spec, state)
     if spec.split >= total:  # the path ends with the run (no hold)
         state.A_path[:] = state.A
 

@@ -1,14 +1,14 @@
-"""Compiled inner loops of the simulation (numba), one call per stage.
+"""Compiled pieces of the simulation's plant step and control step (numba), per run and joint.
 
-The rigid-body dynamics are not here: Pinocchio's ``abaInParallel`` is
-called between these stages (see :mod:`pinvsc.simulate`). Arrays are packed
-so that a call passes few arguments (numba's per-argument cost dominates a
-3-joint arm):
+The loop that calls them, once for every mode, is :mod:`pinvsc.sim.stepping`;
+the rigid-body accelerations between the stages come from Pinocchio
+(the reference method) or from its linearisation (:mod:`pinvsc.sim.multirate`).
+The arrays (fields of :mod:`pinvsc.sim.state`) have these rows:
 
 * ``P (13, n)`` per-joint parameters, rows ``P_*`` below;
 * ``G (P, K, n)`` controller parameters; ``X (3, K, n)`` state q, v, I;
 * ``S (8, K, n)`` stage buffers; ``C (3, K, n)`` applied voltage and measured errors;
-* ``A (7, K, n)`` accumulators (energy, losses, voltage statistics).
+* ``A (8, K, n)`` accumulators (energy, losses, voltage statistics, peak current).
 """
 
 from __future__ import annotations
@@ -46,8 +46,9 @@ def control_kernel(law, measured: bool = True):
 
     ``law(e, ed, G, S, O, k, j, dt) -> u`` is the controller's numba
     function (:mod:`pinvsc.control.base`); the step is :func:`control`
-    with the law and ``measured`` fixed, for the reference method's
-    per-sample calls from Python.
+    with the law and ``measured`` fixed, for one control step called from
+    Python (tests/test_controllers.py); the simulation loop calls
+    :func:`control_k`.
     """
     kernel = _CONTROL_KERNELS.get((law, measured))
     if kernel is None:
@@ -120,6 +121,11 @@ def control_k(law, measured, theta_r, theta_rd, Mt, P, G, S, O, alive, C, A, per
 
 @njit(cache=True, inline="always")
 def stage0_kj(X, C, P, S, k, j):
+    """First-stage joint torque ``N K_t Ibar0 - b(v)`` of run k, joint j, into ``S[S_TAU0]``.
+
+    ``Ibar0`` is the mean current over the step for a back-EMF frozen at the
+    step's start (ETD1), ``f0/R + (I0 - f0/R) (1 - E) tau_e / h``.
+    """
     v = X[X_V, k, j]
     f0 = C[C_U, k, j] - P[P_KE, j] * P[P_N, j] * v
     i_ss = f0 / P[P_R, j]
@@ -127,19 +133,6 @@ def stage0_kj(X, C, P, S, k, j):
     # b(v) at the step's start: the previous corrector's end-of-step friction
     # (same v, same value), or init_friction's / a freeze's
     S[S_TAU0, k, j] = P[P_N, j] * P[P_KT, j] * ibar - S[S_B0, k, j]
-
-
-@njit(cache=True)
-def stage0(X, C, P, S):
-    """First-stage joint torque ``N K_t Ibar0 - b(v)`` into ``S[S_TAU0]``.
-
-    ``Ibar0`` is the mean current over the step for a back-EMF frozen at the
-    step's start (ETD1), ``f0/R + (I0 - f0/R) (1 - E) tau_e / h``.
-    """
-    K, n = X.shape[1], X.shape[2]
-    for k in range(K):
-        for j in range(n):
-            stage0_kj(X, C, P, S, k, j)
 
 
 @njit(cache=True, inline="always")
@@ -154,6 +147,12 @@ def _current_shape(i0, f0, f1, R, tauh, h):
 
 @njit(cache=True, inline="always")
 def predictor_kj(h, X, C, P, S, k, j):
+    """Heun predictor for (q, v); mean current over the step for the second stage.
+
+    With the back-EMF linear between the step's start and the predicted end,
+    the current is ``I(s) = alpha + beta s + c exp(-s / tau_e)`` (ETD2) and
+    the second stage uses its exact mean ``Ibar``.
+    """
     v = X[X_V, k, j]
     S[S_QS, k, j] = X[X_Q, k, j] + h * v
     vs = v + h * S[S_A0, k, j]
@@ -167,22 +166,17 @@ def predictor_kj(h, X, C, P, S, k, j):
     S[S_TAU1, k, j] = P[P_N, j] * P[P_KT, j] * ibar - _friction(vs, P, j)
 
 
-@njit(cache=True)
-def predictor(h, X, C, P, S):
-    """Heun predictor for (q, v); mean current over the step for the second stage.
-
-    With the back-EMF linear between the step's start and the predicted end,
-    the current is ``I(s) = alpha + beta s + c exp(-s / tau_e)`` (ETD2) and
-    the second stage uses its exact mean ``Ibar``.
-    """
-    K, n = X.shape[1], X.shape[2]
-    for k in range(K):
-        for j in range(n):
-            predictor_kj(h, X, C, P, S, k, j)
-
-
 @njit(cache=True, inline="always")
 def corrector_kj(h, X, C, P, S, A, k, j):
+    """Heun corrector for (q, v), ETD2 end current, exact energy integrals.
+
+    ``int U I ds = U h Ibar`` and ``int R I^2 ds`` are integrated exactly for
+    the current's shape over the step (so fast current ripple under sign
+    control is counted right); eq. (12) counts ``U h Ibar`` when it is
+    positive and the current keeps its sign over the step, else the
+    trapezoidal rule of the positive part. Friction loss: trapezoidal rule.
+    Updates X in place.
+    """
     N, R, E, tauh = P[P_N, j], P[P_R, j], P[P_E, j], P[P_TAUH, j]
     U = C[C_U, k, j]
     v0 = X[X_V, k, j]
@@ -216,40 +210,12 @@ def corrector_kj(h, X, C, P, S, A, k, j):
     S[S_B0, k, j] = b1  # the next step's b(v0)
 
 
-@njit(cache=True)
-def corrector(h, X, C, P, S, A):
-    """Heun corrector for (q, v), ETD2 end current, exact energy integrals.
-
-    ``int U I ds = U h Ibar`` and ``int R I^2 ds`` are integrated exactly for
-    the current's shape over the step (so fast current ripple under sign
-    control is counted right); eq. (12) counts ``U h Ibar`` when it is
-    positive and the current keeps its sign over the step, else the
-    trapezoidal rule of the positive part. Friction loss: trapezoidal rule.
-    Updates X in place.
-    """
-    K, n = X.shape[1], X.shape[2]
-    for k in range(K):
-        for j in range(n):
-            corrector_kj(h, X, C, P, S, A, k, j)
-
-
-@njit(cache=True)
-def check_alive(X, S, lower, upper, margin, alive):
-    """Flag runs whose state is not finite or left the joint limits by ``margin``.
-
-    A dead run is frozen: velocity and current zeroed, position kept finite.
-    Returns the number of runs that died in this call.
-    """
-    died = 0
-    for k in range(X.shape[1]):
-        if alive[k] and not check_alive_k(X, S, lower, upper, margin, alive, k):
-            died += 1
-    return died
-
-
 @njit(cache=True, inline="always")
 def check_alive_k(X, S, lower, upper, margin, alive, k):
-    """:func:`check_alive` of run k; False if it died now."""
+    """Flag run k if its state is not finite or left the joint limits by ``margin``; False if it died now.
+
+    A dead run is frozen: velocity and current zeroed, position kept finite.
+    """
     n = X.shape[2]
     bad = False
     for j in range(n):
@@ -265,14 +231,6 @@ def check_alive_k(X, S, lower, upper, margin, alive, k):
                 X[X_Q, k, j] = 0.0
         freeze_k(X, S, k)
     return not bad
-
-
-@njit(cache=True)
-def freeze_dead(X, S, alive):
-    """Hold dead runs still (zero velocity and current) after a step."""
-    for k in range(X.shape[1]):
-        if not alive[k]:
-            freeze_k(X, S, k)
 
 
 @njit(cache=True, inline="always")

@@ -5,8 +5,10 @@ armature voltages of every loop from the motor-shaft errors; in between,
 the plant is integrated with ``substeps`` fixed steps ``h = T_s / substeps``:
 
 * mechanics ``M(q) qdd + h(q, qd) = N K_t I - b(qd)`` by Heun's method
-  (explicit trapezoidal RK2), each stage one call of Pinocchio's
-  ``abaInParallel`` over the whole batch (``M`` includes ``N^2 J_m``);
+  (explicit trapezoidal RK2), the accelerations of each stage from
+  Pinocchio's ABA (the reference method, ``dynamics_every=1``) or from its
+  linearisation every m plant steps (:mod:`pinvsc.sim.multirate`);
+  ``M`` includes ``N^2 J_m``;
 * armature current ``L dI/dt = U - R I - K_e N qd`` by the exponential
   integrator ETD2, exact for a linear-in-time back-EMF over the step and
   stable for any ``h`` however small ``L/R`` is (``L = 0`` gives the
@@ -14,6 +16,8 @@ the plant is integrated with ``substeps`` fixed steps ``h = T_s / substeps``:
 * energy: ``U I`` (signed and positive part, eq. 12), ``R I^2`` and
   ``b(qd) qd`` by the trapezoidal rule at every step.
 
+This module checks the arguments and builds the initial state; the loop
+itself is :mod:`pinvsc.sim.stepping`, its state :mod:`pinvsc.sim.state`.
 The rationale and the measured convergence are in docs/simulation.md.
 """
 

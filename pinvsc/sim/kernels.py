@@ -248,3 +248,30 @@ def init_friction(X, P, S):
     for k in range(X.shape[1]):
         for j in range(X.shape[2]):
             S[S_B0, k, j] = _friction(X[X_V, k, j], P, j)
+
+
+@njit(cache=True, inline="always")
+def linearised_accelerations(Minv, Aq, Av, a0, q0, v0, t0, Y, row_q, row_v, S, row_tau, row_a, k):
+    """Run k's ``qdd`` from the model linearised at the last evaluation, into ``S[row_a, k]``.
+
+    ``qdd = a0 + A_q (q - q0) + A_v (v - v0) + M^-1 (tau - tau0)`` (the
+    fields of :data:`pinvsc.sim.state.Linearisation`); q and v are rows
+    ``row_q``, ``row_v`` of ``Y`` (the state, or the predicted stage), tau
+    row ``row_tau`` of ``S``.
+    """
+    n = a0.shape[1]
+    for i in range(n):
+        acc = a0[k, i]
+        for j in range(n):
+            acc += (Aq[k, i, j] * (Y[row_q, k, j] - q0[k, j]) + Av[k, i, j] * (Y[row_v, k, j] - v0[k, j])
+                    + Minv[k, i, j] * (S[row_tau, k, j] - t0[k, j]))
+        S[row_a, k, i] = acc
+
+
+@njit(cache=True, inline="always")
+def keep_state(q0, v0, t0, X, S, k):
+    """Run k's state and last torque, the point of the next linearisation."""
+    for i in range(X.shape[2]):
+        q0[k, i] = X[X_Q, k, i]
+        v0[k, i] = X[X_V, k, i]
+        t0[k, i] = S[S_TAU1, k, i]

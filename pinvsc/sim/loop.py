@@ -26,8 +26,10 @@ from __future__ import annotations
 import os
 import time
 from dataclasses import replace
+from functools import partial
 
 import numpy as np
+import pinocchio as pin
 
 from pinvsc.sim import kernels as kern
 from pinvsc import checks
@@ -275,7 +277,7 @@ def _run(arm, ref, controller, sensor, settings, G, M, every, record, t_samples,
     spec, state = loop_state.build(arm, controller, sensor, settings, G, X, np.ascontiguousarray(law_state),
                                    np.ascontiguousarray(r["theta"]), np.ascontiguousarray(r["theta_d"]), names,
                                    rec_idx, split, stepping.chunks(K, settings.threads, settings.dynamics_every == 1))
-    stepping.integrate(arm, controller.law, spec, state, settings.threads)
+    _integrate(arm, controller.law, spec, state, settings.threads)
     traces = {nm: state.Rec[i] for i, nm in enumerate(names)}
     _flag_lost(traces["q"], state.alive, state.died_at, r["q"][rec_idx], t_samples[rec_idx])
     q, v, I = X[kern.X_Q], X[kern.X_V], X[kern.X_I]
@@ -293,3 +295,36 @@ def _run(arm, ref, controller, sensor, settings, G, M, every, record, t_samples,
         final_state={"q": q.copy(), "qd": v.copy(), "current": I.copy()},
         initial_state=initial_state, wall_time=time.perf_counter() - wall0,
     )
+
+
+def _pinocchio_calls(arm, spec, state, threads):
+    """The linearisation the kernel reads and what Python calls for each thing it yields."""
+    X, S = state.X, state.S
+    if spec.exact:
+        pool = pin.ModelPool(arm.model, threads)
+        # Transposed views share memory with the (K, n) blocks: Pinocchio reads
+        # and writes the (n, K) column-major matrices in place, no copies.
+        first = partial(pin.abaInParallel, threads, pool, X[kern.X_Q].T, X[kern.X_V].T, S[kern.S_TAU0].T,
+                        S[kern.S_A0].T)
+        second = partial(pin.abaInParallel, threads, pool, S[kern.S_QS].T, S[kern.S_VS].T, S[kern.S_TAU1].T,
+                         S[kern.S_A1].T)
+        return loop_state.no_linearisation(), (None, first, second)
+    D = arm.drive_arrays
+    tau0 = D.gear_ratio * D.torque_constant * X[kern.X_I] - arm.friction(X[kern.X_V])
+    dyn = multirate.Dynamics(arm.model, X, tau0)
+    return dyn.linear, (dyn.evaluate, None, None)
+
+
+def _integrate(arm, law, spec, state, threads: int) -> None:
+    """Run the whole simulation: the compiled loop, Pinocchio whenever it yields."""
+    lin, calls = _pinocchio_calls(arm, spec, state, threads)
+    kernel = stepping.compiled_run()
+    try:  # the law becomes a LAW_TYPE here: a law of another shape is an error now, in its words
+        steps = kernel(law, spec, state, lin)
+    except Exception as exc:  # numba's typing errors share no public base with its TypeErrors
+        raise ParameterError(
+            f"the controller's law {getattr(law, '__name__', law)!r} does not compile as "
+            "law(e, ed, G, S, O, k, j, dt) -> float (float64 e, ed, dt; C-contiguous float64 arrays G, S, O; "
+            f"int64 k, j; pinvsc.control.base): {str(exc).strip().splitlines()[0]}") from None
+    for what in steps:
+        calls[what]()

@@ -18,9 +18,10 @@ over the interval (a chattering velocity is followed, not extrapolated).
 Everything between two evaluations (sensor, control law, delay, Heun +
 ETD2 plant steps, energy integrals, divergence checks, recording) is the
 simulation loop of :mod:`pinvsc.sim.stepping`, one compiled generator
-resumed once per interval; this module is what it reads the rigid-body
-accelerations from: the linearisation (:data:`Linearisation`, kept up to
-date by :class:`Dynamics`) and :func:`linearised_accelerations`. ``m = 1``
+resumed once per interval; this module is the default ``m`` and
+:class:`Dynamics`, which keeps the linearisation the loop reads
+(:data:`pinvsc.sim.state.Linearisation`, used by
+:func:`pinvsc.sim.kernels.linearised_accelerations`) up to date. ``m = 1``
 is not this scheme: it is the reference method (ABA at both Heun stages of
 every step), a mode of the same loop. The default ``m``, its rationale and
 the measured errors are in docs/simulation.md.
@@ -29,14 +30,13 @@ the measured errors are in docs/simulation.md.
 from __future__ import annotations
 
 import math
-from collections import namedtuple
 
 import numpy as np
 import pinocchio as pin
-from numba import njit, types
 
 from pinvsc.sim import kernels as kern
-from pinvsc.sim.state import LAW_TYPE, f8_2, f8_3  # noqa: F401 (LAW_TYPE re-exported)
+from pinvsc.sim.state import LAW_TYPE, Linearisation  # noqa: F401 (LAW_TYPE re-exported)
+from pinvsc.sim.stepping import compiled_run  # noqa: F401 (re-exported: the kernel that workers load first)
 
 # The default rule (docs/simulation.md): evaluate the dynamics at least every
 # REFRESH_PERIOD of simulated time, and before the reference's fastest joint
@@ -59,51 +59,6 @@ def default_every(plant_step: float, qd_ref: np.ndarray | None = None) -> int:
         if peak > 0.0:
             period = min(period, REFRESH_ANGLE / peak)
     return int(min(MAX_EVERY, max(1, math.floor(period / plant_step + 1e-9))))
-
-
-LINEAR_FIELDS = {
-    "Minv": f8_3,  # (K, n, n) M^-1(q0), the acceleration's derivative in the torque
-    "Aq": f8_3,  # (K, n, n) its derivative in q
-    "Av": f8_3,  # (K, n, n) its derivative in v
-    "a0": f8_2,  # (K, n) the acceleration at the linearisation point
-    "q0": f8_2,  # (K, n) the point: joint positions
-    "v0": f8_2,  # (K, n) velocities
-    "tau0": f8_2,  # (K, n) and torques
-}
-Linearisation = namedtuple("Linearisation", LINEAR_FIELDS)
-LINEAR_TYPE = types.NamedTuple(tuple(LINEAR_FIELDS.values()), Linearisation)
-
-
-def no_linearisation() -> Linearisation:
-    """An empty :data:`Linearisation`, for the reference method (which never reads it)."""
-    return Linearisation(*(np.zeros((0,) * (3 if t is f8_3 else 2)) for t in LINEAR_FIELDS.values()))
-
-
-@njit(cache=True, inline="always")
-def linearised_accelerations(lin, Y, row_q, row_v, S, row_tau, row_a, k):
-    """Run k's ``qdd`` from the model linearised at the last evaluation, into ``S[row_a, k]``.
-
-    ``qdd = a0 + A_q (q - q0) + A_v (v - v0) + M^-1 (tau - tau0)``; q and v
-    are rows ``row_q``, ``row_v`` of ``Y`` (the state, or the predicted
-    stage), tau row ``row_tau`` of ``S``.
-    """
-    Minv, Aq, Av, a0, q0, v0, t0 = lin.Minv, lin.Aq, lin.Av, lin.a0, lin.q0, lin.v0, lin.tau0
-    n = a0.shape[1]
-    for i in range(n):
-        acc = a0[k, i]
-        for j in range(n):
-            acc += (Aq[k, i, j] * (Y[row_q, k, j] - q0[k, j]) + Av[k, i, j] * (Y[row_v, k, j] - v0[k, j])
-                    + Minv[k, i, j] * (S[row_tau, k, j] - t0[k, j]))
-        S[row_a, k, i] = acc
-
-
-@njit(cache=True, inline="always")
-def keep_state(lin, X, S, k):
-    """Run k's state and last torque, the point of the next linearisation."""
-    for i in range(X.shape[2]):
-        lin.q0[k, i] = X[kern.X_Q, k, i]
-        lin.v0[k, i] = X[kern.X_V, k, i]
-        lin.tau0[k, i] = S[kern.S_TAU1, k, i]
 
 
 class Dynamics:

@@ -10,10 +10,12 @@ read):
 * :data:`State`, what the loop updates: the plant state, the stage buffers,
   the sensor's and law's states, the delay line, the accumulators (and
   their copy at the path's end), the divergence flags and the recorded
-  traces.
+  traces;
+* :data:`Linearisation`, the rigid-body model the multirate method reads
+  (kept up to date by :class:`pinvsc.sim.multirate.Dynamics`).
 
 Field names and numba types are listed once, in ``SPEC_FIELDS`` and
-``STATE_FIELDS``; :func:`build` makes both at t = 0. The array layouts
+``STATE_FIELDS`` (and ``LINEAR_FIELDS``); :func:`build` makes both at t = 0. The array layouts
 (rows ``P_*``, ``X_*``, ``S_*``, ``C_*``, ``A_*``) are those of
 :mod:`pinvsc.sim.kernels`.
 """
@@ -72,6 +74,23 @@ STATE_FIELDS = {
     "died_at": f8_1,  # (K,) time of divergence, NaN while alive
     "Rec": f8_4,  # (traces, K, recorded instants, n) the recorded traces
 }
+LINEAR_FIELDS = {
+    "Minv": f8_3,  # (K, n, n) M^-1(q0), the acceleration's derivative in the torque
+    "Aq": f8_3,  # (K, n, n) its derivative in q
+    "Av": f8_3,  # (K, n, n) its derivative in v
+    "a0": f8_2,  # (K, n) the acceleration at the linearisation point
+    "q0": f8_2,  # (K, n) the point: joint positions
+    "v0": f8_2,  # (K, n) velocities
+    "tau0": f8_2,  # (K, n) and torques
+}
+Linearisation = namedtuple("Linearisation", LINEAR_FIELDS)
+LINEAR_TYPE = types.NamedTuple(tuple(LINEAR_FIELDS.values()), Linearisation)
+
+
+def no_linearisation() -> Linearisation:
+    """An empty :data:`Linearisation`, for the reference method (which never reads it)."""
+    return Linearisation(*(np.zeros((0,) * (3 if t is f8_3 else 2)) for t in LINEAR_FIELDS.values()))
+
 Spec = namedtuple("Spec", SPEC_FIELDS)
 State = namedtuple("State", STATE_FIELDS)
 SPEC_TYPE = types.NamedTuple(tuple(SPEC_FIELDS.values()), Spec)

@@ -22,23 +22,20 @@ The accumulators are copied into ``State.A_path`` at the plant step where
 the path ends (``Spec.split``), the hold's share being the whole run's
 minus the path's. The law is a first-class function argument, so the
 generator is compiled once (and cached) for every controller; resuming it
-costs about 0.2 us, far less than a compiled call.
+costs about 0.2 us, far less than a compiled call. What it reads and
+writes is named in :mod:`pinvsc.sim.state`; :func:`pinvsc.simulate`
+builds it and answers the generator's yields with Pinocchio's calls.
 """
 
 from __future__ import annotations
 
-from functools import partial
-
 import numba
 import numpy as np
-import pinocchio as pin
 from numba import njit, prange
 
 from pinvsc.control.sensors import measure_k
-from pinvsc.errors import ParameterError
 from pinvsc.sim import kernels as kern
-from pinvsc.sim.multirate import LINEAR_TYPE, Dynamics, keep_state, linearised_accelerations, no_linearisation
-from pinvsc.sim.state import LAW_TYPE, SPEC_TYPE, STATE_TYPE
+from pinvsc.sim.state import LAW_TYPE, LINEAR_TYPE, SPEC_TYPE, STATE_TYPE
 
 # What the generator yields for: Pinocchio's linearisation (multirate), ABA at the first or second stage (exact).
 LINEARISE, STAGE0, STAGE1 = 0, 1, 2
@@ -78,6 +75,7 @@ def _steps(k0, k1, p0, p1, parts, law, spec, state, lin):
     X, Mt, Z, LS, O, C, S, B, A = state.X, state.Mt, state.Z, state.LS, state.O, state.C, state.S, state.B, state.A
     alive, died_at, Rec = state.alive, state.died_at, state.Rec
     P, lower, upper, h, sub, measured = spec.P, spec.lower, spec.upper, spec.h, spec.substeps, spec.measured
+    Minv, Aq, Av, a0, q0, v0, t0 = lin.Minv, lin.Aq, lin.Av, lin.a0, lin.q0, lin.v0, lin.tau0
     linear = not spec.exact
     n = X.shape[2]
     total = (spec.theta_r.shape[0] - 1) * sub
@@ -89,12 +87,14 @@ def _steps(k0, k1, p0, p1, parts, law, spec, state, lin):
                 for j in range(n):
                     kern.stage0_kj(X, C, P, S, r, j)
                 if linear:
-                    linearised_accelerations(lin, X, kern.X_Q, kern.X_V, S, kern.S_TAU0, kern.S_A0, r)
+                    kern.linearised_accelerations(Minv, Aq, Av, a0, q0, v0, t0, X, kern.X_Q, kern.X_V,
+                                                  S, kern.S_TAU0, kern.S_A0, r)
             if parts & SECOND:
                 for j in range(n):
                     kern.predictor_kj(h, X, C, P, S, r, j)
                 if linear:
-                    linearised_accelerations(lin, S, kern.S_QS, kern.S_VS, S, kern.S_TAU1, kern.S_A1, r)
+                    kern.linearised_accelerations(Minv, Aq, Av, a0, q0, v0, t0, S, kern.S_QS, kern.S_VS,
+                                                  S, kern.S_TAU1, kern.S_A1, r)
             if parts & LAST:
                 for j in range(n):
                     kern.corrector_kj(h, X, C, P, S, A, r, j)
@@ -105,7 +105,7 @@ def _steps(k0, k1, p0, p1, parts, law, spec, state, lin):
                         kern.freeze_k(X, S, r)
         if parts & LAST:
             if linear:
-                keep_state(lin, X, S, r)
+                kern.keep_state(q0, v0, t0, X, S, r)
             if p1 == total:
                 _sample(p1 // sub, r, law, measured, X, Mt, Z, LS, O, C, A, B, alive, Rec, spec)
 
@@ -177,36 +177,3 @@ def compiled_run():
         run.compile(RUN_SIGNATURE)
         run.disable_compile()
     return run
-
-
-def _pinocchio_calls(arm, spec, state, threads):
-    """The linearisation the kernel reads and what Python calls for each thing it yields."""
-    X, S = state.X, state.S
-    if spec.exact:
-        pool = pin.ModelPool(arm.model, threads)
-        # Transposed views share memory with the (K, n) blocks: Pinocchio reads
-        # and writes the (n, K) column-major matrices in place, no copies.
-        first = partial(pin.abaInParallel, threads, pool, X[kern.X_Q].T, X[kern.X_V].T, S[kern.S_TAU0].T,
-                        S[kern.S_A0].T)
-        second = partial(pin.abaInParallel, threads, pool, S[kern.S_QS].T, S[kern.S_VS].T, S[kern.S_TAU1].T,
-                         S[kern.S_A1].T)
-        return no_linearisation(), (None, first, second)
-    D = arm.drive_arrays
-    tau0 = D.gear_ratio * D.torque_constant * X[kern.X_I] - arm.friction(X[kern.X_V])
-    dyn = Dynamics(arm.model, X, tau0)
-    return dyn.linear, (dyn.evaluate, None, None)
-
-
-def integrate(arm, law, spec, state, threads: int) -> None:
-    """Run the whole simulation: the compiled loop, Pinocchio whenever it yields."""
-    lin, calls = _pinocchio_calls(arm, spec, state, threads)
-    kernel = compiled_run()
-    try:  # the law becomes a LAW_TYPE here: a law of another shape is an error now, in its words
-        steps = kernel(law, spec, state, lin)
-    except Exception as exc:  # numba's typing errors share no public base with its TypeErrors
-        raise ParameterError(
-            f"the controller's law {getattr(law, '__name__', law)!r} does not compile as "
-            "law(e, ed, G, S, O, k, j, dt) -> float (float64 e, ed, dt; C-contiguous float64 arrays G, S, O; "
-            f"int64 k, j; pinvsc.control.base): {str(exc).strip().splitlines()[0]}") from None
-    for what in steps:
-        calls[what]()

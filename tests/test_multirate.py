@@ -146,7 +146,8 @@ def test_a_law_of_another_shape_is_a_clear_error(arm, ref):
         def law(self):
             return law_int
 
-    with pytest.raises(ParameterError, match="law_int.*does not compile as law"):
-        pinvsc.simulate(arm, ref, IntLaw(), horizon=0.01, check_limits=False)
-    # the reference method casts the voltage and runs it
-    assert pinvsc.simulate(arm, ref, IntLaw(), horizon=0.01, dynamics_every=1, check_limits=False).K == 1
+    # both methods run in the same compiled loop: the same error (the reference method's own Python
+    # loop, before 2026-12-16, cast the int and ran it)
+    for every in (None, 1):
+        with pytest.raises(ParameterError, match="law_int.*does not compile as law"):
+            pinvsc.simulate(arm, ref, IntLaw(), horizon=0.01, dynamics_every=every, check_limits=False)

@@ -114,8 +114,9 @@ def _steps(k0, k1, p0, p1, parts, law, spec, state, lin):
 def _steps_parallel(p0, p1, law, spec, state, lin):
     """:func:`_steps` (whole steps) over the run chunks ``[chunks[c], chunks[c + 1])``, one thread each."""
     chunks = spec.chunks
+    whole = np.int64(FIRST | SECOND | LAST)  # an int64, as in run: the same compiled _steps
     for c in prange(chunks.shape[0] - 1):
-        _steps(chunks[c], chunks[c + 1], p0, p1, FIRST | SECOND | LAST, law, spec, state, lin)
+        _steps(chunks[c], chunks[c + 1], p0, p1, whole, law, spec, state, lin)
 
 
 @njit(cache=True)
@@ -128,16 +129,19 @@ def run(law, spec, state, lin):
     """
     K = state.alive.shape[0]
     total = (spec.theta_r.shape[0] - 1) * spec.substeps
-    p0 = 0
+    # int64 arguments, not literals: one compiled _steps rather than one per constant (compile time)
+    zero, first, second, last = np.int64(0), np.int64(FIRST), np.int64(SECOND), np.int64(LAST)
+    whole = first | second | last
+    p0 = zero
     while p0 < total:
         if p0 == spec.split:
             state.A_path[:] = state.A
         if spec.exact:
-            _steps(0, K, p0, p0 + 1, FIRST, law, spec, state, lin)
+            _steps(zero, K, p0, p0 + 1, first, law, spec, state, lin)
             yield STAGE0
-            _steps(0, K, p0, p0 + 1, SECOND, law, spec, state, lin)
+            _steps(zero, K, p0, p0 + 1, second, law, spec, state, lin)
             yield STAGE1
-            _steps(0, K, p0, p0 + 1, LAST, law, spec, state, lin)
+            _steps(zero, K, p0, p0 + 1, last, law, spec, state, lin)
             p0 += 1
         else:
             yield LINEARISE
@@ -147,7 +151,7 @@ def run(law, spec, state, lin):
             if spec.chunks.shape[0] > 2:
                 _steps_parallel(p0, p1, law, spec, state, lin)
             else:
-                _steps(0, K, p0, p1, FIRST | SECOND | LAST, law, spec, state, lin)
+                _steps(zero, K, p0, p1, whole, law, spec, state, lin)
             p0 = p1
     if spec.split >= total:  # the path ends with the run (no hold)
         state.A_path[:] = state.A

@@ -1,0 +1,183 @@
+"""The simulation loop: one compiled generator for both integration modes.
+
+Per sample: measure (the sensor), control (the law, the delay line,
+the voltage statistics) and record; per plant step: the Heun + ETD2 stages
+of :mod:`pinvsc.sim.kernels` (current, friction, energy integrals); per
+sample's end: the divergence check. Each of these is written once, here,
+for one run (``r``); the two modes only order them differently and take
+the rigid-body accelerations from different places:
+
+* **multirate** (``Spec.every`` = m > 1): the generator yields
+  ``LINEARISE`` every m plant steps (and at the path's end), Python asks
+  Pinocchio for the linearised model (:class:`pinvsc.sim.multirate.Dynamics`),
+  and the m steps run compiled, each run through the whole segment in turn
+  (runs are independent: a batch is split among threads);
+* **the reference method** (``Spec.exact``, m = 1): at every plant step the
+  generator does the first stage of every run and yields ``STAGE0``,
+  Python calls Pinocchio's ``abaInParallel`` over the batch for the
+  accelerations, the generator does the predictor and yields ``STAGE1``,
+  Pinocchio again, and the generator does the corrector.
+
+The accumulators are copied into ``State.A_path`` at the plant step where
+the path ends (``Spec.split``), the hold's share being the whole run's
+minus the path's. The law is a first-class function argument, so the
+generator is compiled once (and cached) for every controller; resuming it
+costs about 0.2 us, far less than a compiled call. What it reads and
+writes is named in :mod:`pinvsc.sim.state`; :func:`pinvsc.simulate`
+builds it and answers the generator's yields with Pinocchio's calls.
+"""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+from numba import njit, prange
+
+from pinvsc.control.sensors import measure_k
+from pinvsc.sim import kernels as kern
+from pinvsc.sim.state import LAW_TYPE, LINEAR_TYPE, SPEC_TYPE, STATE_TYPE
+
+# What the generator yields for: Pinocchio's linearisation (multirate), ABA at the first or second stage (exact).
+LINEARISE, STAGE0, STAGE1 = 0, 1, 2
+
+
+# The parts of a plant step :func:`_steps` does (bits): the sample, if one is due, and the first stage;
+# the predictor; the corrector and, at a sample's end, the divergence check (after the last step, the last sample).
+FIRST, SECOND, LAST = 1, 2, 4
+
+
+@njit(cache=True, inline="always")
+def _sample(k, r, law, measured, X, Mt, Z, LS, O, C, A, B, alive, Rec, spec):
+    """Measure, control and record run r at sample k."""
+    if measured:
+        measure_k(X, spec.N, spec.mode, spec.resolution, spec.alpha,
+                  spec.noise[k if spec.noise.shape[0] > 1 else 0], spec.period, Mt, Z, k == 0, r)
+    kern.control_k(law, measured, spec.theta_r[k], spec.theta_rd[k], Mt, spec.P, spec.G, LS, O, alive, C, A,
+                   spec.period, B, k % max(B.shape[0], 1), r)
+    i = spec.rec_of[k]
+    if i >= 0:
+        rec_src = spec.rec_src
+        for t in range(rec_src.shape[0]):
+            kind, row = rec_src[t, 0], rec_src[t, 1]
+            for j in range(X.shape[2]):
+                Rec[t, r, i, j] = X[row, r, j] if kind == 0 else (C[row, r, j] if kind == 1 else O[row, r, j])
+
+
+@njit(cache=True)
+def _steps(k0, k1, p0, p1, parts, law, spec, state, lin):
+    """Plant steps ``[p0, p1)`` of runs ``[k0, k1)``, run after run, the ``parts`` of each step.
+
+    The rigid-body accelerations are the linearised model's (multirate) or,
+    for the reference method (``spec.exact``), Pinocchio's, computed between
+    the parts. The named tuples are unpacked here, once per call (an array
+    taken from a tuple costs a reference count).
+    """
+    X, Mt, Z, LS, O, C, S, B, A = state.X, state.Mt, state.Z, state.LS, state.O, state.C, state.S, state.B, state.A
+    alive, died_at, Rec = state.alive, state.died_at, state.Rec
+    P, lower, upper, h, sub, measured = spec.P, spec.lower, spec.upper, spec.h, spec.substeps, spec.measured
+    Minv, Aq, Av, a0, q0, v0, t0 = lin.Minv, lin.Aq, lin.Av, lin.a0, lin.q0, lin.v0, lin.tau0
+    linear = not spec.exact
+    n = X.shape[2]
+    total = (spec.theta_r.shape[0] - 1) * sub
+    for r in range(k0, k1):
+        for p in range(p0, p1):
+            if parts & FIRST:
+                if p % sub == 0:
+                    _sample(p // sub, r, law, measured, X, Mt, Z, LS, O, C, A, B, alive, Rec, spec)
+                for j in range(n):
+                    kern.stage0_kj(X, C, P, S, r, j)
+                if linear:
+                    kern.linearised_accelerations(Minv, Aq, Av, a0, q0, v0, t0, X, kern.X_Q, kern.X_V,
+                                                  S, kern.S_TAU0, kern.S_A0, r)
+            if parts & SECOND:
+                for j in range(n):
+                    kern.predictor_kj(h, X, C, P, S, r, j)
+                if linear:
+                    kern.linearised_accelerations(Minv, Aq, Av, a0, q0, v0, t0, S, kern.S_QS, kern.S_VS,
+                                                  S, kern.S_TAU1, kern.S_A1, r)
+            if parts & LAST:
+                for j in range(n):
+                    kern.corrector_kj(h, X, C, P, S, A, r, j)
+                if (p + 1) % sub == 0:
+                    if alive[r] and not kern.check_alive_k(X, S, lower, upper, spec.margin, alive, r):
+                        died_at[r] = ((p + 1) // sub) * spec.period
+                    if not alive[r]:
+                        kern.freeze_k(X, S, r)
+        if parts & LAST:
+            if linear:
+                kern.keep_state(q0, v0, t0, X, S, r)
+            if p1 == total:
+                _sample(p1 // sub, r, law, measured, X, Mt, Z, LS, O, C, A, B, alive, Rec, spec)
+
+
+@njit(cache=True, parallel=True)
+def _steps_parallel(p0, p1, law, spec, state, lin):
+    """:func:`_steps` (whole steps) over the run chunks ``[chunks[c], chunks[c + 1])``, one thread each."""
+    chunks = spec.chunks
+    whole = np.int64(FIRST | SECOND | LAST)  # an int64, as in run: the same compiled _steps
+    for c in prange(chunks.shape[0] - 1):
+        _steps(chunks[c], chunks[c + 1], p0, p1, whole, law, spec, state, lin)
+
+
+@njit(cache=True)
+def run(law, spec, state, lin):
+    """The whole simulation as a generator; it yields what Pinocchio must compute next.
+
+    Multirate segments are ``every`` plant steps long, except that one ends
+    at plant step ``split`` (the path's end); the reference method yields
+    twice per plant step.
+    """
+    K = state.alive.shape[0]
+    total = (spec.theta_r.shape[0] - 1) * spec.substeps
+    # int64 arguments, not literals: one compiled _steps rather than one per constant (compile time)
+    zero, first, second, last = np.int64(0), np.int64(FIRST), np.int64(SECOND), np.int64(LAST)
+    whole = first | second | last
+    p0 = zero
+    while p0 < total:
+        if p0 == spec.split:
+            state.A_path[:] = state.A
+        if spec.exact:
+            _steps(zero, K, p0, p0 + 1, first, law, spec, state, lin)
+            yield STAGE0
+            _steps(zero, K, p0, p0 + 1, second, law, spec, state, lin)
+            yield STAGE1
+            _steps(zero, K, p0, p0 + 1, last, law, spec, state, lin)
+            p0 += 1
+        else:
+            yield LINEARISE
+            p1 = min(p0 + spec.every, total)
+            if p0 < spec.split < p1:
+                p1 = spec.split
+            if spec.chunks.shape[0] > 2:
+                _steps_parallel(p0, p1, law, spec, state, lin)
+            else:
+                _steps(zero, K, p0, p1, whole, law, spec, state, lin)
+            p0 = p1
+    if spec.split >= total:  # the path ends with the run (no hold)
+        state.A_path[:] = state.A
+
+
+def chunks(K: int, threads: int, exact: bool) -> np.ndarray:
+    """Run boundaries of ``threads`` near-equal chunks (and numba's thread count to match).
+
+    The reference method's threads are Pinocchio's: its compiled part is one chunk.
+    """
+    threads = 1 if exact else max(1, min(threads, K))
+    if threads > 1:
+        numba.set_num_threads(min(threads, numba.config.NUMBA_NUM_THREADS))
+    return np.linspace(0, K, threads + 1).round().astype(np.int64)
+
+
+RUN_SIGNATURE = (LAW_TYPE, SPEC_TYPE, STATE_TYPE, LINEAR_TYPE)
+
+
+def compiled_run():
+    """:func:`run` compiled for ``RUN_SIGNATURE`` (from numba's cache after the first time), then locked."""
+    if not run.signatures:
+        # Start numba's threading layer first: the cached generator calls a parallel
+        # function, whose scheduler symbols (allocate_sched ...) must be loaded before the
+        # cache is (else "LLVM ERROR: Symbol not found: allocate_sched", an abort).
+        numba.get_num_threads()
+        run.compile(RUN_SIGNATURE)
+        run.disable_compile()
+    return run

@@ -134,6 +134,23 @@ def _chunk_metrics(arm, ref, base: Controller, gains: dict, settings, sensor, ke
     return {k: np.asarray(m[k], dtype=float) for k in kept}, res.settings
 
 
+def _grid_metrics(arm, ref, controller, gains: dict, size: int, executor, settings, sensor):
+    """Every kept metric (the paper's, the registered criteria) over the flattened grid ``gains``, in
+    chunks of ``size`` runs (through ``executor``, the criteria carried to its workers)."""
+    n_runs = len(next(iter(gains.values())))
+    parts = [slice(a, min(a + size, n_runs)) for a in range(0, n_runs, size)]
+    kept = KEPT + tuple(c for c in criteria() if c not in KEPT)  # the criteria registered here too
+    carried = portable_criteria() if executor is not None else ()
+    jobs = [(arm, ref, controller, {k: v[sl] for k, v in gains.items()}, settings, sensor, kept, carried)
+            for sl in parts]
+    if executor is None:
+        outs = [_chunk_metrics(*job) for job in jobs]
+    else:
+        futures = [executor.submit(_chunk_metrics, *job) for job in jobs]
+        outs = [f.result() for f in futures]
+    return {k: np.concatenate([o[0][k] for o in outs]) for k in kept}, outs[0][1]
+
+
 def landscape(
     arm: Robot,
     ref: Reference,
@@ -205,21 +222,11 @@ def landscape(
     base = {nm: float(G[i, 0, 0]) if np.all(G[i] == G[i, 0, 0]) else G[i, 0].tolist()
             for i, nm in enumerate(params) if nm not in (x, y)}
     X, Y = np.meshgrid(xv, yv, indexing="ij")
-    n_runs = X.size
-    gains = {x: X.ravel(), y: Y.ravel()}
-    size = n_runs if chunk is None else checks.whole("chunk", chunk, 1)
-    parts = [slice(a, min(a + size, n_runs)) for a in range(0, n_runs, size)]
+    size = X.size if chunk is None else checks.whole("chunk", chunk, 1)
     t0 = time.perf_counter()
-    kept = KEPT + tuple(c for c in criteria() if c not in KEPT)  # the criteria registered here too
-    carried = portable_criteria() if executor is not None else ()
-    jobs = [(arm, ref, controller, {k: v[sl] for k, v in gains.items()}, settings, sensor, kept, carried)
-            for sl in parts]
-    if executor is None:
-        outs = [_chunk_metrics(*job) for job in jobs]
-    else:
-        futures = [executor.submit(_chunk_metrics, *job) for job in jobs]
-        outs = [f.result() for f in futures]
-    metrics = {k: np.concatenate([o[0][k] for o in outs]).reshape(X.shape) for k in kept}
-    return Landscape(x, y, xv, yv, metrics, getattr(controller, "switch", None), base, outs[0][1],
+    metrics, run_settings = _grid_metrics(arm, ref, controller, {x: X.ravel(), y: Y.ravel()}, size, executor,
+                                          settings, sensor)
+    metrics = {k: v.reshape(X.shape) for k, v in metrics.items()}
+    return Landscape(x, y, xv, yv, metrics, getattr(controller, "switch", None), base, run_settings,
                      time.perf_counter() - t0)
 

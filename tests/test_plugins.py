@@ -2,9 +2,11 @@
 encoder, the line and the Monte Carlo's built-ins are their first implementations, with today's numbers."""
 
 import textwrap
+from dataclasses import dataclass
 
 import numpy as np
 import pytest
+from numba import njit
 
 import pinvsc
 from pinvsc.analyses.monte_carlo import Perturbations
@@ -167,3 +169,75 @@ def test_a_users_perturbation_leaves_the_built_in_draws_alone(arm):
     assert {s["coin"] for s in extra} <= {0, 1}
     with pytest.raises(ParameterError, match="extra=.*tuple of Perturbation instances.*payload"):
         Perturbations(extra=(lambda rng, arm: {},))
+
+
+# A sensor of the user's own, in the loop: its law, parameters, state and noise are the loop's.
+@njit
+def _lagged(X, N, S, noise, period, Mt, Z, first, k):
+    """The angle N q + noise; the rate a three-sample-old true rate, times S[0] (a stale tachometer)."""
+    for j in range(X.shape[2]):
+        Mt[0, k, j] = N[j] * X[0, k, j] + noise[k, j]
+        Mt[1, k, j] = S[0] * Z[2, k, j]
+        Z[2, k, j], Z[1, k, j], Z[0, k, j] = Z[1, k, j], Z[0, k, j], N[j] * X[1, k, j]
+
+
+@dataclass(frozen=True)
+class _Lagged(SensorModel):
+    gain: float = 1.0
+    noise_std: float = 0.0
+    shape: tuple = ()  # a wrong noise shape, to be refused
+
+    n_states = 3
+
+    @property
+    def law(self):
+        return _lagged
+
+    def parameters(self, period):
+        return np.array([self.gain])
+
+    def noise(self, samples, K, n):
+        if self.shape:
+            return np.zeros(self.shape)
+        return np.random.default_rng(0).standard_normal((samples, K, n)) * self.noise_std
+
+
+@njit
+def _returns(X, N, S, noise, period, Mt, Z, first, k):
+    return 1.0
+
+
+@dataclass(frozen=True)
+class _Returns(SensorModel):
+    @property
+    def law(self):
+        return _returns
+
+
+def test_a_user_sensor_runs_in_the_loop(arm, ref):
+    kw = dict(settings=arm.sim_settings.replace(horizon=0.1), record="metrics", check_limits=False)
+    ctl = pinvsc.paper_vsc("sat")
+    perfect = pinvsc.simulate(arm, ref, ctl, **kw)
+    lagged = pinvsc.simulate(arm, ref, ctl, sensor=_Lagged(), **kw)
+    noisy = pinvsc.simulate(arm, ref, ctl, sensor=_Lagged(noise_std=1e-3), **kw)
+    exact_rate = pinvsc.simulate(arm, ref, ctl, sensor=_Lagged(gain=0.0), **kw)
+    assert lagged.sensor == _Lagged() and lagged.settings["sensor"]["type"] == "_Lagged"
+    for a, b in ((lagged, perfect), (noisy, lagged), (exact_rate, lagged)):
+        assert not np.array_equal(a.traces["e"], b.traces["e"])
+    # the same sensor, the same run (its state starts from initial_state at every run)
+    again = pinvsc.simulate(arm, ref, ctl, sensor=_Lagged(), **kw)
+    np.testing.assert_array_equal(again.traces["e"], lagged.traces["e"])
+    for m in (lagged, noisy):
+        assert not m.diverged.any() and m.metrics()["ew_max_mm"] < 2 * perfect.metrics()["ew_max_mm"] + 0.5
+
+
+def test_the_loop_refuses_what_is_not_a_sensor_or_not_its_shape(arm, ref):
+    kw = dict(settings=arm.sim_settings.replace(horizon=0.05), record="metrics")
+    for call in (lambda s: pinvsc.simulate(arm, ref, pinvsc.paper_vsc(), sensor=s, **kw),
+                 lambda s: pinvsc.optimize(arm, ref, sensor=s, settings=kw["settings"])):
+        with pytest.raises(ParameterError, match=r"sensor must be a pinvsc.control.SensorModel .*encoder.*got str"):
+            call("encoder")
+    with pytest.raises(ParameterError, match=r"_Lagged.noise\(.*must be of shape"):
+        pinvsc.simulate(arm, ref, pinvsc.paper_vsc(), sensor=_Lagged(shape=(1, 2, 2)), **kw)
+    with pytest.raises(ParameterError, match=r"the sensor's law '_returns' does not compile as law\(X, N, S"):
+        pinvsc.simulate(arm, ref, pinvsc.paper_vsc(), sensor=_Returns(), **kw)

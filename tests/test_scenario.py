@@ -231,6 +231,57 @@ def test_a_sensor_section_is_the_runs_sensor(tmp_path):
         load_scenario(path, {"sensor.count": 3})
 
 
+SENSOR_FILE = """
+from dataclasses import dataclass
+
+import numpy as np
+from numba import njit
+
+from pinvsc.control import SensorModel
+
+
+@njit
+def scaled_rate(X, N, S, noise, period, Mt, Z, first, k):
+    for j in range(X.shape[2]):
+        Mt[0, k, j] = N[j] * X[0, k, j]
+        Mt[1, k, j] = S[0] * N[j] * X[1, k, j]
+
+
+@dataclass(frozen=True)
+class ScaledRate(SensorModel):
+    gain: float = 1.0
+
+    @property
+    def law(self):
+        return scaled_rate
+
+    def parameters(self, period):
+        return np.array([float(self.gain)])
+"""
+
+
+def test_a_sensor_section_names_its_type(tmp_path, arm, ref):
+    (tmp_path / "my_sensor.py").write_text(SENSOR_FILE)
+    encoder = load_scenario(_write(tmp_path, PAPER_TEXT + '\n[sensor]\ntype = "encoder"\ncounts_per_rev = 1024\n'))
+    assert encoder.sensor == pinvsc.Sensor(counts_per_rev=1024)
+    path = _write(tmp_path, PAPER_TEXT + '\n[sensor]\ntype = "my_sensor.py:ScaledRate"\ngain = 0.5\n', "u.toml")
+    sc = load_scenario(path)
+    assert type(sc.sensor).__name__ == "ScaledRate" and sc.sensor.gain == 0.5
+    a, r, ctl, settings = sc.build()
+    kw = dict(settings=settings.replace(horizon=0.05), record="metrics")
+    halved = pinvsc.simulate(a, r, ctl, sensor=sc.sensor, **kw)
+    exact = pinvsc.simulate(a, r, ctl, sensor=type(sc.sensor)(gain=1.0), **kw)  # the law run, exact
+    perfect = pinvsc.simulate(a, r, ctl, **kw)
+    assert halved.sensor is sc.sensor and not np.array_equal(halved.traces["e"], perfect.traces["e"])
+    np.testing.assert_array_equal(exact.traces["e"], perfect.traces["e"])
+    with pytest.raises(ScenarioError, match=r"\[sensor\] gains: unknown key; valid: gain, type"):
+        load_scenario(path, {"sensor.gains": 2.0})
+    with pytest.raises(ScenarioError, match=r"\[sensor\] type = 'sonar'.*encoder"):
+        load_scenario(path, {"sensor.type": "sonar"})
+    with pytest.raises(ScenarioError, match=r"\[sensor\] type = 'my_sensor.py:Nothing'.*defines no SensorModel"):
+        load_scenario(path, {"sensor.type": "my_sensor.py:Nothing"})
+
+
 # values that simulate refuses: info refuses each with the same error class
 BAD_VALUES = [
     ("path.profile", '"wobbly"'), ("path.duration", "-1.0"), ("path.blend", "0"), ("path.q0", "[1.0, 2.0]"),

@@ -37,6 +37,7 @@ from typing import ClassVar
 import numpy as np
 from numba import njit
 
+from pinvsc.errors import ParameterError
 from pinvsc.plugins import Registry, describe_class
 
 SENSORS = Registry("sensor", "SensorModel")
@@ -100,6 +101,13 @@ class SensorModel(ABC):
             v = getattr(self, f.name)
             out[f.name] = np.asarray(v).tolist() if isinstance(v, np.ndarray) else v
         return out
+
+
+def check_sensor(sensor, argument: str = "sensor") -> None:
+    """Refuse anything but a :class:`SensorModel`, naming the known types."""
+    if not isinstance(sensor, SensorModel):
+        raise ParameterError(f"{argument} must be a pinvsc.control.SensorModel (e.g. pinvsc.Sensor(...); known types: "
+                             f"{', '.join(SENSORS.known_types())}), got {type(sensor).__name__}")
 
 
 def sensor_from_description(d: dict) -> SensorModel:

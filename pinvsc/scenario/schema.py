@@ -27,8 +27,11 @@ and a path end)::
                  class, the file relative to the scenario), and the
                  controller's parameters (lam, gamma, ...)
     [simulation] sample_period, substeps, delay, horizon, dynamics_every
-    [sensor]     counts_per_rev, velocity (exact | difference | filtered), cutoff_hz,
-                 noise_std, seed (the fields of pinvsc.Sensor; default the perfect sensor)
+    [sensor]     type (encoder | a registered sensor | "file.py:ClassName", a user
+                 SensorModel, the file relative to the scenario; default encoder)
+                 and its fields: for the encoder counts_per_rev, velocity (exact |
+                 difference | filtered), cutoff_hz, noise_std, seed (default the
+                 perfect sensor)
     [optimize]   criterion, space, layout, method, maxiter, seed, bounds,
                  constraints (metric = limit, or false to switch a default
                  off), demand_mm, default_constraints, tune, basin_check, popsize
@@ -51,7 +54,7 @@ SECTIONS = {
     "path": ("start", "end", "offset", "duration", "profile", "blend", "q0", "tool_rpy", "hold", "orientation"),
     "controller": None,  # type + the chosen controller's parameters, checked against it
     "simulation": ("sample_period", "substeps", "delay", "horizon", "dynamics_every"),
-    "sensor": ("counts_per_rev", "velocity", "cutoff_hz", "noise_std", "seed"),
+    "sensor": None,  # type + the chosen sensor's fields, checked against it
     "optimize": ("criterion", "space", "layout", "method", "maxiter", "seed", "bounds", "constraints",
                  "tune", "basin_check", "popsize", "demand_mm", "default_constraints"),
 }

@@ -87,25 +87,53 @@ def simulation_spec(sc: ScenarioFile) -> dict:
     return out
 
 
-def sensor_spec(sc: ScenarioFile):
-    """``[sensor]``: a :class:`~pinvsc.Sensor` of its fields (None without the section: the perfect sensor)."""
-    if "sensor" not in sc.data:
-        return None
+def sensor_class(sc: ScenarioFile, kind):
+    """The class ``[sensor] type`` names, through ``SENSORS``: a registered name (``"encoder"``, a class
+    name, ``"module:ClassName"``) or ``"file.py:ClassName"`` (relative to the scenario's folder)."""
+    from pinvsc.control import SENSORS
+
+    try:
+        if isinstance(kind, str) and kind.rpartition(":")[0].endswith(".py"):
+            module, _, qualname = kind.rpartition(":")
+            return SENSORS.class_from_file((sc.source.parent / module).expanduser(), qualname)
+        return SENSORS.get(kind, "[sensor] type")
+    except PinvscError as exc:
+        raise ScenarioError(f"{sc.where('sensor', 'type')} = {kind!r}: {exc}") from None
+
+
+def sensor_value(sc: ScenarioFile, cls, key: str, value):
+    """One ``[sensor]`` value: the encoder's fields checked as numbers (``velocity`` by the encoder), another
+    class's as written (the class checks it)."""
     from pinvsc.control.sensors import Sensor
 
+    if not issubclass(cls, Sensor) or key == "velocity":
+        return value
+    if key in ("counts_per_rev", "seed"):
+        return number(sc, "sensor", key, value, positive=key == "counts_per_rev", integer=True)
+    return number(sc, "sensor", key, value, positive=key == "cutoff_hz")
+
+
+def sensor_spec(sc: ScenarioFile):
+    """``[sensor]``: the sensor ``type`` names (default the encoder, :class:`~pinvsc.Sensor`) of its fields
+    (None without the section: the perfect sensor)."""
+    if "sensor" not in sc.data:
+        return None
+    from dataclasses import fields, is_dataclass
+
     spec = sc.section("sensor")
+    cls = sensor_class(sc, spec.pop("type", "encoder"))
+    valid = [f.name for f in fields(cls)] if is_dataclass(cls) else []
     kwargs = {}
     for key, value in spec.items():
-        if key == "velocity":
-            kwargs[key] = value  # Sensor names the valid choices
-        elif key in ("counts_per_rev", "seed"):
-            kwargs[key] = number(sc, "sensor", key, value, positive=key == "counts_per_rev", integer=True)
-        else:
-            kwargs[key] = number(sc, "sensor", key, value, positive=key == "cutoff_hz")
+        if key not in valid:
+            raise ScenarioError(f"{sc.where('sensor', key)}: unknown key; valid: {', '.join(valid + ['type'])}")
+        kwargs[key] = sensor_value(sc, cls, key, value)
     try:
-        return Sensor(**kwargs)
+        return cls(**kwargs)
     except PinvscError as exc:
         raise ScenarioError(f"{sc.where('sensor')}: {exc}") from None
+    except TypeError as exc:
+        raise ScenarioError(f"{sc.where('sensor')}: {cls.__name__} cannot be built: {exc}") from None
 
 
 def optimize_spec(sc: ScenarioFile) -> OptimizeSpec:

@@ -30,7 +30,8 @@ class Scenario:
         controller: ``[controller]``, the controller itself.
         simulation: the :class:`~pinvsc.SimSettings` fields ``[simulation]``
             sets, over the arm's own (:meth:`sim_settings`).
-        sensor: ``[sensor]``, a :class:`~pinvsc.Sensor` (None: the perfect sensor).
+        sensor: ``[sensor]``, the :class:`~pinvsc.control.SensorModel` its ``type`` names (default
+            the encoder, :class:`~pinvsc.Sensor`; None: the perfect sensor).
         optimize: ``[optimize]`` (:class:`~pinvsc.scenario.schema.OptimizeSpec`;
             ``optimize.kwargs`` are keyword arguments of :func:`pinvsc.optimize`).
         data: the file's tables as read, command-line overrides applied (what

@@ -40,6 +40,7 @@ from pinvsc.errors import ChoiceError, ParameterError
 from pinvsc.model.limits import check_holding, warn_limits
 from pinvsc.paths.reference import Reference
 from pinvsc.sim.results import SimResult
+from pinvsc.control.sensor_base import SensorModel, check_sensor
 from pinvsc.control.sensors import Sensor
 from pinvsc.sim.settings import INITIAL_STATES, SimSettings, refuse_keywords  # noqa: F401 (INITIAL_STATES re-exported)
 from pinvsc.model.robot import Robot
@@ -88,16 +89,21 @@ def _validate(settings: SimSettings, ref: Reference) -> tuple[int, int, float]:
     return M, every, horizon
 
 
-def _check_memory(M: int, every: int, K: int, n: int, n_traces: int, sensor: Sensor) -> None:
+def _check_memory(M: int, every: int, K: int, n: int, n_traces: int, sensor: SensorModel) -> None:
     """Refuse a run whose traces, reference samples and noise would exceed ``checks.MEMORY_LIMIT``."""
     records = M // every + 2
     nbytes = 8.0 * (K * records * n * n_traces  # the recorded traces
                     + (M + 1) * (7 + 8 * n)  # the reference at every sample, with its intermediates
-                    + ((M + 1) * K * n if sensor.noise_std else 0))  # the sensor's noise
+                    + ((M + 1) * K * n if _noisy(sensor) else 0))  # the sensor's noise
     checks.memory(nbytes, f"this simulation ({M + 1} samples x {K} runs x {n} joints, {records} recorded "
                           f"instants of {n_traces} traces)",
                   "record='metrics' keeps 3 traces, a longer record_period fewer instants, "
                   "a shorter horizon both")
+
+
+def _noisy(sensor: SensorModel) -> bool:
+    """Whether the sensor may draw noise at every sample: the encoder's ``noise_std``, else any measuring sensor."""
+    return bool(sensor.noise_std) if isinstance(sensor, Sensor) else not sensor.perfect
 
 
 def _flag_lost(q: np.ndarray, alive: np.ndarray, died_at: np.ndarray, q_ref: np.ndarray, t_rec: np.ndarray) -> None:
@@ -119,7 +125,7 @@ def _reference_samples(ref: Reference, M: int, period: float) -> tuple[np.ndarra
     return ref.cache[key]
 
 
-def _check_inputs(arm, ref, controller, record, sensor, check_limits) -> Sensor:
+def _check_inputs(arm, ref, controller, record, sensor, check_limits) -> SensorModel:
     if not isinstance(arm, Robot):
         raise ParameterError(f"arm must be a pinvsc.Robot (e.g. pinvsc.load_paper_arm()), got {type(arm).__name__}")
     if not isinstance(ref, Reference):
@@ -132,8 +138,7 @@ def _check_inputs(arm, ref, controller, record, sensor, check_limits) -> Sensor:
         raise ChoiceError("record", record, RECORDS)
     checks.flag("check_limits", check_limits, allow_none=True)
     sensor = Sensor() if sensor is None else sensor
-    if not isinstance(sensor, Sensor):
-        raise ParameterError(f"sensor must be a pinvsc.Sensor, got {type(sensor).__name__}")
+    check_sensor(sensor)
     return sensor
 
 
@@ -181,7 +186,7 @@ def _threads(settings: SimSettings, K: int) -> int:
 
 
 def check_run(arm: Robot, ref: Reference, controller: Controller, settings: SimSettings | None = None, *,
-              sensor: Sensor | None = None, record: str = "full", check_limits: bool | None = None):
+              sensor: SensorModel | None = None, record: str = "full", check_limits: bool | None = None):
     """Refuse what :func:`simulate` refuses, without running: the arguments, the horizon and the memory.
 
     Returns ``(settings, sensor, G, M, every, horizon)``: the settings used
@@ -203,7 +208,7 @@ def simulate(
     controller: Controller,
     settings: SimSettings | None = None,
     *,
-    sensor: Sensor | None = None,
+    sensor: SensorModel | None = None,
     record: str = "full",
     check_limits: bool | None = None,
     **stale,
@@ -221,8 +226,10 @@ def simulate(
             To change a field: ``settings=arm.sim_settings.replace(horizon=2.0)``.
         record: ``"full"`` records every trace; ``"metrics"`` only those the
             metrics need (q, e, U), for optimisation.
-        sensor: what the controller measures (:class:`pinvsc.Sensor`);
-            default the perfect sensor.
+        sensor: what the controller measures: any
+            :class:`pinvsc.control.SensorModel` (the encoder
+            :class:`pinvsc.Sensor`, or a class of your own); default the
+            perfect sensor.
         check_limits: warn (:class:`pinvsc.errors.LimitWarning`) for each
             run whose peak joint torque exceeds the URDF effort limit or
             whose peak current exceeds U_max/R (:mod:`pinvsc.model.limits`);
@@ -276,7 +283,7 @@ def _run(arm, ref, controller, sensor, settings, G, M, every, record, t_samples,
     spec, state = loop_state.build(arm, controller, sensor, settings, G, X, np.ascontiguousarray(law_state),
                                    np.ascontiguousarray(r["theta"]), np.ascontiguousarray(r["theta_d"]), names,
                                    rec_idx, split, stepping.chunks(K, settings.threads, settings.dynamics_every == 1))
-    _integrate(arm, controller.law, spec, state, settings.threads)
+    _integrate(arm, controller.law, sensor.law, spec, state, settings.threads)
     traces = {nm: state.Rec[i] for i, nm in enumerate(names)}
     _flag_lost(traces["q"], state.alive, state.died_at, r["q"][rec_idx], t_samples[rec_idx])
     q, v, I = X[kern.X_Q], X[kern.X_V], X[kern.X_I]
@@ -314,16 +321,38 @@ def _pinocchio_calls(arm, spec, state, threads):
     return dyn.linear, (dyn.evaluate, None, None)
 
 
-def _integrate(arm, law, spec, state, threads: int) -> None:
+def _integrate(arm, law, sensor_law, spec, state, threads: int) -> None:
     """Run the whole simulation: the compiled loop, Pinocchio whenever it yields."""
     lin, calls = _pinocchio_calls(arm, spec, state, threads)
     kernel = stepping.compiled_run()
-    try:  # the law becomes a LAW_TYPE here: a law of another shape is an error now, in its words
-        steps = kernel(law, spec, state, lin)
+    try:  # the laws become a LAW_TYPE and a SENSOR_LAW_TYPE here: one of another shape is an error now
+        steps = kernel(law, sensor_law, spec, state, lin)
     except Exception as exc:  # numba's typing errors share no public base with its TypeErrors
-        raise ParameterError(
-            f"the controller's law {getattr(law, '__name__', law)!r} does not compile as "
-            "law(e, ed, G, S, O, k, j, dt) -> float (float64 e, ed, dt; C-contiguous float64 arrays G, S, O; "
-            f"int64 k, j; pinvsc.control.base): {str(exc).strip().splitlines()[0]}") from None
+        raise _law_error(law, sensor_law, exc) from None
     for what in steps:
         calls[what]()
+
+
+def _sensor_law_compiles(sensor_law) -> bool:
+    """Whether the sensor's law compiles as a ``SENSOR_LAW_TYPE`` (its arguments and its None)."""
+    sig = loop_state.SENSOR_LAW_TYPE.signature
+    try:
+        sensor_law.compile(sig.args)
+        return sensor_law.overloads[sig.args].signature.return_type == sig.return_type
+    except Exception:  # noqa: BLE001 (numba's errors, as in _integrate)
+        return False
+
+
+def _law_error(law, sensor_law, exc) -> ParameterError:
+    """The error of a law that does not compile, naming the one at fault and its shape."""
+    why = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+    if not _sensor_law_compiles(sensor_law):
+        return ParameterError(
+            f"the sensor's law {getattr(sensor_law, '__name__', sensor_law)!r} does not compile as "
+            "law(X, N, S, noise, period, Mt, Z, first, k) -> None (C-contiguous float64 arrays X (3, K, n), "
+            "N, S 1-D, noise 2-D, Mt, Z 3-D; float64 period; bool first; int64 k; pinvsc.control.sensor_base): "
+            f"{why}")
+    return ParameterError(
+        f"the controller's law {getattr(law, '__name__', law)!r} does not compile as "
+        "law(e, ed, G, S, O, k, j, dt) -> float (float64 e, ed, dt; C-contiguous float64 arrays G, S, O; "
+        f"int64 k, j; pinvsc.control.base): {why}")

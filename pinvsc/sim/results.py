@@ -18,7 +18,7 @@ from pinvsc.model.limits import drive_loads
 from pinvsc.sim.integrals import CRITERIA, criteria, criterion  # noqa: F401  (re-exported for older imports)
 from pinvsc.paths.reference import Reference
 from pinvsc.model.robot import Robot
-from pinvsc.control.sensors import Sensor
+from pinvsc.control.sensor_base import SensorModel
 from pinvsc.sim.settings import SimSettings
 
 # Beyond this joint deviation from the reference [rad], the tool position is
@@ -77,7 +77,7 @@ class SimResult:
         arm: the :class:`pinvsc.Robot` simulated.
         reference: the :class:`pinvsc.Reference` followed.
         controller: the controller (all K gain sets).
-        sensor: the :class:`pinvsc.Sensor` the controller measured with.
+        sensor: the sensor the controller measured with (a :class:`pinvsc.control.SensorModel`).
         sim_settings: the :class:`pinvsc.SimSettings` of the run (resolved:
             threads, horizon and record period filled in).
         settings: the same as a JSON-ready dict, plus ``record`` and ``sensor``.
@@ -107,7 +107,7 @@ class SimResult:
     arm: Robot
     reference: Reference
     controller: Controller
-    sensor: Sensor
+    sensor: SensorModel
     sim_settings: SimSettings
     settings: dict
     t: np.ndarray

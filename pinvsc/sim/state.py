@@ -27,6 +27,7 @@ from collections import namedtuple
 import numpy as np
 from numba import types
 
+from pinvsc.errors import ParameterError
 from pinvsc.sim import kernels as kern
 
 f8_1, f8_2, f8_3, f8_4 = types.float64[::1], types.float64[:, ::1], types.float64[:, :, ::1], types.float64[:, :, :, ::1]
@@ -34,12 +35,16 @@ i8_1, i8_2 = types.int64[::1], types.int64[:, ::1]
 # The law's type as a first-class function (pinvsc.control.base): the loop is compiled (and cached) once for every law.
 LAW_TYPE = types.FunctionType(types.float64(types.float64, types.float64, f8_3, f8_3, f8_3, types.int64,
                                             types.int64, types.float64))
+# The sensor's law (pinvsc.control.sensor_base): law(X, N, S, noise, period, Mt, Z, first, k) -> None.
+SENSOR_LAW_TYPE = types.FunctionType(types.none(f8_3, f8_1, f8_1, f8_2, types.float64, f8_3, f8_3, types.boolean,
+                                                types.int64))
 
 SPEC_FIELDS = {
     "theta_r": f8_2,  # (M + 1, n) motor-angle reference at the samples
     "theta_rd": f8_2,  # (M + 1, n) its rate
     "P": f8_2,  # (13, n) per-joint plant parameters, rows kern.P_*
     "N": f8_1,  # (n,) gear ratios (the sensor's scale)
+    "S": f8_1,  # (P,) the sensor's parameters, sensor.parameters(period)
     "G": f8_3,  # (rows, K, n) the controller's parameters
     "noise": f8_3,  # (M + 1 or 1, K, n) the sensor's angle noise per sample
     "lower": f8_1,  # (n,) joint limits
@@ -50,19 +55,16 @@ SPEC_FIELDS = {
     "h": types.float64,  # plant step [s]
     "period": types.float64,  # sample period [s]
     "margin": types.float64,  # divergence margin beyond the joint limits
-    "resolution": types.float64,  # the sensor's angle resolution (0: exact)
-    "alpha": types.float64,  # the sensor's rate filter gain
     "substeps": types.int64,  # plant steps per sample
     "every": types.int64,  # plant steps between two linearisations (multirate)
     "split": types.int64,  # the plant step where the path ends (accumulators kept there)
-    "mode": types.int64,  # the sensor's rate method (pinvsc.control.sensors.VELOCITY)
     "measured": types.boolean,  # False: the perfect sensor (the law reads the state itself)
     "exact": types.boolean,  # the reference method: Pinocchio at both stages of every plant step
 }
 STATE_FIELDS = {
     "X": f8_3,  # (3, K, n) q, v, I, rows kern.X_*
     "Mt": f8_3,  # (2, K, n) measured motor angle and rate (X itself for the perfect sensor)
-    "Z": f8_3,  # (2, K, n) the sensor's state
+    "Z": f8_3,  # (n_states, K, n) the sensor's state, sensor.initial_state(K, n)
     "LS": f8_3,  # the law's per-loop state
     "O": f8_3,  # (traces, K, n) the law's traced signals
     "C": f8_3,  # (3, K, n) applied voltage and errors, rows kern.C_*
@@ -119,6 +121,24 @@ def recorded(M: int, every: int, split: int) -> np.ndarray:
     return np.array(sorted(set(range(0, M + 1, every)) | {M, split}))
 
 
+def sensor_arrays(sensor, period: float, samples: int, K: int, n: int):
+    """The sensor's noise ``(samples or 1, K, n)``, parameters ``S (P,)`` and state ``Z (rows, K, n)``,
+    float64 and C-contiguous, each shape checked (a ParameterError names the sensor's class)."""
+    name = type(sensor).__name__
+    noise = np.ascontiguousarray(sensor.noise(samples, K, n), dtype=np.float64)
+    S = np.ascontiguousarray(sensor.parameters(period), dtype=np.float64)
+    Z = np.ascontiguousarray(sensor.initial_state(K, n), dtype=np.float64)
+    if noise.ndim != 3 or noise.shape[0] not in (1, samples) or noise.shape[1:] != (K, n):
+        raise ParameterError(f"{name}.noise({samples}, {K}, {n}) must be of shape ({samples} or 1, {K}, {n}), "
+                             f"got {noise.shape}")
+    if S.ndim != 1:
+        raise ParameterError(f"{name}.parameters(period) must be a 1-D array, got shape {S.shape}")
+    if Z.ndim != 3 or Z.shape[0] < 1 or Z.shape[1:] != (K, n):
+        raise ParameterError(f"{name}.initial_state({K}, {n}) must be of shape (rows >= 1, {K}, {n}), "
+                             f"got {Z.shape}")
+    return noise, S, Z
+
+
 def build(arm, controller, sensor, settings, G, X, law_state, theta_r, theta_rd, names, rec_idx, split, chunks):
     """The loop's :data:`Spec` and :data:`State` at t = 0.
 
@@ -136,18 +156,18 @@ def build(arm, controller, sensor, settings, G, X, law_state, theta_r, theta_rd,
     rec_src = np.array([TRACE_SOURCES[nm] if nm in TRACE_SOURCES else (2, traces.index(nm)) for nm in names],
                        dtype=np.int64).reshape(len(names), 2)
     every = settings.dynamics_every
-    spec = Spec(theta_r=theta_r, theta_rd=theta_rd, P=P, N=np.ascontiguousarray(P[kern.P_N]), G=G,
-                noise=sensor.noise(M + 1, K, n), lower=arm.lower_limits, upper=arm.upper_limits,
+    noise, S_sensor, Z = sensor_arrays(sensor, settings.sample_period, M + 1, K, n)
+    spec = Spec(theta_r=theta_r, theta_rd=theta_rd, P=P, N=np.ascontiguousarray(P[kern.P_N]), S=S_sensor, G=G,
+                noise=noise, lower=arm.lower_limits, upper=arm.upper_limits,
                 rec_of=rec_of, rec_src=rec_src, chunks=chunks, h=float(h), period=float(settings.sample_period),
-                margin=float(settings.divergence_margin), resolution=float(sensor.resolution),
-                alpha=float(sensor.filter_gain(settings.sample_period)), substeps=int(settings.substeps),
-                every=int(every), split=int(split * settings.substeps), mode=int(sensor.mode()),
+                margin=float(settings.divergence_margin), substeps=int(settings.substeps),
+                every=int(every), split=int(split * settings.substeps),
                 measured=not sensor.perfect, exact=every == 1)
     S = np.zeros((kern.N_STAGE_ROWS, K, n))
     kern.init_friction(X, P, S)
     A = np.zeros((kern.N_ACCUMULATORS, K, n))
     A[kern.A_IPEAK] = np.abs(X[kern.X_I])
-    state = State(X=X, Mt=X if sensor.perfect else np.zeros((2, K, n)), Z=np.zeros((2, K, n)), LS=law_state,
+    state = State(X=X, Mt=X if sensor.perfect else np.zeros((2, K, n)), Z=Z, LS=law_state,
                   O=np.zeros((len(traces), K, n)), C=np.zeros((3, K, n)), S=S,
                   # the computation delay's voltages, in slot order; at rest the holding voltage R I
                   B=np.repeat((arm.drive_arrays.resistance * X[kern.X_I])[None], settings.delay, axis=0),

@@ -20,8 +20,11 @@ the rigid-body accelerations from different places:
 
 The accumulators are copied into ``State.A_path`` at the plant step where
 the path ends (``Spec.split``), the hold's share being the whole run's
-minus the path's. The law is a first-class function argument, so the
-generator is compiled once (and cached) for every controller; resuming it
+minus the path's. The controller's law and the sensor's law
+(:mod:`pinvsc.control.sensor_base`; skipped for the perfect sensor,
+``Spec.measured`` False, whose measurement is the state itself) are
+first-class function arguments, so the generator is compiled once (and
+cached) for every controller and sensor; resuming it
 costs about 0.2 us, far less than a compiled call. What it reads and
 writes is named in :mod:`pinvsc.sim.state`; :func:`pinvsc.simulate`
 builds it and answers the generator's yields with Pinocchio's calls.
@@ -33,9 +36,8 @@ import numba
 import numpy as np
 from numba import njit, prange
 
-from pinvsc.control.sensors import measure_k
 from pinvsc.sim import kernels as kern
-from pinvsc.sim.state import LAW_TYPE, LINEAR_TYPE, SPEC_TYPE, STATE_TYPE
+from pinvsc.sim.state import LAW_TYPE, LINEAR_TYPE, SENSOR_LAW_TYPE, SPEC_TYPE, STATE_TYPE
 
 # What the generator yields for: Pinocchio's linearisation (multirate), ABA at the first or second stage (exact).
 LINEARISE, STAGE0, STAGE1 = 0, 1, 2
@@ -47,11 +49,11 @@ FIRST, SECOND, LAST = 1, 2, 4
 
 
 @njit(cache=True, inline="always")
-def _sample(k, r, law, measured, X, Mt, Z, LS, O, C, A, B, alive, Rec, spec):
-    """Measure, control and record run r at sample k."""
+def _sample(k, r, law, sensor, measured, X, Mt, Z, LS, O, C, A, B, alive, Rec, spec):
+    """Measure (the ``sensor``'s law), control (the controller's ``law``) and record run r at sample k."""
     if measured:
-        measure_k(X, spec.N, spec.mode, spec.resolution, spec.alpha,
-                  spec.noise[k if spec.noise.shape[0] > 1 else 0], spec.period, Mt, Z, k == 0, r)
+        noise = spec.noise[k if spec.noise.shape[0] > 1 else 0]
+        sensor(X, spec.N, spec.S, noise, spec.period, Mt, Z, k == 0, r)
     kern.control_k(law, measured, spec.theta_r[k], spec.theta_rd[k], Mt, spec.P, spec.G, LS, O, alive, C, A,
                    spec.period, B, k % max(B.shape[0], 1), r)
     i = spec.rec_of[k]
@@ -64,7 +66,7 @@ def _sample(k, r, law, measured, X, Mt, Z, LS, O, C, A, B, alive, Rec, spec):
 
 
 @njit(cache=True)
-def _steps(k0, k1, p0, p1, parts, law, spec, state, lin):
+def _steps(k0, k1, p0, p1, parts, law, sensor, spec, state, lin):
     """Plant steps ``[p0, p1)`` of runs ``[k0, k1)``, run after run, the ``parts`` of each step.
 
     The rigid-body accelerations are the linearised model's (multirate) or,
@@ -83,7 +85,7 @@ def _steps(k0, k1, p0, p1, parts, law, spec, state, lin):
         for p in range(p0, p1):
             if parts & FIRST:
                 if p % sub == 0:
-                    _sample(p // sub, r, law, measured, X, Mt, Z, LS, O, C, A, B, alive, Rec, spec)
+                    _sample(p // sub, r, law, sensor, measured, X, Mt, Z, LS, O, C, A, B, alive, Rec, spec)
                 for j in range(n):
                     kern.stage0_kj(X, C, P, S, r, j)
                 if linear:
@@ -107,20 +109,20 @@ def _steps(k0, k1, p0, p1, parts, law, spec, state, lin):
             if linear:
                 kern.keep_state(q0, v0, t0, X, S, r)
             if p1 == total:
-                _sample(p1 // sub, r, law, measured, X, Mt, Z, LS, O, C, A, B, alive, Rec, spec)
+                _sample(p1 // sub, r, law, sensor, measured, X, Mt, Z, LS, O, C, A, B, alive, Rec, spec)
 
 
 @njit(cache=True, parallel=True)
-def _steps_parallel(p0, p1, law, spec, state, lin):
+def _steps_parallel(p0, p1, law, sensor, spec, state, lin):
     """:func:`_steps` (whole steps) over the run chunks ``[chunks[c], chunks[c + 1])``, one thread each."""
     chunks = spec.chunks
     whole = np.int64(FIRST | SECOND | LAST)  # an int64, as in run: the same compiled _steps
     for c in prange(chunks.shape[0] - 1):
-        _steps(chunks[c], chunks[c + 1], p0, p1, whole, law, spec, state, lin)
+        _steps(chunks[c], chunks[c + 1], p0, p1, whole, law, sensor, spec, state, lin)
 
 
 @njit(cache=True)
-def run(law, spec, state, lin):
+def run(law, sensor, spec, state, lin):
     """The whole simulation as a generator; it yields what Pinocchio must compute next.
 
     Multirate segments are ``every`` plant steps long, except that one ends
@@ -137,11 +139,11 @@ def run(law, spec, state, lin):
         if p0 == spec.split:
             state.A_path[:] = state.A
         if spec.exact:
-            _steps(zero, K, p0, p0 + 1, first, law, spec, state, lin)
+            _steps(zero, K, p0, p0 + 1, first, law, sensor, spec, state, lin)
             yield STAGE0
-            _steps(zero, K, p0, p0 + 1, second, law, spec, state, lin)
+            _steps(zero, K, p0, p0 + 1, second, law, sensor, spec, state, lin)
             yield STAGE1
-            _steps(zero, K, p0, p0 + 1, last, law, spec, state, lin)
+            _steps(zero, K, p0, p0 + 1, last, law, sensor, spec, state, lin)
             p0 += 1
         else:
             yield LINEARISE
@@ -149,9 +151,9 @@ def run(law, spec, state, lin):
             if p0 < spec.split < p1:
                 p1 = spec.split
             if spec.chunks.shape[0] > 2:
-                _steps_parallel(p0, p1, law, spec, state, lin)
+                _steps_parallel(p0, p1, law, sensor, spec, state, lin)
             else:
-                _steps(zero, K, p0, p1, whole, law, spec, state, lin)
+                _steps(zero, K, p0, p1, whole, law, sensor, spec, state, lin)
             p0 = p1
     if spec.split >= total:  # the path ends with the run (no hold)
         state.A_path[:] = state.A
@@ -168,7 +170,7 @@ def chunks(K: int, threads: int, exact: bool) -> np.ndarray:
     return np.linspace(0, K, threads + 1).round().astype(np.int64)
 
 
-RUN_SIGNATURE = (LAW_TYPE, SPEC_TYPE, STATE_TYPE, LINEAR_TYPE)
+RUN_SIGNATURE = (LAW_TYPE, SENSOR_LAW_TYPE, SPEC_TYPE, STATE_TYPE, LINEAR_TYPE)
 
 
 def compiled_run():

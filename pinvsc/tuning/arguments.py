@@ -8,7 +8,7 @@ from collections.abc import Iterable, Mapping
 from pinvsc import checks
 from pinvsc.checks import callable_or_none, flag, real, whole
 from pinvsc.control import VSC, Controller
-from pinvsc.control.sensors import Sensor
+from pinvsc.control.sensor_base import check_sensor
 from pinvsc.errors import ChoiceError, OptimizationError, ParameterError
 from pinvsc.model.robot import Robot
 from pinvsc.paths.reference import Reference
@@ -95,8 +95,8 @@ def check_inputs(arm, ref, tune, bounds, settings, sensor) -> None:
     if settings is not None and not isinstance(settings, SimSettings):
         raise ParameterError(f"settings must be a pinvsc.SimSettings (e.g. dataclasses.replace(arm.sim_settings, "
                              f"sample_period=1e-3)), got {type(settings).__name__}")
-    if sensor is not None and not isinstance(sensor, Sensor):
-        raise ParameterError(f"sensor must be a pinvsc.Sensor, got {type(sensor).__name__}")
+    if sensor is not None:
+        check_sensor(sensor)
     if tune is not None and (isinstance(tune, (str, bytes)) or not isinstance(tune, Iterable)
                              or not all(isinstance(t, str) for t in tune)):
         raise ParameterError(f"tune={tune!r} must be a sequence of parameter names, e.g. ('lam', 'gamma')")

@@ -24,8 +24,12 @@ The law is a numba function of run k at one sample::
 * ``first``: True at the first sample (no previous measurement);
 * ``k``: the run.
 
-:meth:`SensorModel.measure` runs the law over a whole batch (the adapter a
-loop calls; tests and scripts call it too).
+The simulation loop (:mod:`pinvsc.sim.stepping`) calls the law itself, run
+by run, as a first-class function (``pinvsc.sim.state.SENSOR_LAW_TYPE``),
+with ``S = parameters(period)``, ``Z = initial_state(K, n)`` and the rows of
+``noise(M + 1, K, n)``; a ``perfect`` sensor it does not call.
+:meth:`SensorModel.measure` runs the law over a whole batch (for tests and
+scripts).
 """
 
 from __future__ import annotations

@@ -77,6 +77,19 @@ def describe_class(cls) -> dict:
     return out
 
 
+def describe_instance(obj) -> dict:
+    """A dataclass plug-in's description: :func:`describe_class` and every field, arrays as lists."""
+    from dataclasses import fields
+
+    import numpy as np
+
+    out = describe_class(type(obj))
+    for f in fields(obj):
+        v = getattr(obj, f.name)
+        out[f.name] = v.tolist() if isinstance(v, np.ndarray) else v
+    return out
+
+
 def import_by_name(module_name: str):
     """The module of that name, or None when it does not import here (``__main__`` never does)."""
     if module_name == "__main__":

@@ -35,14 +35,13 @@ scripts).
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
-from dataclasses import fields
 from typing import ClassVar
 
 import numpy as np
 from numba import njit
 
 from pinvsc.errors import ParameterError
-from pinvsc.plugins import Registry, describe_class
+from pinvsc.plugins import Registry, describe_instance
 
 SENSORS = Registry("sensor", "SensorModel")
 
@@ -100,11 +99,7 @@ class SensorModel(ABC):
 
     def describe(self) -> dict:
         """The sensor's class and every field, JSON-ready (what :func:`sensor_from_description` rebuilds)."""
-        out = describe_class(type(self))
-        for f in fields(self):
-            v = getattr(self, f.name)
-            out[f.name] = np.asarray(v).tolist() if isinstance(v, np.ndarray) else v
-        return out
+        return describe_instance(self)
 
 
 def check_sensor(sensor, argument: str = "sensor") -> None:

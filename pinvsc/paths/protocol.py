@@ -19,12 +19,11 @@ under its class name, ``module:QualName`` and its ``kind`` (the scenario's
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
-from dataclasses import fields
 from typing import ClassVar
 
 import numpy as np
 
-from pinvsc.plugins import Registry, describe_class
+from pinvsc.plugins import Registry, describe_instance
 
 PATHS = Registry("path", "Path")
 
@@ -66,11 +65,7 @@ class Path(ABC):
 
     def describe(self) -> dict:
         """The path's class and fields, JSON-ready (:data:`PATHS` rebuilds it: ``PATHS.from_description``)."""
-        out = describe_class(type(self))
-        for f in fields(self):
-            v = getattr(self, f.name)
-            out[f.name] = np.asarray(v).tolist() if isinstance(v, np.ndarray) else v
-        return out
+        return describe_instance(self)
 
 
 def path_from_description(d: dict) -> Path:

@@ -47,6 +47,16 @@ def controller_value(sc: ScenarioFile, cls, key: str, value):
     return number(sc, "controller", key, value, positive=False)
 
 
+def construct(sc: ScenarioFile, section: str, cls, kwargs: dict):
+    """``cls(**kwargs)``, its refusal a :class:`ScenarioError` naming the file's ``[section]``."""
+    try:
+        return cls(**kwargs)
+    except PinvscError as exc:
+        raise ScenarioError(f"{sc.where(section)}: {exc}") from None
+    except TypeError as exc:
+        raise ScenarioError(f"{sc.where(section)}: {cls.__name__} cannot be built: {exc}") from None
+
+
 def controller_spec(sc: ScenarioFile):
     """The controller of ``[controller]`` (``type`` and its parameters), built and checked."""
     from dataclasses import fields, is_dataclass
@@ -61,12 +71,7 @@ def controller_spec(sc: ScenarioFile):
             raise ScenarioError(f"{sc.where('controller', key)}: not a parameter of {cls.__name__}; "
                                 f"valid: {', '.join(valid)}")
         kwargs[key] = controller_value(sc, cls, key, value)
-    try:
-        return cls(**kwargs)
-    except PinvscError as exc:
-        raise ScenarioError(f"{sc.where('controller')}: {exc}") from None
-    except TypeError as exc:
-        raise ScenarioError(f"{sc.where('controller')}: {cls.__name__} cannot be built: {exc}") from None
+    return construct(sc, "controller", cls, kwargs)
 
 
 def simulation_spec(sc: ScenarioFile) -> dict:
@@ -128,12 +133,7 @@ def sensor_spec(sc: ScenarioFile):
         if key not in valid:
             raise ScenarioError(f"{sc.where('sensor', key)}: unknown key; valid: {', '.join(valid + ['type'])}")
         kwargs[key] = sensor_value(sc, cls, key, value)
-    try:
-        return cls(**kwargs)
-    except PinvscError as exc:
-        raise ScenarioError(f"{sc.where('sensor')}: {exc}") from None
-    except TypeError as exc:
-        raise ScenarioError(f"{sc.where('sensor')}: {cls.__name__} cannot be built: {exc}") from None
+    return construct(sc, "sensor", cls, kwargs)
 
 
 def optimize_spec(sc: ScenarioFile) -> OptimizeSpec:

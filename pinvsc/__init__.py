@@ -23,6 +23,7 @@ _EXPORTS = {
     "load_paper_arm": "model.robot", "paper_arm_urdf": "model.loading", "example_robot": "model.loading",
     "Reference": "paths.reference", "line_reference": "paths.reference",
     "paper_reference": "paths.reference", "shortest_duration": "paths.reference", "path_reference": "paths.reference",
+    "Line": "paths", "Waypoints": "paths", "Circle": "paths", "Poses": "paths", "JointTrajectory": "paths",
     "SimSettings": "sim.settings", "simulate": "sim.loop", "SimResult": "sim.results",
     "register_criterion": "sim.integrals",
     "TuningResult": "tuning.result", "optimize": "tuning.search", "optimize_many": "tuning.parallel",

@@ -2,9 +2,12 @@
 
 At ``n_knots`` values of ``s`` the tool frame is solved onto the path
 (Pinocchio's frame Jacobian, damped least squares, warm-started along the
-path) with a constant tool orientation (``"hold"``) or the position alone
-(``"free"``, :data:`ORIENTATIONS`); the joint tangent is ``q'(s) = J^+
-x'(s)``, with ``x'(s)`` the path's tangent and angular rate.
+path) with a constant tool orientation (``"hold"``), the path's own
+rotations (``"follow"``) or the position alone (``"free"``,
+:data:`ORIENTATIONS`); the joint tangent is ``q'(s) = J^+ x'(s)``, with
+``x'(s)`` the path's tangent and (when followed) angular rate. The knots are
+``n_knots`` evenly spaced values of ``s`` and the path's breakpoints (a
+blend's ends, a pose), so that no spline piece straddles a kink.
 """
 
 from __future__ import annotations
@@ -13,13 +16,14 @@ import numpy as np
 import pinocchio as pin
 
 from pinvsc import checks
-from pinvsc.errors import TrajectoryError
+from pinvsc.errors import ParameterError, TrajectoryError
 from pinvsc.model.robot import Robot
 
 # The tool orientation along a path: "hold" keeps the start's (or the given
 # rotation), "free" solves the position alone and lets the orientation follow
-# (arms with fewer than 6 moving joints). The one list of choices.
-ORIENTATIONS = ("hold", "free")
+# (arms with fewer than 6 moving joints), "follow" turns the tool with the
+# path's own R(s) (poses). The one list of choices.
+ORIENTATIONS = ("hold", "free", "follow")
 # IK acceptance, each residual in its unit (the solve itself iterates towards 1e-10):
 IK_POSITION_SHARE = 1e-7  # position tolerance, of the line's length
 IK_POSITION_FLOOR = 1e-9  # [m] at least
@@ -97,8 +101,18 @@ def solve_point(arm: Robot, target: pin.SE3, q, orientation: str, pos_tol: float
     return q, pos, rot, pos <= pos_tol and (free or rot <= IK_ROTATION_TOL)
 
 
-def path_rotation(arm: Robot, start, q_guess, rotation, orientation, pos_tol):
-    """The orientation of a path: the given one ("hold"), else the tool's at the start point reached from the guess."""
+def path_rotation(arm: Robot, path, q_guess, rotation, orientation, pos_tol):
+    """The orientation of a path: the path's at its start ("follow"), the given one ("hold"), else the
+    tool's at the start point reached from the guess."""
+    start = path.position(0.0)
+    if orientation == "follow":
+        R0 = path.rotation(0.0)
+        if R0 is None:
+            raise ParameterError(f"orientation='follow': the {path.kind or type(path).__name__} path prescribes no "
+                                 "tool orientation; use 'hold' (keep the start's) or 'free' (position only)")
+        if rotation is not None:
+            raise ParameterError("rotation= applies to orientation='hold'; with 'follow' the path's rotations are used")
+        return np.asarray(R0, dtype=float)
     if rotation is not None and orientation == "hold":
         return checks.rotation("rotation", rotation)
     q_first, _ = solve_ik(arm, pin.SE3(np.eye(3), start), q_guess, position_only=True)
@@ -111,41 +125,52 @@ def path_rotation(arm: Robot, start, q_guess, rotation, orientation, pos_tol):
     return arm.tool_pose(q_first).rotation
 
 
-def unreachable(point, s, pos, rot, pos_tol, orientation, kind: str = "line") -> TrajectoryError:
-    held = orientation == "hold"
+def unreachable(point, where: str, pos, rot, pos_tol, orientation) -> TrajectoryError:
+    held = orientation != "free"
+    how = {"hold": "with the tool orientation kept constant", "follow": "with the path's tool orientation",
+           "free": "by the tool (orientation free)"}[orientation]
     return TrajectoryError(
         f"the tool path leaves the workspace: point {np.round(point, 6).tolist()} "
-        f"(s = {s:.3f} along the {kind or 'path'}) is not reachable "
-        + ("with the tool orientation kept constant" if held else "by the tool (orientation free)")
+        f"({where}) is not reachable " + how
         + f" (IK residuals: position {pos:.3g} m, tolerance {pos_tol:.3g} m; rotation {rot:.3g} rad"
         + (f", tolerance {IK_ROTATION_TOL:.3g} rad)" if held else ", not held)")
     )
 
 
+def path_knots(path, n_knots: int) -> np.ndarray:
+    """``n_knots`` evenly spaced values of ``s`` in [0, 1] and the path's breakpoints, sorted, distinct."""
+    s = np.union1d(np.linspace(0.0, 1.0, n_knots), np.clip(np.asarray(path.breakpoints(), float), 0.0, 1.0))
+    return s[np.concatenate([[True], np.diff(s) > 1e-12])]
+
+
 def joint_path(arm: Robot, path, q0, rotation, n_knots, orientation="hold"):
     """IK along a :class:`~pinvsc.paths.protocol.Path`: joint knots, tangents and the orientation used.
 
-    The orientation is the path's ``R(s)`` where it prescribes one, else
+    The orientation is the path's ``R(s)`` with ``"follow"``, else
     ``rotation`` (held), else the tool's at the start (held, or only
-    reported when ``"free"``).
+    reported when ``"free"``). A path given in joint space
+    (:meth:`~pinvsc.paths.protocol.Path.joint_knots`) needs no IK.
     """
-    start = path.position(0.0)
+    given = path.joint_knots(arm, n_knots)
+    if given is not None:
+        s_knots, q_knots, dq_knots = given
+        return s_knots, q_knots, dq_knots, arm.tool_pose(q_knots[0]).rotation
     q_guess = arm.neutral() if q0 is None else checks.array("q0", q0, (arm.model.nq,), what="numbers (joint angles)")
     pos_tol = position_tolerance(path.length)
-    rotation = path_rotation(arm, start, q_guess, rotation, orientation, pos_tol)
+    rotation = path_rotation(arm, path, q_guess, rotation, orientation, pos_tol)
     rows = slice(0, 3) if orientation == "free" else slice(0, 6)
-    s_knots = np.linspace(0.0, 1.0, n_knots)
-    q_knots = np.empty((n_knots, arm.nv))
-    dq_knots = np.empty((n_knots, arm.nv))
+    s_knots = path_knots(path, n_knots)
+    q_knots = np.empty((len(s_knots), arm.nv))
+    dq_knots = np.empty((len(s_knots), arm.nv))
     q = q_guess
     sigma_ref = None
     for i, s in enumerate(s_knots):
         point = path.position(s)
-        R = path.rotation(s)
-        target = pin.SE3(rotation if R is None else R, point)
+        follow = orientation == "follow"
+        target = pin.SE3(np.asarray(path.rotation(s)) if follow else rotation, point)
         q, pos, rot, ok = solve_point(arm, target, q, orientation, pos_tol)
         if not ok:
-            raise unreachable(point, s, pos, rot, pos_tol, orientation, path.kind)
+            raise unreachable(point, path.where(s), pos, rot, pos_tol, orientation)
         J = arm.tool_jacobian(q)[rows]
         sv = np.linalg.svd(J, compute_uv=False)
         rank = int(np.sum(sv > 1e-9 * sv[0]))
@@ -154,10 +179,10 @@ def joint_path(arm: Robot, path, q0, rotation, n_knots, orientation="hold"):
         elif rank < sigma_ref[0] or sv[sigma_ref[0] - 1] / sv[0] < 1e-3 * sigma_ref[1]:
             raise TrajectoryError(
                 f"the tool path crosses a singularity near point {np.round(point, 6).tolist()} "
-                f"(s = {s:.3f} along the {path.kind or 'path'}): the tool Jacobian loses rank there"
+                f"({path.where(s)}): the tool Jacobian loses rank there"
             )
         q_knots[i] = q
-        twist = np.concatenate([path.tangent(s), path.angular_rate(s)])[rows]
+        twist = np.concatenate([path.tangent(s), path.angular_rate(s) if follow else np.zeros(3)])[rows]
         dq_knots[i] = np.linalg.lstsq(J, twist, rcond=None)[0]
     if orientation == "free":
         rotation = arm.tool_pose(q_knots[0]).rotation

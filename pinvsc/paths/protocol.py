@@ -33,9 +33,13 @@ class Path(ABC):
 
     Class attributes:
         kind: the scenario name it registers under (``[path] kind``), "" for none.
+        oriented: the path prescribes the tool orientation (``orientation="follow"`` by default).
+        joint_space: the path is given in joint space (:meth:`joint_knots`); its tool path is the FK.
     """
 
     kind: ClassVar[str] = ""
+    oriented: ClassVar[bool] = False  # prescribes the tool's orientation R(s): followed by default
+    joint_space: ClassVar[bool] = False  # given as joint rows (joint_knots), not solved by IK
 
     def __init_subclass__(cls, **kwargs):
         super().__init_subclass__(**kwargs)
@@ -62,6 +66,25 @@ class Path(ABC):
     def angular_rate(self, s):
         """The tool's angular velocity per unit ``s`` [rad], ``(3,)`` (zero: a constant orientation)."""
         return np.zeros(3)
+
+    @property
+    def duration(self) -> float | None:
+        """The path's own duration [s] when it is timed (poses or joint rows with times), else None:
+        a timed path is followed at its times (profile ``"timed"``); an untimed one is timed by a profile."""
+        return None
+
+    def breakpoints(self) -> np.ndarray:
+        """Values of ``s`` where the path's curvature jumps (a blend's ends) or its data lie (a pose):
+        the IK places knots there, so that no spline piece straddles a kink."""
+        return np.empty(0)
+
+    def where(self, s: float) -> str:
+        """Where ``s`` lies, in the user's terms, for error messages (a pose's row, a corner)."""
+        return f"s = {float(s):.3f} along the {self.kind or 'path'}"
+
+    def joint_knots(self, arm, n_knots: int):
+        """``(s, q, dq/ds)`` knots when the path is given in joint space (no IK), else None."""
+        return None
 
     def describe(self) -> dict:
         """The path's class and fields, JSON-ready (:data:`PATHS` rebuilds it: ``PATHS.from_description``)."""

@@ -34,7 +34,7 @@ from pinvsc.paths.ik import (IK_POSITION_FLOOR, IK_POSITION_SHARE, IK_ROTATION_T
 from pinvsc.paths.line import Line
 from pinvsc.paths.protocol import Path
 from pinvsc.paths.timing import (HOLD_MIN, HOLD_SHARE, MAX_DURATION, MAX_HOLD, PROFILES,  # noqa: F401 (re-exported)
-                                 default_hold, time_scaling)
+                                 TIMED, default_hold, time_scaling)
 
 MAX_KNOTS = 100_000  # IK knots along a path (each is one IK solve)
 
@@ -57,14 +57,17 @@ class Reference:
         duration: T [s] of the path.
         hold: seconds after the path during which the reference stays at
             its end point (the simulated horizon is ``duration + hold``).
-        profile: ``"trapezoid"`` or ``"quintic"``; ``blend`` for trapezoid.
+        profile: ``"trapezoid"`` or ``"quintic"``; ``blend`` for trapezoid;
+            ``"timed"`` for a path with its own times (``s = t / T``).
         rotation: the constant tool orientation, ``(3, 3)`` (orientation
-            ``"free"``: the tool's at the start, which the path does not hold).
+            ``"free"``: the tool's at the start, which the path does not hold;
+            ``"follow"``: the path's at its start).
         s_knots: path parameter at the IK knots, ``(S,)``.
         q_knots, dq_ds_knots: joint path and its tangent at the knots, ``(S, n)``.
         gear_ratio: N per joint, for motor references ``theta = N q``.
-        orientation: ``"hold"`` (the tool keeps ``rotation`` all along) or
-            ``"free"`` (position-only IK: the orientation follows), :data:`ORIENTATIONS`.
+        orientation: ``"hold"`` (the tool keeps ``rotation`` all along),
+            ``"follow"`` (the path's rotations ``R(s)``) or ``"free"``
+            (position-only IK: the orientation follows), :data:`ORIENTATIONS`.
         path: the :class:`~pinvsc.paths.protocol.Path` the tool follows
             (default: the :class:`~pinvsc.paths.line.Line` from ``start`` to ``end``).
     """
@@ -141,12 +144,22 @@ class Reference:
             "t": t,
             "x": self.path.position(s),
             "xd": sd[:, None] * self.path.tangent(s),
+            "R": self.rotations(s),
             "q": q,
             "qd": qd,
             "qdd": qdd,
             "theta": q * self.gear_ratio,
             "theta_d": qd * self.gear_ratio,
         }
+
+    def rotations(self, s) -> np.ndarray:
+        """The reference tool rotation at path parameters ``s`` (``(S,)``), ``(S, 3, 3)``: the path's
+        ``R(s)`` when followed, else the constant :attr:`rotation` (with ``"free"`` only the start's:
+        the orientation is not a reference then)."""
+        s = np.atleast_1d(np.asarray(s, dtype=float))
+        if self.orientation == "follow":
+            return np.asarray(self.path.rotation(s), dtype=float).reshape(len(s), 3, 3)
+        return np.broadcast_to(self.rotation, (len(s), 3, 3)).copy()
 
     def normalized_peaks(self, n: int = 2001):
         """Per-joint peaks of |dq/dtau| and |d2q/dtau2| for T = 1 (see module doc)."""
@@ -257,21 +270,55 @@ def _check_reference_args(arm, profile, blend, n_knots, acceleration_limits, che
     return n_knots, duration, hold
 
 
-def path_reference(arm: Robot, path: Path, duration: float, profile: str = "trapezoid", blend: float = 0.25,
+def _check_path(path, orientation, duration, profile):
+    """``(orientation, duration, profile)`` of a path: its defaults filled, a timed path's own times taken."""
+    if not isinstance(path, Path):
+        raise ParameterError(f"path must be a pinvsc.paths.Path (e.g. pinvsc.paths.Line(start, end), Waypoints, "
+                             f"Circle, Poses, JointTrajectory), got {type(path).__name__}")
+    if orientation is None:
+        orientation = "follow" if path.oriented else "hold"
+    if path.joint_space and orientation != "follow":
+        raise ParameterError(f"orientation={orientation!r}: a joint trajectory's tool orientation is its own "
+                             "(the forward kinematics of its rows); use 'follow' or leave it out")
+    if path.duration is None:
+        if duration is None:
+            raise ParameterError("duration is needed for an untimed path: seconds, or 'shortest' "
+                                 "(the shortest the joint limits allow)")
+        return orientation, duration, "trapezoid" if profile is None else profile
+    if profile not in (None, TIMED):
+        raise ParameterError(f"profile={profile!r}: the {path.kind} path is timed (its rows have times) and is "
+                             "followed at them; leave profile out, or give the rows without times")
+    if duration is not None and not (checks.is_real(duration) and abs(float(duration) - path.duration)
+                                     <= 1e-9 * max(1.0, path.duration)):
+        raise ParameterError(f"duration={duration!r}: the {path.kind} path is timed, its times last "
+                             f"{path.duration:g} s; leave duration out")
+    return orientation, path.duration, TIMED
+
+
+def path_reference(arm: Robot, path: Path, duration=None, profile: str | None = None, blend: float = 0.25,
                    q0=None, rotation=None, n_knots: int = 201, acceleration_limits=None, check: bool = True,
-                   hold: float | None = None, orientation: str = "hold") -> Reference:
+                   hold: float | None = None, orientation: str | None = None) -> Reference:
     """The tool on ``path`` (a :class:`~pinvsc.paths.protocol.Path`) in ``duration`` [s].
 
-    The arguments but ``path`` are :func:`line_reference`'s; the orientation
-    is the path's ``R(s)`` where it prescribes one, else ``rotation``, else
-    the tool's at the start. ``line_reference(arm, a, b, T)`` is
-    ``path_reference(arm, Line(a, b), T)``.
+    The arguments but ``path`` are :func:`line_reference`'s, with these defaults:
+
+    * ``duration``: seconds, or ``"shortest"`` (the shortest the joint
+      limits allow, :func:`shortest_duration`); a timed path (poses with
+      times, joint rows) takes its own times: leave it out.
+    * ``profile``: ``"trapezoid"``; a timed path is followed at its times
+      (``"timed"``) and takes none.
+    * ``orientation``: ``"follow"`` (the path's ``R(s)``) for a path that
+      prescribes the tool's orientation (``Poses``, ``JointTrajectory``),
+      else ``"hold"`` (``rotation``, else the tool's at the start).
+
+    ``line_reference(arm, a, b, T)`` is ``path_reference(arm, Line(a, b), T)``.
     """
-    n_knots, duration, hold = _check_reference_args(arm, profile, blend, n_knots, acceleration_limits, check,
-                                                     orientation, duration, hold)
-    if not isinstance(path, Path):
-        raise ParameterError(f"path must be a pinvsc.paths.Path (e.g. pinvsc.paths.Line(start, end)), "
-                             f"got {type(path).__name__}")
+    orientation, duration, profile = _check_path(path, orientation, duration, profile)
+    shortest, hold_given = isinstance(duration, str) and duration == "shortest", hold is not None
+    timed = profile == TIMED
+    n_knots, duration, hold = _check_reference_args(arm, "trapezoid" if timed else profile, blend, n_knots,
+                                                     acceleration_limits, check, orientation,
+                                                     1.0 if shortest else duration, hold)
     time_scaling(np.array([0.0]), profile, blend)  # validates blend
     s_knots, q_knots, dq_knots, rot = joint_path(arm, path, q0, rotation, n_knots, orientation)
     start, end = (np.array(path.position(s), dtype=float) for s in (0.0, 1.0))
@@ -279,27 +326,47 @@ def path_reference(arm: Robot, path: Path, duration: float, profile: str = "trap
         start, end = path.start, path.end  # the line's own points, bit for bit
     ref = Reference(start, end, duration, profile, blend, rot, s_knots, q_knots, dq_knots,
                     arm.gear_ratios.copy(), hold, orientation, path=path)
+    if shortest:
+        from dataclasses import replace
+
+        duration = _peak_duration(ref, arm, acceleration_limits)
+        ref = replace(ref, duration=duration, hold=hold if hold_given else default_hold(duration))
     if check:
         ref.check_limits(arm, acceleration_limits)
     return ref
 
 
-def shortest_duration(arm: Robot, start, end, profile: str = "trapezoid", blend: float = 0.25,
-                      acceleration_limits=None, **kwargs) -> float:
-    """The shortest duration [s] for which the line respects the joint limits.
-
-    With ``q(t) = q(s(t / T))`` the joint velocity scales as ``1/T`` and the
-    acceleration as ``1/T^2``, so ``T_min = max_i max(v_i / vmax_i,
-    sqrt(a_i / amax_i))`` where ``v_i, a_i`` are the peaks for T = 1.
-    """
-    checks.keywords("shortest_duration", kwargs, ("q0", "rotation", "n_knots", "orientation"))
-    ref = line_reference(arm, start, end, 1.0, profile, blend, check=False, **kwargs)
+def _peak_duration(ref: Reference, arm: Robot, acceleration_limits) -> float:
+    """The shortest duration of ``ref``'s path and profile under the joint limits (module doc)."""
     vel, acc = ref.normalized_peaks()
     t_min = np.max(vel / arm.velocity_limits)
     if acceleration_limits is not None:
         al = np.broadcast_to(np.asarray(acceleration_limits, float), (arm.nv,))
         t_min = max(t_min, float(np.max(np.sqrt(acc / al))))
     return float(t_min)
+
+
+def shortest_duration(arm: Robot, start, end=None, profile: str = "trapezoid", blend: float = 0.25,
+                      acceleration_limits=None, **kwargs) -> float:
+    """The shortest duration [s] for which the path respects the joint limits.
+
+    ``start`` is a :class:`~pinvsc.paths.protocol.Path` (``end`` left out),
+    or the line's start point with ``end`` its end. With ``q(t) = q(s(t / T))``
+    the joint velocity scales as ``1/T`` and the acceleration as ``1/T^2``,
+    so ``T_min = max_i max(v_i / vmax_i, sqrt(a_i / amax_i))`` where ``v_i,
+    a_i`` are the peaks for T = 1.
+    """
+    checks.keywords("shortest_duration", kwargs, ("q0", "rotation", "n_knots", "orientation"))
+    if isinstance(start, Path):
+        if end is not None:
+            raise ParameterError("shortest_duration(arm, path): a path takes no end point")
+        if start.duration is not None:
+            raise ParameterError(f"the {start.kind} path is timed (its times last {start.duration:g} s): "
+                                 "it has no shortest duration")
+        ref = path_reference(arm, start, 1.0, profile, blend, check=False, **kwargs)
+    else:
+        ref = line_reference(arm, start, end, 1.0, profile, blend, check=False, **kwargs)
+    return _peak_duration(ref, arm, acceleration_limits)
 
 
 def paper_reference(arm: Robot, duration: float = PAPER_DURATION, profile: str = "trapezoid",

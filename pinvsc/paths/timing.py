@@ -12,6 +12,9 @@ import numpy as np
 from pinvsc.errors import ChoiceError, ParameterError
 
 PROFILES = ("trapezoid", "quintic")
+# A timed path (poses or joint rows with their times) is followed at its own
+# times: s = t / T, the path's parameter already being time.
+TIMED = "timed"
 MAX_DURATION = 1e9  # [s] (about 30 years): beyond, the timing's 1/T^2 arithmetic overflows
 # The hold phase: after its duration a reference stays at its end point for
 # `hold` seconds, so that a run shows what the gains do once the arm stops
@@ -32,9 +35,12 @@ def time_scaling(tau: np.ndarray, profile: str, blend: float = 0.25):
     ``trapezoid``: constant acceleration for the first ``blend`` of the time,
     constant velocity, constant deceleration for the last ``blend``.
     ``quintic``: ``s = 10 tau^3 - 15 tau^4 + 6 tau^5`` (zero velocity and
-    acceleration at both ends).
+    acceleration at both ends). ``timed`` (:data:`TIMED`): ``s = tau``, for a
+    path whose parameter is already its time (its own rest at the ends).
     """
     tau = np.clip(np.asarray(tau, dtype=float), 0.0, 1.0)
+    if profile == TIMED:
+        return tau, np.ones_like(tau), np.zeros_like(tau)
     if profile == "quintic":
         s = tau**3 * (10 - 15 * tau + 6 * tau**2)
         sd = 30 * tau**2 * (1 - tau) ** 2

@@ -33,11 +33,11 @@ QUATERNION_TOL = 1e-3  # |norm - 1| accepted (and normalised); a quaternion furt
 POSE_HEADER = ("t", "x", "y", "z", "qw", "qx", "qy", "qz")
 
 
-def _row(source: str, i: int) -> str:
-    return f"line {i + 2} of {source!r}" if source else f"row {i}"
+def _row(file: str, i: int) -> str:
+    return f"line {i + 2} of {file!r}" if file else f"row {i}"
 
 
-def _unit_quaternions(quaternions, n: int, source: str) -> np.ndarray:
+def _unit_quaternions(quaternions, n: int, file: str) -> np.ndarray:
     quat = checks.array("quaternions", quaternions, what="unit quaternions (w, x, y, z)")
     if quat.shape != (n, 4):
         raise ParameterError(f"quaternions has shape {quat.shape}; give one (w, x, y, z) per position: ({n}, 4)")
@@ -45,16 +45,16 @@ def _unit_quaternions(quaternions, n: int, source: str) -> np.ndarray:
     bad = np.flatnonzero(np.abs(norm - 1.0) > QUATERNION_TOL)
     if bad.size:
         i = int(bad[0])
-        raise ParameterError(f"the quaternion of pose {_row(source, i)} has norm {norm[i]:.6g}; a rotation is a "
+        raise ParameterError(f"the quaternion of pose {_row(file, i)} has norm {norm[i]:.6g}; a rotation is a "
                              f"unit quaternion (norm 1 within {QUATERNION_TOL:g}) (w, x, y, z)")
     return quat / norm[:, None]
 
 
-def _check_distinct(u: np.ndarray, source: str) -> None:
+def _check_distinct(u: np.ndarray, file: str) -> None:
     same = np.flatnonzero(np.diff(u) <= 1e-12)
     if same.size:
         i = int(same[0])
-        raise ParameterError(f"poses {_row(source, i)} and {_row(source, i + 1)} are the same pose "
+        raise ParameterError(f"poses {_row(file, i)} and {_row(file, i + 1)} are the same pose "
                              "(same position and orientation); consecutive poses must differ")
 
 
@@ -62,13 +62,13 @@ def _check_distinct(u: np.ndarray, source: str) -> None:
 class Poses(Path):
     """Tool poses: ``positions`` ``(N, 3)`` [m], ``quaternions`` ``(N, 4)`` (w, x, y, z), ``times`` ``(N,)`` [s] or None.
 
-    ``source``: the CSV it was read from ("" if none), named by errors.
+    ``file``: the CSV it was read from ("" if none), named by errors.
     """
 
     positions: np.ndarray
     quaternions: np.ndarray
     times: np.ndarray | None = None
-    source: str = ""
+    file: str = ""
     kind = "poses"
     oriented = True
 
@@ -76,16 +76,16 @@ class Poses(Path):
         p = checks.array("positions", self.positions, what="[x, y, z] positions [m]")
         if p.ndim != 2 or p.shape[1] != 3 or len(p) < 2:
             raise ParameterError(f"positions has shape {p.shape}; give at least 2 poses, each [x, y, z] [m]")
-        quat = _unit_quaternions(self.quaternions, len(p), self.source)
+        quat = _unit_quaternions(self.quaternions, len(p), self.file)
         rots = Rotation.from_quat(quat[:, [1, 2, 3, 0]])
         if self.times is not None:
             t = checks.array("times", self.times, (len(p),), what="times [s], one per pose")
-            u = check_times(t - t[0], "times", 2 if self.source else None)
+            u = check_times(t - t[0], "times", 2 if self.file else None)
             object.__setattr__(self, "times", t)
         else:
             turn = (rots[:-1].inv() * rots[1:]).magnitude()
             u = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(p, axis=0), axis=1) + POSE_LENGTH * turn)])
-            _check_distinct(u, self.source)
+            _check_distinct(u, self.file)
         object.__setattr__(self, "positions", p)
         object.__setattr__(self, "quaternions", quat)
         bc = "clamped" if self.times is not None else ("natural" if len(p) > 2 else "not-a-knot")
@@ -103,7 +103,7 @@ class Poses(Path):
             raise ParameterError(f"poses file {str(file)!r} has {len(values)} pose(s); a path needs at least 2")
         timed = header[0] == "t"
         return cls(values[:, 1:4] if timed else values[:, 0:3], values[:, 4:8] if timed else values[:, 3:7],
-                   values[:, 0] if timed else None, source=str(file))
+                   values[:, 0] if timed else None, file=str(file))
 
     def __eq__(self, other) -> bool:
         return type(other) is type(self) and all(
@@ -152,8 +152,12 @@ class Poses(Path):
         return u[1:-1] / u[-1]
 
     def where(self, s: float) -> str:
-        i = int(np.argmin(np.abs(self._fit[0] - float(np.clip(s, 0, 1)) * self._fit[0][-1])))
-        return f"s = {float(s):.3f}, nearest pose {_row(self.source, i)}"
+        u = self._fit[0]
+        at = float(np.clip(s, 0, 1)) * u[-1]
+        i = int(np.clip(np.searchsorted(u, at, side="right") - 1, 0, len(u) - 2))
+        if abs(at - u[i]) <= 1e-9 * u[-1] or abs(at - u[i + 1]) <= 1e-9 * u[-1]:
+            return f"s = {float(s):.3f}, at pose {_row(self.file, i if abs(at - u[i]) <= 1e-9 * u[-1] else i + 1)}"
+        return f"s = {float(s):.3f}, between poses {_row(self.file, i)} and {_row(self.file, i + 1)}"
 
 
 @dataclass(frozen=True, eq=False)
@@ -163,7 +167,7 @@ class JointTrajectory(Path):
     times: np.ndarray
     q: np.ndarray
     joint_names: tuple | None = None
-    source: str = ""
+    file: str = ""
     kind = "joints"
     oriented = True
     joint_space = True
@@ -173,7 +177,7 @@ class JointTrajectory(Path):
         if q.ndim != 2 or len(q) < 2:
             raise ParameterError(f"q has shape {q.shape}; give at least 2 rows of joint positions (rows, joints)")
         t = checks.array("times", self.times, (len(q),), what="times [s], one per row")
-        check_times(t, "times", 2 if self.source else None)
+        check_times(t, "times", 2 if self.file else None)
         if self.joint_names is not None:
             names = tuple(str(n) for n in self.joint_names)
             if len(names) != q.shape[1]:
@@ -193,7 +197,7 @@ class JointTrajectory(Path):
         if len(values) < 2:
             raise ParameterError(f"joint trajectory file {str(file)!r} has {len(values)} row(s); at least 2")
         generic = header[1:] == [f"q{i + 1}" for i in range(len(header) - 1)]
-        return cls(values[:, 0], values[:, 1:], None if generic else tuple(header[1:]), source=str(file))
+        return cls(values[:, 0], values[:, 1:], None if generic else tuple(header[1:]), file=str(file))
 
     def __eq__(self, other) -> bool:
         return (type(other) is type(self) and np.array_equal(self.times, other.times)

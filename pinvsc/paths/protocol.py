@@ -93,4 +93,14 @@ class Path(ABC):
 
 def path_from_description(d: dict) -> Path:
     """The path a :meth:`Path.describe` dict describes (lists become arrays)."""
-    return PATHS.from_description(d, lambda v: np.asarray(v, dtype=float) if isinstance(v, list) else v)
+    return PATHS.from_description(d, _numbers)
+
+
+def _numbers(value):
+    """A list of numbers as an array; any other value (a list of names) as it is."""
+    if isinstance(value, list):
+        try:
+            return np.asarray(value, dtype=float)
+        except (TypeError, ValueError):
+            return value
+    return value

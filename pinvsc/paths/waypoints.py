@@ -131,8 +131,8 @@ def _pieces(pts, u, lengths, blend):
         room = lengths[i] - cut[i] - cut[i + 1]
         if room < -1e-12 * lengths[i]:
             raise ParameterError(
-                f"blend_radius={blend:g} m is too large: the blends at points[{i}] and points[{i + 1}] overlap "
-                f"on their {lengths[i]:.4g} m segment (at most half of each segment a blend joins)")
+                f"blend_radius={blend:g} m is too large for the {lengths[i]:.4g} m segment from points[{i}] to "
+                f"points[{i + 1}]: its blends need {cut[i] + cut[i + 1]:.4g} m of it")
         if i in arcs:
             c, r, e1, e2, alpha = arcs[i]
             pieces.append(("arc", c, r, e1, e2, alpha, r * alpha))

@@ -131,7 +131,8 @@ def test_paper_arm_animation_content(sat_run, paper_html):
     assert {"/meshcat/paths/reference", "/meshcat/paths/tool"} <= objects
 
     clips = _clips(cmds)
-    assert set(clips) == set(visuals) | {"/meshcat/markers/reference", "/meshcat/markers/tool"}
+    assert set(clips) == set(visuals) | {"/meshcat/markers/reference", "/meshcat/markers/tool",
+                                         "/meshcat/triads/tool", "/meshcat/triads/reference"}
     for clip in clips.values():
         assert clip["fps"] == FPS
         np.testing.assert_allclose(_key_times(clip), np.arange(n_frames))

@@ -83,7 +83,7 @@ def test_the_hold_is_shaded_in_every_time_plot(panda_line, paper_runs):
     span = hold_span(panda_line)
     assert span == pytest.approx((0.3, panda_line.t[-1])) and panda_line.t[-1] > 0.79
     fig = plot_result(panda_line)
-    for ax in fig.axes[1:]:
+    for ax in fig.axes[1:4]:  # the three time plots (an e_r twin axis, when there is one, comes after)
         (patch,) = _hold_patches(ax)
         x0, x1 = patch.get_x(), patch.get_x() + patch.get_width()
         assert (x0, x1) == pytest.approx(span)

@@ -1,14 +1,21 @@
 """Figures an engineer expects from a run (on the paper arm, the paper's Figures 3-5).
 
-* tool-tip path, reference and actual, with the tool-tip error e_w(t);
+* tool-tip path, reference and actual, with the tool-tip error e_w(t) and,
+  when the result has it (``res.er``), the orientation error e_r(t) [deg]
+  on the same panel's right-hand axis;
 * motor-shaft angle errors e_i(t) [motor rad];
 * armature (control) voltages U_i(t) [V].
 
 The paper arm's figures carry the paper's labels ("Fig. 3", "paper y") and
 its path in the world's x-z plane, the paper's plane; any other arm's path is
-drawn in the plane it lies in (:func:`path_plane`), without them. Where the
-run goes on past the reference's duration (a hold at the end point), every
-time plot shades that interval, "hold".
+drawn in the plane it lies in, or in 3D when it leaves that plane
+(:mod:`pinvsc.viz.path_view`), without them. Where the run goes on past the
+reference's duration (a hold at the end point), every time plot shades that
+interval, "hold".
+
+e_r shares the e_w panel (a twin axis, dashed, in its own colour) rather
+than taking a panel of its own: both are the tool's tracking error over the
+same time axis, and the 2 x 2 layout (the paper's Fig. 3-5 panels) stays.
 """
 
 from __future__ import annotations
@@ -17,10 +24,14 @@ from pathlib import Path
 
 import numpy as np
 
+from pinvsc.viz.path_view import draw_3d_view, draw_plane_view, is_planar, reference_extent
+from pinvsc.viz.path_view import path_plane  # noqa: F401 (its former home: plotting.path_plane)
+
 # Sub-millimetre errors are invisible on a 0.4 m path: the path plot shows
 # the deviation from the reference magnified by this factor.
 PATH_MAGNIFICATION = 100.0
 HOLD_STYLE = dict(color="0.85", alpha=0.7, lw=0, zorder=0)
+ER_COLOR = "tab:purple"  # the orientation error's line and axis
 
 
 def agg_pyplot():
@@ -60,47 +71,10 @@ def _mark_hold(ax, span) -> None:
         ax.axvspan(*span, **HOLD_STYLE, label="hold")
 
 
-def _axis_name(u: np.ndarray) -> str:
-    """``"+y"`` for a world axis, else the direction's world components."""
-    i = int(np.argmax(np.abs(u)))
-    if abs(u[i]) > 0.999:
-        return ("+" if u[i] > 0 else "-") + "xyz"[i]
-    return "world (" + ", ".join(f"{c:.2f}" for c in u) + ")"
-
-
-def path_plane(ref_pts, tool_pts=None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """``(origin, along, across)``: the plane a tool path lies in, unit vectors in the world.
-
-    ``along`` is the reference positions' principal axis (pointing from start
-    to end); ``across`` their second one, or for a straight line the
-    direction the actual path ``tool_pts`` deviates most in, else the world
-    axis most square to the line.
-    """
-    ref_pts = np.asarray(ref_pts, dtype=float)
-    origin = ref_pts[0]
-    _, sv, vt = np.linalg.svd(ref_pts - ref_pts.mean(axis=0), full_matrices=False)
-    if sv[0] < 1e-12:  # the tool stands still: the world's x-z plane
-        return origin, np.array([1.0, 0.0, 0.0]), np.array([0.0, 0.0, 1.0])
-    along = vt[0] if (ref_pts[-1] - ref_pts[0]) @ vt[0] >= 0 else -vt[0]
-    if sv.size > 1 and sv[1] > 1e-3 * sv[0]:
-        across = vt[1]
-    else:
-        dev = np.zeros((1, 3)) if tool_pts is None else np.asarray(tool_pts, dtype=float) - ref_pts
-        dev = dev - np.outer(dev @ along, along)
-        if np.abs(dev).max() > 1e-12:
-            across = np.linalg.svd(dev, full_matrices=False)[2][0]
-        else:
-            across = np.eye(3)[int(np.argmin(np.abs(along)))]
-    across = across - (across @ along) * along
-    across /= np.linalg.norm(across)
-    if across[int(np.argmax(np.abs(across)))] < 0:
-        across = -across
-    return origin, along, across
-
-
 def _path_panel(ax, res, k: int, title: str, paper: bool) -> None:
-    """The paper arm: world x-z, the error x100 (Fig. 3); any other arm: the path's plane, the error
-    magnified by the 1-2-5 step that draws it at about a tenth of the path's length."""
+    """The paper arm: world x-z, the error x100 (Fig. 3); any other arm: the path in its plane, or
+    in 3D when it leaves it (:mod:`pinvsc.viz.path_view`), the error magnified by the 1-2-5 step that
+    draws it at about a tenth of the path's extent."""
     tool, ref = res.tool[k], res.tool_ref
     gain = PATH_MAGNIFICATION if paper else auto_magnify(res.reference, float(res.ew[k].max()) * 1e3)
     magnified = ref + gain * (tool - ref)
@@ -109,15 +83,57 @@ def _path_panel(ax, res, k: int, title: str, paper: bool) -> None:
         ax.plot(ref[:, 0], ref[:, 2], "k--", lw=1, label="reference")
         ax.plot(magnified[:, 0], magnified[:, 2], lw=1.2, label=curve)
         ax.set(xlabel="x [m]", ylabel="z [m] (paper y)", title="Tool-tip path (Fig. 3)")
+        ax.axis("equal")
+    elif getattr(ax, "name", "") == "3d":
+        draw_3d_view(ax, ref, magnified, curve)
     else:
-        origin, along, across = path_plane(ref, tool)
-        ab = lambda p: ((p - origin) @ along * 1e3, (p - origin) @ across * 1e3)  # noqa: E731
-        ax.plot(*ab(ref), "k--", lw=1, label="reference")
-        ax.plot(*ab(magnified), lw=1.2, label=curve)
-        ax.set(xlabel=f"along the path, {_axis_name(along)} [mm]", ylabel=f"across, {_axis_name(across)} [mm]",
-               title="Tool-tip path, in its plane")
-    ax.axis("equal")
+        draw_plane_view(ax, ref, magnified, curve, tool)
     ax.legend(loc="best", fontsize=8)
+
+
+def _orientation_error(res, k: int):
+    """e_r of run ``k`` [deg] ``(T,)`` when the result carries ``er`` [rad] ``(K, T)``, else None."""
+    er = getattr(res, "er", None)
+    return None if er is None else np.degrees(np.asarray(er, dtype=float)[k])
+
+
+def _error_panel(ax, res, k: int, title: str, demand_mm: float, tag, span) -> None:
+    """e_w [mm] with the demand; e_r [deg] on the right-hand axis when the result has it."""
+    t = res.t
+    ax.plot(t, res.ew[k] * 1e3, lw=1, label=title)
+    ax.axhline(demand_mm, color="r", lw=0.8, ls=":", label=f"{demand_mm:g} mm demand")
+    ax.set(xlabel="t [s]", ylabel="e_w [mm]", title="Tool-tip error" + tag("eq. 11"))
+    _mark_hold(ax, span)
+    handles, labels = ax.get_legend_handles_labels()
+    er = _orientation_error(res, k)
+    if er is not None:
+        twin = ax.twinx()
+        (line,) = twin.plot(t, er, color=ER_COLOR, lw=1, ls="--", label="e_r (orientation)")
+        twin.set_ylabel("e_r [deg]", color=ER_COLOR)
+        twin.tick_params(axis="y", colors=ER_COLOR)
+        twin.set_ylim(bottom=0.0)
+        ax.set_title("Tool-tip position and orientation errors" + tag("eq. 11"))
+        handles, labels = handles + [line], labels + [line.get_label()]
+    ax.legend(handles, labels, loc="best", fontsize=8)
+
+
+def _result_axes(plt, fig, three_d: bool) -> list:
+    """The figure's four panels (path, e_w, motor errors, voltages); the path panel on 3D axes when asked.
+
+    A figure passed in keeps its first four axes, its path panel replaced when its kind is not the one
+    asked for.
+    """
+    if fig is None:
+        fig = plt.figure(figsize=(11, 7.5), layout="constrained")
+        grid = fig.add_gridspec(2, 2)
+        return [fig.add_subplot(grid[0, 0], projection="3d" if three_d else None)] + [
+            fig.add_subplot(grid[i, j]) for i, j in ((0, 1), (1, 0), (1, 1))]
+    axes = list(fig.axes[:4])
+    if (getattr(axes[0], "name", "") == "3d") != three_d:
+        spec = axes[0].get_subplotspec()
+        axes[0].remove()
+        axes[0] = fig.add_subplot(spec, projection="3d" if three_d else None)
+    return axes
 
 
 def plot_result(res, k: int = 0, fig=None, label: str | None = None, paper: bool | None = None,
@@ -132,54 +148,56 @@ def plot_result(res, k: int = 0, fig=None, label: str | None = None, paper: bool
 
     demand_mm = DEMAND_MM if demand_mm is None else float(demand_mm)
     plt = agg_pyplot()
-    if fig is None:
-        fig, axes = plt.subplots(2, 2, figsize=(11, 7.5), layout="constrained")
-    else:
-        axes = np.array(fig.axes).reshape(2, 2)
     paper = is_paper_arm(res.arm) if paper is None else bool(paper)
+    axes = _result_axes(plt, fig, three_d=not paper and not is_planar(res.tool_ref))
+    fig = axes[0].figure
     tag = (lambda text: f" ({text})") if paper else (lambda text: "")  # noqa: E731
     t, span = res.t, hold_span(res)
     ctl = res.controller.describe()
     title = label or f"{ctl['type']} {ctl.get('switch', '')}".strip()
-    _path_panel(axes[0, 0], res, k, title, paper)
-
-    ax = axes[0, 1]
-    ax.plot(t, res.ew[k] * 1e3, lw=1, label=title)
-    ax.axhline(demand_mm, color="r", lw=0.8, ls=":", label=f"{demand_mm:g} mm demand")
-    ax.set(xlabel="t [s]", ylabel="e_w [mm]", title="Tool-tip error" + tag("eq. 11"))
-    for ax, key, lw, name, unit in ((axes[1, 0], "e", 0.8, "e", "motor error [rad]"),
-                                    (axes[1, 1], "voltage", 0.6, "U", "U_a [V]")):
+    _path_panel(axes[0], res, k, title, paper)
+    _error_panel(axes[1], res, k, title, demand_mm, tag, span)
+    for ax, key, lw, name, unit in ((axes[2], "e", 0.8, "e", "motor error [rad]"),
+                                    (axes[3], "voltage", 0.6, "U", "U_a [V]")):
         for j, jname in enumerate(res.arm.joint_names):
             ax.plot(t, res.traces[key][k, :, j], lw=lw, label=f"{name}_{j + 1}" + (f" ({jname})" if key == "e" else ""))
         ax.set(xlabel="t [s]", ylabel=unit, title=("Motor angle errors" + tag("Fig. 4")) if key == "e"
                else ("Control voltages" + tag("Fig. 5")))
-    for ax in (axes[0, 1], axes[1, 0], axes[1, 1]):
         _mark_hold(ax, span)
         ax.legend(loc="best", fontsize=8)
     m = res.metrics(k)
+    er_max = f", e_rmax = {m['er_max_deg']:.3g} deg" if "er_max_deg" in m else ""
     fig.suptitle(
-        f"{title}: e_wmax = {m['ew_max_mm']:.4f} mm, E = {m['energy_J']:.2f} J, "
+        f"{title}: e_wmax = {m['ew_max_mm']:.4f} mm{er_max}, E = {m['energy_J']:.2f} J, "
         f"chattering {m['chattering_hz']:.0f} reversals/s"
     )
     return fig
 
 
 def plot_comparison(results: dict, path=None):
-    """Overlay several K = 1 results (e.g. sign vs sat): e_w, errors, voltages (the hold shaded)."""
+    """Overlay several K = 1 results (e.g. sign vs sat): e_w, errors, voltages, and e_r in a fourth
+    row when the results carry it (the hold shaded)."""
     from pinvsc.sim.acceptance import DEMAND_MM
 
     plt = agg_pyplot()
-    fig, axes = plt.subplots(3, 1, figsize=(10, 9), layout="constrained", sharex=True)
+    er = {label: _orientation_error(res, 0) for label, res in results.items()}
+    rows = 4 if any(e is not None for e in er.values()) else 3
+    fig, axes = plt.subplots(rows, 1, figsize=(10, 3 * rows), layout="constrained", sharex=True)
     for label, res in results.items():
         axes[0].plot(res.t, res.ew[0] * 1e3, lw=1, label=label)
         axes[1].plot(res.t, res.traces["e"][0, :, 0], lw=0.8, label=f"{label}: e_1")
         axes[2].plot(res.t, res.traces["voltage"][0, :, 0], lw=0.5, label=f"{label}: U_1")
+        if rows == 4 and er[label] is not None:
+            axes[3].plot(res.t, er[label], lw=1, label=f"{label}: e_r")
     spans = [sp for sp in (hold_span(r) for r in results.values()) if sp is not None]
     span = (min(a for a, _ in spans), max(b for _, b in spans)) if spans else None
     axes[0].axhline(DEMAND_MM, color="r", lw=0.8, ls=":", label=f"{DEMAND_MM:g} mm")
     axes[0].set(ylabel="e_w [mm]", title="Tool-tip error")
     axes[1].set(ylabel="e_1 [motor rad]", title="Motor 1 angle error")
-    axes[2].set(ylabel="U_1 [V]", xlabel="t [s]", title="Motor 1 voltage")
+    axes[2].set(ylabel="U_1 [V]", title="Motor 1 voltage")
+    if rows == 4:
+        axes[3].set(ylabel="e_r [deg]", title="Tool orientation error")
+    axes[-1].set_xlabel("t [s]")
     for ax in axes:
         _mark_hold(ax, span)
         ax.legend(loc="best", fontsize=8)
@@ -296,10 +314,11 @@ def plot_pareto(front, ax=None, paper: dict | None = None):
 
 
 def auto_magnify(ref, ew_max_mm: float) -> float:
-    """The 1-2-5 step that draws the largest tool-path deviation at about a tenth of the path's length."""
+    """The 1-2-5 step that draws the largest tool-path deviation at about a tenth of the path's extent
+    (:func:`pinvsc.viz.path_view.reference_extent`: a line's length, a circle's diameter)."""
     import math
 
-    length = float(sum((a - b) ** 2 for a, b in zip(ref.end, ref.start)) ** 0.5)
+    length = reference_extent(ref)
     if not (ew_max_mm > 0 and math.isfinite(ew_max_mm)):
         return 1.0
     want = min(max(0.1 * length / (ew_max_mm * 1e-3), 1.0), 1000.0)

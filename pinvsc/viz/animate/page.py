@@ -5,7 +5,7 @@ then the recorded scene as base64 msgpack commands, which it decodes and
 replays synchronously, in order (no ``fetch`` of data URLs), animation
 last; a command that throws is logged (``console.error``) and skipped. A
 legend (top left) gives the controller, the colours, the magnification,
-e_w,max and the playback; a JSON block
+the tool frame's axes, e_w,max and the playback; a JSON block
 ``<script type="application/json" id="pinvsc-animation">`` records the
 same for tools and tests. :func:`write_page` writes the file atomically
 through :func:`pinvsc.io.write_text`.
@@ -23,6 +23,7 @@ import numpy as np
 from pinvsc.errors import ParameterError, RobotFileError
 from pinvsc.io import write_text
 from pinvsc.viz.animate.scene import REF_COLOR, TOOL_COLOR, Scene
+from pinvsc.viz.animate.triads import AXIS_COLORS
 
 _PAGE = """<!DOCTYPE html>
 <html lang="en">
@@ -143,6 +144,15 @@ def _controller_label(desc: dict) -> str:
     return _html.escape(head) + (": " + ", ".join(gains) if gains else "")
 
 
+def _triad_line(scene: Scene) -> str:
+    """The legend's line (HTML) for the tool frame's axes and the reference's."""
+    css = ", ".join(f"#{c:06x} {100 * i // 3}% {100 * (i + 1) // 3}%" for i, c in enumerate(AXIS_COLORS))
+    swatch = f'<span class="swatch" style="background:linear-gradient(90deg, {css})"></span>'
+    ref = ("the reference's translucent" if scene.triads["reference"] is not None
+           else "no reference frame: orientation free")
+    return f"{swatch}tool frame axes x, y, z ({scene.triads['length_m'] * 100:.3g} cm; {ref})"
+
+
 def _legend(res, k: int, scene: Scene, desc: dict, fps: float, speed: float,
             magnify: float) -> list[str]:
     """The legend's lines (HTML): controller, colours, e_w,max, playback, divergence."""
@@ -154,6 +164,7 @@ def _legend(res, k: int, scene: Scene, desc: dict, fps: float, speed: float,
         _controller_label(desc),
         f'<span class="swatch" style="background:{ref_css};opacity:0.6"></span>reference tool path',
         f'<span class="swatch" style="background:{tool_css}"></span>actual tool-tip path{mag_text}',
+        _triad_line(scene),
         f"e<sub>w,max</sub> = {scene.ew_max_mm:.4g} mm; {horizon:.3g} s simulated, "
         f"played at {speed:g}&times; real time, {fps:g} fps",
     ]
@@ -172,6 +183,7 @@ def _meta(res, k: int, scene: Scene, desc: dict, fps: float, speed: float, magni
         "t_start": frames.t0, "t_end": frames.t_end, "duration_s": float(frames.key_t[-1] / fps),
         "ew_max_mm": scene.ew_max_mm, "controller": desc, "nodes": scene.nodes, "loop": bool(loop),
         "diverged": bool(res.diverged[k]), "view": scene.view, "decimated": scene.decimated,
+        "triads": scene.triads,
     }
 
 

@@ -5,8 +5,10 @@ The arm's visual geometry (loaded and placed by
 :mod:`pinvsc.viz.animate.meshes`) goes into a Meshcat viewer whose window is a
 :class:`~pinvsc.viz.animate.recorder.SceneRecorder` (no server is started).
 The scene also holds the reference tool path and the actual tool-tip path
-as tubes, a marker sphere on each, a floor grid under the arm, the camera
-placement and one animation keyframe per playback frame.
+as tubes (:mod:`pinvsc.viz.animate.tubes`), a marker sphere on each, the
+tool frame's axes and the reference's (:mod:`pinvsc.viz.animate.triads`),
+a floor grid under the arm, the camera placement and one animation keyframe
+per playback frame.
 :func:`build_scene` returns the recorded commands for
 :mod:`pinvsc.viz.animate.page` to embed.
 """
@@ -24,6 +26,9 @@ from pinvsc.viz.animate.geometry import scene_camera, check_tool_frame, floor_gr
 from pinvsc.viz.animate.meshes import load_arm, visual_meshes
 from pinvsc.viz.animate.mesh_files import FACE_BUDGET
 from pinvsc.viz.animate.recorder import SceneRecorder
+from pinvsc.viz.animate.triads import (REF_TRIAD, TOOL_TRIAD, draw_triad, reference_poses, reference_rotations,
+                                       tool_poses, triad_length)
+from pinvsc.viz.animate.tubes import tube
 
 # Colours of the two paths (0xRRGGBB); the legend swatches use the same.
 REF_COLOR = 0x202020
@@ -83,6 +88,7 @@ class Frames:
         q: joint positions at each frame ``(F, nv)``.
         ref: reference marker positions ``(F, 3)`` [m].
         shown: drawn tool marker positions ``(F, 3)`` [m].
+        sim_t: simulated time of each frame ``(F,)`` [s].
     """
 
     t0: float
@@ -91,6 +97,7 @@ class Frames:
     q: np.ndarray
     ref: np.ndarray
     shown: np.ndarray
+    sim_t: np.ndarray
 
 
 @dataclass(frozen=True)
@@ -106,6 +113,8 @@ class Scene:
         decimated: the visuals decimated for display, each
             ``{"visual", "file", "faces", "drawn"}``.
         view: the camera's view (:data:`~pinvsc.viz.animate.geometry.VIEWS`).
+        triads: the animated triad nodes, ``{"tool": node, "reference": node
+            or None (orientation "free")}``, and their ``"length_m"``.
     """
 
     commands: list[bytes]
@@ -115,6 +124,7 @@ class Scene:
     ew_max_mm: float
     decimated: list
     view: str
+    triads: dict
 
 
 def _run(res, k: int, magnify: float) -> Run:
@@ -177,65 +187,7 @@ def _frames(run: Run, fps: float, speed: float) -> Frames:
         sim_t = np.append(sim_t, t_end)
     key_t = (sim_t - t0) * fps / speed  # keyframe times in frames (meshcat's clip unit)
     return Frames(t0, t_end, key_t, _interp(sim_t, t, run.q),
-                  _interp(sim_t, t, run.x_ref), _interp(sim_t, t, run.x_shown))
-
-
-# --------------------------------------------------------------------- paths
-def _tube(points: np.ndarray, radius: float, sides: int = 8):
-    """A closed-ring tube mesh (vertices, faces) along a polyline ``(N, 3)``.
-
-    WebGL ignores line widths, hence a tube rather than a line.
-
-    Args:
-        points: the polyline ``(N, 3)`` [m].
-        radius: the tube radius [m].
-        sides: the number of vertices per ring.
-
-    Returns:
-        A ``meshcat.geometry.TriangularMeshGeometry`` (a ``Sphere`` for a
-        path of fewer than two distinct points).
-    """
-    import meshcat.geometry as mg
-
-    keep = np.ones(len(points), dtype=bool)
-    keep[1:] = np.linalg.norm(np.diff(points, axis=0), axis=1) > 1e-9
-    p = points[keep]
-    if len(p) < 2:
-        return mg.Sphere(radius)
-    tangent = np.gradient(p, axis=0)
-    tangent /= np.linalg.norm(tangent, axis=1, keepdims=True)
-    # Ring frames by parallel transport of a first normal along the path.
-    seed = np.eye(3)[np.argmin(np.abs(tangent[0]))]
-    normal = np.cross(tangent[0], seed)
-    normal /= np.linalg.norm(normal)
-    normals = np.empty_like(p)
-    for i, t in enumerate(tangent):
-        normal = normal - (normal @ t) * t
-        nn = np.linalg.norm(normal)
-        if nn < 1e-9:  # a cusp: pick a fresh normal
-            normal = np.cross(t, np.eye(3)[np.argmin(np.abs(t))])
-            nn = np.linalg.norm(normal)
-        normal = normal / nn
-        normals[i] = normal
-    binormals = np.cross(tangent, normals)
-    ang = 2.0 * np.pi * np.arange(sides) / sides
-    ring = np.cos(ang)[None, :, None] * normals[:, None] + np.sin(ang)[None, :, None] * binormals[:, None]
-    verts = (p[:, None] + radius * ring).reshape(-1, 3)
-    i = np.arange(len(p) - 1)[:, None] * sides
-    j = np.arange(sides)[None, :]
-    a, b = i + j, i + (j + 1) % sides
-    c, d = a + sides, b + sides
-    faces = np.concatenate([np.stack([a, b, d], -1).reshape(-1, 3),
-                            np.stack([a, d, c], -1).reshape(-1, 3)])
-    return mg.TriangularMeshGeometry(verts, faces)
-
-
-def _thin(points: np.ndarray, most: int = MAX_PATH_POINTS) -> np.ndarray:
-    """At most ``most`` points of ``points``, uniformly spaced, ends kept."""
-    if len(points) <= most:
-        return points
-    idx = np.unique(np.linspace(0, len(points) - 1, most).round().astype(int))
-    return points[idx]
+                  _interp(sim_t, t, run.x_ref), _interp(sim_t, t, run.x_shown), sim_t)
 
 
 # -------------------------------------------------------- drawing the scene
@@ -258,9 +210,9 @@ def _draw_paths(vis, run: Run, frames: Frames, radius: float) -> None:
     import meshcat.geometry as mg
 
     paths = {
-        "paths/reference": (_tube(_thin(run.x_ref), radius), mg.MeshLambertMaterial(
+        "paths/reference": (tube(run.x_ref, radius, MAX_PATH_POINTS), mg.MeshLambertMaterial(
             color=REF_COLOR, opacity=0.45, transparent=True)),
-        "paths/tool": (_tube(_thin(run.x_shown), 0.45 * radius), mg.MeshLambertMaterial(color=TOOL_COLOR)),
+        "paths/tool": (tube(run.x_shown, 0.45 * radius, MAX_PATH_POINTS), mg.MeshLambertMaterial(color=TOOL_COLOR)),
         "markers/reference": (mg.Sphere(2.2 * radius), mg.MeshLambertMaterial(
             color=REF_COLOR, opacity=0.6, transparent=True)),
         "markers/tool": (mg.Sphere(1.6 * radius), mg.MeshLambertMaterial(color=TOOL_COLOR)),
@@ -269,6 +221,27 @@ def _draw_paths(vis, run: Run, frames: Frames, radius: float) -> None:
         vis[name].set_object(shape, material)
     vis["markers/reference"].set_transform(_at(frames.ref[0]))
     vis["markers/tool"].set_transform(_at(frames.shown[0]))
+
+
+def _draw_triads(vis, res, frames: Frames, extent_points: np.ndarray, radius: float):
+    """The tool frame's triad and, unless the orientation is free, the reference's
+    (:mod:`~pinvsc.viz.animate.triads`), at the first frame.
+
+    Returns:
+        ``(poses, triads)``: each triad node's pose per frame ``(F, 4, 4)``,
+        and :attr:`Scene.triads`.
+    """
+    length = triad_length(extent_points)
+    draw_triad(vis, TOOL_TRIAD, length, 0.6 * radius)
+    poses = {TOOL_TRIAD: tool_poses(res.arm, frames.q)}
+    rotations = reference_rotations(res, frames.sim_t)
+    if rotations is not None:
+        draw_triad(vis, REF_TRIAD, length, 1.5 * radius, opacity=0.3)
+        poses[REF_TRIAD] = reference_poses(frames.ref, rotations)
+    for node, T in poses.items():
+        vis[node].set_transform(T[0])
+    return poses, {"tool": f"/meshcat/{TOOL_TRIAD}", "reference": f"/meshcat/{REF_TRIAD}" if rotations is not None
+                   else None, "length_m": length}
 
 
 def _draw_floor(vis, origin: np.ndarray, half: float, cell: float) -> None:
@@ -308,8 +281,9 @@ def _aim_camera(vis, center: np.ndarray, offset: np.ndarray, axes: float) -> Non
         "position", [float(offset[0]), float(offset[2]), float(-offset[1])])
 
 
-def _animate(vis, nodes: list[str], placements: list, frames: Frames, fps: float, loop: bool) -> None:
-    """One keyframe per frame for every geometry object and both markers.
+def _animate(vis, nodes: list[str], placements: list, frames: Frames, fps: float, loop: bool,
+             poses: dict[str, np.ndarray]) -> None:
+    """One keyframe per frame for every geometry object, both markers and the triads.
 
     Args:
         vis: the ``meshcat.Visualizer``.
@@ -318,6 +292,7 @@ def _animate(vis, nodes: list[str], placements: list, frames: Frames, fps: float
         frames: the sampled run (keyframe times, marker positions).
         fps: the clip's frame rate [frames per second of playback].
         loop: repeat endlessly instead of once.
+        poses: more nodes to move (the triads), each with its pose per frame ``(F, 4, 4)``.
     """
     from meshcat.animation import Animation
 
@@ -328,6 +303,8 @@ def _animate(vis, nodes: list[str], placements: list, frames: Frames, fps: float
             frame[node].set_transform(M.homogeneous)  # no scale: position + quaternion tracks
         frame["markers/reference"].set_transform(_at(frames.ref[i]))
         frame["markers/tool"].set_transform(_at(frames.shown[i]))
+        for node, T in poses.items():
+            frame[node].set_transform(T[i])
     vis.set_animation(anim, play=True, repetitions=math.inf if loop else 1)
 
 
@@ -373,8 +350,9 @@ def build_scene(res, k: int, fps: float, speed: float, magnify: float, loop: boo
     root = arm.model.name or "robot"
     nodes = load_arm(vis, full, geom, root, placements[0], meshes)
     _draw_paths(vis, run, frames, radius)
+    poses, triads = _draw_triads(vis, res, frames, np.concatenate([box_points, paths_xyz]), radius)
     origin, half, cell = floor_grid(full, np.concatenate([box_points, paths_xyz]), center, offset)
     _draw_floor(vis, origin, half, cell)
     _aim_camera(vis, center, offset, axes=2 * cell)
-    _animate(vis, nodes, placements, frames, fps, loop)
-    return Scene(recorder.commands(), root, nodes, frames, run.ew_max_mm, decimated, view)
+    _animate(vis, nodes, placements, frames, fps, loop, poses)
+    return Scene(recorder.commands(), root, nodes, frames, run.ew_max_mm, decimated, view, triads)

@@ -130,8 +130,9 @@ def test_paper_arm_hold_is_unchanged_and_free_follows(arm):
 
 
 @pytest.mark.parametrize("edit, match", [
-    ('orientation = "follow"', r"\[path\] orientation = 'follow'; valid: hold, free"),
-    ("orientation = 1", r"\[path\] orientation = 1; valid: hold, free"),
+    ('orientation = "follow"', r"\[path\] orientation = 'follow': a line prescribes no tool orientation to "
+                               r"follow; valid for kind = 'line': hold, free"),
+    ("orientation = 1", r"\[path\] orientation = 1; valid: hold, free, follow"),
     ('orientation = "free"', r"\[path\] tool_rpy: a tool orientation with orientation"),  # it has tool_rpy
 ])
 def test_a_bad_path_orientation_is_refused(tmp_path, edit, match):

@@ -108,8 +108,12 @@ def _parser_init(sub):
     p.add_argument("--xacro-arg", action="append", default=[], metavar="NAME:=VALUE",
                    help="an argument of a xacro --urdf (repeatable), e.g. --xacro-arg prefix:=left_")
     p.add_argument("--q0", type=float, nargs="+", default=None, help="start posture [rad] (default: chosen)")
-    p.add_argument("--length", type=float, default=0.08, help="tool line length [m] (default 0.08)")
-    p.add_argument("--direction", default=None, help="+x, -x, +y, -y, +z or -z (default: the first feasible)")
+    p.add_argument("--path", choices=("line", "circle", "square"), default="line",
+                   help="the tool path: line (default), circle (4 cm radius in 2 s) or square (4 cm waypoints, "
+                        "corners blended within 5 mm), from the tool at q0, in a plane the arm can follow")
+    p.add_argument("--length", type=float, default=None, help="tool line length [m] (default 0.08; --path line)")
+    p.add_argument("--direction", default=None,
+                   help="+x, -x, +y, -y, +z or -z (default: the first feasible; --path line)")
     p.set_defaults(command_name="init")
 
 

@@ -1,7 +1,8 @@
 """From a checked scenario's sections to the API's objects: the arm and the reference.
 
 :func:`build_arm` loads ``[arm]`` and ``[drives]`` (the URDF read once) and
-:func:`build_reference` times the ``[path]`` tool line on it; what needs
+:func:`build_reference` times the ``[path]`` tool path on it
+(:func:`pinvsc.path_reference`); what needs
 the arm (joint names, the number of joints, frames) is checked here, and
 errors name the section and key at fault. :class:`pinvsc.Scenario`'s
 :meth:`~pinvsc.Scenario.build` calls them.
@@ -70,16 +71,37 @@ def start_posture(spec: PathSpec, arm, source: Path) -> np.ndarray | None:
     return np.array(spec.q0, dtype=float)
 
 
-def build_reference(spec: PathSpec, arm, source: Path):
-    """The tool line of ``[path]`` (IK from ``q0``, orientation held or free), timed by ``duration``."""
-    import pinocchio as pin
+def line_path(spec: PathSpec, arm, q0, source: Path):
+    """The :class:`~pinvsc.paths.Line` of ``kind = "line"``: ``start`` (default the tool at ``q0``) to ``end``
+    (or ``start + offset``)."""
+    from pinvsc.errors import ParameterError
+    from pinvsc.paths import Line
 
-    from pinvsc.paths.reference import line_reference, shortest_duration
-
-    q0 = start_posture(spec, arm, source)
     start = np.array(spec.start) if spec.start is not None else arm.tool_position(arm.neutral() if q0 is None else q0)
     end = np.array(spec.end) if spec.end is not None else start + np.array(spec.offset)
+    try:
+        return Line(start, end)
+    except ParameterError as exc:
+        key = "end" if spec.end is not None else "offset"
+        raise ScenarioError(f"{where(source, 'path', key)}: {exc}") from None
+
+
+def build_reference(spec: PathSpec, arm, source: Path):
+    """The tool path of ``[path]`` (IK from ``q0``; orientation held, free or followed), timed by ``duration``
+    (``"shortest"``: what the joint limits allow; None: a timed file's own times)."""
+    import copy
+
+    import pinocchio as pin
+
+    from pinvsc.errors import ParameterError
+    from pinvsc.paths.reference import path_reference
+
+    q0 = start_posture(spec, arm, source)
+    # a copy: a joint trajectory binds itself to the arm it is built on
+    path = line_path(spec, arm, q0, source) if spec.kind == "line" else copy.copy(spec.shape)
     rotation = None if spec.tool_rpy is None else pin.rpy.rpyToMatrix(*spec.tool_rpy)
-    kw = dict(profile=spec.profile, blend=spec.blend, q0=q0, rotation=rotation, orientation=spec.orientation)
-    duration = shortest_duration(arm, start, end, **kw) if spec.duration == "shortest" else spec.duration
-    return line_reference(arm, start, end, duration, hold=spec.hold, **kw)
+    try:
+        return path_reference(arm, path, spec.duration, spec.profile, spec.blend, q0=q0, rotation=rotation,
+                              hold=spec.hold, orientation=spec.orientation)
+    except ParameterError as exc:
+        raise ScenarioError(f"{where(source, 'path', 'file' if spec.file is not None else None)}: {exc}") from None

@@ -1,9 +1,9 @@
 """Reading a scenario file: TOML parsed, command-line overrides applied, every section parsed and checked once.
 
 :func:`load_scenario` returns the typed :class:`~pinvsc.Scenario`; the
-``*_spec`` functions here read one section each (one function a section,
-so that ``[path] kind`` and ``[sensor] type`` can later be looked up in a
-registry there), and every value is checked where it is read. What needs
+``*_spec`` functions read one section each (``[arm]`` here, ``[path]`` in
+:mod:`.path_section`, its ``kind`` looked up in ``pinvsc.paths.PATHS``,
+the others in :mod:`.sections`), and every value is checked where it is read. What needs
 the arm (joint names and counts, frames, IK) is checked when the scenario is
 built (:mod:`pinvsc.scenario.build`).
 """
@@ -14,8 +14,9 @@ import tomllib
 from pathlib import Path
 
 from pinvsc.errors import PinvscError, ScenarioError
-from pinvsc.scenario.schema import (DRIVE_FIELDS, PAPER_ARM, PAYLOAD_KEYS, PAYLOAD_MAX_KG, ArmSpec, PathSpec,
-                                     PayloadSpec, ScenarioFile, check_structure, choice, number, vector)
+from pinvsc.scenario.path_section import path_spec
+from pinvsc.scenario.schema import (DRIVE_FIELDS, PAPER_ARM, PAYLOAD_KEYS, PAYLOAD_MAX_KG, ArmSpec, PayloadSpec,
+                                     ScenarioFile, check_structure, number, vector)
 from pinvsc.scenario.sections import controller_spec, optimize_spec, sensor_spec, simulation_spec
 from pinvsc.scenario.spec import Scenario
 
@@ -161,35 +162,3 @@ def arm_spec(sc: ScenarioFile) -> ArmSpec:
                    drives={k: float(drives[k]) for k in DRIVE_FIELDS if k in drives},
                    joint_drives={j: {k: float(v) for k, v in t.items()} for j, t in joints.items()},
                    payload=payload_spec(sc))
-
-
-def path_spec(sc: ScenarioFile) -> PathSpec:
-    """``[path]``: a tool line (the one kind of path so far), every value checked."""
-    from pinvsc.paths.reference import MAX_HOLD, ORIENTATIONS, PROFILES
-
-    path = sc.section("path")
-    if ("end" in path) == ("offset" in path):
-        raise ScenarioError(f"{sc.where('path')}: give exactly one of end = [x, y, z] or offset = [dx, dy, dz] [m]")
-    point = {k: tuple(vector(sc, "path", k, path[k], 3)) if k in path else None
-             for k in ("start", "end", "offset", "tool_rpy")}
-    orientation = path.get("orientation", "hold")
-    if not isinstance(orientation, str) or orientation not in ORIENTATIONS:
-        raise ScenarioError(f"{sc.where('path', 'orientation')} = {orientation!r}; valid: {', '.join(ORIENTATIONS)} "
-                            "(hold: the tool orientation kept constant; free: the tool position alone)")
-    if orientation == "free" and "tool_rpy" in path:
-        raise ScenarioError(f"{sc.where('path', 'tool_rpy')}: a tool orientation with orientation = \"free\" "
-                            "(which does not hold one); remove tool_rpy or set orientation = \"hold\"")
-    hold = None
-    if "hold" in path:
-        hold = number(sc, "path", "hold", path["hold"], positive=False)
-        if not 0.0 <= hold <= MAX_HOLD:
-            raise ScenarioError(f"{sc.where('path', 'hold')} = {path['hold']!r} must be a finite number of "
-                                f"seconds in [0, {MAX_HOLD:g}] (0: no hold)")
-    duration = path.get("duration", "shortest")
-    if duration != "shortest":
-        duration = number(sc, "path", "duration", duration)
-    return PathSpec(**point, duration=duration,
-                    profile=choice(sc, "path", "profile", path.get("profile", "trapezoid"), PROFILES),
-                    blend=number(sc, "path", "blend", path.get("blend", 0.25)),
-                    q0=tuple(vector(sc, "path", "q0", path["q0"])) if "q0" in path else None,
-                    hold=hold, orientation=orientation)

@@ -20,9 +20,14 @@ and a path end)::
                  payload = { frame, mass [kg], offset [m] in the frame }
     [drives]     the DCMotor fields for every joint, and
     [drives.joints.NAME]  per-joint overrides of any of them
-    [path]       start, end | offset, duration (s or "shortest"), profile,
-                 blend, q0, tool_rpy, hold (s after the path; default
-                 max(1 s, 25 % of the duration)), orientation (hold | free)
+    [path]       kind (line | waypoints | circle | poses | joints; default line),
+                 the kind's keys (PATH_KINDS: line start, end | offset, tool_rpy;
+                 waypoints points, blend_radius, tool_rpy; circle center, radius,
+                 normal, turns, start_angle, tool_rpy; poses and joints file, a
+                 CSV relative to the scenario), and for every kind duration (s or
+                 "shortest"; none for a timed file), profile, blend, q0, hold (s
+                 after the path; default max(1 s, 25 % of the duration)),
+                 orientation (hold | free | follow)
     [controller] type (vsc | pd | super-twisting | "file.py:ClassName", a user
                  class, the file relative to the scenario), and the
                  controller's parameters (lam, gamma, ...)
@@ -51,7 +56,8 @@ DRIVE_FIELDS = ("gear_ratio", "rotor_inertia", "resistance", "inductance", "torq
 SECTIONS = {
     "arm": ("urdf", "package_dirs", "tool_frame", "locked_joints", "payload", "xacro_args"),
     "drives": DRIVE_FIELDS + ("joints",),
-    "path": ("start", "end", "offset", "duration", "profile", "blend", "q0", "tool_rpy", "hold", "orientation"),
+    "path": ("start", "end", "offset", "duration", "profile", "blend", "q0", "tool_rpy", "hold", "orientation",
+             "kind", "points", "blend_radius", "center", "radius", "normal", "turns", "start_angle", "file"),
     "controller": None,  # type + the chosen controller's parameters, checked against it
     "simulation": ("sample_period", "substeps", "delay", "horizon", "dynamics_every"),
     "sensor": None,  # type + the chosen sensor's fields, checked against it
@@ -59,6 +65,14 @@ SECTIONS = {
                  "tune", "basin_check", "popsize", "demand_mm", "default_constraints"),
 }
 CONTROLLER_TYPES = ("vsc", "pd", "super-twisting")
+# [path] kind -> the keys of that kind (each a pinvsc.paths.PATHS kind); every kind takes PATH_COMMON besides.
+# tool_rpy (a held orientation) belongs to the position paths, file (a CSV) to the data paths.
+PATH_KINDS = {"line": ("start", "end", "offset", "tool_rpy"),
+              "waypoints": ("points", "blend_radius", "tool_rpy"),
+              "circle": ("center", "radius", "normal", "turns", "start_angle", "tool_rpy"),
+              "poses": ("file",),
+              "joints": ("file",)}
+PATH_COMMON = ("kind", "duration", "profile", "blend", "q0", "hold", "orientation")
 PAYLOAD_KEYS = ("frame", "mass", "offset")  # [arm] payload = { frame = "...", mass = KG, offset = [x, y, z] }
 PAYLOAD_MAX_KG = 1e4  # a payload heavier than this is a typo (grams for kilograms), not a load
 PAPER_ARM = "paper_arm"  # [arm] urdf = "paper_arm": the bundled arm
@@ -129,23 +143,30 @@ class ArmSpec:
 
 @dataclass(frozen=True)
 class PathSpec:
-    """``[path]``, checked: a tool line (sizes against the arm, IK and timing when built).
+    """``[path]``, checked: a tool path of one ``kind`` (sizes against the arm, IK and timing when built).
 
-    ``end`` and ``offset``: exactly one is given; ``start`` None: the tool at
-    ``q0`` (or the neutral posture); ``duration`` a time [s] or ``"shortest"``;
-    ``hold`` None: the default rule; ``tool_rpy`` None: the start orientation.
+    ``kind`` ``"line"``: ``end`` and ``offset``, exactly one is given; ``start``
+    None: the tool at ``q0`` (or the neutral posture). Any other kind:
+    ``shape``, the :class:`~pinvsc.paths.Path` its keys make (checked by the
+    path's class when the file is read; ``file`` the CSV of ``poses`` and
+    ``joints``, resolved). ``duration`` a time [s], ``"shortest"``, or None
+    for a timed file (its times; ``profile`` None then); ``hold`` None: the
+    default rule; ``tool_rpy`` None: the start orientation.
     """
 
     start: tuple[float, ...] | None = None
     end: tuple[float, ...] | None = None
     offset: tuple[float, ...] | None = None
-    duration: float | str = "shortest"
-    profile: str = "trapezoid"
+    duration: float | str | None = "shortest"
+    profile: str | None = "trapezoid"
     blend: float = 0.25
     q0: tuple[float, ...] | None = None
     tool_rpy: tuple[float, float, float] | None = None
     hold: float | None = None
     orientation: str = "hold"
+    kind: str = "line"
+    shape: object = None  # the pinvsc.paths.Path of a kind other than "line"
+    file: Path | None = None
 
 
 @dataclass(frozen=True)

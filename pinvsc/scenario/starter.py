@@ -13,6 +13,8 @@ free from the start for fewer than 6 moving joints), without a singularity
 and inside the limits. Joints that cannot move the tool frame (not its
 ancestors: grippers, joints past the tool) are locked (:func:`moving_chain`);
 its duration is twice the shortest the velocity limits allow, at least 1 s.
+``--path circle`` and ``--path square`` write a 4 cm circle or square from
+the same posture instead (:mod:`pinvsc.scenario.init_paths`).
 
 The controller is a VSC with a boundary layer, ``lambda = 20 1/s``,
 ``gamma = U_max / 2``, ``delta = 0.05``, and ``K_sigma`` per joint so that
@@ -48,9 +50,9 @@ import numpy as np
 
 from pinvsc.sim.acceptance import CHATTERING_HZ
 from pinvsc.errors import PinvscError, ScenarioError
+from pinvsc.scenario.init_paths import (DIRECTIONS, INIT_PATHS, ORIENTATION_NOTE, default_shape,  # noqa: F401
+                                        orientation_note, path_lines, path_orientation, path_summary, toml_value)
 
-DIRECTIONS = {"+y": (0, 1, 0), "-y": (0, -1, 0), "+x": (1, 0, 0), "-x": (-1, 0, 0),
-              "+z": (0, 0, 1), "-z": (0, 0, -1)}
 LIMIT_MARGIN = 0.1  # of each joint's range
 HOLD_SHARE = 0.4  # of the stall torque, at most, to hold the start posture (below gamma = U_max / 2)
 SAMPLE_PERIOD = 1e-3  # [s] the scenario's controller period
@@ -88,11 +90,6 @@ def _score(arm, q, lo, hi, orientation: str = "hold", rank: int | None = None) -
     rows = _rows(orientation)
     sv = np.linalg.svd(arm.tool_jacobian(q)[:rows], compute_uv=False)
     return float(np.prod(sv[:min(arm.nv, rows) if rank is None else rank]))
-
-
-def path_orientation(arm) -> str:
-    """The orientation :func:`init_scenario` first tries: ``"free"`` for fewer than 6 moving joints, else ``"hold"``."""
-    return "free" if arm.nv < 6 else "hold"
 
 
 def choose_posture(arm, seed: int = 0, samples: int = 200, orientation: str | None = None) -> np.ndarray:
@@ -179,20 +176,6 @@ def default_demand_mm(arm) -> float:
     return float(min(steps, key=lambda v: abs(math.log(v / want))))
 
 
-def _value(v) -> str:
-    if isinstance(v, str):
-        return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
-    if isinstance(v, (list, tuple, np.ndarray)):
-        return "[" + ", ".join(_value(x) for x in v) + "]"
-    if isinstance(v, dict):
-        return "{ " + ", ".join(f"{k} = {_value(x)}" for k, x in v.items()) + " }"
-    return repr(float(v)) if isinstance(v, (float, np.floating)) else str(v)
-
-
-ORIENTATION_NOTE = {"hold": "the tool orientation kept from the start all along the line",
-                    "free": "the tool position alone; the orientation follows"}
-
-
 def _locked_comment(auto_locked: dict, tool_frame: str) -> str:
     if not auto_locked:
         return "joints held still (removed from the model)"
@@ -201,32 +184,27 @@ def _locked_comment(auto_locked: dict, tool_frame: str) -> str:
             f"the tool frame {tool_frame!r} (not on the chain from the base to it)")
 
 
-def _orientation_comment(arm, ref) -> str:
-    if ref.orientation == "hold":
-        return f"hold ({arm.nv} moving joints) | free: the tool position alone, the orientation follows"
-    why = (f"the arm has {arm.nv} moving joints (< 6)" if arm.nv < 6 else "no candidate line was feasible with it held")
-    return f"free: {why} | hold: the tool orientation kept constant"
-
-
 def scenario_text(urdf: str, tool_frame: str, arm, ref, q0, drives: dict | None, package_dirs, locked,
                   direction: str, auto_locked: dict | None = None,
-                  xacro_args: dict | None = None) -> str:
+                  xacro_args: dict | None = None, kind: str = "line") -> str:
     """The commented TOML of a scenario (drives written per joint when given).
 
     ``locked`` are all the locked joints, ``auto_locked`` (name -> position)
-    those init locked because they cannot move the tool frame.
+    those init locked because they cannot move the tool frame; ``kind`` the
+    path (:data:`~pinvsc.scenario.init_paths.INIT_PATHS`), ``direction`` its
+    line's direction, or its shape's plane and side.
     """
     umax = float(arm.drive_arrays.voltage_limit.min())
     start = starting_vsc(arm, q0)
     lines = ["# pinvsc scenario written by `pinvsc init`; edit it, then run",
              "#   pinvsc simulate THIS_FILE   pinvsc optimize THIS_FILE   pinvsc animate THIS_FILE",
              "# Format: docs/bring-your-own-arm.md. Lengths m, angles rad, times s, voltages V.", "",
-             "[arm]", f"urdf = {_value(urdf)}", f"tool_frame = {_value(tool_frame)}",
-             f"package_dirs = {_value(list(package_dirs))}     # folders holding package:// meshes",
-             f"locked_joints = {_value(list(locked))}     # {_locked_comment(auto_locked or {}, tool_frame)}",
-             *([f"xacro_args = {_value(dict(xacro_args))}     # the xacro file's name:=value arguments"]
+             "[arm]", f"urdf = {toml_value(urdf)}", f"tool_frame = {toml_value(tool_frame)}",
+             f"package_dirs = {toml_value(list(package_dirs))}     # folders holding package:// meshes",
+             f"locked_joints = {toml_value(list(locked))}     # {_locked_comment(auto_locked or {}, tool_frame)}",
+             *([f"xacro_args = {toml_value(dict(xacro_args))}     # the xacro file's name:=value arguments"]
                if xacro_args else []),
-             f"# payload = {{ frame = {_value(tool_frame)}, mass = 0.5, offset = [0.0, 0.0, 0.0] }}"
+             f"# payload = {{ frame = {toml_value(tool_frame)}, mass = 0.5, offset = [0.0, 0.0, 0.0] }}"
              "   # a point mass [kg] at offset [m] in the frame", ""]
     if drives:
         lines += ["# Drives derived by `--drives auto` from each joint's effort and velocity limits",
@@ -235,19 +213,11 @@ def scenario_text(urdf: str, tool_frame: str, arm, ref, q0, drives: dict | None,
                   "# a [drives] table with the same keys sets one default for every joint."]
         for name, values in drives.items():
             if values:
-                lines += [f"[drives.joints.{name}]"] + [f"{k} = {_value(v)}" for k, v in values.items()] + [""]
-    lines += [f"[path]   # a straight tool line, {ORIENTATION_NOTE[ref.orientation]}",
-              f"orientation = {_value(ref.orientation)}     # {_orientation_comment(arm, ref)}",
-              f"q0 = {_value(np.round(q0, 4).tolist())}     # start posture (IK seed)",
-              f"offset = {_value(np.round(ref.end - ref.start, 6).tolist())}     # end - start [m] ({direction}); "
-              "or start = [x, y, z] and end = [x, y, z]",
-              f"duration = {ref.duration!r}     # [s], or \"shortest\" (what the velocity limits allow)",
-              f"hold = {ref.hold!r}     # [s] the end point held after the path: what the gains do once the arm "
-              "stops (max(1 s, 25 % of the duration))",
-              'profile = "trapezoid"     # or "quintic"', "",
-              "[controller]", 'type = "vsc"     # vsc | pd | super-twisting', 'switch = "sat"     # sat | sign']
+                lines += [f"[drives.joints.{name}]"] + [f"{k} = {toml_value(v)}" for k, v in values.items()] + [""]
+    lines += path_lines(arm, ref, q0, kind, direction)
+    lines += ["[controller]", 'type = "vsc"     # vsc | pd | super-twisting', 'switch = "sat"     # sat | sign']
     lines += [f"lam = {float(np.ravel(start.lam)[0])!r}     # [1/s]", f"gamma = {float(np.ravel(start.gamma)[0])!r}     # [V]",
-              f"k_sigma = {_value(np.ravel(start.k_sigma).tolist())}     # per joint (rule: pinvsc.init_scenario)",
+              f"k_sigma = {toml_value(np.ravel(start.k_sigma).tolist())}     # per joint (rule: pinvsc.init_scenario)",
               f"delta = {float(np.ravel(start.delta)[0])!r}"]
     lines += ["", "[simulation]     # the digital controller: period, plant steps per period, delay",
               f"sample_period = {SAMPLE_PERIOD!r}", "substeps = 4",
@@ -256,7 +226,7 @@ def scenario_text(urdf: str, tool_frame: str, arm, ref, q0, drives: dict | None,
               'layout = "shared"     # shared | per-loop | joint-per-loop | mixed',
               'method = "nelder-mead"     # or differential-evolution', "seed = 0",
               "# maxiter: the evaluation budget (default 200 per tuned gain)",
-              f"bounds = {_value({'lam': [1.0, 1000.0], 'gamma': [0.2, umax]})}     # gamma up to the supply U_max",
+              f"bounds = {toml_value({'lam': [1.0, 1000.0], 'gamma': [0.2, umax]})}     # gamma up to the supply U_max",
               f"demand_mm = {default_demand_mm(arm)!r}     # the tracking demand e_wmax over path and hold [mm] "
               "(0.1 % of the reach; put your task's tolerance)",
               f"# Kept by default besides the demand: no chattering (<= {CHATTERING_HZ:g} voltage reversals/s "
@@ -314,9 +284,18 @@ def moving_chain(full, tool_frame: str, locked=(), log=print) -> tuple[list[str]
     return locked + off, auto
 
 
+def check_init_path(path, length, direction) -> None:
+    """``--path`` is one of :data:`INIT_PATHS`, and ``--length``/``--direction`` are given for a line only."""
+    if not isinstance(path, str) or path not in INIT_PATHS:
+        raise ScenarioError(f"--path {path!r}; valid: {', '.join(INIT_PATHS)}")
+    if path != "line" and (length is not None or direction is not None):
+        raise ScenarioError(f"--length and --direction shape the tool line (--path line); the {path} is "
+                            "chosen by init (docs/bring-your-own-arm.md): edit its [path] keys instead")
+
+
 def init_scenario(urdf: str, tool_frame: str, out, drives: str = "file", locked=(), package_dirs=(),
-                  q0=None, length: float = 0.08, direction: str | None = None, log=print,
-                  xacro_args=None) -> Path:
+                  q0=None, length: float | None = None, direction: str | None = None, log=print,
+                  xacro_args=None, path: str = "line") -> Path:
     """Write a scenario for ``urdf`` to ``out`` and check that it runs as written.
 
     Args:
@@ -328,10 +307,12 @@ def init_scenario(urdf: str, tool_frame: str, out, drives: str = "file", locked=
         locked, package_dirs: as in :meth:`pinvsc.Robot.from_urdf`; joints
             that cannot move the tool frame are locked besides (:func:`moving_chain`).
         q0: the start posture (default: :func:`choose_posture`).
-        length, direction: the tool line [m] and its direction (default: the
-            first feasible of :data:`DIRECTIONS`).
+        length, direction: the tool line [m] (default 0.08) and its direction
+            (default: the first feasible of :data:`DIRECTIONS`); ``path="line"`` only.
         xacro_args: ``name -> value`` arguments of a xacro ``urdf``, written
             to the scenario's ``[arm] xacro_args``.
+        path: ``"line"``, ``"circle"`` (4 cm radius, 2 s) or ``"square"`` (4 cm
+            waypoints, blended corners), :mod:`pinvsc.scenario.init_paths`.
     """
     from pinvsc.io import write_text
     from pinvsc.model.loading import build_model, locked_positions, reduced_model
@@ -344,24 +325,25 @@ def init_scenario(urdf: str, tool_frame: str, out, drives: str = "file", locked=
     xargs = xacro_arguments(xacro_args, "--xacro-arg")
     if drives not in ("file", "auto"):
         raise ScenarioError(f"--drives {drives!r}; valid: file, auto")
+    check_init_path(path, length, direction)
     out = Path(out)
     dirs = [str(Path(d).resolve()) for d in package_dirs]
-    path, all_dirs = resolve_urdf(urdf, Path.cwd(), dirs, "--urdf")
-    check_meshes(read_xml(path, all_dirs, xargs), path, all_dirs)  # before any work
-    full, _ = build_model(path, all_dirs, xargs)
+    urdf_file, all_dirs = resolve_urdf(urdf, Path.cwd(), dirs, "--urdf")
+    check_meshes(read_xml(urdf_file, all_dirs, xargs), urdf_file, all_dirs)  # before any work
+    full, _ = build_model(urdf_file, all_dirs, xargs)
     locked, auto = moving_chain(full, tool_frame, locked, log)
     model = reduced_model(full, locked_positions(full, locked))
     names = list(model.names)[1:]
     written = None
     if drives == "file":
-        fields = read_drive_data(read_xml(path, all_dirs, xargs))[0]
+        fields = read_drive_data(read_xml(urdf_file, all_dirs, xargs))[0]
         missing = [n for n in names if len(fields.get(n, {})) < len(DRIVE_FIELD_NAMES)]
         if missing:
             raise ScenarioError(f"the URDF has no drive data (or not all of it) for joints {missing}: run "
                                 "`pinvsc init` with --drives auto to fill in what is missing from their effort "
                                 "and velocity limits, or add <transmission> drive data "
                                 "(docs/urdf-drive-format.md), or --lock them")
-    arm = load_robot(path, tool_frame, "auto" if drives == "auto" else None, locked or None, None, all_dirs,
+    arm = load_robot(urdf_file, tool_frame, "auto" if drives == "auto" else None, locked or None, None, all_dirs,
                      xacro_args=xargs)
     if drives == "auto":
         written = {n: {k: getattr(d, k) for k, src in arm.drive_sources[n].items() if src == "auto"}
@@ -373,11 +355,12 @@ def init_scenario(urdf: str, tool_frame: str, out, drives: str = "file", locked=
         q = np.asarray(q0, dtype=float)
         if q.shape != (arm.nv,):
             raise ScenarioError(f"--q0 has {q.size} values; the arm has {arm.nv} joints: {arm.joint_names}")
-    direction, ref = default_line(arm, q, length, direction)
-    name = urdf if Path(path) != (Path.cwd() / urdf).resolve() and not Path(urdf).is_file() else \
-        _relative(path, out.parent)
+    direction, ref = (default_line(arm, q, 0.08 if length is None else length, direction) if path == "line"
+                      else default_shape(arm, q, path))
+    name = urdf if Path(urdf_file) != (Path.cwd() / urdf).resolve() and not Path(urdf).is_file() else \
+        _relative(urdf_file, out.parent)
     text = scenario_text(name, tool_frame, arm, ref, q, written, [_relative(d, out.parent) for d in dirs],
-                         locked, direction, auto, xargs)
+                         locked, direction, auto, xargs, path)
     trial = out.with_name(f".{out.name}.trial.toml")  # beside out: its relative paths hold
     write_text(trial, text)
     try:
@@ -385,6 +368,6 @@ def init_scenario(urdf: str, tool_frame: str, out, drives: str = "file", locked=
         trial.replace(out)
     finally:
         trial.unlink(missing_ok=True)
-    log(f"start posture q0 = {np.round(q, 4).tolist()}, tool line {length} m along {direction} in "
-        f"{ref.duration:g} s, orientation {ref.orientation} ({ORIENTATION_NOTE[ref.orientation]}); wrote {out}")
+    log(f"start posture q0 = {np.round(q, 4).tolist()}, {path_summary(path, direction, length)} in "
+        f"{ref.duration:g} s, orientation {ref.orientation} ({orientation_note(ref.orientation, path)}); wrote {out}")
     return out

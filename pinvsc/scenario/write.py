@@ -2,8 +2,8 @@
 
 :func:`tuned_scenario` is the scenario a run used (command-line overrides
 applied) with its ``[controller]`` replaced by a controller's description,
-and its relative paths made absolute so that the file works from any
-folder; :func:`write_scenario` writes it atomically (:func:`pinvsc.io.write_text`)
+and its relative paths (``[arm] urdf``, ``package_dirs``, ``[path] file``)
+made absolute so that the file works from any folder; :func:`write_scenario` writes it atomically (:func:`pinvsc.io.write_text`)
 with :func:`toml_text`, a small TOML writer for the values a scenario holds
 (text, numbers, booleans, lists, tables). Floats are written with ``repr``,
 so they read back bit for bit; the text is read back before it is written,
@@ -100,6 +100,9 @@ def tuned_scenario(sc, controller) -> dict:
         arm["urdf"] = _absolute(folder, urdf)  # else an example-robot-data name: as is
     if isinstance(arm.get("package_dirs"), list):
         arm["package_dirs"] = [_absolute(folder, d) for d in arm["package_dirs"]]
+    path = data.get("path", {})
+    if isinstance(path.get("file"), str):  # [path] file: a CSV of poses or joint rows
+        path["file"] = _absolute(folder, path["file"])
     data["controller"] = scenario_controller(controller.describe())
     return data
 

@@ -275,9 +275,11 @@ def _init(tmp_path, urdf, tool, kind, **kw):
 @pytest.mark.parametrize("urdf, tool, kw", [
     ("paper_arm", "tool", {}),
     ("ur5", "tool0", {"drives": "auto", "q0": [3.2059, -0.1869, 1.3113, -2.2974, 4.8992, -2.9442]}),
-], ids=["paper_arm", "ur5"])
+    ("so101", "gripper_frame_link", {"drives": "auto"}),  # 5 moving joints: orientation free
+], ids=["paper_arm", "ur5", "so101"])
 def test_init_writes_a_circle_and_a_square_that_build(tmp_path, urdf, tool, kw):
-    urdf = str(pinvsc.paper_arm_urdf()) if urdf == "paper_arm" else urdf
+    so101 = Path(__file__).resolve().parents[1] / "examples" / "arms" / "so101" / "so101_new_calib.urdf"
+    urdf = {"paper_arm": str(pinvsc.paper_arm_urdf()), "so101": str(so101)}.get(urdf, urdf)
     out, said = _init(tmp_path, urdf, tool, "circle", **kw)
     text = out.read_text()
     data = tomllib.loads(text)["path"]

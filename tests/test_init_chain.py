@@ -13,7 +13,7 @@ import pinocchio as pin
 import pytest
 
 import pinvsc
-from pinvsc.errors import ChoiceError, ScenarioError, TrajectoryError
+from pinvsc.errors import ChoiceError, ParameterError, ScenarioError, TrajectoryError
 from pinvsc.model.loading import build_model, off_chain_joints, tool_chain
 from pinvsc.paths.ik import IK_ROTATION_TOL, ik_residuals, position_tolerance
 from pinvsc.paths.ik import solve_ik as _solve_ik
@@ -118,15 +118,20 @@ def test_a_truly_unreachable_point_names_s_and_both_residuals():
 def test_paper_arm_hold_is_unchanged_and_free_follows(arm):
     ref = paper_reference(arm)  # pinned before the orientation modes and the unit tolerances
     assert ref.orientation == "hold"
-    assert ref.q_knots[100].tolist() == [1.8653118119030334, -2.1598272970111703, -1.2762808416867595]
-    assert ref.q_knots[-1].tolist() == [1.8368763740659584, -1.4594553127334817, -1.9482173881273213]
-    assert ref.dq_ds_knots[37].tolist() == [1.5116705359970681, 0.494998271835581, -2.0066688078326487]
-    assert float(ref.q_knots.sum()) == -315.73006168577535
+    # to 1e-13: the last bits move with the numpy/Pinocchio build (a fresh venv in Dec 2026 moved dq_ds[37][0]
+    # by 4e-16); what the pin guards is the algorithm
+    pinned = lambda a, b: np.allclose(a, b, rtol=1e-13, atol=0)  # noqa: E731
+    assert pinned(ref.q_knots[100], [1.8653118119030334, -2.1598272970111703, -1.2762808416867595])
+    assert pinned(ref.q_knots[-1], [1.8368763740659584, -1.4594553127334817, -1.9482173881273213])
+    assert pinned(ref.dq_ds_knots[37], [1.5116705359970681, 0.494998271835581, -2.0066688078326487])
+    assert pinned(float(ref.q_knots.sum()), -315.73006168577535)
     free = pinvsc.line_reference(arm, ref.start, ref.end, 4.44, q0=ref.q_knots[0], orientation="free",
                                  rotation=np.eye(3))  # ignored when free
     assert free.orientation == "free" and _on_line(arm, free) < 1e-6
-    with pytest.raises(ChoiceError, match="orientation='follow' is not valid; valid choices: 'hold', 'free'"):
+    with pytest.raises(ParameterError, match="orientation='follow': the line path prescribes no tool orientation"):
         pinvsc.line_reference(arm, ref.start, ref.end, 4.44, orientation="follow")
+    with pytest.raises(ChoiceError, match="orientation='up' is not valid; valid choices: 'hold', 'free', 'follow'"):
+        pinvsc.line_reference(arm, ref.start, ref.end, 4.44, orientation="up")
 
 
 @pytest.mark.parametrize("edit, match", [

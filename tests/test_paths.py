@@ -198,7 +198,7 @@ def test_poses_csv_and_its_errors(ur5, p0, tmp_path):
     far = rows.copy()
     far[6, :3] += [3.0, 0, 0]  # 3 m away: out of the UR5's reach
     f.write_text("x,y,z,qw,qx,qy,qz\n" + "\n".join(",".join(f"{v:.12g}" for v in row) for row in far))
-    with pytest.raises(TrajectoryError, match=r"between poses line 7 of .* and line 8 of .*not reachable"):
+    with pytest.raises(TrajectoryError, match=r"between the poses on lines 7 and 8 of '.*poses.csv'\) is not reachable"):
         pinvsc.path_reference(ur5, Poses.from_csv(f), 2.0, q0=UR5_Q0)
 
 

@@ -245,7 +245,7 @@ def test_a_pose_out_of_reach_names_its_row(tmp_path):
     rows = pose_rows()
     rows[3] = [rows[3][0], 0.65, 0.0, 0.0375] + rows[3][4:]  # line 5: beyond the 0.6 m arm's reach
     sc = load_scenario(scenario(tmp_path, POSES + Q0, files=_pose_csv(rows)))
-    with pytest.raises(TrajectoryError, match=r"leaves the workspace: .*nearest pose line 5 of '.*bad.csv'"):
+    with pytest.raises(TrajectoryError, match=r"leaves the workspace: .*between the poses on lines 4 and 5 of '.*bad.csv'"):
         sc.build()
 
 

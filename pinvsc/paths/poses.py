@@ -155,9 +155,12 @@ class Poses(Path):
         u = self._fit[0]
         at = float(np.clip(s, 0, 1)) * u[-1]
         i = int(np.clip(np.searchsorted(u, at, side="right") - 1, 0, len(u) - 2))
-        if abs(at - u[i]) <= 1e-9 * u[-1] or abs(at - u[i + 1]) <= 1e-9 * u[-1]:
-            return f"s = {float(s):.3f}, at pose {_row(self.file, i if abs(at - u[i]) <= 1e-9 * u[-1] else i + 1)}"
-        return f"s = {float(s):.3f}, between poses {_row(self.file, i)} and {_row(self.file, i + 1)}"
+        word, first = ("line", 2) if self.file else ("row", 0)  # a file's line 1 is its header
+        of = f" of {self.file!r}" if self.file else ""
+        for k in (i, i + 1):
+            if abs(at - u[k]) <= 1e-9 * u[-1]:
+                return f"s = {float(s):.3f}, at the pose on {word} {k + first}{of}"
+        return f"s = {float(s):.3f}, between the poses on {word}s {i + first} and {i + 1 + first}{of}"
 
 
 @dataclass(frozen=True, eq=False)

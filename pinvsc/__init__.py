@@ -24,7 +24,7 @@ _EXPORTS = {
     "Reference": "paths.reference", "line_reference": "paths.reference",
     "paper_reference": "paths.reference", "shortest_duration": "paths.reference", "path_reference": "paths.reference",
     "SimSettings": "sim.settings", "simulate": "sim.loop", "SimResult": "sim.results",
-    "register_criterion": "sim.integrals",
+    "register_criterion": "sim.integrals", "metric_key": "sim.integrals",
     "TuningResult": "tuning.result", "optimize": "tuning.search", "optimize_many": "tuning.parallel",
     "MixedLayout": "tuning.layouts", "dask_executor": "tuning.parallel",
     "Landscape": "analyses.gain_map", "landscape": "analyses.gain_map", "robustness": "analyses.monte_carlo",

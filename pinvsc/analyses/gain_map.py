@@ -22,7 +22,8 @@ from pinvsc.control import SWITCHES, VSC, Controller
 from pinvsc.errors import ChoiceError, ParameterError
 from pinvsc.paths.reference import Reference
 from pinvsc.model.robot import Robot
-from pinvsc.sim.integrals import criteria, install_criteria, portable_criteria
+from pinvsc.sim.integrals import (ROTATION_KEY, SPACES, criteria, install_criteria, metric_key, portable_criteria,
+                                  space_cost)
 from pinvsc.sim.loop import simulate
 from pinvsc.sim.settings import refuse_keywords
 
@@ -30,9 +31,10 @@ from pinvsc.sim.settings import refuse_keywords
 DEFAULT_GRID = {"lam": np.geomspace(5.0, 200.0, 14), "gamma": np.geomspace(1.0, 12.0, 10)}
 # Points of a default grid spanning search bounds (a scenario's [optimize] bounds).
 DEFAULT_POINTS = {"lam": 14, "gamma": 10}
-# Metrics kept per grid point (scalars per run).
+# Metrics kept per grid point (scalars per run); besides them, every registered criterion in every
+# space (metric_key: ``ITAE``, ``ITAE_joint`` summed over the loops, ``ITAE_pose``) and of e_r (``ITAE_rot``).
 KEPT = ("IAE", "ISE", "ITAE", "ITSE", "ew_max_mm", "ew_rms_mm", "energy_J", "peak_voltage_V",
-        "chattering_hz", "chattering_max_hz", "diverged")
+        "chattering_hz", "chattering_max_hz", "diverged", "er_max_deg", "er_rms_deg")
 
 
 @dataclass
@@ -43,7 +45,13 @@ class Landscape:
         x_name, y_name: the two parameters (for the VSC ``lam``, ``gamma``, ``k_sigma``, ``delta``).
         x, y: grid values, ``(nx,)`` and ``(ny,)``.
         metrics: ``name -> (nx, ny)`` array (criteria, ``ew_max_mm``,
-            ``energy_J``, ``chattering_max_hz`` ...; diverged runs inf).
+            ``er_max_deg``, ``energy_J``, ``chattering_max_hz`` ...; diverged
+            runs inf). Every registered criterion is there in every space
+            under :func:`pinvsc.sim.integrals.metric_key` (``ITAE`` of e_w,
+            ``ITAE_pose`` of the pose error, ``ITAE_joint`` summed over the
+            loops: what ``optimize(space=...)`` with shared gains minimises)
+            and of the orientation error (``ITAE_rot``); :meth:`argmin`,
+            :meth:`min_on_edge` and :meth:`plot` take such a key.
         switch: the VSC's ``"sign"`` or ``"sat"`` (None for other controllers).
         fixed: the other parameters' values.
         settings: the simulation settings of the runs.
@@ -124,31 +132,35 @@ def _grid_values(name: str, values, params, bounds: dict | None = None) -> np.nd
     return arr
 
 
-def _chunk_metrics(arm, ref, base: Controller, gains: dict, settings, sensor, kept=KEPT, carried=()):
-    """Metrics ``kept`` of one chunk of the grid: one batched :func:`simulate` call (in a worker, the
-    parent's registered criteria ``carried`` installed first, as :func:`pinvsc.optimize_many` does)."""
+def _chunk_metrics(arm, ref, base: Controller, gains: dict, settings, sensor, kept=KEPT, carried=(), scores=()):
+    """Metrics ``kept`` and the costs ``scores`` (``(criterion, space)`` pairs, :func:`space_cost`) of one
+    chunk of the grid: one batched :func:`simulate` call (in a worker, the parent's registered criteria
+    ``carried`` installed first, as :func:`pinvsc.optimize_many` does)."""
     install_criteria(carried)
     ctl = base.replace(**{k: np.asarray(v, dtype=float)[:, None] for k, v in gains.items()})
     res = simulate(arm, ref, ctl, settings, sensor=sensor, record="metrics")
     m = res.metrics_arrays()
-    return {k: np.asarray(m[k], dtype=float) for k in kept}, res.settings
+    out = {k: np.asarray(m[k], dtype=float) for k in kept}
+    out.update({metric_key(c, space): space_cost(m, c, space) for c, space in scores})
+    return out, res.settings
 
 
 def _grid_metrics(arm, ref, controller, gains: dict, size: int, executor, settings, sensor):
-    """Every kept metric (the paper's, the registered criteria) over the flattened grid ``gains``, in
-    chunks of ``size`` runs (through ``executor``, the criteria carried to its workers)."""
+    """Every kept metric (the paper's, the registered criteria in every space) over the flattened grid
+    ``gains``, in chunks of ``size`` runs (through ``executor``, the criteria carried to its workers)."""
     n_runs = len(next(iter(gains.values())))
     parts = [slice(a, min(a + size, n_runs)) for a in range(0, n_runs, size)]
-    kept = KEPT + tuple(c for c in criteria() if c not in KEPT)  # the criteria registered here too
+    kept = KEPT + tuple(c + ROTATION_KEY for c in criteria())
+    scores = tuple((c, space) for c in criteria() for space in SPACES)  # the criteria registered here too
     carried = portable_criteria() if executor is not None else ()
-    jobs = [(arm, ref, controller, {k: v[sl] for k, v in gains.items()}, settings, sensor, kept, carried)
+    jobs = [(arm, ref, controller, {k: v[sl] for k, v in gains.items()}, settings, sensor, kept, carried, scores)
             for sl in parts]
     if executor is None:
         outs = [_chunk_metrics(*job) for job in jobs]
     else:
         futures = [executor.submit(_chunk_metrics, *job) for job in jobs]
         outs = [f.result() for f in futures]
-    return {k: np.concatenate([o[0][k] for o in outs]) for k in kept}, outs[0][1]
+    return {k: np.concatenate([o[0][k] for o in outs]) for k in outs[0][0]}, outs[0][1]
 
 
 def landscape(

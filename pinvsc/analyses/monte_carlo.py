@@ -40,6 +40,7 @@ import numpy as np
 from pinvsc.analyses.perturbation import (ARM_PARTS, PERTURBATIONS, AngleNoise, EncoderCounts, FrictionScale,
                                           LinkMass, MotorConstants, Payload, PeriodScale, Perturbation, Trial)
 from pinvsc.sim.acceptance import DEMAND_MM
+from pinvsc.sim.integrals import metric_key
 from pinvsc.errors import ParameterError
 
 MIN_REFERENCE_KG = 1e-3  # a payload factor needs a reference mass of at least 1 g
@@ -178,7 +179,10 @@ def _run_one(arm, ref, controller, sample: dict, p: Perturbations, settings, sen
     return {k: m[k] for k in KEPT}
 
 
-KEPT = ("ew_max_mm", "energy_J", "chattering_max_hz", "diverged", "ITAE", "effort_ratio_max", "current_ratio_max")
+# The metrics kept per (plant, controller) run: the paper's tool-space figures, the tool orientation's
+# (er_max_deg) and the ITAE in pose space (position and orientation, pinvsc.sim.integrals.metric_key).
+KEPT = ("ew_max_mm", "energy_J", "chattering_max_hz", "diverged", "ITAE", "effort_ratio_max", "current_ratio_max",
+        "er_max_deg", metric_key("ITAE", "pose"))
 
 
 @dataclass
@@ -212,6 +216,7 @@ class RobustnessResult:
         q = lambda a: np.percentile(a, [5, 50, 95]).tolist() if np.all(np.isfinite(a)) else None  # noqa: E731
         return {"share_meeting_demand": float(np.mean(ew <= self.demand_mm)),
                 "ew_max_mm_p5_p50_p95": q(ew), "energy_J_p5_p50_p95": q(np.asarray(m["energy_J"], float)),
+                **({"er_max_deg_p5_p50_p95": q(np.asarray(m["er_max_deg"], float))} if "er_max_deg" in m else {}),
                 "chattering_max_hz_p50": float(np.median(m["chattering_max_hz"])),
                 "diverged": int(np.sum(m["diverged"])),
                 "worst": {"ew_max_mm": float(ew[worst]), "sample": self.samples[worst], "index": worst}}

@@ -245,7 +245,15 @@ def landscape_grids(args, s: Setup):
 def cmd_landscape(args) -> int:
     from pinvsc.io import save_figure, write_json
     from pinvsc.analyses.gain_map import landscape
+    from pinvsc.analyses.gain_map import KEPT
+    from pinvsc.errors import ChoiceError
+    from pinvsc.sim.integrals import criteria, metric_key
 
+    space = getattr(args, "space", "tool")
+    maps = tuple(dict.fromkeys(criteria() + (tuple(k for k in KEPT if k != "diverged") if space == "tool" else ())))
+    if args.criterion not in maps:  # a criterion, or (tool space) another metric the map keeps
+        raise ChoiceError("--criterion", args.criterion, maps)
+    metric = metric_key(args.criterion, space) if args.criterion in criteria() else args.criterion
     out = check_output_dir(args.out)
     s = scenario_from_args(args)
     xs, ys = landscape_grids(args, s)
@@ -257,13 +265,13 @@ def cmd_landscape(args) -> int:
             chunk = None if ex is None else max(1, -(-xs.size * ys.size // 8))
             land = landscape(s.arm, s.ref, x="lam", y="gamma", x_values=xs, y_values=ys, controller=ctl,
                              chunk=chunk, executor=ex, **s.run)
-            lx, ly = land.argmin(args.criterion)
-            where = "on the grid's edge" if land.min_on_edge(args.criterion) else "inside the grid"
+            lx, ly = land.argmin(metric)
+            where = "on the grid's edge" if land.min_on_edge(metric) else "inside the grid"
             print(f"{label:>4}: {land.x.size} x {land.y.size} = {land.x.size * land.y.size} runs in "
-                  f"{land.wall_time:.1f} s; smallest {args.criterion} at lam = {lx:.4g}, gamma = {ly:.4g} ({where})")
+                  f"{land.wall_time:.1f} s; smallest {metric} at lam = {lx:.4g}, gamma = {ly:.4g} ({where})")
             land.marks = _landscape_marks(s, ctl)
             write_json(out / f"landscape_{label}.json", land.to_json())
-            save_figure(land.plot(args.criterion), out / f"landscape_{label}.png")
+            save_figure(land.plot(metric), out / f"landscape_{label}.png")
     print(f"wrote landscape_*.json and landscape_*.png in {out}/")
     return 0
 

@@ -24,7 +24,7 @@ from pinvsc.errors import PinvscError
 
 # Choices the parser offers without importing the modules that define them;
 # tests/test_cli.py checks they equal pinvsc.tuning.search.SPACES etc.
-SPACES = ("tool", "joint")
+SPACES = ("tool", "joint", "pose")
 LAYOUTS = ("shared", "per-loop", "joint-per-loop", "mixed")
 METHODS = ("nelder-mead", "differential-evolution")
 SWITCHES = ("sat", "sign")
@@ -145,7 +145,9 @@ def _parser_optimize(sub):
     p = sub.add_parser("optimize", help="tune the gains of a scenario (default: the paper's)")
     _add_scenario_args(p, switch="one")
     p.add_argument("--criterion", default=None, help="IAE, ISE, ITAE, ITSE or a registered one (default: [optimize])")
-    p.add_argument("--space", choices=SPACES, default=None)
+    p.add_argument("--space", choices=SPACES, default=None,
+                   help="tool: the tool-tip error e_w; joint: the motor errors; pose: e_w and the tool's "
+                        "orientation error, sqrt(e_w^2 + (L e_r)^2), L = 0.1 m/rad (default: [optimize] space)")
     p.add_argument("--layout", choices=LAYOUTS, default=None)
     p.add_argument("--method", choices=METHODS, default=None)
     p.add_argument("--seed", type=int, default=None)
@@ -184,6 +186,9 @@ def _parser_landscape(sub):
     _add_scenario_args(p, switch="both")
     _add_controller_file(p)
     p.add_argument("--criterion", default="ITAE", help="IAE, ISE, ITAE, ITSE (default ITAE)")
+    p.add_argument("--space", choices=SPACES, default="tool",
+                   help="the criterion's space (default tool; joint: summed over the loops; pose: e_w and the "
+                        "tool's orientation error)")
     p.add_argument("--lam", dest="lam_grid", default=None,
                    help="lambda grid, lo:hi:n log-spaced or a list (default: 14 points log-spaced over the "
                         "scenario's [optimize] bounds; the paper scenario, or no bounds: 5:200:14)")

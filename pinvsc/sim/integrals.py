@@ -3,10 +3,18 @@
 A criterion maps an error trace ``err (..., T)`` over the recorded instants
 ``t (T,)`` to one number per trace. :data:`CRITERIA` holds the registered
 names; :func:`SimResult.metrics_arrays` computes every registered criterion
-of the tool-space error e_w (key ``NAME``) and of each motor error e_i (key
-``NAME_joint``), so a criterion added with :func:`register_criterion` is
-at once available to :func:`pinvsc.optimize` and :func:`pinvsc.landscape`.
-The paper's study pins its own four (:data:`PAPER_CRITERIA`).
+of the tool-space error e_w (key ``NAME``), of each motor error e_i (key
+``NAME_joint``), of the tool orientation error e_r (key ``NAME_rot``) and
+of the pose error e_p = sqrt(e_w^2 + (L e_r)^2) (key ``NAME_pose``), so a
+criterion added with :func:`register_criterion` is at once available to
+:func:`pinvsc.optimize` and :func:`pinvsc.landscape`. The paper's study pins
+its own four (:data:`PAPER_CRITERIA`).
+
+The *spaces* a search scores in (:data:`SPACES`) name which of those keys a
+criterion's cost reads: :func:`metric_key` is the one place that maps a
+criterion and a space to its key, and :func:`space_cost` the one place that
+turns a run's metrics into the cost (the joint space sums over the scored
+loops), so that a new space is one entry of :data:`SPACE_KEYS`.
 """
 
 from __future__ import annotations
@@ -39,6 +47,33 @@ _REGISTRY: dict[str, Callable] = {"IAE": _iae, "ISE": _ise, "ITAE": _itae, "ITSE
 PAPER_CRITERIA = ("IAE", "ISE", "ITAE", "ITSE")
 # The paper's four (the name older code imports); criteria() lists every registered one.
 CRITERIA = PAPER_CRITERIA
+
+
+# space -> the suffix of its criteria's keys in SimResult.metrics_arrays:
+# tool: e_w [m]; joint: each motor error e_i [motor rad], one value per joint (a search sums
+# its scored loops); pose: e_p = sqrt(e_w^2 + (L e_r)^2) [m], L = SimSettings.pose_length.
+SPACE_KEYS = {"tool": "", "joint": "_joint", "pose": "_pose"}
+SPACES = tuple(SPACE_KEYS)
+# Spaces whose criteria hold one value per joint (the rest: one value per run).
+PER_JOINT_SPACES = ("joint",)
+# The suffix of the criteria of the orientation error e_r alone [rad ...]: reported, not a space.
+ROTATION_KEY = "_rot"
+
+
+def metric_key(name: str, space: str) -> str:
+    """The key of criterion ``name`` in ``space`` among the metrics (``ITAE``, ``ITAE_joint``, ``ITAE_pose``)."""
+    if not isinstance(space, str) or space not in SPACE_KEYS:
+        raise ChoiceError("space", space, SPACES)
+    return name + SPACE_KEYS[space]
+
+
+def space_cost(metrics: dict, name: str, space: str, loops=None):
+    """The cost of criterion ``name`` in ``space`` of runs' ``metrics`` (``metrics_arrays``: ``(K,)``;
+    ``metrics``: a number): the joint space sums ``loops`` (default: every loop)."""
+    value = np.asarray(metrics[metric_key(name, space)], dtype=float)
+    if space not in PER_JOINT_SPACES:
+        return value
+    return (value if loops is None else value[..., list(loops)]).sum(axis=-1)
 
 
 def criterion(err: np.ndarray, t: np.ndarray, name: str) -> np.ndarray:

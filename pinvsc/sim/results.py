@@ -6,65 +6,24 @@ Shapes are batch-first: ``(K, T, n)`` for runs x recorded instants x joints,
 
 from __future__ import annotations
 
-import hashlib
 from dataclasses import dataclass, field
 from functools import cached_property
 
 import numpy as np
-import pinocchio as pin
 
 from pinvsc.control import Controller
 from pinvsc.model.limits import drive_loads
-from pinvsc.sim.integrals import CRITERIA, criteria, criterion  # noqa: F401  (re-exported for older imports)
+from pinvsc.sim.integrals import CRITERIA, ROTATION_KEY, criteria, criterion, metric_key  # noqa: F401  (re-exported for older imports)
+from pinvsc.sim.kinematics import (TAYLOR_LIMIT, contraction, exact_poses, expanded_error, kinematic_key,
+                                   reference_rotations, residuals, rotation_angle, rotation_expansion, tool_expansion)
 from pinvsc.paths.reference import Reference
 from pinvsc.model.robot import Robot
 from pinvsc.control.sensor_base import SensorModel
-from pinvsc.sim.settings import SimSettings
+from pinvsc.sim.settings import POSE_LENGTH, SimSettings
 
-# Beyond this joint deviation from the reference [rad], the tool position is
-# computed by exact forward kinematics instead of the second-order expansion
-# (truncation error ~ lever * dq^3 / 6, i.e. < 1e-7 m for a 0.6 m arm).
-TAYLOR_LIMIT = 1e-2
 # What every metric of a diverged run reads (criteria, errors, energies, peaks,
 # chattering, loads): +inf, so that "smaller is better" never prefers a diverged run.
 DIVERGED_VALUE = np.inf
-
-
-def kinematic_key(arm: Robot) -> str:
-    """A fingerprint of what the tool's forward kinematics depend on: joint types, parents and
-    placements, the tool frame's joint and placement. Arms that differ only in inertia (a
-    perturbed plant, a payload) share it, and so share their tool expansion."""
-    m, frame = arm.model, arm.model.frames[arm.tool_frame_id]
-    h = hashlib.sha1(" ".join(j.shortname() for j in m.joints).encode())
-    h.update(np.asarray(m.parents, dtype=np.int64).tobytes())
-    h.update(np.array([pl.homogeneous for pl in m.jointPlacements]).tobytes())
-    h.update(np.int64(frame.parentJoint).tobytes() + frame.placement.homogeneous.tobytes())
-    return h.hexdigest()
-
-
-def tool_expansion(arm: Robot, q_ref: np.ndarray):
-    """FK of the tool at the reference, its Jacobian and Hessian (position rows).
-
-    Returns ``p (T, 3)``, ``J (T, 3, n)``, ``H (T, 3, n, n)``; H by central
-    differences of Pinocchio's frame Jacobian (step 1e-5 rad).
-    """
-    model, data, fid = arm.model, arm.model.createData(), arm.tool_frame_id
-    T, n = q_ref.shape
-    p = np.empty((T, 3))
-    J = np.empty((T, 3, n))
-    H = np.empty((T, 3, n, n))
-    eps = 1e-5
-    for i, q in enumerate(q_ref):
-        pin.forwardKinematics(model, data, q)
-        p[i] = pin.updateFramePlacement(model, data, fid).translation
-        J[i] = np.reshape(pin.computeFrameJacobian(model, data, q, fid, pin.LOCAL_WORLD_ALIGNED), (6, n))[:3]
-        for j in range(n):
-            dq = np.zeros(n)
-            dq[j] = eps
-            jp = np.reshape(pin.computeFrameJacobian(model, data, q + dq, fid, pin.LOCAL_WORLD_ALIGNED), (6, n))[:3]
-            jm = np.reshape(pin.computeFrameJacobian(model, data, q - dq, fid, pin.LOCAL_WORLD_ALIGNED), (6, n))[:3]
-            H[i, :, :, j] = (jp - jm) / (2 * eps)
-    return p, J, H
 
 
 @dataclass
@@ -102,6 +61,10 @@ class SimResult:
             (``(N_ACCUMULATORS, K, n)``): the hold's energy and reversals are
             the whole run's minus these.
         path_end_index: the sample at which the path ends (the hold begins).
+
+    Derived, computed on first use: :attr:`tool` (tool positions), :attr:`ew`
+    (eq. 11), :attr:`er` (the tool orientation error), :attr:`ep` (the pose
+    error); :meth:`metrics` (every index).
     """
 
     arm: Robot
@@ -146,6 +109,33 @@ class SimResult:
         """Eq. (12): motoring energy summed over motors [J], ``(K,)``."""
         return self.energy_per_motor.sum(axis=1)
 
+    def _deviation(self) -> np.ndarray:
+        """``q - q_ref`` [rad], ``(K, T, n)``: what the expansions about the reference take (computed once)."""
+        if "dq" not in self._cache:
+            self._cache["dq"] = self.traces["q"] - self.ref["q"][None]
+        return self._cache["dq"]
+
+    @cached_property
+    def far_runs(self) -> np.ndarray:
+        """Runs that stray more than ``TAYLOR_LIMIT`` rad from the reference joints: their tool
+        position and rotation come from the exact forward kinematics."""
+        return np.flatnonzero(np.abs(self._deviation()).max(axis=(1, 2)) > TAYLOR_LIMIT)
+
+    def exact_pose(self, k: int):
+        """Run k's exact tool positions ``(T, 3)`` and rotations ``(T, 3, 3)`` (computed once)."""
+        key = ("exact_pose", k)
+        if key not in self._cache:
+            self._cache[key] = exact_poses(self.arm, self.traces["q"][k])
+        return self._cache[key]
+
+    def _expansion_key(self, name: str) -> tuple:
+        """The key of an expansion about the reference joints in ``reference.cache`` (the kinematics
+        and the recorded reference, fingerprinted once per result)."""
+        if "expansion_key" not in self._cache:
+            q_ref = self.ref["q"]
+            self._cache["expansion_key"] = (kinematic_key(self.arm), q_ref.shape, hash(q_ref.tobytes()))
+        return (name,) + self._cache["expansion_key"]
+
     @cached_property
     def tool(self) -> np.ndarray:
         """Tool-tip positions [m], ``(K, T, 3)``.
@@ -153,20 +143,17 @@ class SimResult:
         Second-order expansion of the forward kinematics about the reference
         (exact FK for runs that stray more than ``TAYLOR_LIMIT`` rad).
         """
-        q = self.traces["q"]
-        q_ref = self.ref["q"]
-        key = ("tool_expansion", kinematic_key(self.arm), q_ref.shape, hash(q_ref.tobytes()))
+        key = self._expansion_key("tool_expansion")
         cache = self.reference.cache
         if key not in cache:
-            cache[key] = tool_expansion(self.arm, q_ref)
+            cache[key] = tool_expansion(self.arm, self.ref["q"])
         p, J, H = cache[key]
-        dq = q - q_ref[None]
+        dq = self._deviation()
         lin = np.einsum("tij,ktj->kti", J, dq)
         quad = 0.5 * np.einsum("ktj,tijl,ktl->kti", dq, H, dq)
         out = p[None] + lin + quad
-        far = np.abs(dq).max(axis=(1, 2)) > TAYLOR_LIMIT
-        for k in np.flatnonzero(far):
-            out[k] = self.arm.tool_position(q[k])
+        for k in self.far_runs:
+            out[k] = self.exact_pose(k)[0]
         return out
 
     @property
@@ -178,6 +165,42 @@ class SimResult:
     def ew(self) -> np.ndarray:
         """Eq. (11): tool-tip distance error [m], ``(K, T)``."""
         return np.linalg.norm(self.tool_ref[None] - self.tool, axis=-1)
+
+    @cached_property
+    def er(self) -> np.ndarray:
+        """Tool orientation error [rad], ``(K, T)``: the angle of ``R_ref(t)^T R(q(t))``.
+
+        ``R_ref`` is ``ref["R"]`` (else the reference's constant ``rotation``);
+        for ``orientation="free"`` the FK at the reference joints. Second-order
+        expansion about the reference, exact FK for runs that stray more than
+        ``TAYLOR_LIMIT`` rad (:mod:`pinvsc.sim.kinematics`).
+        """
+        key, cache = self._expansion_key("rotation_expansion"), self.reference.cache
+        if key not in cache:
+            R, J, H = rotation_expansion(self.arm, self.ref["q"])
+            cache[key] = (R, contraction(J, H))
+        R, G = cache[key]
+        R_ref = reference_rotations(self.reference, self.ref)
+        rid = (None if R_ref is None else hash(np.ascontiguousarray(R_ref).tobytes()) if "R" in self.ref
+               else ("constant", hash(np.asarray(self.reference.rotation, dtype=float).tobytes())))
+        rkey = key + ("residuals", rid)
+        if rkey not in cache:
+            cache[rkey] = residuals(R_ref, R)
+        out = expanded_error(cache[rkey], G, self._deviation())
+        for k in self.far_runs:
+            out[k] = rotation_angle(np.einsum("tji,tjk->tik", R if R_ref is None else R_ref, self.exact_pose(k)[1]))
+        return out
+
+    @property
+    def pose_length(self) -> float:
+        """L [m/rad] of the pose error e_p = sqrt(e_w^2 + (L e_r)^2) (``SimSettings.pose_length``)."""
+        return float(getattr(self.sim_settings, "pose_length", POSE_LENGTH))
+
+    @cached_property
+    def ep(self) -> np.ndarray:
+        """Pose error [m], ``(K, T)``: ``sqrt(e_w^2 + (L e_r)^2)``, L = :attr:`pose_length`."""
+        ew, er = self.ew, self.er
+        return np.sqrt(ew * ew + (self.pose_length * er) ** 2)
 
     def select(self, k: int) -> "SimResult":
         """Run k of the batch as a K = 1 result."""
@@ -215,7 +238,8 @@ class SimResult:
         hold = max(float(self.settings["horizon"]) - t_end, 0.0)
         on_path = t <= t_end * (1 + 1e-12) + 1e-12
         in_hold = ~on_path
-        out = {"ew_path_max_mm": ew[:, on_path].max(axis=1) * 1e3, "ew_end_mm": ew[:, -1] * 1e3}
+        out = {"ew_path_max_mm": ew[:, on_path].max(axis=1) * 1e3, "ew_end_mm": ew[:, -1] * 1e3,
+               "er_path_max_deg": np.degrees(self.er[:, on_path].max(axis=1)), "er_end_deg": np.degrees(self.er[:, -1])}
         outside = (ew > demand_mm * 1e-3) & in_hold[None]
         last = np.where(outside.any(axis=1), t[len(t) - 1 - np.argmax(outside[:, ::-1], axis=1)], t_end)
         out["settle_time_s"] = np.where(outside[:, -1], np.inf, last - t_end)
@@ -245,11 +269,15 @@ class SimResult:
         dead = self.diverged
         horizon = self.settings["horizon"]
         out = {}
+        er, ep = self.er, self.ep
         for c in criteria():
-            out[c] = np.where(dead, np.inf, criterion(ew, t, c))
-            out[f"{c}_joint"] = np.where(dead[:, None], np.inf, criterion(np.moveaxis(e, 1, 2), t, c))
+            out[metric_key(c, "tool")] = np.where(dead, np.inf, criterion(ew, t, c))
+            out[metric_key(c, "joint")] = np.where(dead[:, None], np.inf, criterion(np.moveaxis(e, 1, 2), t, c))
+            out[c + ROTATION_KEY], out[metric_key(c, "pose")] = criterion(np.stack([er, ep]), t, c)
         out["ew_max_mm"] = np.where(dead, np.inf, ew.max(axis=1) * 1e3)
         out["ew_rms_mm"] = np.where(dead, np.inf, np.sqrt(criterion(ew, t, "ISE") / horizon) * 1e3)
+        out["er_max_deg"] = np.degrees(er.max(axis=1))
+        out["er_rms_deg"] = np.degrees(np.sqrt(criterion(er, t, "ISE") / horizon))
         out["energy_J"] = np.where(dead, np.inf, self.energy_J)
         out["energy_per_motor_J"] = self.energy_per_motor
         out["signed_energy_J"] = self.signed_energy_per_motor.sum(axis=1)
@@ -264,6 +292,7 @@ class SimResult:
             val = np.asarray(val, dtype=float)
             out[key] = np.where(dead.reshape(dead.shape + (1,) * (val.ndim - 1)), DIVERGED_VALUE, val)
         out["diverged"] = dead.copy()
+        out["pose_length_m"] = np.full(self.K, self.pose_length)  # a setting, not a score: never inf
         return out
 
     def metrics(self, k: int | None = None, demand_mm: float | None = None) -> dict:
@@ -271,7 +300,13 @@ class SimResult:
 
         Keys: ``IAE ISE ITAE ITSE`` of e_w (tool space, [m s], [m^2 s],
         [m s^2], [m^2 s^2]); ``IAE_joint`` ... of each motor error e_i (joint
-        space, motor rad), lists per joint; ``ew_max_mm``; ``ew_rms_mm``;
+        space, motor rad), lists per joint; ``IAE_rot`` ... of the tool
+        orientation error e_r (:attr:`er`, [rad s], [rad^2 s], [rad s^2],
+        [rad^2 s^2]); ``IAE_pose`` ... of the pose error e_p = sqrt(e_w^2 +
+        (L e_r)^2) (pose space, [m s] ...; L = ``pose_length_m`` [m/rad],
+        ``SimSettings.pose_length``); every registered criterion likewise;
+        ``ew_max_mm``; ``ew_rms_mm``; ``er_max_deg``, ``er_rms_deg`` (e_r's
+        peak and RMS over the run [deg]);
         ``energy_J`` (eq. 12); ``energy_per_motor_J``; ``signed_energy_J``;
         ``peak_voltage_V``; ``voltage_saturation_s`` (longest time a motor
         spent at U_max); ``chattering_hz`` (sign reversals of U per second,
@@ -284,16 +319,17 @@ class SimResult:
         drives or gears allow (:func:`limit_violations`); ``diverged``.
 
         Path and hold (the reference's ``hold`` after its ``duration``):
-        the criteria, ``ew_max_mm``, ``energy_J`` and ``chattering_*`` above
-        cover the whole run; ``ew_path_max_mm`` the path alone;
-        ``ew_end_mm`` the error at the run's end; ``settle_time_s`` the time
+        the criteria, ``ew_max_mm``, ``er_max_deg``, ``energy_J`` and
+        ``chattering_*`` above cover the whole run; ``ew_path_max_mm`` and
+        ``er_path_max_deg`` the path alone; ``ew_end_mm`` and ``er_end_deg``
+        the errors at the run's end; ``settle_time_s`` the time
         from the path's end until e_w stays within ``demand_mm`` (inf: not
         within it at the end); ``hold_motion_mm`` how far the tool strays from
         its final position over the hold's last half; ``energy_path_J``,
         ``energy_hold_J``; ``chattering_path_hz``, ``chattering_hold_hz``
         (worst motor's reversals per second in each phase); ``hold_s``.
         A diverged run scores ``inf`` in every metric (``DIVERGED_VALUE``),
-        ``diverged`` aside. With K > 1 and ``k=None``, every value
+        ``diverged`` and ``pose_length_m`` aside. With K > 1 and ``k=None``, every value
         is a list over runs.
         """
         arrays = self.metrics_arrays(demand_mm)

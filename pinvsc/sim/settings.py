@@ -22,6 +22,9 @@ SUBSTEPS_MAX = 10_000  # plant steps per sample, in [1, SUBSTEPS_MAX]
 DELAY_MAX = 10_000  # [samples] computation delay, in [0, DELAY_MAX]
 MAX_THREADS = 4096  # threads, in [1, MAX_THREADS]
 DYNAMICS_EVERY_MAX = 1_000_000  # plant steps between rigid-body evaluations, in [1, DYNAMICS_EVERY_MAX]
+# The pose error's length scale L [m/rad], e_p = sqrt(e_w^2 + (L e_r)^2): a tool turned by 1 degree
+# counts as 1.75 mm off (docs/simulation.md, "The orientation error").
+POSE_LENGTH = 0.1
 
 @dataclass(frozen=True)
 class SimSettings:
@@ -56,6 +59,11 @@ class SimSettings:
             None: the default rule, ``pinvsc.sim.multirate.default_every``
             (at least every 2 ms of simulated time and before the
             reference's fastest joint moves 5 mrad, at most 100 steps).
+        pose_length: L [m/rad], the length scale of the pose error
+            ``e_p = sqrt(e_w^2 + (L e_r)^2)`` that the ``NAME_pose`` criteria
+            and ``space="pose"`` score (a scoring setting: the simulation
+            itself does not read it). Default :data:`POSE_LENGTH`, 0.1 m/rad:
+            1 degree of tool rotation counts as 1.75 mm.
     """
 
     sample_period: float = 1e-4
@@ -67,6 +75,7 @@ class SimSettings:
     divergence_margin: float = 0.1
     delay: int = 0
     dynamics_every: int | None = None
+    pose_length: float = POSE_LENGTH
 
     def __post_init__(self) -> None:
         # field by field; what depends on the reference (horizon vs T_s, memory) is checked by simulate
@@ -80,6 +89,7 @@ class SimSettings:
         checks.whole("threads", self.threads, 1, MAX_THREADS, allow_none=True)
         checks.whole("dynamics_every", self.dynamics_every, 1, DYNAMICS_EVERY_MAX, allow_none=True)
         checks.real("divergence_margin", self.divergence_margin, 0.0, lo_open=True, unit="rad or m")
+        checks.real("pose_length", self.pose_length, 0.0, lo_open=True, unit="m/rad")
 
     @property
     def plant_step(self) -> float:

@@ -14,9 +14,9 @@ from pinvsc.tuning.objective import STATUS_TEXT
 
 
 # The figures the verdict rests on, in the order they are printed.
-BLOCK_KEYS = ("ew_path_max_mm", "ew_max_mm", "ew_end_mm", "settle_time_s", "hold_motion_mm", "energy_path_J",
-              "energy_hold_J", "chattering_path_hz", "chattering_hold_hz", "current_ratio_max",
-              "effort_ratio_max", "hold_s", "diverged")
+BLOCK_KEYS = ("ew_path_max_mm", "ew_max_mm", "ew_end_mm", "er_path_max_deg", "er_max_deg", "er_end_deg",
+              "settle_time_s", "hold_motion_mm", "energy_path_J", "energy_hold_J", "chattering_path_hz",
+              "chattering_hold_hz", "current_ratio_max", "effort_ratio_max", "hold_s", "diverged")
 
 
 def checks_block(metrics: dict, constraints: dict, status: int, on_bounds, controller, ref) -> dict:
@@ -51,6 +51,8 @@ def format_block(block: dict) -> list[str]:
         + (f"within the demand {v('settle_time_s', ' s')} after the path, " if math.isfinite(
             block.get("settle_time_s", math.inf)) else "NOT within the demand at the end, ")
         + f"motion over the hold's last half {v('hold_motion_mm', ' mm')}",
+        f"  e_rmax (tool orientation): path {v('er_path_max_deg', ' deg')}, path + {hold:g} s hold "
+        f"{v('er_max_deg', ' deg')}; end error {v('er_end_deg', ' deg')}",
         f"  energy: path {v('energy_path_J', ' J')}, hold {v('energy_hold_J', ' J')}; chattering (worst motor): "
         f"path {v('chattering_path_hz', ' /s', '.3g')}, hold {v('chattering_hold_hz', ' /s', '.3g')}",
         f"  drives: peak current {v('current_ratio_max', ' x U_max/R', '.3g')}, "

@@ -16,9 +16,11 @@ import numpy as np
 
 from pinvsc.checks import indices, real, whole
 from pinvsc.errors import ChoiceError, OptimizationError, ParameterError
+from pinvsc.sim.integrals import PER_JOINT_SPACES, SPACES  # noqa: F401 (the spaces optimize takes)
 from pinvsc.tuning.objective import Stage
 
-SPACES = ("tool", "joint")
+# The spaces that score a tool loop of the "mixed" layout: each one error of the whole tool (not per joint).
+TOOL_SPACES = tuple(s for s in SPACES if s not in PER_JOINT_SPACES)
 LAYOUTS = ("shared", "per-loop", "joint-per-loop", "mixed")
 
 
@@ -27,8 +29,9 @@ class MixedLayout:
     """The ``"mixed"`` layout (Tables 5-6) with its details; ``layout="mixed"`` is ``MixedLayout()``.
 
     Attributes:
-        tool_loops: loops tuned per loop on the tool-space criterion
-            (0-based; default: every loop not in ``joint_loops``).
+        tool_loops: loops tuned per loop on the tool-space criterion (or
+            the pose space's, ``space="pose"``; 0-based; default: every
+            loop not in ``joint_loops``).
         joint_loops: loops tuned first, each on its own joint error
             (0-based; default: the last loop).
         joint_gains: ``{loop: (values of tune)}`` already tuned in joint
@@ -66,9 +69,10 @@ def layout_of(layout) -> tuple[str, MixedLayout | None]:
 
 
 def _mixed_stages(mixed: MixedLayout, space, n: int, tune, warm: bool) -> list[Stage]:
-    if space not in (None, "tool"):
-        raise ParameterError(f"layout='mixed' scores the tool loops in tool space; space={space!r} "
-                             "does not apply (use space='tool' or leave it out)")
+    if space is not None and space not in TOOL_SPACES:
+        raise ParameterError(f"layout='mixed' scores the tool loops on an error of the whole tool; space={space!r} "
+                             f"does not apply (use space={' or '.join(map(repr, TOOL_SPACES))} or leave it out)")
+    tool_space = space or "tool"
     if n < 2:
         raise OptimizationError(
             f"layout='mixed' needs at least 2 loops (tool loops and joint loops); the arm has {n}. "
@@ -84,8 +88,8 @@ def _mixed_stages(mixed: MixedLayout, space, n: int, tune, warm: bool) -> list[S
                                 f"and joint_loops {joint_loops}")
     skip = {int(k) for k in mixed.joint_gains or {}}
     return [Stage((i,), False, "joint", (i,), tune) for i in joint_loops if i not in skip] + (
-        [Stage(tool_loops, True, "tool", tool_loops, tune)] if warm else []) + [
-        Stage(tool_loops, False, "tool", tool_loops, tune)]
+        [Stage(tool_loops, True, tool_space, tool_loops, tune)] if warm else []) + [
+        Stage(tool_loops, False, tool_space, tool_loops, tune)]
 
 
 def plan(layout: str, mixed: MixedLayout | None, space: str | None, n: int, tune, warm: bool = False) -> list[Stage]:

@@ -18,7 +18,7 @@ import numpy as np
 
 from pinvsc.checks import is_real
 from pinvsc.control import Controller
-from pinvsc.sim.integrals import criteria
+from pinvsc.sim.integrals import criteria, space_cost
 from pinvsc.errors import ParameterError
 from pinvsc.sim.loop import simulate
 
@@ -47,8 +47,9 @@ class Stage:
     Attributes:
         loops: free loops (0-based).
         shared: one value of each tuned parameter drives every free loop.
-        space: ``"tool"`` (criterion of e_w) or ``"joint"`` (sum over
-            ``score_loops`` of the criterion of e_i).
+        space: ``"tool"`` (criterion of e_w), ``"joint"`` (sum over
+            ``score_loops`` of the criterion of e_i) or ``"pose"`` (criterion
+            of e_p = sqrt(e_w^2 + (L e_r)^2)); :data:`pinvsc.sim.integrals.SPACES`.
         score_loops: loops whose e_i scores a joint-space stage.
         tune: the names of the tuned parameters.
     """
@@ -124,9 +125,7 @@ class Objective:
         m = res.metrics_arrays(self.demand_mm)
         self.nfev += X.shape[0]
         self.n_converged += int(np.sum(~m["diverged"]))
-        if self.stage.space == "tool":
-            return m[self.criterion], m
-        return m[f"{self.criterion}_joint"][:, list(self.stage.score_loops)].sum(axis=1), m
+        return space_cost(m, self.criterion, self.stage.space, self.stage.score_loops), m
 
     def cost(self, X: np.ndarray):
         """Scaled, penalised costs (not recorded) and the raw criterion values."""
@@ -239,7 +238,8 @@ def basin_check(obj: Objective, x_opt, bounds, n_points: int, seed) -> dict:
 CONSTRAINABLE = ("ew_max_mm", "ew_rms_mm", "energy_J", "signed_energy_J", "peak_voltage_V",
                  "voltage_saturation_s", "chattering_hz", "chattering_max_hz",
                  "effort_ratio_max", "current_ratio_max", "ew_path_max_mm", "ew_end_mm", "settle_time_s",
-                 "hold_motion_mm", "energy_path_J", "energy_hold_J", "chattering_path_hz", "chattering_hold_hz")
+                 "hold_motion_mm", "energy_path_J", "energy_hold_J", "chattering_path_hz", "chattering_hold_hz",
+                 "er_max_deg", "er_rms_deg", "er_path_max_deg", "er_end_deg")
 
 
 def check_constraints(constraints, defaults: dict | None = None) -> dict:

@@ -12,6 +12,7 @@ from pinvsc.control import VSC, Controller
 from pinvsc.model.limits import limit_violations
 from pinvsc.model.robot import Robot
 from pinvsc.paths.reference import Reference
+from pinvsc.sim.integrals import space_cost
 from pinvsc.sim.loop import simulate
 from pinvsc.tuning.evidence import checks_block
 from pinvsc.tuning.objective import at_supply, bounds_message, gains_on_bounds
@@ -23,7 +24,8 @@ class TuningResult(OptimizeResult):
     Attributes:
         x: the tuned values, ``(dim,)``, named in ``x_names``.
         x_names: ``lam``, ``gamma`` (shared) or ``lam_1``, ``gamma_1`` ... (per loop).
-        fun: the criterion at ``x`` (tool space: of e_w; joint space: summed over the scored loops).
+        fun: the criterion at ``x`` (tool space: of e_w; joint space: summed over the scored loops;
+            pose space: of e_p, the metrics' ``NAME_pose``).
         nfev: runs simulated; nit: iterations; success, message: as scipy's
             (the message also says when an optimum sits on a bound);
             status: scipy-like, 0 converged, 1 stopped on the evaluation
@@ -102,7 +104,7 @@ def stage_result(p: Problem, obj, stage, search, sb, basin, t0) -> TuningResult:
     ctl = obj.controller(x[None])
     run = p.run(ctl)
     m = run.metrics(demand_mm=obj.demand_mm)
-    fun = m[criterion] if stage.space == "tool" else float(np.sum(np.array(m[f"{criterion}_joint"])[list(stage.score_loops)]))
+    fun = space_cost(m, criterion, stage.space, stage.score_loops)
     on_b = gains_on_bounds(x, stage.names(), sb)
     supply = float(arm.drive_arrays.voltage_limit.min())
     if basin is not None and basin["better_elsewhere"]:
@@ -144,7 +146,7 @@ def final_result(p: Problem, stages, subs, start_base, base, t0) -> TuningResult
         x = np.array([base[name][i] for i in range(n) for name in tune])
         x_names = [f"{g}_{i + 1}" for i in range(n) for g in tune]
     space = "joint" if layout == "joint-per-loop" else stages[-1].space
-    fun = metrics[criterion] if space == "tool" else float(np.sum(metrics[f"{criterion}_joint"]))
+    fun = space_cost(metrics, criterion, space)
     basins = [sr.basin for sr in subs if sr.basin is not None]
     status = max(sr.status for sr in subs)
     on_bounds = list(dict.fromkeys(nm for sr in subs for nm in sr.on_bounds))

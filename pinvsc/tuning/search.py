@@ -101,8 +101,12 @@ def optimize(
             ``VSC(switch="sat")`` at its non-optimal gains.
         criterion: a registered criterion (``"IAE"``, ``"ISE"``, ``"ITAE"``,
             ``"ITSE"``, eqs. 7-10, or one added by :func:`pinvsc.sim.integrals.register_criterion`).
-        space: ``"tool"`` (e_w, eq. 11) or ``"joint"`` (motor errors e_i, eq. 1;
-            the sum over the scored loops). Default: the layout's own.
+        space: ``"tool"`` (e_w, eq. 11), ``"joint"`` (motor errors e_i, eq. 1;
+            the sum over the scored loops) or ``"pose"`` (the pose error
+            e_p = sqrt(e_w^2 + (L e_r)^2), position and orientation, L =
+            ``settings.pose_length``, default 0.1 m/rad; the metrics'
+            ``NAME_pose``). Default: the layout's own. ``"pose"`` applies
+            where ``"tool"`` does (``shared``, ``per-loop``, ``mixed``'s tool loops).
         layout: a name (see the module doc) or a :class:`~pinvsc.tuning.layouts.MixedLayout`
             (``"mixed"`` with its tool loops, joint loops and joint gains already tuned).
         tune: the names of the controller's parameters to tune (default ``lam``,

@@ -31,7 +31,7 @@ turns = [R0 * Rotation.from_rotvec([0.0, 0.0, np.radians(20.0) * i / 9]) for i i
 paths = {
     "circle, 4 cm, held": (Circle(p0 - [0.04, 0.0, 0.0], 0.04, normal=[0, 0, 1]), 2.0),
     "square, 4 cm, blended": (Waypoints([p0, p0 + [0.04, 0, 0], p0 + [0.04, 0.04, 0], p0 + [0, 0.04, 0], p0],
-                                        blend_radius=0.005), "shortest"),
+                                        blend_radius=0.005), 2.0),
     "10 poses, 20 deg about z": (Poses([p0 + [0.0, 0.05 * i / 9, 0.0] for i in range(10)],
                                        [np.roll(r.as_quat(), 1) for r in turns]), 2.0),
 }
@@ -47,6 +47,6 @@ for name, (path, duration) in paths.items():
 ref = refs["10 poses, 20 deg about z"]
 opt = pinvsc.optimize(arm, ref, controller=ctl, criterion="ITAE", space="pose",
                       bounds={"lam": (1, 200), "gamma": (0.2, 48)}, settings=settings,
-                      options={"maxiter": 3 if QUICK else 40, "basin_check": 0 if QUICK else None, "progress": False})
+                      options={"maxiter": 3 if QUICK else 60, "basin_check": 0 if QUICK else None, "progress": False})
 print(f"tuned on the poses (ITAE of the pose error): lam = {opt.x[0]:.2f}, gamma = {opt.x[1]:.2f} V, "
       f"e_wmax {opt.metrics['ew_max_mm']:.3f} mm, e_rmax {opt.metrics['er_max_deg']:.4f} deg; {opt.message}")

@@ -279,3 +279,18 @@ def test_scenario_and_command_line_take_pose(tmp_path):
     parser = build_parser()
     assert parser.parse_args(["optimize", "--space", "pose"]).space == "pose"
     assert parser.parse_args(["landscape", "--space", "pose"]).space == "pose"
+
+
+def test_the_pose_length_is_a_scenario_key(tmp_path):
+    from pinvsc.errors import ScenarioError
+    from pinvsc.scenario.files import load_scenario
+    from pinvsc.scenario.schema import bundled_scenario
+
+    text = bundled_scenario().read_text()
+    good, bad = tmp_path / "good.toml", tmp_path / "bad.toml"
+    good.write_text(text.replace("[simulation]", "[simulation]\npose_length = 0.2", 1))
+    bad.write_text(text.replace("[simulation]", "[simulation]\npose_length = -0.1", 1))
+    arm, ref, ctl, settings = load_scenario(good).build()
+    assert settings.pose_length == 0.2
+    with pytest.raises(ScenarioError, match=r"\[simulation\] pose_length"):
+        load_scenario(bad)

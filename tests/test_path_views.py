@@ -6,9 +6,6 @@ error e_r has its axis when the result carries it; the animation draws a
 closed or back-and-forth path as a tube and the tool frame's axes as a
 triad that follows the exact forward kinematics, with a translucent one at
 the reference pose (none for orientation "free").
-
-Until the result carries ``er`` itself (SimResult.er, on another branch),
-the tests attach one: ``res.__dict__["er"] = ...`` (a stub, marked STUB).
 """
 
 from __future__ import annotations
@@ -135,13 +132,6 @@ def circle_run(ur5):
     return _run(ur5, CircleView(p0 - 0.04 * u, 0.04, n, u))
 
 
-def _with_er(res, er):
-    """A copy of ``res`` carrying ``er`` [rad] ``(K, T)`` (STUB until SimResult.er is merged)."""
-    out = dataclasses.replace(res, _cache={})
-    out.__dict__["er"] = np.asarray(er, dtype=float)
-    return out
-
-
 def _fk_er(res):
     """The true orientation error of each run [rad] ``(K, T)``: the angle of R_ref^T R (a held rotation)."""
     arm, R_ref = res.arm, res.reference.rotation
@@ -211,9 +201,15 @@ def test_a_figure_passed_in_gets_the_panel_kind_the_path_needs(helix_run, circle
     fig = plot_result(circle_run)
     plot_result(helix_run, fig=fig)  # a plane panel replaced by 3D axes in the same place
     kinds = sorted(a.name for a in fig.axes)
-    assert kinds == ["3d", "rectilinear", "rectilinear", "rectilinear"]
+    assert kinds == ["3d"] + ["rectilinear"] * 4  # the three time panels and one e_r axis, not two
+    assert [a.get_ylabel() for a in fig.axes].count("e_r [deg]") == 1
     (ax3,) = [a for a in fig.axes if a.name == "3d"]
     assert ax3.get_subplotspec().get_geometry()[2] == 0  # the top-left panel
+    plot_result(circle_run, fig=fig)  # and back: a plane panel at the top left, the e_w panel in its place
+    assert sorted(a.name for a in fig.axes) == ["rectilinear"] * 5
+    (top_left,) = [a for a in fig.axes if a.get_subplotspec().get_geometry()[2] == 0]
+    assert top_left.name == "rectilinear" and "in its plane" in top_left.get_title()
+    assert [a.get_ylabel() for a in fig.axes].count("e_w [mm]") == 1
     plt.close(fig)
 
 
@@ -240,9 +236,10 @@ def test_a_tilted_circle_is_drawn_as_a_circle_in_its_plane(circle_run):
 def test_the_orientation_error_has_its_axis(circle_run):
     import matplotlib.pyplot as plt
 
-    er = _fk_er(circle_run)
+    res = circle_run
+    er = res.er  # SimResult's expansion, against exact forward kinematics:
+    np.testing.assert_allclose(er, _fk_er(res), rtol=0, atol=1e-9)
     assert 0 < er.max() < np.radians(5)
-    res = _with_er(circle_run, er)  # STUB: SimResult.er
     fig = plot_result(res)
     (twin,) = [a for a in fig.axes if a.get_ylabel() == "e_r [deg]"]
     assert twin.get_position().bounds == pytest.approx(fig.axes[1].get_position().bounds)  # on the e_w panel
@@ -256,16 +253,6 @@ def test_the_orientation_error_has_its_axis(circle_run):
     both = plot_comparison({"a": res, "b": res})
     assert [a.get_ylabel() for a in both.axes][-1] == "e_r [deg]" and len(both.axes) == 4
     np.testing.assert_allclose(both.axes[3].get_lines()[0].get_ydata(), np.degrees(er[0]))
-    plt.close("all")
-
-
-def test_without_er_there_is_no_orientation_axis(circle_run):
-    import matplotlib.pyplot as plt
-
-    has = getattr(circle_run, "er", None) is not None
-    fig = plot_result(circle_run)
-    assert len([a for a in fig.axes if a.get_ylabel() == "e_r [deg]"]) == int(has)
-    assert len(plot_comparison({"a": circle_run}).axes) == 3 + int(has)
     plt.close("all")
 
 

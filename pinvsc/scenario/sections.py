@@ -10,7 +10,7 @@ from pinvsc.scenario.schema import CONTROLLER_TYPES, OptimizeSpec, ScenarioFile,
 
 # [simulation] key -> (a whole number, > 0)
 SIMULATION_KEYS = {"sample_period": (False, True), "substeps": (True, True), "delay": (True, False),
-                   "horizon": (False, True), "dynamics_every": (True, True)}
+                   "horizon": (False, True), "dynamics_every": (True, True), "pose_length": (False, True)}
 
 
 def controller_class(sc: ScenarioFile, kind):

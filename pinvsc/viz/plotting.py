@@ -91,6 +91,9 @@ def _path_panel(ax, res, k: int, title: str, paper: bool) -> None:
     ax.legend(loc="best", fontsize=8)
 
 
+ER_AXIS = "pinvsc: e_r"  # the label of the e_w panel's right-hand axis (a figure passed in drops it)
+
+
 def _orientation_error(res, k: int):
     """e_r of run ``k`` [deg] ``(T,)`` when the result carries ``er`` [rad] ``(K, T)``, else None."""
     er = getattr(res, "er", None)
@@ -108,6 +111,7 @@ def _error_panel(ax, res, k: int, title: str, demand_mm: float, tag, span) -> No
     er = _orientation_error(res, k)
     if er is not None:
         twin = ax.twinx()
+        twin.set_label(ER_AXIS)
         (line,) = twin.plot(t, er, color=ER_COLOR, lw=1, ls="--", label="e_r (orientation)")
         twin.set_ylabel("e_r [deg]", color=ER_COLOR)
         twin.tick_params(axis="y", colors=ER_COLOR)
@@ -120,15 +124,22 @@ def _error_panel(ax, res, k: int, title: str, demand_mm: float, tag, span) -> No
 def _result_axes(plt, fig, three_d: bool) -> list:
     """The figure's four panels (path, e_w, motor errors, voltages); the path panel on 3D axes when asked.
 
-    A figure passed in keeps its first four axes, its path panel replaced when its kind is not the one
-    asked for.
+    A figure passed in keeps its first four axes (any others, an earlier e_r axis, are removed), its
+    path panel replaced when its kind is not the one asked for.
     """
     if fig is None:
         fig = plt.figure(figsize=(11, 7.5), layout="constrained")
         grid = fig.add_gridspec(2, 2)
         return [fig.add_subplot(grid[0, 0], projection="3d" if three_d else None)] + [
             fig.add_subplot(grid[i, j]) for i, j in ((0, 1), (1, 0), (1, 1))]
-    axes = list(fig.axes[:4])
+    for twin in [a for a in fig.axes if a.get_label() == ER_AXIS]:  # an earlier run's e_r axis: drawn again
+        twin.remove()
+
+    def cell(ax):
+        spec = ax.get_subplotspec()
+        return (spec.rowspan.start, spec.colspan.start) if spec is not None else (99, 99)
+
+    axes = sorted(fig.axes, key=cell)[:4]  # by grid place: a replaced 3D panel is last in fig.axes
     if (getattr(axes[0], "name", "") == "3d") != three_d:
         spec = axes[0].get_subplotspec()
         axes[0].remove()

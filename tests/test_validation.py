@@ -235,7 +235,7 @@ def test_every_metric_of_a_falling_arm_is_inf(arm, ref):
     assert res.diverged[0] and 0 < res.diverged_at[0] <= 1.0
     m = res.metrics()
     for key, val in m.items():
-        if key != "diverged":
+        if key not in ("diverged", "pose_length_m"):  # the flag itself, and a setting (the pose length scale)
             assert np.all(np.isinf(val)) and np.all(np.asarray(val) > 0), key
     assert m["diverged"] is True
 
@@ -249,7 +249,7 @@ def test_every_metric_of_a_nan_run_is_inf(arm, ref):
     m = res.metrics_arrays()
     assert not m["diverged"][0] and m["diverged"][1]
     for key, val in m.items():
-        if key != "diverged":
+        if key not in ("diverged", "pose_length_m"):
             assert np.all(np.isfinite(val[0])), key
             assert np.all(np.isposinf(val[1])), key
 

@@ -179,7 +179,7 @@ MUTATIONS = [
     ('utf16_declared_but_utf8_bytes', '<?xml version="1.0"?>', '<?xml version="1.0" encoding="UTF-16"?>',
      RobotFileError, ("encoding='UTF-16'", "UTF-8",)),
     ('gear_ratio_1e300_names_the_transmission', '<drake:gear_ratio value="300"/>', '<drake:gear_ratio value="1e300"/>',
-     DriveError, ("transmission 'transmission1'", "gear_ratio=1e+300", "(0, 1e+06]",)),
+     DriveError, ("transmission 'transmission1'", "gear_ratio=1e+300", "[0.001, 1e+06]",)),
     ('huge_rotor_inertia_reflected', '<drake:gear_ratio value="300"/>\n      <drake:rotor_inertia value="3.0e-6"/>', '<drake:gear_ratio value="1e6"/>\n      <drake:rotor_inertia value="1e3"/>',
      DriveError, ("transmission 'transmission1'", "N^2 J_m", "1e+12",)),
     ('zero_axis', '<axis xyz="0 -1 0"/>', '<axis xyz="0 0 0"/>',

@@ -12,6 +12,7 @@ from hypothesis import strategies as st
 
 import pinvsc
 from pinvsc import DCMotor, Robot
+from pinvsc.model.drives import DRIVE_RULES
 from pinvsc.model.loading import example_robot
 from pinvsc.model.urdf import add_drives_to_urdf, read_drives, read_joints, read_xml
 from pinvsc.errors import PinvscError, RobotFileError
@@ -112,13 +113,21 @@ def test_drive_round_trip_small_urdf_without_namespaces(tmp_path):
     np.testing.assert_array_equal(robot.model.armature, pinvsc.load_paper_arm().model.armature)
 
 
-motor_values = st.floats(1e-6, 1e4, allow_nan=False, allow_infinity=False)
+def _motor_values(field):
+    lo, hi, _ = DRIVE_RULES[field]
+    return st.floats(max(lo, 1e-6), min(hi, 1e4), allow_nan=False, allow_infinity=False)
+
+
+# every field anywhere in its range (docs/urdf-drive-format.md, "Physical rules"), K_e within 10 % of K_t
+motor = st.builds(lambda n, j, r, lo, k, ratio, u: DCMotor(n, j, r, lo, k, k * ratio, u),
+                  *[_motor_values(f) for f in ("gear_ratio", "rotor_inertia", "resistance", "inductance")],
+                  st.floats(1e-5, 1e3), st.floats(1 / 1.09, 1.09), _motor_values("voltage_limit"))
 
 
 @settings(max_examples=50, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
-@given(values=st.lists(st.tuples(*[motor_values] * 7), min_size=3, max_size=3))
-def test_drive_round_trip_exact_floats(tmp_path, values):
-    drives = {j: DCMotor(*v) for j, v in zip(("joint1", "joint2", "joint3"), values)}
+@given(motors=st.lists(motor, min_size=3, max_size=3))
+def test_drive_round_trip_exact_floats(tmp_path, motors):
+    drives = dict(zip(("joint1", "joint2", "joint3"), motors))
     text = pinvsc.paper_arm_urdf().read_text()
     text = text[: text.index("  <!-- Drives:")] + "</robot>\n"
     path = tmp_path / "rt.urdf"

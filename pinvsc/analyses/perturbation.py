@@ -22,7 +22,7 @@ of its own, so that adding it leaves the built-ins' draws as they were.
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
-from dataclasses import dataclass, field, fields, replace
+from dataclasses import dataclass, field, fields
 from typing import ClassVar
 
 import numpy as np
@@ -149,8 +149,11 @@ class MotorConstants(Perturbation):
         return {"motor_scale": uniform_scale(rng, self.half_width, (arm.nv, 3))}
 
     def apply(self, sample, trial) -> None:
+        from pinvsc.model.drives import DCMotor
+
+        # K_t and K_e drawn apart on purpose: the one place the K_e = K_t rule is not applied
         trial.plant["drives"] = [
-            replace(d, torque_constant=d.torque_constant * s[0], back_emf_constant=d.back_emf_constant * s[1],
+            DCMotor.with_model_error(d, torque_constant=d.torque_constant * s[0], back_emf_constant=d.back_emf_constant * s[1],
                     resistance=d.resistance * s[2]) for d, s in zip(trial.arm.drives, sample["motor_scale"])]
 
 

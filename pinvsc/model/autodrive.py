@@ -39,7 +39,7 @@ from __future__ import annotations
 import numpy as np
 
 from pinvsc.model.drives import DCMotor
-from pinvsc.errors import JointLimitError
+from pinvsc.errors import DriveError, JointLimitError
 
 VOLTAGE_CLASSES = ((20.0, 12.0, "hobby servo"), (80.0, 24.0, "mid-size"),
                    (float("inf"), 48.0, "industrial"))  # (P below [W], U_max [V], class)
@@ -111,7 +111,11 @@ def auto_drives(model, joint_names: list[str]) -> dict[str, DCMotor]:
                 f"joint {name!r}: --drives auto needs an effort and a velocity limit > 0 in its <limit>, "
                 f"got effort={effort}, velocity={velocity}; give its drive in [drives.joints.{name}]")
         prismatic = model.joints[jid].shortname().replace("JointModel", "").startswith("P")
-        out[name] = auto_drive(effort, velocity, prismatic, HOBBY_VOLTAGE if hobby else None)
+        try:
+            out[name] = auto_drive(effort, velocity, prismatic, HOBBY_VOLTAGE if hobby else None)
+        except DriveError as exc:  # limits so far out that the rule's drive breaks a physical rule
+            raise DriveError(f"joint {name!r}: --drives auto from effort={effort:g}, velocity={velocity:g}: "
+                             f"{exc}; give its drive in [drives.joints.{name}]") from None
     return out
 
 

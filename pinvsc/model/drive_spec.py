@@ -70,9 +70,24 @@ def drive_fields(joint_names, file_fields, spec, all_names, model, label) -> dic
     return fields
 
 
-def drive_motors(joint_names, fields, transmissions) -> tuple[list[DCMotor], dict[str, dict[str, str]]]:
-    """The DCMotor of each joint from its fields, and ``joint -> {field: source}``; errors name the joint."""
+def given_motors(spec, joint_names) -> dict[str, DCMotor]:
+    """``joint -> DCMotor`` for the joints a ``drives=`` spec gives a whole DCMotor object (used as it is:
+    it was checked when built, a Monte Carlo's model error included, :meth:`DCMotor.with_model_error`)."""
+    if isinstance(spec, DCMotor):
+        return {n: spec for n in joint_names}
+    if not isinstance(spec, Mapping) or isinstance(spec, str):
+        return {}
+    every = spec.get(EVERY_JOINT)
+    out = {n: every for n in joint_names if isinstance(every, DCMotor) and n not in spec}
+    out.update({n: m for n, m in spec.items() if n in joint_names and isinstance(m, DCMotor)})
+    return out
+
+
+def drive_motors(joint_names, fields, transmissions, given=None) -> tuple[list[DCMotor], dict[str, dict[str, str]]]:
+    """The DCMotor of each joint from its fields (``given``: :func:`given_motors`, used as they are), and
+    ``joint -> {field: source}``; errors name the joint."""
     motors, sources = [], {}
+    given = given or {}
     for name in joint_names:
         have = fields[name]
         missing = [k for k in DRIVE_FIELD_NAMES if k not in have]
@@ -82,11 +97,16 @@ def drive_motors(joint_names, fields, transmissions) -> tuple[list[DCMotor], dic
             raise DriveError(f"joint {name!r} has no drive value for {', '.join(missing)} ({given}"
                              f"give them with {DRIVE_OPTIONS})")
         sources[name] = {k: have[k][1] for k in DRIVE_FIELD_NAMES}
+        if name in given:
+            motors.append(given[name])
+            continue
         try:
             motors.append(DCMotor(**{k: have[k][0] for k in DRIVE_FIELD_NAMES}))
         except DriveError as exc:
             said = ", ".join(f"{k} from {s}" for k, s in sources[name].items())
-            raise DriveError(f"joint {name!r}: {exc} (values: {said})") from None
+            err = DriveError(f"joint {name!r}: {exc} (values: {said})")
+            err.joint, err.sources = name, sources[name]  # a scenario names its own keys from these
+            raise err from None
     return motors, sources
 
 

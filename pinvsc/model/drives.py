@@ -21,37 +21,89 @@ from pinvsc.errors import DriveError
 
 DRIVE_MAX = 1e6  # upper bound of every DCMotor field (SI units), so nothing downstream overflows
 ARMATURE_MAX = 1e12  # upper bound of N^2 J_m [kg m^2 or kg]
+RULES_DOC = "docs/urdf-drive-format.md, \"Physical rules\""
+
+# The physical rules of a drive, one line a field: (lowest, highest, unit), both allowed; only the
+# inductance may be 0 (the current then follows the voltage at once). The floors
+# sit 100x or more below the smallest catalogue part (a 6 mm coreless motor: J_m 1e-10 kg m^2, K_t 2e-4
+# N m/A, R 1e2 Ohm .. a 5 kW servo: R 0.05 Ohm): a value under them is a slip of units or a placeholder,
+# and it makes the model degenerate (a motor without torque, a stall current U/R of 1e300 A).
+DRIVE_RULES: dict[str, tuple[float, float, str]] = {
+    "gear_ratio": (1e-3, DRIVE_MAX, "-"),
+    "rotor_inertia": (1e-12, DRIVE_MAX, "kg m^2"),
+    "resistance": (1e-4, DRIVE_MAX, "Ohm"),
+    "inductance": (0.0, DRIVE_MAX, "H"),
+    "torque_constant": (1e-6, DRIVE_MAX, "N m/A"),
+    "back_emf_constant": (1e-6, DRIVE_MAX, "V s/rad"),
+    "voltage_limit": (1e-1, DRIVE_MAX, "V"),
+}
+# K_e [V s/rad] and K_t [N m/A] are one constant in SI (the converted power K_e w I = K_t I w); a motor
+# whose K_e is below K_t makes energy from nothing. Data sheets round them separately, so they may
+# differ by this much (a larger ratio is a unit slip: V/krpm against V s/rad is a factor 104.7).
+EMF_TOLERANCE = 0.10  # max(K_t, K_e) / min(K_t, K_e) <= 1 + EMF_TOLERANCE
+FRICTION_MAX = 1e6  # [N m, N m s/rad]: the bound of <dynamics damping friction> (pinvsc.model.validation)
+# The rules of Friction's fields, (lowest, highest, unit): viscous, coulomb and static may be 0 (the
+# static term at least coulomb); the velocities have floors. v_eps above 0.1 rad/s switches
+# friction off (tanh(v / v_eps) ~ 0 at every joint speed; 1e300 makes it exactly 0); below 1e-6 rad/s
+# the tanh is a sign function at any step the simulator takes, only stiffer.
+FRICTION_RULES: dict[str, tuple[float, float, str]] = {
+    "viscous": (0.0, FRICTION_MAX, "N m s/rad"),
+    "coulomb": (0.0, FRICTION_MAX, "N m"),
+    "static": (0.0, FRICTION_MAX, "N m"),
+    "stribeck_velocity": (1e-6, 1e3, "rad/s"),
+    "regularization_velocity": (1e-6, 1e-1, "rad/s"),
+}
+
+
+def check_rule(kind: str, name: str, value, rules: dict) -> float:
+    """``value`` as a float if ``rules[name]`` allows it, else :class:`DriveError` naming ``kind name`` and the range."""
+    try:
+        value = float(value)
+    except (TypeError, ValueError):
+        raise DriveError(f"{kind} {name}={value!r} is not a number") from None
+    lo, hi, unit = rules[name]
+    if not (math.isfinite(value) and lo <= value <= hi):
+        raise DriveError(f"{kind} {name}={value!r} must be finite and in [{lo:g}, {hi:g}] {unit} ({RULES_DOC})")
+    return value
 
 
 def check_drive_field(name: str, value) -> float:
     """``value`` as a float if it is a valid value of the DCMotor field ``name``, else :class:`DriveError`."""
-    try:
-        value = float(value)
-    except (TypeError, ValueError):
-        raise DriveError(f"drive {name}={value!r} is not a number") from None
-    lower_ok = value >= 0 if name == "inductance" else value > 0
-    if not (math.isfinite(value) and lower_ok and value <= DRIVE_MAX):
-        need = "in [0, " if name == "inductance" else "in (0, "
-        raise DriveError(f"drive {name}={value!r} must be finite and {need}{DRIVE_MAX:g}]")
-    return value
+    return check_rule("drive", name, value, DRIVE_RULES)
+
+
+def check_friction_field(name: str, value) -> float:
+    """``value`` as a float if it is a valid value of the Friction field ``name``, else :class:`DriveError`."""
+    return check_rule("friction", name, value, FRICTION_RULES)
+
+
+def check_emf(torque_constant: float, back_emf_constant: float) -> None:
+    """K_e and K_t agree to ``EMF_TOLERANCE``, else :class:`DriveError` naming both."""
+    ratio = max(torque_constant, back_emf_constant) / min(torque_constant, back_emf_constant)
+    if ratio > 1.0 + EMF_TOLERANCE:
+        raise DriveError(
+            f"drive torque_constant={torque_constant!r} N m/A and back_emf_constant={back_emf_constant!r} "
+            f"V s/rad differ by a factor {ratio:.4g}: in SI they are the same constant (the energy balance "
+            f"needs K_e = K_t), so they may differ by at most {EMF_TOLERANCE:.0%} ({RULES_DOC})")
 
 
 @dataclass(frozen=True)
 class DCMotor:
     """A DC motor with gearhead driving one joint.
 
+    Every field is in its range of :data:`DRIVE_RULES` (at most ``DRIVE_MAX``, 1e6, and above a floor
+    that no real motor is near), ``N^2 J_m`` is at most ``ARMATURE_MAX`` (1e12), so that no product
+    of them overflows, and K_e and K_t agree to ``EMF_TOLERANCE`` (10 %): docs/urdf-drive-format.md,
+    "Physical rules".
+
     Attributes:
         gear_ratio: N, motor angle over joint angle [-], > 0.
-
-    Every field is at most ``DRIVE_MAX`` (1e6) and ``N^2 J_m`` at most
-    ``ARMATURE_MAX`` (1e12), so that no product of them overflows.
         rotor_inertia: J_m, rotor (and gear input) inertia [kg m^2], > 0.
         resistance: R_a, armature resistance [Ohm], > 0.
         inductance: L_a, armature inductance [H], >= 0 (0: current follows
             voltage instantly).
         torque_constant: K_t [N m / A], > 0.
-        back_emf_constant: K_e [V s / rad], > 0 (equal to K_t in SI for an
-            ideal machine).
+        back_emf_constant: K_e [V s / rad], > 0; equal to K_t in SI (within 10 %).
         voltage_limit: U_max, the drive's voltage limit [V], > 0; the
             controller's output is clipped to +-U_max.
     """
@@ -65,9 +117,23 @@ class DCMotor:
     voltage_limit: float
 
     def __post_init__(self) -> None:
+        self._check_fields()
+        check_emf(self.torque_constant, self.back_emf_constant)
+
+    def _check_fields(self) -> None:
         for f in fields(self):
             object.__setattr__(self, f.name, check_drive_field(f.name, getattr(self, f.name)))
         self.check_armature(self.gear_ratio, self.rotor_inertia)
+
+    @classmethod
+    def with_model_error(cls, base: "DCMotor", **changes) -> "DCMotor":
+        """``base`` with ``changes``, a model error drawn on purpose (the Monte Carlo's ``motor``, which
+        scales K_t and K_e independently): every rule but K_e = K_t (:func:`check_emf`) applies."""
+        motor = object.__new__(cls)
+        for f in fields(cls):
+            object.__setattr__(motor, f.name, changes.get(f.name, getattr(base, f.name)))
+        motor._check_fields()
+        return motor
 
     @staticmethod
     def check_armature(gear_ratio: float, rotor_inertia: float) -> None:
@@ -108,12 +174,14 @@ class Friction:
     of its sliding value at ``|v| = 2.65 v_eps``. ``v_eps`` is a numerical
     regularisation (see docs/simulation.md, "The model"), not a physical parameter.
 
+    The ranges are :data:`FRICTION_RULES` (docs/urdf-drive-format.md, "Physical rules").
+
     Attributes:
-        viscous: b_v [N m s / rad], >= 0 (URDF ``<dynamics damping>``).
-        coulomb: F_c [N m], >= 0 (URDF ``<dynamics friction>``).
-        static: F_s [N m], >= F_c (breakaway torque); defaults to F_c.
-        stribeck_velocity: v_s [rad/s], > 0.
-        regularization_velocity: v_eps [rad/s], > 0.
+        viscous: b_v [N m s / rad], in [0, 1e6] (URDF ``<dynamics damping>``).
+        coulomb: F_c [N m], in [0, 1e6] (URDF ``<dynamics friction>``).
+        static: F_s [N m], in [F_c, 1e6] (breakaway torque); defaults to F_c.
+        stribeck_velocity: v_s [rad/s], in [1e-6, 1e3].
+        regularization_velocity: v_eps [rad/s], in [1e-6, 0.1].
     """
 
     viscous: float = 0.0
@@ -125,16 +193,8 @@ class Friction:
     def __post_init__(self) -> None:
         if self.static is None:
             object.__setattr__(self, "static", self.coulomb)
-        for name in ("viscous", "coulomb", "static"):
-            v = float(getattr(self, name))
-            if not (math.isfinite(v) and v >= 0):
-                raise DriveError(f"friction {name}={v!r} must be finite and >= 0")
-            object.__setattr__(self, name, v)
-        for name in ("stribeck_velocity", "regularization_velocity"):
-            v = float(getattr(self, name))
-            if not (math.isfinite(v) and v > 0):
-                raise DriveError(f"friction {name}={v!r} must be finite and > 0")
-            object.__setattr__(self, name, v)
+        for f in fields(self):
+            object.__setattr__(self, f.name, check_friction_field(f.name, getattr(self, f.name)))
         if self.static < self.coulomb:
             raise DriveError(
                 f"friction static={self.static} is below coulomb={self.coulomb}; "

@@ -30,9 +30,9 @@ import pinocchio as pin
 
 from pinvsc.model.drives import Friction
 from pinvsc.errors import FrameNotFound, JointLimitError, JointNotFound, RobotFileError
-from pinvsc.model.drive_spec import DriveSpec, drive_fields, drive_motors, resolve_friction
+from pinvsc.model.drive_spec import DriveSpec, drive_fields, drive_motors, given_motors, resolve_friction
 from pinvsc.model.packages import check_meshes
-from pinvsc.model.validation import check_mimic, check_urdf
+from pinvsc.model.validation import MIN_EFFORT, MIN_VELOCITY, check_mimic, check_urdf
 from pinvsc.sim.settings import SimSettings
 from pinvsc.model.urdf import UrdfJoint, read_controller, read_drive_data, read_joints, read_xml, urdf_bytes
 
@@ -204,7 +204,7 @@ def robot_parts(path: str | Path, tool_frame: str = "tool", drives: DriveSpec = 
     _check_driven_joints(model, joint_names, urdf_joints)
     _check_limits(model, joint_names, set(continuous))
     fields = drive_fields(joint_names, file_fields, drives, list(full.names)[1:], model, drive_label)
-    motors, sources = drive_motors(joint_names, fields, transmissions)
+    motors, sources = drive_motors(joint_names, fields, transmissions, given_motors(drives, joint_names))
     frictions = resolve_friction(joint_names, urdf_joints, friction)
     model.armature = np.array([m.armature for m in motors])
     # Pinocchio's own damping/friction fields are informative only here:
@@ -303,10 +303,12 @@ def _check_limits(model: pin.Model, joint_names: list[str], continuous: set[str]
         vel, eff = model.velocityLimit[i], model.effortLimit[i]
         if name not in continuous and not (np.isfinite(lo) and np.isfinite(hi) and lo < hi):
             raise JointLimitError(f"joint {name!r}: position limits [{lo}, {hi}] are not a finite interval")
-        if not (np.isfinite(vel) and vel > 0):
-            raise JointLimitError(f"joint {name!r}: velocity limit {vel} must be > 0")
-        if not (np.isfinite(eff) and eff > 0):
-            raise JointLimitError(f"joint {name!r}: effort limit {eff} must be > 0")
+        if not (np.isfinite(vel) and vel >= MIN_VELOCITY):
+            raise JointLimitError(f"joint {name!r}: <limit velocity={vel:g}> must be >= {MIN_VELOCITY:g} "
+                                  "(rad/s or m/s) for a driven joint (docs/urdf-drive-format.md)")
+        if not (np.isfinite(eff) and eff >= MIN_EFFORT):
+            raise JointLimitError(f"joint {name!r}: <limit effort={eff:g}> must be >= {MIN_EFFORT:g} "
+                                  "(N m or N) for a driven joint (docs/urdf-drive-format.md)")
 
 
 def tool_frame_id(model: pin.Model, name: str) -> int:

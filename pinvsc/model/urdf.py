@@ -132,6 +132,43 @@ def _float_attr(element: ET.Element, attr: str, where: str, default: float | Non
     return float(raw)
 
 
+FRICTION_ATTRIBUTES = ("static", "stribeck_velocity", "regularization_velocity")
+
+
+def _one(parent: ET.Element, tag: str, where: str) -> ET.Element | None:
+    """The one ``tag`` child of ``parent`` (None: none), :class:`DriveError` when there are more."""
+    found = parent.findall(tag)
+    if len(found) > 1:
+        short = tag.replace(f"{{{PINVSC_NS}}}", "pinvsc:").replace(f"{{{DRAKE_NS}}}", "drake:")
+        raise DriveError(f"{where} has {len(found)} <{short}> elements; give one")
+    return found[0] if found else None
+
+
+def _known(element: ET.Element, valid: tuple[str, ...], where: str) -> None:
+    unknown = sorted(set(element.attrib) - set(valid))
+    if unknown:
+        raise DriveError(f"{where}: unknown attributes {unknown}; valid: {', '.join(valid)}")
+
+
+def _friction_extra(joint: ET.Element, name: str) -> dict[str, float]:
+    """The fields a joint's ``<pinvsc:friction>`` gives, each checked by the Friction rules."""
+    from pinvsc.model.drives import check_friction_field
+
+    pf = _one(joint, f"{{{PINVSC_NS}}}friction", f"joint {name!r}")
+    if pf is None:
+        return {}
+    where = f"joint {name!r} <pinvsc:friction>"
+    _known(pf, FRICTION_ATTRIBUTES, where)
+    extra = {}
+    for key in FRICTION_ATTRIBUTES:
+        if pf.get(key) is not None:
+            try:
+                extra[key] = check_friction_field(key, _float_attr(pf, key, where))
+            except DriveError as exc:
+                raise DriveError(f"{where} {key}: {exc}") from None
+    return extra
+
+
 def read_joints(root: ET.Element) -> dict[str, UrdfJoint]:
     """Joint types, friction data and whether a ``<limit>`` exists."""
     joints = {}
@@ -142,19 +179,34 @@ def read_joints(root: ET.Element) -> dict[str, UrdfJoint]:
         if dyn is not None:
             viscous = _float_attr(dyn, "damping", f"joint {name!r} <dynamics>", 0.0)
             coulomb = _float_attr(dyn, "friction", f"joint {name!r} <dynamics>", 0.0)
-        extra = {}
-        pf = j.find(f"{{{PINVSC_NS}}}friction")
-        if pf is not None:
-            where = f"joint {name!r} <pinvsc:friction>"
-            for key in ("static", "stribeck_velocity", "regularization_velocity"):
-                if pf.get(key) is not None:
-                    extra[key] = _float_attr(pf, key, where)
+        extra = _friction_extra(j, name)
         try:
             friction = Friction(viscous=viscous, coulomb=coulomb, **extra)
         except DriveError as exc:
-            raise DriveError(f"joint {name!r}: {exc}") from None
+            raise DriveError(f"joint {name!r} <dynamics>/<pinvsc:friction>: {exc}") from None
         joints[name] = UrdfJoint(name, j.get("type", ""), friction, j.find("limit") is not None)
     return joints
+
+
+# Where each pinvsc: element may stand (its parent's tag); anywhere else it would be ignored, so it is an error.
+PINVSC_PLACES = {"motor": "actuator", "friction": "joint", "controller": "robot"}
+
+
+def check_pinvsc_elements(root: ET.Element) -> None:
+    """Every ``pinvsc:`` element is one pinvsc reads, in the place it reads it from, else :class:`DriveError`."""
+    parents = {child: parent for parent in root.iter() for child in parent}
+    for el in root.iter():
+        if not isinstance(el.tag, str) or not el.tag.startswith(f"{{{PINVSC_NS}}}"):
+            continue
+        tag = el.tag[len(PINVSC_NS) + 2:]
+        parent = parents.get(el)
+        where = f"<pinvsc:{tag}> in <{parent.tag if parent is not None else 'document'}>"
+        if tag not in PINVSC_PLACES:
+            raise DriveError(f"{where}: unknown pinvsc element; valid: "
+                             + ", ".join(f"<pinvsc:{t}> in <{p}>" for t, p in PINVSC_PLACES.items()))
+        if parent is None or parent.tag != PINVSC_PLACES[tag]:
+            raise DriveError(f"{where}: <pinvsc:{tag}> belongs in a <{PINVSC_PLACES[tag]}> element "
+                             "(docs/urdf-drive-format.md); here it would be ignored")
 
 
 DRIVE_TAGS = (f"{{{DRAKE_NS}}}gear_ratio", f"{{{DRAKE_NS}}}rotor_inertia", f"{{{PINVSC_NS}}}motor")
@@ -171,19 +223,17 @@ SOURCE_MOTOR = "pinvsc:motor"  # the electrical constants
 
 def _actuator_fields(actuator: ET.Element, where: str) -> dict[str, tuple[float, str]]:
     """``field -> (value, source)`` of whatever drive elements one ``<actuator>`` carries."""
-    from pinvsc.model.drives import check_drive_field
+    from pinvsc.model.drives import check_drive_field, check_emf
 
     out = {}
     for tag, field in (("gear_ratio", "gear_ratio"), ("rotor_inertia", "rotor_inertia")):
-        el = actuator.find(f"{{{DRAKE_NS}}}{tag}")
+        el = _one(actuator, f"{{{DRAKE_NS}}}{tag}", f"{where} <actuator>")
         if el is not None:
+            _known(el, ("value",), f"{where} <drake:{tag}>")
             out[field] = (_float_attr(el, "value", f"{where} <drake:{tag}>"), SOURCE_DRAKE)
-    motor = actuator.find(f"{{{PINVSC_NS}}}motor")
+    motor = _one(actuator, f"{{{PINVSC_NS}}}motor", f"{where} <actuator>")
     if motor is not None:
-        unknown = sorted(set(motor.attrib) - set(MOTOR_ATTRIBUTES))
-        if unknown:
-            raise DriveError(f"{where} <pinvsc:motor>: unknown attributes {unknown}; valid: "
-                             f"{', '.join(MOTOR_ATTRIBUTES)}")
+        _known(motor, MOTOR_ATTRIBUTES, f"{where} <pinvsc:motor>")
         for attr in MOTOR_ATTRIBUTES:
             if motor.get(attr) is not None:
                 out[attr] = (_float_attr(motor, attr, f"{where} <pinvsc:motor>"), SOURCE_MOTOR)
@@ -192,6 +242,8 @@ def _actuator_fields(actuator: ET.Element, where: str) -> dict[str, tuple[float,
             check_drive_field(field, value)
         if "gear_ratio" in out and "rotor_inertia" in out:
             DCMotor.check_armature(out["gear_ratio"][0], out["rotor_inertia"][0])
+        if "torque_constant" in out and "back_emf_constant" in out:
+            check_emf(out["torque_constant"][0], out["back_emf_constant"][0])
     except DriveError as exc:
         raise DriveError(f"{where}: {exc}") from None
     return out

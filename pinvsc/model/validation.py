@@ -19,6 +19,7 @@ from collections.abc import Iterable
 import numpy as np
 
 from pinvsc.errors import JointLimitError, ModelError
+from pinvsc.model.drives import FRICTION_RULES
 
 # A decimal number as urdfdom reads it: no nan/inf, no text, no "1_000".
 _NUMBER = re.compile(r"[+-]?(\d+\.?\d*|\.\d+)([eE][+-]?\d+)?")
@@ -30,6 +31,15 @@ MAX_INERTIA = 1e6  # [kg m^2]
 MAX_POSITION = 1e4  # |lower|, |upper| of a joint [rad or m]
 MAX_RATE = 1e6  # velocity, effort, damping, friction, calibration, safety gains
 MIN_AXIS = 1e-6  # the largest |component| of a joint axis
+# A driven joint's effort [N m or N] and velocity [rad/s or m/s] limits: above these floors, 100x below the
+# smallest in example-robot-data's 70 robots (effort 0.1 N m, velocity 0.01 rad/s); under them a limit is a
+# placeholder or a slip of units, and every run would break it.
+MIN_EFFORT = 1e-3
+MIN_VELOCITY = 1e-4
+# Inertia values are compared with this absolute tolerance besides the relative one (1e-9 of the largest):
+# 1e-18 kg m^2 is a microgram at a micrometre, nothing in an arm; it lets an inertia of round-off size
+# (ixy = 1e-300 on a massless frame) count as zero instead of "not positive semi-definite".
+INERTIA_ATOL = 1e-18
 JOINT_TYPES = ("revolute", "continuous", "prismatic", "fixed", "floating", "planar")
 INERTIA_ATTRIBUTES = ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")
 DRIVEN_TYPES = ("revolute", "prismatic", "continuous")
@@ -42,7 +52,8 @@ _SPECS: dict[str, dict[str, tuple[int, float, float]]] = {
     "inertia": {a: (1, -MAX_INERTIA, MAX_INERTIA) for a in INERTIA_ATTRIBUTES},
     "limit": {"lower": (1, -MAX_POSITION, MAX_POSITION), "upper": (1, -MAX_POSITION, MAX_POSITION),
               "velocity": (1, 0.0, MAX_RATE), "effort": (1, 0.0, MAX_RATE)},
-    "dynamics": {"damping": (1, 0.0, MAX_RATE), "friction": (1, 0.0, MAX_RATE)},
+    # the bounds of pinvsc.Friction's viscous and coulomb terms, so <dynamics> and <pinvsc:friction> agree
+    "dynamics": {"damping": (1, *FRICTION_RULES["viscous"][:2]), "friction": (1, *FRICTION_RULES["coulomb"][:2])},
     "calibration": {"rising": (1, -MAX_RATE, MAX_RATE), "falling": (1, -MAX_RATE, MAX_RATE)},
     "safety_controller": {a: (1, -MAX_RATE, MAX_RATE)
                           for a in ("soft_lower_limit", "soft_upper_limit", "k_position", "k_velocity")},
@@ -104,6 +115,11 @@ def _walk(el: ET.Element, owner: str, path: str, kind: str) -> None:
 
 def check_numbers(root: ET.Element) -> None:
     """Every numeric attribute of links, joints and materials is finite and of sane magnitude."""
+    for kind in ("link", "joint"):
+        for el in root.findall(kind):
+            if not (el.get("name") or "").strip():
+                raise ModelError(f"a <{kind}> has name={el.get('name')!r}: every {kind} needs a non-empty name "
+                                 "(its joints, transmissions and scenario keys refer to it by name)")
     for j in root.findall("joint"):
         if j.get("type") not in JOINT_TYPES:
             raise ModelError(f"joint {j.get('name', '?')!r}: type={j.get('type')!r} is not a URDF joint type; "
@@ -134,11 +150,11 @@ def check_inertial(link: ET.Element) -> None:
     mass = float(mass_el.get("value"))
     inertia = _inertia_matrix(inertia_el)
     scale = float(np.abs(inertia).max())
-    if mass == 0.0 and scale > 0.0:
+    if mass == 0.0 and scale > INERTIA_ATOL:
         raise ModelError(f"{where} <inertial><mass> value=0 with a nonzero <inertia>: a body with rotational "
                          "inertia needs mass > 0 (mass 0 only for a massless frame, all inertia values 0)")
     ev = np.linalg.eigvalsh(inertia)  # ascending
-    tol = 1e-9 * scale
+    tol = 1e-9 * scale + INERTIA_ATOL
     if ev[0] < -tol:
         raise ModelError(f"{where} <inertial><inertia> is not positive semi-definite: principal moments "
                          f"{ev.tolist()} [kg m^2], each must be >= 0")
@@ -207,7 +223,10 @@ def check_mimic(root: ET.Element, locked: Iterable[str]) -> None:
 
 def check_urdf(root: ET.Element) -> None:
     """All checks of a parsed URDF that need no Pinocchio model (:func:`pinvsc.model.robot.load_robot` runs them)."""
+    from pinvsc.model.urdf import check_pinvsc_elements  # here: urdf.py does not import this module
+
     check_numbers(root)
+    check_pinvsc_elements(root)
     for link in root.findall("link"):
         check_inertial(link)
     check_transmissions(root, {j.get("name", "?"): j.get("type", "") for j in root.findall("joint")})

@@ -55,6 +55,10 @@ def build_arm(spec: ArmSpec, source: Path):
         raise ScenarioError(f"{where(source, 'drives.joints', exc.name)}: no such driven joint; joints: "
                             f"{', '.join(exc.joints)}") from None
     except DriveError as exc:
+        given = [k for k, s in getattr(exc, "sources", {}).items() if s == "scenario"]
+        if given:  # the drive the scenario's values make breaks a rule (docs/urdf-drive-format.md)
+            section = f"drives.joints.{exc.joint}" if exc.joint in spec.joint_drives else "drives"
+            raise ScenarioError(f"{where(source, section)} ({', '.join(given)}): {exc}") from None
         if "has no drive value" not in str(exc):
             raise
         raise ScenarioError(f"{Path(source).name}: {exc}; a scenario with auto drives: `pinvsc init --urdf FILE "

@@ -206,7 +206,7 @@ def check_structure(sc: ScenarioFile) -> None:
     drives = sc.section("drives")
     for key in DRIVE_FIELDS:
         if key in drives:
-            number(sc, "drives", key, drives[key])
+            drive_number(sc, "drives", key, drives[key])
     joints = drives.get("joints", {})
     if not isinstance(joints, dict):
         raise ScenarioError(f"{sc.where('drives', 'joints')}: give [drives.joints.NAME] tables")
@@ -217,7 +217,19 @@ def check_structure(sc: ScenarioFile) -> None:
             if key not in DRIVE_FIELDS:
                 raise ScenarioError(f"{sc.where(f'drives.joints.{jname}', key)}: unknown key; valid: "
                                     f"{', '.join(DRIVE_FIELDS)}")
-            number(sc, f"drives.joints.{jname}", key, value)
+            drive_number(sc, f"drives.joints.{jname}", key, value)
+
+
+def drive_number(sc: ScenarioFile, section: str, key: str, value) -> float:
+    """A drive field's value by the drives' own rules (:func:`pinvsc.model.drives.check_drive_field`)."""
+    from pinvsc.errors import DriveError
+    from pinvsc.model.drives import check_drive_field
+
+    value = number(sc, section, key, value, positive=False)
+    try:
+        return check_drive_field(key, value)
+    except DriveError as exc:
+        raise ScenarioError(f"{sc.where(section, key)} = {value!r}: {exc}") from None
 
 
 def number(sc: ScenarioFile, section: str, key: str, value, positive: bool = True, integer: bool = False):

@@ -15,6 +15,8 @@ import re
 from dataclasses import replace
 
 import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
 import pinvsc
 from pinvsc import DCMotor, Friction
@@ -277,3 +279,63 @@ def test_zero_inductance_is_allowed_in_urdf_scenario_and_api(tmp_path):
     assert _scenario({"drives.inductance": 0.0}).drives[2].inductance == 0.0
     with pytest.raises(ScenarioError, match=r"\[drives\] inductance = -1.0.*\[0, 1e\+06\] H"):
         _scenario({"drives.inductance": -1.0})
+
+
+# --------------------------------------------------------------- fuzz with a strict oracle
+# joint 1's drive and friction values in the paper arm, and where each is written in the file
+JOINT1 = dict(GOOD, viscous=0.05, coulomb=0.2, static=0.3, stribeck_velocity=0.05, regularization_velocity=0.001)
+FRICTION_ATTR = {"viscous": "damping", "coulomb": "friction"}  # <dynamics> attributes
+EDGES = sorted({v for lo, hi, _ in list(DRIVE_RULES.values()) + list(FRICTION_RULES.values())
+                for v in (lo, hi, lo * (1 - 1e-9), hi * (1 + 1e-9), 1e-300, 1e300, -1.0, -0.0, 0.0, 5e-324)})
+
+
+def _expected_ok(v: dict) -> bool:
+    """The documented rules, written again here: each range, N^2 J_m <= 1e12, K_e within 10 % of K_t, F_s >= F_c."""
+    rules = {**DRIVE_RULES, **FRICTION_RULES}
+    if not all(rules[k][0] <= v[k] <= rules[k][1] for k in rules):
+        return False
+    k_t, k_e = v["torque_constant"], v["back_emf_constant"]
+    return (v["gear_ratio"] ** 2 * v["rotor_inertia"] <= 1e12 and max(k_t, k_e) <= 1.1 * min(k_t, k_e)
+            and v["static"] >= v["coulomb"])
+
+
+def _urdf_with(values: dict) -> str:
+    text = PAPER
+    j1, t1 = text.index('<joint name="joint1"'), text.index('<transmission name="transmission1">')
+    for k, value in values.items():
+        if k in ("gear_ratio", "rotor_inertia"):
+            pattern, start = rf'(<drake:{k} value=")[^"]*(")', t1
+        elif k in DRIVE_RULES:
+            pattern, start = rf'(\b{k}=")[^"]*(")', t1
+        else:
+            pattern, start = rf'(\b{FRICTION_ATTR.get(k, k)}=")[^"]*(")', j1
+        text = text[:start] + re.sub(pattern, lambda m: f"{m.group(1)}{value!r}{m.group(2)}", text[start:], count=1)
+    return text
+
+
+@settings(max_examples=300, deadline=None, derandomize=True,
+          suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(edits=st.dictionaries(st.sampled_from(sorted(JOINT1)),
+                             st.one_of(st.sampled_from(EDGES), st.floats(-1e308, 1e308, allow_nan=False),
+                                       st.floats(1e-13, 1e7)), min_size=1, max_size=2))
+def test_fuzz_a_drive_or_friction_value_loads_exactly_when_the_rules_allow_it(tmp_path, edits):
+    """URDF values of joint 1's drive and friction: never a stray exception, never a silent acceptance;
+    the API (DCMotor, Friction) and a scenario's ``--set drives.joints.joint1.FIELD`` give the same verdict."""
+    path = tmp_path / "fuzz.urdf"
+    path.write_text(_urdf_with(edits))
+    values = {**JOINT1, **edits}
+    expected = _expected_ok(values)
+    api = _verdict(lambda: (DCMotor(**{k: values[k] for k in DRIVE_RULES}),
+                            Friction(**{k: values[k] for k in FRICTION_RULES})))
+    assert (api is None) == expected, (edits, api)
+    if set(edits) <= set(DRIVE_RULES):
+        scenario = _verdict(lambda: _scenario({f"drives.joints.joint1.{k}": v for k, v in edits.items()}))
+        assert (scenario is None) == expected, (edits, scenario)
+    try:
+        arm = load_robot(path)
+    except PinvscError as exc:
+        assert not expected, (edits, str(exc))
+        assert any(k in str(exc) or FRICTION_ATTR.get(k, "-") in str(exc) for k in edits), (edits, str(exc))
+        return
+    assert expected, (edits, "silently accepted")
+    assert arm.drives[0].torque_constant == {**JOINT1, **edits}["torque_constant"]

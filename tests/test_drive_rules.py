@@ -339,3 +339,13 @@ def test_fuzz_a_drive_or_friction_value_loads_exactly_when_the_rules_allow_it(tm
         return
     assert expected, (edits, "silently accepted")
     assert arm.drives[0].torque_constant == {**JOINT1, **edits}["torque_constant"]
+
+
+def test_icub_with_round_off_inertias_loads():
+    """example-robot-data's iCub has 1.3 kg links with inertia values of 1e-35 and 1e-18 (round-off); refused before."""
+    from pinvsc.model.loading import example_robot
+    from pinvsc.model.urdf import read_xml
+    from pinvsc.model.validation import check_urdf
+
+    urdf, dirs = example_robot("icub")
+    check_urdf(read_xml(urdf, dirs))  # raised "link 'head' ... not positive semi-definite"

@@ -37,9 +37,10 @@ MIN_AXIS = 1e-6  # the largest |component| of a joint axis
 MIN_EFFORT = 1e-3
 MIN_VELOCITY = 1e-4
 # Inertia values are compared with this absolute tolerance besides the relative one (1e-9 of the largest):
-# 1e-18 kg m^2 is a microgram at a micrometre, nothing in an arm; it lets an inertia of round-off size
-# (ixy = 1e-300 on a massless frame) count as zero instead of "not positive semi-definite".
-INERTIA_ATOL = 1e-18
+# 1e-12 kg m^2 is a milligram at a millimetre (a gram-sized part has 1e-8 or more), nothing in an arm; it
+# lets an inertia of round-off size count as zero instead of "not positive semi-definite" (ixy = 1e-300 on
+# a massless frame; iCub's 1.3 kg head and leg links, whose inertias are 1e-35 and 1e-18 round-off).
+INERTIA_ATOL = 1e-12
 JOINT_TYPES = ("revolute", "continuous", "prismatic", "fixed", "floating", "planar")
 INERTIA_ATTRIBUTES = ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")
 DRIVEN_TYPES = ("revolute", "prismatic", "continuous")

@@ -349,3 +349,27 @@ def test_icub_with_round_off_inertias_loads():
 
     urdf, dirs = example_robot("icub")
     check_urdf(read_xml(urdf, dirs))  # raised "link 'head' ... not positive semi-definite"
+
+
+def test_an_auto_drive_that_breaks_a_rule_names_the_joint(tmp_path):
+    """A velocity limit of 1e6 rad/s sizes a rotor of 5e-14 kg m^2 by the auto rule: refused, naming the joint."""
+    path = _urdf(tmp_path, 'velocity="3.0"', 'velocity="1e6"', PAPER.index('<joint name="joint3"'))
+    with pytest.raises(DriveError, match=r"joint 'joint3': --drives auto from effort=10, velocity=1e\+06: "
+                                         r"drive rotor_inertia=.*\[1e-12, 1e\+06\]"):
+        load_robot(path, drives="auto")
+    assert load_robot(pinvsc.paper_arm_urdf(), drives="auto").nv == 3
+
+
+@pytest.mark.parametrize("setting, fragment", [
+    ("drives.joints.joint2.back_emf_constant=1e-9", "[drives.joints.joint2] back_emf_constant = 1e-09"),
+    ("drives.joints.joint2.back_emf_constant=0.02", "[drives.joints.joint2] (back_emf_constant): joint 'joint2'"),
+    ("drives.joints.joint1.rotor_inertia=1e-300", "[drives.joints.joint1] rotor_inertia = 1e-300"),
+])
+def test_the_cli_set_refuses_an_impossible_drive_and_writes_nothing(tmp_path, monkeypatch, capsys, setting, fragment):
+    from pinvsc.cli.parser import main
+
+    monkeypatch.chdir(tmp_path)
+    assert main(["simulate", "--horizon", "0.05", "--set", setting, "--out", "sim"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("pinvsc: error: ") and fragment in err and "Traceback" not in err, err
+    assert list(tmp_path.iterdir()) == []

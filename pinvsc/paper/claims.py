@@ -97,16 +97,18 @@ def _c5(b, T, t3, t4, t5, t6, crit):
 def _c6(b, T, t3, t4, t5, t6, crit):
     if not (all(t5) and all(t6)):
         return None
+    # "takes longer" in runs simulated, not seconds: a wall-clock verdict would change with machine load or a
+    # resume (every run simulates the same line on the same arm; the tables still list the search times)
     cost = (sum(t["nfev"] for t in t5 + t6), sum(t["nfev"] for t in t3 + t4))
-    secs = (sum(t["wall_time_s"] for t in t5 + t6), sum(t["wall_time_s"] for t in t3 + t4))
-    longer = secs[0] > 1.5 * secs[1]
+    longer = cost[0] > 1.5 * cost[1]
     best = {name: min(_ew(x) for x in tt) for name, tt in (("t3", t3), ("t4", t4), ("t5", t5), ("t6", t6))}
     no_better = best["t5"] >= 0.9 * best["t3"] and best["t6"] >= 0.9 * best["t4"]
     e_ratio = float(np.mean([_e(m) / _e(s) for m, s in zip(t6, t4)]))
     doubles = 1.5 <= e_ratio <= 3.0
     return (longer and no_better and doubles,
-            f"runs simulated mixed/shared {cost[0]}/{cost[1]}, search time {secs[0]:.0f}/{secs[1]:.0f} s "
-            f"({'longer' if longer else 'not 1.5x longer'}); best e_wmax mixed vs shared: sign "
+            f"runs simulated mixed/shared {cost[0]}/{cost[1]} = {cost[0] / cost[1]:.2f} "
+            f"({'longer' if longer else 'not 1.5x longer'}; 'much longer' taken as > 1.5x the runs, which unlike "
+            f"seconds do not depend on the machine's load); best e_wmax mixed vs shared: sign "
             f"{best['t5']:.4f} vs {best['t3']:.4f} mm, sat {best['t6']:.4f} vs {best['t4']:.4f} mm "
             f"({'no improvement' if no_better else 'mixed improves'}); E mixed/shared with sat {e_ratio:.2f} "
             "('about doubles' taken as 1.5-3)")

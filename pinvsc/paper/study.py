@@ -16,6 +16,8 @@ from pathlib import Path
 
 import numpy as np
 
+from pinvsc.paper.lock import study_lock
+from pinvsc.paper.stored import baseline_problem, section_problem, task_problem
 from pinvsc.paper.config import MODEL_ERROR, ROBUST_CONTROLLERS, SENSITIVITY, StudyConfig
 from pinvsc.sim.acceptance import CHATTERING_HZ
 from pinvsc.control import PD, VSC, SuperTwisting, from_description, paper_vsc
@@ -181,6 +183,27 @@ def _read_previous(path: Path) -> dict | None:
                       "--force to start afresh (its content is overwritten)")
 
 
+DERIVED = ("landscapes", "robustness", "pareto")  # computed from the optima, after them
+
+
+def _keep_sound(results: dict, old: dict, log) -> None:
+    """Take over ``old``'s baseline and derived sections that are sound (a damaged one is recomputed, with a
+    warning) and its optima (checked task by task in :func:`_phases`, where their tasks are known)."""
+    results["tasks"] = dict(old["tasks"])
+    problem = baseline_problem(old.get("baseline")) if old.get("baseline") else None
+    if problem:
+        log(f"warning: results.json: the baseline is damaged ({problem}); recomputing it")
+    elif old.get("baseline"):
+        results["baseline"] = old["baseline"]
+    for key in DERIVED:
+        if old.get(key):
+            problem = section_problem(key, old[key])
+            if problem:
+                log(f"warning: results.json: {key} is damaged ({problem}); recomputing it")
+            else:
+                results[key] = old[key]
+
+
 def _start(out: Path, config: StudyConfig, resume: bool, force: bool, log) -> dict:
     """A fresh results dictionary, or the one in ``out/results.json`` when resuming with the same settings.
 
@@ -208,9 +231,9 @@ def _start(out: Path, config: StudyConfig, resume: bool, force: bool, log) -> di
         raise ResumeError(f"--resume: {str(path)!r} was made with other settings (differing: {', '.join(differ)}; "
                           f"{'quick' if old['config'].get('quick') else 'full'} mode there). Nothing was changed; "
                           "resume with the same mode, use another --out, or --force to start afresh")
-    for key in ("tasks", "baseline", "landscapes", "robustness", "pareto"):
-        results[key] = old.get(key, results.get(key, {}))
-    results["wall_time_before_s"] = old.get("wall_time_s", old.get("wall_time_before_s", 0.0))
+    _keep_sound(results, old, log)
+    before = old.get("wall_time_s", old.get("wall_time_before_s", 0.0))
+    results["wall_time_before_s"] = before if isinstance(before, (int, float)) and 0 <= before < np.inf else 0.0
     log(f"resuming: {len(results['tasks'])} optimisations already in {path}")
     return results
 
@@ -222,10 +245,46 @@ def _baseline(results: dict, arm, ref, config: StudyConfig) -> None:
                                    "settings": res.settings, "wall_time_s": res.wall_time}
 
 
+def _task_kind(kwargs: dict, n_loops: int) -> dict:
+    """What a task's stored optimum must look like (:func:`pinvsc.paper.stored.task_problem`)."""
+    layout = kwargs["layout"]
+    mixed = isinstance(layout, MixedLayout)
+    return {"layout": "mixed" if mixed else layout, "criterion": kwargs["criterion"], "loops": n_loops,
+            "tune": tuple(kwargs.get("tune") or ("lam", "gamma")),
+            "joint_gains": layout.joint_gains if mixed else None,
+            "controller": {k: v for k, v in kwargs["controller"].describe().items() if k in ("type", "class", "switch")}}
+
+
+def _drop_damaged(results: dict, tasks: dict, n_loops: int, log) -> None:
+    """Forget (to recompute) each stored optimum of ``tasks`` that :func:`task_problem` finds damaged,
+    and with any of them the sections computed from the optima."""
+    for tid, kwargs in tasks.items():
+        if tid not in results["tasks"]:
+            continue
+        problem = task_problem(results["tasks"][tid], _task_kind(kwargs, n_loops))
+        if problem:
+            log(f"warning: results.json: task {tid!r} is damaged ({problem}); recomputing it")
+            del results["tasks"][tid]
+            for key in DERIVED:
+                results.pop(key, None)
+
+
+def _drop_unknown(results: dict, tasks: dict, log) -> None:
+    """Forget stored optima of tasks this study does not have (the report would never read them)."""
+    for tid in [t for t in results["tasks"] if t not in tasks]:
+        log(f"warning: results.json: task {tid!r} is not one of this study's; dropped")
+        del results["tasks"][tid]
+
+
 def _phases(results: dict, path: Path, config: StudyConfig, arm, ref, executor, max_workers, progress, log):
     """The optimisations, in two phases (the mixed tables need Tables 1-2); each kept as it finishes."""
     for phase in (1, 2):
-        tasks = {k: v for k, v in _tasks(config, arm, ref, results["tasks"]).items() if k not in results["tasks"]}
+        # phase 1 without the mixed tasks: they need Tables 1-2 checked (and redone if damaged) first
+        every = _tasks(config, arm, ref, results["tasks"] if phase == 2 else {})
+        _drop_damaged(results, every, arm.nv, log)
+        if phase == 2:
+            _drop_unknown(results, every, log)
+        tasks = {k: v for k, v in every.items() if k not in results["tasks"]}
         if not tasks:
             continue
         ids = list(tasks)
@@ -274,15 +333,21 @@ def run_study(out_dir, quick: bool = False, resume: bool = False, executor=None,
     Returns:
         the results dictionary written to ``results.json``.
     """
+    out = check_output_dir(out_dir)
+    config = StudyConfig.make(quick)
+    out.mkdir(parents=True, exist_ok=True)
+    with study_lock(out, log):  # before results.json is read: another run may be writing it
+        results = _start(out, config, resume, force, log)  # before anything is written
+        return _run(out, config, results, executor, max_workers, progress, log)
+
+
+def _run(out: Path, config: StudyConfig, results: dict, executor, max_workers, progress, log) -> dict:
+    """:func:`run_study` from its starting ``results`` on, holding ``out``'s lock."""
     from pinvsc.paper.figures import study_figures
     from pinvsc.paper.claims import check_claims
     from pinvsc.paper.report import write_report
 
-    out = check_output_dir(out_dir)
-    config = StudyConfig.make(quick)
     path = out / "results.json"
-    results = _start(out, config, resume, force, log)  # before anything is written
-    out.mkdir(parents=True, exist_ok=True)
     arm, ref = paper_setup()
     t_start = time.perf_counter()
     if not results["baseline"]:

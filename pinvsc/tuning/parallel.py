@@ -13,12 +13,45 @@ import sys
 from pinvsc.errors import ClusterError, ParameterError
 
 
-def _worker_init() -> None:
+def _worker_init(parent: int | None = None) -> None:
     # Ctrl-C reaches the whole process group: the parent stops the workers itself
     # (see _stop_pool), so a worker does not die mid-task printing a traceback.
     import signal
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    if parent is not None:
+        exit_with_parent(parent)
+
+
+def exit_with_parent(parent: int, poll_s: float = 1.0) -> None:
+    """End this process when its parent ``parent`` dies (SIGKILL, SIGHUP ...: no chance to stop its pool).
+
+    On Linux the kernel sends SIGKILL at the parent's death (``prctl(PR_SET_PDEATHSIG)``);
+    elsewhere, and as a backstop, a daemon thread checks ``os.getppid()`` every ``poll_s``
+    seconds (an orphan is re-parented). A worker whose parent is already gone exits at once.
+    """
+    import os
+    import signal
+    import threading
+    import time
+
+    if sys.platform.startswith("linux"):
+        try:
+            import ctypes
+
+            libc = ctypes.CDLL(None, use_errno=True)
+            libc.prctl(1, int(signal.SIGKILL), 0, 0, 0)  # PR_SET_PDEATHSIG = 1
+        except (OSError, AttributeError):  # no libc prctl: the polling below does it
+            pass
+    if os.getppid() != parent:  # died before the line above took effect
+        os._exit(1)
+
+    def watch():
+        while os.getppid() == parent:
+            time.sleep(poll_s)
+        os._exit(1)
+
+    threading.Thread(target=watch, name="pinvsc-parent-watch", daemon=True).start()
 
 
 def _stop_pool(executor) -> None:
@@ -110,7 +143,7 @@ def optimize_many(tasks: list[dict], executor=None, max_workers: int | None = No
 
             compiled_run()
         executor = cf.ProcessPoolExecutor(max_workers=max(1, workers), mp_context=mp.get_context("spawn"),
-                                          initializer=_worker_init)
+                                          initializer=_worker_init, initargs=(os.getpid(),))
     progress = sys.stderr.isatty() if progress is None else progress
     bar = progress_bar(progress, len(tasks), "optimisations")
     futures = []

@@ -29,6 +29,8 @@ def exit_with_parent(parent: int, poll_s: float = 1.0) -> None:
     On Linux the kernel sends SIGKILL at the parent's death (``prctl(PR_SET_PDEATHSIG)``);
     elsewhere, and as a backstop, a daemon thread checks ``os.getppid()`` every ``poll_s``
     seconds (an orphan is re-parented). A worker whose parent is already gone exits at once.
+    The kernel's "parent" is the thread that started the worker: :func:`optimize_many` starts
+    and stops its pool within one call, so that thread outlives the workers.
     """
     import os
     import signal

@@ -322,7 +322,9 @@ def run_study(out_dir, quick: bool = False, resume: bool = False, executor=None,
         quick: the quick mode (a smoke run of the whole pipeline).
         resume: keep the optimisations already in ``out_dir/results.json``
             (made with the same settings) and run only the rest; a damaged
-            or mismatched file is a :class:`~pinvsc.errors.ResumeError`.
+            or mismatched file is a :class:`~pinvsc.errors.ResumeError`, a
+            damaged optimum in it is recomputed with a warning
+            (:mod:`pinvsc.paper.stored`).
         force: start afresh even if ``out_dir/results.json`` holds finished
             optimisations (otherwise an error: they are never overwritten on
             their own).
@@ -332,6 +334,10 @@ def run_study(out_dir, quick: bool = False, resume: bool = False, executor=None,
 
     Returns:
         the results dictionary written to ``results.json``.
+
+    Raises:
+        ResumeError: another run holds ``out_dir``'s lock (:mod:`pinvsc.paper.lock`),
+            or ``results.json`` is damaged, mismatched or holds finished work (see ``resume``, ``force``).
     """
     out = check_output_dir(out_dir)
     config = StudyConfig.make(quick)

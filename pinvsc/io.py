@@ -2,12 +2,23 @@
 
 A reader never sees a half-written result, and an interrupted run leaves the
 previous file (or none), never a truncated one.
+
+Only regular files are ever replaced: an output path that is a device, a
+FIFO, a socket or lies on a kernel file system (/proc, /sys, /dev) is an
+:class:`~pinvsc.errors.OutputError` before any work (:func:`check_output_file`,
+:func:`check_output_dir`) and again at write time, and an ``OSError`` while
+writing (disk full, no permission, a read-only file system, an I/O error)
+becomes an ``OutputError`` naming the file, with no partial file left
+(docs/output-safety.md).
 """
 
 from __future__ import annotations
 
+import errno
 import json
 import os
+import re
+import stat
 import tempfile
 from pathlib import Path
 
@@ -28,24 +39,123 @@ def _umask() -> int:
     return umask
 
 
+# File systems whose files are the kernel's switches and devices, never results.
+KERNEL_FILESYSTEMS = frozenset({
+    "proc", "sysfs", "devtmpfs", "devpts", "cgroup", "cgroup2", "debugfs", "securityfs", "tracefs", "configfs",
+    "pstore", "bpf", "efivarfs", "binfmt_misc", "fusectl", "mqueue", "hugetlbfs", "autofs", "nsfs", "rpc_pipefs"})
+# Where there is no /proc/self/mounts to read: the usual mount points of those file systems.
+KERNEL_PREFIXES = ("/proc", "/sys", "/dev")
+NOT_KERNEL_PREFIXES = ("/dev/shm",)  # a tmpfs under /dev that is for files
+KINDS = ((stat.S_ISCHR, "a character device"), (stat.S_ISBLK, "a block device"), (stat.S_ISFIFO, "a FIFO (named pipe)"),
+         (stat.S_ISSOCK, "a socket"))
+INSTEAD = ("; to keep no result file, leave the option out where it is optional (optimize --out; --quiet "
+           "silences the progress bar), else give a regular path, e.g. in a temporary folder")
+
+
+def _mounts() -> list[tuple[str, str]]:
+    """``(mount point, file system type)`` of every mount, longest mount point first (empty without /proc)."""
+    try:
+        with open("/proc/self/mounts", encoding="utf-8", errors="replace") as f:
+            rows = [line.split()[1:3] for line in f if len(line.split()) >= 3]
+    except OSError:
+        return []
+    unescape = lambda text: re.sub(r"\\([0-7]{3})", lambda m: chr(int(m.group(1), 8)), text)  # noqa: E731
+    return sorted(((unescape(point), kind) for point, kind in rows), key=lambda r: -len(r[0]))
+
+
+def _within(path: str, root: str) -> bool:
+    return path == root or path.startswith(root.rstrip("/") + "/")
+
+
+def kernel_filesystem(path) -> str | None:
+    """The kernel file system (``"proc"``, ``"sysfs"`` ...) ``path`` lies on, or None for an ordinary one."""
+    real = os.path.realpath(path)
+    mounts = _mounts()
+    for point, kind in mounts:
+        if _within(real, point):
+            return kind if kind in KERNEL_FILESYSTEMS else None
+    if not mounts and any(_within(real, r) for r in KERNEL_PREFIXES) \
+            and not any(_within(real, r) for r in NOT_KERNEL_PREFIXES):
+        return "a kernel file system"
+    return None
+
+
+def special_kind(path) -> str | None:
+    """What ``path`` is if it exists and is neither a regular file nor a folder ("a FIFO (named pipe)" ...)."""
+    try:
+        mode = os.stat(path).st_mode
+    except OSError:
+        return None
+    for test, kind in KINDS:
+        if test(mode):
+            return kind
+    return None if stat.S_ISREG(mode) or stat.S_ISDIR(mode) else "not a regular file"
+
+
+def refuse_special(path, flag: str = "output") -> None:
+    """An :class:`~pinvsc.errors.OutputError` if ``path`` is a device, FIFO, socket or on a kernel file system."""
+    from pinvsc.errors import OutputError
+
+    kind = special_kind(path)
+    if kind is not None:
+        raise OutputError(f"{flag} {str(path)!r} is {kind}, not a regular file: pinvsc never writes onto or "
+                          f"replaces one" + INSTEAD)
+    fs = kernel_filesystem(path)
+    if fs is not None:
+        raise OutputError(f"{flag} {str(path)!r} lies on {fs} (the kernel's files, not a place for results); "
+                          "choose a path on an ordinary file system")
+
+
+def write_error(path, exc: OSError):
+    """The :class:`~pinvsc.errors.OutputError` of an ``OSError`` while writing ``path`` (disk full, EPERM ...)."""
+    from pinvsc.errors import OutputError
+
+    name = errno.errorcode.get(exc.errno, "OSError") if exc.errno else type(exc).__name__
+    return OutputError(f"writing {str(path)!r} failed: {exc.strerror or exc} ({name}); nothing was written "
+                       "there (a previous file is kept)")
+
+
 def _tmp_beside(path: Path, suffix: str):
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=suffix, dir=path.parent)
-    # mkstemp makes the file 0600; results are for sharing: the usual 0644 (less the umask)
-    os.chmod(tmp, 0o666 & ~_umask())
+    try:  # mkstemp makes the file 0600; results are for sharing: the usual 0644 (less the umask)
+        os.chmod(tmp, 0o666 & ~_umask())
+    except BaseException:
+        os.close(fd)
+        os.unlink(tmp)
+        raise
     return fd, Path(tmp)
 
 
-def write_text(path, text: str) -> Path:
-    """Write ``text`` to ``path`` atomically."""
+def _target(path) -> Path:
+    """Where a write of ``path`` lands: a symbolic link's target (the link is kept), checked to be replaceable."""
     path = Path(path)
-    fd, tmp = _tmp_beside(path, ".tmp")
+    if path.is_symlink():
+        path = Path(os.path.realpath(path))
+    refuse_special(path)
+    return path
+
+
+def _replace(tmp: Path, path: Path) -> None:
+    # the last look before the rename: a FIFO or device made at the path during the work stays untouched
+    refuse_special(path)
+    os.replace(tmp, path)
+
+
+def write_text(path, text: str) -> Path:
+    """Write ``text`` to ``path`` atomically (an OSError becomes an OutputError naming ``path``)."""
+    path = _target(path)
+    tmp = None
     try:
+        fd, tmp = _tmp_beside(path, ".tmp")
         with os.fdopen(fd, "w", encoding="utf-8") as f:
             f.write(text)
-        os.replace(tmp, path)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
+        _replace(tmp, path)
+    except BaseException as exc:
+        if tmp is not None:
+            tmp.unlink(missing_ok=True)
+        if isinstance(exc, OSError):
+            raise write_error(path, exc) from exc
         raise
     return path
 
@@ -69,27 +179,51 @@ def _jsonable(obj):
     return obj
 
 
+def json_text(data) -> str:
+    """``data`` as the indented JSON :func:`write_json` writes (numpy values converted; inf as "inf")."""
+    return json.dumps(_jsonable(data), indent=2) + "\n"
+
+
 def write_json(path, data) -> Path:
     """Write ``data`` as indented JSON atomically (numpy values converted; inf as "inf")."""
-    return write_text(path, json.dumps(_jsonable(data), indent=2) + "\n")
+    return write_text(path, json_text(data))
 
 
 def save_figure(fig, path, dpi: int = 120) -> Path:
     """Save a matplotlib figure atomically and close it."""
     import matplotlib.pyplot as plt
 
-    path = Path(path)
-    fd, tmp = _tmp_beside(path, path.suffix)
-    os.close(fd)
+    tmp = None
     try:
+        path = _target(path)
+        fd, tmp = _tmp_beside(path, path.suffix)
+        os.close(fd)
         fig.savefig(tmp, dpi=dpi)
-        os.replace(tmp, path)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
+        _replace(tmp, path)
+    except BaseException as exc:
+        if tmp is not None:
+            tmp.unlink(missing_ok=True)
+        if isinstance(exc, OSError):
+            raise write_error(path, exc) from exc
         raise
     finally:
         plt.close(fig)
     return path
+
+
+def rescue_text(text: str, name: str) -> Path | None:
+    """Save ``text`` to a new file ``pinvsc-NAME-*`` in the system's temporary folder, or None if that fails too.
+
+    Where a result goes when its own output cannot be written, so that a long computation is not lost.
+    """
+    stem, dot, suffix = name.rpartition(".")
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=f"pinvsc-{stem or name}-", suffix=f".{suffix}" if dot else "")
+        with os.fdopen(fd, "w", encoding="utf-8") as f:
+            f.write(text)
+    except OSError:
+        return None
+    return Path(tmp)
 
 
 def read_json(path):
@@ -126,6 +260,7 @@ def check_output_dir(path, flag: str = "--out") -> Path:
     from pinvsc.errors import OutputError
 
     path = Path(path)
+    refuse_special(path, flag)
     if path.exists():
         if not path.is_dir():
             raise OutputError(f"{flag} {str(path)!r} is a file, not a folder; give a folder to write into")
@@ -141,9 +276,19 @@ def check_output_file(path, flag: str = "--out") -> Path:
     from pinvsc.errors import OutputError
 
     path = Path(path)
+    refuse_special(path, flag)
     if path.is_dir():
         raise OutputError(f"{flag} {str(path)!r} is a folder; give a file name")
     if path.exists() and not os.access(path, os.W_OK):
         raise OutputError(f"{flag} {str(path)!r}: no permission to overwrite it")
     _writable_ancestor(path, flag)
     return path
+
+
+def check_output_files(folder, names, flag: str = "--out") -> Path:
+    """:func:`check_output_file` for each of ``names`` in ``folder`` (the files a command will write there);
+    returns ``folder``."""
+    folder = Path(folder)
+    for name in names:
+        check_output_file(folder / name, flag)
+    return folder

@@ -27,10 +27,10 @@ def perturbations(args):
 
 def cmd_robustness(args) -> int:
     from pinvsc.cli.setup import check_output_dir, executor_for, scenario_from_args, switches_of
-    from pinvsc.io import save_figure, write_json
+    from pinvsc.io import check_output_files, save_figure, write_json
     from pinvsc.analyses.monte_carlo import robustness
 
-    out = check_output_dir(args.out)
+    out = check_output_files(check_output_dir(args.out), ["robustness.json", "robustness.png"])
     s = scenario_from_args(args)
     controllers = {}
     for sw in switches_of(s, args.switch):
@@ -56,10 +56,10 @@ def cmd_robustness(args) -> int:
 
 def cmd_pareto(args) -> int:
     from pinvsc.cli.setup import check_output_dir, scenario_from_args
-    from pinvsc.io import save_figure, write_json
+    from pinvsc.io import check_output_files, save_figure, write_json
     from pinvsc.analyses.tradeoff import pareto
 
-    out = check_output_dir(args.out)
+    out = check_output_files(check_output_dir(args.out), ["pareto.json", "pareto.png"])
     s = scenario_from_args(args)
     marks = {"scenario gains" if not s.paper else "non-optimal (paper)": s.controller}
     for path in args.controller:

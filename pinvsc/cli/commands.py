@@ -12,8 +12,8 @@ import time
 from pathlib import Path
 
 from pinvsc.cli.setup import Setup, executor_for, scenario_from_args, switches_of, warn_limits, xacro_flags
-from pinvsc.errors import ScenarioError
-from pinvsc.io import check_output_dir, check_output_file
+from pinvsc.errors import OutputError, ScenarioError
+from pinvsc.io import check_output_dir, check_output_file, check_output_files, json_text
 
 
 def cmd_init(args) -> int:
@@ -49,6 +49,9 @@ def cmd_simulate(args) -> int:
     out = check_output_dir(args.out)
     s = scenario_from_args(args)
     results, summary = {}, {}
+    labels = [sw or type(s.controller).__name__.lower() for sw in switches_of(s, args.switch)]
+    check_output_files(out, ["metrics.json", *(f"figures_{k}.png" for k in labels)]
+                       + (["sign_vs_sat.png"] if len(labels) > 1 else []))
     for sw in switches_of(s, args.switch):
         ctl = s.controller if sw is None else s.controller.replace(switch=sw)
         label = sw or type(ctl).__name__.lower()
@@ -80,6 +83,7 @@ def cmd_paper(args) -> int:
     from pinvsc.paper.study import run_study
 
     t0 = time.perf_counter()
+    check_output_files(check_output_dir(args.out), ["results.json", "report.md"])
     with executor_for(args.dask) as ex:
         results = run_study(args.out, quick=args.quick, resume=args.resume, force=args.force,
                             max_workers=args.workers, executor=ex)
@@ -180,8 +184,7 @@ def optimize_outputs(out: str | None, scenario_path) -> tuple[Path, Path] | None
 
 
 def cmd_optimize(args) -> int:
-    from pinvsc.io import write_json, write_text
-    from pinvsc.tuning.search import optimize
+    from pinvsc.tuning.search import SearchInterrupted, optimize
     from pinvsc.tuning.parallel import optimize_many
     from pinvsc.scenario.schema import bundled_scenario
     from pinvsc.scenario.write import toml_text, tuned_scenario
@@ -189,19 +192,61 @@ def cmd_optimize(args) -> int:
     outs = optimize_outputs(args.out, args.scenario or bundled_scenario())
     s = scenario_from_args(args)
     kw = _optimize_args(args, s)
-    with executor_for(args.dask) as ex:
-        if ex is None:
-            opt = optimize(s.arm, s.ref, **kw)
-        else:
-            (opt,) = optimize_many([{"arm": s.arm, "ref": s.ref, **kw}], executor=ex)
+    try:
+        with executor_for(args.dask) as ex:
+            if ex is None:
+                opt = optimize(s.arm, s.ref, **kw)
+            else:
+                (opt,) = optimize_many([{"arm": s.arm, "ref": s.ref, **kw}], executor=ex)
+    except SearchInterrupted as stop:
+        return _save_interrupted(stop, outs)
     _report_optimum(opt)
     if outs is not None:
         text = toml_text(tuned_scenario(s.scenario, opt.controller))  # before writing: all or nothing
-        write_json(outs[0], opt.to_json())
-        write_text(outs[1], text)
+        save_or_rescue([(outs[0], json_text(opt.to_json())), (outs[1], text)])
         print(f"wrote {outs[0]} and the tuned scenario {outs[1]} "
               f"(pinvsc simulate {outs[1]}, or --controller {outs[0]})")
     return 0
+
+
+def save_or_rescue(files) -> None:
+    """Write each ``(path, text)``; if one cannot be written, save it (and the rest) in the system's
+    temporary folder, or print it in full on stdout, and raise the OutputError naming where it went."""
+    from pinvsc.io import rescue_text, write_text
+
+    for k, (path, text) in enumerate(files):
+        try:
+            write_text(path, text)
+        except OutputError as exc:
+            saved = []
+            for other, body in files[k:]:
+                rescued = rescue_text(body, Path(other).name)
+                if rescued is None:
+                    print(body)
+                    saved.append(f"{Path(other).name} printed above in full")
+                else:
+                    saved.append(f"{Path(other).name} saved as {rescued}")
+            raise OutputError(f"{exc}; the computed result is not lost: {'; '.join(saved)}") from exc
+
+
+def _save_interrupted(stop, outs) -> int:
+    """``optimize`` stopped by Ctrl-C (or SIGTERM): the best gains so far to ``--out``'s JSON (else stdout)."""
+    best = stop.best
+    text = json_text(best)
+    signal_name, code = ("SIGTERM", 143) if type(stop.__cause__).__name__ == "Terminated" else ("Ctrl-C", 130)
+    where = "printed above"
+    if outs is None:
+        print(text, end="")
+    else:
+        try:
+            save_or_rescue([(outs[0], text)])
+            where = f"saved to {outs[0]}"
+        except OutputError as exc:
+            where = str(exc)
+    print(f"pinvsc: optimize interrupted ({signal_name}) after {best['nfev']} runs: the best gains so far "
+          f"({', '.join(f'{n} = {v:.4g}' for n, v in zip(best['x_names'], best['x']))}), marked interrupted, "
+          f"{where}", file=sys.stderr)
+    return code
 
 
 def _grid(text: str, name: str):
@@ -257,6 +302,8 @@ def cmd_landscape(args) -> int:
     out = check_output_dir(args.out)
     s = scenario_from_args(args)
     xs, ys = landscape_grids(args, s)
+    labels = [sw or type(s.controller).__name__.lower() for sw in switches_of(s, args.switch)]
+    check_output_files(out, [f"landscape_{k}.{e}" for k in labels for e in ("json", "png")])
     print(f"grid: lam {xs[0]:.4g}-{xs[-1]:.4g} ({xs.size}), gamma {ys[0]:.4g}-{ys[-1]:.4g} ({ys.size})")
     with executor_for(args.dask) as ex:
         for sw in switches_of(s, args.switch):

@@ -18,6 +18,7 @@ Nothing heavy is imported before the arguments are parsed (``pinvsc
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 
 from pinvsc.errors import PinvscError
@@ -287,9 +288,55 @@ def _on_sigterm(signum, frame):
     raise Terminated()
 
 
+def _tolerant_streams() -> list:
+    """stdout and stderr print any text (a non-ASCII path on an ASCII terminal as ``\\xe9``); the old settings."""
+    old = []
+    for stream in (sys.stdout, sys.stderr):
+        errors = getattr(stream, "errors", None)
+        if hasattr(stream, "reconfigure") and errors not in (None, "backslashreplace"):
+            try:
+                stream.reconfigure(errors="backslashreplace")
+                old.append((stream, errors))
+            except (ValueError, OSError, AttributeError):  # a stream that cannot change: leave it
+                pass
+    return old
+
+
+def _say(text: str) -> None:
+    """A line on stderr, even when stderr is a closed pipe (then nothing)."""
+    try:
+        print(text, file=sys.stderr)
+    except (OSError, ValueError):
+        pass
+
+
+def _stdout_gone() -> bool:
+    """Is stdout a pipe whose reader has gone (``pinvsc simulate | head -1``)? Then it is pointed at
+    /dev/null, so that the interpreter's last flush is quiet too (Python's documented recipe)."""
+    import select
+
+    try:
+        fd = sys.stdout.fileno()
+        poll = select.poll()
+        poll.register(fd, select.POLLOUT)
+        events = dict(poll.poll(0)).get(fd, 0)  # a pipe without reader: POLLERR; a socket: POLLHUP
+    except (OSError, ValueError, AttributeError):
+        return False
+    if not events & (select.POLLERR | select.POLLHUP):
+        return False
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, fd)
+        os.close(devnull)
+    except OSError:
+        pass
+    return True
+
+
 def main(argv=None) -> int:
     import signal
 
+    old_streams = _tolerant_streams()
     args = build_parser().parse_args(argv)
     try:
         previous = signal.signal(signal.SIGTERM, _on_sigterm)
@@ -299,17 +346,30 @@ def main(argv=None) -> int:
         from pinvsc.cli import commands as cli_commands, analyses as cli_robustness
 
         module = cli_robustness if args.command_name in ("robustness", "pareto") else cli_commands
-        return getattr(module, f"cmd_{args.command_name}")(args)
+        code = getattr(module, f"cmd_{args.command_name}")(args)
+        sys.stdout.flush()  # here, not at the interpreter's exit, so that a closed pipe is seen below
+        return code
     except PinvscError as exc:
-        print(f"pinvsc: error: {exc}", file=sys.stderr)
+        _say(f"pinvsc: error: {exc}")
         return 2
+    except BrokenPipeError as exc:
+        if _stdout_gone():  # the reader of our output left: stop quietly, as a program killed by SIGPIPE
+            return 128 + signal.SIGPIPE
+        _say(f"pinvsc: error: a pipe closed while writing: {exc}")
+        return 1
     except KeyboardInterrupt as exc:
-        what = "terminated (SIGTERM)" if isinstance(exc, Terminated) else "interrupted"
-        print(f"pinvsc: {what}; workers stopped, files already written are complete", file=sys.stderr)
-        return 143 if isinstance(exc, Terminated) else 130
+        stop = exc.__cause__ if isinstance(exc.__cause__, KeyboardInterrupt) else exc
+        what = "terminated (SIGTERM)" if isinstance(stop, Terminated) else "interrupted"
+        _say(f"pinvsc: {what}; workers stopped, files already written are complete")
+        return 143 if isinstance(stop, Terminated) else 130
     finally:
         if previous is not None:
             signal.signal(signal.SIGTERM, previous)
+        for stream, errors in old_streams:
+            try:
+                stream.reconfigure(errors=errors)
+            except (ValueError, OSError):
+                pass
 
 
 if __name__ == "__main__":

@@ -209,20 +209,68 @@ def optimize(
     problem = Problem(arm, ref, base_ctl, tune, layout, criterion, method_name(method), b, cons, knobs,
                       settings, sensor)
     t0 = time.perf_counter()
-    subs, start_base = [], {k: v.copy() for k, v in base.items()}
-    for si, stage in enumerate(stages):
-        ts0 = time.perf_counter()
-        obj = Objective(arm, ref, stage, criterion, base_ctl, {k: v.copy() for k, v in base.items()}, cons,
-                        settings, sensor)
-        sb = stage_bounds(stage, b)
-        search = run_search(obj, stage_start(stage, base, x0, sb, si), sb, method, search_knobs,
-                            f"{layout}/{criterion} stage {si + 1}/{len(stages)}", own_options)
-        basin = (scan_basin(obj, search[0], sb, n_basin, seed if isinstance(seed, int) else None)
-                 if n_basin > 0 else None)
-        subs.append(stage_result(problem, obj, stage, search, sb, basin, ts0))
-        if layout != "joint-per-loop":  # joint-per-loop: each loop against the start values
-            base = {k: v[0] for k, v in stage.apply(search[0][None], obj.base).items()}
+    subs, start_base, running = [], {k: v.copy() for k, v in base.items()}, None
+    try:
+        for si, stage in enumerate(stages):
+            ts0 = time.perf_counter()
+            obj = Objective(arm, ref, stage, criterion, base_ctl, {k: v.copy() for k, v in base.items()}, cons,
+                            settings, sensor)
+            running = (stage, obj)
+            sb = stage_bounds(stage, b)
+            search = run_search(obj, stage_start(stage, base, x0, sb, si), sb, method, search_knobs,
+                                f"{layout}/{criterion} stage {si + 1}/{len(stages)}", own_options)
+            basin = (scan_basin(obj, search[0], sb, n_basin, seed if isinstance(seed, int) else None)
+                     if n_basin > 0 else None)
+            subs.append(stage_result(problem, obj, stage, search, sb, basin, ts0))
+            running = None
+            if layout != "joint-per-loop":  # joint-per-loop: each loop against the start values
+                base = {k: v[0] for k, v in stage.apply(search[0][None], obj.base).items()}
+    except KeyboardInterrupt as exc:  # Ctrl-C (or SIGTERM in the CLI): hand back what was found
+        raise SearchInterrupted(best_so_far(problem, stages, subs, start_base, base, running, t0)) from exc
     return final_result(problem, stages, subs, start_base, base, t0)
+
+
+class SearchInterrupted(KeyboardInterrupt):
+    """:func:`optimize` stopped by Ctrl-C; ``best`` is :func:`best_so_far`'s dict (the exception's cause:
+    the original interrupt)."""
+
+    def __init__(self, best: dict):
+        super().__init__("the search was interrupted")
+        self.best = best
+
+
+def best_so_far(p, stages, subs, start_base, base, running, t0) -> dict:
+    """The best gains an interrupted search evaluated, JSON-ready and marked ``"interrupted": True``.
+
+    The finished stages' optima with the running stage's best point (``running = (stage, objective)``)
+    applied; not simulated again, so no metrics: ``cost`` is the running stage's best penalised
+    criterion (as ``history`` records it), or the last finished stage's criterion.
+    """
+    joint = p.layout == "joint-per-loop"
+    gains = {k: np.asarray(v, dtype=float).copy() for k, v in (start_base if joint else base).items()}
+    for stage, sr in zip(stages, subs) if joint else ():
+        for i, name in enumerate(p.tune):
+            gains[name][stage.loops[0]] = sr.x[i]
+    cost, nfev = (subs[-1].fun if subs else None), sum(sr.nfev for sr in subs)
+    if running is not None:
+        stage, obj = running
+        nfev += obj.nfev
+        if obj.best[1] is not None:
+            loops = list(stage.loops)
+            for name, v in stage.apply(obj.best[1][None], obj.base).items():
+                gains[name][loops] = v[0][loops]
+            cost = float(obj.best[0] * obj.scale)
+    shared = p.layout == "shared"
+    x_names = list(p.tune) if shared else [f"{g}_{i + 1}" for i in range(p.arm.nv) for g in p.tune]
+    x = [float(gains[g][0]) for g in p.tune] if shared else [float(gains[g][i]) for i in range(p.arm.nv)
+                                                              for g in p.tune]
+    ctl = p.controller.replace(**gains)
+    return {"interrupted": True, "x": x, "x_names": x_names, "cost": cost, "nfev": int(nfev),
+            "stages_done": len(subs), "stages": len(stages), "controller": ctl.describe(),
+            "layout": p.layout, "criterion": p.criterion, "switch": getattr(p.controller, "switch", None),
+            "method": p.method, "tune": list(p.tune), "wall_time_s": time.perf_counter() - t0,
+            "message": f"interrupted in stage {len(subs) + (running is not None)} of {len(stages)} after "
+                       f"{nfev} runs: the best gains evaluated so far, not a converged optimum (not re-simulated)"}
 
 
 # The keywords optimize takes (after arm and ref), what a wrong one is told.

@@ -60,7 +60,8 @@ def _mounts() -> list[tuple[str, str]]:
     except OSError:
         return []
     unescape = lambda text: re.sub(r"\\([0-7]{3})", lambda m: chr(int(m.group(1), 8)), text)  # noqa: E731
-    return sorted(((unescape(point), kind) for point, kind in rows), key=lambda r: -len(r[0]))
+    # longest first; among mounts on one point, the last mounted (the one in view) first
+    return sorted(((unescape(point), kind) for point, kind in reversed(rows)), key=lambda r: -len(r[0]))
 
 
 def _within(path: str, root: str) -> bool:

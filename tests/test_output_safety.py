@@ -384,7 +384,8 @@ def test_ctrl_c_in_optimize_without_out_prints_the_best_so_far(monkeypatch, caps
     _check_interrupted(json.loads(captured.out), hook, captured.err)
 
 
-def test_sigint_during_optimize_saves_the_best_so_far(tmp_path):
+@pytest.mark.parametrize("sig, code, said", [(signal.SIGINT, 130, "Ctrl-C"), (signal.SIGTERM, 143, "SIGTERM")])
+def test_a_stop_signal_during_optimize_saves_the_best_so_far(tmp_path, sig, code, said):
     out = tmp_path / "x.json"
     proc = _cli("optimize", "--maxiter", "5000", *FAST, "--out", str(out))  # the progress bar says when it runs
     seen, deadline = b"", time.monotonic() + 240
@@ -394,10 +395,37 @@ def test_sigint_during_optimize_saves_the_best_so_far(tmp_path):
             break
         seen += chunk
     assert b"best=" in seen, seen.decode(errors="replace")
-    proc.send_signal(signal.SIGINT)
+    proc.send_signal(sig)
     _, err = proc.communicate(timeout=120)
     err = err.decode()
-    assert proc.returncode == 130, err
+    assert proc.returncode == code, err
     result = json.loads(out.read_text())
     assert result["interrupted"] is True and result["nfev"] >= 2 and "Traceback" not in err
-    assert f"pinvsc: optimize interrupted (Ctrl-C) after {result['nfev']} runs" in err
+    assert f"pinvsc: optimize interrupted ({said}) after {result['nfev']} runs" in err
+
+
+def test_ctrl_c_in_a_later_stage_keeps_the_finished_stages_optima(tmp_path, monkeypatch, capsys):
+    """joint-per-loop, stopped in loop 2's search: loop 1 at its optimum, loop 2 at its best so far,
+    loop 3 at the start values."""
+    from pinvsc.tuning.objective import Objective
+
+    real, scored = Objective.__call__, {}
+
+    def call(obj, X):
+        loop = obj.stage.loops[0]
+        if loop == 1 and len(scored.get(1, [])) == 3:
+            raise KeyboardInterrupt
+        out = real(obj, X)
+        scored.setdefault(loop, []).extend(zip(np.atleast_2d(X).tolist(), out.tolist()))
+        return out
+
+    monkeypatch.setattr(Objective, "__call__", call)
+    out = tmp_path / "x.json"
+    argv = ["optimize", "--layout", "joint-per-loop", "--space", "joint", "--maxiter", "8", "--quiet", *FAST]
+    assert main([*argv, "--out", str(out)]) == 130
+    capsys.readouterr()
+    result = json.loads(out.read_text())
+    best = {loop: min(points, key=lambda p: p[1])[0] for loop, points in scored.items()}
+    assert result["stages_done"] == 1 and result["stages"] == 3
+    assert result["x"] == pytest.approx([*best[0], *best[1], 13.74, 3.837], rel=1e-12)
+    assert result["nfev"] > len(scored[0]) + len(scored[1])  # the stage's start runs and loop 1's basin scan

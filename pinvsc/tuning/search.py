@@ -225,9 +225,9 @@ def optimize(
             running = None
             if layout != "joint-per-loop":  # joint-per-loop: each loop against the start values
                 base = {k: v[0] for k, v in stage.apply(search[0][None], obj.base).items()}
+        return final_result(problem, stages, subs, start_base, base, t0)
     except KeyboardInterrupt as exc:  # Ctrl-C (or SIGTERM in the CLI): hand back what was found
         raise SearchInterrupted(best_so_far(problem, stages, subs, start_base, base, running, t0)) from exc
-    return final_result(problem, stages, subs, start_base, base, t0)
 
 
 class SearchInterrupted(KeyboardInterrupt):

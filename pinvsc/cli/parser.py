@@ -347,7 +347,8 @@ def main(argv=None) -> int:
 
         module = cli_robustness if args.command_name in ("robustness", "pareto") else cli_commands
         code = getattr(module, f"cmd_{args.command_name}")(args)
-        sys.stdout.flush()  # here, not at the interpreter's exit, so that a closed pipe is seen below
+        if sys.stdout is not None:  # flushed here, not at the interpreter's exit, so that a closed pipe is seen below
+            sys.stdout.flush()
         return code
     except PinvscError as exc:
         _say(f"pinvsc: error: {exc}")

@@ -116,6 +116,11 @@ class MeshWarning(UserWarning):
     """A visual mesh is not drawn exactly as its file gives it (the message names the file and the fallback)."""
 
 
+class ParameterWarning(UserWarning):
+    """A valid parameter that makes a result to read with care (the VSC's switching term off, ITAE from
+    too few recorded instants); the message names the parameter and what to change."""
+
+
 class ScenarioError(PinvscError):
     """A scenario file (TOML) or a command-line override of it is wrong."""
 

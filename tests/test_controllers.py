@@ -207,3 +207,17 @@ def test_super_twisting_chatters_less_than_saturation_at_no_worse_tracking(arm, 
     sta = pinvsc.simulate(arm, ref, pinvsc.SuperTwisting(lam=40.0, alpha=2.0, beta=20.0), record="metrics").metrics()
     assert sta["ew_max_mm"] <= sat["ew_max_mm"]
     assert sat["chattering_max_hz"] > 50 and sta["chattering_max_hz"] < 5
+
+
+def test_vsc_without_its_switching_term_warns():
+    """gamma = 0 leaves U = K_sigma lambda ed, which does not pull the error back (121 mm on the
+    paper's line): valid, but warned (docs/controllers.md)."""
+    import warnings
+
+    from pinvsc.errors import ParameterWarning
+
+    with pytest.warns(ParameterWarning, match="gamma = 0 switches the sliding term off"):
+        pinvsc.VSC(gamma=[3.8, 0.0, 3.8])
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", ParameterWarning)
+        pinvsc.VSC(gamma=1e-3)

@@ -154,3 +154,29 @@ def test_a_law_of_another_shape_is_a_clear_error(arm, ref):
         with pytest.raises(ParameterError, match="law_int.*does not compile as law"):
             pinvsc.simulate(arm, ref, IntLaw(), check_limits=False,
                             settings=arm.sim_settings.replace(horizon=0.01, dynamics_every=every))
+
+
+def test_dynamics_every_far_beyond_the_rule_is_refused(arm, ref):
+    """1e6 gave e_wmax 5x the m = 1 run (benchmarks/bench_multirate_random.py): beyond 10x the rule's
+    pick (20 on the paper arm) it is refused, naming the value and the largest accepted."""
+    st = arm.sim_settings.replace(horizon=0.01)
+    for bad in (201, 1_000_000):
+        with pytest.raises(ParameterError, match=rf"dynamics_every={bad} .*give at most 200"):
+            pinvsc.simulate(arm, ref, pinvsc.paper_vsc(), settings=st.replace(dynamics_every=bad))
+    res = pinvsc.simulate(arm, ref, pinvsc.paper_vsc(), settings=st.replace(dynamics_every=200), record="metrics")
+    assert res.settings["dynamics_every"] == 200
+
+
+def test_few_recorded_instants_warn(arm, ref):
+    """An explicit record_period leaving fewer than 100 instants on the horizon: the criteria are a
+    quadrature over them (the paper's ITAE from 2 instants is 16 % off); warned, naming the field."""
+    from pinvsc.errors import ParameterWarning
+
+    st = arm.sim_settings.replace(horizon=0.08)  # 100 samples of 0.8 ms
+    with pytest.warns(ParameterWarning, match=r"record_period=0.04 s leaves 3 recorded instants"):
+        pinvsc.simulate(arm, ref, pinvsc.paper_vsc(), settings=st.replace(record_period=0.04), record="metrics")
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", ParameterWarning)
+        pinvsc.simulate(arm, ref, pinvsc.paper_vsc(), settings=st.replace(record_period=8e-4), record="metrics")

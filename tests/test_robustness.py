@@ -173,3 +173,16 @@ def test_cli_robustness_payload_kg(tmp_path, capsys):
     assert "--payload-kg takes a value or LO HI" in capsys.readouterr().err
     assert main(["robustness", "--payload", "0.5", "--out", str(out)]) == 2
     assert "link 'tool' has no mass of its own" in capsys.readouterr().err
+
+
+def test_seed_and_plant_count_are_checked_before_drawing(arm, ref):
+    """A negative seed was numpy's ValueError; 1e8 plants grew to gigabytes: refused up front."""
+    from pinvsc.errors import ResourceError
+
+    ctl = {"sat": pinvsc.paper_vsc()}
+    with pytest.raises(ParameterError, match=r"seed=-1 is not valid"):
+        robustness(arm, ref, ctl, n=2, seed=-1)
+    with pytest.raises(ParameterError, match=r"n=0 is not valid"):
+        robustness(arm, ref, ctl, n=0)
+    with pytest.raises(ResourceError, match=r"n=100000000 plants x 1 controllers would need .* GiB"):
+        robustness(arm, ref, ctl, n=100_000_000)

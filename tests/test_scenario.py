@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 import pinvsc
-from pinvsc.errors import PinvscError, ScenarioError
+from pinvsc.errors import ParameterError, PinvscError, ScenarioError
 from pinvsc.scenario.files import load_scenario
 from pinvsc.scenario.schema import bundled_scenario
 
@@ -307,3 +307,29 @@ def test_info_refuses_what_simulate_refuses(tmp_path, key, value):
         return type(info.value)
 
     assert error("info") is error("simulate", "--out", str(tmp_path / "out"))
+
+
+def test_a_byte_order_mark_is_read_past(tmp_path):
+    """Windows editors start UTF-8 files with a BOM: the scenario is the same one, not 'invalid TOML'."""
+    path = tmp_path / "bom.toml"
+    path.write_bytes(b"\xef\xbb\xbf" + PAPER_TEXT.encode("utf-8"))
+    assert load_scenario(path).controller == load_scenario(bundled_scenario()).controller
+
+
+@pytest.mark.parametrize("locked, error, match", [
+    ({"joint1": "abc"}, ScenarioError, r"\[arm\] locked_joints.joint1 = 'abc' must be a finite number"),
+    (["joint1", "joint2", "joint3"], PinvscError, "locks every joint of the arm"),
+    ({"joint1": 0.1, "joint2": 0.2, "joint3": 0.3}, PinvscError, "locks every joint of the arm"),
+])
+def test_locked_joints_are_checked(tmp_path, locked, error, match):
+    text = "\n".join(line for line in PAPER_TEXT.splitlines() if not line.startswith(("q0", "tool_rpy")))
+    path = _write(tmp_path, text)
+    with pytest.raises(error, match=match):
+        load_scenario(path, {"arm.locked_joints": locked}).build()
+
+
+def test_locked_joint_positions_are_checked_by_the_api():
+    with pytest.raises(ParameterError, match=r"locked_joints\['joint1'\]='abc'.*finite number"):
+        pinvsc.load_paper_arm(locked_joints={"joint1": "abc"})
+    with pytest.raises(ParameterError, match="locks every joint"):
+        pinvsc.load_paper_arm(locked_joints=["joint1", "joint2", "joint3"])

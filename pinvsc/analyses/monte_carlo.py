@@ -41,6 +41,7 @@ from pinvsc.analyses.perturbation import (ARM_PARTS, PERTURBATIONS, AngleNoise, 
                                           LinkMass, MotorConstants, Payload, PeriodScale, Perturbation, Trial)
 from pinvsc.sim.acceptance import DEMAND_MM
 from pinvsc.sim.integrals import metric_key
+from pinvsc import checks
 from pinvsc.errors import ParameterError
 
 MIN_REFERENCE_KG = 1e-3  # a payload factor needs a reference mass of at least 1 g
@@ -179,6 +180,10 @@ def _run_one(arm, ref, controller, sample: dict, p: Perturbations, settings, sen
     return {k: m[k] for k in KEPT}
 
 
+# Memory a drawn plant keeps (1.3 kB measured with tracemalloc over 20000 plants, all perturbations on)
+# and a (plant, controller) run's row of metrics and job, in bytes: robustness's resource check.
+PLANT_BYTES = 2048
+RUN_BYTES = 1024
 # The metrics kept per (plant, controller) run: the paper's tool-space figures, the tool orientation's
 # (er_max_deg) and the ITAE in pose space (position and orientation, pinvsc.sim.integrals.metric_key).
 KEPT = ("ew_max_mm", "energy_J", "chattering_max_hz", "diverged", "ITAE", "effort_ratio_max", "current_ratio_max",
@@ -270,6 +275,10 @@ def robustness(arm, ref, controllers: dict, perturbations: Perturbations | None 
     if not isinstance(controllers, dict) or not controllers or not all(
             isinstance(c, Controller) for c in controllers.values()):
         raise ParameterError("controllers must be a non-empty dict name -> pinvsc controller")
+    seed = checks.whole("seed", seed, 0, 2**63 - 1, what="a whole number (a numpy seed)")
+    n = checks.whole("n", n, 1, what="a whole number of plants")
+    checks.memory(n * (PLANT_BYTES + RUN_BYTES * len(controllers)),
+                  f"robustness with n={n} plants x {len(controllers)} controllers", "draw fewer plants (n)")
     t0 = time.perf_counter()
     samples = draw(arm, p, n, seed)
     jobs = [(name, i) for name in controllers for i in range(n)]

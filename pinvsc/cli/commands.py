@@ -77,8 +77,10 @@ def cmd_simulate(args) -> int:
 
 
 def cmd_paper(args) -> int:
+    from pinvsc import checks
     from pinvsc.paper.study import run_study
 
+    checks.whole("--workers", args.workers, 1, 4096, allow_none=True, what="a whole number of processes")
     t0 = time.perf_counter()
     with executor_for(args.dask) as ex:
         results = run_study(args.out, quick=args.quick, resume=args.resume, force=args.force,
@@ -281,7 +283,14 @@ def cmd_animate(args) -> int:
     from pinvsc.viz.plotting import auto_magnify
     from pinvsc.sim.loop import simulate
 
+    from pinvsc import checks
+    from pinvsc.viz.animate.export import MAGNIFY_MAX
+
     check_output_file(args.out)
+    # the page's numbers checked before the run, not after it
+    checks.real("--fps", args.fps, 0.0, 1000.0, lo_open=True)
+    checks.real("--speed", args.speed, 0.0, lo_open=True)
+    checks.real("--magnify", args.magnify, 0.0, MAGNIFY_MAX, lo_open=True, allow_none=True)
     s = scenario_from_args(args)
     (sw,) = switches_of(s, args.switch) if args.switch or not s.paper or s.controller_file else ["sat"]
     ctl = s.controller if sw is None else s.controller.replace(switch=sw)

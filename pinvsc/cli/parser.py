@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+import warnings
 
 from pinvsc.errors import PinvscError
 
@@ -287,10 +288,23 @@ def _on_sigterm(signum, frame):
     raise Terminated()
 
 
+_PYTHON_FORMAT = warnings.formatwarning
+
+
+def _format_warning(message, category, filename, lineno, line=None) -> str:
+    """pinvsc's own warnings as ``pinvsc: warning: ...`` lines, like its errors; others as Python prints them."""
+    from pinvsc.errors import LimitWarning, MeshWarning, ParameterWarning
+
+    if issubclass(category, (ParameterWarning, LimitWarning, MeshWarning)):
+        return f"pinvsc: warning: {message}\n"
+    return _PYTHON_FORMAT(message, category, filename, lineno, line)
+
+
 def main(argv=None) -> int:
     import signal
 
     args = build_parser().parse_args(argv)
+    warnings.formatwarning = _format_warning
     try:
         previous = signal.signal(signal.SIGTERM, _on_sigterm)
     except ValueError:  # not the main thread: leave SIGTERM alone

@@ -2,13 +2,14 @@
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 from typing import ClassVar
 
 import numpy as np
 from numba import njit
 
-from pinvsc.errors import ChoiceError
+from pinvsc.errors import ChoiceError, ParameterWarning
 from pinvsc.control.base import Controller
 
 SWITCHES = ("sign", "sat")
@@ -65,7 +66,8 @@ class VSC(Controller):
 
     Args:
         lam: lambda, slope of the sliding line [1/s].
-        gamma: switching amplitude [V].
+        gamma: switching amplitude [V], >= 0 (0 switches the sliding term off: a
+            :class:`~pinvsc.errors.ParameterWarning`).
         k_sigma: K_sigma, scale of sigma (units as in the paper, errors in motor rad), > 0
             (at 0 the law outputs U = 0 whatever the error).
         delta: boundary layer of ``sat`` (ignored by ``sign``), > 0.
@@ -91,6 +93,13 @@ class VSC(Controller):
         if not isinstance(self.switch, str) or self.switch not in SWITCHES:
             raise ChoiceError("switch", self.switch, SWITCHES)
         super().__post_init__()
+        if np.any(np.asarray(self.gamma) == 0.0):
+            # a valid law (U = K_sigma lambda ed, a damping term alone: the tests use it for a run that
+            # strays), but not a sliding-mode controller: nothing pulls the error back (the paper arm's
+            # line: 121 mm). Warned, not refused (docs/controllers.md).
+            warnings.warn("VSC gamma = 0 switches the sliding term off: U = K_sigma lambda ed alone does not "
+                          "pull the error back (give gamma > 0, e.g. the paper's 3.837 V)", ParameterWarning,
+                          stacklevel=3)
 
     @property
     def law(self):

@@ -29,7 +29,8 @@ import numpy as np
 import pinocchio as pin
 
 from pinvsc.model.drives import Friction
-from pinvsc.errors import FrameNotFound, JointLimitError, JointNotFound, RobotFileError
+from pinvsc import checks
+from pinvsc.errors import FrameNotFound, JointLimitError, JointNotFound, ParameterError, RobotFileError
 from pinvsc.model.drive_spec import DriveSpec, drive_fields, drive_motors, resolve_friction
 from pinvsc.model.packages import check_meshes
 from pinvsc.model.validation import check_mimic, check_urdf
@@ -293,7 +294,10 @@ def locked_positions(model: pin.Model, locked) -> dict[str, float]:
             i = model.joints[model.getJointId(name)].idx_q
             lo, hi = model.lowerPositionLimit[i], model.upperPositionLimit[i]
             value = 0.0 if lo <= 0.0 <= hi else 0.5 * (lo + hi)
-        out[name] = float(value)
+        out[name] = checks.real(f"locked_joints[{name!r}]", value, unit="rad or m")
+    if names and set(out) >= set(names):
+        raise ParameterError(f"locked_joints locks every joint of the arm ({', '.join(names)}): nothing is left "
+                             "to drive; lock fewer joints")
     return out
 
 

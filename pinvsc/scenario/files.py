@@ -27,8 +27,8 @@ def read_file(path: str | Path, overrides: dict | None = None) -> ScenarioFile:
     if not path.is_file():
         raise ScenarioError(f"scenario file {str(path)!r} does not exist or is not a file")
     try:
-        with path.open("rb") as fh:
-            data = tomllib.load(fh)
+        # utf-8-sig: a byte-order mark (Windows editors write one) is read past, not refused
+        data = tomllib.loads(path.read_bytes().decode("utf-8-sig"))
     except tomllib.TOMLDecodeError as exc:
         raise ScenarioError(f"scenario file {str(path)!r} is not valid TOML: {exc}") from None
     except UnicodeDecodeError as exc:

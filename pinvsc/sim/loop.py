@@ -42,7 +42,8 @@ from pinvsc.paths.reference import Reference
 from pinvsc.sim.results import SimResult
 from pinvsc.control.sensor_base import SensorModel, check_sensor
 from pinvsc.control.sensors import Sensor
-from pinvsc.sim.settings import INITIAL_STATES, SimSettings, refuse_keywords  # noqa: F401 (INITIAL_STATES re-exported)
+from pinvsc.sim.settings import (INITIAL_STATES, SimSettings, check_dynamics_every,  # noqa: F401 (INITIAL_STATES re-exported)
+                                 refuse_keywords, warn_few_records)
 from pinvsc.model.robot import Robot
 
 RECORDS = ("full", "metrics")
@@ -199,6 +200,12 @@ def check_run(arm: Robot, ref: Reference, controller: Controller, settings: SimS
     settings = resolve_settings(arm, settings)
     M, every, horizon = _validate(settings, ref)
     _check_memory(M, every, G.shape[1], arm.nv, 3 if record == "metrics" else 6 + len(controller.traces), sensor)
+    if settings.dynamics_every is not None:
+        _, r = _reference_samples(ref, M, settings.sample_period)  # cached: simulate reads the same samples
+        check_dynamics_every(settings.dynamics_every, multirate.default_every(settings.plant_step, r["qd"]),
+                             settings.plant_step)
+    if settings.record_period is not None:
+        warn_few_records(settings.record_period, M // every + 1 + (M % every != 0), horizon)  # the end recorded too
     return settings, sensor, G, M, every, horizon
 
 

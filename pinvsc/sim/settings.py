@@ -8,10 +8,11 @@ the arm, kept in its URDF with its other parameters (docs/paper-arm.md).
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import asdict, dataclass, replace
 
 from pinvsc import checks
-from pinvsc.errors import ChoiceError, ParameterError
+from pinvsc.errors import ChoiceError, ParameterError, ParameterWarning
 
 INITIAL_STATES = ("equilibrium", "holding", "reference")
 # The ranges SimSettings accepts, the single source of them (the URDF's
@@ -22,6 +23,13 @@ SUBSTEPS_MAX = 10_000  # plant steps per sample, in [1, SUBSTEPS_MAX]
 DELAY_MAX = 10_000  # [samples] computation delay, in [0, DELAY_MAX]
 MAX_THREADS = 4096  # threads, in [1, MAX_THREADS]
 DYNAMICS_EVERY_MAX = 1_000_000  # plant steps between rigid-body evaluations, in [1, DYNAMICS_EVERY_MAX]
+# ... and at most this many times the default rule's pick for the run's plant step and reference: the
+# linearised model is measured up to there (the non-optimal sat run: 10x within 0.01 %, 100x 0.2 % on E,
+# 1000x 21 % on e_wmax; benchmarks/bench_multirate_random.py, docs/simulation.md)
+DYNAMICS_EVERY_FACTOR = 10
+# fewer recorded instants than this on the horizon (an explicit record_period) and the criteria's
+# quadrature is coarse: a warning (ITAE of the paper's run from 2 instants is 7.8 % off)
+MIN_RECORDS = 100
 # The pose error's length scale L [m/rad], e_p = sqrt(e_w^2 + (L e_r)^2): a tool turned by 1 degree
 # counts as 1.75 mm off (docs/simulation.md, "The orientation error").
 POSE_LENGTH = 0.1
@@ -110,6 +118,28 @@ class SimSettings:
 
 
 SETTINGS_FIELDS = tuple(SimSettings.__dataclass_fields__)
+
+
+def check_dynamics_every(every: int, default: int, plant_step: float) -> None:
+    """Refuse a ``dynamics_every`` beyond :data:`DYNAMICS_EVERY_FACTOR` times the default rule's pick
+    ``default`` for this plant step and reference (:func:`pinvsc.sim.multirate.default_every`)."""
+    limit = DYNAMICS_EVERY_FACTOR * default
+    if every > limit:
+        raise ParameterError(
+            f"dynamics_every={every} is {every / default:.3g} times the default rule's {default} for this run "
+            f"(plant step {plant_step * 1e3:g} ms: the rigid-body model every 2 ms and every 5 mrad of the "
+            f"fastest joint): the linearised model is checked up to {DYNAMICS_EVERY_FACTOR} times it "
+            f"(docs/simulation.md); give at most {limit}, or leave it unset for the default")
+
+
+def warn_few_records(record_period: float, records: int, horizon: float) -> None:
+    """A :class:`ParameterWarning` when ``record_period`` leaves fewer than :data:`MIN_RECORDS` recorded
+    instants on the horizon: the criteria (IAE ... ITSE) are a quadrature over them."""
+    if records < MIN_RECORDS:
+        warnings.warn(f"record_period={record_period:g} s leaves {records} recorded instants on the {horizon:g} s "
+                      f"horizon, fewer than {MIN_RECORDS}: the criteria (IAE, ITAE ...) integrate over them and "
+                      f"are coarse; give record_period <= {horizon / MIN_RECORDS:.3g} s, or None (1 ms)",
+                      ParameterWarning, stacklevel=4)
 
 
 def refuse_keywords(where: str, given, valid) -> None:

@@ -15,6 +15,11 @@ from pinvsc.viz.animate.page import page_html, write_page
 from pinvsc.viz.animate.scene import build_scene, import_meshcat
 
 
+# magnify is a typo guard above this: a sub-mm error x 1e6 is drawn kilometres off the scene already,
+# and 1e300 overflowed the scene's geometry (auto_magnify picks at most 1000)
+MAGNIFY_MAX = 1e6
+
+
 def _check_args(res, k, fps, speed, magnify):
     """Check the arguments of :func:`export_html`.
 
@@ -42,7 +47,8 @@ def _check_args(res, k, fps, speed, magnify):
             raise ParameterError(f"{name}={value!r} is not valid; valid range: {rng}")
         return float(value)
 
-    return int(k), positive("fps", fps, 1000.0), positive("speed", speed), positive("magnify", magnify)
+    return (int(k), positive("fps", fps, 1000.0), positive("speed", speed),
+            positive("magnify", magnify, MAGNIFY_MAX))
 
 
 def export_html(res, path, k: int = 0, fps: float = 30.0, speed: float = 1.0,

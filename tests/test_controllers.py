@@ -211,7 +211,7 @@ def test_super_twisting_chatters_less_than_saturation_at_no_worse_tracking(arm, 
 
 def test_vsc_without_its_switching_term_warns():
     """gamma = 0 leaves U = K_sigma lambda ed, which does not pull the error back (121 mm on the
-    paper's line): valid, but warned (docs/controllers.md)."""
+    paper's line): valid, but warned (docs/simulation.md)."""
     import warnings
 
     from pinvsc.errors import ParameterWarning

@@ -96,7 +96,7 @@ class VSC(Controller):
         if np.any(np.asarray(self.gamma) == 0.0):
             # a valid law (U = K_sigma lambda ed, a damping term alone: the tests use it for a run that
             # strays), but not a sliding-mode controller: nothing pulls the error back (the paper arm's
-            # line: 121 mm). Warned, not refused (docs/controllers.md).
+            # line: 121 mm). Warned, not refused (docs/simulation.md, "Error control").
             warnings.warn("VSC gamma = 0 switches the sliding term off: U = K_sigma lambda ed alone does not "
                           "pull the error back (give gamma > 0, e.g. the paper's 3.837 V)", ParameterWarning,
                           stacklevel=3)

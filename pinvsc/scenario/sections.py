@@ -149,7 +149,13 @@ def optimize_spec(sc: ScenarioFile) -> OptimizeSpec:
             out[key] = choice(sc, "optimize", key, spec[key], valid)
     options = {key: number(sc, "optimize", key, spec[key], positive=key in ("maxiter", "popsize"), integer=True)
                for key in ("maxiter", "seed", "basin_check", "popsize") if key in spec}
-    if options:  # the solver's knobs: optimize(options=...)
+    if options:  # the solver's knobs: optimize(options=...), checked as optimize checks them (seed >= 0 ...)
+        from pinvsc.tuning.arguments import solver_options
+
+        try:
+            solver_options(out.get("method", "nelder-mead"), options)
+        except PinvscError as exc:
+            raise ScenarioError(f"{sc.where('optimize')}: {exc}") from None
         out["options"] = options
     for key in ("bounds", "constraints"):
         if key in spec and not isinstance(spec[key], dict):

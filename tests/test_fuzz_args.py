@@ -7,7 +7,10 @@ The oracle is two-sided: a value that no argument of these calls accepts (NaN, a
 infinity, a negative number, a complex number, bytes, an arbitrary object, words
 that name nothing, a list or array holding a NaN or an infinity) must be refused with a
 PinvscError (success is a failure: it was accepted silently); the other bad values
-(0, huge numbers, None, booleans, short text, lists) may pass, as some arguments take them."""
+(0, huge numbers, None, booleans, short text, lists) may pass, as some arguments take them,
+but (issue 21) for SimSettings, the controllers and the Sensor only inside the range their
+documentation gives (SETTINGS_RANGES, SENSOR_RANGES, the controllers' positive params),
+or with a ParameterWarning: dynamics_every = 10^6 or VSC(gamma=0) accepted without a word fail."""
 
 import math
 import warnings
@@ -16,11 +19,11 @@ from datetime import timedelta
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
 import pinvsc
-from pinvsc.errors import PinvscError
+from pinvsc.errors import ParameterWarning, PinvscError
 from pinvsc.paths.reference import PAPER_END, PAPER_Q0, PAPER_START
 
 # Values every fuzzed argument must refuse (no argument takes them: not a finite number >= 0, a
@@ -28,7 +31,7 @@ from pinvsc.paths.reference import PAPER_END, PAPER_Q0, PAPER_START
 REFUSED_SPECIAL = [np.nan, np.inf, -np.inf, -1.0, -1e300, "text", (np.nan, 0.0, 0.0), np.full((3, 3), np.inf),
                    b"x", 1j, object()]
 # Bad values some argument may take (a flag, None for a default, 0 for a delay, a huge limit, a short list).
-MAY_PASS_SPECIAL = [0.0, 1e300, 1e12, 2**70, "", "1.0", None, True, False, [], [1.0], [1.0, 2.0],
+MAY_PASS_SPECIAL = [0.0, 1e300, 1e12, 2**70, 1_000_000, 201, 1e-300, "", "1.0", None, True, False, [], [1.0], [1.0, 2.0],
                     [1.0, 2.0, 3.0, 4.0], [[1.0, 2.0]], {}, {"lam": 1.0}, np.eye(2)]
 SPECIAL = REFUSED_SPECIAL + MAY_PASS_SPECIAL
 NONFINITE = st.sampled_from([math.nan, math.inf, -math.inf])
@@ -66,14 +69,83 @@ TINY = dict(settings=pinvsc.SimSettings(sample_period=8e-4, substeps=8, horizon=
 REFUSED = object()  # what only_pinvsc_errors returns for a refusal
 
 
+WARNED = object()  # what warned_or_result returns for an acceptance with a ParameterWarning
+
+
+def _call(fn, *args, **kwargs):
+    """``(result or REFUSED, whether a ParameterWarning was given)``; a stray exception propagates."""
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        try:
+            out = fn(*args, **kwargs)
+        except PinvscError:
+            out = REFUSED
+    return out, any(issubclass(w.category, ParameterWarning) for w in caught)
+
+
 def only_pinvsc_errors(fn, *args, **kwargs):
     """Call; a PinvscError is a valid answer to bad input (returns REFUSED), any other exception fails the test."""
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
+    return _call(fn, *args, **kwargs)[0]
+
+
+def warned_or_result(fn, *args, **kwargs):
+    """:func:`only_pinvsc_errors`, but an acceptance that came with a ParameterWarning returns WARNED."""
+    out, warned = _call(fn, *args, **kwargs)
+    return WARNED if out is not REFUSED and warned else out
+
+
+def _number_in(lo=None, hi=None, lo_open=False, integer=False, none=False):
+    """A predicate: the value is a finite number (whole if ``integer``; None if ``none``) in the range."""
+    def ok(x):
+        if x is None:
+            return none
+        if isinstance(x, (bool, np.bool_)) or not isinstance(x, (int, float, np.integer, np.floating)):
+            return False
+        x = float(x)
+        if not math.isfinite(x) or (integer and not x.is_integer()):
+            return False
+        return (lo is None or (x > lo if lo_open else x >= lo)) and (hi is None or x <= hi)
+    return ok
+
+
+def _gains_in(lo_open: bool):
+    """A controller gain: a finite number > 0 (or >= 0), or an array of them, one per joint or per run."""
+    def ok(x):
         try:
-            return fn(*args, **kwargs)
-        except PinvscError:
-            return REFUSED
+            a = np.asarray(x, dtype=float)
+        except (TypeError, ValueError):
+            return False
+        if isinstance(x, (bool, np.bool_, str)) or a.size == 0 or a.ndim > 2 or not np.isfinite(a).all():
+            return False
+        return bool((a > 0).all() if lo_open else (a >= 0).all())
+    return ok
+
+
+# The documented range of each fuzzed field (SimSettings: pinvsc/sim/settings.py, dynamics_every at
+# most 10x the default rule's 20 on the paper arm; the controllers' params: > 0 for those in `positive`,
+# else >= 0, pinvsc/control/base.py; Sensor: pinvsc/control/sensors.py). A value accepted outside it,
+# without a ParameterWarning, is a silent acceptance.
+SETTINGS_RANGES = {
+    "sample_period": _number_in(0.0, 1.0, lo_open=True), "substeps": _number_in(1, 10_000, integer=True),
+    "record_period": _number_in(0.0, lo_open=True, none=True), "horizon": _number_in(0.0, lo_open=True, none=True),
+    "initial": lambda x: isinstance(x, str) and x in ("equilibrium", "holding", "reference"),
+    "threads": _number_in(1, 4096, integer=True, none=True), "divergence_margin": _number_in(0.0, lo_open=True),
+    "delay": _number_in(0, 10_000, integer=True), "dynamics_every": _number_in(1, 200, integer=True, none=True),
+    "pose_length": _number_in(0.0, lo_open=True),
+}
+SENSOR_RANGES = {
+    "counts_per_rev": _number_in(1, integer=True, none=True),
+    "velocity": lambda x: isinstance(x, str) and x in ("exact", "difference", "filtered"),
+    "cutoff_hz": _number_in(0.0, lo_open=True), "noise_std": _number_in(0.0),
+    "seed": lambda x: _number_in(0, integer=True, none=True)(x) or (
+        isinstance(x, (list, tuple)) and len(x) > 0 and all(_number_in(0, integer=True)(v) for v in x)),
+}
+
+
+def documented(ranges: dict, name: str, outcome, value, what: str) -> None:
+    """An accepted value (not REFUSED, not WARNED) is inside its documented range."""
+    if outcome is not REFUSED and outcome is not WARNED and name in ranges:
+        assert ranges[name](value), f"{what}: a value outside its documented range was accepted silently"
 
 
 def oracle(must_refuse: bool, outcome, what: str) -> None:
@@ -130,14 +202,17 @@ def test_simulate(warm, name, value):
 @FUZZ
 @given(name=st.sampled_from(pinvsc.SETTINGS_FIELDS if hasattr(pinvsc, "SETTINGS_FIELDS") else
                             tuple(pinvsc.SimSettings.__dataclass_fields__)), value=BAD)
+@example(name="dynamics_every", value=(False, 1_000_000))  # 5x the true e_wmax, accepted before issue 21
+@example(name="dynamics_every", value=(False, 201))
 def test_sim_settings(warm, name, value):
     arm, ref = warm
     must, value = value
     out = st_ = only_pinvsc_errors(pinvsc.SimSettings, **{"sample_period": 8e-4, "substeps": 8, name: value})
     if st_ is not REFUSED:
         extra = {} if name == "horizon" else {"horizon": 0.02}
-        out = only_pinvsc_errors(pinvsc.simulate, arm, ref, pinvsc.paper_vsc(), st_.replace(**extra), record="metrics")
+        out = warned_or_result(pinvsc.simulate, arm, ref, pinvsc.paper_vsc(), st_.replace(**extra), record="metrics")
     oracle(must, out, f"SimSettings({name}={value!r}) and simulate")
+    documented(SETTINGS_RANGES, name, out, value, f"SimSettings({name}={value!r}) and simulate")
 
 
 OPT_ARGS = ("criterion", "space", "layout", "method", "bounds", "x0", "controller", "tune", "constraints",
@@ -173,10 +248,14 @@ def test_controllers(warm, cls, data):
     names = list(cls.params) + (["switch"] if cls is pinvsc.VSC else [])
     name = data.draw(st.sampled_from(names), label="argument")
     must, value = data.draw(BAD, label="value")
-    out = ctl = only_pinvsc_errors(cls, **{name: value})
-    if ctl is not REFUSED:
-        out = only_pinvsc_errors(pinvsc.simulate, arm, ref, ctl, **TINY)
+    out = ctl = warned_or_result(cls, **{name: value})
+    if ctl is not REFUSED and ctl is not WARNED:
+        out = warned_or_result(pinvsc.simulate, arm, ref, ctl, **TINY)
     oracle(must, out, f"{cls.__name__}({name}={value!r}) and simulate")
+    # the VSC's gamma = 0 switches its sliding term off: accepted only with a ParameterWarning
+    ranges = {p: _gains_in(p in cls.positive or (cls is pinvsc.VSC and p == "gamma")) for p in cls.params}
+    ranges["switch"] = lambda x: isinstance(x, str) and x in ("sat", "sign")
+    documented(ranges, name, out, value, f"{cls.__name__}({name}={value!r}) and simulate")
 
 
 @FUZZ
@@ -187,5 +266,21 @@ def test_sensor(warm, name, value):
     base = {"velocity": "filtered", "cutoff_hz": 100.0} if name == "cutoff_hz" else {}
     out = sensor = only_pinvsc_errors(pinvsc.Sensor, **{**base, name: value})
     if sensor is not REFUSED:
-        out = only_pinvsc_errors(pinvsc.simulate, arm, ref, pinvsc.paper_vsc(), sensor=sensor, **TINY)
+        out = warned_or_result(pinvsc.simulate, arm, ref, pinvsc.paper_vsc(), sensor=sensor, **TINY)
     oracle(must, out, f"Sensor({name}={value!r}) and simulate")
+    documented(SENSOR_RANGES, name, out, value, f"Sensor({name}={value!r}) and simulate")
+
+
+# edges of the documented ranges the draws rarely hit, with the same stricter oracle
+EDGES = [(pinvsc.VSC, "gamma", 0.0), (pinvsc.VSC, "gamma", [3.8, 0.0, 3.8]), (pinvsc.SuperTwisting, "k_sigma", 0.0),
+         (pinvsc.VSC, "delta", 1e-300), (pinvsc.PD, "kp", 0.0)]
+
+
+@pytest.mark.parametrize("cls, name, value", EDGES, ids=[f"{c.__name__}-{n}-{v}" for c, n, v in EDGES])
+def test_controller_edges(warm, cls, name, value):
+    arm, ref = warm
+    out = ctl = warned_or_result(cls, **{name: value})
+    if ctl is not REFUSED and ctl is not WARNED:
+        out = warned_or_result(pinvsc.simulate, arm, ref, ctl, **TINY)
+    ranges = {p: _gains_in(p in cls.positive or (cls is pinvsc.VSC and p == "gamma")) for p in cls.params}
+    documented(ranges, name, out, value, f"{cls.__name__}({name}={value!r}) and simulate")

@@ -206,7 +206,8 @@ def test_rejects_runs_out_of_range(sat_run, tmp_path, k):
     ("fps", 0, r"0 < fps <= 1000"), ("fps", -30, r"0 < fps <= 1000"),
     ("fps", float("nan"), r"0 < fps"), ("fps", float("inf"), r"0 < fps"), ("fps", 5000, r"fps <= 1000"),
     ("speed", 0.0, r"speed=0\.0 .*> 0"), ("speed", -1, r"speed"),
-    ("magnify", 0, r"magnify=0 .*> 0"), ("magnify", float("nan"), r"magnify"),
+    ("magnify", 0, r"magnify=0 .*0 < magnify"), ("magnify", float("nan"), r"magnify"),
+    ("magnify", 1e300, r"magnify=1e\+300 .*magnify <= 1e\+06"),  # overflowed the scene's geometry
 ])
 def test_rejects_bad_numbers(sat_run, tmp_path, name, value, valid):
     with pytest.raises(ParameterError, match=valid):

@@ -173,3 +173,12 @@ def test_a_registered_criterion_is_mapped_in_process_workers(arm, ref, tmp_path,
         sys.modules.pop("peak_criterion_mod", None)
     assert local.metrics["PEAKL"].shape == (2, 2) and np.all(local.metrics["PEAKL"] > 0)
     np.testing.assert_array_equal(pooled.metrics["PEAKL"], local.metrics["PEAKL"])
+
+
+def test_a_metric_the_map_does_not_keep_is_a_choice_error(arm, ref):
+    """``land.argmin("MSE")`` was a KeyError after the whole grid had run: now the kept metrics are listed."""
+    land = landscape(arm, ref, x_values=[10.0, 30.0], y_values=[3.0, 5.0], switch="sat",
+                     settings=arm.sim_settings.replace(horizon=0.05))
+    for call in (land.argmin, land.min_on_edge, land.plot):
+        with pytest.raises(ChoiceError, match=r"metric='MSE' is not valid; valid choices: .*'ITAE'"):
+            call("MSE")

@@ -69,14 +69,23 @@ class Landscape:
     wall_time: float
     marks: dict = field(default_factory=dict)
 
+    def metric(self, metric: str) -> np.ndarray:
+        """The map of ``metric``, ``(x.size, y.size)``; a :class:`ChoiceError` listing the kept ones
+        for another name (the map is computed: a typo must not cost it a traceback)."""
+        if not isinstance(metric, str) or metric not in self.metrics:
+            raise ChoiceError("metric", metric, sorted(self.metrics))
+        return self.metrics[metric]
+
     def argmin(self, metric: str = "ITAE") -> tuple[float, float]:
         """Grid point ``(x, y)`` of the smallest value of ``metric``."""
-        i, j = np.unravel_index(np.argmin(self.metrics[metric]), self.metrics[metric].shape)
+        values = self.metric(metric)
+        i, j = np.unravel_index(np.argmin(values), values.shape)
         return float(self.x[i]), float(self.y[j])
 
     def min_on_edge(self, metric: str = "ITAE") -> bool:
         """Whether the grid's smallest ``metric`` lies on the grid's edge."""
-        i, j = np.unravel_index(np.argmin(self.metrics[metric]), self.metrics[metric].shape)
+        values = self.metric(metric)
+        i, j = np.unravel_index(np.argmin(values), values.shape)
         return i in (0, len(self.x) - 1) or j in (0, len(self.y) - 1)
 
     def to_json(self) -> dict:
@@ -96,6 +105,7 @@ class Landscape:
         chattering onset and ``marks`` (``label -> (x, y)``; default: the stored ones)."""
         from pinvsc.viz.plotting import plot_landscape
 
+        self.metric(metric)
         return plot_landscape(self, metric, self.marks if marks is None else marks, ax=ax, title=title)
 
 

@@ -93,6 +93,7 @@ def test_bare_urdf_is_a_clear_error(tmp_path, capsys):
     (["simulate", "--set", "path.speed=1"], "[path] speed: unknown key"),
     (["optimize", "--criterion", "MSE", "--maxiter", "1"], "criterion"),
     (["init", "--urdf", "ur5", "--tool-frame", "tool0"], "has no drive data"),
+    (["landscape", "--criterion", "MSE"], "--criterion='MSE' is not valid"),  # before the grid runs
     (["paper", "--workers", "0"], "--workers=0 is not valid"),
     (["animate", "--magnify", "1e300"], "--magnify=1e+300 is not valid"),
     (["robustness", "--seed", "-1", "-n", "2"], "seed=-1 is not valid"),

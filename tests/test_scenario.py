@@ -292,6 +292,8 @@ BAD_VALUES = [
     ("controller.lam", '"fast"'), ("controller.switch", '"tanh"'), ("optimize.method", '"newton"'),
     ("arm.payload", '{ frame = "nowhere", mass = 1.0 }'), ("drives.joints.joint9.gear_ratio", "3.0"),
     ("arm.locked_joints", "3"), ("arm.tool_frame", '"flange"'),
+    # issue 21: beyond 10x the default rule (refused before the run, by check_run), a negative search seed
+    ("simulation.dynamics_every", "1000000"), ("optimize.seed", "-1"), ("optimize.popsize", "1000000000"),
 ]
 
 

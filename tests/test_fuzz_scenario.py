@@ -99,10 +99,10 @@ RANGES = {
     ("path", "blend_radius"): _in(0.0), ("path", "center"): _vector(3),
     ("path", "radius"): _in(0.0, lo_open=True), ("path", "normal"): _vector(3),
     ("path", "turns"): _in(0.0, lo_open=True), ("path", "start_angle"): _real, ("path", "file"): ANY,
-    # [controller] (pinvsc/control/vsc.py: lam, gamma >= 0, k_sigma, delta > 0)
+    # [controller] (pinvsc/control/vsc.py: lam >= 0; k_sigma, delta > 0; gamma > 0, 0 only with a warning)
     ("controller", "type"): lambda x: x == "vsc",  # another law refuses the VSC's gains
     ("controller", "switch"): lambda x: x in ("sat", "sign"),
-    ("controller", "lam"): _gain(False), ("controller", "gamma"): _gain(False),
+    ("controller", "lam"): _gain(False), ("controller", "gamma"): _gain(True),
     ("controller", "k_sigma"): _gain(True), ("controller", "delta"): _gain(True),
     # [sensor] (pinvsc/control/sensors.py Sensor)
     ("sensor", "type"): lambda x: x == "encoder",

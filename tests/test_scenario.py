@@ -294,6 +294,7 @@ BAD_VALUES = [
     ("arm.locked_joints", "3"), ("arm.tool_frame", '"flange"'),
     # issue 21: beyond 10x the default rule (refused before the run, by check_run), a negative search seed
     ("simulation.dynamics_every", "1000000"), ("optimize.seed", "-1"), ("optimize.popsize", "1000000000"),
+    ("drives.voltage_limit", "0.01"),  # the drives cannot hold the start posture: a HoldingError in both
 ]
 
 

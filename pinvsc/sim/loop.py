@@ -188,7 +188,10 @@ def _threads(settings: SimSettings, K: int) -> int:
 
 def check_run(arm: Robot, ref: Reference, controller: Controller, settings: SimSettings | None = None, *,
               sensor: SensorModel | None = None, record: str = "full", check_limits: bool | None = None):
-    """Refuse what :func:`simulate` refuses, without running: the arguments, the horizon and the memory.
+    """Refuse what :func:`simulate` refuses, without running: the arguments, the horizon, the memory,
+    drives that cannot hold the start posture (``initial`` other than ``"reference"``), a
+    ``dynamics_every`` beyond 10x the default rule's; and warn of a ``record_period`` leaving too few
+    recorded instants (``pinvsc info`` runs it: it refuses what ``simulate`` refuses).
 
     Returns ``(settings, sensor, G, M, every, horizon)``: the settings used
     (the arm's own when None), the sensor (the perfect one when None), the
@@ -200,8 +203,10 @@ def check_run(arm: Robot, ref: Reference, controller: Controller, settings: SimS
     settings = resolve_settings(arm, settings)
     M, every, horizon = _validate(settings, ref)
     _check_memory(M, every, G.shape[1], arm.nv, 3 if record == "metrics" else 6 + len(controller.traces), sensor)
+    _, r = _reference_samples(ref, M, settings.sample_period)  # cached: simulate reads the same samples
+    if settings.initial != "reference":
+        check_holding(arm, r["q"][0])  # the start posture, as the run's initial state checks it
     if settings.dynamics_every is not None:
-        _, r = _reference_samples(ref, M, settings.sample_period)  # cached: simulate reads the same samples
         check_dynamics_every(settings.dynamics_every, multirate.default_every(settings.plant_step, r["qd"]),
                              settings.plant_step)
     if settings.record_period is not None:

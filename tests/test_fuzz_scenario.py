@@ -32,6 +32,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from pinvsc.errors import ParameterWarning, PinvscError
+from pinvsc.model.drives import DRIVE_RULES
 from pinvsc.scenario.files import load_scenario
 from pinvsc.scenario.schema import DRIVE_FIELDS, PATH_COMMON, PATH_KINDS, SECTIONS, bundled_scenario
 from pinvsc.sim.loop import check_run
@@ -125,11 +126,12 @@ RANGES = {
     ("arm", "urdf"): ANY, ("arm", "tool_frame"): ANY, ("arm", "package_dirs"): ANY,
     ("arm", "locked_joints"): ANY, ("arm", "payload"): ANY, ("arm", "xacro_args"): ANY,
 }
-# [drives] and [drives.joints.NAME]: finite and > 0 (the scenario's own check, pinvsc/scenario/schema.py);
-# the drives' physical rules (K_e against K_t, tiny inertias ...) are issue 21's item 2, in
-# docs/urdf-drive-format.md, applied by pinvsc.model.drives: tighten here with them
+# [drives] and [drives.joints.NAME]: the drives' physical rules (docs/urdf-drive-format.md, "Physical
+# rules of drives and friction"; pinvsc.model.drives.DRIVE_RULES); one value alone is judged by its range
+# (K_e against K_t is judged on the built arm, which refuses a mismatch)
 for _field in DRIVE_FIELDS:
-    RANGES[("drives", _field)] = _in(0.0, lo_open=_field != "inductance")
+    _lo, _hi, _unit = DRIVE_RULES[_field]
+    RANGES[("drives", _field)] = _in(_lo, _hi)
     RANGES[("drives.joints.J", _field)] = RANGES[("drives", _field)]
 
 # every key of the schema, the controller's and sensor's fields, the per-joint drive table

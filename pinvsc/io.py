@@ -20,6 +20,7 @@ import os
 import re
 import stat
 import tempfile
+from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
@@ -143,14 +144,14 @@ def _replace(tmp: Path, path: Path) -> None:
     os.replace(tmp, path)
 
 
-def write_text(path, text: str) -> Path:
-    """Write ``text`` to ``path`` atomically (an OSError becomes an OutputError naming ``path``)."""
-    path = _target(path)
+@contextmanager
+def _atomic(path: Path, suffix: str):
+    """``(fd, tmp)``: a temporary file beside ``path``, renamed onto it when the block ends; removed on any
+    error, an OSError becoming an OutputError naming ``path``."""
     tmp = None
     try:
-        fd, tmp = _tmp_beside(path, ".tmp")
-        with os.fdopen(fd, "w", encoding="utf-8") as f:
-            f.write(text)
+        fd, tmp = _tmp_beside(path, suffix)
+        yield fd, tmp
         _replace(tmp, path)
     except BaseException as exc:
         if tmp is not None:
@@ -158,6 +159,14 @@ def write_text(path, text: str) -> Path:
         if isinstance(exc, OSError):
             raise write_error(path, exc) from exc
         raise
+
+
+def write_text(path, text: str) -> Path:
+    """Write ``text`` to ``path`` atomically (an OSError becomes an OutputError naming ``path``)."""
+    path = _target(path)
+    with _atomic(path, ".tmp") as (fd, _):
+        with os.fdopen(fd, "w", encoding="utf-8") as f:
+            f.write(text)
     return path
 
 
@@ -194,19 +203,11 @@ def save_figure(fig, path, dpi: int = 120) -> Path:
     """Save a matplotlib figure atomically and close it."""
     import matplotlib.pyplot as plt
 
-    tmp = None
     try:
         path = _target(path)
-        fd, tmp = _tmp_beside(path, path.suffix)
-        os.close(fd)
-        fig.savefig(tmp, dpi=dpi)
-        _replace(tmp, path)
-    except BaseException as exc:
-        if tmp is not None:
-            tmp.unlink(missing_ok=True)
-        if isinstance(exc, OSError):
-            raise write_error(path, exc) from exc
-        raise
+        with _atomic(path, path.suffix) as (fd, tmp):
+            os.close(fd)
+            fig.savefig(tmp, dpi=dpi)
     finally:
         plt.close(fig)
     return path

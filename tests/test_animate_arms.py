@@ -30,6 +30,7 @@ import umsgpack
 import pinvsc
 from pinvsc.viz.animate import export_html, geometry
 from pinvsc.model.loading import example_robot
+from browser_js import PIXELS_JS
 
 CHROMIUM = Path("/usr/bin/chromium")
 HORIZON = 0.1
@@ -267,14 +268,7 @@ window.addEventListener("load", function () { setTimeout(function () {
   try {
     var THREE = MeshCat.THREE, r = viewer.renderer, cam = viewer.camera;
     var meta = JSON.parse(document.getElementById("pinvsc-animation").textContent);
-    var w = Math.floor(r.domElement.width / 2), h = Math.floor(r.domElement.height / 2);
-    var target = new THREE.WebGLRenderTarget(w, h);
-    function pixels() {
-      r.setRenderTarget(target); r.render(viewer.scene, cam);
-      var buf = new Uint8Array(w * h * 4); r.readRenderTargetPixels(target, 0, 0, w, h, buf);
-      r.setRenderTarget(null); return buf;
-    }
-    viewer.scene.updateMatrixWorld(true);
+""" + PIXELS_JS + """    viewer.scene.updateMatrixWorld(true);
     var all = pixels();
     meta.nodes.forEach(function (path) {
       var obj = viewer.scene_tree.find(["meshcat"].concat(path.split("/"))).object;

@@ -32,6 +32,7 @@ from pinvsc.viz.animate.tubes import tangents, tube
 from pinvsc.viz.path_view import (PLANAR_TOLERANCE, is_planar, out_of_plane, path_plane,
                                   reference_extent)
 from pinvsc.viz.plotting import ER_COLOR, auto_magnify, plot_comparison, plot_result
+from browser_js import PIXELS_JS
 
 CHROMIUM = FilePath("/usr/bin/chromium")
 MOTOR = pinvsc.DCMotor(gear_ratio=100, rotor_inertia=2e-5, resistance=0.3, inductance=3e-4,
@@ -417,14 +418,7 @@ window.addEventListener("load", function () { setTimeout(function () {
   var out = {error: null};
   try {
     var r = viewer.renderer, cam = viewer.camera, THREE = MeshCat.THREE;
-    var w = Math.floor(r.domElement.width / 2), h = Math.floor(r.domElement.height / 2);
-    var target = new THREE.WebGLRenderTarget(w, h);
-    function pixels() {
-      r.setRenderTarget(target); r.render(viewer.scene, cam);
-      var buf = new Uint8Array(w * h * 4); r.readRenderTargetPixels(target, 0, 0, w, h, buf);
-      r.setRenderTarget(null); return buf;
-    }
-    var triads = viewer.scene_tree.find(["meshcat", "triads"]).object;
+""" + PIXELS_JS + """    var triads = viewer.scene_tree.find(["meshcat", "triads"]).object;
     var all = pixels();
     triads.visible = false;
     var hidden = pixels();

@@ -15,3 +15,14 @@ PIXELS_JS = """\
       r.setRenderTarget(null); return buf;
     }
 """
+
+# The end of a probe: its ``out`` object written as JSON into ``<pre id="pinvsc-probe">``, which the test
+# reads from Chromium's --dump-dom, a second after the page loaded.
+REPORT_JS = """\
+  } catch (e) { out.error = String(e) + " " + e.stack; }
+  var pre = document.createElement("pre");
+  pre.id = "pinvsc-probe"; pre.textContent = JSON.stringify(out);
+  document.body.appendChild(pre);
+}, 1000); });
+</script>
+"""

@@ -30,7 +30,7 @@ import umsgpack
 import pinvsc
 from pinvsc.viz.animate import export_html, geometry
 from pinvsc.model.loading import example_robot
-from browser_js import PIXELS_JS
+from browser_js import PIXELS_JS, REPORT_JS
 
 CHROMIUM = Path("/usr/bin/chromium")
 HORIZON = 0.1
@@ -315,13 +315,7 @@ window.addEventListener("load", function () { setTimeout(function () {
       out.nodes[path] = info;
     });
     out.pixels = w * h;
-  } catch (e) { out.error = String(e) + " " + e.stack; }
-  var pre = document.createElement("pre");
-  pre.id = "pinvsc-probe"; pre.textContent = JSON.stringify(out);
-  document.body.appendChild(pre);
-}, 1000); });
-</script>
-"""
+""" + REPORT_JS
 
 
 def _chromium_probe(html: Path, tmp: Path) -> tuple[dict, str]:

@@ -32,7 +32,7 @@ from pinvsc.viz.animate.tubes import tangents, tube
 from pinvsc.viz.path_view import (PLANAR_TOLERANCE, is_planar, out_of_plane, path_plane,
                                   reference_extent)
 from pinvsc.viz.plotting import ER_COLOR, auto_magnify, plot_comparison, plot_result
-from browser_js import PIXELS_JS
+from browser_js import PIXELS_JS, REPORT_JS
 
 CHROMIUM = FilePath("/usr/bin/chromium")
 MOTOR = pinvsc.DCMotor(gear_ratio=100, rotor_inertia=2e-5, resistance=0.3, inductance=3e-4,
@@ -430,13 +430,7 @@ window.addEventListener("load", function () { setTimeout(function () {
         for (var k = 0; k < 3; k++) if (all[i + k] == mx) out.rgb[k] += 1;
       }
     }
-  } catch (e) { out.error = String(e) + " " + e.stack; }
-  var pre = document.createElement("pre");
-  pre.id = "pinvsc-probe"; pre.textContent = JSON.stringify(out);
-  document.body.appendChild(pre);
-}, 1000); });
-</script>
-"""
+""" + REPORT_JS
 
 
 @pytest.mark.skipif(not CHROMIUM.exists() or shutil.which(str(CHROMIUM)) is None,

@@ -1,36 +1,40 @@
 #!/usr/bin/env python
-"""Calibrate the paper arm's physical parameters on the paper's non-optimal figures.
+"""Calibrate the paper arm's drives on the paper's non-optimal figures, as its tables imply them.
 
 Targets (NOTES.md, non-optimal gains K_sigma 0.01, lambda 13.74, gamma 3.837,
-delta 0.05 in all loops, i.e. ``paper_vsc``), and ONLY these (Tables 1-6 are
-validation, never targets):
+delta 0.05 in all loops, i.e. ``paper_vsc``), and ONLY these (the lambda,
+gamma, e_wmax and E of Tables 1-6 are validation, never targets):
 
-* saturation: e_wmax < 0.5 mm (we demand <= 0.45 mm), no chattering,
-  E_sat = 19.023 J (within 5 %);
-* sign: E_sign = 51.193 J (within 10 %).
+* e_wmax of the non-optimal run: 0.0965 mm with saturation and 0.1274 mm with
+  sign, within 15 %. The paper prints them in Tables 1-2, column 3: that
+  column tunes loop 3 only (the tool roll, which by eq. (15) cannot move the
+  tool tip) and leaves loops 1-2 at the non-optimal gains, so its e_wmax is
+  the non-optimal run's (docs/paper-arm.md, "The column-3 argument");
+* E_sat = 19.023 J within 5 %, E_sign = 51.193 J within 10 %;
+* saturation without chattering (every motor's U reverses sign < 5 times/s);
+* the structural demand, a fact of Tables 3-4 (not their values): the
+  tool-space shared-gain ITAE optimum, sign and saturation, lies inside the
+  search box (the smallest ITAE of a 14 x 10 (lambda, gamma) grid is not on
+  the grid's edge).
 
-and one structural demand, a fact of the paper's Tables 3-4 (not their
-values): the tool-space shared-gain ITAE optimum, sign and saturation, lies
-inside the search box (checked on a 14 x 10 (lambda, gamma) grid).
+Sign runs are ill-conditioned (their e_wmax moves by tens of per cent when
+anything changes by 1e-6), so the sign figures are the median over 15
+neighbouring gain sets, lambda and gamma x (1 +- 1 %) (``sign_band``).
 
-Procedure: URDF variants are made from the bundled paper_arm.urdf by text
-substitution (<link>, <transmission> and <pinvsc:controller> elements),
-written to a temp file, loaded with Robot.from_urdf and simulated with the
-arm's own digital controller. Fitted here: the controller period T_s and
-delay (a grid of digital position-loop rates), the electrical time constants
-tau_e = L/R of motors 1-2 and of motor 3, and the rotor inertias J_m of
-motors 1-2 and of motor 3. The wrist mass m3, R and K_t of motors 1-2 keep
-the values of the first calibration (they set E_sat and e_wmax, which the
-new parameters leave unchanged: the saturation run's current is slow).
-Stage 1 screens a grid on the energies; stage 2 maps (lambda, gamma) for
-the best points and keeps those with interior optima; stage 3 polishes
-(tau_12, tau_3) by Nelder-Mead. The result is rounded to datasheet
-precision and re-verified. Cost, ranges and results: docs/paper-arm.md.
+Free parameters (catalogue ranges in docs/paper-arm.md): the gear ratio N,
+the rotor inertia J_m (through the reflected N^2 J_m), the electrical time
+constant L/R and the torque constant K_t = K_e of motors 1-2, and the digital
+controller's period and delay. Stage 1 screens a grid (K_t = K_m / N with the
+joint-side torque constant K_m = N K_t and R kept: they set E_sat); stage 2
+adds the sign band and the (lambda, gamma) maps of the best points; stage 3
+polishes (N, N^2 J_m, L/R) by Nelder-Mead. The result is rounded to datasheet
+precision and re-verified. Cost, ranges, results: docs/paper-arm.md.
 
 Run:  .venv/bin/python tools/calibrate_paper_arm.py [--workers 2] [--write]
       (--write puts the rounded values into pinvsc/urdf/paper_arm.urdf)
       .venv/bin/python tools/calibrate_paper_arm.py --verify
-      (no fit: simulate the bundled URDF as it is and print its figures)
+      (no fit: simulate the bundled URDF as it is, print its figures and
+      the checks; exit 1 if one fails)
 """
 
 from __future__ import annotations
@@ -53,7 +57,7 @@ sys.path.insert(0, str(ROOT))
 
 import pinvsc  # noqa: E402
 from pinvsc.paper import data as paper_data  # noqa: E402
-from pinvsc.control import paper_vsc  # noqa: E402
+from pinvsc.control import VSC, paper_vsc  # noqa: E402
 from pinvsc.paths.reference import paper_reference  # noqa: E402
 from pinvsc.model.robot import Robot  # noqa: E402
 from pinvsc.sim.loop import simulate  # noqa: E402
@@ -64,9 +68,11 @@ BASE_TEXT = URDF_PATH.read_text()
 # Paper targets (non-optimal gains), from pinvsc.paper.data
 E_SAT_TARGET = paper_data.NONOPTIMAL["sat"]["energy_J"]  # [J]
 E_SIGN_TARGET = paper_data.NONOPTIMAL["sign"]["energy_J"]  # [J]
-EW_LIMIT_MM = paper_data.EW_MAX_DEMAND_MM  # paper's demand
-EW_AIM_MM = 0.45  # our margin
+EW_SAT_TARGET = paper_data.NONOPTIMAL["sat"]["ew_max_mm"]  # [mm], implied (Table 2, column 3)
+EW_SIGN_TARGET = paper_data.NONOPTIMAL["sign"]["ew_max_mm"]  # [mm], implied (Table 1, column 3)
+TOL = {"ew_sat": 0.15, "ew_sign": 0.15, "E_sat": 0.05, "E_sign": 0.10}  # the acceptance, relative
 CHATTER_LIMIT_HZ = 5.0  # sat must not flip U at the sample rate
+BAND_N, BAND_REL, BAND_SEED = 15, 0.01, 22  # the sign band: 15 gain sets, lambda, gamma x (1 +- 1 %)
 LINK_LENGTH = 0.30  # [m], fixed: the path geometry depends on it
 
 # ------------------------------------------------------------------ URDF text
@@ -162,6 +168,8 @@ def urdf_text(p: dict, text: str = BASE_TEXT) -> str:
             if f"Kt{i}" in p:
                 b = _set_attr(b, "pinvsc:motor", "torque_constant", fmt(p[f"Kt{i}"]))
                 b = _set_attr(b, "pinvsc:motor", "back_emf_constant", fmt(p[f"Kt{i}"]))
+            if f"U{i}" in p:
+                b = _set_attr(b, "pinvsc:motor", "voltage_limit", fmt(p[f"U{i}"]))
             return b
 
         text = _sub_block(text, "transmission", f"transmission{i}", ft)
@@ -179,16 +187,43 @@ def load_variant(p: dict) -> Robot:
         os.unlink(path)
 
 
-def evaluate(p: dict) -> dict:
-    """Sat and sign runs of the URDF variant ``p`` with the paper's non-optimal gains."""
+def _figures(m: dict) -> dict:
+    return {"E": m["energy_J"], "ew": m["ew_max_mm"], "chat": m["chattering_max_hz"],
+            "Epm": m["energy_per_motor_J"], "div": bool(m["diverged"])}
+
+
+def band_gains(n: int = BAND_N, rel: float = BAND_REL, seed: int = BAND_SEED) -> tuple[np.ndarray, np.ndarray]:
+    """``n`` neighbouring (lambda, gamma) sets of the non-optimal gains, each x (1 +- rel), per loop."""
+    rng = np.random.default_rng(seed)
+    g = paper_data.NONOPTIMAL["gains"]
+    f = rng.uniform(1.0 - rel, 1.0 + rel, size=(2, n, 3))
+    return g["lam"] * f[0], g["gamma"] * f[1]
+
+
+def sign_band(arm, ref) -> dict:
+    """Median and 10-90 % range of the sign run's e_wmax and E over the neighbouring gain sets (one batch)."""
+    lam, gamma = band_gains()
+    g = paper_data.NONOPTIMAL["gains"]
+    ctl = VSC(lam, gamma, g["k_sigma"], g["delta"], "sign")
+    ma = simulate(arm, ref, ctl, arm.sim_settings.replace(threads=1), record="metrics").metrics_arrays()
+    out = {}
+    for key, name in (("ew", "ew_max_mm"), ("E", "energy_J")):
+        v = np.asarray(ma[name], dtype=float)
+        out[key] = float(np.median(v))
+        out[key + "_p10"], out[key + "_p90"] = (float(x) for x in np.percentile(v, [10, 90]))
+    return out
+
+
+def evaluate(p: dict, band: bool = False) -> dict:
+    """Sat and sign runs of the URDF variant ``p`` with the paper's non-optimal gains (and the sign band)."""
     arm = load_variant(p)
     ref = paper_reference(arm)
     out = {}
     for sw in ("sat", "sign"):
-        res = simulate(arm, ref, paper_vsc(sw), record="metrics", threads=1)
-        m = res.metrics()
-        out[sw] = {"E": m["energy_J"], "ew": m["ew_max_mm"], "chat": m["chattering_max_hz"],
-                   "Epm": m["energy_per_motor_J"], "div": bool(m["diverged"])}
+        res = simulate(arm, ref, paper_vsc(sw), arm.sim_settings.replace(threads=1), record="metrics")
+        out[sw] = _figures(res.metrics())
+    if band:
+        out["band"] = sign_band(arm, ref)
     return out
 
 
@@ -206,59 +241,88 @@ def interior(p: dict, threads: int = 1) -> dict:
     ref = paper_reference(arm)
     out = {}
     for sw in ("sat", "sign"):
-        land = landscape(arm, ref, x_values=GRID_LAM, y_values=GRID_GAMMA, switch=sw, threads=threads)
+        land = landscape(arm, ref, x_values=GRID_LAM, y_values=GRID_GAMMA, switch=sw,
+                         settings=arm.sim_settings.replace(threads=threads))
         lx, ly = land.argmin("ITAE")
         i, j = int(np.argmin(np.abs(GRID_LAM - lx))), int(np.argmin(np.abs(GRID_GAMMA - ly)))
+        itae = np.log10(land.metrics["ITAE"])
+        inner = itae[1:-1, 1:-1].min()
         out[sw] = {"lam": lx, "gamma": ly, "edge": land.min_on_edge("ITAE"),
                    "ew": float(land.metrics["ew_max_mm"][i, j]), "E": float(land.metrics["energy_J"][i, j]),
-                   "chat": float(land.metrics["chattering_max_hz"][i, j])}
+                   "chat": float(land.metrics["chattering_max_hz"][i, j]),
+                   # how far the best interior point beats the best edge point, in decades of ITAE (> 0: interior)
+                   "margin": float(np.min(np.r_[itae[0], itae[-1], itae[:, 0], itae[:, -1]]) - inner)}
     return out
 
 
 # ---------------------------------------------------------------- the fit
-# Held fixed: geometry and masses of links 1-2, gear ratios, motor 3's R and
-# K_t (datasheet-typical), and the first calibration's m3, R_12, K_t12 (they
-# set E_sat and e_wmax; see docs/paper-arm.md).
-FIXED = dict(m1=1.5, m2=1.0, m3=0.62, N1=300, N2=300, N3=100, R1=1.25, R2=1.25, R3=2.0,
-             Kt1=0.00746, Kt2=0.00746, Kt3=0.010)
+# Held: geometry, link masses and m3 (the first calibration's), friction, motor 3 (N 100, J_m 5e-6,
+# R 2 Ohm, L 4 mH, K_t 0.010: it does not move the tool tip), R of motors 1-2 (1.25 Ohm) and their
+# joint-side torque constant K_m = N K_t = 2.238 N m/A (first calibration: with R they set E_sat).
+R12 = 1.25  # [Ohm]
+KM12 = 300 * 0.00746  # [N m/A], N K_t of the first calibration
 PLANT_STEP = 1e-4  # [s]: the plant step stays fine while the controller period grows
-
-# The digital controller: (sample period [s], delay [samples]) of common
-# digital position loops: 4 kHz with a one-sample computation delay, 2 kHz
-# with and without it, 1.25 kHz and 1 kHz without.
-DIGITAL = [(2.5e-4, 1), (5e-4, 0), (5e-4, 1), (8e-4, 0), (1e-3, 0)]
-# Continuous parameters, ranges for small iron-core DC motors with gearheads:
-#   tau12, tau3: electrical time constant L/R of motors 1-2 and 3 [s] (0.3-5 ms)
-#   Jm12, Jm3:   rotor inertia of motors 1-2 and 3 [kg m^2] (1e-6 - 2e-5)
-NAMES = ("tau12", "tau3", "Jm12", "Jm3")
-NOMINAL = dict(tau12=2e-3, tau3=2e-3, Jm12=3e-6, Jm3=3e-6)  # prior centre (datasheet-typical)
-BOUNDS = dict(tau12=(3e-4, 5e-3), tau3=(3e-4, 5e-3), Jm12=(1e-6, 2e-5), Jm3=(1e-6, 2e-5))
-GRID = dict(tau12=[7e-4, 1e-3, 1.4e-3, 2e-3, 2.8e-3], tau3=[1e-3, 2e-3, 4e-3],
-            Jm12=[2e-6, 3e-6, 6e-6], Jm3=[2.5e-6, 5e-6, 1e-5])
+DIGITAL = [(2.5e-4, 1), (5e-4, 0), (5e-4, 1), (8e-4, 0), (1e-3, 0)]  # (sample period [s], delay [samples])
+# Continuous parameters of motors 1-2 and their catalogue ranges (docs/paper-arm.md):
+#   N:     gear ratio, 50-3000 (three- to five-stage planetary gearheads of 13-32 mm)
+#   Jr:    reflected rotor inertia N^2 J_m [kg m^2]; J_m itself 1e-8 - 2e-5 kg m^2
+#   tau:   electrical time constant L/R [s], 0.3-5 ms (iron-core and coreless windings)
+#   Kt:    torque constant = K_e [N m/A], 1.5e-3 - 0.06 (stage 1-3: K_m / N)
+NAMES = ("N", "Jr", "tau")
+NOMINAL = dict(N=300.0, Jr=0.27, tau=2e-3)  # prior centre: the second calibration
+BOUNDS = dict(N=(50.0, 3000.0), Jr=(300**2 * 1e-8, 3000**2 * 2e-5), tau=(3e-4, 5e-3))
+JM_RANGE = (1e-8, 2e-5)
+KT_RANGE = (1.5e-3, 0.06)
+GRID = dict(N=[300, 500, 700, 1000, 1400, 2000], Jr=[0.27, 0.5, 0.7, 0.95, 1.2], tau=[1e-3, 2e-3, 3e-3, 4e-3])
 W_PRIOR = 1e-3
 STAGE2_KEEP = 8
-E_SAT_TOL, E_SIGN_TOL = 0.05, 0.10  # acceptance: within 5 % and 10 %
 
 
 def urdf_params(theta: dict) -> dict:
-    p = dict(FIXED)
-    T, d = theta["T"], theta["d"]
-    p.update(T=T, d=d, sub=max(1, int(round(T / PLANT_STEP))), Jm1=theta["Jm12"], Jm2=theta["Jm12"],
-             Jm3=theta["Jm3"])
-    p.update(L1=theta["tau12"] * p["R1"], L2=theta["tau12"] * p["R2"], L3=theta["tau3"] * p["R3"])
+    T, d, N = theta["T"], theta["d"], theta["N"]
+    kt = theta.get("Kt", KM12 / N)
+    p = dict(T=T, d=d, sub=max(1, int(round(T / PLANT_STEP))), N1=N, N2=N, Kt1=kt, Kt2=kt, R1=R12, R2=R12,
+             Jm1=theta["Jr"] / N**2, Jm2=theta["Jr"] / N**2, L1=theta["tau"] * R12, L2=theta["tau"] * R12)
     return p
 
 
-def _worker(theta):
+def plausible(theta: dict) -> list[str]:
+    """The catalogue ranges ``theta`` leaves (empty: inside all of them)."""
+    p = urdf_params(theta)
+    out = [f"{k} {theta[k]:.3g} outside {BOUNDS[k]}" for k in NAMES if not BOUNDS[k][0] <= theta[k] <= BOUNDS[k][1]]
+    if not JM_RANGE[0] <= p["Jm1"] <= JM_RANGE[1]:
+        out.append(f"J_m {p['Jm1']:.3g} outside {JM_RANGE}")
+    if not KT_RANGE[0] <= p["Kt1"] <= KT_RANGE[1]:
+        out.append(f"K_t {p['Kt1']:.3g} outside {KT_RANGE}")
+    return out
+
+
+BAD = {"E": math.inf, "ew": math.inf, "chat": math.inf, "Epm": [math.inf] * 3, "div": True}
+
+
+def _worker(args):
+    theta, band = args
     try:
-        return evaluate(urdf_params(theta))
+        return evaluate(urdf_params(theta), band=band)
     except Exception as exc:  # a broken variant scores as diverged
-        bad = {"E": math.inf, "ew": math.inf, "chat": math.inf, "Epm": [math.inf] * 3, "div": True}
-        return {"sat": bad, "sign": dict(bad), "error": repr(exc)}
+        out = {"sat": dict(BAD), "sign": dict(BAD), "error": repr(exc)}
+        if band:
+            out["band"] = {"ew": math.inf, "E": math.inf}
+        return out
 
 
 def _interior_worker(theta):
     return interior(urdf_params(theta))
+
+
+def figures(r: dict) -> dict:
+    """The four fitted figures: sign ones from the band's median when it was run."""
+    b = r.get("band")
+    return {"ew_sat": r["sat"]["ew"], "E_sat": r["sat"]["E"],
+            "ew_sign": b["ew"] if b else r["sign"]["ew"], "E_sign": b["E"] if b else r["sign"]["E"]}
+
+
+TARGETS = {"ew_sat": EW_SAT_TARGET, "ew_sign": EW_SIGN_TARGET, "E_sat": E_SAT_TARGET, "E_sign": E_SIGN_TARGET}
 
 
 def prior(theta: dict) -> float:
@@ -266,34 +330,39 @@ def prior(theta: dict) -> float:
 
 
 def cost(r: dict, theta: dict) -> float:
-    sat, sign = r["sat"], r["sign"]
-    if sat["div"] or sign["div"] or not (math.isfinite(sat["E"]) and math.isfinite(sign["E"])):
+    """Sum over the four targets of (relative error / tolerance)^2, penalties, and a weak prior."""
+    if r["sat"]["div"] or r["sign"]["div"]:
         return 1e3
-    c = ((sat["E"] - E_SAT_TARGET) / E_SAT_TARGET) ** 2 + ((sign["E"] - E_SIGN_TARGET) / E_SIGN_TARGET) ** 2
-    c += 10.0 * max(0.0, sat["ew"] - EW_AIM_MM) / EW_AIM_MM
-    c += 10.0 * max(0.0, sat["chat"] - CHATTER_LIMIT_HZ) / CHATTER_LIMIT_HZ
+    f = figures(r)
+    if not all(math.isfinite(v) for v in f.values()):
+        return 1e3
+    c = sum(((f[k] - TARGETS[k]) / TARGETS[k] / TOL[k]) ** 2 for k in TARGETS)
+    c += 10.0 * max(0.0, r["sat"]["chat"] - CHATTER_LIMIT_HZ) / CHATTER_LIMIT_HZ
+    c += 10.0 * len(plausible(theta))
     return c + W_PRIOR * prior(theta)
 
 
 def describe(theta: dict) -> str:
-    return (f"T {theta['T'] * 1e3:.3g} ms d {theta['d']} tau12 {theta['tau12'] * 1e3:.3g} ms "
-            f"tau3 {theta['tau3'] * 1e3:.3g} ms Jm12 {theta['Jm12']:.2e} Jm3 {theta['Jm3']:.2e}")
+    p = urdf_params(theta)
+    return (f"T {theta['T'] * 1e3:.3g} ms d {theta['d']} N {theta['N']:.4g} J_m {p['Jm1']:.3g} (N^2 J_m "
+            f"{theta['Jr']:.3g}) L/R {theta['tau'] * 1e3:.3g} ms K_t {p['Kt1']:.4g}")
 
 
 def row(theta, r, c) -> str:
-    return (f"{describe(theta)} | sat E {r['sat']['E']:6.2f} ew {r['sat']['ew']:.3f} chat "
-            f"{r['sat']['chat']:4.1f} | sign E {r['sign']['E']:6.2f} | cost {c:.5f}")
+    f = figures(r)
+    return (f"{describe(theta)} | sat ew {f['ew_sat']:.4f} E {f['E_sat']:6.2f} chat {r['sat']['chat']:4.0f} | "
+            f"sign ew {f['ew_sign']:.4f} E {f['E_sign']:6.2f} | cost {c:.4f}")
 
 
 def round_theta(theta: dict) -> dict:
-    """Datasheet precision: L to 2 significant digits, J_m to 2."""
+    """Datasheet precision: N, L and J_m to 2 significant digits (K_t follows K_m / N to 3)."""
     def sig(x, n):
         return float(f"{x:.{n}g}")
 
     out = dict(theta)
-    out.update(tau12=sig(theta["tau12"] * FIXED["R1"], 2) / FIXED["R1"],
-               tau3=sig(theta["tau3"] * FIXED["R3"], 2) / FIXED["R3"],
-               Jm12=sig(theta["Jm12"], 2), Jm3=sig(theta["Jm3"], 2))
+    n = sig(theta["N"], 2)
+    out.update(N=n, tau=sig(theta["tau"] * R12, 2) / R12, Jr=sig(theta["Jr"] / n**2, 2) * n**2,
+               Kt=sig(KM12 / n, 3))
     return out
 
 
@@ -303,26 +372,32 @@ def write_urdf(theta: dict, path: Path = URDF_PATH) -> None:
 
 
 def checks(r: dict, inside: dict) -> dict:
-    return {
-        f"sat e_wmax < {EW_LIMIT_MM} mm (aim {EW_AIM_MM})": r["sat"]["ew"] < EW_LIMIT_MM,
-        f"sat no chattering (< {CHATTER_LIMIT_HZ} Hz every motor)": r["sat"]["chat"] < CHATTER_LIMIT_HZ,
-        f"E_sat within {E_SAT_TOL:.0%} of {E_SAT_TARGET} J": abs(r["sat"]["E"] / E_SAT_TARGET - 1) <= E_SAT_TOL,
-        f"E_sign within {E_SIGN_TOL:.0%} of {E_SIGN_TARGET} J": abs(r["sign"]["E"] / E_SIGN_TARGET - 1) <= E_SIGN_TOL,
-        "tool-space ITAE optimum inside the box, sat": not inside["sat"]["edge"],
-        "tool-space ITAE optimum inside the box, sign": not inside["sign"]["edge"],
-    }
+    f = figures(r)
+    out = {}
+    for k, what in (("ew_sat", "sat e_wmax"), ("ew_sign", "sign e_wmax (band median)"),
+                    ("E_sat", "E_sat"), ("E_sign", "E_sign (band median)")):
+        unit = "mm" if k.startswith("ew") else "J"
+        out[f"{what} {f[k]:.4g} {unit} within {TOL[k]:.0%} of {TARGETS[k]:g}"] = abs(f[k] / TARGETS[k] - 1) <= TOL[k]
+    out[f"sat no chattering (< {CHATTER_LIMIT_HZ:g} reversals/s, every motor)"] = r["sat"]["chat"] < CHATTER_LIMIT_HZ
+    out["tool-space ITAE optimum inside the box, sat"] = not inside["sat"]["edge"]
+    out["tool-space ITAE optimum inside the box, sign"] = not inside["sign"]["edge"]
+    return out
 
 
 def report(r: dict, inside: dict) -> bool:
     for sw in ("sat", "sign"):
         x = r[sw]
-        print(f"  {sw:4}: E = {x['E']:.3f} J ({100 * (x['E'] / (E_SAT_TARGET if sw == 'sat' else E_SIGN_TARGET) - 1):+.2f} %), "
-              f"per motor [{', '.join(f'{e:.3f}' for e in x['Epm'])}] J, e_wmax = {x['ew']:.4f} mm, "
-              f"chattering (busiest motor) {x['chat']:.1f} /s")
+        print(f"  {sw:4}: E = {x['E']:.3f} J, per motor [{', '.join(f'{e:.3f}' for e in x['Epm'])}] J, "
+              f"e_wmax = {x['ew']:.4f} mm, chattering (busiest motor) {x['chat']:.1f} /s")
+    b = r.get("band")
+    if b:
+        print(f"  sign band ({BAND_N} gain sets x (1 +- {BAND_REL:.0%})): e_wmax {b['ew']:.4f} "
+              f"[{b['ew_p10']:.4f}-{b['ew_p90']:.4f}] mm, E {b['E']:.2f} [{b['E_p10']:.2f}-{b['E_p90']:.2f}] J")
+    for sw in ("sat", "sign"):
         o = inside[sw]
-        print(f"        grid ITAE optimum lam = {o['lam']:.4g}, gamma = {o['gamma']:.4g} "
-              f"({'ON THE EDGE' if o['edge'] else 'inside'}), e_wmax {o['ew']:.4f} mm, E {o['E']:.2f} J, "
-              f"chattering {o['chat']:.0f} /s")
+        print(f"  {sw:4} grid ITAE optimum lam = {o['lam']:.4g}, gamma = {o['gamma']:.4g} "
+              f"({'ON THE EDGE' if o['edge'] else 'inside'}, margin {o['margin']:+.3f} decades), e_wmax "
+              f"{o['ew']:.4f} mm, E {o['E']:.2f} J, chattering {o['chat']:.0f} /s")
     ok = checks(r, inside)
     for k, v in ok.items():
         print(f"  [{'ok' if v else 'FAILED'}] {k}")
@@ -334,12 +409,80 @@ def verify() -> int:
     t0 = time.perf_counter()
     arm = pinvsc.load_paper_arm()
     print(f"paper arm: {arm.sim_settings}")
-    p = {}
-    r = evaluate(p)
-    inside = interior(p, threads=None)
+    r = evaluate({}, band=True)
+    inside = interior({}, threads=None)
     ok = report(r, inside)
     print(f"{'ok' if ok else 'TARGET NOT MET'} ({time.perf_counter() - t0:.1f} s)")
     return 0 if ok else 1
+
+
+def _stage1(pool, t0):
+    grid = [dict(T=T, d=d, **dict(zip(NAMES, v))) for T, d in DIGITAL
+            for v in itertools.product(*(GRID[k] for k in NAMES))]
+    res = pool.map(_worker, [(th, False) for th in grid], chunksize=4)
+    scored = sorted(((cost(r, th), th, r) for th, r in zip(grid, res)), key=lambda x: x[0])
+    print(f"stage 1: {len(grid)} points x (sat, sign) ({time.perf_counter() - t0:.0f} s); best 12:")
+    for c, th, r in scored[:12]:
+        print("  " + row(th, r, c))
+    n_ok = sum(1 for c, th, r in scored if all(abs(figures(r)[k] / TARGETS[k] - 1) <= TOL[k] for k in TARGETS)
+               and r["sat"]["chat"] < CHATTER_LIMIT_HZ)
+    print(f"  {n_ok} of {len(grid)} points meet all four targets without chattering (sign from one run)")
+    per: dict = {}
+    keep = []
+    for c, th, r in scored:  # at most two points per digital controller, so that stage 2 sees several
+        key = (th["T"], th["d"])
+        if per.get(key, 0) < 2:
+            keep.append(th)
+            per[key] = per.get(key, 0) + 1
+        if len(keep) == STAGE2_KEEP:
+            break
+    return keep
+
+
+def _stage2(pool, keep):
+    t1 = time.perf_counter()
+    banded = pool.map(_worker, [(th, True) for th in keep])
+    inside = pool.map(_interior_worker, keep)
+    print(f"\nstage 2: sign bands and (lambda, gamma) maps of the best {len(keep)} ({time.perf_counter() - t1:.0f} s):")
+    ok = []
+    for th, r, ins in zip(keep, banded, inside):
+        c = cost(r, th)
+        flag = "interior" if not (ins["sat"]["edge"] or ins["sign"]["edge"]) else "ON EDGE"
+        print(f"  {row(th, r, c)} | sat opt ({ins['sat']['lam']:.3g}, {ins['sat']['gamma']:.3g}; "
+              f"{ins['sat']['margin']:+.3f}) sign opt ({ins['sign']['lam']:.3g}, {ins['sign']['gamma']:.3g}; "
+              f"{ins['sign']['margin']:+.3f}) {flag}")
+        if flag == "interior":
+            ok.append((c, th))
+    return ok
+
+
+def _stage3(pool, best, maxfev):
+    from scipy.optimize import minimize
+
+    t2 = time.perf_counter()
+    lo = np.log([BOUNDS[k][0] for k in NAMES])
+    hi = np.log([BOUNDS[k][1] for k in NAMES])
+    cache = {}
+
+    def theta_of(x):
+        return dict(best, **{k: float(math.exp(v)) for k, v in zip(NAMES, np.clip(x, lo, hi))})
+
+    def f(x):
+        th = theta_of(x)
+        key = tuple(round(th[k], 12) for k in NAMES)
+        if key not in cache:
+            r = _worker((th, True))
+            cache[key] = (cost(r, th) + 10 * float(np.sum(np.maximum(0, lo - x) + np.maximum(0, x - hi))), th, r)
+        return cache[key][0]
+
+    x0 = np.log([best[k] for k in NAMES])
+    simplex = np.array([x0] + [x0 + 0.1 * np.eye(len(NAMES))[i] for i in range(len(NAMES))])
+    opt = minimize(f, x0, method="Nelder-Mead",
+                   options=dict(initial_simplex=simplex, maxfev=maxfev, xatol=5e-3, fatol=1e-4))
+    c3, th3, r3 = min(cache.values(), key=lambda x: x[0])
+    print(f"\nstage 3: Nelder-Mead on {NAMES}, {len(cache)} evaluations ({time.perf_counter() - t2:.0f} s), "
+          f"{opt.message}; best:\n  {row(th3, r3, c3)}")
+    return th3
 
 
 def main(argv=None) -> int:
@@ -354,76 +497,26 @@ def main(argv=None) -> int:
     if args.verify:
         return verify()
     t0 = time.perf_counter()
-    from scipy.optimize import minimize
-
     with Pool(args.workers) as pool:
-        # -------------------------------------- stage 1: energies on a grid
-        grid = [dict(T=T, d=d, **dict(zip(NAMES, v))) for T, d in DIGITAL
-                for v in itertools.product(*(GRID[k] for k in NAMES))]
-        res1 = pool.map(_worker, grid, chunksize=4)
-        scored = sorted(((cost(r, th), th, r) for th, r in zip(grid, res1)), key=lambda x: x[0])
-        print(f"stage 1: {len(grid)} points x (sat, sign) ({time.perf_counter() - t0:.0f} s); best 12:")
-        for c, th, r in scored[:12]:
-            print("  " + row(th, r, c))
-        # at most two points per digital controller, so that stage 2 sees several
-        keep, per = [], {}
-        for c, th, r in scored:
-            key = (th["T"], th["d"])
-            if per.get(key, 0) < 2:
-                keep.append((c, th, r))
-                per[key] = per.get(key, 0) + 1
-            if len(keep) == STAGE2_KEEP:
-                break
-
-        # ------------------------------- stage 2: the structural demand
-        t1 = time.perf_counter()
-        inside = pool.map(_interior_worker, [th for _, th, _ in keep])
-        print(f"\nstage 2: (lambda, gamma) maps of the best {len(keep)} ({time.perf_counter() - t1:.0f} s):")
-        ok2 = []
-        for (c, th, r), ins in zip(keep, inside):
-            flag = "interior" if not (ins["sat"]["edge"] or ins["sign"]["edge"]) else "ON EDGE"
-            print(f"  {row(th, r, c)} | sat opt ({ins['sat']['lam']:.3g}, {ins['sat']['gamma']:.3g}) "
-                  f"sign opt ({ins['sign']['lam']:.3g}, {ins['sign']['gamma']:.3g}) {flag}")
-            if flag == "interior":
-                ok2.append((c, th))
+        keep = _stage1(pool, t0)
+        ok2 = _stage2(pool, keep)
         if not ok2:
             print("no candidate has interior optima")
             return 1
         best = min(ok2, key=lambda x: x[0])[1]
-
-        # -------------------------- stage 3: polish (tau12, tau3) by simplex
-        t2 = time.perf_counter()
-        free = ("tau12", "tau3")
-        lo = np.log([BOUNDS[k][0] for k in free])
-        hi = np.log([BOUNDS[k][1] for k in free])
-        cache = {}
-
-        def theta_of(x):
-            return dict(best, **{k: float(math.exp(v)) for k, v in zip(free, np.clip(x, lo, hi))})
-
-        def f(x):
-            th = theta_of(x)
-            key = tuple(round(th[k], 12) for k in free)
-            if key not in cache:
-                r = _worker(th)
-                cache[key] = (cost(r, th) + 10 * float(np.sum(np.maximum(0, lo - x) + np.maximum(0, x - hi))), th, r)
-            return cache[key][0]
-
-        x0 = np.log([best[k] for k in free])
-        opt = minimize(f, x0, method="Nelder-Mead",
-                       options=dict(initial_simplex=np.array([x0, x0 + [0.15, 0], x0 + [0, 0.15]]),
-                                    maxfev=args.maxfev, xatol=5e-3, fatol=1e-6))
-        c3, th3, r3 = min(cache.values(), key=lambda x: x[0])
-        print(f"\nstage 3: Nelder-Mead on (tau12, tau3), {len(cache)} evaluations "
-              f"({time.perf_counter() - t2:.0f} s), {opt.message}; best:\n  {row(th3, r3, c3)}")
-
-        # ------------------------------------------- round and re-verify
+        th3 = _stage3(pool, best, args.maxfev)
         th_r = round_theta(th3)
-        r_r, ins_r = pool.map(_worker, [th_r])[0], pool.map(_interior_worker, [th_r])[0]
-    print(f"\nchosen (rounded to datasheet precision) and re-verified:\n  {describe(th_r)}")
+        r_r = pool.map(_worker, [(th_r, True)])[0]
+        ins_r = pool.map(_interior_worker, [th_r])[0]
+        if ins_r["sat"]["edge"] or ins_r["sign"]["edge"]:
+            print("  the polished point has an optimum on the edge: back to stage 2's best")
+            th_r = round_theta(best)
+            r_r, ins_r = pool.map(_worker, [(th_r, True)])[0], pool.map(_interior_worker, [th_r])[0]
     p = urdf_params(th_r)
+    print(f"\nchosen (rounded to datasheet precision) and re-verified:\n  {describe(th_r)}")
     print(f"  URDF: <pinvsc:controller sample_period=\"{p['T']:g}\" delay=\"{p['d']}\" substeps=\"{p['sub']}\"/>, "
-          f"L1 = L2 = {p['L1'] * 1e3:g} mH, L3 = {p['L3'] * 1e3:g} mH, J_m1 = J_m2 = {p['Jm1']:g}, J_m3 = {p['Jm3']:g} kg m^2")
+          f"motors 1-2: N {p['N1']:g}, J_m {p['Jm1']:.2g} kg m^2, L {p['L1'] * 1e3:g} mH, K_t = K_e {p['Kt1']:g} N m/A, "
+          f"R {p['R1']:g} Ohm; outside the catalogue ranges: {plausible(th_r) or 'nothing'}")
     ok = report(r_r, ins_r)
     if args.write:
         write_urdf(th_r)

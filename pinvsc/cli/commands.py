@@ -88,7 +88,7 @@ def cmd_paper(args) -> int:
     check_output_files(check_output_dir(args.out), ["results.json", "report.md"])
     with executor_for(args.dask) as ex:
         results = run_study(args.out, quick=args.quick, resume=args.resume, force=args.force,
-                            max_workers=args.workers, executor=ex)
+                            max_workers=args.workers, executor=ex, urdf=args.urdf)
     for c in results.get("claims", []):
         print(f"{c['id']}: {'holds' if c['holds'] else 'does NOT hold'}")
     print(f"report: {Path(args.out) / 'report.md'} ({time.perf_counter() - t0:.0f} s)")

@@ -141,6 +141,9 @@ def _parser_paper(sub):
     p.add_argument("--force", action="store_true",
                    help="start afresh even if OUT/results.json holds finished optimisations (they are overwritten)")
     p.add_argument("--workers", type=int, default=None, help="parallel optimisations (default: cores)")
+    p.add_argument("--urdf", default=None,
+                   help="run the study on another description of the paper arm (e.g. another calibration of its "
+                        "drives: a copy of the bundled paper_arm.urdf with other values); default the bundled one")
     _add_dask_arg(p)
     p.set_defaults(command_name="paper")
 

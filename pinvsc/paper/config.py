@@ -29,6 +29,8 @@ class StudyConfig:
             (+-20 % on link masses, friction and motor constants), 0 samples to skip it.
         pareto_shape: (energy budgets, scan points per gain, iterations per
             search) of the e_wmax-E front, budgets 0 to skip it.
+        urdf, urdf_sha256: the arm's description when it is not the bundled
+            paper arm (an absolute path) and its content's SHA-256 (None: the bundled arm).
     """
 
     quick: bool = False
@@ -45,14 +47,33 @@ class StudyConfig:
     robustness_payloads: tuple = (0.0, 0.25, 0.5, 0.75, 1.0)
     robustness_samples: int = 16
     pareto_shape: tuple = (6, 8, 40)
+    urdf: str | None = None
+    urdf_sha256: str | None = None
 
     @classmethod
-    def make(cls, quick: bool) -> "StudyConfig":
+    def make(cls, quick: bool, urdf=None) -> "StudyConfig":
+        arm = {} if urdf is None else _urdf_fields(urdf)
         if quick:
             return cls(quick=True, maxfev_2d=6, maxfev_3d=6, maxfev_4d=8, sensitivity_maxfev=3,
                        landscape_shape=(5, 4), basin_points=2, robustness_payloads=(0.0, 1.0),
-                       robustness_samples=2, pareto_shape=(2, 4, 4))
-        return cls()
+                       robustness_samples=2, pareto_shape=(2, 4, 4), **arm)
+        return cls(**arm)
+
+
+def _urdf_fields(urdf) -> dict:
+    """The absolute path and SHA-256 of a URDF the study runs on; an ArgumentError if it cannot be read."""
+    import hashlib
+    from pathlib import Path
+
+    from pinvsc.errors import ParameterError
+
+    path = Path(urdf).expanduser().resolve()
+    try:
+        data = path.read_bytes()
+    except OSError as exc:
+        raise ParameterError(f"urdf: cannot read {str(urdf)!r} ({exc.strerror or exc}); give a URDF file of the "
+                            "paper arm (e.g. a copy of pinvsc/urdf/paper_arm.urdf with other drive values)") from None
+    return {"urdf": str(path), "urdf_sha256": hashlib.sha256(data).hexdigest()}
 
 
 # Beyond the paper: how the tool-space optima move with the digital

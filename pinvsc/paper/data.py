@@ -13,10 +13,14 @@ from pinvsc.sim.acceptance import DEMAND_MM
 # defined once in pinvsc.sim.acceptance.DEMAND_MM.
 EW_MAX_DEMAND_MM = DEMAND_MM
 
+# The non-optimal run (all loops K_sigma 0.01, lambda 13.74, gamma 3.837, delta 0.05). Its e_wmax is
+# not printed as such ("below 0.5 mm"), but Tables 1-2 imply it: their column 3 tunes loop 3 only (the
+# tool roll, which by eq. (15) cannot move the tool tip) with loops 1-2 at the non-optimal gains, so
+# column 3's e_wmax is the non-optimal run's (docs/paper-arm.md, "The column-3 argument").
 NONOPTIMAL = {
     "gains": {"k_sigma": 0.01, "lam": 13.74, "gamma": 3.837, "delta": 0.05},
-    "sat": {"ew_max_mm_below": EW_MAX_DEMAND_MM, "energy_J": 19.023},
-    "sign": {"energy_J": 51.193},
+    "sat": {"ew_max_mm_below": EW_MAX_DEMAND_MM, "ew_max_mm": 0.0965, "energy_J": 19.023},
+    "sign": {"ew_max_mm": 0.1274, "energy_J": 51.193},
 }
 
 # Tables 1-2: joint space, IAE of e_i, one column per loop.

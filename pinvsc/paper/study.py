@@ -303,18 +303,34 @@ def _phases(results: dict, path: Path, config: StudyConfig, arm, ref, executor, 
         log(f"phase {phase} done in {time.perf_counter() - t0:.1f} s")
 
 
-def paper_setup():
-    """The study's arm and line, from the bundled paper scenario (``scenarios/paper_arm.toml``)."""
+PAPER_FRAMES = ("tool", "wrist_mass")  # the study reads the tool tip and puts the payload at the wrist
+
+
+def paper_setup(urdf=None):
+    """The study's arm and line, from the bundled paper scenario (``scenarios/paper_arm.toml``).
+
+    ``urdf``: another description of the paper arm (e.g. another calibration of its drives) in place of the
+    bundled URDF; it must have the paper arm's three joints and its frames ``tool`` and ``wrist_mass``.
+    """
+    from pinvsc.errors import ModelError
     from pinvsc.scenario.files import load_scenario
     from pinvsc.scenario.schema import bundled_scenario
 
-    arm, ref, _, _ = load_scenario(bundled_scenario()).build()
+    scenario = load_scenario(bundled_scenario())
+    if urdf is not None:
+        scenario = replace(scenario, arm=replace(scenario.arm, urdf=Path(urdf)))
+    arm, ref, _, _ = scenario.build()
+    missing = [f for f in PAPER_FRAMES if not arm.model.existFrame(f)]
+    if arm.nv != 3 or missing:
+        raise ModelError(f"{str(urdf)!r} is not a description of the paper arm: the study needs 3 joints "
+                         f"(it has {arm.nv}) and the frames {', '.join(PAPER_FRAMES)}"
+                         + (f" (missing: {', '.join(missing)})" if missing else ""))
     return arm, ref
 
 
 def run_study(out_dir, quick: bool = False, resume: bool = False, executor=None,
               max_workers: int | None = None, progress: bool | None = None, log=print,
-              force: bool = False) -> dict:
+              force: bool = False, urdf=None) -> dict:
     """Run the study, write ``results.json``, ``report.md`` and figures into ``out_dir``.
 
     Args:
@@ -328,6 +344,11 @@ def run_study(out_dir, quick: bool = False, resume: bool = False, executor=None,
         force: start afresh even if ``out_dir/results.json`` holds finished
             optimisations (otherwise an error: they are never overwritten on
             their own).
+        urdf: run the study on another description of the paper arm (a
+            URDF file with its joints and frames, e.g. another calibration
+            of the drives; ``tools/calibrate_paper_arm.py``); default the
+            bundled one. Its path and SHA-256 are part of the settings a
+            resume checks.
         executor: a ``concurrent.futures.Executor`` (default: a process pool).
         progress: progress bars (default: when stderr is a terminal).
         log: where one-line status messages go.
@@ -340,7 +361,8 @@ def run_study(out_dir, quick: bool = False, resume: bool = False, executor=None,
             or ``results.json`` is damaged, mismatched or holds finished work (see ``resume``, ``force``).
     """
     out = check_output_dir(out_dir)
-    config = StudyConfig.make(quick)
+    config = StudyConfig.make(quick, urdf)
+    paper_setup(config.urdf)  # a URDF that is not the paper arm's is refused before anything is written
     out.mkdir(parents=True, exist_ok=True)
     with study_lock(out, log):  # before results.json is read: another run may be writing it
         results = _start(out, config, resume, force, log)  # before anything is written
@@ -354,7 +376,7 @@ def _run(out: Path, config: StudyConfig, results: dict, executor, max_workers, p
     from pinvsc.paper.report import write_report
 
     path = out / "results.json"
-    arm, ref = paper_setup()
+    arm, ref = paper_setup(config.urdf)
     t_start = time.perf_counter()
     if not results["baseline"]:
         _baseline(results, arm, ref, config)

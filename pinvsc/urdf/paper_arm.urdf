@@ -128,30 +128,32 @@
 
   <!-- The digital controller: sample period [s] (zero-order hold), computation
        delay [samples], plant steps per sample (plant step = period / substeps).
-       Calibrated with the drives' tau_e and J_m by tools/calibrate_paper_arm.py -->
-  <pinvsc:controller sample_period="8.0e-4" delay="0" substeps="8"/>
+       Calibrated with the drives by tools/calibrate_paper_arm.py (third calibration: 1 kHz, no delay) -->
+  <pinvsc:controller sample_period="1.0e-3" delay="0" substeps="10"/>
 
-  <!-- Drives: a DC motor with gearhead per joint. R, L, K_t = K_e of motors 1-2,
-       L of motor 3 and the wrist mass m3 are calibrated on the paper's
-       non-optimal figures by tools/calibrate_paper_arm.py (docs/paper-arm.md) -->
+  <!-- Drives: a DC motor with gearhead per joint. Motors 1-2 (N, J_m, L, K_t = K_e)
+       are calibrated on the paper's non-optimal figures as its Tables 1-2 imply
+       them (e_wmax 0.0965 mm sat, 0.1274 mm sign; E 19.02 J, 51.19 J), R and the
+       wrist mass m3 kept from the first calibration, L and J_m of motor 3 from
+       the second; tools/calibrate_paper_arm.py, docs/paper-arm.md -->
   <transmission name="transmission1">
     <type>transmission_interface/SimpleTransmission</type>
     <joint name="joint1"><hardwareInterface>EffortJointInterface</hardwareInterface></joint>
     <actuator name="motor1">
-      <drake:gear_ratio value="300"/>
-      <drake:rotor_inertia value="3.0e-6"/>
-      <pinvsc:motor resistance="1.25" inductance="2.5e-3" torque_constant="0.00746"
-                    back_emf_constant="0.00746" voltage_limit="24"/>
+      <drake:gear_ratio value="990"/>
+      <drake:rotor_inertia value="1.1e-6"/>
+      <pinvsc:motor resistance="1.25" inductance="4.3e-3" torque_constant="0.00226"
+                    back_emf_constant="0.00226" voltage_limit="24"/>
     </actuator>
   </transmission>
   <transmission name="transmission2">
     <type>transmission_interface/SimpleTransmission</type>
     <joint name="joint2"><hardwareInterface>EffortJointInterface</hardwareInterface></joint>
     <actuator name="motor2">
-      <drake:gear_ratio value="300"/>
-      <drake:rotor_inertia value="3.0e-6"/>
-      <pinvsc:motor resistance="1.25" inductance="2.5e-3" torque_constant="0.00746"
-                    back_emf_constant="0.00746" voltage_limit="24"/>
+      <drake:gear_ratio value="990"/>
+      <drake:rotor_inertia value="1.1e-6"/>
+      <pinvsc:motor resistance="1.25" inductance="4.3e-3" torque_constant="0.00226"
+                    back_emf_constant="0.00226" voltage_limit="24"/>
     </actuator>
   </transmission>
   <transmission name="transmission3">

@@ -28,8 +28,9 @@ from pinvsc.scenario.files import load_scenario
 from pinvsc.scenario.schema import bundled_scenario
 
 PAPER = pinvsc.paper_arm_urdf().read_text()
-GOOD = dict(gear_ratio=300.0, rotor_inertia=3.0e-6, resistance=1.25, inductance=2.5e-3,
-            torque_constant=0.00746, back_emf_constant=0.00746, voltage_limit=24.0)
+GOOD = dict(gear_ratio=990.0, rotor_inertia=1.1e-6, resistance=1.25, inductance=4.3e-3,
+            torque_constant=0.00226, back_emf_constant=0.00226, voltage_limit=24.0)  # the bundled motor 1
+KT = GOOD["torque_constant"]
 T1 = PAPER.index('<transmission name="transmission1">')
 J1 = PAPER.index('<joint name="joint1"')
 
@@ -106,8 +107,8 @@ def test_a_drive_value_gets_the_same_verdict_in_urdf_scenario_and_api(tmp_path, 
 
 
 def test_k_e_far_below_k_t_is_refused_everywhere(tmp_path):
-    """K_e = 1e-300 with K_t = 0.00746 made energy from nothing; so does any K_e / K_t beyond 10 %."""
-    for k_e in (1e-300, 1e-9, 0.5 * 0.00746, 2 * 0.00746):
+    """K_e = 1e-300 with K_t = 0.00226 made energy from nothing; so does any K_e / K_t beyond 10 %."""
+    for k_e in (1e-300, 1e-9, 0.5 * KT, 2 * KT):
         with pytest.raises(DriveError, match="back_emf_constant"):
             DCMotor(**{**GOOD, "back_emf_constant": k_e})
         with pytest.raises(DriveError, match=r"transmission 'transmission1'.*back_emf_constant"):
@@ -119,7 +120,7 @@ def test_k_e_far_below_k_t_is_refused_everywhere(tmp_path):
 
 
 def test_k_e_within_ten_percent_of_k_t_is_accepted(tmp_path):
-    for k_e in (0.00746 * 1.09, 0.00746 / 1.09):
+    for k_e in (KT * 1.09, KT / 1.09):
         assert DCMotor(**{**GOOD, "back_emf_constant": k_e}).back_emf_constant == k_e
         arm = _scenario({"drives.joints.joint2.back_emf_constant": k_e})
         assert arm.drives[1].back_emf_constant == k_e
@@ -132,7 +133,7 @@ def test_the_ratio_error_says_where_each_value_came_from():
     message = str(info.value)
     assert "paper_arm.toml: [drives.joints.joint2] (back_emf_constant)" in message
     assert "torque_constant from pinvsc:motor" in message and "back_emf_constant from scenario" in message
-    assert "differ by a factor 2.681" in message
+    assert f"differ by a factor {0.02 / KT:.4g}" in message
 
 
 def test_a_scenario_file_is_left_as_it_was(tmp_path):
@@ -147,13 +148,13 @@ def test_a_scenario_file_is_left_as_it_was(tmp_path):
 def test_the_monte_carlo_model_error_keeps_its_independent_k_t_and_k_e():
     """``robustness --motor`` draws K_t and K_e apart on purpose: allowed there, every other rule kept."""
     base = DCMotor(**GOOD)
-    drawn = DCMotor.with_model_error(base, torque_constant=0.00746 * 1.2, back_emf_constant=0.00746 * 0.8)
-    assert (drawn.torque_constant, drawn.back_emf_constant) == (0.00746 * 1.2, 0.00746 * 0.8)
+    drawn = DCMotor.with_model_error(base, torque_constant=KT * 1.2, back_emf_constant=KT * 0.8)
+    assert (drawn.torque_constant, drawn.back_emf_constant) == (KT * 1.2, KT * 0.8)
     assert drawn.resistance == base.resistance and drawn.armature == base.armature
     with pytest.raises(DriveError, match="resistance"):
         DCMotor.with_model_error(base, resistance=1e-300)
     with pytest.raises(DriveError, match="back_emf_constant"):
-        replace(base, back_emf_constant=0.00746 * 0.8 / 1.2)
+        replace(base, back_emf_constant=KT * 0.8 / 1.2)
 
 
 def test_the_robustness_motor_error_still_runs():
@@ -236,9 +237,9 @@ def test_an_empty_joint_name_is_refused(tmp_path):
      ["<pinvsc:motor>: unknown attributes ['resistence']", "valid: resistance, inductance"]),
     ("<pinvsc:friction static=", '<pinvsc:friction statik="1" static=',
      ["joint 'joint1' <pinvsc:friction>: unknown attributes ['statik']", "valid: static, stribeck_velocity"]),
-    ('<drake:gear_ratio value="300"/>', '<drake:gear_ratio value="300" unit="rad"/>',
+    ('<drake:gear_ratio value="990"/>', '<drake:gear_ratio value="990" unit="rad"/>',
      ["<drake:gear_ratio>: unknown attributes ['unit']; valid: value"]),
-    ('<drake:gear_ratio value="300"/>', '<drake:gear_ratio value="300"/><drake:gear_ratio value="30"/>',
+    ('<drake:gear_ratio value="990"/>', '<drake:gear_ratio value="990"/><drake:gear_ratio value="30"/>',
      ["has 2 <drake:gear_ratio> elements; give one"]),
     ("<pinvsc:friction static=", '<pinvsc:friction/><pinvsc:friction static=',
      ["joint 'joint1' has 2 <pinvsc:friction> elements"]),

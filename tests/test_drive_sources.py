@@ -49,7 +49,7 @@ def test_drake_tags_without_motor_load_with_auto(tmp_path):
     src = arm.drive_sources["joint1"]
     assert src["gear_ratio"] == src["rotor_inertia"] == "drake"
     assert {src[k] for k in ("resistance", "inductance", "torque_constant", "voltage_limit")} == {"auto"}
-    assert arm.drives[0].gear_ratio == 300.0 and arm.drives[0].rotor_inertia == 3.0e-6  # the file's win
+    assert arm.drives[0].gear_ratio == 990.0 and arm.drives[0].rotor_inertia == 1.1e-6  # the file's win
     table = drive_table(dict(zip(arm.joint_names, arm.drives)), None, arm.drive_sources)
     assert "N J_m drake; R L K_t K_e U_max auto" in table
 

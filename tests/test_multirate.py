@@ -172,11 +172,12 @@ def test_few_recorded_instants_warn(arm, ref):
     quadrature over them (the paper's ITAE from 2 instants is 16 % off); warned, naming the field."""
     from pinvsc.errors import ParameterWarning
 
-    st = arm.sim_settings.replace(horizon=0.08)  # 100 samples of 0.8 ms
-    with pytest.warns(ParameterWarning, match=r"record_period=0.04 s leaves 3 recorded instants"):
+    T = arm.sim_settings.sample_period
+    st = arm.sim_settings.replace(horizon=100 * T)  # 100 samples
+    with pytest.warns(ParameterWarning, match=r"record_period=0.04 s leaves 4 recorded instants"):
         pinvsc.simulate(arm, ref, pinvsc.paper_vsc(), settings=st.replace(record_period=0.04), record="metrics")
     import warnings
 
     with warnings.catch_warnings():
         warnings.simplefilter("error", ParameterWarning)
-        pinvsc.simulate(arm, ref, pinvsc.paper_vsc(), settings=st.replace(record_period=8e-4), record="metrics")
+        pinvsc.simulate(arm, ref, pinvsc.paper_vsc(), settings=st.replace(record_period=T), record="metrics")

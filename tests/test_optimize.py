@@ -176,10 +176,10 @@ def test_gains_on_bounds_helper():
 def test_basin_check_reports_a_better_point_elsewhere(arm, ref):
     """Stopped at the start (two evaluations), the local search has not found the grid's best."""
     opt = optimize(arm, ref, criterion="ITAE", layout="shared", settings=short(arm, 0.3),
-                   options={"maxiter": 2, "basin_check": 16, "seed": 3})
+                   options={"maxiter": 2, "basin_check": 16, "seed": 0})
     b = opt.basin
     assert b is not None and b["n_points"] == 16 and len(b["grid_best_x"]) == 2
-    # seed 3: the scan's best (ITAE ~1.2e-6) beats the two-evaluation search's (~6.6e-6), and says so
+    # seed 0: the scan's best (ITAE ~1.1e-6) beats the two-evaluation search's (~2.1e-6), and says so
     assert b["better_elsewhere"] and b["grid_best_fun"] < b["fun"]
     assert "coarse scan" in opt.message and f"{b['grid_best_fun']:.4g}" in opt.message
     # the scan rescored the search's own best point: the history's last best-so-far

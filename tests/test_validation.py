@@ -231,8 +231,8 @@ def test_differential_evolution_stays_inside_wide_bounds(arm, ref):
 def test_every_metric_of_a_falling_arm_is_inf(arm, ref):
     """No control at all (PD with zero gains): the arm falls; every metric reads inf."""
     res = pinvsc.simulate(arm, ref, pinvsc.PD(kp=0.0, kd=0.0), record="metrics",
-                          settings=arm.sim_settings.replace(horizon=1.0))
-    assert res.diverged[0] and 0 < res.diverged_at[0] <= 1.0
+                          settings=arm.sim_settings.replace(horizon=2.0))
+    assert res.diverged[0] and 0 < res.diverged_at[0] <= 2.0
     m = res.metrics()
     for key, val in m.items():
         if key not in ("diverged", "pose_length_m"):  # the flag itself, and a setting (the pose length scale)
@@ -259,7 +259,7 @@ def test_lost_tracking_is_divergence(arm, ref):
     from pinvsc.sim.loop import LOST_TRACKING
 
     res = pinvsc.simulate(arm, ref, pinvsc.PD(kp=0.0, kd=0.0),
-                          settings=arm.sim_settings.replace(horizon=1.0, record_period=8e-4))
+                          settings=arm.sim_settings.replace(horizon=2.0, record_period=arm.sim_settings.sample_period))
     err = np.abs(res.traces["q"][0] - res.ref["q"]).max(axis=1)
     k = int(np.argmax(err > LOST_TRACKING))
     assert err[k] > LOST_TRACKING and np.all(err[:k] <= LOST_TRACKING)

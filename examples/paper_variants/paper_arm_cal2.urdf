@@ -18,6 +18,10 @@
   Drake's <drake:gear_ratio>/<drake:rotor_inertia> and pinvsc's own
   <pinvsc:motor> and <pinvsc:friction> elements.
 -->
+<!-- The paper arm as its second calibration (2026-12-14) left it: motors 1-2 with N 300, J_m 3e-6,
+     L 2.5 mH, K_t = K_e 0.00746; a 0.8 ms controller. It met the non-optimal energies and e_wmax < 0.5 mm
+     (0.32 mm), not the e_wmax that Tables 1-2 imply (docs/paper-arm.md). Kept as a variant for
+     docs/study.md's claims under uncertainty. -->
 <robot name="paper_arm"
        xmlns:drake="http://drake.mit.edu"
        xmlns:pinvsc="https://github.com/pinvsc/pinvsc/xmlns/drive/1">

@@ -29,6 +29,9 @@ class StudyConfig:
             (+-20 % on link masses, friction and motor constants), 0 samples to skip it.
         pareto_shape: (energy budgets, scan points per gain, iterations per
             search) of the e_wmax-E front, budgets 0 to skip it.
+        band_samples, band_rel: neighbouring gain sets of each sign or
+            chattering run, each tuned gain times a factor in [1 - rel, 1 + rel]
+            (:mod:`pinvsc.paper.bands`), 0 samples to skip the bands.
     """
 
     quick: bool = False
@@ -45,13 +48,15 @@ class StudyConfig:
     robustness_payloads: tuple = (0.0, 0.25, 0.5, 0.75, 1.0)
     robustness_samples: int = 16
     pareto_shape: tuple = (6, 8, 40)
+    band_samples: int = 15
+    band_rel: float = 0.01
 
     @classmethod
     def make(cls, quick: bool) -> "StudyConfig":
         if quick:
             return cls(quick=True, maxfev_2d=6, maxfev_3d=6, maxfev_4d=8, sensitivity_maxfev=3,
                        landscape_shape=(5, 4), basin_points=2, robustness_payloads=(0.0, 1.0),
-                       robustness_samples=2, pareto_shape=(2, 4, 4))
+                       robustness_samples=2, pareto_shape=(2, 4, 4), band_samples=3)
         return cls()
 
 

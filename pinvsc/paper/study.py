@@ -153,6 +153,19 @@ def _pareto(config: StudyConfig, arm, ref, tasks: dict, log) -> dict:
     return front.to_json()
 
 
+def _bands(config: StudyConfig, arm, ref, results: dict, log) -> dict:
+    """Each sign or chattering run over neighbouring gain sets (:mod:`pinvsc.paper.bands`)."""
+    from pinvsc.paper.bands import study_bands
+
+    kwargs = _tasks(config, arm, ref, results["tasks"])  # the arm, line and settings of each task
+
+    def setup(target):
+        k = kwargs.get(target.get("task"), {"arm": arm, "ref": ref, "settings": study_settings(arm, config)})
+        return k["arm"], k["ref"], k["settings"]
+
+    return study_bands(results, setup, config.band_samples, config.band_rel, config.seed, log)
+
+
 def _versions() -> dict:
     import importlib.metadata as md
 
@@ -183,7 +196,7 @@ def _read_previous(path: Path) -> dict | None:
                       "--force to start afresh (its content is overwritten)")
 
 
-DERIVED = ("landscapes", "robustness", "pareto")  # computed from the optima, after them
+DERIVED = ("landscapes", "robustness", "pareto", "bands")  # computed from the optima, after them
 
 
 def _keep_sound(results: dict, old: dict, log) -> None:
@@ -369,9 +382,10 @@ def _run(out: Path, config: StudyConfig, results: dict, executor, max_workers, p
         raise
     for key, make, wanted in (("landscapes", _landscapes, True),
                               ("robustness", _robustness, config.robustness_samples > 0),
-                              ("pareto", _pareto, config.pareto_shape[0] > 0)):
+                              ("pareto", _pareto, config.pareto_shape[0] > 0),
+                              ("bands", _bands, config.band_samples > 0)):
         if wanted and not results.get(key):
-            results[key] = make(config, arm, ref, results["tasks"], log)
+            results[key] = make(config, arm, ref, results if key == "bands" else results["tasks"], log)
             write_json(path, results)
     # total over this run and the runs it resumed
     results["wall_time_s"] = time.perf_counter() - t_start + results.get("wall_time_before_s", 0.0)

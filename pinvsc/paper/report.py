@@ -9,6 +9,7 @@ import numpy as np
 
 from pinvsc.paper.report_sections import PARETO_FIGURE, ROBUSTNESS_FIGURE, pareto_section, robustness_section
 from pinvsc.paper import data as P
+from pinvsc.paper.bands import band_note, band_text, stored_band
 from pinvsc.sim.acceptance import CHATTERING_HZ, DEMAND_MM
 from pinvsc.paper.claims import check_claims
 from pinvsc.paper.config import SENSITIVITY
@@ -33,6 +34,12 @@ def _cell(ours, paper, digits=4):
     return f"{_f(ours, digits)} ({_f(paper, digits)}{ratio})"
 
 
+def _banded(results, key, metric, cell: str) -> str:
+    """``cell`` and, when ``results`` hold a band of run ``key``, ``"· band median [p10-p90]"`` of ``metric``."""
+    q = stored_band(results, key, metric) if results is not None and key is not None else None
+    return f"{cell} · band {band_text(q)}" if q else cell
+
+
 def _table(header, rows):
     lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
     lines += ["| " + " | ".join(str(c) for c in row) + " |" for row in rows]
@@ -40,17 +47,19 @@ def _table(header, rows):
 
 
 # ------------------------------------------------------------------ tables
-def _baseline_table(b):
+def _baseline_table(results):
     rows = []
     for sw in ("sign", "sat"):
-        m = b[sw]["metrics"]
+        m = results["baseline"][sw]["metrics"]
         paper_ew = f"< {P.NONOPTIMAL['sat']['ew_max_mm_below']:g}" if sw == "sat" else None
-        rows.append([sw, _cell(m["ew_max_mm"], paper_ew), _cell(m["energy_J"], P.NONOPTIMAL[sw]["energy_J"]),
+        key = f"baseline/{sw}"
+        rows.append([sw, _banded(results, key, "ew_max_mm", _cell(m["ew_max_mm"], paper_ew)),
+                     _banded(results, key, "energy_J", _cell(m["energy_J"], P.NONOPTIMAL[sw]["energy_J"])),
                      _f(m["ITAE"]), _f(m["chattering_hz"], 3), _f(m["peak_voltage_V"], 3)])
     return _table(["switch", "e_wmax [mm]", "E [J]", "ITAE [m s²]", "chattering [1/s]", "peak U [V]"], rows)
 
 
-def _joint_table(task, paper):
+def _joint_table(task, paper, results=None, tid=None):
     stages = task["stages"]
     header = ["", "loop 1", "loop 2", "loop 3", "all loops tuned (ours)"]
     rows = []
@@ -59,8 +68,9 @@ def _joint_table(task, paper):
         row.append(", ".join(_f(v) for v in task["controller"][key]))
         rows.append(row)
     for key, label in (("ew_max_mm", "e_wmax [mm]"), ("energy_J", "E [J]")):
-        rows.append([label] + [_cell(s["metrics"][key], paper[key][i]) for i, s in enumerate(stages)]
-                    + [_f(task["metrics"][key])])
+        rows.append([label] + [_banded(results, f"{tid}/{i + 1}", key, _cell(s["metrics"][key], paper[key][i]))
+                               for i, s in enumerate(stages)]
+                    + [_banded(results, tid, key, _f(task["metrics"][key]))])
     rows.append(["chattering [1/s]"] + [_f(s["metrics"]["chattering_hz"], 3) for s in stages]
                 + [_f(task["metrics"]["chattering_hz"], 3)])
     rows.append(["IAE of e_i [rad s]"] + [_f(s["fun"]) for s in stages] + [""])
@@ -68,10 +78,12 @@ def _joint_table(task, paper):
     return _table(header, rows)
 
 
-def _criteria_footer(header, rows, tasks, paper, crit):
-    """The rows Tables 3-6 share (results, cost, effort), and the table itself."""
+def _criteria_footer(header, rows, tasks, paper, crit, results=None, table=None):
+    """The rows Tables 3-6 share (results, cost, effort), and the table itself; a cell of a run with a
+    band in ``results`` (task ``table-criterion``) shows it."""
     for key, label in (("ew_max_mm", "e_wmax [mm]"), ("energy_J", "E [J]")):
-        rows.append([label] + [_cell(tasks[c]["metrics"][key], paper[c][key]) for c in crit])
+        rows.append([label] + [_banded(results, table and f"{table}-{c}", key,
+                                       _cell(tasks[c]["metrics"][key], paper[c][key])) for c in crit])
     rows.append(["chattering [1/s]"] + [_f(tasks[c]["metrics"]["chattering_hz"], 3) for c in crit])
     rows.append(["criterion value"] + [_f(tasks[c]["fun"]) for c in crit])
     rows.append(["runs simulated"] + [str(tasks[c]["nfev"]) for c in crit])
@@ -89,23 +101,23 @@ def _basin_text(task) -> str:
     return f"lower at ({x}){', other basin' if b['other_basin'] else ''}"
 
 
-def _shared_table(tasks, paper, crit):
+def _shared_table(tasks, paper, crit, results=None, table=None):
     header = [""] + list(crit)
     rows = []
     for key, label in (("lam", "λ"), ("gamma", "γ")):
         rows.append([label] + [_cell(tasks[c]["x"][0 if key == "lam" else 1], paper[c][key]) for c in crit])
     rows.append(["on a search bound"] + [", ".join(tasks[c].get("on_bounds") or []) or "no" for c in crit])
     rows.append(["coarse scan of the box"] + [_basin_text(tasks[c]) for c in crit])
-    return _criteria_footer(header, rows, tasks, paper, crit)
+    return _criteria_footer(header, rows, tasks, paper, crit, results, table)
 
 
-def _mixed_table(tasks, paper, crit):
+def _mixed_table(tasks, paper, crit, results=None, table=None):
     header = [""] + list(crit)
     rows = []
     for i in range(3):
         for key, label in (("lam", f"λ_{i + 1}"), ("gamma", f"γ_{i + 1}")):
             rows.append([label] + [_cell(tasks[c]["controller"][key][i], paper[c][key][i]) for c in crit])
-    return _criteria_footer(header, rows, tasks, paper, crit)
+    return _criteria_footer(header, rows, tasks, paper, crit, results, table)
 
 
 def _on_bounds(tasks: dict) -> dict:
@@ -171,13 +183,16 @@ def _sensitivity_section(results: dict) -> list[str]:
     for name in ["nominal"] + list(SENSITIVITY):
         row = [name]
         for table in ("T4", "T3"):
-            t = T.get(f"{table}-ITAE") if name == "nominal" else T.get(f"S-{table}-{name}")
+            tid = f"{table}-ITAE" if name == "nominal" else f"S-{table}-{name}"
+            t = T.get(tid)
             if t is None:
                 row += ["–"] * 4
                 continue
             bound = " (on a bound)" if t.get("on_bounds") else ""
-            row += [f"{t['x'][0]:.3g}, {t['x'][1]:.3g}{bound}", _f(t["metrics"]["ew_max_mm"]),
-                    _f(t["metrics"]["energy_J"]), _f(t["metrics"]["chattering_max_hz"], 3)]
+            row += [f"{t['x'][0]:.3g}, {t['x'][1]:.3g}{bound}",
+                    _banded(results, tid, "ew_max_mm", _f(t["metrics"]["ew_max_mm"])),
+                    _banded(results, tid, "energy_J", _f(t["metrics"]["energy_J"])),
+                    _f(t["metrics"]["chattering_max_hz"], 3)]
         rows.append(row)
     if all(r[1] == "–" for r in rows[1:]):
         return []
@@ -202,7 +217,8 @@ def _super_twisting_section(results: dict) -> list[str]:
             continue
         gains = ", ".join(f"{n} {v:.4g}" for n, v in zip(t["x_names"], t["x"]))
         m = t["metrics"]
-        rows.append([label, gains, _f(m["ew_max_mm"]), _f(m["energy_J"]), _f(m["chattering_max_hz"], 3),
+        rows.append([label, gains, _banded(results, tid, "ew_max_mm", _f(m["ew_max_mm"])),
+                     _banded(results, tid, "energy_J", _f(m["energy_J"])), _f(m["chattering_max_hz"], 3),
                      _f(t["fun"]), ", ".join(t.get("on_bounds") or []) or "no"])
     if sta is None or len(rows) < 3:
         return []
@@ -243,7 +259,8 @@ def _head(results: dict, config) -> list[str]:
     return lines + [
         "Produced by `pinvsc paper" + (" --quick" if config.quick else "") + "`. Each cell gives **ours "
         "(paper; ours/paper)**. The arm's parameters are not in the paper; ours are documented and calibrated "
-        "on the non-optimal run only (docs/paper-arm.md). Tables 1-6 are validation, not targets.", "",
+        "on the non-optimal run only (docs/paper-arm.md). Tables 1-6 are validation, not targets."
+        + (" " + band_note(results) if band_note(results) else ""), "",
         f"Settings (the paper arm's digital controller, docs/paper-arm.md): sample period "
         f"{sim['sample_period'] * 1e3:g} ms (zero-order hold), computation delay {sim['delay']} samples, "
         f"Heun + ETD2 plant step {sim['sample_period'] / sim['substeps'] * 1e3:g} ms, horizon "
@@ -254,7 +271,7 @@ def _head(results: dict, config) -> list[str]:
         f"{results['versions'].get('cpus', '?')} cores (optimisations "
         f"{sum(t['wall_time_s'] for t in T.values()):.0f} s of search time, run in parallel).", "",
         "## Claims", "", _claims_table(results.get("claims") or check_claims(results)), "",
-        "## Non-optimal gains (all loops)", "", _baseline_table(results["baseline"]), ""]
+        "## Non-optimal gains (all loops)", "", _baseline_table(results), ""]
 
 
 def _paper_tables(results: dict) -> list[str]:
@@ -268,7 +285,7 @@ def _paper_tables(results: dict) -> list[str]:
                       "Loop i's (λ_i, γ_i) minimise the IAE of its own motor error e_i. Column i is the arm "
                       "run with loop i at that optimum and the other loops at the non-optimal gains; the "
                       "last column has every loop at its own optimum.", "",
-                      _joint_table(T[tid], paper), "", f"Search time {T[tid]['wall_time_s']:.1f} s.", ""]
+                      _joint_table(T[tid], paper, results, tid), "", f"Search time {T[tid]['wall_time_s']:.1f} s.", ""]
     for table, title, paper, fmt, intro in (
             ("T3", "Table 3: tool space, shared gains, sign", P.TABLE3, _shared_table, "One λ and one γ for all loops, minimising the criterion of e_w."),
             ("T4", "Table 4: tool space, shared gains, saturation", P.TABLE4, _shared_table, "One λ and one γ for all loops, minimising the criterion of e_w."),
@@ -278,7 +295,7 @@ def _paper_tables(results: dict) -> list[str]:
              "Loop 3 keeps its joint-space IAE optimum (Table 2); (λ_1, γ_1, λ_2, γ_2) minimise the criterion of e_w.")):
         tasks = {c: T.get(f"{table}-{c}") for c in crit}
         if all(tasks.values()):
-            lines += [f"## {title}", "", intro, "", fmt(tasks, paper, crit), ""]
+            lines += [f"## {title}", "", intro, "", fmt(tasks, paper, crit, results, table), ""]
     return lines
 
 
@@ -294,7 +311,7 @@ def _beyond_the_paper(results: dict) -> list[str]:
                   "as the "
                   "paper's saturation "
                   "results show no chattering. The claims that rest on Table 4, re-checked with it "
-                  "(marked *), follow.", "", _shared_table(tasks_c, P.TABLE4, crit), ""]
+                  "(marked *), follow.", "", _shared_table(tasks_c, P.TABLE4, crit, results, "T4c"), ""]
         if results.get("claims_no_chattering"):
             lines += [_claims_table(results["claims_no_chattering"]), ""]
     land_lines = _landscape_section(results)
@@ -304,7 +321,21 @@ def _beyond_the_paper(results: dict) -> list[str]:
                   f"{DEMAND_MM:g} mm contour of e_wmax (cyan), the chattering onset (red dashes), the non-optimal "
                   "gains, our optimum and the paper's.", ""] + land_lines
     return (lines + _sensitivity_section(results) + _super_twisting_section(results)
-            + robustness_section(results) + pareto_section(results))
+            + _robustness_lines(results) + pareto_section(results))
+
+
+def _robustness_lines(results: dict) -> list[str]:
+    """The robustness section, with the nominal-plant band of the sign controller (T3-ITAE) under its table."""
+    lines = robustness_section(results)
+    ew, e = stored_band(results, "T3-ITAE", "ew_max_mm"), stored_band(results, "T3-ITAE", "energy_J")
+    if lines and ew and e:
+        at = next(i for i, line in enumerate(lines) if line.startswith("![")) - 1
+        own = results["tasks"]["T3-ITAE"]["metrics"]
+        note = (f"The sign row is one ill-conditioned run per plant: on the nominal plant, its T3-ITAE optimum's "
+                f"e_wmax band is {band_text(ew)} mm and its E band {band_text(e)} J (own numbers "
+                f"{_f(own['ew_max_mm'])} mm, {_f(own['energy_J'])} J).")
+        lines[at:at] = ["", note]
+    return lines
 
 
 def write_report(out: Path, results: dict, config) -> Path:

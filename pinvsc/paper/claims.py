@@ -4,12 +4,18 @@ Each ``_cN`` reads the study's stored results (``results.json``'s
 ``baseline`` and ``tasks``) and returns ``(holds, evidence)``, or None when
 the tables it needs are missing. The words the paper leaves vague get an
 explicit threshold, printed with the evidence (docs/study.md).
+
+A run with a stored band (``results["bands"]``, :mod:`pinvsc.paper.bands`:
+sign and chattering runs, ill-conditioned) is judged on its band's medians of
+e_wmax and E, and its evidence prints the run's own number with the band;
+without stored bands (older results) the claims read the single numbers.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
+from pinvsc.paper.bands import band_text
 from pinvsc.sim.acceptance import CHATTERING_HZ, DEMAND_MM
 
 CLAIMS = {
@@ -27,6 +33,46 @@ CLAIMS = {
     "C7": "Saturation plus tool-space optimisation gives the best tracking and the lowest energy, "
           "whichever criterion is used.",
 }
+
+
+class Banded(float):
+    """A metric of a banded run as the claims judge it: its value is the band's median; formatted, it
+    prints the run's own number and the band (``0.1302 (band 0.125 [0.118-0.134])``)."""
+
+    def __new__(cls, median: float, own: float, q: dict):
+        obj = super().__new__(cls, median)
+        obj.own, obj.q = own, q
+        return obj
+
+    def __format__(self, spec: str) -> str:
+        return f"{format(self.own, spec)} (band {band_text(self.q)})"
+
+
+def _use_band(run: dict, band) -> dict:
+    """``run`` with its e_wmax and E as :class:`Banded` medians when ``band`` holds them (a shallow copy)."""
+    if not isinstance(band, dict) or not isinstance(run, dict) or not isinstance(run.get("metrics"), dict):
+        return run
+    m = dict(run["metrics"])
+    for key in ("ew_max_mm", "energy_J"):
+        q = band.get(key)
+        if isinstance(q, dict) and key in m:
+            m[key] = Banded(q["median"], m[key], q)
+    return {**run, "metrics": m}
+
+
+def judged(results: dict) -> dict:
+    """The results as the claims read them: every run with a stored band carries its medians."""
+    bands = results.get("bands") or {}
+    if not isinstance(bands, dict) or not bands:
+        return results
+    tasks = {}
+    for tid, t in results["tasks"].items():
+        t = _use_band(t, bands.get(tid))
+        if isinstance(t, dict) and isinstance(t.get("stages"), list):
+            t = {**t, "stages": [_use_band(st, bands.get(f"{tid}/{i + 1}")) for i, st in enumerate(t["stages"])]}
+        tasks[tid] = t
+    baseline = {sw: _use_band(run, bands.get(f"baseline/{sw}")) for sw, run in results["baseline"].items()}
+    return {**results, "baseline": baseline, "tasks": tasks}
 
 
 def _ew(t):
@@ -139,8 +185,10 @@ def check_claims(results: dict, sat_table: str = "T4", suffix: str = "") -> list
 
     ``sat_table`` names the tasks that stand for Table 4 (``"T4c"``: the
     no-chattering variant); ``suffix`` marks the claim ids of such a variant.
-    Claims whose tables are missing are left out.
+    Claims whose tables are missing are left out. Runs with a stored band are
+    judged on its medians (:func:`judged`).
     """
+    results = judged(results)
     b, T = results["baseline"], results["tasks"]
     crit = list(results["config"]["criteria"])
     t3, t4 = [T.get(f"T3-{c}") for c in crit], [T.get(f"{sat_table}-{c}") for c in crit]

@@ -17,7 +17,6 @@ formats one, :func:`bands_problem` checks a stored section.
 from __future__ import annotations
 
 import math
-import os
 
 import numpy as np
 
@@ -93,9 +92,7 @@ def band(arm, ref, controller: dict, x_names, settings=None, n_sets: int = 15, r
     t0 = time.perf_counter()
     batch = from_description(controller).replace(
         **neighbour_gains(controller, x_names, arm.nv, n_sets, rel, seed))
-    # every core for the batch's dynamics (K < 32 would run on one by default; the numbers do not depend on it)
-    base = settings if settings is not None else arm.sim_settings
-    res = simulate(arm, ref, batch, base.replace(threads=os.cpu_count() or 1), record="metrics")
+    res = simulate(arm, ref, batch, settings, record="metrics")
     m = res.metrics_arrays()
     values = {key: m[key] for key in BAND_METRICS if key in m}
     if criterion is not None:

@@ -14,6 +14,7 @@ import pytest
 
 from pinvsc.cli.parser import main
 from pinvsc.io import read_json
+from pinvsc.paper.bands import band_targets
 from pinvsc.paper.claims import check_claims
 from pinvsc.paper.lock import LOCK_NAME
 from pinvsc.paper.stored import baseline_problem, section_problem, task_problem
@@ -82,6 +83,7 @@ def test_verdicts_are_computed_from_the_numbers(quick_study):
     worse["baseline"]["sat"]["metrics"]["ew_max_mm"] = 0.9  # sat no longer meets 0.5 mm
     assert {c["id"]: c["holds"] for c in check_claims(worse)}["C1"] is False
     better = copy.deepcopy(results)
+    better.pop("bands")  # judged on the single numbers then (tests/test_bands.py: on the bands' medians)
     for c in ("IAE", "ISE", "ITAE", "ITSE"):
         better["tasks"][f"T3-{c}"]["metrics"]["ew_max_mm"] = 9.0
     assert {c["id"]: c["holds"] for c in check_claims(better)}["C3"] is False
@@ -156,8 +158,11 @@ def test_every_sound_stored_task_passes_the_check(quick_study):
     assert {tid: task_problem(t, _kind(results, tid)) for tid, t in results["tasks"].items()} == \
         {tid: None for tid in results["tasks"]}
     assert baseline_problem(results["baseline"]) is None
-    assert {k: section_problem(k, results[k]) for k in ("landscapes", "robustness", "pareto")} == \
-        dict.fromkeys(("landscapes", "robustness", "pareto"))
+    assert {k: section_problem(k, results[k]) for k in ("landscapes", "robustness", "pareto", "bands")} == \
+        dict.fromkeys(("landscapes", "robustness", "pareto", "bands"))
+    # a band for every sign run and every chattering one, of the quick mode's size
+    assert set(results["bands"]) == set(band_targets(results)) and "baseline/sign" in results["bands"]
+    assert {b["n"] for b in results["bands"].values()} == {results["config"]["band_samples"]}
 
 
 @pytest.mark.parametrize("tid, damage, words", DAMAGE, ids=[f"{d[0]}:{d[2]}" for d in DAMAGE])

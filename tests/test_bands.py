@@ -12,8 +12,15 @@ import numpy as np
 import pytest
 
 import pinvsc
-from pinvsc.paper.bands import (band, band_targets, band_text, bands_problem, neighbour_gains, run_of,
-                                stored_band)
+from pinvsc.paper.bands import (
+    band,
+    band_targets,
+    band_text,
+    bands_problem,
+    neighbour_gains,
+    run_of,
+    stored_band,
+)
 from pinvsc.paper.claims import check_claims
 from pinvsc.paper.config import StudyConfig
 from pinvsc.paper.report import write_report
@@ -103,7 +110,10 @@ def _fake_results() -> dict:
     tasks["STA-ITAE"] = _task(0.01, 20.0, 0.0)
     tasks["PD-ITAE"] = _task(0.02, 20.0, 30.0)
     tasks["T4c-ITAE"] = _task(0.06, 19.0, 4.0)
-    stage = lambda hz: {**_task(0.3, 50.0, hz, "sign", ("lam_1", "gamma_1")), "space": "joint"}  # noqa: E731
+
+    def stage(hz):
+        return {**_task(0.3, 50.0, hz, "sign", ("lam_1", "gamma_1")), "space": "joint"}
+
     tasks["T1"] = {**_task(0.1, 90.0, 300.0, "sign", [f"{g}_{i}" for i in (1, 2, 3) for g in ("lam", "gamma")]),
                    "stages": [stage(300.0)] * 3, "space": "joint", "criterion": "IAE", "controller": PER_LOOP}
     tasks["T2"] = {**tasks["T1"], "stages": [stage(0.0), stage(100.0), stage(0.0)]}
@@ -177,7 +187,10 @@ def test_the_report_shows_the_band_beside_the_number(tmp_path):
 
 # ------------------------------------------------------------------ resume: a damaged section is recomputed
 def test_resume_rejects_a_damaged_bands_section(tmp_path):
-    from pinvsc.paper.study import DERIVED, _start  # the study's resume step (no optimisation runs)
+    from pinvsc.paper.study import (  # the study's resume step (no optimisation runs)
+        DERIVED,
+        _start,
+    )
 
     assert "bands" in DERIVED  # a recomputed optimum drops the bands with the other derived sections
     good = {"T3-ITAE": _band(0.1)}

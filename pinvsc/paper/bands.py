@@ -17,6 +17,7 @@ formats one, :func:`bands_problem` checks a stored section.
 from __future__ import annotations
 
 import math
+import os
 
 import numpy as np
 
@@ -168,24 +169,46 @@ def target_run(results: dict, target: dict) -> dict:
             "space": t.get("space") or "tool", "loops": None}
 
 
-def study_bands(results: dict, setup, n_sets: int, rel: float, seed: int = 0, log=print) -> dict:
+def study_bands(results: dict, runs_on: dict, nominal: tuple, n_sets: int, rel: float, seed: int = 0, log=print,
+                executor=None, max_workers: int | None = None) -> dict:
     """The bands of every run :func:`band_targets` names, ``{key: band}``.
 
-    ``setup(target)`` gives ``(arm, ref, settings)`` the target's run was
-    simulated on (a sensitivity task's variant arm, the nominal arm otherwise).
+    ``runs_on``: ``{task id: (arm, ref, settings)}`` each task's run was
+    simulated on (a sensitivity task's variant arm); ``nominal``: the same
+    for the baseline and any task not in it.
+    The bands run through ``executor`` (any ``concurrent.futures.Executor``),
+    by default a process pool of ``max_workers`` (default: the cores; 1: here).
     """
     import time
 
+    from pinvsc.tuning.parallel import process_pool
+
     t0 = time.perf_counter()
-    out = {}
+    jobs = {}
     for key, target in band_targets(results).items():
-        arm, ref, settings = setup(target)
+        arm, ref, settings = runs_on.get(target.get("task"), nominal)
         run = target_run(results, target)
-        out[key] = band(arm, ref, run["controller"], run["x_names"], settings, n_sets, rel, seed,
-                        run["criterion"], run["space"], run["loops"])
+        jobs[key] = (arm, ref, run["controller"], run["x_names"], settings, n_sets, rel, seed,
+                     run["criterion"], run["space"], run["loops"])
+    workers = min(max_workers or os.cpu_count() or 1, len(jobs))
+    # one chunk of jobs per worker: a chunk pickles each arm once, so its runs share the arm's caches
+    keys = list(jobs)
+    chunks = [[jobs[k] for k in keys[i::workers]] for i in range(workers)]
+    if executor is None and workers <= 1:
+        done = [_band_chunk(c) for c in chunks]
+    elif executor is None:
+        with process_pool(workers) as pool:
+            done = list(pool.map(_band_chunk, chunks))
+    else:
+        done = list(executor.map(_band_chunk, chunks))
+    out = {k: done[i % workers][i // workers] for i, k in enumerate(keys)}
     log(f"  bands: {len(out)} runs x {n_sets} neighbouring gain sets (rel {rel:g}) in "
         f"{time.perf_counter() - t0:.1f} s")
     return out
+
+
+def _band_chunk(jobs: list) -> list:
+    return [band(*job) for job in jobs]
 
 
 def run_of(results: dict, key: str) -> dict | None:

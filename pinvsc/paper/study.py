@@ -12,6 +12,7 @@ import json
 import platform
 import time
 from dataclasses import asdict, replace
+from functools import partial
 from pathlib import Path
 
 import numpy as np
@@ -153,17 +154,13 @@ def _pareto(config: StudyConfig, arm, ref, tasks: dict, log) -> dict:
     return front.to_json()
 
 
-def _bands(config: StudyConfig, arm, ref, results: dict, log) -> dict:
+def _bands(config: StudyConfig, arm, ref, results: dict, log, executor=None, max_workers=None) -> dict:
     """Each sign or chattering run over neighbouring gain sets (:mod:`pinvsc.paper.bands`)."""
     from pinvsc.paper.bands import study_bands
 
-    kwargs = _tasks(config, arm, ref, results["tasks"])  # the arm, line and settings of each task
-
-    def setup(target):
-        k = kwargs.get(target.get("task"), {"arm": arm, "ref": ref, "settings": study_settings(arm, config)})
-        return k["arm"], k["ref"], k["settings"]
-
-    return study_bands(results, setup, config.band_samples, config.band_rel, config.seed, log)
+    runs_on = {tid: (k["arm"], k["ref"], k["settings"]) for tid, k in _tasks(config, arm, ref, results["tasks"]).items()}
+    return study_bands(results, runs_on, (arm, ref, study_settings(arm, config)), config.band_samples,
+                       config.band_rel, config.seed, log, executor, max_workers)
 
 
 def _versions() -> dict:
@@ -383,7 +380,8 @@ def _run(out: Path, config: StudyConfig, results: dict, executor, max_workers, p
     for key, make, wanted in (("landscapes", _landscapes, True),
                               ("robustness", _robustness, config.robustness_samples > 0),
                               ("pareto", _pareto, config.pareto_shape[0] > 0),
-                              ("bands", _bands, config.band_samples > 0)):
+                              ("bands", partial(_bands, executor=executor, max_workers=max_workers),
+                               config.band_samples > 0)):
         if wanted and not results.get(key):
             results[key] = make(config, arm, ref, results if key == "bands" else results["tasks"], log)
             write_json(path, results)

@@ -69,6 +69,29 @@ def _stop_pool(executor) -> None:
             p.join(timeout=5)
 
 
+@contextlib.contextmanager
+def process_pool(workers: int):
+    """A pool of ``workers`` spawned processes on this machine, as :func:`optimize_many` makes its own:
+    the simulation kernel compiled (or loaded) here first, each worker ending with its parent, and the
+    workers terminated at once on an error or Ctrl-C (queued work cancelled)."""
+    import concurrent.futures as cf
+    import multiprocessing as mp
+    import os
+
+    from pinvsc.sim.multirate import compiled_run
+
+    compiled_run()
+    pool = cf.ProcessPoolExecutor(max_workers=max(1, workers), mp_context=mp.get_context("spawn"),
+                                  initializer=_worker_init, initargs=(os.getpid(),))
+    try:
+        yield pool
+    except BaseException:
+        _stop_pool(pool)
+        raise
+    finally:
+        pool.shutdown(wait=True, cancel_futures=True)  # a no-op after _stop_pool
+
+
 def _optimize_task(kwargs: dict, criteria=()):
     """One :func:`optimize` call in a worker, the parent's registered ``criteria`` (``(name, fn)``) first."""
     from pinvsc.sim.integrals import install_criteria

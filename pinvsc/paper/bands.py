@@ -23,6 +23,7 @@ import numpy as np
 
 from pinvsc.sim.acceptance import CHATTERING_HZ
 
+POOL_MIN_RUNS = 200  # runs from which a local pool pays for its start (spawned workers load pinvsc, ~5 s)
 BAND_METRICS = ("ew_max_mm", "energy_J", "ITAE", "criterion", "chattering_max_hz")
 QUANTILES = ("p10", "median", "p90")
 
@@ -177,7 +178,8 @@ def study_bands(results: dict, runs_on: dict, nominal: tuple, n_sets: int, rel: 
     simulated on (a sensitivity task's variant arm); ``nominal``: the same
     for the baseline and any task not in it.
     The bands run through ``executor`` (any ``concurrent.futures.Executor``),
-    by default a process pool of ``max_workers`` (default: the cores; 1: here).
+    by default a process pool of ``max_workers`` (default: the cores; 1: here)
+    from :data:`POOL_MIN_RUNS` runs on (the quick study's few run here).
     """
     import time
 
@@ -191,6 +193,8 @@ def study_bands(results: dict, runs_on: dict, nominal: tuple, n_sets: int, rel: 
         jobs[key] = (arm, ref, run["controller"], run["x_names"], settings, n_sets, rel, seed,
                      run["criterion"], run["space"], run["loops"])
     workers = min(max_workers or os.cpu_count() or 1, len(jobs))
+    if executor is None and n_sets * len(jobs) < POOL_MIN_RUNS:
+        workers = 1  # starting a pool costs more than it saves
     # one chunk of jobs per worker: a chunk pickles each arm once, so its runs share the arm's caches
     keys = list(jobs)
     chunks = [[jobs[k] for k in keys[i::workers]] for i in range(workers)]

@@ -12,6 +12,7 @@ import json
 import platform
 import time
 from dataclasses import asdict, replace
+from functools import partial
 from pathlib import Path
 
 import numpy as np
@@ -154,6 +155,15 @@ def _pareto(config: StudyConfig, arm, ref, tasks: dict, log) -> dict:
     return front.to_json()
 
 
+def _bands(config: StudyConfig, arm, ref, results: dict, log, executor=None, max_workers=None) -> dict:
+    """Each sign or chattering run over neighbouring gain sets (:mod:`pinvsc.paper.bands`)."""
+    from pinvsc.paper.bands import study_bands
+
+    runs_on = {tid: (k["arm"], k["ref"], k["settings"]) for tid, k in _tasks(config, arm, ref, results["tasks"]).items()}
+    return study_bands(results, runs_on, (arm, ref, study_settings(arm, config)), config.band_samples,
+                       config.band_rel, config.seed, log, executor, max_workers)
+
+
 def _versions() -> dict:
     import importlib.metadata as md
 
@@ -184,7 +194,7 @@ def _read_previous(path: Path) -> dict | None:
                       "--force to start afresh (its content is overwritten)")
 
 
-DERIVED = ("landscapes", "robustness", "pareto")  # computed from the optima, after them
+DERIVED = ("landscapes", "robustness", "pareto", "bands")  # computed from the optima, after them
 
 
 def _keep_sound(results: dict, old: dict, log) -> None:
@@ -367,9 +377,11 @@ def _run(out: Path, config: StudyConfig, results: dict, executor, max_workers, p
         raise
     for key, make, wanted in (("landscapes", _landscapes, True),
                               ("robustness", _robustness, config.robustness_samples > 0),
-                              ("pareto", _pareto, config.pareto_shape[0] > 0)):
+                              ("pareto", _pareto, config.pareto_shape[0] > 0),
+                              ("bands", partial(_bands, executor=executor, max_workers=max_workers),
+                               config.band_samples > 0)):
         if wanted and not results.get(key):
-            results[key] = make(config, arm, ref, results["tasks"], log)
+            results[key] = make(config, arm, ref, results if key == "bands" else results["tasks"], log)
             write_json(path, results)
     # total over this run and the runs it resumed
     results["wall_time_s"] = time.perf_counter() - t_start + results.get("wall_time_before_s", 0.0)

@@ -51,12 +51,24 @@ def _baseline_table(results):
     rows = []
     for sw in ("sign", "sat"):
         m = results["baseline"][sw]["metrics"]
-        paper_ew = f"< {P.NONOPTIMAL['sat']['ew_max_mm_below']:g}" if sw == "sat" else None
+        paper_ew = P.NONOPTIMAL[sw]["ew_max_mm"]  # implied by Tables 1-2, column 3 (docs/paper-arm.md)
         key = f"baseline/{sw}"
         rows.append([sw, _banded(results, key, "ew_max_mm", _cell(m["ew_max_mm"], paper_ew)),
                      _banded(results, key, "energy_J", _cell(m["energy_J"], P.NONOPTIMAL[sw]["energy_J"])),
                      _f(m["ITAE"]), _f(m["chattering_hz"], 3), _f(m["peak_voltage_V"], 3)])
-    return _table(["switch", "e_wmax [mm]", "E [J]", "ITAE [m s²]", "chattering [1/s]", "peak U [V]"], rows)
+    return (_table(["switch", "e_wmax [mm]", "E [J]", "ITAE [m s²]", "chattering [1/s]", "peak U [V]"], rows)
+            + "\n\nThe paper's e_wmax here is the one its Tables 1-2 imply: their column 3 tunes loop 3 alone (the "
+            "tool roll, which cannot move the tool tip) with loops 1-2 at these gains, so column 3's e_wmax is this "
+            f"run's; the paper's text says only \"below {P.NONOPTIMAL['sat']['ew_max_mm_below']:g} mm\" "
+            "(docs/paper-arm.md, \"The column-3 argument\").")
+
+
+def _arm_line(config) -> list[str]:
+    """Which description of the paper arm the study ran on, when it is not the bundled one."""
+    if not getattr(config, "urdf", None):
+        return []
+    return [f"**Arm: `{config.urdf}`** (SHA-256 {config.urdf_sha256[:12]}…), not the bundled paper arm "
+            "(`pinvsc paper --urdf`).", ""]
 
 
 def _joint_table(task, paper, results=None, tid=None):
@@ -260,7 +272,7 @@ def _head(results: dict, config) -> list[str]:
         "Produced by `pinvsc paper" + (" --quick" if config.quick else "") + "`. Each cell gives **ours "
         "(paper; ours/paper)**. The arm's parameters are not in the paper; ours are documented and calibrated "
         "on the non-optimal run only (docs/paper-arm.md). Tables 1-6 are validation, not targets."
-        + (" " + band_note(results) if band_note(results) else ""), "",
+        + (" " + band_note(results) if band_note(results) else ""), "", *_arm_line(config),
         f"Settings (the paper arm's digital controller, docs/paper-arm.md): sample period "
         f"{sim['sample_period'] * 1e3:g} ms (zero-order hold), computation delay {sim['delay']} samples, "
         f"Heun + ETD2 plant step {sim['sample_period'] / sim['substeps'] * 1e3:g} ms, horizon "

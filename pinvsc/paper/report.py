@@ -256,9 +256,13 @@ def _super_twisting_section(results: dict) -> list[str]:
 
 
 def _claims_table(claims) -> str:
-    return _table(["claim", "verdict", "our figures"],
-                  [[f"**{c['id']}** {c['claim']}", "holds" if c["holds"] else "**does not hold**", c["evidence"]]
-                   for c in claims])
+    """Our verdicts beside the verdicts on the paper's own numbers (:mod:`pinvsc.paper.own`, same thresholds)."""
+    from pinvsc.paper.own import claims_on_paper
+
+    own = {c["id"]: c["verdict"] for c in claims_on_paper()}
+    return _table(["claim", "verdict", "on the paper's own numbers", "our figures"],
+                  [[f"**{c['id']}** {c['claim']}", "holds" if c["holds"] else "**does not hold**",
+                    own.get(c["id"].rstrip("*"), "–"), c["evidence"]] for c in claims])
 
 
 def _head(results: dict, config) -> list[str]:
@@ -282,7 +286,11 @@ def _head(results: dict, config) -> list[str]:
         f"Total wall time {results.get('wall_time_s', float('nan')):.0f} s on "
         f"{results['versions'].get('cpus', '?')} cores (optimisations "
         f"{sum(t['wall_time_s'] for t in T.values()):.0f} s of search time, run in parallel).", "",
-        "## Claims", "", _claims_table(results.get("claims") or check_claims(results)), "",
+        "## Claims", "", "Each verdict is computed from our numbers; beside it, the same test on the paper's own "
+        "Tables 1-6 and non-optimal figures (the e_wmax its Tables 1-2 imply; its columns 1-2 stand in for the "
+        "all-loops run it does not print; C6's run counts are not in its tables): what the paper's numbers "
+        "support by themselves (docs/study.md).", "",
+        _claims_table(results.get("claims") or check_claims(results)), "",
         "## Non-optimal gains (all loops)", "", _baseline_table(results), ""]
 
 

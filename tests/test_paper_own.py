@@ -39,3 +39,23 @@ def test_the_claims_table_shows_both_verdicts():
     assert "on the paper's own numbers" in text
     rows = text.splitlines()[2:]
     assert "| holds | does not hold |" in rows[0] and "| **does not hold** | does not hold |" in rows[1]
+
+
+def test_the_uncertainty_tool_tabulates_the_committed_studies():
+    """tools/claims_under_uncertainty.py over the committed study and its variants (docs/study.md's table)."""
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    repro = root / "docs" / "paper-reproduction"
+    args = [f"cal3={repro / 'results.json'}"] + [f"{v}={repro / 'variants' / v / 'results.json'}"
+                                                for v in ("cal2", "headroom")]
+    run = subprocess.run([sys.executable, str(root / "tools" / "claims_under_uncertainty.py"), *args],
+                         capture_output=True, text=True, timeout=300)
+    assert run.returncode == 0, run.stderr
+    rows = {line.split("|")[1].strip(): [c.strip() for c in line.split("|")[2:-1]]
+            for line in run.stdout.splitlines() if line.startswith("| C")}
+    assert rows["C1"] == ["holds", "holds", "holds", "holds"]
+    assert rows["C4"][0] == "does not hold" and len(rows) == 12
+    assert "gamma_need/gamma" in run.stdout

@@ -60,7 +60,10 @@ def _baseline_table(results):
             + "\n\nThe paper's e_wmax here is the one its Tables 1-2 imply: their column 3 tunes loop 3 alone (the "
             "tool roll, which cannot move the tool tip) with loops 1-2 at these gains, so column 3's e_wmax is this "
             f"run's; the paper's text says only \"below {P.NONOPTIMAL['sat']['ew_max_mm_below']:g} mm\" "
-            "(docs/paper-arm.md, \"The column-3 argument\").")
+            "(docs/paper-arm.md, \"The column-3 argument\"). Voltage headroom: the saturation run's peak |U| is "
+            f"{results['baseline']['sat']['metrics']['peak_voltage_V'] / P.NONOPTIMAL['gains']['gamma']:.3f} γ "
+            "(γ_need/γ; near or above 1 the boundary layer saturates and e_wmax falls steeply with λ: the headroom "
+            "mechanism, docs/study.md).")
 
 
 def _arm_line(config) -> list[str]:

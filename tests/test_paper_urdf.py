@@ -60,3 +60,18 @@ def test_cli_refuses_a_missing_urdf(tmp_path, capsys):
     err = capsys.readouterr().err
     assert "nope.urdf" in err and "Traceback" not in err
     assert not (tmp_path / "o").exists()
+
+
+def test_a_vendor_arm_is_pointed_to_the_scenario_commands(tmp_path):
+    """A real 6-joint description (example-robot-data's UR5, meshes unresolved) is refused as not the
+    paper arm, before its meshes are looked for; a file that is not XML is named with its line."""
+    from pinvsc.model.loading import example_robot
+
+    urdf, _ = example_robot("ur5")
+    with pytest.raises(ModelError, match=r"this file has 6\).*pinvsc init --urdf"):
+        run_study(tmp_path / "o", quick=True, urdf=urdf)
+    bad = tmp_path / "bad.urdf"
+    bad.write_text("<robot name='x'>\n  <link name='a'>\n</robot>\n")
+    with pytest.raises(ModelError, match=r"not valid XML .*line 3"):
+        run_study(tmp_path / "o", quick=True, urdf=bad)
+    assert not (tmp_path / "o").exists()

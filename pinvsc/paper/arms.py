@@ -14,17 +14,36 @@ def paper_setup(urdf=None):
     ``urdf``: another description of the paper arm (e.g. another calibration of its drives) in place of the
     bundled URDF; it must have the paper arm's three joints and its frames ``tool`` and ``wrist_mass``.
     """
-    from pinvsc.errors import ModelError
     from pinvsc.scenario.files import load_scenario
     from pinvsc.scenario.schema import bundled_scenario
 
     scenario = load_scenario(bundled_scenario())
     if urdf is not None:
+        _check_paper_arm(urdf)  # before the full build: a vendor arm's meshes are not the point
         scenario = replace(scenario, arm=replace(scenario.arm, urdf=Path(urdf)))
     arm, ref, _, _ = scenario.build()
-    missing = [f for f in PAPER_FRAMES if not arm.model.existFrame(f)]
-    if arm.nv != 3 or missing:
-        raise ModelError(f"{str(urdf)!r} is not a description of the paper arm: the study needs 3 joints "
-                         f"(it has {arm.nv}) and the frames {', '.join(PAPER_FRAMES)}"
-                         + (f" (missing: {', '.join(missing)})" if missing else ""))
     return arm, ref
+
+
+def _check_paper_arm(urdf) -> None:
+    """A :class:`ModelError` unless ``urdf`` has the paper arm's 3 joints and its frames ``PAPER_FRAMES``."""
+    import xml.etree.ElementTree as ET
+
+    import pinocchio as pin
+
+    from pinvsc.errors import ModelError
+
+    try:
+        ET.parse(urdf)  # an XML error named with its line, before urdfdom prints its own
+    except ET.ParseError as exc:
+        raise ModelError(f"{str(urdf)!r} is not valid XML ({exc})") from None
+    try:
+        model = pin.buildModelFromUrdf(str(urdf))
+    except (RuntimeError, ValueError) as exc:
+        raise ModelError(f"{str(urdf)!r} cannot be read as a URDF ({str(exc).splitlines()[0][:200]})") from None
+    missing = [f for f in PAPER_FRAMES if not model.existFrame(f)]
+    if model.nv != 3 or missing:
+        raise ModelError(f"{str(urdf)!r} is not a description of the paper arm: the study needs its 3 joints "
+                         f"(this file has {model.nv}) and the frames {', '.join(PAPER_FRAMES)}"
+                         + (f" (missing: {', '.join(missing)})" if missing else "")
+                         + "; for another arm, run `pinvsc init --urdf FILE` and the scenario commands instead")

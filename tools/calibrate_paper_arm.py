@@ -19,7 +19,8 @@ gamma, e_wmax and E of Tables 1-6 are validation, never targets):
 
 Sign runs are ill-conditioned (their e_wmax moves by tens of per cent when
 anything changes by 1e-6), so the sign figures are the median over 15
-neighbouring gain sets, lambda and gamma x (1 +- 1 %) (``sign_band``).
+neighbouring gain sets, lambda and gamma x (1 +- 1 %) (``sign_band``: the
+study's band of the non-optimal sign run, pinvsc.paper.bands).
 
 Free parameters (catalogue ranges in docs/paper-arm.md): the gear ratio N,
 the rotor inertia J_m (through the reflected N^2 J_m), the electrical time
@@ -57,7 +58,8 @@ sys.path.insert(0, str(ROOT))
 
 import pinvsc  # noqa: E402
 from pinvsc.paper import data as paper_data  # noqa: E402
-from pinvsc.control import VSC, paper_vsc  # noqa: E402
+from pinvsc.paper.bands import band  # noqa: E402
+from pinvsc.control import paper_vsc  # noqa: E402
 from pinvsc.paths.reference import paper_reference  # noqa: E402
 from pinvsc.model.robot import Robot  # noqa: E402
 from pinvsc.sim.loop import simulate  # noqa: E402
@@ -72,7 +74,7 @@ EW_SAT_TARGET = paper_data.NONOPTIMAL["sat"]["ew_max_mm"]  # [mm], implied (Tabl
 EW_SIGN_TARGET = paper_data.NONOPTIMAL["sign"]["ew_max_mm"]  # [mm], implied (Table 1, column 3)
 TOL = {"ew_sat": 0.15, "ew_sign": 0.15, "E_sat": 0.05, "E_sign": 0.10}  # the acceptance, relative
 CHATTER_LIMIT_HZ = 5.0  # sat must not flip U at the sample rate
-BAND_N, BAND_REL, BAND_SEED = 15, 0.01, 22  # the sign band: 15 gain sets, lambda, gamma x (1 +- 1 %)
+BAND_N, BAND_REL, BAND_SEED = 15, 0.01, 0  # the sign band: 15 gain sets, lambda, gamma x (1 +- 1 %), as the study's
 LINK_LENGTH = 0.30  # [m], fixed: the path geometry depends on it
 
 # ------------------------------------------------------------------ URDF text
@@ -192,25 +194,14 @@ def _figures(m: dict) -> dict:
             "Epm": m["energy_per_motor_J"], "div": bool(m["diverged"])}
 
 
-def band_gains(n: int = BAND_N, rel: float = BAND_REL, seed: int = BAND_SEED) -> tuple[np.ndarray, np.ndarray]:
-    """``n`` neighbouring (lambda, gamma) sets of the non-optimal gains, each x (1 +- rel), per loop."""
-    rng = np.random.default_rng(seed)
-    g = paper_data.NONOPTIMAL["gains"]
-    f = rng.uniform(1.0 - rel, 1.0 + rel, size=(2, n, 3))
-    return g["lam"] * f[0], g["gamma"] * f[1]
-
-
 def sign_band(arm, ref) -> dict:
-    """Median and 10-90 % range of the sign run's e_wmax and E over the neighbouring gain sets (one batch)."""
-    lam, gamma = band_gains()
-    g = paper_data.NONOPTIMAL["gains"]
-    ctl = VSC(lam, gamma, g["k_sigma"], g["delta"], "sign")
-    ma = simulate(arm, ref, ctl, arm.sim_settings.replace(threads=1), record="metrics").metrics_arrays()
+    """Median and 10-90 % range of the sign run's e_wmax and E over the neighbouring gain sets: the study's
+    own band of the non-optimal sign run (``pinvsc.paper.bands.band``, shared lambda and gamma, seed 0)."""
+    b = band(arm, ref, paper_vsc("sign").describe(), ("lam", "gamma"), arm.sim_settings.replace(threads=1),
+             n_sets=BAND_N, rel=BAND_REL, seed=BAND_SEED)
     out = {}
     for key, name in (("ew", "ew_max_mm"), ("E", "energy_J")):
-        v = np.asarray(ma[name], dtype=float)
-        out[key] = float(np.median(v))
-        out[key + "_p10"], out[key + "_p90"] = (float(x) for x in np.percentile(v, [10, 90]))
+        out[key], out[key + "_p10"], out[key + "_p90"] = b[name]["median"], b[name]["p10"], b[name]["p90"]
     return out
 
 

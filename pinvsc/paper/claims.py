@@ -140,6 +140,15 @@ def _c5(b, T, t3, t4, t5, t6, crit):
                 "'about' taken as within a factor 1.5 of the paper's 3 and 7")
 
 
+def mixed_against_shared(t3, t4, t5, t6):
+    """C6's parts that need no run counts: the best e_wmax of each table, whether mixed tuning does not
+    improve it (by more than 10 %), the mean mixed/shared energy ratio with saturation, whether it doubles."""
+    best = {name: min(_ew(x) for x in tt) for name, tt in (("t3", t3), ("t4", t4), ("t5", t5), ("t6", t6))}
+    no_better = best["t5"] >= 0.9 * best["t3"] and best["t6"] >= 0.9 * best["t4"]
+    e_ratio = float(np.mean([_e(m) / _e(s) for m, s in zip(t6, t4)]))
+    return best, no_better, e_ratio, 1.5 <= e_ratio <= 3.0
+
+
 def _c6(b, T, t3, t4, t5, t6, crit):
     if not (all(t5) and all(t6)):
         return None
@@ -147,10 +156,7 @@ def _c6(b, T, t3, t4, t5, t6, crit):
     # resume (every run simulates the same line on the same arm; the tables still list the search times)
     cost = (sum(t["nfev"] for t in t5 + t6), sum(t["nfev"] for t in t3 + t4))
     longer = cost[0] > 1.5 * cost[1]
-    best = {name: min(_ew(x) for x in tt) for name, tt in (("t3", t3), ("t4", t4), ("t5", t5), ("t6", t6))}
-    no_better = best["t5"] >= 0.9 * best["t3"] and best["t6"] >= 0.9 * best["t4"]
-    e_ratio = float(np.mean([_e(m) / _e(s) for m, s in zip(t6, t4)]))
-    doubles = 1.5 <= e_ratio <= 3.0
+    best, no_better, e_ratio, doubles = mixed_against_shared(t3, t4, t5, t6)
     return (longer and no_better and doubles,
             f"runs simulated mixed/shared {cost[0]}/{cost[1]} = {cost[0] / cost[1]:.2f} "
             f"({'longer' if longer else 'not 1.5x longer'}; 'much longer' taken as > 1.5x the runs, which unlike "

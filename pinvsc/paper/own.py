@@ -8,10 +8,8 @@ C6 that rests on them ("takes much longer") cannot be decided from its tables.
 
 from __future__ import annotations
 
-import numpy as np
-
 from pinvsc.paper import data as P
-from pinvsc.paper.claims import check_claims
+from pinvsc.paper.claims import check_claims, mixed_against_shared
 from pinvsc.sim.integrals import PAPER_CRITERIA
 
 
@@ -35,12 +33,9 @@ def paper_results() -> dict:
             "tasks": tasks}
 
 
-def _c6_on_paper() -> tuple[str, str]:
-    t3, t4, t5, t6 = ([t[c] for c in PAPER_CRITERIA] for t in (P.TABLE3, P.TABLE4, P.TABLE5, P.TABLE6))
-    best = {k: min(x["ew_max_mm"] for x in tt) for k, tt in (("t3", t3), ("t4", t4), ("t5", t5), ("t6", t6))}
-    no_better = best["t5"] >= 0.9 * best["t3"] and best["t6"] >= 0.9 * best["t4"]
-    ratio = float(np.mean([m["energy_J"] / s["energy_J"] for m, s in zip(t6, t4)]))
-    doubles = 1.5 <= ratio <= 3.0
+def _c6_on_paper(results: dict) -> tuple[str, str]:
+    T, crit = results["tasks"], PAPER_CRITERIA
+    best, no_better, ratio, doubles = mixed_against_shared(*([T[f"{t}-{c}"] for c in crit] for t in ("T3", "T4", "T5", "T6")))
     evidence = (f"no run counts or times in the tables ('much longer' cannot be decided); best e_wmax mixed vs "
                 f"shared: sign {best['t5']:.4f} vs {best['t3']:.4f} mm, sat {best['t6']:.4f} vs {best['t4']:.4f} mm; "
                 f"E mixed/shared with sat {ratio:.2f}")
@@ -50,10 +45,10 @@ def _c6_on_paper() -> tuple[str, str]:
 def claims_on_paper() -> list[dict]:
     """Each claim with its verdict on the paper's own numbers: ``"holds"``, ``"does not hold"`` or
     ``"undecided"`` (C6's run counts), and the evidence."""
-    out = []
-    for c in check_claims(paper_results()):
+    out, results = [], paper_results()
+    for c in check_claims(results):
         verdict, evidence = ("holds" if c["holds"] else "does not hold"), c["evidence"]
         if c["id"] == "C6":
-            verdict, evidence = _c6_on_paper()
+            verdict, evidence = _c6_on_paper(results)
         out.append({"id": c["id"], "verdict": verdict, "evidence": evidence})
     return out

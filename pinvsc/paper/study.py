@@ -348,21 +348,22 @@ def run_study(out_dir, quick: bool = False, resume: bool = False, executor=None,
     """
     out = check_output_dir(out_dir)
     config = StudyConfig.make(quick, urdf)
-    paper_setup(config.urdf)  # a URDF that is not the paper arm's is refused before anything is written
+    setup = paper_setup(config.urdf)  # a URDF that is not the paper arm's is refused before anything is written
     out.mkdir(parents=True, exist_ok=True)
     with study_lock(out, log):  # before results.json is read: another run may be writing it
         results = _start(out, config, resume, force, log)  # before anything is written
-        return _run(out, config, results, executor, max_workers, progress, log)
+        return _run(out, config, results, setup, executor, max_workers, progress, log)
 
 
-def _run(out: Path, config: StudyConfig, results: dict, executor, max_workers, progress, log) -> dict:
+def _run(out: Path, config: StudyConfig, results: dict, setup: tuple, executor, max_workers, progress,
+         log) -> dict:
     """:func:`run_study` from its starting ``results`` on, holding ``out``'s lock."""
     from pinvsc.paper.figures import study_figures
     from pinvsc.paper.claims import check_claims
     from pinvsc.paper.report import write_report
 
     path = out / "results.json"
-    arm, ref = paper_setup(config.urdf)
+    arm, ref = setup
     t_start = time.perf_counter()
     if not results["baseline"]:
         _baseline(results, arm, ref, config)

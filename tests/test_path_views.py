@@ -172,7 +172,8 @@ def test_path_plane_of_curves_is_their_plane_right_and_up():
     n, u = _tilted(30.0)
     _, along, across = path_plane(CircleView(np.zeros(3), 0.05, n, u).position(np.linspace(0, 1, 400)))
     assert abs(along @ n) < 1e-12 and abs(across @ n) < 1e-12 and abs(along @ across) < 1e-12
-    assert across[2] > 0.5  # up is as near world z as the plane allows
+    # up is as near world z as the plane allows: the in-plane maximum of z is sqrt(1 - n_z^2) = sin 30 deg
+    assert across[2] == pytest.approx(np.sqrt(1.0 - n[2] ** 2), abs=1e-9)
 
 
 # ----------------------------------------------------------------- figures

@@ -225,3 +225,32 @@ FrictionArrays = _arrays_class(Friction, "FrictionArrays",
                                "Per-joint friction parameters (the fields of Friction) stacked as ``(n,)`` arrays.")
 DriveArrays = _arrays_class(DCMotor, "DriveArrays",
                             "Per-joint drive parameters (the fields of DCMotor) stacked as ``(n,)`` arrays.")
+
+
+def armature_voltage(drives: "DriveArrays", torque: np.ndarray, velocity: np.ndarray, period: float) -> np.ndarray:
+    """The drive model inverted on a sample grid: the armature voltage that makes each joint's torque.
+
+    ``torque`` and ``velocity`` ``(T, n)`` are the joint torque the drive must
+    give and the joint velocity at T instants ``period`` [s] apart. The current is
+    ``I = tau / (N K_t)``; over the interval from instant k to k + 1 the
+    voltage held constant is
+
+    .. math:: U_k = R \\frac{I_k + I_{k+1}}{2} + L \\frac{I_{k+1} - I_k}{T_s}
+              + K_e N \\frac{\\dot q_k + \\dot q_{k+1}}{2},
+
+    the armature equation ``L dI/dt = U - R I - K_e N qd`` averaged over the
+    interval (trapezoidal rule; second order in ``T_s`` on a smooth reference,
+    and a step of torque is spread over one interval). The last instant has no
+    interval after it: the static ``R I + K_e N qd``. Returns ``(T, n)`` [V],
+    before the ±U_max clip.
+    """
+    torque = np.asarray(torque, dtype=float)
+    velocity = np.asarray(velocity, dtype=float)
+    current = torque / (drives.gear_ratio * drives.torque_constant)
+    emf = drives.back_emf_constant * drives.gear_ratio * velocity
+    u = drives.resistance * current + emf  # the static part, at every instant
+    if len(u) > 1:
+        u[:-1] = (0.5 * drives.resistance * (current[:-1] + current[1:])
+                  + drives.inductance * np.diff(current, axis=0) / period
+                  + 0.5 * (emf[:-1] + emf[1:]))
+    return u

@@ -11,7 +11,8 @@ PAPER_FRAMES = ("tool", "wrist_mass")  # the study reads the tool tip and puts t
 def paper_setup(urdf=None):
     """The study's arm and line, from the bundled paper scenario (``scenarios/paper_arm.toml``).
 
-    ``urdf``: another description of the paper arm (e.g. another calibration of its drives) in place of the
+    The arm's settings count chattering as the paper does (every change of sign, no band) and add no
+    feedforward. ``urdf``: another description of the paper arm (e.g. another calibration of its drives) in place of the
     bundled URDF; it must have the paper arm's three joints and its frames ``tool`` and ``wrist_mass``.
     """
     from pinvsc.scenario.files import load_scenario
@@ -22,6 +23,9 @@ def paper_setup(urdf=None):
         _check_paper_arm(urdf)  # before the full build: a vendor arm's meshes are not the point
         scenario = replace(scenario, arm=replace(scenario.arm, urdf=Path(urdf)))
     arm, ref, _, _ = scenario.build()
+    # The paper's "chattering" is any change of the voltage's sign: the study counts with no band
+    # (SimSettings.chattering_band = 0), and runs without feedforward (the paper's laws have none).
+    arm.sim_settings = arm.sim_settings.replace(chattering_band=0.0, feedforward="none")
     return arm, ref
 
 

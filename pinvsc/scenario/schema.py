@@ -31,7 +31,8 @@ and a path end)::
     [controller] type (vsc | pd | super-twisting | "file.py:ClassName", a user
                  class, the file relative to the scenario), and the
                  controller's parameters (lam, gamma, ...)
-    [simulation] sample_period, substeps, delay, horizon, dynamics_every, pose_length
+    [simulation] sample_period, substeps, delay, horizon, dynamics_every, pose_length,
+                 feedforward (none | gravity | model), chattering_band (share of U_max)
     [sensor]     type (encoder | a registered sensor | "file.py:ClassName", a user
                  SensorModel, the file relative to the scenario; default encoder)
                  and its fields: for the encoder counts_per_rev, velocity (exact |
@@ -59,7 +60,8 @@ SECTIONS = {
     "path": ("start", "end", "offset", "duration", "profile", "blend", "q0", "tool_rpy", "hold", "orientation",
              "kind", "points", "blend_radius", "center", "radius", "normal", "turns", "start_angle", "file"),
     "controller": None,  # type + the chosen controller's parameters, checked against it
-    "simulation": ("sample_period", "substeps", "delay", "horizon", "dynamics_every", "pose_length"),
+    "simulation": ("sample_period", "substeps", "delay", "horizon", "dynamics_every", "pose_length",
+                   "feedforward", "chattering_band"),
     "sensor": None,  # type + the chosen sensor's fields, checked against it
     "optimize": ("criterion", "space", "layout", "method", "maxiter", "seed", "bounds", "constraints",
                  "tune", "basin_check", "popsize", "demand_mm", "default_constraints"),

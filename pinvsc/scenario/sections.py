@@ -10,7 +10,8 @@ from pinvsc.scenario.schema import CONTROLLER_TYPES, OptimizeSpec, ScenarioFile,
 
 # [simulation] key -> (a whole number, > 0)
 SIMULATION_KEYS = {"sample_period": (False, True), "substeps": (True, True), "delay": (True, False),
-                   "horizon": (False, True), "dynamics_every": (True, True), "pose_length": (False, True)}
+                   "horizon": (False, True), "dynamics_every": (True, True), "pose_length": (False, True),
+                   "chattering_band": (False, False)}
 
 
 def controller_class(sc: ScenarioFile, kind):
@@ -84,6 +85,10 @@ def simulation_spec(sc: ScenarioFile) -> dict:
     for key, (integer, positive) in SIMULATION_KEYS.items():
         if key in spec:
             out[key] = number(sc, "simulation", key, spec[key], positive=positive, integer=integer)
+    if "feedforward" in spec:
+        from pinvsc.sim.settings import FEEDFORWARDS
+
+        out["feedforward"] = choice(sc, "simulation", "feedforward", spec["feedforward"], FEEDFORWARDS)
     for key, value in out.items():
         try:
             SimSettings(**{key: value})

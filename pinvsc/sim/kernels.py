@@ -7,7 +7,8 @@ The arrays (fields of :mod:`pinvsc.sim.state`) have these rows:
 
 * ``P (13, n)`` per-joint parameters, rows ``P_*`` below;
 * ``G (P, K, n)`` controller parameters; ``X (3, K, n)`` state q, v, I;
-* ``S (8, K, n)`` stage buffers; ``C (3, K, n)`` applied voltage and measured errors;
+* ``S (8, K, n)`` stage buffers; ``C (4, K, n)`` applied voltage, measured errors and the
+  chattering count's trigger side;
 * ``A (8, K, n)`` accumulators (energy, losses, voltage statistics, peak current).
 """
 
@@ -24,8 +25,10 @@ X_Q, X_V, X_I = range(3)
 # rows of S
 S_TAU0, S_A0, S_QS, S_VS, S_TAU1, S_A1, S_IBAR, S_B0 = range(8)
 N_STAGE_ROWS = 8
-# rows of C (the controller's own signals are in its trace array O)
-C_U, C_E, C_ED = range(3)
+# rows of C (the controller's own signals are in its trace array O); C_SIDE: the Schmitt trigger's
+# side of the feedback voltage (+1 above +band, -1 below -band, 0 before either)
+C_U, C_E, C_ED, C_SIDE = range(4)
+N_SIGNAL_ROWS = 4
 # rows of A
 A_EPOS, A_ESIGNED, A_LOSSR, A_LOSSF, A_PEAK, A_SATTIME, A_REV, A_IPEAK = range(8)
 N_ACCUMULATORS = 8
@@ -58,34 +61,58 @@ def control_kernel(law, measured: bool = True):
 
 def _make_control(law, measured):
     @njit
-    def step(theta_r, theta_rd, Mt, P, G, S, O, alive, C, A, period, B, slot):
-        control(law, measured, theta_r, theta_rd, Mt, P, G, S, O, alive, C, A, period, B, slot)
+    def step(theta_r, theta_rd, Mt, P, G, S, O, alive, C, A, period, B, slot, ff_now, ff_ahead, band):
+        control(law, measured, theta_r, theta_rd, Mt, P, G, S, O, alive, C, A, period, B, slot, ff_now,
+                ff_ahead, band)
 
     return step
 
 
 @njit(cache=True)
-def control(law, measured, theta_r, theta_rd, Mt, P, G, S, O, alive, C, A, period, B, slot):
+def control(law, measured, theta_r, theta_rd, Mt, P, G, S, O, alive, C, A, period, B, slot, ff_now, ff_ahead,
+            band):
     """Armature voltage of every loop, clipped to +-U_max.
 
     The step reads the measured motor angle and rate ``Mt (2, K, n)``
     (``measured``; a sensor's output) or, for the perfect sensor, the plant
     state ``X`` itself (pass ``X`` as ``Mt``: the motor angle and rate are
-    N q, N v), and calls ``law`` for every loop.
+    N q, N v), and calls ``law`` for every loop; the feedforward
+    ``ff_ahead (n,)`` (the table's row for the sample the voltage will be
+    applied at, :mod:`pinvsc.sim.feedforward`) is added before the clip.
 
     Computation delay: with ``B`` of shape ``(d, K, n)`` (d >= 1 samples),
     the voltage computed now is stored in ``B[slot]`` and the one computed
     d samples ago (read from the same slot) is applied; ``d = 0`` (an
     empty ``B``) applies it at once. ``C[C_U]`` is always the applied
     voltage. Also accumulates, per loop, the peak |U|, the time at the
-    voltage limit and the number of sign reversals of U.
+    voltage limit and the reversals of the feedback voltage (the applied
+    one less ``ff_now``, the feedforward applied now) across the band
+    ``+-band U_max`` (a Schmitt trigger; ``band`` 0: every change of sign).
     """
     for k in range(C.shape[1]):
-        control_k(law, measured, theta_r, theta_rd, Mt, P, G, S, O, alive, C, A, period, B, slot, k)
+        control_k(law, measured, theta_r, theta_rd, Mt, P, G, S, O, alive, C, A, period, B, slot, k, ff_now,
+                  ff_ahead, band)
 
 
 @njit(cache=True, inline="always")
-def control_k(law, measured, theta_r, theta_rd, Mt, P, G, S, O, alive, C, A, period, B, slot, k):
+def count_reversal(C, A, k, j, v, width):
+    """The Schmitt trigger of loop (k, j) on the feedback voltage ``v`` [V], half-width ``width`` [V]:
+    a reversal counts in ``A[A_REV]`` when ``v`` crosses from one side of the band to the other."""
+    side = C[C_SIDE, k, j]
+    if v > width:
+        new = 1.0
+    elif v < -width:
+        new = -1.0
+    else:  # inside the band the trigger keeps its side; with no band, 0 is a side of its own
+        new = side if width > 0.0 else 0.0
+    if new * side < 0.0:
+        A[A_REV, k, j] += 1.0
+    C[C_SIDE, k, j] = new
+
+
+@njit(cache=True, inline="always")
+def control_k(law, measured, theta_r, theta_rd, Mt, P, G, S, O, alive, C, A, period, B, slot, k, ff_now,
+              ff_ahead, band):
     """:func:`control` of run k."""
     n = C.shape[2]
     for j in range(n):
@@ -95,7 +122,7 @@ def control_k(law, measured, theta_r, theta_rd, Mt, P, G, S, O, alive, C, A, per
             th, om = P[P_N, j] * Mt[X_Q, k, j], P[P_N, j] * Mt[X_V, k, j]
         e = theta_r[j] - th
         ed = theta_rd[j] - om
-        u = law(e, ed, G, S, O, k, j, period)
+        u = law(e, ed, G, S, O, k, j, period) + ff_ahead[j]
         umax = P[P_UMAX, j]
         if u > umax:
             u = umax
@@ -107,9 +134,7 @@ def control_k(law, measured, theta_r, theta_rd, Mt, P, G, S, O, alive, C, A, per
             applied = B[slot, k, j]
             B[slot, k, j] = u
             u = applied if alive[k] else 0.0
-        prev = C[C_U, k, j]
-        if (u > 0.0 and prev < 0.0) or (u < 0.0 and prev > 0.0):
-            A[A_REV, k, j] += 1.0
+        count_reversal(C, A, k, j, u - ff_now[j] if alive[k] else 0.0, band * umax)
         if abs(u) > A[A_PEAK, k, j]:
             A[A_PEAK, k, j] = abs(u)
         if abs(u) >= umax:

@@ -33,7 +33,7 @@ import pinocchio as pin
 
 from pinvsc.sim import kernels as kern
 from pinvsc import checks
-from pinvsc.sim import multirate, stepping
+from pinvsc.sim import feedforward, multirate, stepping
 from pinvsc.sim import state as loop_state
 from pinvsc.control import Controller
 from pinvsc.errors import ChoiceError, ParameterError
@@ -53,7 +53,7 @@ RECORD_PERIOD = 1e-3  # [s] default spacing of recorded traces (rounded to a mul
 # weak): it is flagged diverged like a run that left its limits.
 LOST_TRACKING = 1.0
 # The keywords simulate takes besides arm, ref, controller.
-KEYWORDS = ("settings", "sensor", "record", "check_limits")
+KEYWORDS = ("settings", "sensor", "record", "check_limits", "model")
 
 
 def resolve_settings(arm: Robot, settings: SimSettings | None = None) -> SimSettings:
@@ -143,12 +143,14 @@ def _check_inputs(arm, ref, controller, record, sensor, check_limits) -> SensorM
     return sensor
 
 
-def _initial_state(arm: Robot, ref0: dict, controller: Controller, G: np.ndarray, initial: str, K: int):
+def _initial_state(arm: Robot, ref0: dict, controller: Controller, G: np.ndarray, initial: str, K: int,
+                   u_rest: np.ndarray):
     """q, v, I ``(K, n)`` and the law's state at t = 0 (see :class:`SimSettings`' ``initial``).
 
     ``"equilibrium"``: at rest at the start of the path, holding the arm
     against gravity with the motor error the controller needs for the
-    holding voltage ``R I`` (fixed-point iteration: gravity depends on q).
+    holding voltage ``R I`` less the feedforward at rest ``u_rest (n,)``
+    (fixed-point iteration: gravity depends on q).
     """
     n = arm.nv
     D = arm.drive_arrays
@@ -156,7 +158,7 @@ def _initial_state(arm: Robot, ref0: dict, controller: Controller, G: np.ndarray
     v = np.repeat(ref0["qd"][None, :], K, axis=0)
     if initial == "reference":
         I = np.zeros((K, n))
-        return q, v, I, controller.initial_law_state(D.resistance * I, G)
+        return q, v, I, controller.initial_law_state(D.resistance * I - u_rest, G)
     check_holding(arm, q[0])
     q_ref = q.copy()
     scale = D.gear_ratio * D.torque_constant  # joint torque per amp
@@ -167,13 +169,25 @@ def _initial_state(arm: Robot, ref0: dict, controller: Controller, G: np.ndarray
     for _ in range(50):
         if not moving.any():
             break
-        e = controller.holding_error(D.resistance * I, G)  # at rest: U = R I
+        e = controller.holding_error(D.resistance * I - u_rest, G)  # at rest: U = R I, the law's share
         q_new = q_ref - e / D.gear_ratio
         step = np.abs(q_new - q).max(axis=1)
         q[moving] = q_new[moving]
         I[moving] = arm.gravity(q[moving]) / scale
         moving &= step >= 1e-15
-    return q, v, I, controller.initial_law_state(D.resistance * I, G)
+    return q, v, I, controller.initial_law_state(D.resistance * I - u_rest, G)
+
+
+def _feedforward(model: Robot, ref: Reference, settings: SimSettings, M: int, r: dict):
+    """The feedforward table on the sample grid and the voltage at rest before the path, from the
+    nominal ``model``; the table is kept in the reference's cache (an optimiser reuses it)."""
+    mode = settings.feedforward
+    key = ("feedforward", mode, M, settings.sample_period)
+    cached = ref.cache.get(key)
+    if cached is None or cached[0] is not model:  # the arm held in the entry: an id is never reused
+        cached = ref.cache[key] = (model, feedforward.voltage_table(model, r, settings.sample_period, mode),
+                                   feedforward.resting_voltage(model, r["q"][0], mode))
+    return cached[1], cached[2]
 
 
 def _threads(settings: SimSettings, K: int) -> int:
@@ -187,7 +201,8 @@ def _threads(settings: SimSettings, K: int) -> int:
 
 
 def check_run(arm: Robot, ref: Reference, controller: Controller, settings: SimSettings | None = None, *,
-              sensor: SensorModel | None = None, record: str = "full", check_limits: bool | None = None):
+              sensor: SensorModel | None = None, record: str = "full", check_limits: bool | None = None,
+              model: Robot | None = None):
     """Refuse what :func:`simulate` refuses, without running: the arguments, the horizon, the memory,
     drives that cannot hold the start posture (``initial`` other than ``"reference"``), a
     ``dynamics_every`` beyond 10x the default rule's; and warn of a ``record_period`` leaving too few
@@ -199,6 +214,10 @@ def check_run(arm: Robot, ref: Reference, controller: Controller, settings: SimS
     and the horizon [s].
     """
     sensor = _check_inputs(arm, ref, controller, record, sensor, check_limits)
+    if model is not None and (not isinstance(model, Robot) or model.nv != arm.nv):
+        raise ParameterError(f"model must be the nominal pinvsc.Robot of the arm ({arm.nv} joints) that the "
+                             f"feedforward is computed from, got {type(model).__name__}"
+                             + (f" with {model.nv} joints" if isinstance(model, Robot) else ""))
     G = controller.gains(arm.nv)
     settings = resolve_settings(arm, settings)
     M, every, horizon = _validate(settings, ref)
@@ -223,6 +242,7 @@ def simulate(
     sensor: SensorModel | None = None,
     record: str = "full",
     check_limits: bool | None = None,
+    model: Robot | None = None,
     **stale,
 ) -> SimResult:
     """Simulate the arm following ``ref`` under ``controller`` (K runs at once).
@@ -247,6 +267,10 @@ def simulate(
             whose peak current exceeds U_max/R (:mod:`pinvsc.model.limits`);
             default: when ``record="full"`` (the optimisers' and landscapes'
             ``"metrics"`` runs only report the ratios in the metrics).
+        model: the nominal arm the feedforward (``settings.feedforward``) is
+            computed from; default ``arm`` itself. A perturbed plant meets
+            the feedforward of the arm the gains were tuned on this way
+            (:func:`pinvsc.robustness` passes its nominal arm).
 
     Raises:
         HoldingError: the drives cannot hold the start posture against
@@ -265,7 +289,7 @@ def simulate(
     """
     refuse_keywords("simulate", stale, KEYWORDS)
     settings, sensor, G, M, every, horizon = check_run(arm, ref, controller, settings, sensor=sensor,
-                                                       record=record, check_limits=check_limits)
+                                                       record=record, check_limits=check_limits, model=model)
     K = G.shape[1]
     settings = replace(settings, threads=_threads(settings, K), substeps=int(settings.substeps),
                        sample_period=float(settings.sample_period),
@@ -276,25 +300,28 @@ def simulate(
     t_samples, r = _reference_samples(ref, M, settings.sample_period)
     if settings.dynamics_every is None:
         settings = replace(settings, dynamics_every=multirate.default_every(settings.plant_step, r["qd"]))
-    result = _run(arm, ref, controller, sensor, settings, G, M, every, record, t_samples, r, wall0)
+    u_ff = _feedforward(arm if model is None else model, ref, settings, M, r)
+    result = _run(arm, ref, controller, sensor, settings, G, M, every, record, t_samples, r, wall0, u_ff)
     if record == "full" if check_limits is None else check_limits:
         warn_limits(result)
     return result
 
 
-def _run(arm, ref, controller, sensor, settings, G, M, every, record, t_samples, r, wall0) -> SimResult:
-    """The simulation proper: the initial state, the loop (:mod:`pinvsc.sim.stepping`) and its result."""
+def _run(arm, ref, controller, sensor, settings, G, M, every, record, t_samples, r, wall0, u_ff) -> SimResult:
+    """The simulation proper: the initial state, the loop (:mod:`pinvsc.sim.stepping`) and its result;
+    ``u_ff`` is the feedforward's ``(table, voltage at rest)``."""
     K, n = G.shape[1], arm.nv
     X = np.zeros((3, K, n))
     X[kern.X_Q], X[kern.X_V], X[kern.X_I], law_state = _initial_state(
-        arm, {"q": r["q"][0], "qd": r["qd"][0]}, controller, G, settings.initial, K)
+        arm, {"q": r["q"][0], "qd": r["qd"][0]}, controller, G, settings.initial, K, u_ff[1])
     initial_state = {"q": X[kern.X_Q].copy(), "qd": X[kern.X_V].copy(), "current": X[kern.X_I].copy()}
     split = min(M, int(round(ref.duration / settings.sample_period)))  # the sample where the path ends
     rec_idx = loop_state.recorded(M, every, split)
     names = ["q", "e", "voltage"] + (["qd", "current", "ed", *controller.traces] if record == "full" else [])
     spec, state = loop_state.build(arm, controller, sensor, settings, G, X, np.ascontiguousarray(law_state),
                                    np.ascontiguousarray(r["theta"]), np.ascontiguousarray(r["theta_d"]), names,
-                                   rec_idx, split, stepping.chunks(K, settings.threads, settings.dynamics_every == 1))
+                                   rec_idx, split, stepping.chunks(K, settings.threads, settings.dynamics_every == 1),
+                                   u_ff[0])
     _integrate(arm, controller.law, sensor.law, spec, state, settings.threads)
     traces = {nm: state.Rec[i] for i, nm in enumerate(names)}
     _flag_lost(traces["q"], state.alive, state.died_at, r["q"][rec_idx], t_samples[rec_idx])

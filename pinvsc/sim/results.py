@@ -255,6 +255,8 @@ class SimResult:
         out["chattering_path_hz"] = A_path[kern.A_REV].max(axis=1) / max(t_end, 1e-300)
         hold_rev = self.reversals - A_path[kern.A_REV]
         out["chattering_hold_hz"] = hold_rev.max(axis=1) / hold if hold > 0 else np.zeros(self.K)
+        volts = self.traces["voltage"][:, late]  # (K, T_late, n)
+        out["ripple_hold_v"] = volts.std(axis=1).max(axis=1) if late.sum() > 1 else np.zeros(self.K)
         out["hold_s"] = np.full(self.K, hold)
         return out
 
@@ -309,8 +311,10 @@ class SimResult:
         peak and RMS over the run [deg]);
         ``energy_J`` (eq. 12); ``energy_per_motor_J``; ``signed_energy_J``;
         ``peak_voltage_V``; ``voltage_saturation_s`` (longest time a motor
-        spent at U_max); ``chattering_hz`` (sign reversals of U per second,
-        mean over motors) and ``chattering_max_hz`` (the worst motor);
+        spent at U_max); ``chattering_hz`` (reversals per second of the
+        feedback voltage, U less the feedforward, across the band
+        ``+-SimSettings.chattering_band U_max``: a Schmitt trigger, default
+        +-1 %; mean over motors) and ``chattering_max_hz`` (the worst motor);
         ``e_max_rad`` (motor error peaks); ``peak_current_A`` and
         ``peak_torque_Nm`` (per joint, the drive's ``N K_t |I|``),
         ``current_ratio_max`` (worst joint's peak current over its stall
@@ -327,7 +331,9 @@ class SimResult:
         within it at the end); ``hold_motion_mm`` how far the tool strays from
         its final position over the hold's last half; ``energy_path_J``,
         ``energy_hold_J``; ``chattering_path_hz``, ``chattering_hold_hz``
-        (worst motor's reversals per second in each phase); ``hold_s``.
+        (worst motor's reversals per second in each phase); ``ripple_hold_v``
+        (the worst motor's voltage ripple over the hold's last half: the RMS of
+        U about its mean there [V]); ``hold_s``.
         A diverged run scores ``inf`` in every metric (``DIVERGED_VALUE``),
         ``diverged`` and ``pose_length_m`` aside. With K > 1 and ``k=None``, every value
         is a list over runs.

@@ -33,6 +33,11 @@ MIN_RECORDS = 100
 # The pose error's length scale L [m/rad], e_p = sqrt(e_w^2 + (L e_r)^2): a tool turned by 1 degree
 # counts as 1.75 mm off (docs/simulation.md, "The orientation error").
 POSE_LENGTH = 0.1
+# The feedforward's modes (pinvsc.sim.feedforward) and the chattering count's default band: a reversal of
+# the feedback voltage counts when it swings from above +band U_max to below -band U_max or back (a
+# Schmitt trigger; docs/simulation.md, "Chattering"); 0 counts every change of sign (the paper study's).
+FEEDFORWARDS = ("none", "gravity", "model")
+CHATTERING_BAND = 0.01
 
 @dataclass(frozen=True)
 class SimSettings:
@@ -72,6 +77,18 @@ class SimSettings:
             and ``space="pose"`` score (a scoring setting: the simulation
             itself does not read it). Default :data:`POSE_LENGTH`, 0.1 m/rad:
             1 degree of tool rotation counts as 1.75 mm.
+        feedforward: ``"none"`` (the law alone, as the paper has it), ``"gravity"``
+            (plus the voltage holding the reference posture against gravity) or
+            ``"model"`` (plus the nominal model's whole inverse along the
+            reference: RNEA with N^2 J_m and friction through each drive's
+            R, L and K_e; :mod:`pinvsc.sim.feedforward`), added to the law's
+            output before the ±U_max clip.
+        chattering_band: the chattering count's hysteresis, a share of each
+            drive's U_max [-]: a reversal counts when the feedback voltage
+            (the applied voltage less the feedforward) swings from above
+            ``+band U_max`` to below ``-band U_max`` or back (a Schmitt
+            trigger); 0 counts every change of sign. Default
+            :data:`CHATTERING_BAND`, 1 %.
     """
 
     sample_period: float = 1e-4
@@ -84,6 +101,8 @@ class SimSettings:
     delay: int = 0
     dynamics_every: int | None = None
     pose_length: float = POSE_LENGTH
+    feedforward: str = "none"
+    chattering_band: float = CHATTERING_BAND
 
     def __post_init__(self) -> None:
         # field by field; what depends on the reference (horizon vs T_s, memory) is checked by simulate
@@ -98,6 +117,9 @@ class SimSettings:
         checks.whole("dynamics_every", self.dynamics_every, 1, DYNAMICS_EVERY_MAX, allow_none=True)
         checks.real("divergence_margin", self.divergence_margin, 0.0, lo_open=True, unit="rad or m")
         checks.real("pose_length", self.pose_length, 0.0, lo_open=True, unit="m/rad")
+        if not isinstance(self.feedforward, str) or self.feedforward not in FEEDFORWARDS:
+            raise ChoiceError("feedforward", self.feedforward, FEEDFORWARDS)
+        checks.real("chattering_band", self.chattering_band, 0.0, 0.5, unit="share of U_max")
 
     @property
     def plant_step(self) -> float:

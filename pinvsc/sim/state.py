@@ -47,6 +47,7 @@ SPEC_FIELDS = {
     "S": f8_1,  # (P,) the sensor's parameters, sensor.parameters(period)
     "G": f8_3,  # (rows, K, n) the controller's parameters
     "noise": f8_3,  # (M + 1 or 1, K, n) the sensor's angle noise per sample
+    "u_ff": f8_2,  # (M + 1 or 1, n) the feedforward voltage applied at each sample (pinvsc.sim.feedforward)
     "lower": f8_1,  # (n,) joint limits
     "upper": f8_1,
     "rec_of": i8_1,  # (M + 1,) the recorded instant of each sample, -1 if none
@@ -55,6 +56,7 @@ SPEC_FIELDS = {
     "h": types.float64,  # plant step [s]
     "period": types.float64,  # sample period [s]
     "margin": types.float64,  # divergence margin beyond the joint limits
+    "band": types.float64,  # the chattering count's band, a share of U_max (SimSettings.chattering_band)
     "substeps": types.int64,  # plant steps per sample
     "every": types.int64,  # plant steps between two linearisations (multirate)
     "split": types.int64,  # the plant step where the path ends (accumulators kept there)
@@ -67,7 +69,7 @@ STATE_FIELDS = {
     "Z": f8_3,  # (n_states, K, n) the sensor's state, sensor.initial_state(K, n)
     "LS": f8_3,  # the law's per-loop state
     "O": f8_3,  # (traces, K, n) the law's traced signals
-    "C": f8_3,  # (3, K, n) applied voltage and errors, rows kern.C_*
+    "C": f8_3,  # (4, K, n) applied voltage, errors, the chattering trigger's side, rows kern.C_*
     "S": f8_3,  # (8, K, n) stage buffers, rows kern.S_*
     "B": f8_3,  # (delay, K, n) the voltages computed, not yet applied
     "A": f8_3,  # (8, K, n) accumulators, rows kern.A_*
@@ -139,10 +141,12 @@ def sensor_arrays(sensor, period: float, samples: int, K: int, n: int):
     return noise, S, Z
 
 
-def build(arm, controller, sensor, settings, G, X, law_state, theta_r, theta_rd, names, rec_idx, split, chunks):
+def build(arm, controller, sensor, settings, G, X, law_state, theta_r, theta_rd, names, rec_idx, split, chunks,
+          u_ff):
     """The loop's :data:`Spec` and :data:`State` at t = 0.
 
     ``X (3, K, n)`` is the initial state (updated in place by the loop),
+    ``u_ff`` the feedforward table (:func:`pinvsc.sim.feedforward.voltage_table`),
     ``names`` the recorded traces, ``rec_idx`` the recorded samples,
     ``split`` the sample where the path ends, ``chunks`` the threads' runs.
     """
@@ -158,9 +162,11 @@ def build(arm, controller, sensor, settings, G, X, law_state, theta_r, theta_rd,
     every = settings.dynamics_every
     noise, S_sensor, Z = sensor_arrays(sensor, settings.sample_period, M + 1, K, n)
     spec = Spec(theta_r=theta_r, theta_rd=theta_rd, P=P, N=np.ascontiguousarray(P[kern.P_N]), S=S_sensor, G=G,
-                noise=noise, lower=arm.lower_limits, upper=arm.upper_limits,
+                noise=noise, u_ff=np.ascontiguousarray(u_ff, dtype=np.float64), lower=arm.lower_limits,
+                upper=arm.upper_limits,
                 rec_of=rec_of, rec_src=rec_src, chunks=chunks, h=float(h), period=float(settings.sample_period),
-                margin=float(settings.divergence_margin), substeps=int(settings.substeps),
+                margin=float(settings.divergence_margin), band=float(settings.chattering_band),
+                substeps=int(settings.substeps),
                 every=int(every), split=int(split * settings.substeps),
                 measured=not sensor.perfect, exact=every == 1)
     S = np.zeros((kern.N_STAGE_ROWS, K, n))
@@ -168,7 +174,7 @@ def build(arm, controller, sensor, settings, G, X, law_state, theta_r, theta_rd,
     A = np.zeros((kern.N_ACCUMULATORS, K, n))
     A[kern.A_IPEAK] = np.abs(X[kern.X_I])
     state = State(X=X, Mt=X if sensor.perfect else np.zeros((2, K, n)), Z=Z, LS=law_state,
-                  O=np.zeros((len(traces), K, n)), C=np.zeros((3, K, n)), S=S,
+                  O=np.zeros((len(traces), K, n)), C=np.zeros((kern.N_SIGNAL_ROWS, K, n)), S=S,
                   # the computation delay's voltages, in slot order; at rest the holding voltage R I
                   B=np.repeat((arm.drive_arrays.resistance * X[kern.X_I])[None], settings.delay, axis=0),
                   A=A, A_path=np.zeros_like(A), alive=np.ones(K, dtype=np.bool_), died_at=np.full(K, np.nan),

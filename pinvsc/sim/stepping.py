@@ -54,8 +54,10 @@ def _sample(k, r, law, sensor, measured, X, Mt, Z, LS, O, C, A, B, alive, Rec, s
     if measured:
         noise = spec.noise[k if spec.noise.shape[0] > 1 else 0]
         sensor(X, spec.N, spec.S, noise, spec.period, Mt, Z, k == 0, r)
+    last = spec.u_ff.shape[0] - 1  # the feedforward table: a row per sample, or one row of zeros (none)
     kern.control_k(law, measured, spec.theta_r[k], spec.theta_rd[k], Mt, spec.P, spec.G, LS, O, alive, C, A,
-                   spec.period, B, k % max(B.shape[0], 1), r)
+                   spec.period, B, k % max(B.shape[0], 1), r, spec.u_ff[min(k, last)],
+                   spec.u_ff[min(k + B.shape[0], last)], spec.band)
     i = spec.rec_of[k]
     if i >= 0:
         rec_src = spec.rec_src

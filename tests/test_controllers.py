@@ -42,10 +42,10 @@ def test_unknown_switch_lists_choices():
 
 def test_gain_shapes():
     n = 3
-    assert pinvsc.VSC().gains(n).shape == (4, 1, 3)
+    assert pinvsc.VSC().gains(n).shape == (len(pinvsc.VSC.params), 1, 3)
     assert pinvsc.VSC(lam=[1, 2, 3]).gains(n)[0].tolist() == [[1, 2, 3]]
     g = pinvsc.VSC(lam=np.arange(1, 5)[:, None]).gains(n)
-    assert g.shape == (4, 4, 3)
+    assert g.shape == (len(pinvsc.VSC.params), 4, 3)
     with pytest.raises(ParameterError, match="joints"):
         pinvsc.VSC(lam=[1, 2]).gains(n)
     with pytest.raises(ParameterError, match="batch"):
@@ -54,18 +54,22 @@ def test_gain_shapes():
         pinvsc.VSC().replace(kappa=1.0)
 
 
-def _one_step(controller, e, ed, umax=24.0):
-    """One control step of the composed kernel for one loop, measured (e, ed) given."""
+def _one_step(controller, e, ed, umax=24.0, ff=0.0, band=0.0, C=None, A=None, S=None):
+    """One control step of the composed kernel for one loop, measured (e, ed) given; ``ff`` the
+    feedforward [V], ``band`` the chattering band (share of U_max); C, A, S carried from a previous step."""
     n, K = 1, 1
     P = np.zeros((13, n))
     P[kern.P_UMAX] = umax
     G = controller.gains(n)
-    S = controller.initial_law_state(np.zeros((K, n)), G)
+    S = controller.initial_law_state(np.zeros((K, n)), G) if S is None else S
     O = np.zeros((len(controller.traces), K, n))
     Mt = np.array([-e, -ed], dtype=float).reshape(2, 1, 1)  # theta_r = 0: e = -theta
-    C, A = np.zeros((3, K, n)), np.zeros((7, K, n))
+    C = np.zeros((kern.N_SIGNAL_ROWS, K, n)) if C is None else C
+    A = np.zeros((kern.N_ACCUMULATORS, K, n)) if A is None else A
     control = kern.control_kernel(controller.law)
-    control(np.zeros(1), np.zeros(1), Mt, P, G, S, O, np.ones(1, bool), C, A, 1e-4, np.zeros((0, K, n)), 0)
+    ffs = np.full(1, float(ff))
+    control(np.zeros(1), np.zeros(1), Mt, P, G, S, O, np.ones(1, bool), C, A, 1e-4, np.zeros((0, K, n)), 0,
+            ffs, ffs, band)
     return C, A, {nm: O[i, 0, 0] for i, nm in enumerate(controller.traces)}, S
 
 
@@ -227,3 +231,67 @@ def test_vsc_without_its_switching_term_warns():
     with warnings.catch_warnings():
         warnings.simplefilter("error", ParameterWarning)
         pinvsc.VSC(gamma=1e-3)
+
+
+# ------------------------------------------------------------ feedforward and the chattering count
+def test_feedforward_is_added_before_the_clip():
+    """U = law + U_ff, then clipped to +-U_max."""
+    law = pinvsc.PD(kp=12.0, kd=0.0)
+    C, _, _, _ = _one_step(law, 0.05, 0.0, ff=2.5)
+    assert C[kern.C_U, 0, 0] == pytest.approx(12.0 * 0.05 + 2.5)
+    C, _, _, _ = _one_step(law, 0.05, 0.0, umax=3.0, ff=2.5)
+    assert C[kern.C_U, 0, 0] == pytest.approx(3.0)  # 3.1 V asked, 3 V allowed
+
+
+def _reversals(signal, band, umax=10.0, ff=0.0):
+    """Reversals the kernel counts for a feedback voltage sequence (a PD with kp = 1 on e = signal)."""
+    C = A = None
+    for v in signal:
+        C, A, _, _ = _one_step(pinvsc.PD(kp=1.0, kd=0.0), float(v), 0.0, umax=umax, ff=ff, band=band, C=C, A=A)
+    return int(A[kern.A_REV, 0, 0])
+
+
+def test_schmitt_trigger_counts_swings_across_the_band_only():
+    """A ripple inside +-1 % U_max is no reversal; a swing across the band is; band 0 counts every sign."""
+    t = np.arange(400) * 1e-3
+    ripple = 0.05 * np.sin(2 * np.pi * 50 * t)  # 50 mV at 50 Hz on a 10 V drive: 0.5 % of U_max
+    assert _reversals(ripple, band=0.01) == 0
+    assert _reversals(ripple, band=0.0) == 39  # every zero crossing: 2 per period over 20 periods, less the first
+    bang = 2.0 * np.sign(np.sin(2 * np.pi * 25 * t))  # a bang-bang limit cycle at +-2 V, 25 Hz
+    assert _reversals(bang, band=0.01) == 19
+    # a swing from above to inside the band and back counts nothing; across to the other side counts once
+    assert _reversals([0.5, 0.05, 0.5, 0.05, -0.5], band=0.01) == 1
+
+
+def test_the_count_is_of_the_feedback_voltage():
+    """A steady feedforward does not hide (or make) reversals: the law's swing across the band counts."""
+    t = np.arange(200) * 1e-3
+    swing = 0.5 * np.sign(np.sin(2 * np.pi * 25 * t))  # +-0.5 V around a 5 V holding voltage
+    assert _reversals(swing, band=0.01, ff=5.0) == _reversals(swing, band=0.01) == 9
+
+
+# ------------------------------------------------------------------------ integral action
+def test_vsc_integral_action_is_the_paper_law_at_zero():
+    """lam_i = 0 gives eq. (3) to the last bit; lam_i > 0 adds lam_i z to sigma."""
+    e, ed = 0.3, 0.7
+    base = _one_step(pinvsc.VSC(switch="sat"), e, ed)
+    zero = _one_step(pinvsc.VSC(switch="sat", lam_i=0.0), e, ed)
+    assert base[2]["sigma"] == zero[2]["sigma"] and base[0][kern.C_U, 0, 0] == zero[0][kern.C_U, 0, 0]
+    S = np.full((1, 1, 1), 0.2)  # z = 0.2 rad s
+    _, _, tr, S = _one_step(pinvsc.VSC(switch="sat", lam_i=5.0), 0.01, 0.0, S=S)
+    assert tr["sigma"] == pytest.approx(0.01 * (13.74 * 0.01 + 5.0 * 0.2))
+
+
+def test_vsc_integral_is_conditional_and_clamped():
+    """z integrates e only inside the boundary layer, and never beyond |K_sigma lam_i z| = delta."""
+    ctl = pinvsc.VSC(switch="sat", lam_i=50.0, k_sigma=0.01, delta=0.05)
+    S = np.zeros((1, 1, 1))
+    _one_step(ctl, 10.0, 0.0, S=S)  # sigma = 1.37 > delta: saturated, no integration
+    assert S[0, 0, 0] == 0.0
+    for _ in range(20000):
+        _one_step(ctl, 0.1, 0.0, S=S)  # sigma = 0.01374 + 0.5 z: integrates while it is below delta
+    assert S[0, 0, 0] == pytest.approx((0.05 - 0.01374) / 0.5, abs=2e-5)  # stops at the layer's edge
+    S[:] = 0.0
+    for _ in range(20000):
+        _one_step(ctl, 0.1, -2.0, S=S)  # sigma = -0.00626 + 0.5 z stays inside: z runs into its clamp
+    assert S[0, 0, 0] == pytest.approx(0.05 / (0.01 * 50.0))

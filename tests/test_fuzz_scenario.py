@@ -85,6 +85,8 @@ RANGES = {
     ("simulation", "horizon"): _in(0.0, lo_open=True),
     ("simulation", "dynamics_every"): _in(1, 10 * 100, integer=True),
     ("simulation", "pose_length"): _in(0.0, lo_open=True),
+    ("simulation", "feedforward"): lambda x: x in ("none", "gravity", "model"),
+    ("simulation", "chattering_band"): _in(0.0, 0.5),
     # [path] (pinvsc/scenario/schema.py PathSpec, docs/bring-your-own-arm.md)
     ("path", "duration"): lambda x: x == "shortest" or _in(0.0, lo_open=True)(x),
     ("path", "profile"): lambda x: x in ("trapezoid", "quintic"),
@@ -105,6 +107,7 @@ RANGES = {
     ("controller", "switch"): lambda x: x in ("sat", "sign"),
     ("controller", "lam"): _gain(False), ("controller", "gamma"): _gain(True),
     ("controller", "k_sigma"): _gain(True), ("controller", "delta"): _gain(True),
+    ("controller", "lam_i"): _gain(False),
     # [sensor] (pinvsc/control/sensors.py Sensor)
     ("sensor", "type"): lambda x: x == "encoder",
     ("sensor", "counts_per_rev"): _in(1, integer=True),
@@ -191,6 +194,7 @@ FACTORS = (0.5, 2.0, 1e-3, 1e3, 1e-300, 1e300, -1.0, 0.0)
 # a valid value of the keys a base may not set, to draw near
 EXAMPLES = {"simulation.sample_period": 8e-4, "simulation.substeps": 8, "simulation.delay": 1,
             "simulation.horizon": 1.0, "simulation.dynamics_every": 20, "simulation.pose_length": 0.1,
+            "simulation.chattering_band": 0.01,
             "sensor.counts_per_rev": 4096, "sensor.cutoff_hz": 200.0, "sensor.noise_std": 1e-4, "sensor.seed": 1,
             "optimize.maxiter": 50, "optimize.popsize": 10, "optimize.basin_check": 16, "optimize.demand_mm": 0.5,
             "path.blend": 0.25, "path.hold": 1.0, "path.duration": 2.0}

@@ -31,7 +31,7 @@ def test_chunks_through_an_executor_equal_one_call(arm, ref):
         chunked = landscape(arm, ref, chunk=4, executor=ex, **kw)
     for key in whole.metrics:
         np.testing.assert_array_equal(whole.metrics[key], chunked.metrics[key])
-    assert whole.fixed == {"gamma": 3.837, "k_sigma": 0.01}
+    assert whole.fixed == {"gamma": 3.837, "k_sigma": 0.01, "lam_i": 0.0}
     back = Landscape.from_json(whole.to_json())
     np.testing.assert_array_equal(back.metrics["ITAE"], whole.metrics["ITAE"])
 

@@ -175,7 +175,8 @@ def _run_one(arm, ref, controller, sample: dict, p: Perturbations, settings, sen
     period = st.sample_period * t.period_factor
     substeps = max(1, int(round(period / (st.sample_period / st.substeps))))  # the plant step kept
     res = simulate(perturbed, ref, controller, st.replace(sample_period=period, substeps=substeps, **t.settings),
-                   sensor=sensor, record="metrics", check_limits=False)
+                   sensor=sensor, record="metrics", check_limits=False,
+                   model=arm)  # the feedforward (if any) is the nominal arm's: what model error costs
     m = res.metrics()
     return {k: m[k] for k in KEPT}
 
@@ -186,7 +187,7 @@ PLANT_BYTES = 2048
 RUN_BYTES = 1024
 # The metrics kept per (plant, controller) run: the paper's tool-space figures, the tool orientation's
 # (er_max_deg) and the ITAE in pose space (position and orientation, pinvsc.sim.integrals.metric_key).
-KEPT = ("ew_max_mm", "energy_J", "chattering_max_hz", "diverged", "ITAE", "effort_ratio_max", "current_ratio_max",
+KEPT = ("ew_max_mm", "ew_end_mm", "energy_J", "chattering_max_hz", "diverged", "ITAE", "effort_ratio_max", "current_ratio_max",
         "er_max_deg", metric_key("ITAE", "pose"))
 
 

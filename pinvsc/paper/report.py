@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
+from pinvsc.paper.feedforward import feedforward_section
 from pinvsc.paper.report_sections import PARETO_FIGURE, ROBUSTNESS_FIGURE, pareto_section, robustness_section
 from pinvsc.paper import data as P
 from pinvsc.paper.bands import band_note, band_text, stored_band
@@ -344,7 +345,7 @@ def _beyond_the_paper(results: dict) -> list[str]:
                   f"{DEMAND_MM:g} mm contour of e_wmax (cyan), the chattering onset (red dashes), the non-optimal "
                   "gains, our optimum and the paper's.", ""] + land_lines
     return (lines + _sensitivity_section(results) + _super_twisting_section(results)
-            + _robustness_lines(results) + pareto_section(results))
+            + _robustness_lines(results) + pareto_section(results) + feedforward_section(results))
 
 
 def _robustness_lines(results: dict) -> list[str]:

@@ -189,11 +189,13 @@ def section_problem(key: str, data) -> str | None:
     """What keeps the report from reading the stored section ``key`` (landscapes, robustness, pareto, bands),
     or None."""
     from pinvsc.paper.bands import bands_problem
+    from pinvsc.paper.feedforward import feedforward_section
     from pinvsc.paper.report_sections import pareto_section, robustness_section
 
     if key == "bands":
         return bands_problem(data)
-    read = {"landscapes": _landscapes_readable, "robustness": robustness_section, "pareto": pareto_section}[key]
+    read = {"landscapes": _landscapes_readable, "robustness": robustness_section, "pareto": pareto_section,
+            "feedforward": feedforward_section}[key]
     if not isinstance(data, dict):
         return f"it is {_kind(data)}, not a dictionary"
     try:

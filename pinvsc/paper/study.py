@@ -194,7 +194,7 @@ def _read_previous(path: Path) -> dict | None:
                       "--force to start afresh (its content is overwritten)")
 
 
-DERIVED = ("landscapes", "robustness", "pareto", "bands")  # computed from the optima, after them
+DERIVED = ("landscapes", "robustness", "pareto", "bands", "feedforward")  # computed from the optima, after them
 
 
 def _keep_sound(results: dict, old: dict, log) -> None:
@@ -358,6 +358,7 @@ def run_study(out_dir, quick: bool = False, resume: bool = False, executor=None,
 def _run(out: Path, config: StudyConfig, results: dict, setup: tuple, executor, max_workers, progress,
          log) -> dict:
     """:func:`run_study` from its starting ``results`` on, holding ``out``'s lock."""
+    from pinvsc.paper.feedforward import feedforward_runs
     from pinvsc.paper.figures import study_figures
     from pinvsc.paper.claims import check_claims
     from pinvsc.paper.report import write_report
@@ -380,7 +381,8 @@ def _run(out: Path, config: StudyConfig, results: dict, setup: tuple, executor, 
                               ("robustness", _robustness, config.robustness_samples > 0),
                               ("pareto", _pareto, config.pareto_shape[0] > 0),
                               ("bands", partial(_bands, executor=executor, max_workers=max_workers),
-                               config.band_samples > 0)):
+                               config.band_samples > 0),
+                              ("feedforward", partial(feedforward_runs, settings=study_settings(arm, config)), True)):
         if wanted and not results.get(key):
             results[key] = make(config, arm, ref, results if key == "bands" else results["tasks"], log)
             write_json(path, results)

@@ -16,12 +16,21 @@ its duration is twice the shortest the velocity limits allow, at least 1 s.
 ``--path circle`` and ``--path square`` write a 4 cm circle or square from
 the same posture instead (:mod:`pinvsc.scenario.init_paths`).
 
-The controller is a VSC with a boundary layer, ``lambda = 20 1/s``,
-``gamma = U_max / 2``, ``delta = 0.05``, and ``K_sigma`` per joint so that
-in the boundary layer the derivative part of each loop,
-``K_d = gamma K_sigma / delta`` [V s/rad], damps the motor at a quarter of
-what one sample period can take: ``K_t K_d / R * T_s / J = 0.25`` with
-``J = M_ii(q0) / N^2`` the inertia the motor sees. Shared gains in volts
+The controller is a VSC with a boundary layer on top of the arm's own
+model: ``[simulation] feedforward = "model"`` adds the voltages the
+nominal model needs along the path (:mod:`pinvsc.sim.feedforward`), so the
+law only corrects what the model gets wrong, and ``lam_i = 100 1/s^2``
+(a critically damped surface at the start lambda) removes the steady error
+a model error leaves at rest. ``lambda = 20 1/s``, ``gamma = U_max / 2``,
+``delta = 0.05``, and ``K_sigma`` per joint so that in the boundary layer
+the derivative part of each loop, ``K_d = K_sigma (gamma / delta +
+lambda)`` [V s/rad], is a quarter of the gain at which the sampled
+velocity loop (1 ms, one sample of delay, the drive's L/R; ``J =
+M_ii(q0) / N^2`` the inertia the motor sees) turns unstable
+(:func:`pinvsc.control.sampled_loop.derivative_gain_limit`). Without the
+feedforward, tuned gains miss a 1 mm demand on most arms: the law must
+then grow an error to supply the holding voltage (docs/bring-your-own-arm.md,
+"Feedforward"). Shared gains in volts
 per motor radian cannot suit a 150 N m shoulder and a 28 N m wrist at once
 (one chatters, the other lags), so this start is per joint; ``pinvsc
 optimize`` then tunes lambda and gamma. The scenario's controller runs at
@@ -56,7 +65,10 @@ from pinvsc.scenario.init_paths import (DIRECTIONS, INIT_PATHS, ORIENTATION_NOTE
 LIMIT_MARGIN = 0.1  # of each joint's range
 HOLD_SHARE = 0.4  # of the stall torque, at most, to hold the start posture (below gamma = U_max / 2)
 SAMPLE_PERIOD = 1e-3  # [s] the scenario's controller period
-DAMPING_SHARE = 0.25  # K_t K_d / R * T_s / J of each loop
+DELAY = 1  # [samples] the scenario's computation delay
+DAMPING_SHARE = 0.25  # each loop's derivative gain, a share of the sampled loop's stability bound
+LAMBDA = 20.0  # [1/s] the starting lambda
+LAMBDA_I = (LAMBDA / 2) ** 2  # [1/s^2] the integral's weight: a critically damped surface at the start lambda
 
 
 def _sampling_box(arm):
@@ -147,15 +159,24 @@ def _line(arm, q0, length, direction, orientation):
     return line_reference(arm, start, end, duration, q0=q0, orientation=orientation)
 
 
-def starting_vsc(arm, q0, sample_period: float = SAMPLE_PERIOD):
-    """The module's starting VSC for ``arm`` at posture ``q0`` (per-joint ``K_sigma``)."""
+def starting_vsc(arm, q0, sample_period: float = SAMPLE_PERIOD, delay: int = DELAY):
+    """The module's starting VSC for ``arm`` at posture ``q0`` (per-joint ``K_sigma``, integral action).
+
+    Each loop's derivative gain in the boundary layer, ``K_d = K_sigma (gamma / delta + lambda)``, is
+    :data:`DAMPING_SHARE` of the bound at which the sampled velocity loop (period, ``delay``, the
+    drive's L/R) turns unstable (:func:`pinvsc.control.sampled_loop.derivative_gain_limit`).
+    """
     from pinvsc.control import VSC
+    from pinvsc.control.sampled_loop import derivative_gain_limit
 
     D = arm.drive_arrays
-    gamma, delta = 0.5 * float(D.voltage_limit.min()), 0.05
+    gamma, delta, lam = 0.5 * float(D.voltage_limit.min()), 0.05, LAMBDA
     inertia = np.diag(arm.mass_matrix(q0)) / D.gear_ratio**2
-    k_sigma = DAMPING_SHARE * inertia * D.resistance / (D.torque_constant * sample_period) * delta / gamma
-    return VSC(lam=20.0, gamma=gamma, k_sigma=np.array([float(f"{k:.3g}") for k in k_sigma]), delta=delta)
+    kd_max = np.array([derivative_gain_limit(J, R, L, kt, ke, sample_period, delay) for J, R, L, kt, ke in zip(
+        inertia, D.resistance, D.inductance, D.torque_constant, D.back_emf_constant)])
+    k_sigma = DAMPING_SHARE * kd_max / (gamma / delta + lam)
+    return VSC(lam=lam, gamma=gamma, k_sigma=np.array([float(f"{k:.3g}") for k in k_sigma]), delta=delta,
+               lam_i=LAMBDA_I)
 
 
 def reach(arm) -> float:
@@ -217,11 +238,16 @@ def scenario_text(urdf: str, tool_frame: str, arm, ref, q0, drives: dict | None,
     lines += path_lines(arm, ref, q0, kind, direction)
     lines += ["[controller]", 'type = "vsc"     # vsc | pd | super-twisting', 'switch = "sat"     # sat | sign']
     lines += [f"lam = {float(np.ravel(start.lam)[0])!r}     # [1/s]", f"gamma = {float(np.ravel(start.gamma)[0])!r}     # [V]",
-              f"k_sigma = {toml_value(np.ravel(start.k_sigma).tolist())}     # per joint (rule: pinvsc.init_scenario)",
-              f"delta = {float(np.ravel(start.delta)[0])!r}"]
+              f"k_sigma = {toml_value(np.ravel(start.k_sigma).tolist())}     # per joint: a quarter of the "
+              "sampled loop's stability bound (rule: pinvsc.init_scenario)",
+              f"delta = {float(np.ravel(start.delta)[0])!r}",
+              f"lam_i = {float(np.ravel(start.lam_i)[0])!r}     # [1/s^2] integral action: removes the steady error "
+              "a model error leaves (0: the paper's law)"]
     lines += ["", "[simulation]     # the digital controller: period, plant steps per period, delay",
               f"sample_period = {SAMPLE_PERIOD!r}", "substeps = 4",
-              "delay = 1     # the voltage computed from a sample is applied at the next one", "",
+              f"delay = {DELAY}     # the voltage computed from a sample is applied at the next one",
+              'feedforward = "model"     # the arm\'s model along the path (RNEA + drives) added to the law; '
+              '"none": the paper\'s law alone', "",
               "[optimize]", 'criterion = "ITAE"     # IAE | ISE | ITAE | ITSE', 'space = "tool"     # tool | joint | pose',
               'layout = "shared"     # shared | per-loop | joint-per-loop | mixed',
               'method = "nelder-mead"     # or differential-evolution', "seed = 0",

@@ -1,0 +1,68 @@
+"""How much derivative gain a sampled drive loop takes before it limit-cycles.
+
+Inside the boundary layer a VSC is a PD on the motor shaft; its derivative
+part ``K_d = gamma K_sigma / delta (+ K_sigma lambda)`` [V s/rad] closes a
+velocity loop around each motor. Sampled at ``T_s`` with ``d`` samples of
+computation delay, through the armature's ``L/R`` lag, that loop is stable
+only below a gain ``K_d,max``; at and beyond it the voltage flips every one
+or two samples (the two-sample limit cycle that reads as chattering). Per
+joint, with ``J`` the inertia the motor sees (``M_ii / N^2``, rotor
+included), the loop is
+
+.. math:: J \\dot\\omega = K_t i, \\qquad L \\dot i = u - R i - K_e \\omega,
+          \\qquad u_k = -K_d\\,\\omega_{k-d}
+
+with u held over each period; :func:`derivative_gain_limit` finds the
+``K_d`` at which the spectral radius of its exact discretisation reaches 1
+(bisection in log K_d). ``pinvsc init`` sets ``K_sigma`` so that ``K_d`` is a
+share of that bound (:mod:`pinvsc.scenario.starter`).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.linalg import expm
+
+
+def _closed_loop(kd: float, J: float, R: float, L: float, kt: float, ke: float, period: float,
+                 delay: int) -> np.ndarray:
+    """The closed loop's transition matrix over one period (state: the plant's, then the delayed voltages)."""
+    if L > 0:
+        A = np.array([[0.0, kt / J], [-ke / L, -R / L]])
+        B = np.array([[0.0], [1.0 / L]])
+    else:  # the current follows the voltage at once: i = (u - K_e w) / R
+        A = np.array([[-kt * ke / (J * R)]])
+        B = np.array([[kt / (J * R)]])
+    m = A.shape[0]
+    aug = np.zeros((m + 1, m + 1))
+    aug[:m, :m], aug[:m, m:] = A * period, B * period
+    E = expm(aug)
+    Ad, Bd = E[:m, :m], E[:m, m:]
+    n = m + delay
+    T = np.zeros((n, n))
+    T[:m, :m] = Ad
+    if delay == 0:
+        T[:m, :m] -= kd * Bd @ np.eye(1, m)  # u_k = -K_d w_k
+        return T
+    T[:m, n - 1:n] = Bd  # the voltage computed d samples ago is applied now
+    if delay > 1:
+        T[m + 1:n, m:n - 1] = np.eye(delay - 1)  # the delay line shifts
+    T[m, :m] = -kd * np.eye(1, m)  # the voltage computed now, from w_k
+    return T
+
+
+def derivative_gain_limit(J: float, R: float, L: float, kt: float, ke: float, period: float,
+                          delay: int = 0) -> float:
+    """``K_d,max`` [V s/rad]: the derivative gain at which the sampled velocity loop turns unstable."""
+    def stable(kd):
+        return np.abs(np.linalg.eigvals(_closed_loop(kd, J, R, L, kt, ke, period, delay))).max() < 1.0
+
+    lo, hi = 1e-12, 1.0
+    while stable(hi) and hi < 1e12:
+        lo, hi = hi, hi * 10.0
+    for _ in range(60):  # bisection in log K_d, to 1e-6 relative
+        mid = np.sqrt(lo * hi)
+        lo, hi = (mid, hi) if stable(mid) else (lo, mid)
+        if hi / lo < 1 + 1e-6:
+            break
+    return float(lo)

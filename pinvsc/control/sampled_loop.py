@@ -15,7 +15,9 @@ included), the loop is
 with u held over each period; :func:`derivative_gain_limit` finds the
 ``K_d`` at which the spectral radius of its exact discretisation reaches 1
 (bisection in log K_d). ``pinvsc init`` sets ``K_sigma`` so that ``K_d`` is a
-share of that bound (:mod:`pinvsc.scenario.starter`).
+share of that bound (:mod:`pinvsc.scenario.starter`). On the SO-101 and
+the UR5 the boundary-layer VSC limit-cycles from 0.5-0.8 of the bound on
+(the loops couple through M(q)); a quarter of it leaves that margin twice.
 """
 
 from __future__ import annotations
@@ -66,3 +68,11 @@ def derivative_gain_limit(J: float, R: float, L: float, kt: float, ke: float, pe
         if hi / lo < 1 + 1e-6:
             break
     return float(lo)
+
+
+def apparent_inertia(arm, q) -> np.ndarray:
+    """``(n,)`` [kg m^2]: the inertia each motor sees at posture ``q`` with the other joints free,
+    ``1 / (M^-1(q))_ii / N_i^2`` (``M`` with the rotors' ``N^2 J_m``); smaller than ``M_ii / N^2``, so the
+    lighter (the worse) case of a loop among loops."""
+    M = arm.mass_matrix(np.asarray(q, dtype=float))
+    return 1.0 / np.diag(np.linalg.inv(M)) / arm.drive_arrays.gear_ratio**2

@@ -26,7 +26,7 @@ a model error leaves at rest. ``lambda = 20 1/s``, ``gamma = U_max / 2``,
 the derivative part of each loop, ``K_d = K_sigma (gamma / delta +
 lambda)`` [V s/rad], is a quarter of the gain at which the sampled
 velocity loop (1 ms, one sample of delay, the drive's L/R; ``J =
-M_ii(q0) / N^2`` the inertia the motor sees) turns unstable
+1 / (M^-1(q0))_ii / N^2`` the inertia the motor sees) turns unstable
 (:func:`pinvsc.control.sampled_loop.derivative_gain_limit`). Without the
 feedforward, tuned gains miss a 1 mm demand on most arms: the law must
 then grow an error to supply the holding voltage (docs/bring-your-own-arm.md,
@@ -167,11 +167,11 @@ def starting_vsc(arm, q0, sample_period: float = SAMPLE_PERIOD, delay: int = DEL
     drive's L/R) turns unstable (:func:`pinvsc.control.sampled_loop.derivative_gain_limit`).
     """
     from pinvsc.control import VSC
-    from pinvsc.control.sampled_loop import derivative_gain_limit
+    from pinvsc.control.sampled_loop import apparent_inertia, derivative_gain_limit
 
     D = arm.drive_arrays
     gamma, delta, lam = 0.5 * float(D.voltage_limit.min()), 0.05, LAMBDA
-    inertia = np.diag(arm.mass_matrix(q0)) / D.gear_ratio**2
+    inertia = apparent_inertia(arm, q0)
     kd_max = np.array([derivative_gain_limit(J, R, L, kt, ke, sample_period, delay) for J, R, L, kt, ke in zip(
         inertia, D.resistance, D.inductance, D.torque_constant, D.back_emf_constant)])
     k_sigma = DAMPING_SHARE * kd_max / (gamma / delta + lam)

@@ -48,13 +48,14 @@ def test_ur5_from_init_to_animation(tmp_path):
     assert init.returncode == 0, init.stderr
     assert "shoulder_pan_joint" in init.stdout and "effort" in init.stdout  # it prints the drives it chose
     sim = _run("simulate", "ur5.toml", "--out", "sim", cwd=tmp_path)
-    assert sim.returncode == 0, sim.stderr
     metrics = json.loads((tmp_path / "sim" / "metrics.json").read_text())
+    # exit 3 exactly when the verdict misses (the files are written either way)
+    assert sim.returncode == (0 if metrics["sat"]["verdict"]["meets_all"] else 3), sim.stderr
     assert set(metrics) == {"sat"} and not metrics["sat"]["metrics"]["diverged"]
     assert (tmp_path / "sim" / "figures_sat.png").stat().st_size > 10_000
     opt = _run("optimize", "ur5.toml", *QUICK_OPT, "--out", "opt.json", cwd=tmp_path)
-    assert opt.returncode == 0, opt.stderr
     result = json.loads((tmp_path / "opt.json").read_text())
+    assert opt.returncode == (0 if result["checks"]["verdict_meets_all"] else 3), opt.stderr
     assert result["x_names"] == ["lam", "gamma"] and result["nfev"] > 3
     anim = _run("animate", "ur5.toml", "--out", "ur5.html", "--fps", "10", cwd=tmp_path)
     assert anim.returncode == 0, anim.stderr
@@ -65,10 +66,13 @@ def test_kinova_with_continuous_joints(tmp_path, capsys, monkeypatch):
     monkeypatch.chdir(tmp_path)
     assert main(["init", "--urdf", "kinova", "--tool-frame", "j2s6s200_end_effector", "--drives", "auto",
                  "-o", "kinova.toml"]) == 0
-    assert main(["simulate", "kinova.toml", "--horizon", "0.5", "--out", "sim"]) == 0
-    m = json.loads((tmp_path / "sim" / "metrics.json").read_text())["sat"]["metrics"]
+    rc = main(["simulate", "kinova.toml", "--horizon", "0.5", "--out", "sim"])
+    run = json.loads((tmp_path / "sim" / "metrics.json").read_text())["sat"]
+    assert rc == (0 if run["verdict"]["meets_all"] else 3)  # 3: the verdict misses (files written)
+    m = run["metrics"]
     assert not m["diverged"] and len(m["IAE_joint"]) == 6  # the continuous joints are driven
-    assert main(["optimize", "kinova.toml", *QUICK_OPT, "--out", "opt.json"]) == 0
+    rc = main(["optimize", "kinova.toml", *QUICK_OPT, "--out", "opt.json"])
+    assert rc == (0 if json.loads((tmp_path / "opt.json").read_text())["checks"]["verdict_meets_all"] else 3)
     assert main(["animate", "kinova.toml", "--horizon", "0.5", "--out", "kinova.html", "--fps", "10"]) == 0
     assert (tmp_path / "kinova.html").is_file()
 

@@ -19,6 +19,7 @@ import numpy as np
 
 from pinvsc import checks
 from pinvsc.control import SWITCHES, VSC, Controller
+from pinvsc.control.base import voltage_share
 from pinvsc.errors import ChoiceError, ParameterError
 from pinvsc.paths.reference import Reference
 from pinvsc.model.robot import Robot
@@ -124,14 +125,24 @@ def default_grid(name: str, bounds: dict | None = None, where: str = "bounds") -
                                  f"give the grid values of {name!r} instead (pinvsc landscape --{name} lo:hi:n)")
         return np.geomspace(float(pair[0]), float(pair[1]), DEFAULT_POINTS.get(name, 10))
     if name not in DEFAULT_GRID:
-        raise ParameterError(f"give the grid values of {name!r} (defaults exist for lam and gamma)")
+        raise ParameterError(f"give the grid values of {name!r} (defaults exist for lam and gamma and for the "
+                             "parameters a controller class bounds)")
     return DEFAULT_GRID[name].copy()
 
 
-def _grid_values(name: str, values, params, bounds: dict | None = None) -> np.ndarray:
+def class_grid(name: str, cls) -> np.ndarray:
+    """A default grid from the controller class's own ``bounds[name]`` (log-spaced; a lower bound of 0 is
+    taken as a thousandth of the upper), where neither given bounds nor :data:`DEFAULT_GRID` have one."""
+    lo, hi = (float(v) for v in cls.bounds[name])
+    return np.geomspace(lo if lo > 0 else hi * 1e-3, hi, DEFAULT_POINTS.get(name, 10))
+
+
+def _grid_values(name: str, values, params, bounds: dict | None = None, cls=None) -> np.ndarray:
     if not isinstance(name, str) or name not in params:
         raise ChoiceError("landscape gain", name, params)
     if values is None:
+        if not (bounds and name in bounds) and name not in DEFAULT_GRID and cls is not None and name in cls.bounds:
+            return class_grid(name, cls)
         return default_grid(name, bounds)
     try:
         arr = np.asarray(values, dtype=float)
@@ -147,7 +158,9 @@ def _chunk_metrics(arm, ref, base: Controller, gains: dict, settings, sensor, ke
     chunk of the grid: one batched :func:`simulate` call (in a worker, the parent's registered criteria
     ``carried`` installed first, as :func:`pinvsc.optimize_many` does)."""
     install_criteria(carried)
-    ctl = base.replace(**{k: np.asarray(v, dtype=float)[:, None] for k, v in gains.items()})
+    # one value a run (K,) for every loop, or (K, n) for a voltage gain given its drives' shares
+    ctl = base.replace(**{k: np.asarray(v, dtype=float) if np.ndim(v) == 2 else np.asarray(v, dtype=float)[:, None]
+                          for k, v in gains.items()})
     res = simulate(arm, ref, ctl, settings, sensor=sensor, record="metrics")
     m = res.metrics_arrays()
     out = {k: np.asarray(m[k], dtype=float) for k in kept}
@@ -176,8 +189,8 @@ def _grid_metrics(arm, ref, controller, gains: dict, size: int, executor, settin
 def landscape(
     arm: Robot,
     ref: Reference,
-    x: str = "lam",
-    y: str = "gamma",
+    x: str | None = None,
+    y: str | None = None,
     x_values=None,
     y_values=None,
     switch: str = "sat",
@@ -188,15 +201,20 @@ def landscape(
     bounds: dict | None = None,
     *, settings=None, sensor=None, **stale,
 ) -> Landscape:
-    """Every metric of a VSC over the grid ``x_values`` x ``y_values`` of two gains.
+    """Every metric of a controller (default a VSC) over the grid ``x_values`` x ``y_values`` of two gains.
 
     Args:
         arm, ref: the robot and the reference.
-        x, y: the gains on the axes (``lam``, ``gamma``, ``k_sigma``, ``delta``);
-            one value shared by every loop.
+        x, y: the gains on the axes (for the VSC ``lam``, ``gamma``, ``k_sigma``, ``delta``);
+            one value shared by every loop; default the first two the controller
+            tunes by default (:meth:`~pinvsc.control.base.Controller.tuned_by_default`:
+            the VSC's ``lam``, ``gamma``). A voltage gain (the class's ``voltages``) is
+            the value on the strongest drive, each loop getting its share, as
+            :func:`pinvsc.optimize` applies it.
         x_values, y_values: grid values (default: log-spaced over ``bounds``
             of that gain; else for lam 14 from 5 to 200 1/s, for gamma 10
-            from 1 to 12 V, the paper arm's box).
+            from 1 to 12 V, the paper arm's box; else over the controller
+            class's ``bounds``).
         switch: ``"sign"`` or ``"sat"`` (the default VSC's).
         controller: any controller (K = 1) whose parameters ``x``, ``y`` span
             the grid; default the VSC with ``switch`` and the paper's gains.
@@ -226,11 +244,15 @@ def landscape(
     elif not isinstance(controller, Controller):
         raise ParameterError(f"controller must be a pinvsc controller, got {type(controller).__name__}")
     params = controller.params
+    axes = (controller.tuned_by_default() + tuple(params))
+    x = x if x is not None else axes[0]
+    y = y if y is not None else next(p for p in axes if p != x)
     if x == y:
         raise ParameterError(f"the two landscape gains must differ, got x = y = {x!r}")
     if bounds is not None and not isinstance(bounds, dict):
         raise ParameterError(f"bounds={bounds!r} must be a dict {{gain: (lo, hi)}} or None")
-    xv, yv = _grid_values(x, x_values, params, bounds), _grid_values(y, y_values, params, bounds)
+    xv, yv = (_grid_values(x, x_values, params, bounds, type(controller)),
+              _grid_values(y, y_values, params, bounds, type(controller)))
     if fixed is not None and not isinstance(fixed, dict):
         raise ParameterError(f"fixed={fixed!r} must be a dict {{gain: value}} or None")
     fixed = dict(fixed or {})
@@ -246,8 +268,10 @@ def landscape(
     X, Y = np.meshgrid(xv, yv, indexing="ij")
     size = X.size if chunk is None else checks.whole("chunk", chunk, 1)
     t0 = time.perf_counter()
-    metrics, run_settings = _grid_metrics(arm, ref, controller, {x: X.ravel(), y: Y.ravel()}, size, executor,
-                                          settings, sensor)
+    share = voltage_share(arm.drive_arrays.voltage_limit)
+    gains = {k: v.ravel()[:, None] * share if k in type(controller).voltages else v.ravel()
+             for k, v in ((x, X), (y, Y))}
+    metrics, run_settings = _grid_metrics(arm, ref, controller, gains, size, executor, settings, sensor)
     metrics = {k: v.reshape(X.shape) for k, v in metrics.items()}
     return Landscape(x, y, xv, yv, metrics, getattr(controller, "switch", None), base, run_settings,
                      time.perf_counter() - t0)

@@ -13,6 +13,7 @@ from pathlib import Path
 
 from pinvsc.cli.setup import Setup, executor_for, scenario_from_args, switches_of, warn_limits, xacro_flags
 from pinvsc.errors import OutputError, ScenarioError
+from pinvsc.cli.exit_codes import EXIT_MISSED
 from pinvsc.io import check_output_dir, check_output_file, check_output_files, json_text
 
 
@@ -46,9 +47,11 @@ def cmd_simulate(args) -> int:
     from pinvsc.viz.plotting import plot_comparison, plot_result
     from pinvsc.sim.loop import simulate
 
+    from pinvsc.sim.acceptance import verdict
+
     out = check_output_dir(args.out)
     s = scenario_from_args(args)
-    results, summary = {}, {}
+    results, summary, missed = {}, {}, False
     labels = [sw or type(s.controller).__name__.lower() for sw in switches_of(s, args.switch)]
     check_output_files(out, ["metrics.json", *(f"figures_{k}.png" for k in labels)]
                        + (["sign_vs_sat.png"] if len(labels) > 1 else []))
@@ -56,7 +59,8 @@ def cmd_simulate(args) -> int:
         ctl = s.controller if sw is None else s.controller.replace(switch=sw)
         label = sw or type(ctl).__name__.lower()
         res = simulate(s.arm, s.ref, ctl, check_limits=False, **s.run)
-        m = res.metrics()
+        cons = _verdict_constraints(s, ctl)
+        m = res.metrics(demand_mm=cons.get("ew_max_mm"))
         results[label] = res
         summary[label] = {"metrics": m, "controller": ctl.describe(), "settings": res.settings,
                           "wall_time_s": res.wall_time}
@@ -69,6 +73,10 @@ def cmd_simulate(args) -> int:
             print(f"      path e_wmax = {m['ew_path_max_mm']:.4f} mm; {m['hold_s']:g} s hold: error at the end "
                   f"{m['ew_end_mm']:.4f} mm, worst motor's reversals {m['chattering_hold_hz']:.0f} /s, "
                   f"E = {m['energy_hold_J']:.3f} J, tool motion over its last half {m['hold_motion_mm']:.3g} mm")
+        v = verdict(m, cons)
+        missed = missed or not v["meets_all"]
+        summary[label]["verdict"] = v
+        print(f"      verdict: {v['text']}")
         warn_limits(s.arm, m, f"{label}: ")
         demand = s.scenario.optimize.demand_mm
         save_figure(plot_result(res, demand_mm=demand), out / f"figures_{label}.png")
@@ -76,7 +84,15 @@ def cmd_simulate(args) -> int:
         plot_comparison(results, out / "sign_vs_sat.png")
     write_json(out / "metrics.json", summary)
     print(f"wrote {out / 'metrics.json'} and figures in {out}/")
-    return 0
+    return EXIT_MISSED if missed else 0
+
+
+def _verdict_constraints(s: Setup, controller) -> dict:
+    """What ``simulate`` judges a run against: the constraints ``optimize`` would keep for the scenario."""
+    from pinvsc.tuning.search import search_constraints
+
+    kw = s.scenario.optimize.kwargs
+    return search_constraints(controller, s.ref, kw.get("constraints"), kw.get("default_constraints", True))
 
 
 def cmd_paper(args) -> int:
@@ -104,6 +120,7 @@ def _optimize_args(args, s: Setup) -> dict:
     options.update({key: getattr(args, key) for key in ("seed", "maxiter") if getattr(args, key) is not None})
     bounds = dict(kw.get("bounds", {}))
     bounds.update({k: tuple(v) for k, v in (("lam", args.lam_bounds), ("gamma", args.gamma_bounds)) if v})
+    bounds.update(_parse_bounds(item) for item in getattr(args, "bounds", []))
     if bounds:
         kw["bounds"] = bounds
     cons = dict(kw.get("constraints", {}))
@@ -139,8 +156,21 @@ def _parse_constraint(item: str) -> tuple[str, float | None]:
         raise ScenarioError(f"--constraint {item!r}: the limit must be a number or 'off'") from None
 
 
+def _parse_bounds(item: str) -> tuple[str, tuple[float, float]]:
+    """``NAME=LO,HI`` of ``--bounds``."""
+    key, sep, text = item.partition("=")
+    try:
+        lo, hi = (float(v) for v in text.split(","))
+    except ValueError:
+        lo = None
+    if not sep or not key.strip() or lo is None:
+        raise ScenarioError(f"--bounds {item!r}: give NAME=LO,HI, e.g. --bounds alpha=0.5,50")
+    return key.strip(), (lo, hi)
+
+
 def _report_optimum(opt) -> None:
     from pinvsc.tuning.evidence import format_block
+    from pinvsc.tuning.hints import limit_advice
 
     m = opt.metrics
     if opt.get("status", 0) == 1:
@@ -155,8 +185,7 @@ def _report_optimum(opt) -> None:
               + (" in another basin" if opt.basin["other_basin"] else "")
               + "; try --method differential-evolution", file=sys.stderr)
     for text in opt.get("limits", []):
-        print(f"pinvsc: warning: at the optimum {text}; add --within-limits to keep the search inside",
-              file=sys.stderr)
+        print(f"pinvsc: warning: at the optimum {text}; {limit_advice(opt.get('constraints', {}))}", file=sys.stderr)
     print(f"{opt.layout} {opt.criterion} ({opt.space} space) {opt.switch or ''}: "
           + ", ".join(f"{n} = {v:.4f}" for n, v in zip(opt.x_names, opt.x)))
     print(f"criterion {opt.fun:.5g}, e_wmax {m['ew_max_mm']:.4f} mm, E {m['energy_J']:.2f} J, "
@@ -208,7 +237,7 @@ def cmd_optimize(args) -> int:
         save_or_rescue([(outs[0], json_text(opt.to_json())), (outs[1], text)])
         print(f"wrote {outs[0]} and the tuned scenario {outs[1]} "
               f"(pinvsc simulate {outs[1]}, or --controller {outs[0]})")
-    return 0
+    return 0 if (opt.get("checks") or {}).get("verdict_meets_all", True) else EXIT_MISSED
 
 
 def save_or_rescue(files) -> None:
@@ -266,12 +295,18 @@ def _grid(text: str, name: str):
         raise ParameterError(f"--{name} {text!r}: give lo:hi:n (log-spaced) or v1,v2,...") from None
 
 
+def landscape_axes(controller) -> tuple[str, str]:
+    """The map's two gains: the first two the controller tunes by default (the VSC's lam, gamma)."""
+    axes = controller.tuned_by_default() + tuple(controller.params)
+    return axes[0], next(p for p in axes if p != axes[0])
+
+
 def _landscape_marks(s: Setup, ctl) -> dict:
-    """The point marked on the map: a --controller file's (lam, gamma) when shared, else the paper's gains."""
+    """The point marked on the map: a --controller file's gains on the axes when shared, else the paper's."""
     import numpy as np
 
     if s.controller_file is not None:
-        values = [np.unique(np.asarray(getattr(ctl, g, np.nan), dtype=float)) for g in ("lam", "gamma")]
+        values = [np.unique(np.asarray(getattr(ctl, g, np.nan), dtype=float)) for g in landscape_axes(ctl)]
         if all(v.size == 1 and np.isfinite(v[0]) for v in values):
             return {Path(s.controller_file).stem: (float(values[0][0]), float(values[1][0]))}
         return {}
@@ -279,14 +314,18 @@ def _landscape_marks(s: Setup, ctl) -> dict:
 
 
 def landscape_grids(args, s: Setup):
-    """The (lambda, gamma) grids: the flags', else log grids over the scenario's ``[optimize] bounds``
-    (the paper scenario: the paper arm's box, :data:`pinvsc.analyses.gain_map.DEFAULT_GRID`)."""
-    from pinvsc.analyses.gain_map import default_grid
+    """The grids of the map's two gains (:func:`landscape_axes`; ``--lam`` and ``--gamma`` give the VSC's):
+    the flags', else log grids over the scenario's ``[optimize] bounds`` (the paper scenario: the paper
+    arm's box, :data:`pinvsc.analyses.gain_map.DEFAULT_GRID`), else over the controller class's bounds."""
+    from pinvsc.analyses.gain_map import DEFAULT_GRID, class_grid, default_grid
 
     bounds = {} if s.paper else s.scenario.optimize.bounds
     where = s.scenario.where("optimize", "bounds")
-    return [_grid(text, name) if text is not None else default_grid(name, bounds, where)
-            for text, name in ((args.lam_grid, "lam"), (args.gamma_grid, "gamma"))]
+    flags = {"lam": args.lam_grid, "gamma": args.gamma_grid}
+    cls = type(s.controller)
+    return [_grid(flags[name], name) if flags.get(name) is not None else default_grid(name, bounds, where)
+            if name in bounds or name in DEFAULT_GRID or name not in cls.bounds else class_grid(name, cls)
+            for name in landscape_axes(s.controller)]
 
 
 def cmd_landscape(args) -> int:
@@ -304,20 +343,21 @@ def cmd_landscape(args) -> int:
     out = check_output_dir(args.out)
     s = scenario_from_args(args)
     xs, ys = landscape_grids(args, s)
+    x, y = landscape_axes(s.controller)
     labels = [sw or type(s.controller).__name__.lower() for sw in switches_of(s, args.switch)]
     check_output_files(out, [f"landscape_{k}.{e}" for k in labels for e in ("json", "png")])
-    print(f"grid: lam {xs[0]:.4g}-{xs[-1]:.4g} ({xs.size}), gamma {ys[0]:.4g}-{ys[-1]:.4g} ({ys.size})")
+    print(f"grid: {x} {xs[0]:.4g}-{xs[-1]:.4g} ({xs.size}), {y} {ys[0]:.4g}-{ys[-1]:.4g} ({ys.size})")
     with executor_for(args.dask) as ex:
         for sw in switches_of(s, args.switch):
             ctl = s.controller if sw is None else s.controller.replace(switch=sw)
             label = sw or type(ctl).__name__.lower()
             chunk = None if ex is None else max(1, -(-xs.size * ys.size // 8))
-            land = landscape(s.arm, s.ref, x="lam", y="gamma", x_values=xs, y_values=ys, controller=ctl,
+            land = landscape(s.arm, s.ref, x=x, y=y, x_values=xs, y_values=ys, controller=ctl,
                              chunk=chunk, executor=ex, **s.run)
             lx, ly = land.argmin(metric)
             where = "on the grid's edge" if land.min_on_edge(metric) else "inside the grid"
             print(f"{label:>4}: {land.x.size} x {land.y.size} = {land.x.size * land.y.size} runs in "
-                  f"{land.wall_time:.1f} s; smallest {metric} at lam = {lx:.4g}, gamma = {ly:.4g} ({where})")
+                  f"{land.wall_time:.1f} s; smallest {metric} at {x} = {lx:.4g}, {y} = {ly:.4g} ({where})")
             land.marks = _landscape_marks(s, ctl)
             write_json(out / f"landscape_{label}.json", land.to_json())
             save_figure(land.plot(metric), out / f"landscape_{label}.png")

@@ -4,7 +4,7 @@
 ``pinvsc info``      the arm's drives, friction and dynamics summary;
 ``pinvsc simulate``  a scenario (default: the paper's) -> metrics JSON and figures;
 ``pinvsc optimize``  tune the gains (criterion, space, layout, method);
-``pinvsc landscape`` a criterion over a grid of (lambda, gamma): where the optimum sits;
+``pinvsc landscape`` a criterion over a grid of two gains (the VSC's lambda, gamma): where the optimum sits;
 ``pinvsc animate``   a scenario as a static browser animation (HTML);
 ``pinvsc robustness`` a Monte Carlo of the scenario's (or tuned) controllers over perturbed plants;
 ``pinvsc pareto``    the e_wmax-E Pareto front of the scenario's gains;
@@ -22,6 +22,7 @@ import os
 import sys
 import warnings
 
+from pinvsc.cli.exit_codes import EXIT_BAD_INPUT, HELP as EXIT_HELP
 from pinvsc.errors import PinvscError
 
 # Choices the parser offers without importing the modules that define them;
@@ -176,10 +177,13 @@ def _parser_optimize(sub):
     p.add_argument("--no-default-constraints", action="store_true",
                    help="drop the default constraints (demand, no chattering, settled, drive limits): only the "
                         "given ones")
+    p.add_argument("--bounds", action="append", default=[], metavar="NAME=LO,HI",
+                   help="search bounds of a tuned parameter, e.g. alpha=0.5,50 (repeatable; default: [optimize] "
+                        "bounds, else the controller class's own)")
     p.add_argument("--lam-bounds", type=float, nargs=2, metavar=("LO", "HI"), default=None,
-                   help="search bounds of lambda [1/s] (default: [optimize] bounds, else 1 200)")
+                   help="the same as --bounds lam=LO,HI [1/s]")
     p.add_argument("--gamma-bounds", type=float, nargs=2, metavar=("LO", "HI"), default=None,
-                   help="search bounds of gamma [V] (default: [optimize] bounds, else 0.2 12)")
+                   help="the same as --bounds gamma=LO,HI [V, on the strongest drive]")
     _add_digital_args(p)
     _add_dask_arg(p)
     p.add_argument("--quiet", action="store_true", help="no progress bar")
@@ -276,7 +280,8 @@ def _parser_pareto(sub):
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="pinvsc", description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(prog="pinvsc", description=__doc__.splitlines()[0], epilog=EXIT_HELP,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = parser.add_subparsers(dest="command", required=True)
     for add in (_parser_init, _parser_info, _parser_simulate, _parser_optimize, _parser_landscape,
                 _parser_animate, _parser_robustness, _parser_pareto, _parser_paper):
@@ -369,7 +374,7 @@ def main(argv=None) -> int:
         return code
     except PinvscError as exc:
         _say(f"pinvsc: error: {exc}")
-        return 2
+        return EXIT_BAD_INPUT
     except BrokenPipeError as exc:
         if _stdout_gone():  # the reader of our output left: stop quietly, as a program killed by SIGPIPE
             return 128 + signal.SIGPIPE

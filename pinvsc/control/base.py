@@ -69,6 +69,13 @@ def expand_gain(name: str, arr: np.ndarray, n: int) -> np.ndarray:
     return np.ascontiguousarray(np.broadcast_to(arr, (arr.shape[0], n)))
 
 
+def voltage_share(voltage_limit) -> np.ndarray:
+    """``U_max_j / max_i U_max_i`` per joint ``(n,)``: the share of a shared voltage gain loop j gets
+    (exactly 1.0 on every joint when the drives have one U_max)."""
+    u = np.asarray(voltage_limit, dtype=float)
+    return u / u.max()
+
+
 class Controller(ABC):
     """A sampled controller of K arms: measured ``(e, ed) -> U`` in every loop.
 
@@ -78,6 +85,17 @@ class Controller(ABC):
         n_states: state variables the law keeps per loop.
         traces: names of the internal signals the law records per loop.
         bounds: default search bounds ``{name: (lo, hi)}`` for :func:`pinvsc.optimize`.
+        default_tune: the parameters :func:`pinvsc.optimize` tunes when ``tune=`` is not given
+            (empty: every parameter in ``params``).
+        voltages: the parameters that are voltage-scaled gains (their output is a share of the
+            drive's voltage). A value shared by several loops is applied on loop j as
+            ``value * U_max_j / max_i U_max_i`` (:func:`voltage_share`): the value is the one on the
+            strongest drive, in its units, and a weak drive gets its share of it, so that one 12 V
+            wrist does not cap 48 V shoulders. On an arm whose drives have one U_max the share is 1.
+        integral_action: the law removes a steady error by itself (an integral term holds the load).
+
+    The search a controller describes (:meth:`search_space`) is what tuning, gain maps, the
+    command line and scenario files read: none of them names a law.
     """
 
     params: ClassVar[tuple[str, ...]] = ()
@@ -85,6 +103,9 @@ class Controller(ABC):
     n_states: ClassVar[int] = 0
     traces: ClassVar[tuple[str, ...]] = ()
     bounds: ClassVar[dict] = {}
+    default_tune: ClassVar[tuple[str, ...]] = ()
+    voltages: ClassVar[tuple[str, ...]] = ()
+    integral_action: ClassVar[bool] = False
 
     def __init_subclass__(cls, **kwargs):
         """Register every subclass (:mod:`.registry`) so that its descriptions load back."""
@@ -94,6 +115,21 @@ class Controller(ABC):
     def __post_init__(self) -> None:
         for name in self.params:
             object.__setattr__(self, name, as_gain(name, getattr(self, name), name not in self.positive))
+
+    @classmethod
+    def tuned_by_default(cls) -> tuple[str, ...]:
+        """The parameters tuned when ``tune=`` is not given: ``default_tune``, else every parameter."""
+        return tuple(cls.default_tune) or tuple(cls.params)
+
+    @classmethod
+    def search_space(cls) -> dict:
+        """What a search of this law tunes by default: ``{"tune", "bounds", "voltages"}``."""
+        return {"tune": cls.tuned_by_default(), "bounds": dict(cls.bounds), "voltages": tuple(cls.voltages)}
+
+    def switches_by_design(self) -> bool:
+        """Does the law reverse its voltage by design (a sign law)? Then the default search reports
+        chattering instead of constraining it (:func:`pinvsc.sim.acceptance.default_constraints`)."""
+        return False
 
     @property
     @abstractmethod

@@ -38,6 +38,9 @@ class PD(Controller):
     params: ClassVar[tuple[str, ...]] = ("kp", "kd")
     traces: ClassVar[tuple[str, ...]] = ("u1", "u2")
     bounds: ClassVar[dict] = {"kp": (0.1, 500.0), "kd": (0.0, 20.0)}  # [V/rad], [V s/rad]
+    default_tune: ClassVar[tuple[str, ...]] = ("kp", "kd")
+    # kp, kd are linear gains of the motor error, whose right size is the loop's (inertia, gear), not the
+    # supply's: not voltage-scaled
 
     @property
     def law(self):

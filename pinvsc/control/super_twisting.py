@@ -67,6 +67,12 @@ class SuperTwisting(Controller):
     traces: ClassVar[tuple[str, ...]] = ("sigma", "u1", "u2")
     bounds: ClassVar[dict] = {"lam": (1.0, 200.0), "alpha": (0.1, 200.0), "beta": (1.0, 1e5),
                               "k_sigma": (1e-3, 0.1)}
+    default_tune: ClassVar[tuple[str, ...]] = ("lam", "alpha", "beta")
+    # alpha [V / sqrt(sigma)] and beta [V/s] scale the law's voltage: voltage gains, each loop gets its
+    # drive's share of a shared value. z_max is a clamp, not a gain: it is not scaled (set it per joint
+    # at each drive's U_max).
+    voltages: ClassVar[tuple[str, ...]] = ("alpha", "beta")
+    integral_action: ClassVar[bool] = True
 
     @property
     def law(self):

@@ -88,6 +88,9 @@ class VSC(Controller):
     traces: ClassVar[tuple[str, ...]] = ("sigma", "u1", "u2")
     bounds: ClassVar[dict] = {"lam": (1.0, 200.0), "gamma": (0.2, 12.0), "k_sigma": (1e-3, 0.1),
                               "delta": (1e-3, 1.0)}  # [1/s], [V], [-], [-]; the paper reports lambda up to 147
+    default_tune: ClassVar[tuple[str, ...]] = ("lam", "gamma")
+    # gamma is the switching amplitude [V]: a shared gamma is the strongest drive's, each loop gets its share
+    voltages: ClassVar[tuple[str, ...]] = ("gamma",)
 
     def __post_init__(self) -> None:
         if not isinstance(self.switch, str) or self.switch not in SWITCHES:
@@ -100,6 +103,10 @@ class VSC(Controller):
             warnings.warn("VSC gamma = 0 switches the sliding term off: U = K_sigma lambda ed alone does not "
                           "pull the error back (give gamma > 0, e.g. the paper's 3.837 V)", ParameterWarning,
                           stacklevel=3)
+
+    def switches_by_design(self) -> bool:
+        """The sign law reverses the voltage at every crossing of sigma = 0."""
+        return self.switch == "sign"
 
     @property
     def law(self):

@@ -60,8 +60,9 @@ def load_scenario(path: str | Path, overrides: dict | None = None) -> Scenario:
     """
     sc = read_file(path, overrides)
     check_structure(sc)
-    return Scenario(source=sc.source, arm=arm_spec(sc), path=path_spec(sc), controller=controller_spec(sc),
-                    simulation=simulation_spec(sc), sensor=sensor_spec(sc), optimize=optimize_spec(sc),
+    controller = controller_spec(sc)
+    return Scenario(source=sc.source, arm=arm_spec(sc), path=path_spec(sc), controller=controller,
+                    simulation=simulation_spec(sc), sensor=sensor_spec(sc), optimize=optimize_spec(sc, controller),
                     data=sc.data)
 
 

@@ -39,7 +39,7 @@ and a path end)::
                  perfect sensor)
     [optimize]   criterion, space, layout, method, maxiter, seed, bounds,
                  constraints (metric = limit, or false to switch a default
-                 off), demand_mm, default_constraints, tune, basin_check, popsize
+                 off), demand_mm, default_constraints, tune, basin_check, start_scan, popsize
 """
 
 from __future__ import annotations
@@ -62,7 +62,7 @@ SECTIONS = {
     "simulation": ("sample_period", "substeps", "delay", "horizon", "dynamics_every", "pose_length"),
     "sensor": None,  # type + the chosen sensor's fields, checked against it
     "optimize": ("criterion", "space", "layout", "method", "maxiter", "seed", "bounds", "constraints",
-                 "tune", "basin_check", "popsize", "demand_mm", "default_constraints"),
+                 "tune", "basin_check", "start_scan", "popsize", "demand_mm", "default_constraints"),
 }
 CONTROLLER_TYPES = ("vsc", "pd", "super-twisting")
 # [path] kind -> the keys of that kind (each a pinvsc.paths.PATHS kind); every kind takes PATH_COMMON besides.

@@ -57,16 +57,44 @@ def construct(sc: ScenarioFile, section: str, cls, kwargs: dict):
         raise ScenarioError(f"{sc.where(section)}: {cls.__name__} cannot be built: {exc}") from None
 
 
-def controller_spec(sc: ScenarioFile):
-    """The controller of ``[controller]`` (``type`` and its parameters), built and checked."""
+def field_names(cls) -> list[str]:
+    """A controller class's parameters and its other fields (the VSC's ``switch``)."""
     from dataclasses import fields, is_dataclass
 
+    extra = [f.name for f in fields(cls) if f.name not in cls.params] if is_dataclass(cls) else []
+    return list(cls.params) + extra
+
+
+def other_laws_keys(sc: ScenarioFile, section: str, cls, keys) -> list[str]:
+    """The ``keys`` that ``cls`` lacks but another built-in law has (the previous law's values, left
+    when only ``[controller] type`` was changed): returned to be skipped, with a warning naming them."""
+    import warnings
+
+    from pinvsc.control import SCENARIO_NAMES
+    from pinvsc.errors import ParameterWarning
+
+    theirs = {k for other in SCENARIO_NAMES.values() if other is not cls for k in field_names(other)}
+    skipped = [k for k in keys if k not in field_names(cls) and k in theirs]
+    if skipped:
+        tune = ", ".join(cls.tuned_by_default())
+        warnings.warn(f"{sc.where(section)}: {', '.join(skipped)} ignored: {cls.__name__} has no such parameter "
+                      f"(the values of another law, left when [controller] type was changed; {cls.__name__} tunes "
+                      f"{tune} by default, within its class's bounds where [optimize] bounds gives none)",
+                      ParameterWarning, stacklevel=2)
+    return skipped
+
+
+def controller_spec(sc: ScenarioFile):
+    """The controller of ``[controller]`` (``type`` and its parameters), built and checked; the keys of
+    another built-in law (``gamma`` after ``type = "super-twisting"``) are skipped with a warning."""
     spec = sc.section("controller")
     cls = controller_class(sc, spec.pop("type", "vsc"))
-    extra = [f.name for f in fields(cls) if f.name not in cls.params] if is_dataclass(cls) else []
-    valid = list(cls.params) + extra
+    valid = field_names(cls)
+    skipped = other_laws_keys(sc, "controller", cls, list(spec))
     kwargs = {}
     for key, value in spec.items():
+        if key in skipped:
+            continue
         if key not in valid:
             raise ScenarioError(f"{sc.where('controller', key)}: not a parameter of {cls.__name__}; "
                                 f"valid: {', '.join(valid)}")
@@ -136,9 +164,11 @@ def sensor_spec(sc: ScenarioFile):
     return construct(sc, "sensor", cls, kwargs)
 
 
-def optimize_spec(sc: ScenarioFile) -> OptimizeSpec:
+def optimize_spec(sc: ScenarioFile, controller=None) -> OptimizeSpec:
     """``[optimize]``: the keyword arguments of :func:`pinvsc.optimize` it sets, checked (``maxiter``,
-    ``seed``, ``basin_check``, ``popsize`` in ``options``, ``demand_mm`` as the ``ew_max_mm`` constraint)."""
+    ``seed``, ``basin_check``, ``start_scan``, ``popsize`` in ``options``, ``demand_mm`` as the ``ew_max_mm``
+    constraint). ``controller``: the scenario's; ``bounds`` of another built-in law's parameters are
+    skipped with a warning (a scenario whose ``[controller] type`` alone was changed)."""
     from pinvsc.sim.integrals import criteria
     from pinvsc.tuning.search import LAYOUTS, METHODS, SPACES
 
@@ -148,7 +178,7 @@ def optimize_spec(sc: ScenarioFile) -> OptimizeSpec:
         if key in spec:
             out[key] = choice(sc, "optimize", key, spec[key], valid)
     options = {key: number(sc, "optimize", key, spec[key], positive=key in ("maxiter", "popsize"), integer=True)
-               for key in ("maxiter", "seed", "basin_check", "popsize") if key in spec}
+               for key in ("maxiter", "seed", "basin_check", "start_scan", "popsize") if key in spec}
     if options:  # the solver's knobs: optimize(options=...), checked as optimize checks them (seed >= 0 ...)
         from pinvsc.tuning.arguments import solver_options
 
@@ -162,7 +192,9 @@ def optimize_spec(sc: ScenarioFile) -> OptimizeSpec:
             raise ScenarioError(f"{sc.where('optimize', key)} must be a table, e.g. {key} = "
                                 + ("{ lam = [1, 200] }" if key == "bounds" else "{ effort_ratio_max = 1.0 }"))
     if "bounds" in spec:
-        out["bounds"] = {k: tuple(vector(sc, "optimize", f"bounds.{k}", v, 2)) for k, v in spec["bounds"].items()}
+        skipped = other_laws_keys(sc, "optimize", type(controller), spec["bounds"]) if controller is not None else []
+        out["bounds"] = {k: tuple(vector(sc, "optimize", f"bounds.{k}", v, 2)) for k, v in spec["bounds"].items()
+                         if k not in skipped}
     out.update(constraints_spec(sc, spec))
     if "default_constraints" in spec:
         if not isinstance(spec["default_constraints"], bool):

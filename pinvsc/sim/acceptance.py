@@ -8,8 +8,9 @@ has a hold phase (:func:`pinvsc.paths.reference.default_hold`), and by default
   paper's demand, unless a scenario or the caller gives another);
 - free of chattering, ``chattering_max_hz <= 5`` voltage reversals per
   second on every motor over the whole run, and ``chattering_hold_hz <= 5``
-  over the hold alone (where a limit cycle shows; the sign law reverses by design: for it the
-  default reports chattering instead of constraining it);
+  over the hold alone (where a limit cycle shows; a law that reverses by design, the sign law,
+  says so, :meth:`~pinvsc.control.base.Controller.switches_by_design`: for it the default reports
+  chattering instead of constraining it);
 - settled at the end of the hold, ``hold_motion_mm <= 0.2 demand_mm``: over
   the last half of the hold the tool stays that close to where it ends (a
   limit cycle moves it);
@@ -41,13 +42,19 @@ UNITS = {"ew_max_mm": "mm", "chattering_max_hz": "/s", "chattering_hold_hz": "/s
          "effort_ratio_max": ""}
 
 
-def default_constraints(demand_mm: float = DEMAND_MM, switch: str | None = None, hold: float = 1.0) -> dict:
-    """The default constraints ``metric -> limit`` for a tuning of ``switch`` on a reference with ``hold`` [s]."""
+def default_constraints(demand_mm: float = DEMAND_MM, switch: str | None = None, hold: float = 1.0,
+                        switches: bool = False) -> dict:
+    """The default constraints ``metric -> limit`` on a reference with ``hold`` [s].
+
+    ``switches``: the law reverses its voltage by design
+    (:meth:`pinvsc.control.base.Controller.switches_by_design`, the VSC's sign law): chattering is then
+    reported, not constrained. ``switch="sign"`` says the same (the older spelling).
+    """
     out = {"ew_max_mm": float(demand_mm), "chattering_max_hz": CHATTERING_HZ, "chattering_hold_hz": CHATTERING_HZ,
            "hold_motion_mm": SETTLE_SHARE * float(demand_mm), "current_ratio_max": DRIVE_RATIO,
            "effort_ratio_max": DRIVE_RATIO}
     drop = set()
-    if switch == "sign":  # reported, not constrained: the law reverses by design
+    if switches or switch == "sign":  # reported, not constrained: the law reverses by design
         drop |= {"chattering_max_hz", "chattering_hold_hz"}
     if hold <= 0:  # nothing to settle in
         drop |= {"hold_motion_mm", "chattering_hold_hz"}

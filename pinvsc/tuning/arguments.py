@@ -21,9 +21,9 @@ MAX_POPSIZE = 1_000
 # (maxiter None: the method's default budget) and the search's (basin_check None: 32 for
 # Nelder-Mead, 0 otherwise; progress None: a bar when stderr is a terminal).
 OPTION_DEFAULTS = {"maxiter": None, "popsize": 10, "xatol": 1e-3, "fatol": 1e-4, "seed": None,
-                   "basin_check": None, "warm_start": True, "callback": None, "progress": None}
+                   "basin_check": None, "start_scan": None, "warm_start": True, "callback": None, "progress": None}
 # The keys optimize itself reads, never passed on to a method of the caller's own.
-SEARCH_KEYS = ("basin_check", "warm_start", "callback", "progress")
+SEARCH_KEYS = ("basin_check", "start_scan", "warm_start", "callback", "progress")
 
 
 def _moved_to(key: str) -> str | None:
@@ -75,6 +75,7 @@ def solver_options(method, options) -> tuple[dict, dict | None]:
     whole("options['maxiter']", knobs["maxiter"], 1, MAX_ITER, allow_none=True)
     whole("options['popsize']", knobs["popsize"], 1, MAX_POPSIZE)
     whole("options['basin_check']", knobs["basin_check"], 0, MAX_ITER, allow_none=True)
+    whole("options['start_scan']", knobs["start_scan"], 0, MAX_ITER, allow_none=True)
     real("options['xatol']", knobs["xatol"], 0.0)
     real("options['fatol']", knobs["fatol"], 0.0)
     flag("options['progress']", knobs["progress"], allow_none=True)
@@ -105,13 +106,13 @@ def check_inputs(arm, ref, tune, bounds, settings, sensor) -> None:
 
 
 def base_controller(controller, tune):
-    """The controller whose parameters are tuned (default the paper's ``VSC(switch="sat")``), and the tuned names."""
+    """The controller whose parameters are tuned (default the paper's ``VSC(switch="sat")``), and the tuned
+    names (default the class's :meth:`~pinvsc.control.base.Controller.tuned_by_default`)."""
     if controller is None:
         controller = VSC()
     elif not isinstance(controller, Controller):
         raise ParameterError(f"controller must be a pinvsc controller, got {type(controller).__name__}")
-    tune = tuple(tune) if tune is not None else (("lam", "gamma") if {"lam", "gamma"} <= set(controller.params)
-                                                 else tuple(controller.params))
+    tune = tuple(tune) if tune is not None else controller.tuned_by_default()
     for name in tune:
         if name not in controller.params:
             raise ChoiceError("tuned parameter", name, controller.params)

@@ -9,7 +9,8 @@ from __future__ import annotations
 
 import math
 
-from pinvsc.sim.acceptance import DEMAND_MM, SETTLE_SHARE, verdict
+from pinvsc.sim.acceptance import DEMAND_MM, verdict
+from pinvsc.tuning.hints import steady_error_note
 from pinvsc.tuning.objective import STATUS_TEXT
 
 
@@ -23,14 +24,11 @@ def checks_block(metrics: dict, constraints: dict, status: int, on_bounds, contr
     """What ``pinvsc optimize`` prints and stores about tuned gains: the figures, the search, the verdict."""
     block = {key: metrics[key] for key in BLOCK_KEYS if key in metrics}
     notes = []
-    if getattr(controller, "switch", None) == "sign" and "chattering_max_hz" not in constraints:
-        notes.append("sign law: it reverses by design, so chattering is reported, not constrained")
-    demand = constraints.get("ew_max_mm", DEMAND_MM)
-    end, motion = metrics.get("ew_end_mm", 0.0), metrics.get("hold_motion_mm", math.inf)
-    if ref.hold > 0 and end > demand and motion <= SETTLE_SHARE * demand:
-        notes.append(f"at rest the tool stays {end:.3g} mm from its target (a steady error: the holding "
-                     "voltage against a law without integral action); a stiffer boundary layer "
-                     "(larger k_sigma or smaller delta) or the super-twisting law can shrink it")
+    if controller.switches_by_design() and "chattering_max_hz" not in constraints:
+        notes.append(f"{type(controller).__name__} reverses by design, so chattering is reported, not constrained")
+    steady = steady_error_note(controller, metrics, constraints.get("ew_max_mm", DEMAND_MM)) if ref.hold > 0 else None
+    if steady is not None:
+        notes.append(steady)
     if ref.hold <= 0:
         notes.append("no hold phase: the run ends with the path (nothing shows what the gains do once the arm stops)")
     block.update(status=int(status), search=STATUS_TEXT.get(int(status), str(status)), on_bounds=list(on_bounds),

@@ -112,6 +112,21 @@ def plan(layout: str, mixed: MixedLayout | None, space: str | None, n: int, tune
     return _mixed_stages(mixed, space, n, tune, warm)
 
 
+def with_shares(stages: list[Stage], controller, voltage_limit) -> list[Stage]:
+    """The stages with each shared stage's voltage gains (the controller's ``voltages`` it tunes)
+    applied on loop j as ``value * U_max_j / max U_max`` (:func:`pinvsc.control.base.voltage_share`)."""
+    from dataclasses import replace
+
+    from pinvsc.control.base import voltage_share
+
+    share = voltage_share(voltage_limit)
+    out = []
+    for stage in stages:
+        volts = [name for name in stage.tune if name in type(controller).voltages]
+        out.append(replace(stage, shares={name: share for name in volts}) if stage.shared and volts else stage)
+    return out
+
+
 def start_values(controller, tune, n: int, b: dict, joint_gains) -> dict:
     """Per-loop start values ``name -> (n,)`` of the tuned parameters, ``joint_gains`` applied."""
     G = controller.gains(n)

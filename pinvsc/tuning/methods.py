@@ -15,6 +15,7 @@ from scipy.optimize import differential_evolution, minimize
 
 from pinvsc.errors import OptimizationError
 from pinvsc.tuning.objective import STATUS_BUDGET, STATUS_CONVERGED, STATUS_DIVERGED, Objective, default_budget
+from pinvsc.tuning.feasibility import scan_for_start
 from pinvsc.tuning.objective import progress_bar
 
 METHODS = ("nelder-mead", "differential-evolution")
@@ -147,7 +148,9 @@ def run_search(obj: Objective, x0, bounds, method, knobs: dict, desc: str, optio
     ``method(cost, x0, bounds, options)`` (see :func:`pinvsc.optimize`; ``cost``
     is :func:`population_cost`, ``options`` a copy of ``options``).
     ``knobs`` holds ``maxiter``, ``popsize``, ``xatol``, ``fatol``, ``seed``
-    (for differential evolution: a generator), ``callback`` and ``progress``.
+    (for differential evolution: a generator), ``callback`` and ``progress``, and
+    optionally ``start_scan`` (points of the scan for a feasible start, 0: none) and
+    ``scan_seed``; the scan's record is left in ``obj.start_scan``.
     ``x`` (the best point the search evaluated) lies inside ``bounds``;
     ``success`` is False when every evaluated point diverged or the search
     stopped on its budget; ``status`` is one of ``STATUS_TEXT`` (scipy's
@@ -156,8 +159,11 @@ def run_search(obj: Objective, x0, bounds, method, knobs: dict, desc: str, optio
     The cost is scaled by its value at the start, so that the tolerances are relative.
     """
     x0 = np.asarray(x0, dtype=float)
-    cost0, _ = obj.raw(x0[None])
-    obj.scale = float(cost0[0]) if np.isfinite(cost0[0]) and cost0[0] > 0 else 1.0
+    cost0, m0 = obj.raw(x0[None])
+    # feasibility first: a start that misses a constraint is replaced by the best feasible point of a scan
+    x0, cost0, obj.start_scan = scan_for_start(obj, x0, float(cost0[0]), m0, bounds, knobs.get("start_scan") or 0,
+                                               knobs.get("scan_seed"))
+    obj.scale = cost0 if np.isfinite(cost0) and cost0 > 0 else 1.0
     own = callable(method)
     maxiter = knobs["maxiter"]
     total = None if own else maxiter if maxiter is not None else default_budget(method, obj.stage.dim)

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import sys
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -29,10 +29,12 @@ DIVERGED_COST = 1e12
 BOUND_TOLERANCE = 5e-3
 # Nelder-Mead's default budget: this many evaluations per tuned value (scipy's own default rule).
 BUDGET_PER_PARAMETER = 200
-# scipy-like status of a search: converged, stopped by its evaluation budget, nothing converged.
-STATUS_CONVERGED, STATUS_BUDGET, STATUS_DIVERGED = 0, 1, 3
+# scipy-like status of a search: converged, stopped by its evaluation budget, nothing converged, and
+# (of the whole result) converged or not, its best point misses a constraint: never a success.
+STATUS_CONVERGED, STATUS_BUDGET, STATUS_DIVERGED, STATUS_INFEASIBLE = 0, 1, 3, 4
 STATUS_TEXT = {STATUS_CONVERGED: "converged (tolerances met)", STATUS_BUDGET: "stopped on its evaluation budget",
-               STATUS_DIVERGED: "every evaluated point diverged"}
+               STATUS_DIVERGED: "every evaluated point diverged",
+               STATUS_INFEASIBLE: "INFEASIBLE: the best point found misses a constraint"}
 
 
 def default_budget(method: str, dim: int) -> int:
@@ -52,6 +54,8 @@ class Stage:
             of e_p = sqrt(e_w^2 + (L e_r)^2)); :data:`pinvsc.sim.integrals.SPACES`.
         score_loops: loops whose e_i scores a joint-space stage.
         tune: the names of the tuned parameters.
+        shares: ``name -> (n,)`` for the tuned voltage gains of a shared stage: loop j gets
+            ``value * shares[name][j]`` (:func:`pinvsc.control.base.voltage_share`); the others get the value.
     """
 
     loops: tuple[int, ...]
@@ -59,6 +63,7 @@ class Stage:
     space: str
     score_loops: tuple[int, ...]
     tune: tuple[str, ...] = ("lam", "gamma")
+    shares: dict = field(default=None, compare=False)
 
     @property
     def dim(self) -> int:
@@ -78,9 +83,13 @@ class Stage:
         out = {}
         idx = list(self.loops)
         m = len(self.tune)
+        shares = self.shares or {}
         for p, name in enumerate(self.tune):
             arr = np.repeat(np.asarray(base[name], dtype=float)[None], S, axis=0)
-            arr[:, idx] = X[:, [p]] if self.shared else X[:, p::m]
+            if self.shared and name in shares:
+                arr[:, idx] = X[:, [p]] * np.asarray(shares[name], dtype=float)[idx]
+            else:
+                arr[:, idx] = X[:, [p]] if self.shared else X[:, p::m]
             out[name] = arr
         return out
 
@@ -112,6 +121,7 @@ class Objective:
         self.best = (np.inf, None)
         self.history: list[tuple[int, float]] = []
         self.scale = 1.0
+        self.start_scan = None  # what the scan for a feasible start did (pinvsc.tuning.feasibility)
 
     def controller(self, X: np.ndarray) -> Controller:
         """The batched controller of a population ``X (S, dim)``."""
@@ -171,22 +181,29 @@ def gains_on_bounds(x, names, bounds) -> list[str]:
     return out
 
 
-def at_supply(name: str, value: float, supply: float | None) -> bool:
-    """Is ``name`` a switching gain in volts (``gamma``, ``gamma_i``) at the drives' supply voltage?"""
-    return supply is not None and name.split("_")[0] == "gamma" and value >= supply * (1 - 1e-3)
+def base_name(name: str) -> str:
+    """The parameter of a result's value name: ``gamma`` of ``gamma`` and ``gamma_3``, ``k_sigma`` of ``k_sigma_2``."""
+    head, _, tail = name.rpartition("_")
+    return head if head and tail.isdigit() else name
 
 
-def bounds_message(x, names, bounds, supply: float | None = None) -> str:
+def at_supply(name: str, value: float, supply: float | None, voltages=("gamma",)) -> bool:
+    """Is ``name`` (``gamma``, ``gamma_i``) an amplitude in volts (a name of ``voltages``, the controller's
+    :attr:`~pinvsc.control.base.Controller.voltages`) at the strongest drive's U_max ``supply``?"""
+    return supply is not None and base_name(name) in voltages and value >= supply * (1 - 1e-3)
+
+
+def bounds_message(x, names, bounds, supply: float | None = None, voltages=("gamma",)) -> str:
     """What an optimum on a bound means, and what to do.
 
-    A ``gamma`` at the drives' supply voltage ``supply`` [V] is on a
-    physical bound, not a search bound: it is named as the supply.
+    A voltage gain (a name of ``voltages``) at the strongest drive's U_max
+    ``supply`` [V] is on a physical bound, not a search bound: it is named as the supply.
     """
     parts, volts = [], []
     for name, v, (lo, hi) in zip(names, np.asarray(x, dtype=float), np.asarray(bounds, dtype=float)):
         if not gains_on_bounds([v], [name], [(lo, hi)]):
             continue
-        if at_supply(name, v, supply):
+        if at_supply(name, v, supply, voltages):
             volts.append(f"{name} = {v:.4g} V")
         else:
             parts.append(f"{name} = {v:.4g} on its {'lower' if v - lo < hi - v else 'upper'} bound "
@@ -197,9 +214,20 @@ def bounds_message(x, names, bounds, supply: float | None = None) -> str:
                    "the box: the answer is set by the bounds, not by the arm. Widen bounds={...} or model what "
                    "limits the gains (the controller period, delay and plant step: pinvsc.SimSettings)")
     if volts:
-        out.append(", ".join(volts) + f" is the drives' supply voltage U_max = {supply:g} V: the law asks for "
-                   "the full voltage, a physical bound that no wider box can lift (a stronger drive could)")
+        out.append(", ".join(volts) + f" is the strongest drive's supply voltage U_max = {supply:g} V: the law asks "
+                   "for the full voltage, a physical bound that no wider box can lift (a stronger drive could)")
     return "; ".join(out)
+
+
+def box_sample(bounds, n_points: int, seed) -> np.ndarray:
+    """``(n_points, dim)`` parameter sets spread over the box ``bounds (dim, 2)``: a scrambled Sobol
+    sample, log-uniform in each parameter (gains span decades; a lower bound 0 is taken as 1e-12)."""
+    from scipy.stats import qmc
+
+    bounds = np.asarray(bounds, dtype=float)
+    lo, hi = np.log(bounds[:, 0].clip(1e-12)), np.log(bounds[:, 1])
+    u = qmc.Sobol(d=len(lo), scramble=True, seed=seed if seed is not None else 0).random(n_points)
+    return np.exp(lo + u * (hi - lo))
 
 
 def basin_check(obj: Objective, x_opt, bounds, n_points: int, seed) -> dict:
@@ -215,11 +243,7 @@ def basin_check(obj: Objective, x_opt, bounds, n_points: int, seed) -> dict:
         ``{"grid_best_x", "grid_best_fun", "fun", "better_elsewhere",
         "other_basin", "n_points"}`` (costs as the search saw them).
     """
-    from scipy.stats import qmc
-
-    lo, hi = np.log(bounds[:, 0].clip(1e-12)), np.log(bounds[:, 1])
-    u = qmc.Sobol(d=len(lo), scramble=True, seed=seed if seed is not None else 0).random(n_points)
-    X = np.exp(lo + u * (hi - lo))
+    X = box_sample(bounds, n_points, seed)
     f_all, _ = obj.cost(np.vstack([X, np.asarray(x_opt, dtype=float)[None]]))
     f_grid, f_opt = f_all[:-1], float(f_all[-1])
     i = int(np.argmin(f_grid))

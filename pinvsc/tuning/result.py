@@ -8,14 +8,15 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import OptimizeResult
 
-from pinvsc.control import VSC, Controller
+from pinvsc.control import Controller
 from pinvsc.model.limits import limit_violations
 from pinvsc.model.robot import Robot
 from pinvsc.paths.reference import Reference
 from pinvsc.sim.integrals import space_cost
 from pinvsc.sim.loop import simulate
 from pinvsc.tuning.evidence import checks_block
-from pinvsc.tuning.objective import at_supply, bounds_message, gains_on_bounds
+from pinvsc.tuning.hints import infeasible_message
+from pinvsc.tuning.objective import STATUS_DIVERGED, STATUS_INFEASIBLE, at_supply, bounds_message, gains_on_bounds
 
 
 class TuningResult(OptimizeResult):
@@ -29,7 +30,9 @@ class TuningResult(OptimizeResult):
         nfev: runs simulated; nit: iterations; success, message: as scipy's
             (the message also says when an optimum sits on a bound);
             status: scipy-like, 0 converged, 1 stopped on the evaluation
-            budget, 3 every point diverged (the worst stage's).
+            budget, 3 every point diverged (the worst stage's), 4 infeasible:
+            the returned point misses a constraint (``success`` is then False and
+            ``message`` says which, by how much, and what would help).
         constraints: the constraints the search kept (``metric -> limit``;
             by default :func:`pinvsc.sim.acceptance.default_constraints`).
         checks: the verdict on the tuned gains over the path and the hold
@@ -46,6 +49,10 @@ class TuningResult(OptimizeResult):
             keep the search inside them.
         basin: the coarse scan of the box after the search (see
             :func:`pinvsc.tuning.objective.basin_check`), or None.
+        start_scan: what the scan for a feasible start did before each search
+            (:func:`pinvsc.tuning.feasibility.scan_for_start`: was the start
+            feasible, what it missed, points scanned and feasible, the start picked),
+            one record a stage (a stage's result: its own record).
         layout, criterion, space, switch, method, tune: what was asked (``layout`` by name).
         settings: the search's settings and the simulation settings.
         wall_time: seconds.
@@ -64,7 +71,8 @@ class TuningResult(OptimizeResult):
                "on_bounds": list(self.on_bounds), "limits": list(self.get("limits", [])),
                "basin": self.basin, "wall_time_s": float(self.wall_time),
                "history": hist.tolist(), "status": int(self.get("status", 0)),
-               "constraints": dict(self.get("constraints", {})), "checks": self.get("checks")}
+               "constraints": dict(self.get("constraints", {})), "checks": self.get("checks"),
+               "start_scan": self.get("start_scan")}
         for key in ("layout", "criterion", "space", "switch", "method", "settings", "loops"):
             if key in self:
                 out[key] = self[key]
@@ -106,14 +114,15 @@ def stage_result(p: Problem, obj, stage, search, sb, basin, t0) -> TuningResult:
     m = run.metrics(demand_mm=obj.demand_mm)
     fun = space_cost(m, criterion, stage.space, stage.score_loops)
     on_b = gains_on_bounds(x, stage.names(), sb)
-    supply = float(arm.drive_arrays.voltage_limit.min())
+    supply = float(arm.drive_arrays.voltage_limit.max())  # a shared voltage gain is the strongest drive's
+    volts = type(p.controller).voltages
     if basin is not None and basin["better_elsewhere"]:
         msg += (f"; a coarse scan of the box found a lower cost ({basin['grid_best_fun']:.4g} against "
                 f"{basin['fun']:.4g}) at {np.round(basin['grid_best_x'], 4).tolist()}"
                 + (", in another basin" if basin["other_basin"] else ""))
     if on_b:
-        msg += "; " + bounds_message(x, stage.names(), sb, supply)
-        on_b = [nm for nm, v in zip(stage.names(), x) if nm in on_b and not at_supply(nm, v, supply)]
+        msg += "; " + bounds_message(x, stage.names(), sb, supply, volts)
+        on_b = [nm for nm, v in zip(stage.names(), x) if nm in on_b and not at_supply(nm, v, supply, volts)]
     if m["diverged"]:
         ok, msg = False, msg + "; the run at the returned point diverged"
     limits = limit_violations(arm, m)
@@ -123,7 +132,7 @@ def stage_result(p: Problem, obj, stage, search, sb, basin, t0) -> TuningResult:
         x=x, x_names=stage.names(), fun=float(fun), nfev=obj.nfev, nit=nit, success=ok, message=msg, status=status,
         history=obj.history, loops=[i + 1 for i in stage.loops], space=stage.space,
         controller=ctl.select(0, arm.nv), metrics=m, settings=run.settings,
-        wall_time=time.perf_counter() - t0, on_bounds=on_b, basin=basin, limits=limits)
+        wall_time=time.perf_counter() - t0, on_bounds=on_b, basin=basin, limits=limits, start_scan=obj.start_scan)
 
 
 def final_result(p: Problem, stages, subs, start_base, base, t0) -> TuningResult:
@@ -140,8 +149,9 @@ def final_result(p: Problem, stages, subs, start_base, base, t0) -> TuningResult
         metrics, sim_settings = run.metrics(demand_mm=cons.get("ew_max_mm")), run.settings
     else:  # the last stage's run already is the tuned controller's
         metrics, sim_settings = subs[-1].metrics, subs[-1].settings
-    if layout == "shared":
-        x, x_names = np.array([base[name][0] for name in tune]), list(tune)
+    if layout == "shared":  # the values on the strongest drive (a voltage gain's share there is 1)
+        strongest = int(np.argmax(p.arm.drive_arrays.voltage_limit))
+        x, x_names = np.array([base[name][strongest] for name in tune]), list(tune)
     else:
         x = np.array([base[name][i] for i in range(n) for name in tune])
         x_names = [f"{g}_{i + 1}" for i in range(n) for g in tune]
@@ -151,9 +161,16 @@ def final_result(p: Problem, stages, subs, start_base, base, t0) -> TuningResult
     status = max(sr.status for sr in subs)
     on_bounds = list(dict.fromkeys(nm for sr in subs for nm in sr.on_bounds))
     base_ctl = p.controller
+    scans = [sr.start_scan for sr in subs]
+    success, message = all(sr.success for sr in subs), "; ".join(sr.message for sr in subs)
+    infeasible = infeasible_message(metrics, cons, base_ctl, scans)
+    if infeasible is not None:  # feasibility first: never a success at a point that misses a constraint
+        success, message = False, f"{infeasible}; the search itself: {message}"
+        status = status if status == STATUS_DIVERGED else STATUS_INFEASIBLE
+    fixed = {name: np.asarray(getattr(base_ctl, name)).tolist() for name in base_ctl.params if name not in tune}
     return TuningResult(
         x=x, x_names=x_names, fun=float(fun), nfev=sum(sr.nfev for sr in subs), nit=sum(sr.nit for sr in subs),
-        success=all(sr.success for sr in subs), message="; ".join(sr.message for sr in subs), status=status,
+        success=success, message=message, status=status, start_scan=scans,
         constraints=cons, checks=checks_block(metrics, cons, status, on_bounds, base_ctl, p.ref),
         history=[h for sr in subs for h in sr.history], controller=controller, metrics=metrics, stages=subs,
         on_bounds=on_bounds,
@@ -162,7 +179,5 @@ def final_result(p: Problem, stages, subs, start_base, base, t0) -> TuningResult
         switch=getattr(base_ctl, "switch", None), method=p.method, tune=tune,
         settings={"controller0": base_ctl.describe(), "bounds": p.bounds, "constraints": cons,
                   "seed": p.knobs["seed"], "maxiter": p.knobs["maxiter"], "popsize": p.knobs["popsize"],
-                  "simulation": sim_settings,
-                  **({"k_sigma": base_ctl.k_sigma.tolist(), "delta": base_ctl.delta.tolist()}
-                     if isinstance(base_ctl, VSC) else {})},
+                  "simulation": sim_settings, **fixed},  # the parameters not tuned, e.g. the VSC's k_sigma, delta
         wall_time=time.perf_counter() - t0)

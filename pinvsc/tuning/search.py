@@ -43,7 +43,8 @@ from pinvsc.sim import acceptance
 from pinvsc.sim.integrals import criteria
 from pinvsc.sim.settings import SimSettings
 from pinvsc.tuning.arguments import base_controller, check_inputs, refuse_moved, search_bounds, solver_options
-from pinvsc.tuning.layouts import MixedLayout, layout_of, plan, stage_bounds, stage_start, start_values
+from pinvsc.tuning.feasibility import START_SCAN_POINTS
+from pinvsc.tuning.layouts import MixedLayout, layout_of, plan, stage_bounds, stage_start, start_values, with_shares
 from pinvsc.tuning.objective import Objective, check_constraints
 # re-exported: the choices and tables callers read here (scenario files, the command line, tests)
 from pinvsc.tuning.arguments import OPTION_DEFAULTS  # noqa: F401
@@ -53,7 +54,7 @@ from pinvsc.tuning.objective import CONSTRAINABLE, Stage, gains_on_bounds  # noq
 from pinvsc.tuning.objective import basin_check as scan_basin
 from pinvsc.tuning.result import Problem, TuningResult, final_result, stage_result
 
-DEFAULT_BOUNDS = dict(VSC.bounds)  # the VSC's; each controller class carries its own
+DEFAULT_BOUNDS = dict(VSC.bounds)  # the VSC's (kept for scripts); each controller class carries its own
 
 
 def _check_choice(name, value, valid):
@@ -69,7 +70,23 @@ def _constraints(constraints, default_constraints, controller, ref) -> dict:
         return check_constraints(constraints)
     demand = check_constraints(constraints).get("ew_max_mm")  # the given ones, checked
     return check_constraints(constraints, acceptance.default_constraints(
-        acceptance.DEMAND_MM if demand is None else demand, getattr(controller, "switch", None), ref.hold))
+        acceptance.DEMAND_MM if demand is None else demand, hold=ref.hold, switches=controller.switches_by_design()))
+
+
+def search_constraints(controller, ref, constraints=None, default_constraints: bool = True) -> dict:
+    """The constraints :func:`optimize` keeps for ``controller`` on ``ref`` (``constraints`` over the
+    defaults, as ``optimize`` merges them): what ``pinvsc simulate`` judges a run against too."""
+    return _constraints(constraints, default_constraints, controller, ref)
+
+
+def _search_knobs(knobs: dict, method) -> dict:
+    """The knobs each search reads: the progress bar, DE's generator, the start scan's points and seed."""
+    seed = knobs["seed"]
+    n_scan = ((START_SCAN_POINTS if method == "nelder-mead" else 0) if knobs["start_scan"] is None
+              else int(knobs["start_scan"]))
+    return {**knobs, "progress": sys.stderr.isatty() if knobs["progress"] is None else knobs["progress"],
+            "seed": np.random.default_rng(seed) if method == "differential-evolution" else None,
+            "start_scan": n_scan, "scan_seed": seed if isinstance(seed, int) else None}
 
 
 def optimize(
@@ -109,12 +126,18 @@ def optimize(
             where ``"tool"`` does (``shared``, ``per-loop``, ``mixed``'s tool loops).
         layout: a name (see the module doc) or a :class:`~pinvsc.tuning.layouts.MixedLayout`
             (``"mixed"`` with its tool loops, joint loops and joint gains already tuned).
-        tune: the names of the controller's parameters to tune (default ``lam``,
-            ``gamma`` where the controller has them, else all its parameters).
+        tune: the names of the controller's parameters to tune (default the
+            class's :meth:`~pinvsc.control.base.Controller.tuned_by_default`: the
+            VSC's ``lam``, ``gamma``; super-twisting's ``lam``, ``alpha``,
+            ``beta``; PD's ``kp``, ``kd``; a class without ``default_tune``: all
+            its parameters).
         bounds: ``{name: (lo, hi)}`` of the tuned parameters, finite with
             0 <= lo < hi <= 1e12 and hi/lo <= 1e12; default the controller
             class's ``bounds``. The start values must lie inside; the
-            returned ``x`` always does.
+            returned ``x`` always does. A voltage gain (the class's
+            ``voltages``, the VSC's ``gamma``) shared by several loops is the
+            value on the strongest drive: loop j gets ``value * U_max_j / max U_max``
+            (on an arm whose drives have one U_max, the value itself).
         x0: start point of each stage (default: the controller's values).
         constraints: ``{metric: limit}``: a metric of
             :meth:`SimResult.metrics_arrays` (per run) that must stay <= limit,
@@ -142,6 +165,10 @@ def optimize(
             - ``xatol``, ``fatol``: Nelder-Mead tolerances (1e-3, 1e-4; fatol
               relative to the start cost, and DE's relative tolerance ``tol``);
             - ``seed``: for differential evolution and the basin scan (bit-identical reruns);
+            - ``start_scan``: when a stage's start point misses a constraint (or
+              diverges), score this many points spread over the box first (one
+              batched run) and start from the best feasible one (default 32 for
+              Nelder-Mead, else 0); the result's ``start_scan`` says what it did;
             - ``basin_check``: after each search, score this many points spread
               over the box (one batched run) and report in ``basin`` whether a
               better point lies in another basin (default 32 for Nelder-Mead, else 0);
@@ -181,8 +208,10 @@ def optimize(
     and ``method`` in the result is the function's ``module:qualname``;
     ``basin_check`` defaults to 0. Example: docs/controllers.md, "Your own search".
 
-    ``success`` is False when no point the search evaluated converged or when
-    the returned point's run diverged.
+    ``success`` is False when no point the search evaluated converged, when
+    the returned point's run diverged, or when it misses a constraint: then
+    ``status`` is 4 (infeasible) and ``message`` names the constraints missed,
+    by how much, and what would help.
 
     Returns:
         :class:`~pinvsc.tuning.result.TuningResult`.
@@ -201,10 +230,10 @@ def optimize(
     b = search_bounds(base_ctl, tune, bounds)
     cons = _constraints(constraints, default_constraints, base_ctl, ref)
     base = start_values(base_ctl, tune, arm.nv, b, mixed.joint_gains if mixed is not None else None)
-    stages = plan(layout, mixed, space, arm.nv, tune, warm=knobs["warm_start"] and x0 is None)
+    stages = with_shares(plan(layout, mixed, space, arm.nv, tune, warm=knobs["warm_start"] and x0 is None),
+                         base_ctl, arm.drive_arrays.voltage_limit)
     seed = knobs["seed"]
-    search_knobs = {**knobs, "progress": sys.stderr.isatty() if knobs["progress"] is None else knobs["progress"],
-                    "seed": np.random.default_rng(seed) if method == "differential-evolution" else None}
+    search_knobs = _search_knobs(knobs, method)
     n_basin = (32 if method == "nelder-mead" else 0) if knobs["basin_check"] is None else int(knobs["basin_check"])
     problem = Problem(arm, ref, base_ctl, tune, layout, criterion, method_name(method), b, cons, knobs,
                       settings, sensor)
@@ -262,8 +291,9 @@ def best_so_far(p, stages, subs, start_base, base, running, t0) -> dict:
             cost = float(obj.best[0] * obj.scale)
     shared = p.layout == "shared"
     x_names = list(p.tune) if shared else [f"{g}_{i + 1}" for i in range(p.arm.nv) for g in p.tune]
-    x = [float(gains[g][0]) for g in p.tune] if shared else [float(gains[g][i]) for i in range(p.arm.nv)
-                                                              for g in p.tune]
+    strongest = int(np.argmax(p.arm.drive_arrays.voltage_limit))  # shared: the values on the strongest drive
+    x = [float(gains[g][strongest]) for g in p.tune] if shared else [float(gains[g][i]) for i in range(p.arm.nv)
+                                                                     for g in p.tune]
     ctl = p.controller.replace(**gains)
     return {"interrupted": True, "x": x, "x_names": x_names, "cost": cost, "nfev": int(nfev),
             "stages_done": len(subs), "stages": len(stages), "controller": ctl.describe(),

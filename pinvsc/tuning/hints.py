@@ -1,0 +1,115 @@
+"""What would help when tuned gains miss: hints that are true of the case they are printed for.
+
+Each hint is chosen from the run's own figures and the controller's own
+description (:class:`pinvsc.control.base.Controller`: its parameters,
+``voltages``, ``integral_action``, :meth:`~pinvsc.control.base.Controller.switches_by_design`),
+never from a fixed list: a hint to raise ``k_sigma`` is not printed where the loop
+already limit-cycles, one to add a drive-limit constraint not where it is kept.
+"""
+
+from __future__ import annotations
+
+from pinvsc.sim.acceptance import CHATTERING_HZ, SETTLE_SHARE, verdict
+
+FEEDFORWARD = 'model feedforward ([simulation] feedforward = "model": the model supplies the holding voltage)'
+INTEGRAL_LAW = 'a law with integral action, which holds the load at zero error ([controller] type = "super-twisting")'
+LIMIT_KEYS = ("current_ratio_max", "effort_ratio_max")
+
+
+def limit_cycles(metrics: dict) -> bool:
+    """Does the worst motor reverse its voltage more than the chattering threshold in the hold?"""
+    return metrics.get("chattering_hold_hz", 0.0) > CHATTERING_HZ
+
+
+def stiffer(controller, metrics: dict) -> str | None:
+    """How to make the law hold a load closer (None where a stiffer loop would make a limit cycle worse)."""
+    params = controller.params
+    if limit_cycles(metrics):
+        return ("the hold's voltage reverses {:.3g} /s (a sampled limit cycle): a smaller k_sigma".format(
+            metrics["chattering_hold_hz"]) if "k_sigma" in params else None)
+    if "k_sigma" in params and "delta" in params:
+        return "a stiffer boundary layer (larger k_sigma or smaller delta)"
+    if controller.integral_action and "beta" in params:
+        return "a faster integral term (larger beta, or a larger z_max if it is clamped)"
+    return None
+
+
+def steady_error_note(controller, metrics: dict, demand: float) -> str | None:
+    """The note on a tool that settles away from its target (None when it does not)."""
+    end, motion = metrics.get("ew_end_mm", 0.0), metrics.get("hold_motion_mm", float("inf"))
+    if not (end > demand and motion <= SETTLE_SHARE * demand):
+        return None
+    cause = ("the integral term does not reach the holding voltage" if controller.integral_action
+             else "the holding voltage against a law without integral action")
+    helps = [h for h in (stiffer(controller, metrics), None if controller.integral_action else INTEGRAL_LAW,
+                         FEEDFORWARD) if h]
+    return f"at rest the tool stays {end:.3g} mm from its target (a steady error: {cause}); " + "; ".join(helps)
+
+
+def _tracking(controller, metrics: dict, limit: float) -> list[str]:
+    value = metrics["ew_max_mm"]
+    out = [f"a larger demand if {value:.3g} mm is good enough for the task (--demand, [optimize] demand_mm)"]
+    if metrics.get("ew_end_mm", 0.0) > limit and not controller.integral_action:
+        out.append(INTEGRAL_LAW)
+    out.append(FEEDFORWARD)
+    if metrics.get("voltage_saturation_s", 0.0) > 0:
+        out.append(f"a stronger drive (a motor's voltage sits at U_max for {metrics['voltage_saturation_s']:.3g} s)")
+    if metrics.get("ew_path_max_mm", 0.0) > limit:
+        out.append("a slower path (a longer [path] duration)")
+    return out
+
+
+def _chattering(controller) -> list[str]:
+    params = controller.params
+    if controller.switches_by_design():
+        return ["a continuous law (the VSC's switch = \"sat\", or super-twisting): this one reverses by design"]
+    if "k_sigma" in params and "delta" in params:  # a boundary layer: inside it the loop is linear, of gain
+        return ["a smaller k_sigma or a wider boundary layer (larger delta): inside the layer the sampled loop "
+                "limit-cycles when its gain is too high for the period and delay"]
+    gains = controller.voltages or controller.tuned_by_default()
+    return [f"smaller gains ({', '.join(gains)}" + (", or a smaller k_sigma" if "k_sigma" in params else "") + ")"]
+
+
+def what_would_help(missed: list[dict], metrics: dict, controller) -> list[str]:
+    """What would help, for the constraints ``missed`` (:func:`pinvsc.sim.acceptance.verdict`'s list)."""
+    out = []
+    for m in missed:
+        key = m["metric"]
+        if key == "diverged":
+            out.append("gains that keep the arm stable (narrow the bounds around a start that holds the arm)")
+        elif key == "ew_max_mm":
+            out += _tracking(controller, metrics, m["limit"])
+        elif key.startswith("chattering"):
+            out += _chattering(controller)
+        elif key == "hold_motion_mm":
+            out.append(f"the tool still moves {m['value']:.3g} mm over the hold's last half: "
+                       + ("a smaller k_sigma (a limit cycle)" if "k_sigma" in controller.params and limit_cycles(metrics)
+                          else "gains that settle (a larger damping term) or a longer hold"))
+        elif key in LIMIT_KEYS:
+            out.append("a stronger drive (a larger stall current U_max/R and effort limit) or a slower path "
+                       "(a longer [path] duration)")
+    return list(dict.fromkeys(out))
+
+
+def limit_advice(constraints: dict) -> str:
+    """What to do about a drive limit broken at the optimum: keep it (``--within-limits``) where the search
+    did not, else (it kept them and could not meet them) a stronger drive or a slower path."""
+    if all(key in constraints for key in LIMIT_KEYS):
+        return "the search kept the drive limits and could not meet them (a stronger drive or a slower path would)"
+    return "add --within-limits to keep the search inside"
+
+
+def infeasible_message(metrics: dict, constraints: dict, controller, scans=()) -> str | None:
+    """The message of a result whose best point misses a constraint (None when it meets them all):
+    which constraint, by how much, and what would help. ``scans``: the stages' ``start_scan`` records."""
+    v = verdict(metrics, constraints)
+    if v["meets_all"]:
+        return None
+    text = "INFEASIBLE: the best point found " + ("diverged" if metrics.get("diverged")
+                                                   else v["text"].replace("MISSES", "misses", 1))
+    helps = what_would_help(v["missed"], metrics, controller)
+    empty = [s for s in scans if s and s["n_points"] > 0 and s["n_feasible"] == 0]
+    if empty:
+        text += (f"; none of the {empty[0]['n_points']} points scanned over the search box met the constraints "
+                 "either (no gains of this law in the box do)")
+    return text + (". What would help: " + "; ".join(helps) if helps else "")

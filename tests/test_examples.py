@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import os
 import subprocess
 import sys
@@ -34,9 +35,11 @@ def test_example_script_runs(script, tmp_path):
 def test_custom_scenario_runs_from_the_command_line(tmp_path):
     scenario = str(EXAMPLES / "custom_scenario.toml")
     sim = _run(["-m", "pinvsc.cli", "simulate", scenario, "--horizon", "0.3", "--out", "sim"], tmp_path)
-    assert sim.returncode == 0, sim.stderr
     assert (tmp_path / "sim" / "metrics.json").is_file() and "warning" not in sim.stderr
+    meets = all(r["verdict"]["meets_all"] for r in json.loads((tmp_path / "sim" / "metrics.json").read_text()).values())
+    assert sim.returncode == (0 if meets else 3), sim.stderr  # 3: the verdict misses (0.3 s cuts the hold short)
     opt = _run(["-m", "pinvsc.cli", "optimize", scenario, "--horizon", "0.3", "--maxiter", "2", "--quiet",
                 "--set", "optimize.basin_check=0", "--out", "opt.json"], tmp_path)
-    assert opt.returncode == 0, opt.stderr
     assert (tmp_path / "opt.json").is_file()
+    meets = json.loads((tmp_path / "opt.json").read_text())["checks"]["verdict_meets_all"]
+    assert opt.returncode == (0 if meets else 3), opt.stderr

@@ -119,6 +119,7 @@ RANGES = {
     ("optimize", "method"): lambda x: x in ("nelder-mead", "differential-evolution"),
     ("optimize", "maxiter"): _in(1, MAX_ITER, integer=True), ("optimize", "popsize"): _in(1, MAX_POPSIZE, integer=True),
     ("optimize", "seed"): _in(0, integer=True), ("optimize", "basin_check"): _in(0, MAX_ITER, integer=True),
+    ("optimize", "start_scan"): _in(0, MAX_ITER, integer=True),
     ("optimize", "demand_mm"): _in(0.0, lo_open=True),
     ("optimize", "default_constraints"): lambda x: isinstance(x, bool),
     ("optimize", "bounds"): ANY, ("optimize", "constraints"): ANY, ("optimize", "tune"): ANY,

@@ -86,7 +86,9 @@ def test_optimum_outside_the_limits_is_named(tmp_path, ref):
     urdf.write_text(text)
     arm = pinvsc.Robot.from_urdf(urdf, tool_frame="tool")
     opt = pinvsc.optimize(arm, ref, pinvsc.VSC(switch="sign"), settings=dataclasses.replace(arm.sim_settings, horizon=0.5),
-                          options={"maxiter": 3, "basin_check": 0, "progress": False})
+                          # no scan for a feasible start: it would start inside the limits (what this test
+                          # needs is an optimum outside them, from the start outside them)
+                          options={"maxiter": 3, "basin_check": 0, "start_scan": 0, "progress": False})
     assert opt.limits and "joint3" in opt.limits[0]
     assert "at the optimum joint 'joint3'" in opt.message
     assert opt.to_json()["limits"] == opt.limits

@@ -53,6 +53,10 @@ class SuperTwisting(Controller):
         z_max: clamp of the integral term [V] (anti-windup), > 0.
 
     Traces: ``sigma``, ``u1`` (the twisting part with z), ``u2`` (K_sigma lambda ed).
+
+    Its search (:meth:`~pinvsc.control.base.Controller.search_space`): ``lam``, ``alpha``, ``beta``
+    tuned by default; ``alpha`` and ``beta`` are voltage gains (a shared value is the strongest
+    drive's, each loop gets ``value * U_max_j / max U_max``); ``z_max`` is a clamp, not scaled.
     """
 
     lam: object = PAPER_LAMBDA

@@ -74,6 +74,9 @@ class VSC(Controller):
         switch: ``"sign"`` or ``"sat"``.
 
     Traces: ``sigma``, ``u1`` (the switching part), ``u2`` (K_sigma lambda ed).
+
+    Its search: ``lam``, ``gamma`` tuned by default; ``gamma`` is a voltage (a shared value is the
+    strongest drive's, each loop gets ``gamma * U_max_j / max U_max``); the sign law switches by design.
     """
 
     lam: object = PAPER_LAMBDA

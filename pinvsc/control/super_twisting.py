@@ -53,6 +53,10 @@ class SuperTwisting(Controller):
         z_max: clamp of the integral term [V] (anti-windup), > 0.
 
     Traces: ``sigma``, ``u1`` (the twisting part with z), ``u2`` (K_sigma lambda ed).
+
+    Its search (:meth:`~pinvsc.control.base.Controller.search_space`): ``lam``, ``alpha``, ``beta``
+    tuned by default; ``alpha`` and ``beta`` are voltage gains (a shared value is the strongest
+    drive's, each loop gets ``value * U_max_j / max U_max``); ``z_max`` is a clamp, not scaled.
     """
 
     lam: object = PAPER_LAMBDA
@@ -67,6 +71,12 @@ class SuperTwisting(Controller):
     traces: ClassVar[tuple[str, ...]] = ("sigma", "u1", "u2")
     bounds: ClassVar[dict] = {"lam": (1.0, 200.0), "alpha": (0.1, 200.0), "beta": (1.0, 1e5),
                               "k_sigma": (1e-3, 0.1)}
+    default_tune: ClassVar[tuple[str, ...]] = ("lam", "alpha", "beta")
+    # alpha [V / sqrt(sigma)] and beta [V/s] scale the law's voltage: voltage gains, each loop gets its
+    # drive's share of a shared value. z_max is a clamp, not a gain: it is not scaled (set it per joint
+    # at each drive's U_max).
+    voltages: ClassVar[tuple[str, ...]] = ("alpha", "beta")
+    integral_action: ClassVar[bool] = True
 
     @property
     def law(self):

@@ -102,6 +102,9 @@ class VSC(Controller):
             under the boundary layer (docs/extending.md, "Integral action").
 
     Traces: ``sigma``, ``u1`` (the switching part), ``u2`` (K_sigma lambda ed).
+
+    Its search: ``lam``, ``gamma`` tuned by default; ``gamma`` is a voltage (a shared value is the
+    strongest drive's, each loop gets ``gamma * U_max_j / max U_max``); the sign law switches by design.
     """
 
     lam: object = PAPER_LAMBDA
@@ -119,6 +122,9 @@ class VSC(Controller):
     bounds: ClassVar[dict] = {"lam": (1.0, 200.0), "gamma": (0.2, 12.0), "k_sigma": (1e-3, 0.1),
                               "delta": (1e-3, 1.0), "lam_i": (0.01, 1e4)}
     # [1/s], [V], [-], [-], [1/s^2]; the paper reports lambda up to 147
+    default_tune: ClassVar[tuple[str, ...]] = ("lam", "gamma")
+    # gamma is the switching amplitude [V]: a shared gamma is the strongest drive's, each loop gets its share
+    voltages: ClassVar[tuple[str, ...]] = ("gamma",)
 
     def __post_init__(self) -> None:
         if not isinstance(self.switch, str) or self.switch not in SWITCHES:
@@ -131,6 +137,15 @@ class VSC(Controller):
             warnings.warn("VSC gamma = 0 switches the sliding term off: U = K_sigma lambda ed alone does not "
                           "pull the error back (give gamma > 0, e.g. the paper's 3.837 V)", ParameterWarning,
                           stacklevel=3)
+
+    @property
+    def integral_action(self) -> bool:
+        """With ``lam_i > 0`` in every loop the law holds a load at zero error."""
+        return bool(np.all(np.asarray(self.lam_i) > 0))
+
+    def switches_by_design(self) -> bool:
+        """The sign law reverses the voltage at every crossing of sigma = 0."""
+        return self.switch == "sign"
 
     @property
     def law(self):

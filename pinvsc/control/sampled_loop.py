@@ -25,6 +25,10 @@ from __future__ import annotations
 import numpy as np
 from scipy.linalg import expm
 
+DAMPING_SHARE = 0.25  # each loop's derivative gain, a share of the sampled loop's stability bound
+LAMBDA = 20.0  # [1/s] the starting lambda
+LAMBDA_I = (LAMBDA / 2) ** 2  # [1/s^2] the integral's weight: a critically damped surface at the start lambda
+
 
 def _closed_loop(kd: float, J: float, R: float, L: float, kt: float, ke: float, period: float,
                  delay: int) -> np.ndarray:
@@ -76,3 +80,23 @@ def apparent_inertia(arm, q) -> np.ndarray:
     lighter (the worse) case of a loop among loops."""
     M = arm.mass_matrix(np.asarray(q, dtype=float))
     return 1.0 / np.diag(np.linalg.inv(M)) / arm.drive_arrays.gear_ratio**2
+
+
+def starting_vsc(arm, q0, sample_period: float = 1e-3, delay: int = 1):
+    """The module's starting VSC for ``arm`` at posture ``q0`` (per-joint ``K_sigma``, integral action).
+
+    Each loop's derivative gain in the boundary layer, ``K_d = K_sigma (gamma / delta + lambda)``, is
+    :data:`DAMPING_SHARE` of the bound at which the sampled velocity loop (period, ``delay``, the
+    drive's L/R) turns unstable (:func:`pinvsc.control.sampled_loop.derivative_gain_limit`).
+    """
+    from pinvsc.control.base import voltage_share
+    from pinvsc.control.vsc import VSC
+
+    D = arm.drive_arrays
+    gamma, delta, lam = 0.5 * float(D.voltage_limit.max()), 0.05, LAMBDA  # each loop gets its U_max share
+    inertia = apparent_inertia(arm, q0)
+    kd_max = np.array([derivative_gain_limit(J, R, L, kt, ke, sample_period, delay) for J, R, L, kt, ke in zip(
+        inertia, D.resistance, D.inductance, D.torque_constant, D.back_emf_constant)])
+    k_sigma = DAMPING_SHARE * kd_max / (gamma * voltage_share(D.voltage_limit) / delta + lam)
+    return VSC(lam=lam, gamma=gamma, k_sigma=np.array([float(f"{k:.3g}") for k in k_sigma]), delta=delta,
+               lam_i=LAMBDA_I)

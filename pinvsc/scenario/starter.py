@@ -22,7 +22,7 @@ nominal model needs along the path (:mod:`pinvsc.sim.feedforward`), so the
 law only corrects what the model gets wrong, and ``lam_i = 100 1/s^2``
 (a critically damped surface at the start lambda) removes the steady error
 a model error leaves at rest. ``lambda = 20 1/s``, ``gamma = U_max / 2``,
-``delta = 0.05``, and ``K_sigma`` per joint so that in the boundary layer
+``delta = 0.05`` (gamma is the strongest drive's, each loop's its U_max share), and ``K_sigma`` per joint so that in the boundary layer
 the derivative part of each loop, ``K_d = K_sigma (gamma / delta +
 lambda)`` [V s/rad], is a quarter of the gain at which the sampled
 velocity loop (1 ms, one sample of delay, the drive's L/R; ``J =
@@ -58,6 +58,7 @@ from pathlib import Path
 import numpy as np
 
 from pinvsc.sim.acceptance import CHATTERING_HZ
+from pinvsc.control.sampled_loop import DAMPING_SHARE, LAMBDA, LAMBDA_I, starting_vsc  # noqa: F401 (init's start)
 from pinvsc.errors import PinvscError, ScenarioError
 from pinvsc.scenario.init_paths import (DIRECTIONS, INIT_PATHS, ORIENTATION_NOTE, default_shape,  # noqa: F401
                                         orientation_note, path_lines, path_orientation, path_summary, toml_value)
@@ -66,9 +67,6 @@ LIMIT_MARGIN = 0.1  # of each joint's range
 HOLD_SHARE = 0.4  # of the stall torque, at most, to hold the start posture (below gamma = U_max / 2)
 SAMPLE_PERIOD = 1e-3  # [s] the scenario's controller period
 DELAY = 1  # [samples] the scenario's computation delay
-DAMPING_SHARE = 0.25  # each loop's derivative gain, a share of the sampled loop's stability bound
-LAMBDA = 20.0  # [1/s] the starting lambda
-LAMBDA_I = (LAMBDA / 2) ** 2  # [1/s^2] the integral's weight: a critically damped surface at the start lambda
 
 
 def _sampling_box(arm):
@@ -159,26 +157,6 @@ def _line(arm, q0, length, direction, orientation):
     return line_reference(arm, start, end, duration, q0=q0, orientation=orientation)
 
 
-def starting_vsc(arm, q0, sample_period: float = SAMPLE_PERIOD, delay: int = DELAY):
-    """The module's starting VSC for ``arm`` at posture ``q0`` (per-joint ``K_sigma``, integral action).
-
-    Each loop's derivative gain in the boundary layer, ``K_d = K_sigma (gamma / delta + lambda)``, is
-    :data:`DAMPING_SHARE` of the bound at which the sampled velocity loop (period, ``delay``, the
-    drive's L/R) turns unstable (:func:`pinvsc.control.sampled_loop.derivative_gain_limit`).
-    """
-    from pinvsc.control import VSC
-    from pinvsc.control.sampled_loop import apparent_inertia, derivative_gain_limit
-
-    D = arm.drive_arrays
-    gamma, delta, lam = 0.5 * float(D.voltage_limit.min()), 0.05, LAMBDA
-    inertia = apparent_inertia(arm, q0)
-    kd_max = np.array([derivative_gain_limit(J, R, L, kt, ke, sample_period, delay) for J, R, L, kt, ke in zip(
-        inertia, D.resistance, D.inductance, D.torque_constant, D.back_emf_constant)])
-    k_sigma = DAMPING_SHARE * kd_max / (gamma / delta + lam)
-    return VSC(lam=lam, gamma=gamma, k_sigma=np.array([float(f"{k:.3g}") for k in k_sigma]), delta=delta,
-               lam_i=LAMBDA_I)
-
-
 def reach(arm) -> float:
     """The arm's reach [m]: the joint offsets summed along the chain from the base to the tool frame."""
     model = arm.model
@@ -215,7 +193,7 @@ def scenario_text(urdf: str, tool_frame: str, arm, ref, q0, drives: dict | None,
     path (:data:`~pinvsc.scenario.init_paths.INIT_PATHS`), ``direction`` its
     line's direction, or its shape's plane and side.
     """
-    umax = float(arm.drive_arrays.voltage_limit.min())
+    umax = float(arm.drive_arrays.voltage_limit.max())
     start = starting_vsc(arm, q0)
     lines = ["# pinvsc scenario written by `pinvsc init`; edit it, then run",
              "#   pinvsc simulate THIS_FILE   pinvsc optimize THIS_FILE   pinvsc animate THIS_FILE",
@@ -252,7 +230,8 @@ def scenario_text(urdf: str, tool_frame: str, arm, ref, q0, drives: dict | None,
               'layout = "shared"     # shared | per-loop | joint-per-loop | mixed',
               'method = "nelder-mead"     # or differential-evolution', "seed = 0",
               "# maxiter: the evaluation budget (default 200 per tuned gain)",
-              f"bounds = {toml_value({'lam': [1.0, 1000.0], 'gamma': [0.2, umax]})}     # gamma up to the supply U_max",
+              f"bounds = {toml_value({'lam': [1.0, 1000.0], 'gamma': [0.2, umax]})}     # gamma up to the strongest "
+              "drive's U_max (each loop gets its U_max share)",
               f"demand_mm = {default_demand_mm(arm)!r}     # the tracking demand e_wmax over path and hold [mm] "
               "(0.1 % of the reach; put your task's tolerance)",
               f"# Kept by default besides the demand: no chattering (<= {CHATTERING_HZ:g} voltage reversals/s "

@@ -17,11 +17,11 @@ from pinvsc.tuning.objective import STATUS_TEXT
 # The figures the verdict rests on, in the order they are printed.
 BLOCK_KEYS = ("ew_path_max_mm", "ew_max_mm", "ew_end_mm", "er_path_max_deg", "er_max_deg", "er_end_deg",
               "settle_time_s", "hold_motion_mm", "energy_path_J", "energy_hold_J", "chattering_path_hz",
-              "chattering_hold_hz", "current_ratio_max", "effort_ratio_max", "hold_s", "diverged")
+              "chattering_hold_hz", "ripple_hold_v", "current_ratio_max", "effort_ratio_max", "hold_s", "diverged")
 
 
 def checks_block(metrics: dict, constraints: dict, status: int, on_bounds, controller, ref,
-                 feedforward: str = "none") -> dict:
+                 feedforward: str = "none", at_supply=()) -> dict:
     """What ``pinvsc optimize`` prints and stores about tuned gains: the figures, the search, the verdict."""
     block = {key: metrics[key] for key in BLOCK_KEYS if key in metrics}
     notes = []
@@ -34,6 +34,7 @@ def checks_block(metrics: dict, constraints: dict, status: int, on_bounds, contr
     if ref.hold <= 0:
         notes.append("no hold phase: the run ends with the path (nothing shows what the gains do once the arm stops)")
     block.update(status=int(status), search=STATUS_TEXT.get(int(status), str(status)), on_bounds=list(on_bounds),
+                 at_supply=list(at_supply),
                  notes=notes, **{f"verdict_{k}": v for k, v in verdict(metrics, constraints).items()})
     return block
 
@@ -54,11 +55,14 @@ def format_block(block: dict) -> list[str]:
         f"  e_rmax (tool orientation): path {v('er_path_max_deg', ' deg')}, path + {hold:g} s hold "
         f"{v('er_max_deg', ' deg')}; end error {v('er_end_deg', ' deg')}",
         f"  energy: path {v('energy_path_J', ' J')}, hold {v('energy_hold_J', ' J')}; chattering (worst motor): "
-        f"path {v('chattering_path_hz', ' /s', '.3g')}, hold {v('chattering_hold_hz', ' /s', '.3g')}",
+        f"path {v('chattering_path_hz', ' /s', '.3g')}, hold {v('chattering_hold_hz', ' /s', '.3g')}; "
+        f"voltage ripple over the hold's last half {v('ripple_hold_v', ' V rms', '.3g')}",
         f"  drives: peak current {v('current_ratio_max', ' x U_max/R', '.3g')}, "
         f"peak torque {v('effort_ratio_max', ' x effort limit', '.3g')}",
         f"  search: {block.get('search')}" + (f"; on a search bound: {', '.join(block['on_bounds'])}"
-                                             if block.get("on_bounds") else "; interior optimum"),
+                                             if block.get("on_bounds") else "; inside the search box")
+        + (f"; at the drives' supply voltage (a physical bound): {', '.join(block['at_supply'])}"
+           if block.get("at_supply") else ""),
     ]
     lines += [f"  note: {n}" for n in block.get("notes", [])]
     lines.append(f"verdict: {block.get('verdict_text')}")

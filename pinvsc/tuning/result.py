@@ -164,6 +164,8 @@ def final_result(p: Problem, stages, subs, start_base, base, t0) -> TuningResult
     scans = [sr.start_scan for sr in subs]
     success, message = all(sr.success for sr in subs), "; ".join(sr.message for sr in subs)
     feedforward = (p.settings if p.settings is not None else p.arm.sim_settings).feedforward
+    supply = float(p.arm.drive_arrays.voltage_limit.max())
+    at_u_max = [nm for nm, v in zip(x_names, x) if at_supply(nm, float(v), supply, p.controller.voltages)]
     infeasible = infeasible_message(metrics, cons, base_ctl, scans, feedforward)
     if infeasible is not None:  # feasibility first: never a success at a point that misses a constraint
         success, message = False, f"{infeasible}; the search itself: {message}"
@@ -172,7 +174,8 @@ def final_result(p: Problem, stages, subs, start_base, base, t0) -> TuningResult
     return TuningResult(
         x=x, x_names=x_names, fun=float(fun), nfev=sum(sr.nfev for sr in subs), nit=sum(sr.nit for sr in subs),
         success=success, message=message, status=status, start_scan=scans,
-        constraints=cons, checks=checks_block(metrics, cons, status, on_bounds, base_ctl, p.ref, feedforward),
+        constraints=cons, checks=checks_block(metrics, cons, status, on_bounds, base_ctl, p.ref, feedforward,
+                                                        at_u_max),
         history=[h for sr in subs for h in sr.history], controller=controller, metrics=metrics, stages=subs,
         on_bounds=on_bounds,
         basin=basins[-1] if basins else None, limits=limit_violations(p.arm, metrics),

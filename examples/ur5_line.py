@@ -26,10 +26,13 @@ q0 = choose_posture(ur5)                      # inside the limits, far from sing
 direction, ref = default_line(ur5, q0, length=0.08)
 print(f"q0 = {q0.tolist()}, line along {direction} in {ref.duration} s")
 
-settings = pinvsc.SimSettings(sample_period=1e-3, substeps=4, horizon=0.3 if QUICK else None)
-# lambda 20, gamma U_max/2 and K_sigma per joint (a 150 N m shoulder and a 28 N m
-# wrist need different volts per motor radian): the start `pinvsc init` writes
-ctl = starting_vsc(ur5, q0, settings.sample_period)
+# The digital controller `pinvsc init` writes: 1 kHz, one sample of computation delay, and the arm's
+# own model as feedforward (RNEA + each drive's R, L, K_e along the line; the law corrects the rest)
+settings = pinvsc.SimSettings(sample_period=1e-3, substeps=4, delay=1, feedforward="model",
+                              horizon=0.3 if QUICK else None)
+# lambda 20, gamma U_max/2, K_sigma per joint (a quarter of each sampled loop's stability bound) and
+# integral action lam_i = 100: the start `pinvsc init` writes
+ctl = starting_vsc(ur5, q0, settings.sample_period, settings.delay)
 print(f"start: {ctl.describe()}")
 m = pinvsc.simulate(ur5, ref, ctl, settings).metrics()
 print(f"start gains: e_wmax = {m['ew_max_mm']:.3f} mm, E = {m['energy_J']:.1f} J, "

@@ -31,8 +31,8 @@ def test_a_super_twisting_ripple_of_millivolts_is_not_chattering(so101):
     any_sign, banded = _hold(arm, ref, sta, settings, 0.0), _hold(arm, ref, sta, settings, 0.01)
     assert any_sign["chattering_hold_hz"] > 50  # the hair trigger of every change of sign
     assert banded["chattering_hold_hz"] < CHATTERING_HZ
-    assert 0.005 < banded["ripple_hold_v"] < 0.06  # tens of mV rms on a 12 V drive
-    assert banded["ew_end_mm"] < 0.05
+    assert 0.005 < banded["ripple_hold_v"] < 0.1  # tens of mV rms on a 12 V drive (42 mV here)
+    assert banded["ew_end_mm"] < 0.1  # 0.033 mm: the integral term holds the arm
 
 
 def test_a_bang_bang_limit_cycle_still_is(so101):

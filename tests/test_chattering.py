@@ -11,12 +11,15 @@ from pinvsc.control.sampled_loop import apparent_inertia, derivative_gain_limit
 from pinvsc.sim.acceptance import CHATTERING_HZ
 
 SO101 = Path(__file__).resolve().parents[1] / "examples" / "arms" / "so101" / "so101.toml"
+# K_sigma per joint for the laws below (a quarter of each sampled loop's bound at gamma = 6 V, lambda = 20):
+# fixed here, so that the cases do not move with init's rule
+K_SIGMA = [0.000681, 0.000343, 0.000168, 0.000123, 0.000108]
 
 
 @pytest.fixture(scope="module")
 def so101():
     arm, ref, ctl, settings = pinvsc.load_scenario(SO101).build()
-    return arm, ref, ctl.k_sigma, settings.replace(feedforward="none")
+    return arm, ref, np.array(K_SIGMA), settings.replace(feedforward="none")
 
 
 def _hold(arm, ref, ctl, settings, band):

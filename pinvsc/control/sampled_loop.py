@@ -17,7 +17,8 @@ with u held over each period; :func:`derivative_gain_limit` finds the
 (bisection in log K_d). ``pinvsc init`` sets ``K_sigma`` so that ``K_d`` is a
 share of that bound (:mod:`pinvsc.scenario.starter`). On the SO-101 and
 the UR5 the boundary-layer VSC limit-cycles from 0.5-0.8 of the bound on
-(the loops couple through M(q)); a quarter of it leaves that margin twice.
+(the loops couple through M(q)); a quarter of it, at the search box's
+stiffest corner, leaves that margin twice wherever the search goes.
 """
 
 from __future__ import annotations
@@ -27,6 +28,7 @@ from scipy.linalg import expm
 
 DAMPING_SHARE = 0.25  # each loop's derivative gain, a share of the sampled loop's stability bound
 LAMBDA = 20.0  # [1/s] the starting lambda
+LAMBDA_MAX = 1000.0  # [1/s] the search box's largest lambda (init's [optimize] bounds)
 LAMBDA_I = (LAMBDA / 2) ** 2  # [1/s^2] the integral's weight: a critically damped surface at the start lambda
 
 
@@ -82,12 +84,14 @@ def apparent_inertia(arm, q) -> np.ndarray:
     return 1.0 / np.diag(np.linalg.inv(M)) / arm.drive_arrays.gear_ratio**2
 
 
-def starting_vsc(arm, q0, sample_period: float = 1e-3, delay: int = 1):
+def starting_vsc(arm, q0, sample_period: float = 1e-3, delay: int = 1, lam_max: float = LAMBDA_MAX):
     """The module's starting VSC for ``arm`` at posture ``q0`` (per-joint ``K_sigma``, integral action).
 
-    Each loop's derivative gain in the boundary layer, ``K_d = K_sigma (gamma / delta + lambda)``, is
-    :data:`DAMPING_SHARE` of the bound at which the sampled velocity loop (period, ``delay``, the
-    drive's L/R) turns unstable (:func:`pinvsc.control.sampled_loop.derivative_gain_limit`).
+    Each loop's derivative gain in the boundary layer, ``K_d = K_sigma (gamma / delta + lambda)``, is at
+    most :data:`DAMPING_SHARE` of the bound at which the sampled velocity loop (period, ``delay``, the
+    drive's L/R) turns unstable (:func:`derivative_gain_limit`) **anywhere in the search box**: at the
+    box's stiffest corner, gamma at the drive's U_max and lambda at ``lam_max``. A search then cannot
+    tune its way to the edge of the limit cycle, where a plant 20 % off the model starts to chatter.
     """
     from pinvsc.control.base import voltage_share
     from pinvsc.control.vsc import VSC
@@ -97,6 +101,7 @@ def starting_vsc(arm, q0, sample_period: float = 1e-3, delay: int = 1):
     inertia = apparent_inertia(arm, q0)
     kd_max = np.array([derivative_gain_limit(J, R, L, kt, ke, sample_period, delay) for J, R, L, kt, ke in zip(
         inertia, D.resistance, D.inductance, D.torque_constant, D.back_emf_constant)])
-    k_sigma = DAMPING_SHARE * kd_max / (gamma * voltage_share(D.voltage_limit) / delta + lam)
+    stiffest = 2 * gamma * voltage_share(D.voltage_limit) / delta + lam_max
+    k_sigma = DAMPING_SHARE * kd_max / stiffest
     return VSC(lam=lam, gamma=gamma, k_sigma=np.array([float(f"{k:.3g}") for k in k_sigma]), delta=delta,
                lam_i=LAMBDA_I)

@@ -24,10 +24,11 @@ law only corrects what the model gets wrong, and ``lam_i = 100 1/s^2``
 a model error leaves at rest. ``lambda = 20 1/s``, ``gamma = U_max / 2``,
 ``delta = 0.05`` (gamma is the strongest drive's, each loop's its U_max share), and ``K_sigma`` per joint so that in the boundary layer
 the derivative part of each loop, ``K_d = K_sigma (gamma / delta +
-lambda)`` [V s/rad], is a quarter of the gain at which the sampled
+lambda)`` [V s/rad], stays under a quarter of the gain at which the sampled
 velocity loop (1 ms, one sample of delay, the drive's L/R; ``J =
 1 / (M^-1(q0))_ii / N^2`` the inertia the motor sees) turns unstable
-(:func:`pinvsc.control.sampled_loop.derivative_gain_limit`). Without the
+(:func:`pinvsc.control.sampled_loop.derivative_gain_limit`) anywhere in the
+search box (gamma up to U_max, lambda up to 1000 1/s). Without the
 feedforward, tuned gains miss a 1 mm demand on most arms: the law must
 then grow an error to supply the holding voltage (docs/bring-your-own-arm.md,
 "Feedforward"). Shared gains in volts
@@ -58,7 +59,8 @@ from pathlib import Path
 import numpy as np
 
 from pinvsc.sim.acceptance import CHATTERING_HZ
-from pinvsc.control.sampled_loop import DAMPING_SHARE, LAMBDA, LAMBDA_I, starting_vsc  # noqa: F401 (init's start)
+from pinvsc.control.sampled_loop import (DAMPING_SHARE, LAMBDA, LAMBDA_I, LAMBDA_MAX,  # noqa: F401 (init.s start)
+                                         starting_vsc)
 from pinvsc.errors import PinvscError, ScenarioError
 from pinvsc.scenario.init_paths import (DIRECTIONS, INIT_PATHS, ORIENTATION_NOTE, default_shape,  # noqa: F401
                                         orientation_note, path_lines, path_orientation, path_summary, toml_value)
@@ -216,8 +218,8 @@ def scenario_text(urdf: str, tool_frame: str, arm, ref, q0, drives: dict | None,
     lines += path_lines(arm, ref, q0, kind, direction)
     lines += ["[controller]", 'type = "vsc"     # vsc | pd | super-twisting', 'switch = "sat"     # sat | sign']
     lines += [f"lam = {float(np.ravel(start.lam)[0])!r}     # [1/s]", f"gamma = {float(np.ravel(start.gamma)[0])!r}     # [V]",
-              f"k_sigma = {toml_value(np.ravel(start.k_sigma).tolist())}     # per joint: a quarter of the "
-              "sampled loop's stability bound (rule: pinvsc.init_scenario)",
+              f"k_sigma = {toml_value(np.ravel(start.k_sigma).tolist())}     # per joint: K_d under a quarter "
+              "of the sampled loop's stability bound in the whole box (rule: pinvsc.init_scenario)",
               f"delta = {float(np.ravel(start.delta)[0])!r}",
               f"lam_i = {float(np.ravel(start.lam_i)[0])!r}     # [1/s^2] integral action: removes the steady error "
               "a model error leaves (0: the paper's law)"]
@@ -230,7 +232,7 @@ def scenario_text(urdf: str, tool_frame: str, arm, ref, q0, drives: dict | None,
               'layout = "shared"     # shared | per-loop | joint-per-loop | mixed',
               'method = "nelder-mead"     # or differential-evolution', "seed = 0",
               "# maxiter: the evaluation budget (default 200 per tuned gain)",
-              f"bounds = {toml_value({'lam': [1.0, 1000.0], 'gamma': [0.2, umax]})}     # gamma up to the strongest "
+              f"bounds = {toml_value({'lam': [1.0, LAMBDA_MAX], 'gamma': [0.2, umax]})}     # gamma up to the strongest "
               "drive's U_max (each loop gets its U_max share)",
               f"demand_mm = {default_demand_mm(arm)!r}     # the tracking demand e_wmax over path and hold [mm] "
               "(0.1 % of the reach; put your task's tolerance)",

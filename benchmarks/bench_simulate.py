@@ -1,7 +1,8 @@
 """Simulation speed on the paper scenario: the reference method, the multirate
 one and the floor set by the bare Pinocchio calls of the reference method,
-for K = 1, 64 and 256 runs in lock-step; then the wall time of
-``pinvsc paper --quick``.
+for K = 1, 64 and 256 runs in lock-step; the multirate runs with the model's
+feedforward (``SimSettings.feedforward = "model"``) against none, in the same
+run; then the wall time of ``pinvsc paper --quick``.
 
 Prints figures (medians; ratios measured in the same run); asserts nothing.
 Wall and CPU time are both printed: on a shared machine the CPU time of this
@@ -24,6 +25,7 @@ import numpy as np
 import pinocchio as pin
 
 import pinvsc
+from pinvsc.sim.feedforward import voltage_table
 
 
 def floor_time(arm, K: int, steps: int, threads: int) -> float:
@@ -67,6 +69,7 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--sizes", type=int, nargs="*", default=[1, 64, 256])
     parser.add_argument("--no-study", action="store_true", help="skip the pinvsc paper --quick timing")
+    parser.add_argument("--no-feedforward", action="store_true", help="skip the feedforward timing")
     args = parser.parse_args()
 
     arm = pinvsc.load_paper_arm()
@@ -94,8 +97,35 @@ def main() -> None:
         fl = floor_time(arm, K, steps, threads)
         print(f"{K:>5} {threads:>7} {w_ref:>13.3f} {w_mr:>13.3f} {w_ref / w_mr:>7.1f}x {fl:>13.3f} "
               f"{fl / w_mr:>14.1f}x {c_ref:>11.3f} {c_mr:>13.3f}")
+    if not args.no_feedforward:
+        feedforward_rows(arm, ref, args.sizes, args.repeats)
     if not args.no_study:
         print(f"pinvsc paper --quick: {study_quick():.1f} s wall")
+
+
+def feedforward_rows(arm, ref, sizes, repeats) -> None:
+    """Multirate runs with the model's feedforward against none (the table is built once per reference, as
+    in an optimisation: the first call's build is timed apart)."""
+    print(f"{'K':>5} {'none [s]':>9} {'model [s]':>9} {'model/none':>10}   (multirate; the table's first build "
+          "timed apart)")
+    for K in sizes:
+        threads = 1 if K < 32 else (os.cpu_count() or 1)
+        ctl = pinvsc.VSC(lam=np.linspace(10.0, 40.0, K)[:, None], gamma=3.837, switch="sat")
+        reps = repeats if K < 64 else max(1, repeats - 2)
+        samples = ref.sample(np.arange(int(round(ref.horizon / arm.sim_settings.sample_period)) + 1)
+                             * arm.sim_settings.sample_period)
+        build = time.perf_counter()  # what the first run on a reference adds: the table
+        voltage_table(arm, samples, arm.sim_settings.sample_period, "model")
+        build = time.perf_counter() - build
+
+        def run(mode):
+            return pinvsc.simulate(arm, ref, ctl, record="metrics",
+                                   settings=arm.sim_settings.replace(threads=threads, feedforward=mode))
+
+        w_none, _, _ = timed(reps, lambda: run("none"))
+        w_model, _, _ = timed(reps, lambda: run("model"))
+        print(f"{K:>5} {w_none:>9.3f} {w_model:>9.3f} {w_model / w_none:>9.3f}x   (first table build "
+              f"{build * 1e3:.0f} ms)")
 
 
 if __name__ == "__main__":

@@ -32,9 +32,11 @@ def exact_er(arm, q, R_ref):
 @pytest.fixture(scope="module")
 def ur5():
     """The UR5 of examples/arms/ur5 (6 joints, orientation held), its line, its controller and settings,
-    with a short hold."""
+    with a short hold; the law alone (no feedforward, no integral action), so that the tool strays
+    far enough from the reference for the expansion to be checked."""
     arm, ref, ctl, settings = pinvsc.load_scenario(ROOT / "examples/arms/ur5/ur5.toml").build()
-    return arm, ref.with_hold(0.2), ctl, settings
+    ctl = ctl.replace(lam_i=0.0, gamma=24.0, k_sigma=np.array([0.00267, 0.00276, 0.00089, 0.00129, 0.00135, 0.000227]))
+    return arm, ref.with_hold(0.2), ctl, settings.replace(feedforward="none")  # init's start of 2026-12-22
 
 
 @pytest.fixture(scope="module")

@@ -290,8 +290,6 @@ class SimResult:
         out["e_max_rad"] = np.abs(e).max(axis=1)
         out.update(drive_loads(self.arm, self.peak_current, dead))
         out.update(self.phase_metrics(DEMAND_MM if demand_mm is None else float(demand_mm)))
-        # the worse phase: a long hold does not dilute chattering on the path (with no hold, the whole run)
-        out["chattering_max_hz"] = np.maximum(out["chattering_path_hz"], out["chattering_hold_hz"])
         for key, val in out.items():  # a diverged run scores inf in every metric (DIVERGED_VALUE)
             val = np.asarray(val, dtype=float)
             out[key] = np.where(dead.reshape(dead.shape + (1,) * (val.ndim - 1)), DIVERGED_VALUE, val)
@@ -316,9 +314,9 @@ class SimResult:
         spent at U_max); ``chattering_hz`` (reversals per second of the
         feedback voltage, U less the feedforward, across the band
         ``+-SimSettings.chattering_band U_max``: a Schmitt trigger, default
-        +-1 %; mean over motors, over the whole run) and ``chattering_max_hz``
-        (the worst motor's, in the worse of the path and the hold: a long hold
-        does not dilute chattering on the path; with no hold, the whole run);
+        +-1 %; mean over motors) and ``chattering_max_hz`` (the worst motor),
+        over the whole run (``chattering_path_hz`` and ``chattering_hold_hz``
+        below split it);
         ``e_max_rad`` (motor error peaks); ``peak_current_A`` and
         ``peak_torque_Nm`` (per joint, the drive's ``N K_t |I|``),
         ``current_ratio_max`` (worst joint's peak current over its stall

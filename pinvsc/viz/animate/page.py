@@ -160,8 +160,9 @@ def _legend(res, k: int, scene: Scene, desc: dict, fps: float, speed: float,
     horizon = frames.t_end - frames.t0
     ref_css, tool_css = f"#{REF_COLOR:06x}", f"#{TOOL_COLOR:06x}"
     mag_text = "" if magnify == 1.0 else f", deviation from the reference &times;{magnify:g}"
+    feedforward = getattr(res.sim_settings, "feedforward", "none")
     legend = [
-        _controller_label(desc),
+        _controller_label(desc) + ("" if feedforward == "none" else f" + the {feedforward} feedforward"),
         f'<span class="swatch" style="background:{ref_css};opacity:0.6"></span>reference tool path',
         f'<span class="swatch" style="background:{tool_css}"></span>actual tool-tip path{mag_text}',
         _triad_line(scene),

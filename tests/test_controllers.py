@@ -11,6 +11,7 @@ import pytest
 from numba import njit
 
 import pinvsc
+from kernel_steps import control_kernel
 from pinvsc.sim import kernels as kern
 from pinvsc.control import Controller
 from pinvsc.errors import ChoiceError, ParameterError
@@ -66,7 +67,7 @@ def _one_step(controller, e, ed, umax=24.0, ff=0.0, band=0.0, C=None, A=None, S=
     Mt = np.array([-e, -ed], dtype=float).reshape(2, 1, 1)  # theta_r = 0: e = -theta
     C = np.zeros((kern.N_SIGNAL_ROWS, K, n)) if C is None else C
     A = np.zeros((kern.N_ACCUMULATORS, K, n)) if A is None else A
-    control = kern.control_kernel(controller.law)
+    control = control_kernel(controller.law)
     ffs = np.full(1, float(ff))
     control(np.zeros(1), np.zeros(1), Mt, P, G, S, O, np.ones(1, bool), C, A, 1e-4, np.zeros((0, K, n)), 0,
             ffs, ffs, band)

@@ -12,7 +12,7 @@ import pinvsc
 from pinvsc.analyses.monte_carlo import Perturbations
 from pinvsc.analyses.perturbation import PERTURBATIONS, Perturbation
 from pinvsc.control import CONTROLLERS, SENSORS, Sensor, SensorModel, sensor_from_description
-from pinvsc.control.sensors import measure
+from kernel_steps import measure
 from pinvsc.errors import ChoiceError, ParameterError
 from pinvsc.paths import PATHS, Line, Path
 from pinvsc.paths.protocol import path_from_description

@@ -7,7 +7,7 @@ import pytest
 
 import pinvsc
 from pinvsc.errors import ChoiceError, ParameterError
-from pinvsc.control.sensors import measure
+from kernel_steps import measure
 
 
 def test_perfect_sensor_reproduces_the_default_bit_for_bit(arm, ref):

@@ -83,6 +83,12 @@ class SensorModel(ABC):
         """True when the law measures the state exactly (the loop may then skip it)."""
         return False
 
+    @property
+    def draws_noise(self) -> bool:
+        """Whether :meth:`noise` may differ at every sample (the memory a run needs for it); default:
+        any sensor that measures."""
+        return not self.perfect
+
     def noise(self, samples: int, K: int, n: int) -> np.ndarray:
         """Angle noise ``(samples, K, n)``, or ``(1, K, n)`` when it is the same at every sample."""
         return np.zeros((1, K, n))

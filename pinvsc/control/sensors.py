@@ -103,6 +103,10 @@ class Sensor(SensorModel):
     def perfect(self) -> bool:
         return self.counts_per_rev is None and self.velocity == "exact" and self.noise_std == 0
 
+    @property
+    def draws_noise(self) -> bool:
+        return bool(self.noise_std)
+
     def mode(self) -> int:
         return VELOCITY.index(self.velocity)
 
@@ -142,22 +146,15 @@ class Sensor(SensorModel):
                 "cutoff_hz": self.cutoff_hz, "noise_std": self.noise_std, "seed": seed}
 
 
-@njit(cache=True)
-def measure(X, N, mode, resolution, alpha, noise, period, Mt, Z, first):
-    """Measured motor angle ``Mt[0]`` and rate ``Mt[1]`` of every loop, ``(K, n)`` each.
+@njit(cache=True, inline="always")
+def measure_k(X, N, mode, resolution, alpha, noise, period, Mt, Z, first, k):
+    """Measured motor angle ``Mt[0]`` and rate ``Mt[1]`` of run k's loops.
 
     ``X (3, K, n)`` is the plant state (q, v, I), ``N (n,)`` the gear
     ratios, ``mode`` the index of the velocity method in ``VELOCITY``,
     ``noise (K, n)`` this sample's angle noise, ``Z (2, K, n)`` the sensor's
     state; ``first`` starts the difference from the current angle (zero rate).
     """
-    for k in range(X.shape[1]):
-        measure_k(X, N, mode, resolution, alpha, noise, period, Mt, Z, first, k)
-
-
-@njit(cache=True, inline="always")
-def measure_k(X, N, mode, resolution, alpha, noise, period, Mt, Z, first, k):
-    """:func:`measure` of run k."""
     n = X.shape[2]
     for j in range(n):
         th = N[j] * X[0, k, j] + noise[k, j]

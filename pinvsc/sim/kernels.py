@@ -41,59 +41,6 @@ def _friction(v, P, j):
     return P[P_BV, j] * v + stribeck * math.tanh(v / P[P_VEPS, j])
 
 
-_CONTROL_KERNELS: dict = {}
-
-
-def control_kernel(law, measured: bool = True):
-    """The compiled control step for one law (compiled once per law and process).
-
-    ``law(e, ed, G, S, O, k, j, dt) -> u`` is the controller's numba
-    function (:mod:`pinvsc.control.base`); the step is :func:`control`
-    with the law and ``measured`` fixed, for one control step called from
-    Python (tests/test_controllers.py); the simulation loop calls
-    :func:`control_k`.
-    """
-    kernel = _CONTROL_KERNELS.get((law, measured))
-    if kernel is None:
-        kernel = _CONTROL_KERNELS[(law, measured)] = _make_control(law, measured)
-    return kernel
-
-
-def _make_control(law, measured):
-    @njit
-    def step(theta_r, theta_rd, Mt, P, G, S, O, alive, C, A, period, B, slot, ff_now, ff_ahead, band):
-        control(law, measured, theta_r, theta_rd, Mt, P, G, S, O, alive, C, A, period, B, slot, ff_now,
-                ff_ahead, band)
-
-    return step
-
-
-@njit(cache=True)
-def control(law, measured, theta_r, theta_rd, Mt, P, G, S, O, alive, C, A, period, B, slot, ff_now, ff_ahead,
-            band):
-    """Armature voltage of every loop, clipped to +-U_max.
-
-    The step reads the measured motor angle and rate ``Mt (2, K, n)``
-    (``measured``; a sensor's output) or, for the perfect sensor, the plant
-    state ``X`` itself (pass ``X`` as ``Mt``: the motor angle and rate are
-    N q, N v), and calls ``law`` for every loop; the feedforward
-    ``ff_ahead (n,)`` (the table's row for the sample the voltage will be
-    applied at, :mod:`pinvsc.sim.feedforward`) is added before the clip.
-
-    Computation delay: with ``B`` of shape ``(d, K, n)`` (d >= 1 samples),
-    the voltage computed now is stored in ``B[slot]`` and the one computed
-    d samples ago (read from the same slot) is applied; ``d = 0`` (an
-    empty ``B``) applies it at once. ``C[C_U]`` is always the applied
-    voltage. Also accumulates, per loop, the peak |U|, the time at the
-    voltage limit and the reversals of the feedback voltage (the applied
-    one less ``ff_now``, the feedforward applied now) across the band
-    ``+-band U_max`` (a Schmitt trigger; ``band`` 0: every change of sign).
-    """
-    for k in range(C.shape[1]):
-        control_k(law, measured, theta_r, theta_rd, Mt, P, G, S, O, alive, C, A, period, B, slot, k, ff_now,
-                  ff_ahead, band)
-
-
 @njit(cache=True, inline="always")
 def count_reversal(C, A, k, j, v, width):
     """The Schmitt trigger of loop (k, j) on the feedback voltage ``v`` [V], half-width ``width`` [V]:
@@ -113,7 +60,24 @@ def count_reversal(C, A, k, j, v, width):
 @njit(cache=True, inline="always")
 def control_k(law, measured, theta_r, theta_rd, Mt, P, G, S, O, alive, C, A, period, B, slot, k, ff_now,
               ff_ahead, band):
-    """:func:`control` of run k."""
+    """Armature voltage of run k's loops, clipped to +-U_max.
+
+    The step reads the measured motor angle and rate ``Mt (2, K, n)``
+    (``measured``; a sensor's output) or, for the perfect sensor, the plant
+    state ``X`` itself (pass ``X`` as ``Mt``: the motor angle and rate are
+    N q, N v), and calls ``law`` for every loop; the feedforward
+    ``ff_ahead (n,)`` (the table's row for the sample the voltage will be
+    applied at, :mod:`pinvsc.sim.feedforward`) is added before the clip.
+
+    Computation delay: with ``B`` of shape ``(d, K, n)`` (d >= 1 samples),
+    the voltage computed now is stored in ``B[slot]`` and the one computed
+    d samples ago (read from the same slot) is applied; ``d = 0`` (an
+    empty ``B``) applies it at once. ``C[C_U]`` is always the applied
+    voltage. Also accumulates, per loop, the peak |U|, the time at the
+    voltage limit and the reversals of the feedback voltage (the applied
+    one less ``ff_now``, the feedforward applied now) across the band
+    ``+-band U_max`` (:func:`count_reversal`; ``band`` 0: every change of sign).
+    """
     n = C.shape[2]
     for j in range(n):
         if measured:

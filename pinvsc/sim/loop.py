@@ -34,6 +34,7 @@ import pinocchio as pin
 from pinvsc.sim import kernels as kern
 from pinvsc import checks
 from pinvsc.sim import feedforward, multirate, stepping
+from pinvsc.sim.plan import Recording, RunPlan, SampledReference
 from pinvsc.sim import state as loop_state
 from pinvsc.control import Controller
 from pinvsc.errors import ChoiceError, ParameterError
@@ -95,16 +96,11 @@ def _check_memory(M: int, every: int, K: int, n: int, n_traces: int, sensor: Sen
     records = M // every + 2
     nbytes = 8.0 * (K * records * n * n_traces  # the recorded traces
                     + (M + 1) * (7 + 8 * n)  # the reference at every sample, with its intermediates
-                    + ((M + 1) * K * n if _noisy(sensor) else 0))  # the sensor's noise
+                    + ((M + 1) * K * n if sensor.draws_noise else 0))  # the sensor's noise
     checks.memory(nbytes, f"this simulation ({M + 1} samples x {K} runs x {n} joints, {records} recorded "
                           f"instants of {n_traces} traces)",
                   "record='metrics' keeps 3 traces, a longer record_period fewer instants, "
                   "a shorter horizon both")
-
-
-def _noisy(sensor: SensorModel) -> bool:
-    """Whether the sensor may draw noise at every sample: the encoder's ``noise_std``, else any measuring sensor."""
-    return bool(sensor.noise_std) if isinstance(sensor, Sensor) else not sensor.perfect
 
 
 def _flag_lost(q: np.ndarray, alive: np.ndarray, died_at: np.ndarray, q_ref: np.ndarray, t_rec: np.ndarray) -> None:
@@ -202,16 +198,16 @@ def _threads(settings: SimSettings, K: int) -> int:
 
 def check_run(arm: Robot, ref: Reference, controller: Controller, settings: SimSettings | None = None, *,
               sensor: SensorModel | None = None, record: str = "full", check_limits: bool | None = None,
-              model: Robot | None = None):
+              model: Robot | None = None) -> RunPlan:
     """Refuse what :func:`simulate` refuses, without running: the arguments, the horizon, the memory,
     drives that cannot hold the start posture (``initial`` other than ``"reference"``), a
     ``dynamics_every`` beyond 10x the default rule's; and warn of a ``record_period`` leaving too few
     recorded instants (``pinvsc info`` runs it: it refuses what ``simulate`` refuses).
 
-    Returns ``(settings, sensor, G, M, every, horizon)``: the settings used
-    (the arm's own when None), the sensor (the perfect one when None), the
-    gains ``G``, the number of sample periods, the recording stride [samples]
-    and the horizon [s].
+    Returns the :class:`~pinvsc.sim.plan.RunPlan`: the settings used (the
+    arm's own when None), the sensor (the perfect one when None), the gains,
+    the number of sample periods, the recording stride [samples] and the
+    horizon [s].
     """
     sensor = _check_inputs(arm, ref, controller, record, sensor, check_limits)
     if model is not None and (not isinstance(model, Robot) or model.nv != arm.nv):
@@ -230,7 +226,7 @@ def check_run(arm: Robot, ref: Reference, controller: Controller, settings: SimS
                              settings.plant_step)
     if settings.record_period is not None:
         warn_few_records(settings.record_period, M // every + 1 + (M % every != 0), horizon)  # the end recorded too
-    return settings, sensor, G, M, every, horizon
+    return RunPlan(settings, sensor, G, M, every, horizon, record)
 
 
 def simulate(
@@ -288,49 +284,52 @@ def simulate(
         ``LOST_TRACKING`` = 1 rad) are flagged, never raised.
     """
     refuse_keywords("simulate", stale, KEYWORDS)
-    settings, sensor, G, M, every, horizon = check_run(arm, ref, controller, settings, sensor=sensor,
-                                                       record=record, check_limits=check_limits, model=model)
-    K = G.shape[1]
-    settings = replace(settings, threads=_threads(settings, K), substeps=int(settings.substeps),
-                       sample_period=float(settings.sample_period),
-                       divergence_margin=float(settings.divergence_margin),
-                       delay=int(settings.delay), record_period=every * settings.sample_period,
-                       horizon=horizon)
+    plan = check_run(arm, ref, controller, settings, sensor=sensor, record=record, check_limits=check_limits,
+                     model=model)
     wall0 = time.perf_counter()
-    t_samples, r = _reference_samples(ref, M, settings.sample_period)
-    if settings.dynamics_every is None:
-        settings = replace(settings, dynamics_every=multirate.default_every(settings.plant_step, r["qd"]))
-    u_ff = _feedforward(arm if model is None else model, ref, settings, M, r)
-    result = _run(arm, ref, controller, sensor, settings, G, M, every, record, t_samples, r, wall0, u_ff)
+    plan, sampled = _plan_the_run(arm if model is None else model, ref, plan)
+    result = _run(arm, ref, controller, plan, sampled, wall0)
     if record == "full" if check_limits is None else check_limits:
         warn_limits(result)
     return result
 
 
-def _run(arm, ref, controller, sensor, settings, G, M, every, record, t_samples, r, wall0, u_ff) -> SimResult:
-    """The simulation proper: the initial state, the loop (:mod:`pinvsc.sim.stepping`) and its result;
-    ``u_ff`` is the feedforward's ``(table, voltage at rest)``."""
-    K, n = G.shape[1], arm.nv
+def _plan_the_run(model: Robot, ref: Reference, plan: RunPlan) -> tuple[RunPlan, SampledReference]:
+    """The plan with its settings made definite (threads, the recording period, the horizon, the multirate
+    rule's ``dynamics_every``) and the reference and feedforward (from the nominal ``model``) at the samples."""
+    st, M = plan.settings, plan.samples
+    st = replace(st, threads=_threads(st, plan.runs), substeps=int(st.substeps), sample_period=float(st.sample_period),
+                 divergence_margin=float(st.divergence_margin), delay=int(st.delay),
+                 record_period=plan.record_every * st.sample_period, horizon=plan.horizon)
+    t_samples, r = _reference_samples(ref, M, st.sample_period)
+    if st.dynamics_every is None:
+        st = replace(st, dynamics_every=multirate.default_every(st.plant_step, r["qd"]))
+    table, at_rest = _feedforward(model, ref, st, M, r)
+    return replace(plan, settings=st), SampledReference(t_samples, r, table, at_rest)
+
+
+def _run(arm, ref, controller, plan: RunPlan, sampled: SampledReference, wall0: float) -> SimResult:
+    """The simulation proper: the initial state, the loop (:mod:`pinvsc.sim.stepping`) and its result."""
+    settings, sensor, G, r = plan.settings, plan.sensor, plan.gains, sampled.values
+    K, n, M = plan.runs, arm.nv, plan.samples
     X = np.zeros((3, K, n))
     X[kern.X_Q], X[kern.X_V], X[kern.X_I], law_state = _initial_state(
-        arm, {"q": r["q"][0], "qd": r["qd"][0]}, controller, G, settings.initial, K, u_ff[1])
+        arm, {"q": r["q"][0], "qd": r["qd"][0]}, controller, G, settings.initial, K, sampled.feedforward_at_rest)
     initial_state = {"q": X[kern.X_Q].copy(), "qd": X[kern.X_V].copy(), "current": X[kern.X_I].copy()}
     split = min(M, int(round(ref.duration / settings.sample_period)))  # the sample where the path ends
-    rec_idx = loop_state.recorded(M, every, split)
-    names = ["q", "e", "voltage"] + (["qd", "current", "ed", *controller.traces] if record == "full" else [])
-    spec, state = loop_state.build(arm, controller, sensor, settings, G, X, np.ascontiguousarray(law_state),
-                                   np.ascontiguousarray(r["theta"]), np.ascontiguousarray(r["theta_d"]), names,
-                                   rec_idx, split, stepping.chunks(K, settings.threads, settings.dynamics_every == 1),
-                                   u_ff[0])
+    names = ("q", "e", "voltage") + (("qd", "current", "ed", *controller.traces) if plan.record == "full" else ())
+    recording = Recording(names, loop_state.recorded(M, plan.record_every, split), split)
+    spec, state = loop_state.build(arm, controller, plan, sampled, X, np.ascontiguousarray(law_state), recording)
     _integrate(arm, controller.law, sensor.law, spec, state, settings.threads)
+    rec_idx = recording.samples
     traces = {nm: state.Rec[i] for i, nm in enumerate(names)}
-    _flag_lost(traces["q"], state.alive, state.died_at, r["q"][rec_idx], t_samples[rec_idx])
+    _flag_lost(traces["q"], state.alive, state.died_at, r["q"][rec_idx], sampled.t[rec_idx])
     q, v, I = X[kern.X_Q], X[kern.X_V], X[kern.X_I]
     A = state.A
     return SimResult(
         arm=arm, reference=ref, controller=controller, sensor=sensor, sim_settings=settings,
-        settings=settings.to_dict() | {"record": record, "sensor": sensor.describe()},
-        t=t_samples[rec_idx], ref={key: val[rec_idx] for key, val in r.items()},  # copies
+        settings=settings.to_dict() | {"record": plan.record, "sensor": sensor.describe()},
+        t=sampled.t[rec_idx], ref={key: val[rec_idx] for key, val in r.items()},  # copies
         traces=traces, diverged=~state.alive, diverged_at=state.died_at,
         energy_per_motor=A[kern.A_EPOS].copy(), signed_energy_per_motor=A[kern.A_ESIGNED].copy(),
         resistive_loss=A[kern.A_LOSSR].copy(), friction_loss=A[kern.A_LOSSF].copy(),
@@ -367,7 +366,7 @@ def _integrate(arm, law, sensor_law, spec, state, threads: int) -> None:
     try:  # the laws become a LAW_TYPE and a SENSOR_LAW_TYPE here: one of another shape is an error now
         steps = kernel(law, sensor_law, spec, state, lin)
     except Exception as exc:  # numba's typing errors share no public base with its TypeErrors
-        raise _law_error(law, sensor_law, exc) from None
+        raise _law_error(law, sensor_law, exc) from exc
     for what in steps:
         calls[what]()
 

@@ -24,6 +24,7 @@ from __future__ import annotations
 
 from collections import namedtuple
 
+import numba
 import numpy as np
 from numba import types
 
@@ -118,6 +119,17 @@ def plant_parameters(arm, h: float) -> np.ndarray:
         D.voltage_limit, one_minus_E * tauh]))
 
 
+def chunks(K: int, threads: int, exact: bool) -> np.ndarray:
+    """Run boundaries of ``threads`` near-equal chunks (and numba's thread count to match).
+
+    The reference method's threads are Pinocchio's: its compiled part is one chunk.
+    """
+    threads = 1 if exact else max(1, min(threads, K))
+    if threads > 1:
+        numba.set_num_threads(min(threads, numba.config.NUMBA_NUM_THREADS))
+    return np.linspace(0, K, threads + 1).round().astype(np.int64)
+
+
 def recorded(M: int, every: int, split: int) -> np.ndarray:
     """The recorded sample indices: every ``every``-th, the last and the path's end."""
     return np.array(sorted(set(range(0, M + 1, every)) | {M, split}))
@@ -141,33 +153,34 @@ def sensor_arrays(sensor, period: float, samples: int, K: int, n: int):
     return noise, S, Z
 
 
-def build(arm, controller, sensor, settings, G, X, law_state, theta_r, theta_rd, names, rec_idx, split, chunks,
-          u_ff):
+def build(arm, controller, plan, sampled, X, law_state, recording):
     """The loop's :data:`Spec` and :data:`State` at t = 0.
 
-    ``X (3, K, n)`` is the initial state (updated in place by the loop),
-    ``u_ff`` the feedforward table (:func:`pinvsc.sim.feedforward.voltage_table`),
-    ``names`` the recorded traces, ``rec_idx`` the recorded samples,
-    ``split`` the sample where the path ends, ``chunks`` the threads' runs.
+    ``plan`` is the run's :class:`~pinvsc.sim.plan.RunPlan` (settings, sensor, gains), ``sampled`` the
+    reference and feedforward at the samples (:class:`~pinvsc.sim.plan.SampledReference`), ``X (3, K, n)``
+    the initial state (updated in place by the loop), ``law_state`` the law's, ``recording`` what is
+    recorded (:class:`~pinvsc.sim.plan.Recording`).
     """
+    settings, sensor, G = plan.settings, plan.sensor, plan.gains
     K, n = X.shape[1], X.shape[2]
+    theta_r = np.ascontiguousarray(sampled.values["theta"])
     M = theta_r.shape[0] - 1
     h = settings.sample_period / settings.substeps
     P = plant_parameters(arm, h)
     rec_of = np.full(M + 1, -1, dtype=np.int64)
-    rec_of[rec_idx] = np.arange(len(rec_idx))
-    traces = tuple(controller.traces)
+    rec_of[recording.samples] = np.arange(len(recording.samples))
+    traces, names = tuple(controller.traces), recording.names
     rec_src = np.array([TRACE_SOURCES[nm] if nm in TRACE_SOURCES else (2, traces.index(nm)) for nm in names],
                        dtype=np.int64).reshape(len(names), 2)
     every = settings.dynamics_every
     noise, S_sensor, Z = sensor_arrays(sensor, settings.sample_period, M + 1, K, n)
-    spec = Spec(theta_r=theta_r, theta_rd=theta_rd, P=P, N=np.ascontiguousarray(P[kern.P_N]), S=S_sensor, G=G,
-                noise=noise, u_ff=np.ascontiguousarray(u_ff, dtype=np.float64), lower=arm.lower_limits,
-                upper=arm.upper_limits,
-                rec_of=rec_of, rec_src=rec_src, chunks=chunks, h=float(h), period=float(settings.sample_period),
+    spec = Spec(theta_r=theta_r, theta_rd=np.ascontiguousarray(sampled.values["theta_d"]), P=P,
+                N=np.ascontiguousarray(P[kern.P_N]), S=S_sensor, G=G, noise=noise,
+                u_ff=np.ascontiguousarray(sampled.feedforward, dtype=np.float64), lower=arm.lower_limits,
+                upper=arm.upper_limits, rec_of=rec_of, rec_src=rec_src,
+                chunks=chunks(K, settings.threads, every == 1), h=float(h), period=float(settings.sample_period),
                 margin=float(settings.divergence_margin), band=float(settings.chattering_band),
-                substeps=int(settings.substeps),
-                every=int(every), split=int(split * settings.substeps),
+                substeps=int(settings.substeps), every=int(every), split=int(recording.split * settings.substeps),
                 measured=not sensor.perfect, exact=every == 1)
     S = np.zeros((kern.N_STAGE_ROWS, K, n))
     kern.init_friction(X, P, S)
@@ -178,5 +191,5 @@ def build(arm, controller, sensor, settings, G, X, law_state, theta_r, theta_rd,
                   # the computation delay's voltages, in slot order; at rest the holding voltage R I
                   B=np.repeat((arm.drive_arrays.resistance * X[kern.X_I])[None], settings.delay, axis=0),
                   A=A, A_path=np.zeros_like(A), alive=np.ones(K, dtype=np.bool_), died_at=np.full(K, np.nan),
-                  Rec=np.empty((len(names), K, len(rec_idx), n)))
+                  Rec=np.empty((len(names), K, len(recording.samples), n)))
     return spec, state

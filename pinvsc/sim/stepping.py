@@ -161,17 +161,6 @@ def run(law, sensor, spec, state, lin):
         state.A_path[:] = state.A
 
 
-def chunks(K: int, threads: int, exact: bool) -> np.ndarray:
-    """Run boundaries of ``threads`` near-equal chunks (and numba's thread count to match).
-
-    The reference method's threads are Pinocchio's: its compiled part is one chunk.
-    """
-    threads = 1 if exact else max(1, min(threads, K))
-    if threads > 1:
-        numba.set_num_threads(min(threads, numba.config.NUMBA_NUM_THREADS))
-    return np.linspace(0, K, threads + 1).round().astype(np.int64)
-
-
 RUN_SIGNATURE = (LAW_TYPE, SENSOR_LAW_TYPE, SPEC_TYPE, STATE_TYPE, LINEAR_TYPE)
 
 

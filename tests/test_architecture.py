@@ -74,8 +74,16 @@ def test_optimize_signature():
 def test_public_names_resolve():
     import pinvsc
 
-    for name in pinvsc.__all__:
-        assert getattr(pinvsc, name) is not None
+    import importlib
+
+    assert len(set(pinvsc.__all__)) == len(pinvsc.__all__)
+    for name, module in pinvsc._EXPORTS.items():  # each public name is its module's own object
+        value = getattr(pinvsc, name)
+        assert value is getattr(importlib.import_module(f"pinvsc.{module}"), name), name
+        if callable(value):  # defined in pinvsc (not a re-export of a dependency's object)
+            assert value.__module__.startswith("pinvsc."), (name, value.__module__)
+    with pytest.raises(AttributeError, match="no attribute 'simulatee'"):
+        pinvsc.simulatee  # noqa: B018 (a typo is an AttributeError naming it)
     import pinvsc.sim.loop
 
     assert callable(pinvsc.simulate) and not inspect.ismodule(pinvsc.simulate)

@@ -120,19 +120,37 @@ def test_classes_load_from_a_users_file_on_every_axis(tmp_path):
         SENSORS.class_from_file(tmp_path / "missing.py", "Offset")
 
 
-def test_the_encoders_law_is_the_loops_kernel_bit_for_bit():
+def _encoder_by_hand(theta, N, period, resolution, velocity, alpha):
+    """The encoder's rule written out: quantised angle, then exact / backward-difference / low-passed rate."""
+    th = N * theta[:, 0] if resolution == 0 else np.floor(N * theta[:, 0] / resolution + 0.5) * resolution
+    if velocity == "exact":
+        return th, N * theta[:, 1]
+    raw = np.concatenate([[0.0], np.diff(th) / period])  # the first sample starts the difference: zero rate
+    if velocity == "difference":
+        return th, raw
+    out = np.zeros_like(raw)
+    for i in range(1, len(raw)):
+        out[i] = out[i - 1] + alpha * (raw[i] - out[i - 1])
+    return th, out
+
+
+def test_the_encoders_law_is_its_rule_by_hand():
+    """The encoder the loop calls (``Sensor.law``) against its rule written in numpy, sample by sample."""
     rng = np.random.default_rng(1)
-    N = np.array([300.0, 100.0, 50.0])
+    N, period = 300.0, 1e-3
     for sensor in (Sensor(counts_per_rev=1024, velocity="filtered", cutoff_hz=40.0),
-                   Sensor(velocity="difference", noise_std=1e-4, seed=1), Sensor()):
-        X, noise = rng.standard_normal((3, 4, 3)), rng.standard_normal((4, 3)) * 1e-4
-        a, b = (np.zeros((2, 4, 3)), np.zeros((2, 4, 3))), (np.zeros((2, 4, 3)), sensor.initial_state(4, 3))
-        for first in (True, False, False):
-            X = X + 0.01
-            measure(X, N, sensor.mode(), sensor.resolution, sensor.filter_gain(1e-3), noise, 1e-3, *a, first)
-            sensor.measure(X, N, noise, 1e-3, *b, first)
-        np.testing.assert_array_equal(a[0], b[0])
-        np.testing.assert_array_equal(a[1], b[1])
+                   Sensor(counts_per_rev=4096, velocity="difference"), Sensor(velocity="exact")):
+        theta = np.cumsum(rng.standard_normal((50, 2)) * 1e-3, axis=0)  # (samples, angle / rate) [rad, rad/s]
+        Mt, Z = np.zeros((2, 1, 1)), sensor.initial_state(1, 1)
+        got = []
+        for i, (q, v) in enumerate(theta):
+            X = np.array([q, v, 0.0]).reshape(3, 1, 1)
+            sensor.measure(X, np.array([N]), np.zeros((1, 1)), period, Mt, Z, i == 0)
+            got.append((Mt[0, 0, 0], Mt[1, 0, 0]))
+        th, om = _encoder_by_hand(theta, N, period, sensor.resolution, sensor.velocity, sensor.filter_gain(period))
+        np.testing.assert_allclose(np.array(got)[:, 0], th, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(np.array(got)[:, 1], om, rtol=1e-9, atol=1e-9)
+        assert np.ptp(om) > 0  # the rate moves: the comparison can fail
         assert sensor_from_description(sensor.describe()) == sensor  # the encoder's description: fields alone
     assert isinstance(Sensor(), SensorModel)
 

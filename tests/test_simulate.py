@@ -106,14 +106,21 @@ def test_divergence_is_flagged_not_raised(falling):
 
 
 def test_initial_equilibrium_holds_still(arm, ref):
-    """At rest at A with the equilibrium initial state, the arm does not move."""
-    still = pinvsc.line_reference(arm, (0.2, 0, 0), (0.2, 0, 0.4), 4.44, q0=pinvsc.paths.reference.PAPER_Q0,
-                                  rotation=ref.rotation)
-    res = pinvsc.simulate(arm, still, pinvsc.paper_vsc("sat"),
-                          settings=arm.sim_settings.replace(horizon=0.2, initial="equilibrium"))
-    q = res.traces["q"][0]
-    # the reference itself starts with zero velocity; over 20 ms the arm drifts < 1e-6 rad
-    assert np.abs(q[:20] - q[0]).max() < 1e-4
+    """At rest at A with the equilibrium initial state the arm does not move at all; started with the
+    reference's zero error (the holding current, or none) the sat law must first grow its error: it sags."""
+    from pinvsc.paths import JointTrajectory
+
+    q0 = ref.sample(np.zeros(1))["q"][0]
+    still = pinvsc.path_reference(arm, JointTrajectory(np.array([0.0, 0.2]), np.stack([q0, q0])), hold=0.0)
+
+    def drift(initial):
+        res = pinvsc.simulate(arm, still, pinvsc.paper_vsc("sat"),
+                              settings=arm.sim_settings.replace(horizon=0.2, initial=initial))
+        q = res.traces["q"][0]
+        return np.abs(q - q[0]).max()
+
+    assert drift("equilibrium") < 1e-12  # 0.0 measured
+    assert drift("holding") > 1e-5 and drift("reference") > 1e-5  # 1.6e-4 rad
 
 
 def test_settings_recorded(arm, paper_runs):

@@ -279,6 +279,7 @@ def _chromium_screenshot(html: Path, tmp: Path) -> tuple[Path, str]:
 
 @pytest.mark.skipif(not CHROMIUM.exists() or shutil.which(str(CHROMIUM)) is None,
                     reason="needs /usr/bin/chromium (Debian package chromium)")
+@pytest.mark.slow
 def test_headless_chromium_renders_the_arm(paper_html, tmp_path):
     import matplotlib.colors as mcolors
     import matplotlib.image as mimage

@@ -32,6 +32,8 @@ from pinvsc.viz.animate import export_html, geometry
 from pinvsc.model.loading import example_robot
 from browser_js import PIXELS_JS, REPORT_JS
 
+pytestmark = pytest.mark.slow  # the module's runs take seconds each: `pytest -m "not slow"` skips them
+
 CHROMIUM = Path("/usr/bin/chromium")
 HORIZON = 0.1
 FPS = 30.0

@@ -12,6 +12,8 @@ import pytest
 
 from pinvsc.paper import data as P
 
+pytestmark = pytest.mark.slow  # the module's runs take seconds each: `pytest -m "not slow"` skips them
+
 ROOT = Path(__file__).resolve().parents[1]
 TOOL = ROOT / "tools" / "calibrate_paper_arm.py"
 

@@ -43,6 +43,7 @@ def test_parser_choices_match_the_library():
     assert set(cli.SWITCHES) == set(SWITCHES)
 
 
+@pytest.mark.slow
 def test_ur5_from_init_to_animation(tmp_path):
     init = _run("init", "--urdf", "ur5", "--tool-frame", "tool0", "--drives", "auto", "-o", "ur5.toml", cwd=tmp_path)
     assert init.returncode == 0, init.stderr
@@ -62,6 +63,7 @@ def test_ur5_from_init_to_animation(tmp_path):
     assert (tmp_path / "ur5.html").stat().st_size > 100_000  # the meshes are inlined
 
 
+@pytest.mark.slow
 def test_kinova_with_continuous_joints(tmp_path, capsys, monkeypatch):
     monkeypatch.chdir(tmp_path)
     assert main(["init", "--urdf", "kinova", "--tool-frame", "j2s6s200_end_effector", "--drives", "auto",

@@ -17,6 +17,8 @@ import pytest
 from pinvsc.cli.parser import main
 from pinvsc.paper.config import StudyConfig
 
+pytestmark = pytest.mark.slow  # the module's runs take seconds each: `pytest -m "not slow"` skips them
+
 
 def _quick_config() -> dict:
     return json.loads(json.dumps(asdict(StudyConfig.make(True))))

@@ -96,6 +96,7 @@ def module_criterion(tmp_path, monkeypatch):
     sys.modules.pop(name, None)
 
 
+@pytest.mark.slow
 def test_a_registered_criterion_reaches_the_pool_workers(arm, ref, module_criterion):
     """Spawned workers see only the paper's four unless the task brings the parent's criteria."""
     tasks = [dict(arm=arm, ref=ref, criterion="PEAKM", controller=pinvsc.VSC(switch=sw), settings=short(arm, 0.2),

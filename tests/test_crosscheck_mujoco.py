@@ -19,6 +19,8 @@ from hypothesis.extra.numpy import arrays
 
 import pinvsc
 
+pytestmark = pytest.mark.slow  # the module's runs take seconds each: `pytest -m "not slow"` skips them
+
 mujoco = pytest.importorskip("mujoco")
 
 TINY_MASS, TINY_INERTIA = 1e-9, 1e-12  # MuJoCo needs mass on a moving body

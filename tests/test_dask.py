@@ -14,6 +14,8 @@ from pinvsc.errors import ClusterError, ParameterError, PinvscError
 from pinvsc.analyses.gain_map import landscape
 from pinvsc.tuning.parallel import dask_executor, optimize_many
 
+pytestmark = pytest.mark.slow  # the module's runs take seconds each: `pytest -m "not slow"` skips them
+
 distributed = pytest.importorskip("distributed")
 
 

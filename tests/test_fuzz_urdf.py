@@ -31,6 +31,8 @@ import pinvsc
 from pinvsc.errors import PinvscError
 from pinvsc.model.urdf import DRAKE_NS, PINVSC_NS
 
+pytestmark = pytest.mark.slow  # the module's runs take seconds each: `pytest -m "not slow"` skips them
+
 N_CASES = 300
 CASE_TIMEOUT = 20.0  # s
 HORIZON = 0.02  # s

@@ -70,6 +70,7 @@ def optima(arm, ref, maps):
     return out
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("switch", ["sat", "sign"])
 def test_tool_space_optimum_is_inside_the_box(maps, optima, switch):
     """The criterion no longer falls all the way to the search bounds (issue 7)."""
@@ -80,6 +81,7 @@ def test_tool_space_optimum_is_inside_the_box(maps, optima, switch):
     assert opt.fun <= float(np.min(maps[switch].metrics["ITAE"])) * (1 + 1e-9)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("switch", ["sat", "sign"])
 def test_step_convergence_at_the_optimum(arm, ref, optima, switch):
     """Halving the plant step at the tool-space optimum changes e_wmax and E by < 1 %."""
@@ -148,6 +150,7 @@ def test_cli_landscape_grid_is_the_scenarios_bounds(tmp_path, capsys):
     assert "[optimize] bounds.lam = (0.0, 200.0): a log grid" in capsys.readouterr().err
 
 
+@pytest.mark.slow
 def test_a_registered_criterion_is_mapped_in_process_workers(arm, ref, tmp_path, monkeypatch):
     # landscape carries the criteria registered here to its workers (as optimize_many does): the
     # worker imports the criterion's module by name, and the map holds it like the paper's four

@@ -97,6 +97,7 @@ def test_ew_max_limit_penalises(arm, ref):
     assert tight(x)[0] > free(x)[0]
 
 
+@pytest.mark.slow
 def test_two_optimisations_through_dask():
     distributed = pytest.importorskip("dask.distributed")
     arm = pinvsc.load_paper_arm()
@@ -111,6 +112,7 @@ def test_two_optimisations_through_dask():
     np.testing.assert_array_equal(results[0].x, local.x)
 
 
+@pytest.mark.slow
 def test_default_process_pool():
     arm = pinvsc.load_paper_arm()
     ref = pinvsc.paper_reference(arm)

@@ -436,6 +436,7 @@ window.addEventListener("load", function () { setTimeout(function () {
 
 @pytest.mark.skipif(not CHROMIUM.exists() or shutil.which(str(CHROMIUM)) is None,
                     reason="needs /usr/bin/chromium (Debian package chromium)")
+@pytest.mark.slow
 def test_headless_chromium_shows_the_triads(helix_page, tmp_path):
     html, text = helix_page
     probe = tmp_path / "probe.html"

@@ -19,6 +19,8 @@ from pinvsc.paper.claims import check_claims
 from pinvsc.paper.lock import LOCK_NAME
 from pinvsc.paper.stored import baseline_problem, section_problem, task_problem
 
+pytestmark = pytest.mark.slow  # the module's runs take seconds each: `pytest -m "not slow"` skips them
+
 
 @pytest.fixture(scope="module")
 def quick_study(tmp_path_factory):

@@ -328,7 +328,7 @@ def _run(arm, ref, controller, plan: RunPlan, sampled: SampledReference, wall0: 
     A = state.A
     return SimResult(
         arm=arm, reference=ref, controller=controller, sensor=sensor, sim_settings=settings,
-        settings=settings.to_dict() | {"record": plan.record, "sensor": sensor.describe()},
+        record=plan.record,
         t=sampled.t[rec_idx], ref={key: val[rec_idx] for key, val in r.items()},  # copies
         traces=traces, diverged=~state.alive, diverged_at=state.died_at,
         energy_per_motor=A[kern.A_EPOS].copy(), signed_energy_per_motor=A[kern.A_ESIGNED].copy(),

@@ -39,7 +39,9 @@ class SimResult:
         sensor: the sensor the controller measured with (a :class:`pinvsc.control.SensorModel`).
         sim_settings: the :class:`pinvsc.SimSettings` of the run (resolved:
             threads, horizon and record period filled in).
-        settings: the same as a JSON-ready dict, plus ``record`` and ``sensor``.
+        record: ``"full"`` or ``"metrics"``, what was recorded.
+        settings (property): ``sim_settings`` as a JSON-ready dict, plus ``record`` and the
+            sensor's description (what results files store); derived, never stored twice.
         t: recorded instants [s], ``(T,)``.
         ref: reference at ``t``: ``q`` [rad], ``qd`` [rad/s], ``theta``,
             ``theta_d`` (motor) [rad, rad/s], ``x`` tool position [m] ... ``(T, .)``.
@@ -72,7 +74,7 @@ class SimResult:
     controller: Controller
     sensor: SensorModel
     sim_settings: SimSettings
-    settings: dict
+    record: str
     t: np.ndarray
     ref: dict
     traces: dict
@@ -94,6 +96,14 @@ class SimResult:
     _cache: dict = field(default_factory=dict, repr=False)
 
     # --------------------------------------------------------------- access
+    @property
+    def settings(self) -> dict:
+        """:attr:`sim_settings` as a JSON-ready dict, with ``record`` and ``sensor`` (its description)."""
+        if "settings" not in self._cache:
+            self._cache["settings"] = self.sim_settings.to_dict() | {"record": self.record,
+                                                                     "sensor": self.sensor.describe()}
+        return dict(self._cache["settings"])
+
     @property
     def K(self) -> int:
         return self.diverged.shape[0]
@@ -212,7 +222,7 @@ class SimResult:
         return SimResult(
             arm=self.arm, reference=self.reference,
             controller=self.controller.select(k, self.arm.nv), sensor=self.sensor,
-            sim_settings=self.sim_settings, settings=self.settings,
+            sim_settings=self.sim_settings, record=self.record,
             t=self.t, ref=self.ref, traces={nm: a[sl] for nm, a in self.traces.items()},
             final_state={nm: a[sl] for nm, a in self.final_state.items()},
             initial_state={nm: a[sl] for nm, a in self.initial_state.items()},

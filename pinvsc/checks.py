@@ -92,9 +92,9 @@ def array(name: str, value, shape: tuple | None = None, *, what: str = "numbers"
         if isinstance(value, (str, bytes)) or value is None:
             raise TypeError
         arr = np.asarray(value, dtype=float)
-    except (TypeError, ValueError):
+    except (TypeError, ValueError) as exc:
         raise ParameterError(f"{name}={value!r} is not an array of {what}"
-                             + (f" of shape {shape}" if shape else "")) from None
+                             + (f" of shape {shape}" if shape else ""), name=name, value=value) from exc
     if shape is not None and arr.shape != tuple(shape):
         raise ParameterError(f"{name} has shape {arr.shape}, expected {tuple(shape)} ({what})")
     if not np.all(np.isfinite(arr)):
@@ -159,7 +159,7 @@ def bound_pair(name: str, pair) -> tuple[float, float]:
             raise ParameterError(f"{name}={pair!r} must be a pair (lo, hi) of numbers with 0 <= lo < hi")
         lo, hi = (real(f"{name} {side}", v, 0.0, BOUND_MAX) for side, v in zip(("lo", "hi"), items))
     except ParameterError as err:
-        raise OptimizationError(str(err)) from None
+        raise OptimizationError(str(err)) from err
     if not lo < hi:
         raise OptimizationError(f"{name}=({lo:g}, {hi:g}) must have lo < hi")
     if lo > 0 and hi / lo > BOUND_MAX:

@@ -3,6 +3,12 @@
 Every error the library raises on bad input is a :class:`PinvscError`. Each
 subclass names the element at fault (a file, a joint, a frame, a parameter)
 and, where there is a closed set of valid choices, lists them.
+
+What an error knows beyond its sentence it keeps as attributes (``name``,
+``value``, ``choices``, ``file``, ``section``, ``key`` ...), None where the
+raiser did not know it, so that a caller reads fields instead of parsing the
+message; the message is the one the user reads. A wrapping error keeps the
+error it wraps as ``__cause__`` (``raise ... from exc``).
 """
 
 from __future__ import annotations
@@ -19,7 +25,15 @@ def _choices(valid: Iterable[object]) -> str:
 
 
 class RobotFileError(PinvscError):
-    """A robot description file is missing, unreadable or malformed."""
+    """A robot description file is missing, unreadable or malformed.
+
+    Attributes:
+        file: the file at fault (a path string), or None when not known.
+    """
+
+    def __init__(self, *args, file: str | None = None):
+        super().__init__(*args)
+        self.file = file
 
 
 class PackageNotFound(RobotFileError):
@@ -77,23 +91,58 @@ class JointNotFound(_NotFound):
 
 
 class DriveError(PinvscError):
-    """Drive (DC motor and gear) data is missing or physically impossible."""
+    """Drive (DC motor and gear) data is missing or physically impossible.
+
+    Attributes:
+        joint: the joint whose drive is at fault, or None when not known.
+        sources: where each drive value of that joint came from (field -> source); empty when not known
+            (a dict either way, so that a caller can look in it without a test).
+    """
+
+    def __init__(self, *args, joint: str | None = None, sources: dict | None = None):
+        super().__init__(*args)
+        self.joint = joint
+        self.sources = dict(sources) if sources is not None else {}
 
 
 class ParameterError(PinvscError):
-    """A parameter has a value outside its valid range."""
+    """A parameter has a value outside its valid range.
+
+    Attributes:
+        name: the parameter at fault, or None when not known.
+        value: the value it got (None when not known).
+    """
+
+    def __init__(self, *args, name: str | None = None, value: object = None):
+        super().__init__(*args)
+        self.name = name
+        self.value = value
 
 
 class ChoiceError(_Picklable, ParameterError):
-    """A parameter takes one of a closed set of values and got another."""
+    """A parameter takes one of a closed set of values and got another.
+
+    Args:
+        parameter: the parameter's name (kept as ``name``).
+        value: the value it got.
+        valid: the values it takes (kept as ``choices``).
+    """
 
     def __init__(self, parameter: str, value: object, valid: Iterable[object]):
-        self.parameter = parameter
-        self.value = value
-        self.valid = list(valid)
-        super().__init__(
-            f"{parameter}={value!r} is not valid; valid choices: {_choices(self.valid)}"
-        )
+        choices = list(valid)
+        super().__init__(f"{parameter}={value!r} is not valid; valid choices: {_choices(choices)}",
+                         name=parameter, value=value)
+        self.choices = choices
+
+    @property
+    def parameter(self) -> str:
+        """The parameter's name (``name``; the older spelling)."""
+        return self.name
+
+    @property
+    def valid(self) -> list:
+        """The valid choices (``choices``; the older spelling)."""
+        return self.choices
 
 
 class TrajectoryError(PinvscError):
@@ -122,7 +171,19 @@ class ParameterWarning(UserWarning):
 
 
 class ScenarioError(PinvscError):
-    """A scenario file (TOML) or a command-line override of it is wrong."""
+    """A scenario file (TOML) or a command-line override of it is wrong.
+
+    Attributes:
+        file: the scenario (or controller) file, or None (the defaults, a command-line override).
+        section: the ``[section]`` at fault, or None.
+        key: the key in that section (or the command-line flag), or None.
+        value: the value given there (None when not known).
+    """
+
+    def __init__(self, *args, file: str | None = None, section: str | None = None, key: str | None = None,
+                 value: object = None):
+        super().__init__(*args)
+        self.file, self.section, self.key, self.value = file, section, key, value
 
 
 class ClusterError(PinvscError):

@@ -146,10 +146,12 @@ def _grid_values(name: str, values, params, bounds: dict | None = None, cls=None
         return default_grid(name, bounds)
     try:
         arr = np.asarray(values, dtype=float)
-    except (TypeError, ValueError):
-        raise ParameterError(f"grid values of {name!r} must be numbers, got {values!r}") from None
+    except (TypeError, ValueError) as exc:
+        raise ParameterError(f"grid values of {name!r} must be numbers, got {values!r}",
+                             name=name, value=values) from exc
     if arr.ndim != 1 or arr.size < 2 or not np.all(np.isfinite(arr)) or np.any(arr <= 0):
-        raise ParameterError(f"grid values of {name!r} must be a 1-D array of at least 2 finite values > 0")
+        raise ParameterError(f"grid values of {name!r} must be a 1-D array of at least 2 finite values > 0",
+                             name=name, value=values)
     return arr
 
 

@@ -13,7 +13,7 @@ from pathlib import Path
 
 from pinvsc.cli.setup import Setup, executor_for, scenario_from_args, switches_of, warn_limits, xacro_flags
 from pinvsc.errors import OutputError, ScenarioError
-from pinvsc.cli.exit_codes import EXIT_MISSED
+from pinvsc.cli.exit_codes import EXIT_MISSED, Terminated
 from pinvsc.io import check_output_dir, check_output_file, check_output_files, json_text
 
 
@@ -147,13 +147,14 @@ def _parse_constraint(item: str) -> tuple[str, float | None]:
     key, sep, text = item.partition("=")
     if not sep or key.strip() not in CONSTRAINABLE:
         raise ScenarioError(f"--constraint {item!r}: give METRIC=LIMIT or METRIC=off with METRIC one of "
-                            f"{', '.join(CONSTRAINABLE)}")
+                            f"{', '.join(CONSTRAINABLE)}", key="--constraint", value=item)
     if text.strip().lower() == "off":
         return key.strip(), None
     try:
         return key.strip(), float(text)
-    except ValueError:
-        raise ScenarioError(f"--constraint {item!r}: the limit must be a number or 'off'") from None
+    except ValueError as exc:
+        raise ScenarioError(f"--constraint {item!r}: the limit must be a number or 'off'",
+                            key="--constraint", value=item) from exc
 
 
 def _parse_bounds(item: str) -> tuple[str, tuple[float, float]]:
@@ -185,7 +186,8 @@ def _report_optimum(opt) -> None:
               + (" in another basin" if opt.basin["other_basin"] else "")
               + "; try --method differential-evolution", file=sys.stderr)
     for text in opt.get("limits", []):
-        print(f"pinvsc: warning: at the optimum {text}; {limit_advice(opt.get('constraints', {}))}", file=sys.stderr)
+        print(f"pinvsc: warning: at the optimum {text}; {limit_advice(opt.get('constraints', {}))}",
+                            file=sys.stderr)
     print(f"{opt.layout} {opt.criterion} ({opt.space} space) {opt.switch or ''}: "
           + ", ".join(f"{n} = {v:.4f}" for n, v in zip(opt.x_names, opt.x)))
     print(f"criterion {opt.fun:.5g}, e_wmax {m['ew_max_mm']:.4f} mm, E {m['energy_J']:.2f} J, "
@@ -264,7 +266,7 @@ def _save_interrupted(stop, outs) -> int:
     """``optimize`` stopped by Ctrl-C (or SIGTERM): the best gains so far to ``--out``'s JSON (else stdout)."""
     best = stop.best
     text = json_text(best)
-    signal_name, code = ("SIGTERM", 143) if type(stop.__cause__).__name__ == "Terminated" else ("Ctrl-C", 130)
+    signal_name, code = ("SIGTERM", 143) if isinstance(stop.__cause__, Terminated) else ("Ctrl-C", 130)
     where = "printed above"
     if outs is None:
         print(text, end="")
@@ -291,8 +293,9 @@ def _grid(text: str, name: str):
             lo, hi, n = text.split(":")
             return np.geomspace(float(lo), float(hi), int(n))
         return np.array([float(v) for v in text.split(",")])
-    except ValueError:
-        raise ParameterError(f"--{name} {text!r}: give lo:hi:n (log-spaced) or v1,v2,...") from None
+    except ValueError as exc:
+        raise ParameterError(f"--{name} {text!r}: give lo:hi:n (log-spaced) or v1,v2,...",
+                             name=f"--{name}", value=text) from exc
 
 
 def landscape_axes(controller) -> tuple[str, str]:

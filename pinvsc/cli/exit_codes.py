@@ -11,3 +11,11 @@ HELP = f"""exit status:
   {EXIT_MISSED}    simulate, optimize: the run or the tuned gains MISS a constraint of the verdict
        (the result files are still written; optimize's status is then 4, infeasible)
   {EXIT_ERROR}    another error; 130 interrupted (Ctrl-C), 143 terminated (SIGTERM)"""
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM, raised in the main thread so the same clean-up as Ctrl-C runs (results kept, workers stopped).
+
+    Here, beside the exit codes, so that the parser (which raises it) and the commands (which tell it
+    from Ctrl-C) share the class without importing each other.
+    """

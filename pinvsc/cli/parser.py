@@ -22,7 +22,7 @@ import os
 import sys
 import warnings
 
-from pinvsc.cli.exit_codes import EXIT_BAD_INPUT, HELP as EXIT_HELP
+from pinvsc.cli.exit_codes import EXIT_BAD_INPUT, HELP as EXIT_HELP, Terminated
 from pinvsc.errors import PinvscError
 
 # Choices the parser offers without importing the modules that define them;
@@ -287,10 +287,6 @@ def build_parser() -> argparse.ArgumentParser:
                 _parser_animate, _parser_robustness, _parser_pareto, _parser_paper):
         add(sub)
     return parser
-
-
-class Terminated(KeyboardInterrupt):
-    """SIGTERM, raised in the main thread so the same clean-up as Ctrl-C runs (results kept, workers stopped)."""
 
 
 def _on_sigterm(signum, frame):

@@ -152,7 +152,7 @@ def controller_from_description(d: dict, where: str):
     try:
         return from_description(d)
     except PinvscError as exc:
-        raise ScenarioError(f"{where}: {exc}") from None
+        raise ScenarioError(f"{where}: {exc}") from exc
 
 
 def check_fits(ctl, arm, where: str) -> None:
@@ -178,23 +178,23 @@ def controller_from_file(path: str, arm=None, flag: str = "--controller"):
     p = Path(path)
     where = f"{flag} {path!r}"
     if not p.is_file():
-        raise ScenarioError(f"{where}: no such file")
+        raise ScenarioError(f"{where}: no such file", file=path)
     if p.suffix == ".toml":
         from pinvsc.scenario.files import load_scenario
 
         try:
             ctl = load_scenario(p).controller
         except PinvscError as exc:
-            raise ScenarioError(f"{where}: {exc}") from None
+            raise ScenarioError(f"{where}: {exc}", file=path) from exc
     else:
         try:
             data = json.loads(p.read_text(encoding="utf-8"))
         except (ValueError, UnicodeDecodeError) as exc:
             raise ScenarioError(f"{where} is neither a scenario TOML (.toml) nor JSON ({exc}); "
-                                "give an `optimize --out` JSON or a scenario TOML") from None
+                                "give an `optimize --out` JSON or a scenario TOML", file=path) from exc
         if not isinstance(data, dict) or "controller" not in data:
             raise ScenarioError(f"{where} is JSON without a 'controller' entry; give an `optimize --out` "
-                                "JSON or a scenario TOML")
+                                "JSON or a scenario TOML", file=path)
         ctl = controller_from_description(data["controller"], where)
     if arm is not None:
         check_fits(ctl, arm, where)

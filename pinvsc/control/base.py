@@ -42,14 +42,16 @@ def as_gain(name: str, value, allow_zero: bool = True) -> np.ndarray:
         arr = np.asarray(value, dtype=float)
         if arr.size == 0:
             raise ValueError
-    except (TypeError, ValueError):
-        raise ParameterError(f"gain {name}={value!r} is not a number or array of numbers") from None
+    except (TypeError, ValueError) as exc:
+        raise ParameterError(f"gain {name}={value!r} is not a number or array of numbers",
+                             name=name, value=value) from exc
     if arr.ndim > 2:
-        raise ParameterError(f"gain {name} has shape {arr.shape}; use a scalar, (n,) or (K, n)")
+        raise ParameterError(f"gain {name} has shape {arr.shape}; use a scalar, (n,) or (K, n)",
+                             name=name, value=value)
     bad = ~np.isfinite(arr) | ((arr < 0) if allow_zero else (arr <= 0))
     if bad.any():
         need = ">= 0" if allow_zero else "> 0"
-        raise ParameterError(f"gain {name}={value!r} must be finite and {need}")
+        raise ParameterError(f"gain {name}={value!r} must be finite and {need}", name=name, value=value)
     return arr
 
 
@@ -65,7 +67,8 @@ def expand_gain(name: str, arr: np.ndarray, n: int) -> np.ndarray:
             )
         return arr[None, :].copy()
     if arr.shape[1] not in (1, n):
-        raise ParameterError(f"gain {name} has shape {arr.shape}; expected (K, 1) or (K, {n})")
+        raise ParameterError(f"gain {name} has shape {arr.shape}; expected (K, 1) or (K, {n})",
+                             name=name, value=arr)
     return np.ascontiguousarray(np.broadcast_to(arr, (arr.shape[0], n)))
 
 

@@ -115,7 +115,7 @@ def auto_drives(model, joint_names: list[str]) -> dict[str, DCMotor]:
             out[name] = auto_drive(effort, velocity, prismatic, HOBBY_VOLTAGE if hobby else None)
         except DriveError as exc:  # limits so far out that the rule's drive breaks a physical rule
             raise DriveError(f"joint {name!r}: --drives auto from effort={effort:g}, velocity={velocity:g}: "
-                             f"{exc}; give its drive in [drives.joints.{name}]") from None
+                             f"{exc}; give its drive in [drives.joints.{name}]") from exc
     return out
 
 

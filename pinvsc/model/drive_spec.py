@@ -104,9 +104,8 @@ def drive_motors(joint_names, fields, transmissions, given=None) -> tuple[list[D
             motors.append(DCMotor(**{k: have[k][0] for k in DRIVE_FIELD_NAMES}))
         except DriveError as exc:
             said = ", ".join(f"{k} from {s}" for k, s in sources[name].items())
-            err = DriveError(f"joint {name!r}: {exc} (values: {said})")
-            err.joint, err.sources = name, sources[name]  # a scenario names its own keys from these
-            raise err from None
+            # a scenario names its own keys from joint and sources
+            raise DriveError(f"joint {name!r}: {exc} (values: {said})", joint=name, sources=sources[name]) from exc
     return motors, sources
 
 

@@ -59,8 +59,8 @@ def check_rule(kind: str, name: str, value, rules: dict) -> float:
     """``value`` as a float if ``rules[name]`` allows it, else :class:`DriveError` naming ``kind name`` and the range."""
     try:
         value = float(value)
-    except (TypeError, ValueError):
-        raise DriveError(f"{kind} {name}={value!r} is not a number") from None
+    except (TypeError, ValueError) as exc:
+        raise DriveError(f"{kind} {name}={value!r} is not a number") from exc
     lo, hi, unit = rules[name]
     if not (math.isfinite(value) and lo <= value <= hi):
         raise DriveError(f"{kind} {name}={value!r} must be finite and in [{lo:g}, {hi:g}] {unit} ({RULES_DOC})")

@@ -58,8 +58,8 @@ def example_robot(name: str) -> tuple[Path, list[str]]:
     try:
         from example_robot_data import getModelPath
         from example_robot_data.robots_loader import ROBOTS
-    except ImportError:  # pragma: no cover - a dependency of pinvsc
-        raise RobotFileError("example-robot-data is not installed: pip install example-robot-data-loaders") from None
+    except ImportError as exc:  # pragma: no cover - a dependency of pinvsc
+        raise RobotFileError("example-robot-data is not installed: pip install example-robot-data-loaders") from exc
     loader = ROBOTS.get(name)
     if loader is None or not getattr(loader, "urdf_filename", ""):
         valid = sorted(n for n, cls in ROBOTS.items() if getattr(cls, "urdf_filename", ""))

@@ -65,21 +65,23 @@ def _checked_text(path: Path) -> bytes:
     try:
         data = path.read_bytes()
     except OSError as exc:
-        raise RobotFileError(f"URDF file {str(path)!r} cannot be read: {exc}") from None
+        raise RobotFileError(f"URDF file {str(path)!r} cannot be read: {exc}", file=str(path)) from exc
     if data.startswith((b"\xff\xfe", b"\xfe\xff")) or (len(data) > 1 and 0 in data[:2]):
         raise RobotFileError(f"URDF file {str(path)!r} is UTF-16 or UTF-32 encoded; URDF files must be "
-                             f"UTF-8 (valid XML declarations: encoding={', '.join(XML_ENCODINGS)})")
+                             f"UTF-8 (valid XML declarations: encoding={', '.join(XML_ENCODINGS)})",
+                             file=str(path))
     declared = _DECLARED.match(data.removeprefix(b"\xef\xbb\xbf"))
     if declared is not None and declared.group(1).decode("ascii", "replace").lower() not in XML_ENCODINGS:
         raise RobotFileError(f"URDF file {str(path)!r}: XML declaration encoding="
                              f"{declared.group(1).decode('ascii', 'replace')!r} is not supported; URDF files "
-                             f"must be UTF-8 (valid: {', '.join(XML_ENCODINGS)}, or no encoding attribute)")
+                             f"must be UTF-8 (valid: {', '.join(XML_ENCODINGS)}, or no encoding attribute)",
+                             file=str(path))
     try:
         data.decode("utf-8")
     except UnicodeDecodeError as exc:
         line = data[:exc.start].count(b"\n") + 1
         raise RobotFileError(f"URDF file {str(path)!r} is not valid UTF-8: byte {data[exc.start]:#04x} "
-                             f"at line {line}; URDF files must be UTF-8") from None
+                             f"at line {line}; URDF files must be UTF-8", file=str(path)) from exc
     return data
 
 
@@ -89,7 +91,7 @@ def urdf_bytes(path: Path, package_dirs=None, xacro_args=None) -> bytes:
 
     path = Path(path)
     if not path.is_file():
-        raise RobotFileError(f"URDF file {str(path)!r} does not exist or is not a file")
+        raise RobotFileError(f"URDF file {str(path)!r} does not exist or is not a file", file=str(path))
     if is_xacro(path):
         return expand(path, package_dirs, xacro_args)
     return _checked_text(path)
@@ -111,13 +113,16 @@ def read_xml(path: Path, package_dirs=None, xacro_args=None) -> ET.Element:
     except (ET.ParseError, ValueError, LookupError) as exc:
         hint = ("; it looks like xacro (<xacro:...>): declare xmlns:xacro=\"http://www.ros.org/wiki/xacro\" "
                 "on its <robot> or name it .xacro" if b"<xacro:" in data else "")
-        raise RobotFileError(f"URDF file {str(path)!r} is not well-formed XML: {exc}{hint}") from None
+        raise RobotFileError(f"URDF file {str(path)!r} is not well-formed XML: {exc}{hint}",
+                             file=str(path)) from exc
     if root.tag != "robot":
-        raise RobotFileError(f"URDF file {str(path)!r}: root element is <{root.tag}>, expected <robot>")
+        raise RobotFileError(f"URDF file {str(path)!r}: root element is <{root.tag}>, expected <robot>",
+                             file=str(path))
     if any(t.tag.startswith(XACRO_TAGS) for t in root.iter() if isinstance(t.tag, str)):
         raise RobotFileError(f"URDF file {str(path)!r} has xacro elements (<xacro:...>) but is not read as "
                              "xacro: name it .xacro (or .urdf.xacro) or declare xmlns:xacro=\"http://www.ros.org/"
-                             "wiki/xacro\" on its <robot>, or expand it by hand with `xacro FILE > FILE.urdf`")
+                             "wiki/xacro\" on its <robot>, or expand it by hand with `xacro FILE > FILE.urdf`",
+                             file=str(path))
     return root
 
 
@@ -165,7 +170,7 @@ def _friction_extra(joint: ET.Element, name: str) -> dict[str, float]:
             try:
                 extra[key] = check_friction_field(key, _float_attr(pf, key, where))
             except DriveError as exc:
-                raise DriveError(f"{where} {key}: {exc}") from None
+                raise DriveError(f"{where} {key}: {exc}") from exc
     return extra
 
 
@@ -183,7 +188,7 @@ def read_joints(root: ET.Element) -> dict[str, UrdfJoint]:
         try:
             friction = Friction(viscous=viscous, coulomb=coulomb, **extra)
         except DriveError as exc:
-            raise DriveError(f"joint {name!r} <dynamics>/<pinvsc:friction>: {exc}") from None
+            raise DriveError(f"joint {name!r} <dynamics>/<pinvsc:friction>: {exc}") from exc
         joints[name] = UrdfJoint(name, j.get("type", ""), friction, j.find("limit") is not None)
     return joints
 
@@ -245,7 +250,7 @@ def _actuator_fields(actuator: ET.Element, where: str) -> dict[str, tuple[float,
         if "torque_constant" in out and "back_emf_constant" in out:
             check_emf(out["torque_constant"][0], out["back_emf_constant"][0])
     except DriveError as exc:
-        raise DriveError(f"{where}: {exc}") from None
+        raise DriveError(f"{where}: {exc}") from exc
     return out
 
 
@@ -328,7 +333,7 @@ def read_controller(root: ET.Element) -> SimSettings | None:
     try:  # SimSettings checks the ranges (pinvsc.sim.settings, their single source)
         SimSettings(sample_period=period, substeps=substeps, delay=delay)
     except ParameterError as exc:
-        raise RobotFileError(f"{where}: {exc}") from None
+        raise RobotFileError(f"{where}: {exc}") from exc
     return SimSettings(sample_period=period, substeps=int(substeps), delay=int(delay))
 
 

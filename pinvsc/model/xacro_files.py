@@ -175,19 +175,19 @@ def expand(path: str | Path, package_dirs: Sequence[str] | None = None,
 def _expand_now(path: Path, given: list[str], dirs: list[str], args: dict[str, str]):
     try:
         import xacro  # noqa: F401
-    except ImportError:
+    except ImportError as exc:
         raise RobotFileError(f"{str(path)!r} is a xacro file and the xacro package is not installed: "
-                             f"pip install xacro, or {_hand_expansion(path, args)}") from None
+                             f"pip install xacro, or {_hand_expansion(path, args)}") from exc
     missing: list[str] = []
     said = io.StringIO()
     try:
         with contextlib.redirect_stderr(said), contextlib.redirect_stdout(said):
             text, files = _run_xacro(path, dirs, args, missing)
-    except RecursionError:
+    except RecursionError as exc:
         raise RobotFileError(f"xacro file {str(path)!r} could not be expanded: macros or includes nest "
-                             f"too deep (a macro that calls itself?); {_hand_expansion(path, args)}") from None
+                             f"too deep (a macro that calls itself?); {_hand_expansion(path, args)}") from exc
     except (Exception, SystemExit) as exc:  # noqa: BLE001 - xacro raises many kinds; all are the file's fault
-        raise _failure(path, given, dirs, args, missing, exc, said.getvalue()) from None
+        raise _failure(path, given, dirs, args, missing, exc, said.getvalue()) from exc
     return text, files
 
 

@@ -40,14 +40,16 @@ def _check_paper_arm(urdf) -> None:
     try:
         ET.parse(urdf)  # an XML error named with its line, before urdfdom prints its own
     except ET.ParseError as exc:
-        raise ModelError(f"{str(urdf)!r} is not valid XML ({exc})") from None
+        raise ModelError(f"{str(urdf)!r} is not valid XML ({exc})", file=str(urdf)) from exc
     try:
         model = pin.buildModelFromUrdf(str(urdf))
     except (RuntimeError, ValueError) as exc:
-        raise ModelError(f"{str(urdf)!r} cannot be read as a URDF ({str(exc).splitlines()[0][:200]})") from None
+        raise ModelError(f"{str(urdf)!r} cannot be read as a URDF ({str(exc).splitlines()[0][:200]})",
+                         file=str(urdf)) from exc
     missing = [f for f in PAPER_FRAMES if not model.existFrame(f)]
     if model.nv != 3 or missing:
         raise ModelError(f"{str(urdf)!r} is not a description of the paper arm: the study needs its 3 joints "
                          f"(this file has {model.nv}) and the frames {', '.join(PAPER_FRAMES)}"
                          + (f" (missing: {', '.join(missing)})" if missing else "")
-                         + "; for another arm, run `pinvsc init --urdf FILE` and the scenario commands instead")
+                         + "; for another arm, run `pinvsc init --urdf FILE` and the scenario commands instead",
+                         file=str(urdf))

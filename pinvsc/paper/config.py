@@ -77,7 +77,7 @@ def _urdf_fields(urdf) -> dict:
         data = path.read_bytes()
     except OSError as exc:
         raise ParameterError(f"urdf: cannot read {str(urdf)!r} ({exc.strerror or exc}); give a URDF file of the "
-                            "paper arm (e.g. a copy of pinvsc/urdf/paper_arm.urdf with other drive values)") from None
+                            "paper arm (e.g. a copy of pinvsc/urdf/paper_arm.urdf with other drive values)") from exc
     return {"urdf": str(path), "urdf_sha256": hashlib.sha256(data).hexdigest()}
 
 

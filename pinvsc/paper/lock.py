@@ -57,13 +57,13 @@ def _take(path: Path, out: Path, log) -> None:
     for attempt in range(2):
         try:
             fd = os.open(path, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644)
-        except FileExistsError:
+        except FileExistsError as exc:
             pid = _holder(path)
             if attempt or not _stale(path, pid):
                 who = f"pid {pid}" if pid is not None else "a process that has not written its pid yet"
                 raise ResumeError(f"{str(out)!r} is in use by another 'pinvsc paper' run ({who}; lock file "
                                   f"{path.name}). Nothing was changed; wait for it to finish, or use another "
-                                  "--out") from None
+                                  "--out") from exc
             log(f"note: {str(out)!r}: taking over the lock of pid {pid if pid is not None else '?'}, "
                 "which is no longer running")
             with contextlib.suppress(FileNotFoundError):

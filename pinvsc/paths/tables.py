@@ -24,7 +24,7 @@ def read_table(file, what: str) -> tuple[list[str], np.ndarray]:
         with path.open(newline="", encoding="utf-8") as fh:
             rows = [r for r in csv.reader(fh) if r and any(c.strip() for c in r)]
     except (OSError, UnicodeDecodeError, csv.Error) as exc:
-        raise ParameterError(f"{what} file {str(path)!r} cannot be read as CSV text: {exc}") from None
+        raise ParameterError(f"{what} file {str(path)!r} cannot be read as CSV text: {exc}") from exc
     if not rows:
         raise ParameterError(f"{what} file {str(path)!r} is empty; it needs a header line and rows")
     header = [c.strip() for c in rows[0]]
@@ -38,9 +38,9 @@ def read_table(file, what: str) -> tuple[list[str], np.ndarray]:
         for j, cell in enumerate(row):
             try:
                 values[i - 2, j] = float(cell)
-            except ValueError:
+            except ValueError as exc:
                 raise ParameterError(f"{what} file {path.name!r} line {i}, column {header[j]!r}: "
-                                     f"{cell.strip()!r} is not a number") from None
+                                     f"{cell.strip()!r} is not a number") from exc
             if not np.isfinite(values[i - 2, j]):
                 raise ParameterError(f"{what} file {path.name!r} line {i}, column {header[j]!r}: "
                                      f"{cell.strip()!r} is not finite")

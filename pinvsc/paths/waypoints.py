@@ -46,8 +46,9 @@ class Waypoints(Path):
     def __post_init__(self) -> None:
         try:
             pts = np.asarray(self.points, dtype=float)
-        except (TypeError, ValueError):
-            raise ParameterError(f"points={self.points!r} must be a list of [x, y, z] points [m]") from None
+        except (TypeError, ValueError) as exc:
+            raise ParameterError(f"points={self.points!r} must be a list of [x, y, z] points [m]",
+                                 name="points", value=self.points) from exc
         if pts.ndim != 2 or pts.shape[1] != 3:
             raise ParameterError(f"points must be a list of [x, y, z] points [m], got shape {pts.shape}")
         if not 2 <= len(pts) <= MAX_POINTS:

@@ -187,7 +187,7 @@ def install_criteria(pairs) -> None:
             except Exception as e:  # noqa: BLE001 (any failure of the user's module)
                 raise ParameterError(
                     f"criterion {name!r}: cannot load {ref} in this worker ({type(e).__name__}: {e}); install "
-                    "its module on the workers or put its folder on their PYTHONPATH") from None
+                    "its module on the workers or put its folder on their PYTHONPATH") from e
         else:
             fn = ref
         if _REGISTRY.get(name) is not fn:

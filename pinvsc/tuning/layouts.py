@@ -163,8 +163,8 @@ def stage_start(stage: Stage, base: dict, x0, sb: np.ndarray, si: int) -> np.nda
     else:
         try:
             start = np.asarray(x0, dtype=float)
-        except (TypeError, ValueError):
-            raise OptimizationError(f"x0={x0!r} is not an array of numbers") from None
+        except (TypeError, ValueError) as exc:
+            raise OptimizationError(f"x0={x0!r} is not an array of numbers") from exc
     if start.shape != (stage.dim,):
         raise OptimizationError(f"x0 has shape {start.shape}; stage {si} needs ({stage.dim},): {stage.names()}")
     if not np.all(np.isfinite(start)):

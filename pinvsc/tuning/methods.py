@@ -90,8 +90,8 @@ def population_cost(obj: Objective, bounds, bar=None, name: str = "method"):
     def cost(X) -> np.ndarray:
         try:
             X = np.array(X, dtype=float)
-        except (TypeError, ValueError):
-            raise OptimizationError(f"{name}: cost(X) needs an array of numbers of shape (S, {dim})") from None
+        except (TypeError, ValueError) as exc:
+            raise OptimizationError(f"{name}: cost(X) needs an array of numbers of shape (S, {dim})") from exc
         if X.ndim == 1:
             X = X[None]
         if X.ndim != 2 or X.shape[1] != dim or X.shape[0] == 0:
@@ -132,7 +132,7 @@ def _own_result(r, name: str, dim: int):
         nit = int(_field(r, "nit"))
         status = int(_field(r, "status")) if _has(r, "status") and _field(r, "status") is not None else None
     except (TypeError, ValueError) as e:
-        raise OptimizationError(f"{name} returned a result whose x, nit or status is not numeric: {e}") from None
+        raise OptimizationError(f"{name} returned a result whose x, nit or status is not numeric: {e}") from e
     if x.shape != (dim,) or not np.all(np.isfinite(x)):
         raise OptimizationError(f"{name} returned x of shape {x.shape}; it must be finite, of shape ({dim},)")
     ok = bool(_field(r, "success"))

@@ -203,9 +203,9 @@ _ADDRESS_HINT = "give the scheduler's address, e.g. tcp://HOST:8786"
 def _import_distributed(address: str):
     try:
         import distributed
-    except ImportError:
+    except ImportError as exc:
         raise ClusterError(f"cannot use the Dask cluster at {address!r}: dask.distributed is not installed; "
-                           'pip install "dask[distributed]" (or pinvsc[cluster])') from None
+                           'pip install "dask[distributed]" (or pinvsc[cluster])') from exc
     return distributed
 
 

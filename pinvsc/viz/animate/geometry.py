@@ -65,7 +65,7 @@ def visual_model(arm):
         raise RobotFileError(
             f"the visual geometry of {str(urdf)!r} could not be loaded (package_dirs "
             f"searched: {dirs}): {exc}"
-        ) from None
+        ) from exc
     _check_mesh_paths(arm, geom)
     return full, geom
 

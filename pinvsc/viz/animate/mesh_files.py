@@ -171,7 +171,7 @@ def trimesh_parts(path, default_rgba) -> list[MeshPart]:
     try:
         scene = trimesh.load(str(path), force="scene", process=False)
     except Exception as exc:
-        raise RobotFileError(f"mesh {str(path)!r} cannot be read by trimesh: {exc}") from None
+        raise RobotFileError(f"mesh {str(path)!r} cannot be read by trimesh: {exc}", file=str(path)) from exc
     up = GLTF_TO_URDF if path.suffix.lower() in GLTF_SUFFIXES else np.eye(4)
     pieces = []
     for node in scene.graph.nodes_geometry:
@@ -180,7 +180,7 @@ def trimesh_parts(path, default_rgba) -> list[MeshPart]:
         if isinstance(mesh, trimesh.Trimesh) and len(mesh.faces) > 0:  # points and lines are not surfaces
             pieces.append((_mesh_rgba(mesh, path, default_rgba), _placed(mesh, up @ np.asarray(T, float))))
     if not pieces:
-        raise RobotFileError(f"mesh {str(path)!r} has no triangles to draw")
+        raise RobotFileError(f"mesh {str(path)!r} has no triangles to draw", file=str(path))
     return group_parts(pieces)
 
 

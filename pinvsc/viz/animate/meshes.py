@@ -102,9 +102,9 @@ def collada_parts(path, default_rgba) -> list[MeshPart]:
     try:
         prims = _triangle_sets(Path(path))
     except Exception as exc:  # pycollada's errors name the element, not the file
-        raise RobotFileError(f"Collada mesh {str(path)!r} cannot be read: {exc}") from None
+        raise RobotFileError(f"Collada mesh {str(path)!r} cannot be read: {exc}", file=str(path)) from exc
     if not prims:
-        raise RobotFileError(f"Collada mesh {str(path)!r} has no triangles to draw")
+        raise RobotFileError(f"Collada mesh {str(path)!r} has no triangles to draw", file=str(path))
     default = tuple(float(c) for c in default_rgba)
     textured = [p for p in prims if p.material is not None and _diffuse(p.material) is None
                 and getattr(getattr(p.material, "effect", None), "diffuse", None) is not None]
@@ -141,7 +141,7 @@ def visual_parts(g) -> list[MeshPart]:
     except RobotFileError as exc:
         parts = _coal_parts(g)
         if not parts:
-            raise RobotFileError(f"visual {g.name!r}: {exc}") from None
+            raise RobotFileError(f"visual {g.name!r}: {exc}") from exc
         warnings.warn(MeshWarning(f"visual {g.name!r}: {exc}; drawn from Pinocchio's mesh in the URDF colour"),
                       stacklevel=3)
         return parts
@@ -214,7 +214,8 @@ def _fallback(g, exc, rotate: bool) -> list[MeshPart]:
     """Pinocchio's mesh of ``g`` in the URDF colour, with a :class:`MeshWarning` naming ``exc``."""
     parts = _coal_parts(g)
     if not parts:
-        raise RobotFileError(f"visual {g.name!r}: {exc}") from None
+        cause = exc if isinstance(exc, BaseException) else None  # ``exc`` is the reader's error, or a sentence
+        raise RobotFileError(f"visual {g.name!r}: {exc}") from cause
     if rotate:  # assimp reads a glTF's vertices as they are: turned to +Z up as trimesh's are
         R = GLTF_TO_URDF[:3, :3].astype(np.float32)
         parts = [MeshPart(p.vertices @ R.T, p.normals @ R.T, p.faces, p.rgba) for p in parts]

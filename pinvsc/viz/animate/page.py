@@ -90,7 +90,7 @@ def _meshcat_js() -> str:
     try:
         text = js.read_text(encoding="utf-8")
     except OSError as exc:
-        raise RobotFileError(f"the Meshcat viewer script {str(js)!r} cannot be read: {exc}") from None
+        raise RobotFileError(f"the Meshcat viewer script {str(js)!r} cannot be read: {exc}", file=str(js)) from exc
     # Inline in <script>: a literal "</script" would end the element early.
     return text.replace("</script", "<\\/script")
 
@@ -238,4 +238,4 @@ def write_page(path: Path, text: str) -> Path:
     try:
         return write_text(path, text)
     except OSError as exc:  # write_text has removed its temporary file
-        raise ParameterError(f"path={str(path)!r} cannot be written: {exc.strerror or exc}") from None
+        raise ParameterError(f"path={str(path)!r} cannot be written: {exc.strerror or exc}") from exc

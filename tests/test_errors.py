@@ -220,3 +220,97 @@ def test_errors_survive_a_process_pool():
                 JointNotFound("j9", ["joint1"], what="locked joint")):
         back = pickle.loads(pickle.dumps(err))
         assert type(back) is type(err) and str(back) == str(err) and back.__dict__ == err.__dict__
+
+
+# --- errors keep what they know: the cause (``raise ... from exc``) and the values as attributes
+
+def test_malformed_urdf_keeps_the_parse_error_and_the_file(tmp_path):
+    import xml.etree.ElementTree as ET
+
+    path = write(tmp_path, PAPER_TEXT.replace("</robot>", ""), "broken.urdf")
+    with pytest.raises(RobotFileError) as info:
+        Robot.from_urdf(path)
+    assert isinstance(info.value.__cause__, ET.ParseError)
+    assert info.value.file == str(path)
+
+
+def test_urdf_that_is_a_folder_names_the_file(tmp_path):
+    with pytest.raises(RobotFileError) as info:
+        Robot.from_urdf(tmp_path)  # a folder: exists, cannot be read as a file
+    assert info.value.file == str(tmp_path)
+
+
+def test_non_numeric_drive_value_keeps_the_chain_and_names_the_joint():
+    with pytest.raises(DriveError) as info:
+        pinvsc.load_paper_arm(drives={"joint1": {"resistance": "lots"}})
+    err = info.value
+    assert err.joint == "joint1" and err.sources["resistance"] == "given" and err.sources["gear_ratio"] == "drake"
+    inner = err.__cause__  # DCMotor's check of the value, then float()'s refusal
+    assert isinstance(inner, DriveError) and str(inner) == "drive resistance='lots' is not a number"
+    assert isinstance(inner.__cause__, ValueError) and "'lots'" in str(inner.__cause__)
+
+
+def test_choice_error_carries_name_value_and_choices():
+    from pinvsc.control.vsc import SWITCHES
+
+    with pytest.raises(ChoiceError) as info:
+        pinvsc.VSC(switch="nope")
+    err = info.value
+    assert (err.name, err.value, err.choices) == ("switch", "nope", list(SWITCHES))
+    assert (err.parameter, err.valid) == (err.name, err.choices)  # the older spellings still read
+    assert str(err) == f"switch='nope' is not valid; valid choices: {', '.join(map(repr, SWITCHES))}"
+
+
+def test_structured_fields_survive_pickling():
+    import pickle
+
+    for err in (ChoiceError("switch", "nope", ["sign", "sat"]),
+                errors.ParameterError("gain lam=-1 must be finite and >= 0", name="lam", value=-1),
+                errors.ScenarioError("s.toml: [path] kind = 'x': no", file="s.toml", section="path", key="kind",
+                                     value="x"),
+                DriveError("joint 'j1': bad", joint="j1", sources={"resistance": "scenario"}),
+                RobotFileError("URDF file 'a.urdf' cannot be read", file="a.urdf")):
+        back = pickle.loads(pickle.dumps(err))
+        assert type(back) is type(err) and str(back) == str(err) and vars(back) == vars(err)
+
+
+def test_fields_default_to_none_so_a_bare_message_still_works():
+    assert vars(errors.ScenarioError("m")) == {"file": None, "section": None, "key": None, "value": None}
+    assert vars(errors.ParameterError("m")) == {"name": None, "value": None}
+    assert errors.ResourceError("m").name is None and RobotFileError("m").file is None
+    assert DriveError("m").joint is None and DriveError("m").sources == {}  # a dict: callers look in it
+    assert str(errors.ScenarioError("m")) == "m"
+
+
+def test_bad_gain_names_the_gain_and_keeps_the_cause():
+    with pytest.raises(errors.ParameterError) as info:
+        pinvsc.VSC(lam="fast")
+    assert (info.value.name, info.value.value) == ("lam", "fast")
+    assert isinstance(info.value.__cause__, TypeError)
+
+
+def test_bad_cli_value_keeps_the_cause_and_names_the_flag():
+    from pinvsc.cli.commands import _grid, _parse_constraint
+
+    with pytest.raises(errors.ParameterError) as info:
+        _grid("1:x:5", "lam")
+    assert isinstance(info.value.__cause__, ValueError)
+    assert (info.value.name, info.value.value) == ("--lam", "1:x:5")
+    with pytest.raises(errors.ScenarioError) as info:
+        _parse_constraint("ew_max_mm=lots")
+    assert isinstance(info.value.__cause__, ValueError)
+    assert (info.value.key, info.value.value) == ("--constraint", "ew_max_mm=lots")
+
+
+def test_cli_error_with_a_cause_prints_one_line(tmp_path, capsys):
+    # a chained error (ScenarioError from json's ValueError) reaches the user as its message alone
+    from pinvsc.cli import main
+
+    bad = tmp_path / "gains.json"
+    bad.write_text("{not json")
+    assert main(["simulate", "--controller", str(bad), "--horizon", "0.1", "--out", str(tmp_path / "o")]) == 2
+    captured = capsys.readouterr()
+    lines = captured.err.strip().splitlines()
+    assert len(lines) == 1, captured.err
+    assert lines[0].startswith("pinvsc: error: --controller ") and "neither a scenario TOML" in lines[0]
+    assert "Traceback" not in captured.err + captured.out and "caused" not in captured.err

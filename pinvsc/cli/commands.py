@@ -186,8 +186,7 @@ def _report_optimum(opt) -> None:
               + (" in another basin" if opt.basin["other_basin"] else "")
               + "; try --method differential-evolution", file=sys.stderr)
     for text in opt.get("limits", []):
-        print(f"pinvsc: warning: at the optimum {text}; {limit_advice(opt.get('constraints', {}))}",
-                            file=sys.stderr)
+        print(f"pinvsc: warning: at the optimum {text}; {limit_advice(opt.get('constraints', {}))}", file=sys.stderr)
     print(f"{opt.layout} {opt.criterion} ({opt.space} space) {opt.switch or ''}: "
           + ", ".join(f"{n} = {v:.4f}" for n, v in zip(opt.x_names, opt.x)))
     print(f"criterion {opt.fun:.5g}, e_wmax {m['ew_max_mm']:.4f} mm, E {m['energy_J']:.2f} J, "

@@ -18,7 +18,10 @@ module is imported by name, else its ``source`` file is loaded
 The scenario and command-line layers read a registry with
 :meth:`Registry.lookup` (a name to a class, or None), :meth:`Registry.get`
 (the same, or a :class:`~pinvsc.errors.ChoiceError` naming the known
-types) and :meth:`Registry.known_types`.
+types), :meth:`Registry.known_types` and :meth:`Registry.scenario_names`
+(the scenario names, a live view). Every class loaded from a user's Python
+file, from a scenario (``"file.py:ClassName"``) or a description's
+``source``, goes through one function, :meth:`Registry.load_module_file`.
 """
 
 from __future__ import annotations
@@ -27,6 +30,7 @@ import hashlib
 import importlib
 import importlib.util
 import sys
+from collections.abc import Mapping
 from pathlib import Path
 
 from pinvsc.errors import ChoiceError, ParameterError, PinvscError
@@ -100,6 +104,32 @@ def import_by_name(module_name: str):
         return None
 
 
+class ScenarioNames(Mapping):
+    """A live view of a registry's scenario names: ``name -> value(class)``, in registration order.
+
+    ``value`` maps each class (default: the class itself); a class registered
+    later (a user's plug-in) shows at once.
+    """
+
+    def __init__(self, registry, value=None):
+        self.registry, self.value = registry, value
+
+    def __getitem__(self, name):
+        if name not in self.registry.aliases:
+            raise KeyError(name)
+        cls = self.registry.names[name]
+        return cls if self.value is None else self.value(cls)
+
+    def __iter__(self):
+        return iter(list(self.registry.aliases))
+
+    def __len__(self) -> int:
+        return len(self.registry.aliases)
+
+    def __repr__(self) -> str:
+        return f"ScenarioNames({dict(self)!r})"
+
+
 class Registry:
     """The classes of one plug-in axis (``kind``: "controller", "sensor", "path", "perturbation")."""
 
@@ -127,6 +157,10 @@ class Registry:
     def known_types(self) -> list[str]:
         """The names :meth:`lookup` knows: the scenario names, then the class names."""
         return self.aliases + sorted(n for n in self.names if n not in self.aliases)
+
+    def scenario_names(self, value=None) -> ScenarioNames:
+        """The scenario names and their classes (or ``value(class)``), a live :class:`ScenarioNames` view."""
+        return ScenarioNames(self, value)
 
     def lookup(self, name: str):
         """The class registered as ``name`` (a scenario or class name, or ``module:QualName``), or None."""
@@ -166,7 +200,7 @@ class Registry:
             raise
         except Exception as exc:
             sys.modules.pop(module_name, None)
-            raise ParameterError(f"{what} failed to import: {type(exc).__name__}: {exc}") from None
+            raise ParameterError(f"{what} failed to import: {type(exc).__name__}: {exc}") from exc
         return module
 
     def class_from_file(self, path: Path, qualname: str, module_name: str | None = None):
@@ -213,4 +247,4 @@ class Registry:
         try:
             return cls(**kwargs)
         except TypeError as exc:
-            raise ParameterError(f"{self.kind} description {d!r} cannot be rebuilt: {exc}") from None
+            raise ParameterError(f"{self.kind} description {d!r} cannot be rebuilt: {exc}") from exc

@@ -84,7 +84,18 @@ def test_every_kind_reads_its_keys(tmp_path):
     # a timed file: its own times, no profile; a data path follows its rotations by default
     assert poses.duration is None and poses.profile is None and poses.orientation == "follow"
     assert sc["joints"].path.orientation == "follow" and sc["circle"].path.orientation == "hold"
-    assert set(PATH_KINDS) <= set(pinvsc.paths.PATHS.known_types())  # every kind is a registered shape
+    assert list(PATH_KINDS) == pinvsc.paths.PATHS.aliases  # the kinds are the registry's scenario names
+
+
+def test_the_kinds_keys_are_the_path_classes_own():
+    """PATH_KINDS is read from the classes (Path.scenario_keys), and gives the keys the format documents."""
+    from pinvsc.paths import PATHS
+
+    assert {k: set(v) for k, v in PATH_KINDS.items()} == {
+        "line": {"start", "end", "offset", "tool_rpy"}, "waypoints": {"points", "blend_radius", "tool_rpy"},
+        "circle": {"center", "radius", "normal", "turns", "start_angle", "tool_rpy"},
+        "poses": {"file"}, "joints": {"file"}}
+    assert all(PATH_KINDS[k] == PATHS.get(k).scenario_keys() for k in PATH_KINDS)
 
 
 def test_every_kind_builds_on_its_own_geometry(built):
@@ -184,13 +195,13 @@ POSES = 'kind = "poses"\nfile = "bad.csv"\n'
     (WAY + "points = [[0.2, 0.0, 0.0]]", None, r"\[path\] points: points has 1 point\(s\); a path needs at least 2"),
     (WAY + "points = [[0.2, 0.0, 0.0], [0.2, 0.0, 0.0]]", None, r"\[path\] points: points 0 and 1 coincide"),
     (WAY + "points = [[0.2, 0.0], [0.2, 0.0, 0.1]]", None, r"\[path\] points\[0\] has 2 values; give 3"),
-    (WAY + "points = [0.2, 0.0, 0.1]", None, r"\[path\] points = \[0.2, 0.0, 0.1\] must be a list of \[x, y, z\]"),
+    (WAY + "points = [0.2, 0.0, 0.1]", None, r"\[path\] points: points must be a list of \[x, y, z\] points"),
     (WAY + "points = [[0.2, 0.0, 0.0], [0.3, 0.0, 0.0], [0.3, 0.0, 0.1]]", None,
      r"\[path\] points: points\[1\] .* is a corner .* give blend_radius > 0"),
     (WAY + "points = [[0.2, 0.0, 0.0], [0.3, 0.0, 0.0]]\nblend_radius = -0.01", None, r"\[path\] blend_radius"),
     (WAY, None, r"\[path\] points is required for kind = 'waypoints'"),
-    (CIRCLE + "radius = 0.0", None, r"\[path\] radius = 0.0 must be a finite number > 0"),
-    (CIRCLE + "radius = -0.04", None, r"\[path\] radius = -0.04 must be a finite number > 0"),
+    (CIRCLE + "radius = 0.0", None, r"\[path\] radius: radius=0.0 is not valid: it must be a finite number > 0"),
+    (CIRCLE + "radius = -0.04", None, r"\[path\] radius: radius=-0.04 is not valid: it must be a finite number > 0"),
     (CIRCLE + "radius = 0.04\nnormal = [0.0, 0.0, 0.0]", None, r"\[path\] normal: normal=\[0.0, 0.0, 0.0\] is zero"),
     (CIRCLE + "radius = 0.04\nturns = 0", None, r"\[path\] turns: turns=0"),
     (CIRCLE + "radius = 0.04\nnormal = [0.0, 1.0]", None, r"\[path\] normal has 2 values; give 3"),
@@ -203,7 +214,8 @@ POSES = 'kind = "poses"\nfile = "bad.csv"\n'
     (POSES, {"bad.csv": ""}, r"\[path\] file = 'bad.csv': poses file .* is empty"),
     (POSES, _pose_csv(UNIT_OFF), r"\[path\] file = 'bad.csv': the quaternion of pose line 4 of .*bad.csv' has norm"),
     (POSES, _pose_csv(TIME_BACK), r"\[path\] file = 'bad.csv': times must increase: line 5 has t = 0.4 s"),
-    ('kind = "poses"', None, r"\[path\] file is required for kind = 'poses': a CSV file with the header t,x,y,z"),
+    ('kind = "poses"', None, r"\[path\] file is required for kind = 'poses': a CSV file relative to the scenario, read by "
+     r"Poses.from_csv: Poses from a CSV with the header t,x,y,z"),
     ('kind = "poses"\nfile = "none.csv"', None, r"\[path\] file = 'none.csv': poses file .* does not exist"),
     ('kind = "poses"\nfile = 3', None, r"\[path\] file = 3 must be a file name"),
     ('kind = "joints"\nfile = "bad.csv"', {"bad.csv": "x,q1\n0,1\n1,2\n"}, r"\[path\] file = 'bad.csv': joint "
@@ -217,11 +229,11 @@ def test_a_bad_path_value_names_the_key(tmp_path, path_text, files, match):
 
 
 @pytest.mark.parametrize("path_text, match", [
-    ('kind = "spiral"', r"\[path\] kind = 'spiral'; valid: line, waypoints, circle, poses, joints"),
+    ('kind = "spiral"', r"\[path\] kind = 'spiral'; valid: " + ", ".join(pinvsc.paths.PATHS.aliases) + ", path/to/file.py:ClassName"),
     ("kind = 3", r"\[path\] kind = 3; valid: line"),
     (CIRCLE + "radius = 0.04\npoints = [[0.0, 0.0, 0.0]]",
      r"\[path\] points: not a key of kind = 'circle'; kind = 'circle' takes kind, duration, profile, blend, q0, "
-     r"hold, orientation, center, radius, normal, turns, start_angle, tool_rpy"),
+     r"hold, orientation, center, radius, normal, start_angle, turns, tool_rpy"),
     ('kind = "line"\nend = [0.2, 0.0, 0.1]\nradius = 0.04', r"\[path\] radius: not a key of kind = 'line'"),
     (POSES + DOWN, r"\[path\] tool_rpy: not a key of kind = 'poses'; kind = 'poses' takes .*, file$"),
     (WAY + "points = [[0.2, 0.0, 0.0], [0.3, 0.0, 0.0]]\nend = [0.0, 0.0, 0.0]", r"\[path\] end: not a key of kind"),

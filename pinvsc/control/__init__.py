@@ -20,9 +20,10 @@ from pinvsc.control.registry import CONTROLLERS, known_types, lookup, register
 from pinvsc.control.sensor_base import SENSORS, SensorModel, sensor_from_description
 from pinvsc.control.sensors import Sensor  # registers the "encoder"
 
-SCENARIO_NAMES = {"vsc": VSC, "pd": PD, "super-twisting": SuperTwisting}  # the scenario's [controller] type
-for _name, _cls in SCENARIO_NAMES.items():
-    register(_cls, _name)
+register(VSC, "vsc")  # the scenario's [controller] type names of the built-ins
+register(PD, "pd")
+register(SuperTwisting, "super-twisting")
+SCENARIO_NAMES = CONTROLLERS.scenario_names()  # a live view of the registry: name -> class
 
 
 def from_description(d: dict):

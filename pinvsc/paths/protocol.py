@@ -14,6 +14,16 @@ turns the tool).
 Every subclass registers itself in ``PATHS`` (a :class:`pinvsc.plugins.Registry`)
 under its class name, ``module:QualName`` and its ``kind`` (the scenario's
 ``[path] kind``: ``"line"`` for :class:`~pinvsc.paths.line.Line`).
+
+The keys a class takes in a scenario's ``[path]`` (besides the ones every
+kind takes: kind, duration, profile, blend, q0, hold, orientation) are its
+own to say, :meth:`Path.scenario_keys`: by default its constructor's
+dataclass fields; ``file`` alone for a class read from a CSV (it has a
+``from_csv`` classmethod); ``offset`` besides for a two-point path (fields
+``start`` and ``end``: the end given from the start); and ``tool_rpy`` (the
+orientation held) when it prescribes no orientation. A class sets
+``scenario_fields`` to name its fields otherwise. The scenario layer
+(:mod:`pinvsc.scenario.path_section`) reads nothing else.
 """
 
 from __future__ import annotations
@@ -35,15 +45,50 @@ class Path(ABC):
         kind: the scenario name it registers under (``[path] kind``), "" for none.
         oriented: the path prescribes the tool orientation (``orientation="follow"`` by default).
         joint_space: the path is given in joint space (:meth:`joint_knots`); its tool path is the FK.
+        scenario_fields: the constructor arguments a scenario's ``[path]`` gives (None: the dataclass
+            fields, :meth:`scenario_keys`).
     """
 
     kind: ClassVar[str] = ""
+    scenario_fields: ClassVar[tuple[str, ...] | None] = None  # None: the dataclass fields (scenario_keys)
     oriented: ClassVar[bool] = False  # prescribes the tool's orientation R(s): followed by default
     joint_space: ClassVar[bool] = False  # given as joint rows (joint_knots), not solved by IK
 
     def __init_subclass__(cls, **kwargs):
         super().__init_subclass__(**kwargs)
         PATHS.register(cls, *((cls.kind,) if cls.__dict__.get("kind") else ()))
+
+    @classmethod
+    def scenario_arguments(cls) -> tuple[str, ...]:
+        """The constructor arguments a scenario gives: ``scenario_fields``, else the dataclass init fields."""
+        from dataclasses import fields, is_dataclass
+
+        if cls.scenario_fields is not None:
+            return tuple(cls.scenario_fields)
+        return tuple(f.name for f in fields(cls) if f.init) if is_dataclass(cls) else ()
+
+    @classmethod
+    def reads_file(cls) -> bool:
+        """Whether a scenario gives it as a CSV ``file`` (the class has a ``from_csv`` classmethod)."""
+        return callable(getattr(cls, "from_csv", None))
+
+    @classmethod
+    def two_point(cls) -> bool:
+        """Whether it is a two-point path (fields ``start``, ``end``): built with the arm, the start
+        defaulting to the tool at ``q0``, the end given or ``offset`` from the start."""
+        return not cls.reads_file() and cls.scenario_arguments()[:2] == ("start", "end")
+
+    @classmethod
+    def scenario_keys(cls) -> tuple[str, ...]:
+        """The ``[path]`` keys of this kind, besides the ones every kind takes (module doc)."""
+        if cls.reads_file():
+            keys = ("file",)
+        elif cls.two_point():
+            keys = ("start", "end", "offset") + cls.scenario_arguments()[2:]
+        else:
+            keys = cls.scenario_arguments()
+        held = not (cls.oriented or cls.joint_space)  # a position path: the orientation held, tool_rpy
+        return keys + (("tool_rpy",) if held and "tool_rpy" not in keys else ())
 
     @abstractmethod
     def position(self, s):

@@ -53,16 +53,16 @@ def build_arm(spec: ArmSpec, source: Path):
         if exc.name not in spec.joint_drives:
             raise
         raise ScenarioError(f"{where(source, 'drives.joints', exc.name)}: no such driven joint; joints: "
-                            f"{', '.join(exc.joints)}") from None
+                            f"{', '.join(exc.joints)}") from exc
     except DriveError as exc:
         given = [k for k, s in getattr(exc, "sources", {}).items() if s == "scenario"]
         if given:  # the drive the scenario's values make breaks a rule (docs/urdf-drive-format.md)
             section = f"drives.joints.{exc.joint}" if exc.joint in spec.joint_drives else "drives"
-            raise ScenarioError(f"{where(source, section)} ({', '.join(given)}): {exc}") from None
+            raise ScenarioError(f"{where(source, section)} ({', '.join(given)}): {exc}") from exc
         if "has no drive value" not in str(exc):
             raise
         raise ScenarioError(f"{Path(source).name}: {exc}; a scenario with auto drives: `pinvsc init --urdf FILE "
-                            "--tool-frame NAME --drives auto`") from None
+                            "--tool-frame NAME --drives auto`") from exc
     return add_payload(spec.payload, robot, source)
 
 
@@ -76,18 +76,18 @@ def start_posture(spec: PathSpec, arm, source: Path) -> np.ndarray | None:
 
 
 def line_path(spec: PathSpec, arm, q0, source: Path):
-    """The :class:`~pinvsc.paths.Line` of ``kind = "line"``: ``start`` (default the tool at ``q0``) to ``end``
-    (or ``start + offset``)."""
+    """The two-point path of ``[path]`` (``kind = "line"``: a :class:`~pinvsc.paths.Line`): ``start``
+    (default the tool at ``q0``) to ``end`` (or ``start + offset``), and its other fields."""
     from pinvsc.errors import ParameterError
     from pinvsc.paths import Line
 
     start = np.array(spec.start) if spec.start is not None else arm.tool_position(arm.neutral() if q0 is None else q0)
     end = np.array(spec.end) if spec.end is not None else start + np.array(spec.offset)
     try:
-        return Line(start, end)
+        return (spec.path_type or Line)(start, end, **spec.arguments)
     except ParameterError as exc:
         key = "end" if spec.end is not None else "offset"
-        raise ScenarioError(f"{where(source, 'path', key)}: {exc}") from None
+        raise ScenarioError(f"{where(source, 'path', key)}: {exc}") from exc
 
 
 def build_reference(spec: PathSpec, arm, source: Path):
@@ -102,10 +102,10 @@ def build_reference(spec: PathSpec, arm, source: Path):
 
     q0 = start_posture(spec, arm, source)
     # a copy: a joint trajectory binds itself to the arm it is built on
-    path = line_path(spec, arm, q0, source) if spec.kind == "line" else copy.copy(spec.shape)
+    path = line_path(spec, arm, q0, source) if spec.shape is None else copy.copy(spec.shape)
     rotation = None if spec.tool_rpy is None else pin.rpy.rpyToMatrix(*spec.tool_rpy)
     try:
         return path_reference(arm, path, spec.duration, spec.profile, spec.blend, q0=q0, rotation=rotation,
                               hold=spec.hold, orientation=spec.orientation)
     except ParameterError as exc:
-        raise ScenarioError(f"{where(source, 'path', 'file' if spec.file is not None else None)}: {exc}") from None
+        raise ScenarioError(f"{where(source, 'path', 'file' if spec.file is not None else None)}: {exc}") from exc

@@ -30,9 +30,9 @@ def read_file(path: str | Path, overrides: dict | None = None) -> ScenarioFile:
         # utf-8-sig: a byte-order mark (Windows editors write one) is read past, not refused
         data = tomllib.loads(path.read_bytes().decode("utf-8-sig"))
     except tomllib.TOMLDecodeError as exc:
-        raise ScenarioError(f"scenario file {str(path)!r} is not valid TOML: {exc}") from None
+        raise ScenarioError(f"scenario file {str(path)!r} is not valid TOML: {exc}") from exc
     except UnicodeDecodeError as exc:
-        raise ScenarioError(f"scenario file {str(path)!r} is not UTF-8 text: {exc}") from None
+        raise ScenarioError(f"scenario file {str(path)!r} is not UTF-8 text: {exc}") from exc
     for dotted, value in (overrides or {}).items():
         if value is None:
             continue
@@ -83,7 +83,7 @@ def resolve_urdf(name: str, folder: Path, dirs: list[str], where: str) -> tuple[
     try:
         urdf, pkg = example_robot(name)
     except PinvscError as exc:
-        raise ScenarioError(f"{where} = {name!r}: no such file in {str(folder)!r}; {exc}") from None
+        raise ScenarioError(f"{where} = {name!r}: no such file in {str(folder)!r}; {exc}") from exc
     return urdf, dirs + pkg
 
 
@@ -98,7 +98,7 @@ def xacro_args(sc: ScenarioFile) -> dict[str, str]:
     try:
         return xacro_arguments(args, where)
     except PinvscError as exc:
-        raise ScenarioError(str(exc)) from None
+        raise ScenarioError(str(exc)) from exc
 
 
 def urdf_location(sc: ScenarioFile) -> tuple[Path, list[str]]:

@@ -1,42 +1,51 @@
 """Reading ``[path]``: its ``kind``, the keys that kind takes, and every value checked where it is read.
 
-``kind`` names a shape of :data:`pinvsc.paths.PATHS` (``line``, ``waypoints``,
-``circle``, ``poses``, ``joints``: :data:`~pinvsc.scenario.schema.PATH_KINDS`
-holds the keys of each); a key of another kind is refused, naming the kind
-and the keys it takes. The types and sizes are checked here, then the
-path's own class checks the rest (at least 2 points, a radius > 0, a normal
-that is not zero, a CSV's header, rows, unit quaternions and increasing
-times), its :class:`~pinvsc.errors.ParameterError` re-raised as a
-:class:`~pinvsc.errors.ScenarioError` naming the file and ``[path] KEY``.
-A ``line`` is built when the arm is (its start may be the tool at ``q0``);
+``kind`` names a class of :data:`pinvsc.paths.PATHS` (``line``, ``waypoints``,
+``circle``, ``poses``, ``joints``, a kind a plug-in registers, or
+``"file.py:ClassName"``, a user's class in a file relative to the
+scenario, :func:`~pinvsc.scenario.schema.plugin_class`); the class says
+which keys it takes (:meth:`pinvsc.paths.Path.scenario_keys`: its
+dataclass fields), and a key of another kind is refused, naming the kind
+and the keys it takes. The values' types are checked here (numbers finite;
+a list of numbers as long as the field's default; a list of lists a list
+of [x, y, z] points), then the path's own class checks the rest (at least 2
+points, a radius > 0, a normal that is not zero, a CSV's header, rows, unit
+quaternions and increasing times), its :class:`~pinvsc.errors.ParameterError`
+re-raised as a :class:`~pinvsc.errors.ScenarioError` naming the file and
+``[path] KEY`` (the key its message names first: a ``ParameterError``
+carries no key field yet, :func:`key_at_fault`). A two-point path (the
+``line``: its start may be the tool at ``q0``) is built when the arm is;
 every other shape is built here, once (:attr:`PathSpec.shape`).
 """
 
 from __future__ import annotations
 
 import re
+from dataclasses import MISSING, fields, is_dataclass
 from pathlib import Path
 
 from pinvsc.errors import ParameterError, ScenarioError
-from pinvsc.scenario.schema import PATH_COMMON, PATH_KINDS, PathSpec, ScenarioFile, choice, number, vector
+from pinvsc.scenario.schema import (PATH_COMMON, PathSpec, ScenarioFile, choice, number, path_keys, plugin_class,
+                                     vector)
 
 ORIENTATION_HELP = ("hold: the tool orientation kept constant; free: the tool position alone; "
                     "follow: the path's own rotations, poses and joints")
+POINTS = ("start", "end", "offset", "tool_rpy")  # a two-point path's points and any held orientation: [x, y, z]
 
 
 def path_class(sc: ScenarioFile, kind):
-    """The :class:`~pinvsc.paths.Path` class ``[path] kind`` names (through ``PATHS``)."""
+    """The :class:`~pinvsc.paths.Path` class ``[path] kind`` names (through ``PATHS``, or a user's file)."""
     from pinvsc.paths import PATHS
 
-    if not isinstance(kind, str) or kind not in PATH_KINDS:
-        raise ScenarioError(f"{sc.where('path', 'kind')} = {kind!r}; valid: {', '.join(PATH_KINDS)}")
-    return PATHS.get(kind, "[path] kind")
+    return plugin_class(sc, PATHS, "path", "kind", kind)
 
 
-def check_kind_keys(sc: ScenarioFile, kind: str, path: dict) -> None:
-    """Every key of ``[path]`` belongs to ``kind`` (or to every kind)."""
-    valid = PATH_COMMON + PATH_KINDS[kind]
+def check_kind_keys(sc: ScenarioFile, kind: str, cls, path: dict) -> None:
+    """Every key of ``[path]`` belongs to ``kind`` (or to every kind); a key of no kind is unknown."""
+    valid = PATH_COMMON + cls.scenario_keys()
     for key in path:
+        if key not in path_keys((cls,)):
+            raise ScenarioError(f"{sc.where('path', key)}: unknown key; valid: {', '.join(path_keys((cls,)))}")
         if key not in valid:
             raise ScenarioError(f"{sc.where('path', key)}: not a key of kind = {kind!r}; kind = {kind!r} takes "
                                 f"{', '.join(valid)}")
@@ -53,7 +62,9 @@ def construct_path(sc: ScenarioFile, cls, kwargs: dict):
     try:
         return cls(**kwargs)
     except ParameterError as exc:
-        raise ScenarioError(f"{sc.where('path', key_at_fault(str(exc), kwargs))}: {exc}") from None
+        raise ScenarioError(f"{sc.where('path', key_at_fault(str(exc), kwargs))}: {exc}") from exc
+    except TypeError as exc:  # a user's class whose constructor refuses its own fields
+        raise ScenarioError(f"{sc.where('path')}: {cls.__name__} cannot be built: {exc}") from exc
 
 
 def required(sc: ScenarioFile, path: dict, kind: str, key: str, what: str) -> None:
@@ -61,37 +72,49 @@ def required(sc: ScenarioFile, path: dict, kind: str, key: str, what: str) -> No
         raise ScenarioError(f"{sc.where('path', key)} is required for kind = {kind!r}: {what}")
 
 
-def waypoints_shape(sc: ScenarioFile, cls, path: dict):
-    """``kind = "waypoints"``: ``points = [[x, y, z], ...]`` and ``blend_radius`` [m]."""
-    required(sc, path, "waypoints", "points", "the list of [x, y, z] points [m] the tool passes")
-    pts = path["points"]
-    if not isinstance(pts, list) or not all(isinstance(p, list) for p in pts):
-        raise ScenarioError(f"{sc.where('path', 'points')} = {pts!r} must be a list of [x, y, z] points [m], "
-                            "e.g. points = [[0.4, 0.0, 0.3], [0.4, 0.05, 0.3]]")
-    kwargs = {"points": [vector(sc, "path", f"points[{i}]", p, 3) for i, p in enumerate(pts)]}
-    if "blend_radius" in path:
-        kwargs["blend_radius"] = number(sc, "path", "blend_radius", path["blend_radius"], positive=False)
-    return construct_path(sc, cls, kwargs)
+def field_defaults(cls) -> dict:
+    """A path class's constructor fields and their defaults (``MISSING``: none, required)."""
+    if not is_dataclass(cls):
+        return {}
+    out = {}
+    for f in fields(cls):
+        if f.init:
+            out[f.name] = f.default if f.default_factory is MISSING else f.default_factory()
+    return out
 
 
-def circle_shape(sc: ScenarioFile, cls, path: dict):
-    """``kind = "circle"``: ``center``, ``radius`` > 0, ``normal``, ``turns``, ``start_angle``."""
-    required(sc, path, "circle", "center", "the circle's center [x, y, z] [m]")
-    required(sc, path, "circle", "radius", "the circle's radius [m], > 0")
-    kwargs = {"center": vector(sc, "path", "center", path["center"], 3),
-              "radius": number(sc, "path", "radius", path["radius"])}
-    if "normal" in path:
-        kwargs["normal"] = vector(sc, "path", "normal", path["normal"], 3)
-    for key in ("turns", "start_angle"):
+def path_value(sc: ScenarioFile, key: str, value, default=MISSING):
+    """One value of a path class's field, its type checked: a number finite, a list of lists a list of
+    [x, y, z] points, a list of numbers as long as the default (any other value as written)."""
+    if isinstance(value, list) and value and all(isinstance(v, list) for v in value):
+        return [vector(sc, "path", f"{key}[{i}]", v, 3) for i, v in enumerate(value)]
+    if isinstance(value, list):
+        size = len(default) if isinstance(default, (tuple, list)) else None
+        return vector(sc, "path", key, value, size)
+    if isinstance(value, (int, float)) and not isinstance(value, bool):
+        return number(sc, "path", key, value, positive=False)
+    return value
+
+
+def field_shape(sc: ScenarioFile, cls, kind: str, path: dict):
+    """The path its class's fields make: ``cls(**fields)``, a field without a default required."""
+    defaults = field_defaults(cls)
+    summary = (cls.__doc__ or cls.__name__).strip().splitlines()[0].replace("``", "")
+    kwargs = {}
+    for key in cls.scenario_arguments():
+        default = defaults.get(key, MISSING)
+        if default is MISSING:
+            required(sc, path, kind, key, f"a field of {cls.__name__} without a default ({summary})")
         if key in path:
-            kwargs[key] = number(sc, "path", key, path[key], positive=False)
+            kwargs[key] = path_value(sc, key, path[key], default)
     return construct_path(sc, cls, kwargs)
 
 
 def file_shape(sc: ScenarioFile, cls, kind: str, path: dict):
-    """``kind = "poses"`` or ``"joints"``: ``(shape, file)`` of the CSV ``file`` (relative to the scenario)."""
-    header = "t,x,y,z,qw,qx,qy,qz (t optional)" if kind == "poses" else "t,<joint name>,... (or t,q1,q2,...)"
-    required(sc, path, kind, "file", f"a CSV file with the header {header}, relative to the scenario")
+    """A class read from a CSV: ``(shape, file)`` of the CSV ``file`` (relative to the scenario)."""
+    doc = (cls.from_csv.__doc__ or "").strip().splitlines()
+    required(sc, path, kind, "file", f"a CSV file relative to the scenario, read by {cls.__name__}.from_csv"
+             + (f": {doc[0]}".replace("``", "") if doc else ""))
     name = path["file"]
     if not isinstance(name, str) or not name.strip():
         raise ScenarioError(f"{sc.where('path', 'file')} = {name!r} must be a file name (text), relative to "
@@ -100,16 +123,14 @@ def file_shape(sc: ScenarioFile, cls, kind: str, path: dict):
     try:
         return cls.from_csv(file), file
     except ParameterError as exc:
-        raise ScenarioError(f"{sc.where('path', 'file')} = {name!r}: {exc}") from None
+        raise ScenarioError(f"{sc.where('path', 'file')} = {name!r}: {exc}") from exc
 
 
 def path_shape(sc: ScenarioFile, kind: str, cls, path: dict):
-    """``(shape, file)``: the :class:`~pinvsc.paths.Path` of a kind other than ``line``."""
-    if kind == "waypoints":
-        return waypoints_shape(sc, cls, path), None
-    if kind == "circle":
-        return circle_shape(sc, cls, path), None
-    return file_shape(sc, cls, kind, path)
+    """``(shape, file)``: the :class:`~pinvsc.paths.Path` of a kind that is not a two-point path."""
+    if cls.reads_file():
+        return file_shape(sc, cls, kind, path)
+    return field_shape(sc, cls, kind, path), None
 
 
 def read_orientation(sc: ScenarioFile, path: dict, kind: str, cls) -> str:
@@ -163,24 +184,36 @@ def path_hold(sc: ScenarioFile, path: dict) -> float | None:
     return hold
 
 
+def two_point_arguments(sc: ScenarioFile, cls, path: dict) -> dict:
+    """A two-point path's fields besides ``start`` and ``end``, checked (``end`` xor ``offset`` is given)."""
+    if ("end" in path) == ("offset" in path):
+        raise ScenarioError(f"{sc.where('path')}: give exactly one of end = [x, y, z] or offset = [dx, dy, dz] "
+                            f"[m] (kind = {path.get('kind', 'line')!r})")
+    defaults = field_defaults(cls)
+    out = {}
+    for key in cls.scenario_arguments()[2:]:
+        if defaults.get(key, MISSING) is MISSING:
+            required(sc, path, path.get("kind", "line"), key, f"a field of {cls.__name__} without a default")
+        if key in path:
+            out[key] = path_value(sc, key, path[key], defaults[key])
+    return out
+
+
 def path_spec(sc: ScenarioFile) -> PathSpec:
     """``[path]``: its kind, the kind's keys and the shared ones, every value checked."""
     path = sc.section("path")
     kind = path.get("kind", "line")
     cls = path_class(sc, kind)
-    check_kind_keys(sc, kind, path)
+    check_kind_keys(sc, kind, cls, path)
     orientation = read_orientation(sc, path, kind, cls)
-    points = {k: tuple(vector(sc, "path", k, path[k], 3)) if k in path else None
-              for k in ("start", "end", "offset", "tool_rpy")}
-    shape, file = None, None
-    if kind == "line":
-        if ("end" in path) == ("offset" in path):
-            raise ScenarioError(f"{sc.where('path')}: give exactly one of end = [x, y, z] or offset = [dx, dy, dz] "
-                                "[m] (kind = \"line\")")
+    points = {k: tuple(vector(sc, "path", k, path[k], 3)) if k in path else None for k in POINTS}
+    shape, file, arguments = None, None, {}
+    if cls.two_point():
+        arguments = two_point_arguments(sc, cls, path)
     else:
         shape, file = path_shape(sc, kind, cls, path)
     duration, profile, blend = path_timing(sc, path, kind, shape)
     return PathSpec(**points, duration=duration, profile=profile, blend=blend,
                     q0=tuple(vector(sc, "path", "q0", path["q0"])) if "q0" in path else None,
                     hold=path_hold(sc, path), orientation=orientation, kind=kind, shape=shape,
-                    file=None if file is None else Path(file))
+                    file=None if file is None else Path(file), path_type=cls, arguments=arguments)

@@ -20,15 +20,17 @@ and a path end)::
                  payload = { frame, mass [kg], offset [m] in the frame }
     [drives]     the DCMotor fields for every joint, and
     [drives.joints.NAME]  per-joint overrides of any of them
-    [path]       kind (line | waypoints | circle | poses | joints; default line),
-                 the kind's keys (PATH_KINDS: line start, end | offset, tool_rpy;
+    [path]       kind (a PATHS kind: line | waypoints | circle | poses | joints, or one
+                 a plug-in registers, or "file.py:ClassName", a user Path class, the file
+                 relative to the scenario; default line), the kind's keys (its
+                 Path.scenario_keys(): line start, end | offset, tool_rpy;
                  waypoints points, blend_radius, tool_rpy; circle center, radius,
-                 normal, turns, start_angle, tool_rpy; poses and joints file, a
+                 normal, start_angle, turns, tool_rpy; poses and joints file, a
                  CSV relative to the scenario), and for every kind duration (s or
                  "shortest"; none for a timed file), profile, blend, q0, hold (s
                  after the path; default max(1 s, 25 % of the duration)),
                  orientation (hold | free | follow)
-    [controller] type (vsc | pd | super-twisting | "file.py:ClassName", a user
+    [controller] type (a CONTROLLERS name: vsc | pd | super-twisting, or "file.py:ClassName", a user
                  class, the file relative to the scenario), and the
                  controller's parameters (lam, gamma, ...)
     [simulation] sample_period, substeps, delay, horizon, dynamics_every, pose_length,
@@ -50,15 +52,17 @@ from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
 
-from pinvsc.errors import ScenarioError
+from pinvsc.errors import PinvscError, ScenarioError
 
 DRIVE_FIELDS = ("gear_ratio", "rotor_inertia", "resistance", "inductance", "torque_constant",
                 "back_emf_constant", "voltage_limit")
-SECTIONS = {
+# The sections and their keys; "path", "controller" and "sensor" take the keys of the class they name, read
+# from its registry (pinvsc.plugins.Registry): a [path] kind's Path.scenario_keys(), a law's parameters, a
+# sensor's fields (SECTIONS, PATH_KINDS and CONTROLLER_TYPES below are computed views of them).
+SECTION_KEYS = {
     "arm": ("urdf", "package_dirs", "tool_frame", "locked_joints", "payload", "xacro_args"),
     "drives": DRIVE_FIELDS + ("joints",),
-    "path": ("start", "end", "offset", "duration", "profile", "blend", "q0", "tool_rpy", "hold", "orientation",
-             "kind", "points", "blend_radius", "center", "radius", "normal", "turns", "start_angle", "file"),
+    "path": None,  # kind + the kind's keys (Path.scenario_keys) + PATH_COMMON, checked by path_section
     "controller": None,  # type + the chosen controller's parameters, checked against it
     "simulation": ("sample_period", "substeps", "delay", "horizon", "dynamics_every", "pose_length",
                    "feedforward", "chattering_band"),
@@ -66,18 +70,60 @@ SECTIONS = {
     "optimize": ("criterion", "space", "layout", "method", "maxiter", "seed", "bounds", "constraints",
                  "tune", "basin_check", "start_scan", "popsize", "demand_mm", "default_constraints"),
 }
-CONTROLLER_TYPES = ("vsc", "pd", "super-twisting")
-# [path] kind -> the keys of that kind (each a pinvsc.paths.PATHS kind); every kind takes PATH_COMMON besides.
-# tool_rpy (a held orientation) belongs to the position paths, file (a CSV) to the data paths.
-PATH_KINDS = {"line": ("start", "end", "offset", "tool_rpy"),
-              "waypoints": ("points", "blend_radius", "tool_rpy"),
-              "circle": ("center", "radius", "normal", "turns", "start_angle", "tool_rpy"),
-              "poses": ("file",),
-              "joints": ("file",)}
-PATH_COMMON = ("kind", "duration", "profile", "blend", "q0", "hold", "orientation")
+PATH_COMMON = ("kind", "duration", "profile", "blend", "q0", "hold", "orientation")  # the keys of every kind
+USER_CLASS = "path/to/file.py:ClassName"  # a user's class, the file relative to the scenario
 PAYLOAD_KEYS = ("frame", "mass", "offset")  # [arm] payload = { frame = "...", mass = KG, offset = [x, y, z] }
 PAYLOAD_MAX_KG = 1e4  # a payload heavier than this is a typo (grams for kilograms), not a load
 PAPER_ARM = "paper_arm"  # [arm] urdf = "paper_arm": the bundled arm
+
+
+def path_kinds():
+    """``[path] kind`` -> the keys of that kind (:meth:`pinvsc.paths.Path.scenario_keys`), a live view of
+    ``PATHS``' scenario names (a kind registered later shows at once)."""
+    from pinvsc.paths.protocol import PATHS
+
+    return PATHS.scenario_names(lambda cls: cls.scenario_keys())
+
+
+def path_keys(kinds=None) -> tuple[str, ...]:
+    """Every ``[path]`` key of the registered kinds (and ``kinds``, classes), then the keys every kind takes."""
+    out = [k for keys in path_kinds().values() for k in keys] + [k for c in kinds or () for k in c.scenario_keys()]
+    return tuple(dict.fromkeys(out + list(PATH_COMMON)))
+
+
+def __getattr__(name: str):
+    """``SECTIONS``, ``PATH_KINDS`` and ``CONTROLLER_TYPES``: views computed from the registries."""
+    if name == "SECTIONS":
+        return {**SECTION_KEYS, "path": path_keys()}
+    if name == "PATH_KINDS":
+        return path_kinds()
+    if name == "CONTROLLER_TYPES":
+        from pinvsc.control import CONTROLLERS
+
+        return tuple(CONTROLLERS.scenario_names())
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def plugin_class(sc: ScenarioFile, registry, section: str, key: str, value):
+    """The class ``[section] key = value`` names in ``registry`` (a :class:`pinvsc.plugins.Registry`).
+
+    ``value``: a scenario name of the registry (``vsc``, ``encoder``, ``circle``, or one a plug-in
+    registered), ``"module:ClassName"`` (an importable module), or ``"file.py:ClassName"``: the user's
+    Python file, relative to the scenario's folder, loaded here. This is the one place a scenario loads
+    user code (through :meth:`~pinvsc.plugins.Registry.class_from_file`), where an opt-in can gate it.
+    """
+    names = registry.scenario_names()
+    if isinstance(value, str) and (value in names or registry.names.get(value) is not None):
+        return names[value] if value in names else registry.names[value]  # a scenario or a class name
+    if not isinstance(value, str) or ":" not in value:
+        choice(sc, section, key, value, list(names) + [USER_CLASS])  # raises, listing the valid choices
+    module, _, qualname = value.rpartition(":")
+    try:
+        if module.endswith(".py"):
+            return registry.class_from_file((sc.source.parent / module).expanduser(), qualname)
+        return registry.resolve({"class": value})
+    except PinvscError as exc:
+        raise ScenarioError(f"{sc.where(section, key)} = {value!r}: {exc}") from exc
 
 
 def bundled_scenario(name: str = "paper_arm") -> Path:
@@ -147,11 +193,14 @@ class ArmSpec:
 class PathSpec:
     """``[path]``, checked: a tool path of one ``kind`` (sizes against the arm, IK and timing when built).
 
-    ``kind`` ``"line"``: ``end`` and ``offset``, exactly one is given; ``start``
-    None: the tool at ``q0`` (or the neutral posture). Any other kind:
-    ``shape``, the :class:`~pinvsc.paths.Path` its keys make (checked by the
-    path's class when the file is read; ``file`` the CSV of ``poses`` and
-    ``joints``, resolved). ``duration`` a time [s], ``"shortest"``, or None
+    ``path_type``: the :class:`~pinvsc.paths.Path` class ``kind`` names (in
+    ``PATHS``, or a user's file). A two-point path (``kind`` ``"line"``,
+    :meth:`~pinvsc.paths.Path.two_point`): ``end`` and ``offset``, exactly
+    one is given; ``start`` None: the tool at ``q0`` (or the neutral
+    posture); ``arguments`` its other fields; it is built with the arm. Any
+    other kind: ``shape``, the path its keys make (checked by the path's
+    class when the file is read; ``file`` the CSV of a class read from one,
+    ``poses`` and ``joints``, resolved). ``duration`` a time [s], ``"shortest"``, or None
     for a timed file (its times; ``profile`` None then); ``hold`` None: the
     default rule; ``tool_rpy`` None: the start orientation.
     """
@@ -167,8 +216,10 @@ class PathSpec:
     hold: float | None = None
     orientation: str = "hold"
     kind: str = "line"
-    shape: object = None  # the pinvsc.paths.Path of a kind other than "line"
+    shape: object = None  # the pinvsc.paths.Path of a kind that is not a two-point path
     file: Path | None = None
+    path_type: type | None = None  # the Path class of kind (None: the Line)
+    arguments: dict = field(default_factory=dict)  # a two-point path's other fields
 
 
 @dataclass(frozen=True)
@@ -191,12 +242,12 @@ class OptimizeSpec:
 def check_structure(sc: ScenarioFile) -> None:
     """Known sections and keys, with the types each key takes."""
     for name, value in sc.data.items():
-        if name not in SECTIONS:
+        if name not in SECTION_KEYS:
             raise ScenarioError(f"{sc.source.name}: unknown section [{name}]; valid: "
-                                f"{', '.join(f'[{s}]' for s in SECTIONS)}")
+                                f"{', '.join(f'[{s}]' for s in SECTION_KEYS)}")
         if not isinstance(value, dict):
             raise ScenarioError(f"{sc.source.name}: {name} must be a section [{name}], not a value")
-        keys = SECTIONS[name]
+        keys = SECTION_KEYS[name]
         if keys is not None:
             for key in value:
                 if key not in keys:
@@ -231,7 +282,7 @@ def drive_number(sc: ScenarioFile, section: str, key: str, value) -> float:
     try:
         return check_drive_field(key, value)
     except DriveError as exc:
-        raise ScenarioError(f"{sc.where(section, key)} = {value!r}: {exc}") from None
+        raise ScenarioError(f"{sc.where(section, key)} = {value!r}: {exc}") from exc
 
 
 def number(sc: ScenarioFile, section: str, key: str, value, positive: bool = True, integer: bool = False):

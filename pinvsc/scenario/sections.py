@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 
 from pinvsc.errors import PinvscError, ScenarioError
-from pinvsc.scenario.schema import CONTROLLER_TYPES, OptimizeSpec, ScenarioFile, choice, number, vector
+from pinvsc.scenario.schema import OptimizeSpec, ScenarioFile, choice, number, plugin_class, vector
 
 # [simulation] key -> (a whole number, > 0)
 SIMULATION_KEYS = {"sample_period": (False, True), "substeps": (True, True), "delay": (True, False),
@@ -15,23 +15,12 @@ SIMULATION_KEYS = {"sample_period": (False, True), "substeps": (True, True), "de
 
 
 def controller_class(sc: ScenarioFile, kind):
-    """The class ``[controller] type`` names: a built-in name, ``"file.py:ClassName"`` (relative to the
-    scenario's folder) or ``"module:ClassName"`` (an importable module)."""
-    from pinvsc.control import SCENARIO_NAMES
-    from pinvsc.control.registry import class_from_file, resolve_class
+    """The class ``[controller] type`` names, through ``CONTROLLERS``: a registered name (``vsc``, ``pd``,
+    ``super-twisting``, a class name), ``"file.py:ClassName"`` (relative to the scenario's folder) or
+    ``"module:ClassName"`` (an importable module)."""
+    from pinvsc.control import CONTROLLERS
 
-    valid = CONTROLLER_TYPES + ("path/to/file.py:ClassName",)
-    if not isinstance(kind, str) or (kind not in SCENARIO_NAMES and ":" not in kind):
-        choice(sc, "controller", "type", kind, valid)  # raises, listing the valid types
-    if kind in SCENARIO_NAMES:
-        return SCENARIO_NAMES[kind]
-    module, _, qualname = kind.rpartition(":")
-    try:
-        if module.endswith(".py"):
-            return class_from_file((sc.source.parent / module).expanduser(), qualname)
-        return resolve_class({"class": kind})
-    except PinvscError as exc:
-        raise ScenarioError(f"{sc.where('controller', 'type')} = {kind!r}: {exc}") from None
+    return plugin_class(sc, CONTROLLERS, "controller", "type", kind)
 
 
 def controller_value(sc: ScenarioFile, cls, key: str, value):
@@ -53,9 +42,9 @@ def construct(sc: ScenarioFile, section: str, cls, kwargs: dict):
     try:
         return cls(**kwargs)
     except PinvscError as exc:
-        raise ScenarioError(f"{sc.where(section)}: {exc}") from None
+        raise ScenarioError(f"{sc.where(section)}: {exc}") from exc
     except TypeError as exc:
-        raise ScenarioError(f"{sc.where(section)}: {cls.__name__} cannot be built: {exc}") from None
+        raise ScenarioError(f"{sc.where(section)}: {cls.__name__} cannot be built: {exc}") from exc
 
 
 def field_names(cls) -> list[str]:
@@ -71,10 +60,10 @@ def other_laws_keys(sc: ScenarioFile, section: str, cls, keys) -> list[str]:
     when only ``[controller] type`` was changed): returned to be skipped, with a warning naming them."""
     import warnings
 
-    from pinvsc.control import SCENARIO_NAMES
+    from pinvsc.control import CONTROLLERS
     from pinvsc.errors import ParameterWarning
 
-    theirs = {k for other in SCENARIO_NAMES.values() if other is not cls for k in field_names(other)}
+    theirs = {k for other in CONTROLLERS.scenario_names().values() if other is not cls for k in field_names(other)}
     skipped = [k for k in keys if k not in field_names(cls) and k in theirs]
     if skipped:
         tune = ", ".join(cls.tuned_by_default())
@@ -121,7 +110,7 @@ def simulation_spec(sc: ScenarioFile) -> dict:
         try:
             SimSettings(**{key: value})
         except PinvscError as exc:
-            raise ScenarioError(f"{sc.where('simulation', key)} = {spec[key]!r}: {exc}") from None
+            raise ScenarioError(f"{sc.where('simulation', key)} = {spec[key]!r}: {exc}") from exc
     return out
 
 
@@ -130,13 +119,7 @@ def sensor_class(sc: ScenarioFile, kind):
     name, ``"module:ClassName"``) or ``"file.py:ClassName"`` (relative to the scenario's folder)."""
     from pinvsc.control import SENSORS
 
-    try:
-        if isinstance(kind, str) and kind.rpartition(":")[0].endswith(".py"):
-            module, _, qualname = kind.rpartition(":")
-            return SENSORS.class_from_file((sc.source.parent / module).expanduser(), qualname)
-        return SENSORS.get(kind, "[sensor] type")
-    except PinvscError as exc:
-        raise ScenarioError(f"{sc.where('sensor', 'type')} = {kind!r}: {exc}") from None
+    return plugin_class(sc, SENSORS, "sensor", "type", kind)
 
 
 def sensor_value(sc: ScenarioFile, cls, key: str, value):
@@ -190,7 +173,7 @@ def optimize_spec(sc: ScenarioFile, controller=None) -> OptimizeSpec:
         try:
             solver_options(out.get("method", "nelder-mead"), options)
         except PinvscError as exc:
-            raise ScenarioError(f"{sc.where('optimize')}: {exc}") from None
+            raise ScenarioError(f"{sc.where('optimize')}: {exc}") from exc
         out["options"] = options
     for key in ("bounds", "constraints"):
         if key in spec and not isinstance(spec[key], dict):

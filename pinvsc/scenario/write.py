@@ -74,11 +74,11 @@ def _absolute(folder: Path, name: str) -> str:
 
 def scenario_controller(desc: dict) -> dict:
     """A controller description as a scenario's ``[controller]`` section (type + every field)."""
-    from pinvsc.control import SCENARIO_NAMES
+    from pinvsc.control import CONTROLLERS
     from pinvsc.control.registry import DESCRIPTION_KEYS, lookup
 
     cls = lookup(desc.get("class") or desc.get("type"))
-    names = {c: n for n, c in SCENARIO_NAMES.items()}
+    names = {c: n for n, c in CONTROLLERS.scenario_names().items()}
     if cls in names:
         kind = names[cls]
     elif desc.get("source"):
@@ -103,6 +103,11 @@ def tuned_scenario(sc, controller) -> dict:
     path = data.get("path", {})
     if isinstance(path.get("file"), str):  # [path] file: a CSV of poses or joint rows
         path["file"] = _absolute(folder, path["file"])
+    for section, key in (("path", "kind"), ("sensor", "type")):  # a user's class "file.py:ClassName"
+        table = data.get(section, {})
+        module, _, qualname = str(table.get(key, "")).rpartition(":")
+        if module.endswith(".py"):
+            table[key] = f"{_absolute(folder, module)}:{qualname}"
     data["controller"] = scenario_controller(controller.describe())
     return data
 

@@ -4,6 +4,7 @@ Each block runs as the body of a module of its own (registered in
 ``sys.modules``, as a user's file would be), and asserts what it shows.
 """
 
+import json
 import re
 import sys
 import types
@@ -58,6 +59,56 @@ def test_worked_example_runs(axis, registries):
         exec(compile(code, f"{DOC.name}: worked example ({axis})", "exec"), module.__dict__)
     finally:
         sys.modules.pop(name, None)
+
+
+# the files the scenario example names, and the worked example each holds
+SCENARIO_FILES = {"pid.py": "controller", "averaged_difference.py": "sensor", "arc.py": "path"}
+
+
+def scenario_example() -> str:
+    blocks = re.findall(r"```toml\n(# Worked example: a scenario\n.*?)```", DOC.read_text(encoding="utf-8"), flags=re.S)
+    assert len(blocks) == 1, "one scenario worked example"
+    return blocks[0]
+
+
+def test_worked_examples_run_from_a_scenario_file(tmp_path, registries):
+    """The controller, sensor and path examples, saved as the user's files beside the scenario example,
+    run through ``pinvsc simulate``: the metrics written are the Python run's of those very classes."""
+    import numpy as np
+    import tomllib
+
+    import pinvsc
+    from pinvsc.cli import main
+
+    text = scenario_example()
+    for name, axis in SCENARIO_FILES.items():
+        assert f'"{name}:' in text, name
+        (tmp_path / name).write_text(examples()[axis])
+    (tmp_path / "scenario.toml").write_text(text)
+    main(["simulate", str(tmp_path / "scenario.toml"), "--horizon", "0.4", "--out", str(tmp_path / "run")])
+    (label, written), = json.loads((tmp_path / "run" / "metrics.json").read_text()).items()
+    assert written["controller"]["type"] == "PID" and written["settings"]["sensor"]["type"] == "AveragedDifference"
+
+    loaded = {name: next(m for m in list(sys.modules.values())
+                         if getattr(m, "__file__", None) == str((tmp_path / name).resolve())) for name in SCENARIO_FILES}
+    data = tomllib.loads(text)
+    arm = pinvsc.load_paper_arm()
+    arc = loaded["arc.py"].Arc(radius=data["path"]["radius"])
+    ref = pinvsc.path_reference(arm, arc, data["path"]["duration"], q0=np.array(data["path"]["q0"]), hold=0.0)
+    gains = {k: data["controller"][k] for k in ("kp", "ki", "kd")}
+    ours = pinvsc.simulate(arm, ref, loaded["pid.py"].PID(**gains), arm.sim_settings.replace(horizon=0.4),
+                           sensor=loaded["averaged_difference.py"].AveragedDifference(), record="metrics").metrics()
+    for key in ("ew_max_mm", "energy_J", "ITAE"):
+        assert written["metrics"][key] == pinvsc_approx(ours[key]), key
+    line = pinvsc.path_reference(arm, pinvsc.paths.Line(arc.position(0.0), arc.position(1.0)), 4.44,
+                                 q0=np.array(data["path"]["q0"]), hold=0.0)
+    straight = pinvsc.simulate(arm, line, loaded["pid.py"].PID(**gains), arm.sim_settings.replace(horizon=0.4),
+                               sensor=loaded["averaged_difference.py"].AveragedDifference(), record="metrics")
+    assert written["metrics"]["energy_J"] != pinvsc_approx(straight.metrics()["energy_J"])  # the arc's run
+
+
+def pinvsc_approx(value):
+    return pytest.approx(value, rel=1e-9)
 
 
 def test_a_failing_assertion_fails():

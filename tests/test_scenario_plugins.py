@@ -78,19 +78,25 @@ class HalfPD(Controller):
 
 
 @njit
-def scaled_rate(X, N, S, noise, period, Mt, Z, first, k):
+def lagged_rate(X, N, S, noise, period, Mt, Z, first, k):
+    """The angle exact; the rate of the sample before, times S[0] (the first sample: the rate now)."""
     for j in range(X.shape[2]):
+        rate = N[j] * X[1, k, j]
         Mt[0, k, j] = N[j] * X[0, k, j]
-        Mt[1, k, j] = S[0] * N[j] * X[1, k, j]
+        Mt[1, k, j] = S[0] * (rate if first else Z[0, k, j])
+        Z[0, k, j] = rate
 
 
 @dataclass(frozen=True)
-class ScaledRate(SensorModel):
+class LaggedRate(SensorModel):
+    """The motor rate one sample late, scaled by gain."""
+
     gain: float = 1.0
+    n_states = 1
 
     @property
     def law(self):
-        return scaled_rate
+        return lagged_rate
 
     def parameters(self, period):
         return np.array([float(self.gain)])
@@ -115,7 +121,7 @@ kp = 21.0
 kd = 1.8
 
 [sensor]
-type = "user_plugins.py:ScaledRate"
+type = "user_plugins.py:LaggedRate"
 gain = 0.9
 
 [optimize]
@@ -145,7 +151,7 @@ def test_user_path_law_and_sensor_run_from_the_cli(user_scenario, capsys):
     assert code in (0, 3)  # ran (3: a verdict missed; the run is what is checked here)
     (label, written), = json.loads((out / "metrics.json").read_text()).items()
     assert label == "halfpd" and written["controller"]["type"] == "HalfPD"
-    assert written["controller"]["kp"] == 21.0 and written["settings"]["sensor"]["type"] == "ScaledRate"
+    assert written["controller"]["kp"] == 21.0 and written["settings"]["sensor"]["type"] == "LaggedRate"
 
     user = _user_module(user_scenario.parent)
     arm = pinvsc.load_paper_arm()
@@ -153,7 +159,7 @@ def test_user_path_law_and_sensor_run_from_the_cli(user_scenario, capsys):
     ref = pinvsc.path_reference(arm, hook, 0.6, q0=np.array([1.23, -2.46, -0.34]), hold=0.1,
                                 rotation=None)
     assert np.allclose(ref.sample(np.array([0.6]))["x"][0], hook.position(1.0))  # the hook's end, not a line's
-    sensor = user.ScaledRate(gain=0.9)
+    sensor = user.LaggedRate(gain=0.9)
     ours = pinvsc.simulate(arm, ref, user.HalfPD(kp=21.0, kd=1.8), sensor=sensor, record="metrics").metrics()
     for key in ("ew_max_mm", "energy_J", "ITAE", "peak_voltage_V"):
         assert written["metrics"][key] == pytest.approx(ours[key], rel=1e-9), key
@@ -185,7 +191,7 @@ def test_user_plugins_optimize_from_the_cli_and_write_back(user_scenario, tmp_pa
         assert tuned[section][key].startswith(str(user_scenario.parent.resolve())), (section, key)
     back = load_scenario(out.with_suffix(".toml"))
     assert type(back.path.shape).__name__ == "Hook" and back.path.shape.radius == 0.06
-    assert type(back.controller).__name__ == "HalfPD" and type(back.sensor).__name__ == "ScaledRate"
+    assert type(back.controller).__name__ == "HalfPD" and type(back.sensor).__name__ == "LaggedRate"
 
 
 def test_a_user_path_key_is_checked_by_its_class(user_scenario):

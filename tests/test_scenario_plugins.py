@@ -204,3 +204,39 @@ def test_a_user_path_key_is_checked_by_its_class(user_scenario):
         load_scenario(user_scenario, {"path.kind": "user_plugins.py:Nothing"})
     with pytest.raises(ScenarioError, match=r"\[path\] center has 2 values; give 3"):
         load_scenario(user_scenario, {"path.center": [0.2, 0.1]})
+
+
+def test_a_kind_registered_from_python_is_a_scenario_choice(user_scenario, tmp_path):
+    """A path class with a ``kind`` and a law registered under a name, both from Python: their names are
+    valid in a scenario (the choices are the registries' own, read when the file is)."""
+    from pinvsc.control import CONTROLLERS
+    from pinvsc.paths import PATHS
+    from pinvsc.scenario.schema import CONTROLLER_TYPES, PATH_KINDS
+
+    user = load_scenario(user_scenario)  # loads the user's file
+    hook, law = type(user.path.shape), type(user.controller)
+    saved = [(dict(r.classes), dict(r.names), list(r.aliases)) for r in (PATHS, CONTROLLERS)]
+    try:
+        PATHS.register(hook, "hook")
+        CONTROLLERS.register(law, "half-pd")
+        assert PATH_KINDS["hook"] == ("center", "radius", "sweep", "tool_rpy")  # a live view
+        from pinvsc.scenario import schema
+
+        assert "half-pd" in schema.CONTROLLER_TYPES and "half-pd" not in CONTROLLER_TYPES  # computed at access
+        sc = load_scenario(user_scenario, {"path.kind": "hook", "controller.type": "half-pd"})
+        assert type(sc.path.shape) is hook and type(sc.controller) is law
+    finally:
+        for r, (classes, names, aliases) in zip((PATHS, CONTROLLERS), saved):
+            r.classes.clear(), r.classes.update(classes)
+            r.names.clear(), r.names.update(names)
+            r.aliases[:] = aliases
+    with pytest.raises(ScenarioError, match=r"\[path\] kind = 'hook'; valid: line, .*path/to/file.py:ClassName"):
+        load_scenario(user_scenario, {"path.kind": "hook"})
+
+
+def test_a_path_class_refusal_keeps_its_cause(user_scenario):
+    from pinvsc.errors import ParameterError
+
+    with pytest.raises(ScenarioError, match=r"\[path\] radius") as info:
+        load_scenario(user_scenario, {"path.kind": "circle", "path.radius": -1.0, "path.center": [0.2, 0.0, 0.1]})
+    assert isinstance(info.value.__cause__, ParameterError)

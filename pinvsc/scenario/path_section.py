@@ -160,7 +160,8 @@ def path_timing(sc: ScenarioFile, path: dict, kind: str, shape) -> tuple:
     if shape is not None and shape.duration is not None:
         for key in ("duration", "profile", "blend"):
             if key in path:
-                drop = " (or drop the file's t column to time it by a profile)" if kind == "poses" else ""
+                # a CSV of poses may leave its t column out (joint rows may not)
+                drop = " (or drop the file's t column to time it by a profile)" if not shape.joint_space else ""
                 raise ScenarioError(f"{sc.where('path', key)}: the {kind} file is timed (its times last "
                                     f"{shape.duration:g} s) and is followed at its times; remove {key}{drop}")
         return None, None, 0.25

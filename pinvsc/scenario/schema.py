@@ -112,11 +112,10 @@ def plugin_class(sc: ScenarioFile, registry, section: str, key: str, value):
     Python file, relative to the scenario's folder, loaded here. This is the one place a scenario loads
     user code (through :meth:`~pinvsc.plugins.Registry.class_from_file`), where an opt-in can gate it.
     """
-    names = registry.scenario_names()
-    if isinstance(value, str) and (value in names or registry.names.get(value) is not None):
-        return names[value] if value in names else registry.names[value]  # a scenario or a class name
+    if isinstance(value, str) and ":" not in value and registry.lookup(value) is not None:
+        return registry.lookup(value)  # a scenario name or a class name
     if not isinstance(value, str) or ":" not in value:
-        choice(sc, section, key, value, list(names) + [USER_CLASS])  # raises, listing the valid choices
+        choice(sc, section, key, value, list(registry.scenario_names()) + [USER_CLASS])  # raises, naming the choices
     module, _, qualname = value.rpartition(":")
     try:
         if module.endswith(".py"):

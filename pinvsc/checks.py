@@ -52,13 +52,13 @@ def real(name: str, value, lo=None, hi=None, *, lo_open=False, hi_open=False, al
     need = f"a finite number{' ' + rng if rng else ''}{f' [{unit}]' if unit else ''}" + (
         " or None" if allow_none else "")
     if not is_real(value):
-        raise ParameterError(f"{name}={value!r} is not valid: it must be {need}")
+        raise ParameterError(f"{name}={value!r} is not valid: it must be {need}", name=name, value=value)
     x = float(value)
     bad = not math.isfinite(x)
     bad = bad or (lo is not None and (x <= lo if lo_open else x < lo))
     bad = bad or (hi is not None and (x >= hi if hi_open else x > hi))
     if bad:
-        raise ParameterError(f"{name}={value!r} is not valid: it must be {need}")
+        raise ParameterError(f"{name}={value!r} is not valid: it must be {need}", name=name, value=value)
     return x
 
 
@@ -73,7 +73,7 @@ def whole(name: str, value, lo=None, hi=None, *, allow_none=False, what: str = "
         i = int(value)
         ok = (lo is None or i >= lo) and (hi is None or i <= hi)
     if not ok:
-        raise ParameterError(f"{name}={value!r} is not valid: it must be {need}")
+        raise ParameterError(f"{name}={value!r} is not valid: it must be {need}", name=name, value=value)
     return int(value)
 
 
@@ -82,7 +82,8 @@ def flag(name: str, value, *, allow_none=False) -> bool | None:
     if value is None and allow_none:
         return None
     if not isinstance(value, (bool, np.bool_)):
-        raise ParameterError(f"{name}={value!r} must be True or False" + (" (or None)" if allow_none else ""))
+        raise ParameterError(f"{name}={value!r} must be True or False" + (" (or None)" if allow_none else ""),
+                             name=name, value=value)
     return bool(value)
 
 
@@ -96,9 +97,9 @@ def array(name: str, value, shape: tuple | None = None, *, what: str = "numbers"
         raise ParameterError(f"{name}={value!r} is not an array of {what}"
                              + (f" of shape {shape}" if shape else ""), name=name, value=value) from exc
     if shape is not None and arr.shape != tuple(shape):
-        raise ParameterError(f"{name} has shape {arr.shape}, expected {tuple(shape)} ({what})")
+        raise ParameterError(f"{name} has shape {arr.shape}, expected {tuple(shape)} ({what})", name=name, value=value)
     if not np.all(np.isfinite(arr)):
-        raise ParameterError(f"{name}={value!r} must be finite (no NaN or inf)")
+        raise ParameterError(f"{name}={value!r} must be finite (no NaN or inf)", name=name, value=value)
     return arr
 
 
@@ -110,7 +111,7 @@ def rotation(name: str, value, tol: float = 1e-6) -> np.ndarray:
     if ortho > tol or abs(det - 1.0) > tol:
         raise ParameterError(
             f"{name} is not a rotation matrix: |R^T R - I| = {ortho:.3g}, det R = {det:.6g}; a rotation "
-            f"is orthonormal with det +1 (within {tol:g})")
+            f"is orthonormal with det +1 (within {tol:g})", name=name, value=value)
     return R
 
 
@@ -135,7 +136,8 @@ def seed(name: str, value):
     if value is None or isinstance(value, (np.random.Generator, np.random.RandomState)):
         return value
     if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)) or value < 0:
-        raise ParameterError(f"{name}={value!r} must be None, an int >= 0 or a numpy random Generator")
+        raise ParameterError(f"{name}={value!r} must be None, an int >= 0 or a numpy random Generator",
+                             name=name, value=value)
     return int(value)
 
 
@@ -144,7 +146,8 @@ def indices(name: str, values, n: int) -> tuple[int, ...] | None:
     if values is None:
         return None
     if isinstance(values, (str, bytes)) or not isinstance(values, Iterable):
-        raise ParameterError(f"{name}={values!r} must be a sequence of loop indices 0..{n - 1}")
+        raise ParameterError(f"{name}={values!r} must be a sequence of loop indices 0..{n - 1}",
+                             name=name, value=values)
     return tuple(whole(f"{name} entry", v, 0, n - 1, what="a loop index") for v in values)
 
 
@@ -156,7 +159,8 @@ def bound_pair(name: str, pair) -> tuple[float, float]:
     try:
         items = None if isinstance(pair, (str, bytes, Mapping)) or not isinstance(pair, Iterable) else list(pair)
         if items is None or len(items) != 2:
-            raise ParameterError(f"{name}={pair!r} must be a pair (lo, hi) of numbers with 0 <= lo < hi")
+            raise ParameterError(f"{name}={pair!r} must be a pair (lo, hi) of numbers with 0 <= lo < hi",
+                                 name=name, value=pair)
         lo, hi = (real(f"{name} {side}", v, 0.0, BOUND_MAX) for side, v in zip(("lo", "hi"), items))
     except ParameterError as err:
         raise OptimizationError(str(err)) from err
@@ -170,5 +174,5 @@ def bound_pair(name: str, pair) -> tuple[float, float]:
 
 def callable_or_none(name: str, value):
     if value is not None and not callable(value):
-        raise ParameterError(f"{name}={value!r} must be a function or None")
+        raise ParameterError(f"{name}={value!r} must be a function or None", name=name, value=value)
     return value

@@ -23,7 +23,7 @@ class Line(Path):
         start = checks.array("start", self.start, (3,), what="numbers (a 3D point [m])")
         end = checks.array("end", self.end, (3,), what="numbers (a 3D point [m])")
         if np.linalg.norm(end - start) == 0:
-            raise ParameterError("start and end are the same point; the line has zero length")
+            raise ParameterError("start and end are the same point; the line has zero length", name='start')
         object.__setattr__(self, "start", start)
         object.__setattr__(self, "end", end)
 

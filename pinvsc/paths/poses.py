@@ -40,13 +40,14 @@ def _row(file: str, i: int) -> str:
 def _unit_quaternions(quaternions, n: int, file: str) -> np.ndarray:
     quat = checks.array("quaternions", quaternions, what="unit quaternions (w, x, y, z)")
     if quat.shape != (n, 4):
-        raise ParameterError(f"quaternions has shape {quat.shape}; give one (w, x, y, z) per position: ({n}, 4)")
+        raise ParameterError(f"quaternions has shape {quat.shape}; give one (w, x, y, z) per position: ({n}, 4)",
+                             name='quaternions')
     norm = np.linalg.norm(quat, axis=1)
     bad = np.flatnonzero(np.abs(norm - 1.0) > QUATERNION_TOL)
     if bad.size:
         i = int(bad[0])
         raise ParameterError(f"the quaternion of pose {_row(file, i)} has norm {norm[i]:.6g}; a rotation is a "
-                             f"unit quaternion (norm 1 within {QUATERNION_TOL:g}) (w, x, y, z)")
+                             f"unit quaternion (norm 1 within {QUATERNION_TOL:g}) (w, x, y, z)", name='quaternions')
     return quat / norm[:, None]
 
 
@@ -55,7 +56,7 @@ def _check_distinct(u: np.ndarray, file: str) -> None:
     if same.size:
         i = int(same[0])
         raise ParameterError(f"poses {_row(file, i)} and {_row(file, i + 1)} are the same pose "
-                             "(same position and orientation); consecutive poses must differ")
+                             "(same position and orientation); consecutive poses must differ", name='file')
 
 
 @dataclass(frozen=True, eq=False)
@@ -75,7 +76,8 @@ class Poses(Path):
     def __post_init__(self) -> None:
         p = checks.array("positions", self.positions, what="[x, y, z] positions [m]")
         if p.ndim != 2 or p.shape[1] != 3 or len(p) < 2:
-            raise ParameterError(f"positions has shape {p.shape}; give at least 2 poses, each [x, y, z] [m]")
+            raise ParameterError(f"positions has shape {p.shape}; give at least 2 poses, each [x, y, z] [m]",
+                                 name='positions')
         quat = _unit_quaternions(self.quaternions, len(p), self.file)
         rots = Rotation.from_quat(quat[:, [1, 2, 3, 0]])
         if self.times is not None:
@@ -98,9 +100,10 @@ class Poses(Path):
         header, values = read_table(file, "poses")
         if tuple(header) not in (POSE_HEADER, POSE_HEADER[1:]):
             raise ParameterError(f"poses file {str(file)!r}: header {','.join(header)!r}; expected "
-                                 f"{','.join(POSE_HEADER)!r} (t optional: {','.join(POSE_HEADER[1:])!r})")
+                                 f"{','.join(POSE_HEADER)!r} (t optional: {','.join(POSE_HEADER[1:])!r})", name='file')
         if len(values) < 2:
-            raise ParameterError(f"poses file {str(file)!r} has {len(values)} pose(s); a path needs at least 2")
+            raise ParameterError(f"poses file {str(file)!r} has {len(values)} pose(s); a path needs at least 2",
+                                 name='file')
         timed = header[0] == "t"
         return cls(values[:, 1:4] if timed else values[:, 0:3], values[:, 4:8] if timed else values[:, 3:7],
                    values[:, 0] if timed else None, file=str(file))
@@ -178,13 +181,15 @@ class JointTrajectory(Path):
     def __post_init__(self) -> None:
         q = checks.array("q", self.q, what="joint positions [rad]")
         if q.ndim != 2 or len(q) < 2:
-            raise ParameterError(f"q has shape {q.shape}; give at least 2 rows of joint positions (rows, joints)")
+            raise ParameterError(f"q has shape {q.shape}; give at least 2 rows of joint positions (rows, joints)",
+                                 name='q')
         t = checks.array("times", self.times, (len(q),), what="times [s], one per row")
         check_times(t, "times", 2 if self.file else None)
         if self.joint_names is not None:
             names = tuple(str(n) for n in self.joint_names)
             if len(names) != q.shape[1]:
-                raise ParameterError(f"joint_names has {len(names)} names for {q.shape[1]} columns of q")
+                raise ParameterError(f"joint_names has {len(names)} names for {q.shape[1]} columns of q",
+                                     name='joint_names')
             object.__setattr__(self, "joint_names", names)
         object.__setattr__(self, "times", t)
         object.__setattr__(self, "q", q)
@@ -196,9 +201,10 @@ class JointTrajectory(Path):
         header, values = read_table(file, "joint trajectory")
         if len(header) < 2 or header[0] != "t":
             raise ParameterError(f"joint trajectory file {str(file)!r}: header {','.join(header)!r}; expected "
-                                 "'t,<joint name>,...' (the arm's joint names, or q1,q2,... in its order)")
+                                 "'t,<joint name>,...' (the arm's joint names, or q1,q2,... in its order)", name='file')
         if len(values) < 2:
-            raise ParameterError(f"joint trajectory file {str(file)!r} has {len(values)} row(s); at least 2")
+            raise ParameterError(f"joint trajectory file {str(file)!r} has {len(values)} row(s); at least 2",
+                                 name='file')
         generic = header[1:] == [f"q{i + 1}" for i in range(len(header) - 1)]
         return cls(values[:, 0], values[:, 1:], None if generic else tuple(header[1:]), file=str(file))
 

@@ -50,9 +50,10 @@ class Waypoints(Path):
             raise ParameterError(f"points={self.points!r} must be a list of [x, y, z] points [m]",
                                  name="points", value=self.points) from exc
         if pts.ndim != 2 or pts.shape[1] != 3:
-            raise ParameterError(f"points must be a list of [x, y, z] points [m], got shape {pts.shape}")
+            raise ParameterError(f"points must be a list of [x, y, z] points [m], got shape {pts.shape}", name='points')
         if not 2 <= len(pts) <= MAX_POINTS:
-            raise ParameterError(f"points has {len(pts)} point(s); a path needs at least 2 (at most {MAX_POINTS})")
+            raise ParameterError(f"points has {len(pts)} point(s); a path needs at least 2 (at most {MAX_POINTS})",
+                                 name='points')
         pts = checks.array("points", pts, what="[x, y, z] points [m]")
         blend = checks.real("blend_radius", self.blend_radius, 0.0, unit="m")
         seg = np.diff(pts, axis=0)
@@ -60,7 +61,7 @@ class Waypoints(Path):
         if np.any(lengths <= 1e-12 * max(1.0, float(np.abs(pts).max()))):
             i = int(np.argmax(lengths <= 1e-12 * max(1.0, float(np.abs(pts).max()))))
             raise ParameterError(f"points {i} and {i + 1} coincide ({pts[i].tolist()}); "
-                                 "consecutive waypoints must differ")
+                                 "consecutive waypoints must differ", name='points')
         object.__setattr__(self, "points", pts)
         object.__setattr__(self, "blend_radius", blend)
         object.__setattr__(self, "_pieces", _pieces(pts, seg / lengths[:, None], lengths, blend))
@@ -118,10 +119,10 @@ def _pieces(pts, u, lengths, blend):
         if blend <= 0:
             raise ParameterError(
                 f"points[{i}] {pts[i].tolist()} is a corner (the path turns {np.degrees(alpha):.3g} deg there); "
-                "give blend_radius > 0 [m] so that the tool rounds it")
+                "give blend_radius > 0 [m] so that the tool rounds it", name='points')
         if alpha > np.pi - 1e-6:
             raise ParameterError(f"points[{i}] {pts[i].tolist()}: the path turns back on itself there, "
-                                 "which no blend can round; insert a point beside it")
+                                 "which no blend can round; insert a point beside it", name='points')
         cut[i] = blend
         radius = blend / np.tan(alpha / 2)
         normal = u[i] - cos * u[i - 1]
@@ -133,7 +134,7 @@ def _pieces(pts, u, lengths, blend):
         if room < -1e-12 * lengths[i]:
             raise ParameterError(
                 f"blend_radius={blend:g} m is too large for the {lengths[i]:.4g} m segment from points[{i}] to "
-                f"points[{i + 1}]: its blends need {cut[i] + cut[i + 1]:.4g} m of it")
+                f"points[{i + 1}]: its blends need {cut[i] + cut[i + 1]:.4g} m of it", name='blend_radius')
         if i in arcs:
             c, r, e1, e2, alpha = arcs[i]
             pieces.append(("arc", c, r, e1, e2, alpha, r * alpha))
@@ -180,10 +181,12 @@ class Circle(Path):
         radius = checks.real("radius", self.radius, 0.0, lo_open=True, unit="m")
         normal = checks.array("normal", self.normal, (3,), what="numbers (a 3D direction)")
         if np.linalg.norm(normal) <= 1e-12:
-            raise ParameterError(f"normal={normal.tolist()} is zero; give the circle's plane normal, e.g. [0, 0, 1]")
+            raise ParameterError(f"normal={normal.tolist()} is zero; give the circle's plane normal, e.g. [0, 0, 1]",
+                                 name='normal')
         turns = checks.real("turns", self.turns, -1000.0, 1000.0)
         if turns == 0:
-            raise ParameterError("turns=0: the circle has no length; give e.g. 1 (a circle) or 0.25 (a quarter arc)")
+            raise ParameterError("turns=0: the circle has no length; give e.g. 1 (a circle) or 0.25 (a quarter arc)",
+                                 name='turns')
         n = normal / np.linalg.norm(normal)
         e1 = np.array([1.0, 0.0, 0.0]) if abs(n[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
         e1 = e1 - (e1 @ n) * n

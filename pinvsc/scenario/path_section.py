@@ -12,15 +12,14 @@ of [x, y, z] points), then the path's own class checks the rest (at least 2
 points, a radius > 0, a normal that is not zero, a CSV's header, rows, unit
 quaternions and increasing times), its :class:`~pinvsc.errors.ParameterError`
 re-raised as a :class:`~pinvsc.errors.ScenarioError` naming the file and
-``[path] KEY`` (the key its message names first: a ``ParameterError``
-carries no key field yet, :func:`key_at_fault`). A two-point path (the
+``[path] KEY`` (the error's ``name`` field, :func:`key_at_fault`; a user's
+class that raises without one gets the section named). A two-point path (the
 ``line``: its start may be the tool at ``q0``) is built when the arm is;
 every other shape is built here, once (:attr:`PathSpec.shape`).
 """
 
 from __future__ import annotations
 
-import re
 from dataclasses import MISSING, fields, is_dataclass
 from pathlib import Path
 
@@ -51,10 +50,10 @@ def check_kind_keys(sc: ScenarioFile, kind: str, cls, path: dict) -> None:
                                 f"{', '.join(valid)}")
 
 
-def key_at_fault(message: str, keys) -> str | None:
-    """The key of ``keys`` the message names first (a path class's error names its argument)."""
-    found = [(m.start(), key) for key in keys for m in [re.search(rf"\b{re.escape(key)}\b", message)] if m]
-    return min(found)[1] if found else None
+def key_at_fault(exc: Exception, keys) -> str | None:
+    """The key of ``keys`` an error is about: its ``name`` field (a path class's checks fill it), or None."""
+    name = getattr(exc, "name", None)
+    return name if name in keys else None
 
 
 def construct_path(sc: ScenarioFile, cls, kwargs: dict):
@@ -62,7 +61,7 @@ def construct_path(sc: ScenarioFile, cls, kwargs: dict):
     try:
         return cls(**kwargs)
     except ParameterError as exc:
-        raise ScenarioError(f"{sc.where('path', key_at_fault(str(exc), kwargs))}: {exc}") from exc
+        raise ScenarioError(f"{sc.where('path', key_at_fault(exc, kwargs))}: {exc}") from exc
     except TypeError as exc:  # a user's class whose constructor refuses its own fields
         raise ScenarioError(f"{sc.where('path')}: {cls.__name__} cannot be built: {exc}") from exc
 

@@ -82,7 +82,8 @@ def describe_class(cls) -> dict:
 
 
 def describe_instance(obj) -> dict:
-    """A dataclass plug-in's description: :func:`describe_class` and every field, arrays as lists."""
+    """A dataclass plug-in's description (every kind's one format: controllers, sensors, paths,
+    perturbations): :func:`describe_class` and every field, arrays and tuples as lists."""
     from dataclasses import fields
 
     import numpy as np
@@ -90,7 +91,7 @@ def describe_instance(obj) -> dict:
     out = describe_class(type(obj))
     for f in fields(obj):
         v = getattr(obj, f.name)
-        out[f.name] = v.tolist() if isinstance(v, np.ndarray) else v
+        out[f.name] = v.tolist() if isinstance(v, np.ndarray) else (list(v) if isinstance(v, tuple) else v)
     return out
 
 

@@ -22,12 +22,12 @@ of its own, so that adding it leaves the built-ins' draws as they were.
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field
 from typing import ClassVar
 
 import numpy as np
 
-from pinvsc.plugins import Registry, describe_class
+from pinvsc.plugins import Registry, describe_instance
 
 PERTURBATIONS = Registry("perturbation", "Perturbation")
 
@@ -76,11 +76,7 @@ class Perturbation(ABC):
 
     def describe(self) -> dict:
         """The class and the fields, JSON-ready (``PERTURBATIONS.from_description`` rebuilds it)."""
-        out = describe_class(type(self))
-        for f in fields(self):
-            v = getattr(self, f.name)
-            out[f.name] = list(v) if isinstance(v, tuple) else v
-        return out
+        return describe_instance(self)
 
 
 def uniform_scale(rng, half_width: float, size):

@@ -30,7 +30,8 @@ from typing import ClassVar
 
 import numpy as np
 
-from pinvsc.control.registry import class_path, register, source_file  # the plugins machinery, controller instance
+from pinvsc.control.registry import register  # the plugins machinery, controller instance
+from pinvsc.plugins import describe_instance
 from pinvsc.errors import ParameterError
 
 
@@ -170,14 +171,7 @@ class Controller(ABC):
         file: what :func:`pinvsc.control.from_description` needs to rebuild
         it in another process.
         """
-        cls = type(self)
-        out = {"type": cls.__name__, "class": class_path(cls)}
-        if source_file(cls) is not None:
-            out["source"] = source_file(cls)
-        for f in fields(self):
-            v = getattr(self, f.name)
-            out[f.name] = np.asarray(v).tolist() if isinstance(v, np.ndarray) else v
-        return out
+        return describe_instance(self)
 
     # -------------------------------------------------------- initial state
     def holding_error(self, u_hold: np.ndarray, G: np.ndarray) -> np.ndarray:

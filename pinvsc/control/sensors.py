@@ -23,6 +23,7 @@ from numba import njit
 
 from pinvsc.control.sensor_base import SensorModel
 from pinvsc.errors import ChoiceError, ParameterError
+from pinvsc.plugins import describe_instance
 
 VELOCITY = ("exact", "difference", "filtered")
 # rows of the sensor's own state Z: the previous measured angle, the filtered rate
@@ -139,11 +140,12 @@ class Sensor(SensorModel):
         return [int(s) for s in seeds]
 
     def describe(self) -> dict:
-        """The fields alone, as before the sensor registry (:func:`sensor_from_description` reads them
-        as an ``"encoder"``)."""
-        seed = self.seed if self.seed is None or isinstance(self.seed, int) else [int(s) for s in self.seed]
-        return {"counts_per_rev": self.counts_per_rev, "velocity": self.velocity,
-                "cutoff_hz": self.cutoff_hz, "noise_std": self.noise_std, "seed": seed}
+        """The one description format of every plug-in (``type``, ``class``, the fields); a seed sequence
+        as a list. A description with the fields alone (files written before) still loads as the encoder."""
+        out = describe_instance(self)
+        if out["seed"] is not None and not isinstance(out["seed"], int):
+            out["seed"] = [int(v) for v in self.seed]
+        return out
 
 
 @njit(cache=True, inline="always")

@@ -130,8 +130,10 @@ class Robot:
         package_dirs: Sequence[str] | None = None,
         sim_settings: SimSettings | None = None,
         xacro_args: Mapping[str, str] | None = None,
+        drive_label: str = "given",
     ) -> "Robot":
-        """Load an arm from a URDF file.
+        """Load an arm from a URDF file: the one builder of a Robot (:func:`load_robot`,
+        :func:`load_paper_arm` and unpickling all come here).
 
         Args:
             path: the URDF file.
@@ -157,10 +159,12 @@ class Robot:
                 xacro file; a ``.xacro`` file (or one whose root declares the
                 xacro namespace) is expanded in memory, ``$(find PKG)`` and
                 ``package://PKG`` found in ``package_dirs``.
+            drive_label: the source :attr:`drive_sources` gives ``drives`` (``"scenario"`` for a
+                scenario's ``[drives]``).
         """
         # The reading and checking is pinvsc.model.loading.robot_parts.
         return cls(**robot_parts(path, tool_frame, drives, locked_joints, friction, package_dirs,
-                                 sim_settings, xacro_args=xacro_args))
+                                 sim_settings, drive_label, xacro_args))
 
     def perturbed(self, payload_kg: float = 0.0, payload_frame: str | None = None, body_scale=None,
                   drives: Sequence[DCMotor] | None = None, frictions: Sequence[Friction] | None = None,
@@ -321,10 +325,9 @@ def load_robot(path: str | Path, tool_frame: str = "tool", drives: DriveSpec = N
                friction: Friction | Mapping[str, Friction] | None = None,
                package_dirs: Sequence[str] | None = None, sim_settings: SimSettings | None = None,
                drive_label: str = "given", xacro_args: Mapping[str, str] | None = None) -> Robot:
-    """:meth:`Robot.from_urdf` with ``drive_label``, the source ``Robot.drive_sources`` gives ``drives``
-    (``"scenario"`` for a scenario's ``[drives]``)."""
-    return Robot(**robot_parts(path, tool_frame, drives, locked_joints, friction, package_dirs, sim_settings,
-                               drive_label, xacro_args))
+    """:meth:`Robot.from_urdf` (kept as a function: the scenario and the paper's tools call it)."""
+    return Robot.from_urdf(path, tool_frame, drives, locked_joints, friction, package_dirs, sim_settings,
+                           xacro_args, drive_label)
 
 
 def rebuild_robot(path, tool_frame, drives, locked, frictions, package_dirs, sim_settings=None,

@@ -81,9 +81,10 @@ def describe_class(cls) -> dict:
     return out
 
 
-def describe_instance(obj) -> dict:
+def describe_instance(obj, tuples_as_lists: bool = False) -> dict:
     """A dataclass plug-in's description (every kind's one format: controllers, sensors, paths,
-    perturbations): :func:`describe_class` and every field, arrays and tuples as lists."""
+    perturbations): :func:`describe_class` and every field, arrays as lists (and tuples, with
+    ``tuples_as_lists``: a kind whose loader turns lists back into its tuples)."""
     from dataclasses import fields
 
     import numpy as np
@@ -91,7 +92,8 @@ def describe_instance(obj) -> dict:
     out = describe_class(type(obj))
     for f in fields(obj):
         v = getattr(obj, f.name)
-        out[f.name] = v.tolist() if isinstance(v, np.ndarray) else (list(v) if isinstance(v, tuple) else v)
+        out[f.name] = v.tolist() if isinstance(v, np.ndarray) else (
+            list(v) if tuples_as_lists and isinstance(v, tuple) else v)
     return out
 
 

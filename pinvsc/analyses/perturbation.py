@@ -76,7 +76,7 @@ class Perturbation(ABC):
 
     def describe(self) -> dict:
         """The class and the fields, JSON-ready (``PERTURBATIONS.from_description`` rebuilds it)."""
-        return describe_instance(self)
+        return describe_instance(self, tuples_as_lists=True)
 
 
 def uniform_scale(rng, half_width: float, size):

@@ -343,7 +343,7 @@ def _run(arm, ref, controller, plan: RunPlan, sampled: SampledReference, wall0: 
 
 def _pinocchio_calls(arm, spec, state, threads):
     """The linearisation the kernel reads and what Python calls for each thing it yields."""
-    X, S = state.X, state.S
+    X, S = state.X, state.stages
     if spec.exact:
         pool = pin.ModelPool(arm.model, threads)
         # Transposed views share memory with the (K, n) blocks: Pinocchio reads

@@ -45,7 +45,7 @@ SPEC_FIELDS = {
     "theta_rd": f8_2,  # (M + 1, n) its rate
     "P": f8_2,  # (13, n) per-joint plant parameters, rows kern.P_*
     "N": f8_1,  # (n,) gear ratios (the sensor's scale)
-    "S": f8_1,  # (P,) the sensor's parameters, sensor.parameters(period)
+    "sensor_params": f8_1,  # (P,) the sensor's parameters, sensor.parameters(period)
     "G": f8_3,  # (rows, K, n) the controller's parameters
     "noise": f8_3,  # (M + 1 or 1, K, n) the sensor's angle noise per sample
     "u_ff": f8_2,  # (M + 1 or 1, n) the feedforward voltage applied at each sample (pinvsc.sim.feedforward)
@@ -71,7 +71,7 @@ STATE_FIELDS = {
     "LS": f8_3,  # the law's per-loop state
     "O": f8_3,  # (traces, K, n) the law's traced signals
     "C": f8_3,  # (4, K, n) applied voltage, errors, the chattering trigger's side, rows kern.C_*
-    "S": f8_3,  # (8, K, n) stage buffers, rows kern.S_*
+    "stages": f8_3,  # (8, K, n) the integrator's stage buffers, rows kern.S_*
     "B": f8_3,  # (delay, K, n) the voltages computed, not yet applied
     "A": f8_3,  # (8, K, n) accumulators, rows kern.A_*
     "A_path": f8_3,  # the accumulators at the path's end
@@ -175,19 +175,19 @@ def build(arm, controller, plan, sampled, X, law_state, recording):
     every = settings.dynamics_every
     noise, S_sensor, Z = sensor_arrays(sensor, settings.sample_period, M + 1, K, n)
     spec = Spec(theta_r=theta_r, theta_rd=np.ascontiguousarray(sampled.values["theta_d"]), P=P,
-                N=np.ascontiguousarray(P[kern.P_N]), S=S_sensor, G=G, noise=noise,
+                N=np.ascontiguousarray(P[kern.P_N]), sensor_params=S_sensor, G=G, noise=noise,
                 u_ff=np.ascontiguousarray(sampled.feedforward, dtype=np.float64), lower=arm.lower_limits,
                 upper=arm.upper_limits, rec_of=rec_of, rec_src=rec_src,
                 chunks=chunks(K, settings.threads, every == 1), h=float(h), period=float(settings.sample_period),
                 margin=float(settings.divergence_margin), band=float(settings.chattering_band),
                 substeps=int(settings.substeps), every=int(every), split=int(recording.split * settings.substeps),
                 measured=not sensor.perfect, exact=every == 1)
-    S = np.zeros((kern.N_STAGE_ROWS, K, n))
-    kern.init_friction(X, P, S)
+    stages = np.zeros((kern.N_STAGE_ROWS, K, n))
+    kern.init_friction(X, P, stages)
     A = np.zeros((kern.N_ACCUMULATORS, K, n))
     A[kern.A_IPEAK] = np.abs(X[kern.X_I])
     state = State(X=X, Mt=X if sensor.perfect else np.zeros((2, K, n)), Z=Z, LS=law_state,
-                  O=np.zeros((len(traces), K, n)), C=np.zeros((kern.N_SIGNAL_ROWS, K, n)), S=S,
+                  O=np.zeros((len(traces), K, n)), C=np.zeros((kern.N_SIGNAL_ROWS, K, n)), stages=stages,
                   # the computation delay's voltages, in slot order; at rest the holding voltage R I
                   B=np.repeat((arm.drive_arrays.resistance * X[kern.X_I])[None], settings.delay, axis=0),
                   A=A, A_path=np.zeros_like(A), alive=np.ones(K, dtype=np.bool_), died_at=np.full(K, np.nan),

@@ -53,7 +53,7 @@ def _sample(k, r, law, sensor, measured, X, Mt, Z, LS, O, C, A, B, alive, Rec, s
     """Measure (the ``sensor``'s law), control (the controller's ``law``) and record run r at sample k."""
     if measured:
         noise = spec.noise[k if spec.noise.shape[0] > 1 else 0]
-        sensor(X, spec.N, spec.S, noise, spec.period, Mt, Z, k == 0, r)
+        sensor(X, spec.N, spec.sensor_params, noise, spec.period, Mt, Z, k == 0, r)
     last = spec.u_ff.shape[0] - 1  # the feedforward table: a row per sample, or one row of zeros (none)
     kern.control_k(law, measured, spec.theta_r[k], spec.theta_rd[k], Mt, spec.P, spec.G, LS, O, alive, C, A,
                    spec.period, B, k % max(B.shape[0], 1), r, spec.u_ff[min(k, last)],
@@ -76,7 +76,7 @@ def _steps(k0, k1, p0, p1, parts, law, sensor, spec, state, lin):
     the parts. The named tuples are unpacked here, once per call (an array
     taken from a tuple costs a reference count).
     """
-    X, Mt, Z, LS, O, C, S, B, A = state.X, state.Mt, state.Z, state.LS, state.O, state.C, state.S, state.B, state.A
+    X, Mt, Z, LS, O, C, S, B, A = state.X, state.Mt, state.Z, state.LS, state.O, state.C, state.stages, state.B, state.A
     alive, died_at, Rec = state.alive, state.died_at, state.Rec
     P, lower, upper, h, sub, measured = spec.P, spec.lower, spec.upper, spec.h, spec.substeps, spec.measured
     Minv, Aq, Av, a0, q0, v0, t0 = lin.Minv, lin.Aq, lin.Av, lin.a0, lin.q0, lin.v0, lin.tau0

@@ -314,3 +314,24 @@ def test_cli_error_with_a_cause_prints_one_line(tmp_path, capsys):
     assert len(lines) == 1, captured.err
     assert lines[0].startswith("pinvsc: error: --controller ") and "neither a scenario TOML" in lines[0]
     assert "Traceback" not in captured.err + captured.out and "caused" not in captured.err
+
+
+def test_a_scenario_error_carries_its_file_section_and_key(tmp_path):
+    """Callers read where a scenario is wrong from the error's fields, not from its message."""
+    from pinvsc.errors import ScenarioError
+    from pinvsc.scenario.files import load_scenario
+
+    from pinvsc.scenario.schema import bundled_scenario
+
+    text = bundled_scenario().read_text()
+    bad = tmp_path / "bad.toml"
+    bad.write_text(text.replace("k_sigma = 0.01", "k_sigma = 0.01\nkappa = 3.0", 1))
+    with pytest.raises(ScenarioError) as info:
+        load_scenario(bad)
+    err = info.value
+    assert (err.file, err.section, err.key) == (str(bad), "controller", "kappa")
+    assert "[controller] kappa" in str(err)
+    bad.write_text(text.replace("[simulation]", '[simulation]\nfeedforward = "inverse"', 1))
+    with pytest.raises(ScenarioError) as info:
+        load_scenario(bad)
+    assert (info.value.section, info.value.key) == ("simulation", "feedforward")

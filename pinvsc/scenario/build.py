@@ -37,7 +37,8 @@ def add_payload(payload: PayloadSpec | None, arm, source: Path):
     if payload.frame not in frames:
         near = difflib.get_close_matches(payload.frame, frames, n=5, cutoff=0.5)
         raise ScenarioError(f"{where(source, 'arm', 'payload.frame')} = {payload.frame!r}: no such frame in the "
-                            "model; " + (f"nearest: {', '.join(near)}" if near else f"frames: {', '.join(frames)}"))
+                            "model; " + (f"nearest: {', '.join(near)}" if near else f"frames: {', '.join(frames)}"),
+                            file=str(source), section='arm', key='payload.frame')
     return arm.perturbed(payload_kg=payload.mass, payload_frame=payload.frame, payload_offset=list(payload.offset))
 
 
@@ -53,12 +54,14 @@ def build_arm(spec: ArmSpec, source: Path):
         if exc.name not in spec.joint_drives:
             raise
         raise ScenarioError(f"{where(source, 'drives.joints', exc.name)}: no such driven joint; joints: "
-                            f"{', '.join(exc.joints)}") from exc
+                            f"{', '.join(exc.joints)}",
+                            file=str(source), section='drives.joints', key=exc.name) from exc
     except DriveError as exc:
         given = [k for k, s in getattr(exc, "sources", {}).items() if s == "scenario"]
         if given:  # the drive the scenario's values make breaks a rule (docs/urdf-drive-format.md)
             section = f"drives.joints.{exc.joint}" if exc.joint in spec.joint_drives else "drives"
-            raise ScenarioError(f"{where(source, section)} ({', '.join(given)}): {exc}") from exc
+            raise ScenarioError(f"{where(source, section)} ({', '.join(given)}): {exc}",
+                                file=str(source), section=section) from exc
         if "has no drive value" not in str(exc):
             raise
         raise ScenarioError(f"{Path(source).name}: {exc}; a scenario with auto drives: `pinvsc init --urdf FILE "
@@ -71,7 +74,8 @@ def start_posture(spec: PathSpec, arm, source: Path) -> np.ndarray | None:
     if spec.q0 is None:
         return None
     if len(spec.q0) != arm.nv:
-        raise ScenarioError(f"{where(source, 'path', 'q0')} has {len(spec.q0)} values; give {arm.nv}")
+        raise ScenarioError(f"{where(source, 'path', 'q0')} has {len(spec.q0)} values; give {arm.nv}",
+                            file=str(source), section='path', key='q0')
     return np.array(spec.q0, dtype=float)
 
 
@@ -87,7 +91,7 @@ def line_path(spec: PathSpec, arm, q0, source: Path):
         return (spec.path_type or Line)(start, end, **spec.arguments)
     except ParameterError as exc:
         key = "end" if spec.end is not None else "offset"
-        raise ScenarioError(f"{where(source, 'path', key)}: {exc}") from exc
+        raise ScenarioError(f"{where(source, 'path', key)}: {exc}", file=str(source), section='path', key=key) from exc
 
 
 def build_reference(spec: PathSpec, arm, source: Path):
@@ -108,4 +112,5 @@ def build_reference(spec: PathSpec, arm, source: Path):
         return path_reference(arm, path, spec.duration, spec.profile, spec.blend, q0=q0, rotation=rotation,
                               hold=spec.hold, orientation=spec.orientation)
     except ParameterError as exc:
-        raise ScenarioError(f"{where(source, 'path', 'file' if spec.file is not None else None)}: {exc}") from exc
+        raise ScenarioError(f"{where(source, 'path', 'file' if spec.file is not None else None)}: {exc}",
+                            file=str(source), section='path', key='file' if spec.file is not None else None) from exc

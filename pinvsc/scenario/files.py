@@ -106,7 +106,8 @@ def urdf_location(sc: ScenarioFile) -> tuple[Path, list[str]]:
     arm = sc.section("arm")
     dirs = arm.get("package_dirs", [])
     if not isinstance(dirs, list) or not all(isinstance(d, str) for d in dirs):
-        raise ScenarioError(f"{sc.where('arm', 'package_dirs')} must be a list of folder names")
+        raise ScenarioError(f"{sc.where('arm', 'package_dirs')} must be a list of folder names",
+                            file=str(sc.source), section='arm', key='package_dirs')
     dirs = [str((sc.source.parent / d).resolve()) for d in dirs]
     return resolve_urdf(arm["urdf"], sc.source.parent, dirs, sc.where("arm", "urdf"))
 
@@ -130,7 +131,8 @@ def payload_spec(sc: ScenarioFile) -> PayloadSpec | None:
     where = lambda key: f"{sc.where('arm', f'payload.{key}')}"  # noqa: E731
     if not isinstance(spec, dict):
         raise ScenarioError(f"{sc.where('arm', 'payload')} must be a table, e.g. payload = "
-                            '{ frame = "tool", mass = 0.5, offset = [0, 0, 0.02] }')
+                            '{ frame = "tool", mass = 0.5, offset = [0, 0, 0.02] }',
+                            file=str(sc.source), section='arm', key='payload')
     for key in spec:
         if key not in PAYLOAD_KEYS:
             raise ScenarioError(f"{where(key)}: unknown key; valid: {', '.join(PAYLOAD_KEYS)}")

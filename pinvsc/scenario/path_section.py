@@ -44,10 +44,11 @@ def check_kind_keys(sc: ScenarioFile, kind: str, cls, path: dict) -> None:
     valid = PATH_COMMON + cls.scenario_keys()
     for key in path:
         if key not in path_keys((cls,)):
-            raise ScenarioError(f"{sc.where('path', key)}: unknown key; valid: {', '.join(path_keys((cls,)))}")
+            raise ScenarioError(f"{sc.where('path', key)}: unknown key; valid: {', '.join(path_keys((cls,)))}",
+                                file=str(sc.source), section='path', key=key)
         if key not in valid:
             raise ScenarioError(f"{sc.where('path', key)}: not a key of kind = {kind!r}; kind = {kind!r} takes "
-                                f"{', '.join(valid)}")
+                                f"{', '.join(valid)}", file=str(sc.source), section='path', key=key)
 
 
 def key_at_fault(exc: Exception, keys) -> str | None:
@@ -61,14 +62,17 @@ def construct_path(sc: ScenarioFile, cls, kwargs: dict):
     try:
         return cls(**kwargs)
     except ParameterError as exc:
-        raise ScenarioError(f"{sc.where('path', key_at_fault(exc, kwargs))}: {exc}") from exc
+        raise ScenarioError(f"{sc.where('path', key_at_fault(exc, kwargs))}: {exc}",
+                            file=str(sc.source), section='path', key=key_at_fault(exc, kwargs)) from exc
     except TypeError as exc:  # a user's class whose constructor refuses its own fields
-        raise ScenarioError(f"{sc.where('path')}: {cls.__name__} cannot be built: {exc}") from exc
+        raise ScenarioError(f"{sc.where('path')}: {cls.__name__} cannot be built: {exc}",
+                            file=str(sc.source), section='path') from exc
 
 
 def required(sc: ScenarioFile, path: dict, kind: str, key: str, what: str) -> None:
     if key not in path:
-        raise ScenarioError(f"{sc.where('path', key)} is required for kind = {kind!r}: {what}")
+        raise ScenarioError(f"{sc.where('path', key)} is required for kind = {kind!r}: {what}",
+                            file=str(sc.source), section='path', key=key)
 
 
 def field_defaults(cls) -> dict:
@@ -117,12 +121,13 @@ def file_shape(sc: ScenarioFile, cls, kind: str, path: dict):
     name = path["file"]
     if not isinstance(name, str) or not name.strip():
         raise ScenarioError(f"{sc.where('path', 'file')} = {name!r} must be a file name (text), relative to "
-                            "the scenario's folder")
+                            "the scenario's folder", file=str(sc.source), section='path', key='file')
     file = (sc.source.parent / name).expanduser().resolve()
     try:
         return cls.from_csv(file), file
     except ParameterError as exc:
-        raise ScenarioError(f"{sc.where('path', 'file')} = {name!r}: {exc}") from exc
+        raise ScenarioError(f"{sc.where('path', 'file')} = {name!r}: {exc}",
+                            file=str(sc.source), section='path', key='file') from exc
 
 
 def path_shape(sc: ScenarioFile, kind: str, cls, path: dict):
@@ -148,7 +153,8 @@ def read_orientation(sc: ScenarioFile, path: dict, kind: str, cls) -> str:
                             "forward kinematics of its rows): 'follow', the default; remove orientation")
     if orientation != "hold" and "tool_rpy" in path:
         raise ScenarioError(f"{sc.where('path', 'tool_rpy')}: a tool orientation with orientation = "
-                            f"\"{orientation}\" (which does not hold one); remove tool_rpy or set orientation = \"hold\"")
+                            f"\"{orientation}\" (which does not hold one); remove tool_rpy or set orientation = \"hold\"",
+                            file=str(sc.source), section='path', key='tool_rpy')
     return orientation
 
 
@@ -162,7 +168,8 @@ def path_timing(sc: ScenarioFile, path: dict, kind: str, shape) -> tuple:
                 # a CSV of poses may leave its t column out (joint rows may not)
                 drop = " (or drop the file's t column to time it by a profile)" if not shape.joint_space else ""
                 raise ScenarioError(f"{sc.where('path', key)}: the {kind} file is timed (its times last "
-                                    f"{shape.duration:g} s) and is followed at its times; remove {key}{drop}")
+                                    f"{shape.duration:g} s) and is followed at its times; remove {key}{drop}",
+                                    file=str(sc.source), section='path', key=key)
         return None, None, 0.25
     duration = path.get("duration", "shortest")
     if duration != "shortest":
@@ -180,7 +187,8 @@ def path_hold(sc: ScenarioFile, path: dict) -> float | None:
     hold = number(sc, "path", "hold", path["hold"], positive=False)
     if not 0.0 <= hold <= MAX_HOLD:
         raise ScenarioError(f"{sc.where('path', 'hold')} = {path['hold']!r} must be a finite number of "
-                            f"seconds in [0, {MAX_HOLD:g}] (0: no hold)")
+                            f"seconds in [0, {MAX_HOLD:g}] (0: no hold)",
+                            file=str(sc.source), section='path', key='hold')
     return hold
 
 
@@ -188,7 +196,7 @@ def two_point_arguments(sc: ScenarioFile, cls, path: dict) -> dict:
     """A two-point path's fields besides ``start`` and ``end``, checked (``end`` xor ``offset`` is given)."""
     if ("end" in path) == ("offset" in path):
         raise ScenarioError(f"{sc.where('path')}: give exactly one of end = [x, y, z] or offset = [dx, dy, dz] "
-                            f"[m] (kind = {path.get('kind', 'line')!r})")
+                            f"[m] (kind = {path.get('kind', 'line')!r})", file=str(sc.source), section='path')
     defaults = field_defaults(cls)
     out = {}
     for key in cls.scenario_arguments()[2:]:

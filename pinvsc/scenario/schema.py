@@ -122,7 +122,8 @@ def plugin_class(sc: ScenarioFile, registry, section: str, key: str, value):
             return registry.class_from_file((sc.source.parent / module).expanduser(), qualname)
         return registry.resolve({"class": value})
     except PinvscError as exc:
-        raise ScenarioError(f"{sc.where(section, key)} = {value!r}: {exc}") from exc
+        raise ScenarioError(f"{sc.where(section, key)} = {value!r}: {exc}",
+                            file=str(sc.source), section=section, key=key) from exc
 
 
 def bundled_scenario(name: str = "paper_arm") -> Path:
@@ -250,25 +251,30 @@ def check_structure(sc: ScenarioFile) -> None:
         if keys is not None:
             for key in value:
                 if key not in keys:
-                    raise ScenarioError(f"{sc.where(name, key)}: unknown key; valid: {', '.join(keys)}")
+                    raise ScenarioError(f"{sc.where(name, key)}: unknown key; valid: {', '.join(keys)}",
+                                        file=str(sc.source), section=name, key=key)
     arm = sc.section("arm")
     for key in ("urdf", "tool_frame"):
         if not isinstance(arm.get(key), str) or not arm.get(key):
-            raise ScenarioError(f"{sc.where('arm', key)} is required: a text value")
+            raise ScenarioError(f"{sc.where('arm', key)} is required: a text value",
+                                file=str(sc.source), section='arm', key=key)
     drives = sc.section("drives")
     for key in DRIVE_FIELDS:
         if key in drives:
             drive_number(sc, "drives", key, drives[key])
     joints = drives.get("joints", {})
     if not isinstance(joints, dict):
-        raise ScenarioError(f"{sc.where('drives', 'joints')}: give [drives.joints.NAME] tables")
+        raise ScenarioError(f"{sc.where('drives', 'joints')}: give [drives.joints.NAME] tables",
+                            file=str(sc.source), section='drives', key='joints')
     for jname, spec in joints.items():
         if not isinstance(spec, dict):
-            raise ScenarioError(f"{sc.where('drives.joints', jname)}: give a table of drive fields")
+            raise ScenarioError(f"{sc.where('drives.joints', jname)}: give a table of drive fields",
+                                file=str(sc.source), section='drives.joints', key=jname)
         for key, value in spec.items():
             if key not in DRIVE_FIELDS:
                 raise ScenarioError(f"{sc.where(f'drives.joints.{jname}', key)}: unknown key; valid: "
-                                    f"{', '.join(DRIVE_FIELDS)}")
+                                    f"{', '.join(DRIVE_FIELDS)}",
+                                    file=str(sc.source), section=f'drives.joints.{jname}', key=key)
             drive_number(sc, f"drives.joints.{jname}", key, value)
 
 
@@ -281,7 +287,8 @@ def drive_number(sc: ScenarioFile, section: str, key: str, value) -> float:
     try:
         return check_drive_field(key, value)
     except DriveError as exc:
-        raise ScenarioError(f"{sc.where(section, key)} = {value!r}: {exc}") from exc
+        raise ScenarioError(f"{sc.where(section, key)} = {value!r}: {exc}",
+                            file=str(sc.source), section=section, key=key) from exc
 
 
 def number(sc: ScenarioFile, section: str, key: str, value, positive: bool = True, integer: bool = False):
@@ -294,21 +301,24 @@ def number(sc: ScenarioFile, section: str, key: str, value, positive: bool = Tru
     if not ok:
         kind = "a whole number" if integer else "a finite number"
         raise ScenarioError(f"{sc.where(section, key)} = {value!r} must be {kind}"
-                            + (" > 0" if positive else ""))
+                            + (" > 0" if positive else ""), file=str(sc.source), section=section, key=key)
     return int(value) if integer else float(value)
 
 
 def vector(sc: ScenarioFile, section: str, key: str, value, size: int | None = None) -> list[float]:
     """A list of finite numbers (of length ``size``), else :class:`ScenarioError`."""
     if not isinstance(value, list):
-        raise ScenarioError(f"{sc.where(section, key)} = {value!r} must be a list of numbers")
+        raise ScenarioError(f"{sc.where(section, key)} = {value!r} must be a list of numbers",
+                            file=str(sc.source), section=section, key=key)
     out = [number(sc, section, key, v, positive=False) for v in value]
     if size is not None and len(out) != size:
-        raise ScenarioError(f"{sc.where(section, key)} has {len(out)} values; give {size}")
+        raise ScenarioError(f"{sc.where(section, key)} has {len(out)} values; give {size}",
+                            file=str(sc.source), section=section, key=key)
     return out
 
 
 def choice(sc: ScenarioFile, section: str, key: str, value, valid) -> str:
     if value not in valid:
-        raise ScenarioError(f"{sc.where(section, key)} = {value!r}; valid: {', '.join(map(str, valid))}")
+        raise ScenarioError(f"{sc.where(section, key)} = {value!r}; valid: {', '.join(map(str, valid))}",
+                            file=str(sc.source), section=section, key=key)
     return value

@@ -42,9 +42,10 @@ def construct(sc: ScenarioFile, section: str, cls, kwargs: dict):
     try:
         return cls(**kwargs)
     except PinvscError as exc:
-        raise ScenarioError(f"{sc.where(section)}: {exc}") from exc
+        raise ScenarioError(f"{sc.where(section)}: {exc}", file=str(sc.source), section=section) from exc
     except TypeError as exc:
-        raise ScenarioError(f"{sc.where(section)}: {cls.__name__} cannot be built: {exc}") from exc
+        raise ScenarioError(f"{sc.where(section)}: {cls.__name__} cannot be built: {exc}",
+                            file=str(sc.source), section=section) from exc
 
 
 def field_names(cls) -> list[str]:
@@ -87,7 +88,7 @@ def controller_spec(sc: ScenarioFile):
             continue
         if key not in valid:
             raise ScenarioError(f"{sc.where('controller', key)}: not a parameter of {cls.__name__}; "
-                                f"valid: {', '.join(valid)}")
+                                f"valid: {', '.join(valid)}", file=str(sc.source), section='controller', key=key)
         kwargs[key] = controller_value(sc, cls, key, value)
     return construct(sc, "controller", cls, kwargs)
 
@@ -110,7 +111,8 @@ def simulation_spec(sc: ScenarioFile) -> dict:
         try:
             SimSettings(**{key: value})
         except PinvscError as exc:
-            raise ScenarioError(f"{sc.where('simulation', key)} = {spec[key]!r}: {exc}") from exc
+            raise ScenarioError(f"{sc.where('simulation', key)} = {spec[key]!r}: {exc}",
+                                file=str(sc.source), section='simulation', key=key) from exc
     return out
 
 
@@ -147,7 +149,8 @@ def sensor_spec(sc: ScenarioFile):
     kwargs = {}
     for key, value in spec.items():
         if key not in valid:
-            raise ScenarioError(f"{sc.where('sensor', key)}: unknown key; valid: {', '.join(valid + ['type'])}")
+            raise ScenarioError(f"{sc.where('sensor', key)}: unknown key; valid: {', '.join(valid + ['type'])}",
+                                file=str(sc.source), section='sensor', key=key)
         kwargs[key] = sensor_value(sc, cls, key, value)
     return construct(sc, "sensor", cls, kwargs)
 
@@ -173,12 +176,13 @@ def optimize_spec(sc: ScenarioFile, controller=None) -> OptimizeSpec:
         try:
             solver_options(out.get("method", "nelder-mead"), options)
         except PinvscError as exc:
-            raise ScenarioError(f"{sc.where('optimize')}: {exc}") from exc
+            raise ScenarioError(f"{sc.where('optimize')}: {exc}", file=str(sc.source), section='optimize') from exc
         out["options"] = options
     for key in ("bounds", "constraints"):
         if key in spec and not isinstance(spec[key], dict):
             raise ScenarioError(f"{sc.where('optimize', key)} must be a table, e.g. {key} = "
-                                + ("{ lam = [1, 200] }" if key == "bounds" else "{ effort_ratio_max = 1.0 }"))
+                                + ("{ lam = [1, 200] }" if key == "bounds" else "{ effort_ratio_max = 1.0 }"),
+                                file=str(sc.source), section='optimize', key=key)
     if "bounds" in spec:
         skipped = other_laws_keys(sc, "optimize", type(controller), spec["bounds"]) if controller is not None else []
         out["bounds"] = {k: tuple(vector(sc, "optimize", f"bounds.{k}", v, 2)) for k, v in spec["bounds"].items()
@@ -187,11 +191,13 @@ def optimize_spec(sc: ScenarioFile, controller=None) -> OptimizeSpec:
     if "default_constraints" in spec:
         if not isinstance(spec["default_constraints"], bool):
             raise ScenarioError(f"{sc.where('optimize', 'default_constraints')} = {spec['default_constraints']!r} "
-                                "must be true or false")
+                                "must be true or false",
+                                file=str(sc.source), section='optimize', key='default_constraints')
         out["default_constraints"] = spec["default_constraints"]
     if "tune" in spec:
         if not isinstance(spec["tune"], list) or not all(isinstance(t, str) for t in spec["tune"]):
-            raise ScenarioError(f"{sc.where('optimize', 'tune')} must be a list of parameter names")
+            raise ScenarioError(f"{sc.where('optimize', 'tune')} must be a list of parameter names",
+                                file=str(sc.source), section='optimize', key='tune')
         out["tune"] = list(spec["tune"])
     demand = out.get("constraints", {}).get("ew_max_mm") if "demand_mm" in spec else None
     return OptimizeSpec(out, demand)
@@ -206,7 +212,8 @@ def constraints_spec(sc: ScenarioFile, spec: dict) -> dict:
     for key, value in spec.get("constraints", {}).items():
         if key not in CONSTRAINABLE + criteria():
             raise ScenarioError(f"{sc.where('optimize', f'constraints.{key}')}: unknown metric; valid: "
-                                f"{', '.join(CONSTRAINABLE + criteria())}")
+                                f"{', '.join(CONSTRAINABLE + criteria())}",
+                                file=str(sc.source), section='optimize', key=f'constraints.{key}')
         cons[key] = None if value is False else number(sc, "optimize", f"constraints.{key}", value)
     if "demand_mm" in spec:
         cons["ew_max_mm"] = number(sc, "optimize", "demand_mm", spec["demand_mm"])

@@ -101,7 +101,9 @@ RANGES = {
     ("path", "points"): lambda x: isinstance(x, list) and len(x) >= 2 and all(_vector(3)(p) for p in x),
     ("path", "blend_radius"): _in(0.0), ("path", "center"): _vector(3),
     ("path", "radius"): _in(0.0, lo_open=True), ("path", "normal"): _vector(3),
-    ("path", "turns"): _in(0.0, lo_open=True), ("path", "start_angle"): _real, ("path", "file"): ANY,
+    # turns: Circle's own range, |turns| <= 1000 and not 0 (< 0 runs clockwise, docs/paths.md)
+    ("path", "turns"): lambda x: _in(-1000.0, 1000.0)(x) and x != 0, ("path", "start_angle"): _real,
+    ("path", "file"): ANY,
     # [controller] (pinvsc/control/vsc.py: lam >= 0; k_sigma, delta > 0; gamma > 0, 0 only with a warning)
     ("controller", "type"): lambda x: x == "vsc",  # another law refuses the VSC's gains
     ("controller", "switch"): lambda x: x in ("sat", "sign"),

@@ -123,3 +123,20 @@ def test_animation_magnification_follows_the_error(ref):
     assert auto_magnify(line, 2.988) == 2.0
     assert auto_magnify(line, 1e-9) == 1000.0 and auto_magnify(line, 50.0) == 1.0
     assert auto_magnify(line, float("inf")) == 1.0  # a diverged run is drawn true
+
+
+def test_a_log_gets_one_line_per_phase_not_a_progress_bar(tmp_path):
+    """With stderr redirected to a file, optimize writes a plain line when its search starts and no
+    carriage-return updates (a terminal gets the tqdm bar)."""
+    import subprocess
+    import sys
+
+    log = tmp_path / "err.txt"
+    with open(log, "w") as err:
+        proc = subprocess.run([sys.executable, "-m", "pinvsc.cli", "optimize", "--switch", "sat", "--maxiter", "8",
+                               "--out", str(tmp_path / "o.json")], stderr=err, stdout=subprocess.DEVNULL,
+                              timeout=600)
+    text = log.read_text()
+    assert proc.returncode in (0, 3), text
+    assert "\r" not in text
+    assert "stage 1/1: started (8 at most)" in text

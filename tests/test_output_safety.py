@@ -387,14 +387,15 @@ def test_ctrl_c_in_optimize_without_out_prints_the_best_so_far(monkeypatch, caps
 @pytest.mark.parametrize("sig, code, said", [(signal.SIGINT, 130, "Ctrl-C"), (signal.SIGTERM, 143, "SIGTERM")])
 def test_a_stop_signal_during_optimize_saves_the_best_so_far(tmp_path, sig, code, said):
     out = tmp_path / "x.json"
-    proc = _cli("optimize", "--maxiter", "5000", *FAST, "--out", str(out))  # the progress bar says when it runs
+    proc = _cli("optimize", "--maxiter", "5000", *FAST, "--out", str(out))  # the log's line says when it runs
     seen, deadline = b"", time.monotonic() + 240
-    while b"best=" not in seen and time.monotonic() < deadline:
+    while b"stage 1/1: started" not in seen and time.monotonic() < deadline:
         chunk = proc.stderr.read1(4096)
         if not chunk:
             break
         seen += chunk
-    assert b"best=" in seen, seen.decode(errors="replace")
+    assert b"stage 1/1: started" in seen, seen.decode(errors="replace")
+    time.sleep(0.5)  # well into the search
     proc.send_signal(sig)
     _, err = proc.communicate(timeout=120)
     err = err.decode()

@@ -157,7 +157,12 @@ class Objective:
 
 
 def progress_bar(enabled, total, desc):
+    """A tqdm bar of ``total`` steps on a terminal; in a log (stderr not a terminal) one plain line
+    saying the phase started, no carriage-return updates; None when not ``enabled``."""
     if not enabled:
+        return None
+    if not sys.stderr.isatty():
+        print(f"{desc}: started ({total} at most)", file=sys.stderr, flush=True)
         return None
     from tqdm import tqdm
 

@@ -6,8 +6,8 @@ velocity loop around each motor. Sampled at ``T_s`` with ``d`` samples of
 computation delay, through the armature's ``L/R`` lag, that loop is stable
 only below a gain ``K_d,max``; at and beyond it the voltage flips every one
 or two samples (the two-sample limit cycle that reads as chattering). Per
-joint, with ``J`` the inertia the motor sees (``M_ii / N^2``, rotor
-included), the loop is
+joint, with ``J`` the inertia the motor sees (:func:`apparent_inertia`:
+``1 / (M^-1)_ii / N^2``, rotor included, the other joints free), the loop is
 
 .. math:: J \\dot\\omega = K_t i, \\qquad L \\dot i = u - R i - K_e \\omega,
           \\qquad u_k = -K_d\\,\\omega_{k-d}

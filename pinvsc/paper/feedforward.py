@@ -12,16 +12,11 @@ never use it: the paper has no feedforward.
 
 from __future__ import annotations
 
-import math
-
 from pinvsc.control import VSC, from_description, paper_vsc
+from pinvsc.paper.report_sections import fmt as _fmt
 from pinvsc.sim.feedforward import FEEDFORWARDS
 
 KEPT = ("ew_max_mm", "ew_end_mm", "energy_J", "ITAE", "chattering_max_hz", "peak_voltage_V")
-
-
-def _fmt(v, digits: int = 4) -> str:
-    return "-" if v is None or not math.isfinite(v) else f"{v:.{digits}g}"
 
 
 def _metrics(arm, ref, controller, settings) -> dict:
@@ -35,9 +30,8 @@ def feedforward_runs(config, arm, ref, tasks: dict, log, settings=None) -> dict:
     """The section's data: runs per (gains, mode), the re-tuned optimum and the robustness figures."""
     from pinvsc.analyses.monte_carlo import Perturbations, robustness
     from pinvsc.paper.config import MODEL_ERROR
-    from pinvsc.tuning.search import optimize
-
     from pinvsc.sim.settings import CHATTERING_BAND
+    from pinvsc.tuning.search import optimize
 
     # beyond the paper: chattering counted as pinvsc does elsewhere, across +-1 % U_max (with the paper's
     # "any change of sign", a feedback voltage of microvolts around zero would count)

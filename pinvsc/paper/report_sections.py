@@ -12,8 +12,12 @@ ROBUSTNESS_FIGURE = "robustness.png"
 PARETO_FIGURE = "pareto_sat.png"
 
 
-def _fmt(v, digits: int = 4) -> str:
+def fmt(v, digits: int = 4) -> str:
+    """A report cell: ``digits`` significant digits, "-" for a missing or infinite value."""
     return "-" if v is None or not np.isfinite(v) else f"{v:.{digits}g}"
+
+
+_fmt = fmt
 
 
 def robustness_section(results: dict) -> list[str]:

@@ -31,25 +31,22 @@ from pinvsc.model.drives import armature_voltage
 from pinvsc.sim.settings import FEEDFORWARDS  # noqa: F401 (the modes, re-exported)
 
 
-def joint_torques(arm, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray, mode: str) -> np.ndarray:
-    """The joint torques ``(T, n)`` the feedforward supplies along ``q, qd, qdd`` ``(T, n)``."""
-    if mode == "gravity":
-        return arm.gravity(q)
-    return arm.rnea(q, qd, qdd) + arm.friction(qd)
+def holding_voltage(drives, torque: np.ndarray) -> np.ndarray:
+    """The static armature voltage ``R tau / (N K_t)`` [V] that makes joint torque ``tau`` at rest."""
+    return drives.resistance * torque / (drives.gear_ratio * drives.torque_constant)
 
 
 def voltage_table(arm, samples: dict, period: float, mode: str) -> np.ndarray:
     """The feedforward voltage ``(T, n)`` [V] at the T sample instants of ``samples`` (a reference's
     :meth:`~pinvsc.paths.reference.Reference.sample`: ``q``, ``qd``, ``qdd``), indexed by the sample
     it is applied at; ``(1, n)`` zeros for ``"none"``."""
-    n = samples["q"].shape[1]
+    q = samples["q"]
     if mode == "none":
-        return np.zeros((1, n))
-    q, qd, qdd = samples["q"], samples["qd"], samples["qdd"]
-    tau = joint_torques(arm, q, qd, qdd, mode)
+        return np.zeros((1, q.shape[1]))
     if mode == "gravity":
-        D = arm.drive_arrays
-        return np.ascontiguousarray(D.resistance * tau / (D.gear_ratio * D.torque_constant))
+        return np.ascontiguousarray(holding_voltage(arm.drive_arrays, arm.gravity(q)))
+    qd = samples["qd"]
+    tau = arm.rnea(q, qd, samples["qdd"]) + arm.friction(qd)  # rigid body, N^2 J_m and friction
     return np.ascontiguousarray(armature_voltage(arm.drive_arrays, tau, qd, period))
 
 
@@ -58,5 +55,4 @@ def resting_voltage(arm, q0: np.ndarray, mode: str) -> np.ndarray:
     (the equilibrium initial state holds the arm with it)."""
     if mode == "none":
         return np.zeros(len(q0))
-    D = arm.drive_arrays
-    return D.resistance * arm.gravity(np.asarray(q0, dtype=float)) / (D.gear_ratio * D.torque_constant)
+    return holding_voltage(arm.drive_arrays, arm.gravity(np.asarray(q0, dtype=float)))

@@ -405,6 +405,37 @@ def test_a_stop_signal_during_optimize_saves_the_best_so_far(tmp_path, sig, code
     assert f"pinvsc: optimize interrupted ({said}) after {result['nfev']} runs" in err
 
 
+_EXEC_INTERRUPT = """
+import sys
+from pinvsc.tuning.objective import Objective
+real, calls = Objective.__call__, []
+
+def call(obj, X):
+    calls.append(1)
+    if len(calls) == 4:  # as when Ctrl-C lands in a lazy import's dataclass, made by exec of a string
+        exec("raise KeyboardInterrupt")
+    return real(obj, X)
+
+Objective.__call__ = call
+from pinvsc.cli.parser import main
+sys.exit(main(sys.argv[1:]))
+"""
+
+
+def test_ctrl_c_inside_an_exec_of_a_string_still_ends_with_130(tmp_path):
+    """CPython marks an interrupt escaping exec("...") as unhandled and, unless the mark is cleared,
+    ends the process by SIGINT (-2) after the CLI saved its result and returned 130. Run with ``-m``,
+    as ``python -m pinvsc.cli``: the path where CPython checks the mark at exit."""
+    out = tmp_path / "x.json"
+    (tmp_path / "exec_interrupt_driver.py").write_text(_EXEC_INTERRUPT)
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(ROOT), str(tmp_path)])}
+    proc = subprocess.run([sys.executable, "-m", "exec_interrupt_driver", "optimize", "--maxiter", "50",
+                           "--quiet", *FAST, "--out", str(out)], env=env, capture_output=True, timeout=240)
+    err = proc.stderr.decode()
+    assert proc.returncode == 130, err
+    assert json.loads(out.read_text())["interrupted"] is True and "Traceback" not in err
+
+
 def test_ctrl_c_in_a_later_stage_keeps_the_finished_stages_optima(tmp_path, monkeypatch, capsys):
     """joint-per-loop, stopped in loop 2's search: loop 1 at its optimum, loop 2 at its best so far,
     loop 3 at the start values."""

@@ -19,3 +19,15 @@ class Terminated(KeyboardInterrupt):
     Here, beside the exit codes, so that the parser (which raises it) and the commands (which tell it
     from Ctrl-C) share the class without importing each other.
     """
+
+
+def forget_interrupt_in_exec() -> None:
+    """Clear CPython's "unhandled Ctrl-C" mark: every interrupt has been handled once ``main`` ends.
+
+    CPython marks an interrupt that escapes ``exec``/``eval`` of a string (a dataclass or a namedtuple
+    being made during a lazy import, scipy.stats' for one) as unhandled, even when a caller catches it;
+    at exit the interpreter then kills itself with SIGINT (status -2), after ``main`` has saved the
+    results and returned 130. The mark is reset at the start of each such ``exec``
+    (``run_eval_code_obj`` in CPython's pythonrun.c), so one empty ``exec`` of a string clears it.
+    """
+    exec("None")  # noqa: S102 -- a constant, for the side effect above

@@ -22,7 +22,7 @@ import os
 import sys
 import warnings
 
-from pinvsc.cli.exit_codes import EXIT_BAD_INPUT, HELP as EXIT_HELP, Terminated
+from pinvsc.cli.exit_codes import EXIT_BAD_INPUT, HELP as EXIT_HELP, Terminated, forget_interrupt_in_exec
 from pinvsc.errors import PinvscError
 
 # Choices the parser offers without importing the modules that define them;
@@ -350,18 +350,6 @@ def _format_warning(message, category, filename, lineno, line=None) -> str:
     return _PYTHON_FORMAT(message, category, filename, lineno, line)
 
 
-def _forget_interrupt_in_exec() -> None:
-    """Clear CPython's "unhandled Ctrl-C" mark: every interrupt has been handled once ``main`` ends.
-
-    CPython marks an interrupt that escapes ``exec``/``eval`` of a string (a dataclass or a namedtuple
-    being made during a lazy import, scipy.stats' for one) as unhandled, even when a caller catches it;
-    at exit the interpreter then kills itself with SIGINT (status -2), after ``main`` has saved the
-    results and returned 130. The mark is reset at the start of each such ``exec``
-    (``run_eval_code_obj`` in CPython's pythonrun.c), so one empty ``exec`` of a string clears it.
-    """
-    exec("None")  # noqa: S102 -- a constant, for the side effect above
-
-
 def main(argv=None) -> int:
     import signal
 
@@ -394,7 +382,7 @@ def main(argv=None) -> int:
         _say(f"pinvsc: {what}; workers stopped, files already written are complete")
         return 143 if isinstance(stop, Terminated) else 130
     finally:
-        _forget_interrupt_in_exec()
+        forget_interrupt_in_exec()
         if previous is not None:
             signal.signal(signal.SIGTERM, previous)
         for stream, errors in old_streams:

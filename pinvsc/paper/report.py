@@ -8,7 +8,8 @@ from pathlib import Path
 import numpy as np
 
 from pinvsc.paper.feedforward import feedforward_section
-from pinvsc.paper.report_sections import PARETO_FIGURE, ROBUSTNESS_FIGURE, pareto_section, robustness_section
+from pinvsc.paper.report_sections import (PARETO_FIGURE, ROBUSTNESS_FIGURE, pareto_section, robustness_section,
+                                         timings_line)
 from pinvsc.paper import data as P
 from pinvsc.paper.bands import band_note, band_text, stored_band
 from pinvsc.sim.acceptance import CHATTERING_HZ, DEMAND_MM
@@ -289,7 +290,8 @@ def _head(results: dict, config) -> list[str]:
         "paper's non-optimal gains (K_σ 0.01, λ 13.74, γ 3.837, δ 0.05), bounds λ ∈ [1, 200], γ ∈ [0.2, 12] V.",
         f"Total wall time {results.get('wall_time_s', float('nan')):.0f} s on "
         f"{results['versions'].get('cpus', '?')} cores (optimisations "
-        f"{sum(t['wall_time_s'] for t in T.values()):.0f} s of search time, run in parallel).", "",
+        f"{sum(t['wall_time_s'] for t in T.values()):.0f} s of search time, run in parallel). "
+        + timings_line(results), "",
         "## Claims", "", "Each verdict is computed from our numbers; beside it, the same test on the paper's own "
         "Tables 1-6 and non-optimal figures (the e_wmax its Tables 1-2 imply; its columns 1-2 stand in for the "
         "all-loops run it does not print; C6's run counts are not in its tables): what the paper's numbers "

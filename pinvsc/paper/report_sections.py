@@ -69,3 +69,14 @@ def pareto_section(results: dict) -> list[str]:
             tab(["E [J]", "e_wmax [mm]", "gains", "found by"], rows), "",
             tab(["marked", "E [J]", "e_wmax [mm]", "against the front"], marks), "",
             f"![{PARETO_FIGURE}]({PARETO_FIGURE})", ""]
+
+
+def timings_line(results: dict) -> str:
+    """Where this run's wall time went, section by section (``results["timings"]``; empty when absent,
+    e.g. every section was resumed)."""
+    parts = []
+    for name, t in (results.get("timings") or {}).items():
+        runs = t.get("runs")
+        parts.append(f"{name} {t['seconds']:.1f} s" + (f" ({runs} runs, {runs / max(t['seconds'], 1e-9):.0f} runs/s)"
+                                                      if runs else ""))
+    return ("Time by section (this run): " + ", ".join(parts) + ".") if parts else ""

@@ -11,7 +11,7 @@ from __future__ import annotations
 import json
 import platform
 import time
-from dataclasses import asdict, replace
+from dataclasses import asdict
 from functools import partial
 from pathlib import Path
 
@@ -20,9 +20,10 @@ import numpy as np
 from pinvsc.paper.arms import paper_setup
 from pinvsc.paper.lock import study_lock
 from pinvsc.paper.stored import baseline_problem, section_problem, task_problem
-from pinvsc.paper.config import MODEL_ERROR, ROBUST_CONTROLLERS, SENSITIVITY, StudyConfig
+from pinvsc.paper.config import SENSITIVITY, StudyConfig
+from pinvsc.paper.sections import landscapes, pareto_front, robustness_runs, study_settings
 from pinvsc.sim.acceptance import CHATTERING_HZ
-from pinvsc.control import PD, VSC, SuperTwisting, from_description, paper_vsc
+from pinvsc.control import PD, VSC, SuperTwisting, paper_vsc
 from pinvsc.errors import ResumeError
 from pinvsc.io import check_output_dir, read_json, write_json
 from pinvsc.tuning.layouts import MixedLayout
@@ -45,13 +46,6 @@ def variant_arm(arm, name: str):
                        delay=st.delay + delay if delay is not None else st.delay)
     drives = {j: replace(d, inductance=d.inductance * l_factor) for j, d in zip(arm.joint_names, arm.drives)}
     return Robot.from_urdf(arm.urdf_path, tool_frame=arm.tool_frame, drives=drives, sim_settings=settings)
-
-
-def study_settings(arm, config: StudyConfig):
-    """The simulation settings of the study's runs on ``arm``: its own, at the study's sample period if set."""
-    if config.sample_period is None:
-        return None
-    return replace(arm.sim_settings, sample_period=config.sample_period)
 
 
 def _tasks(config: StudyConfig, arm, ref, done: dict) -> dict[str, dict]:
@@ -102,57 +96,6 @@ def _tasks(config: StudyConfig, arm, ref, done: dict) -> dict[str, dict]:
                                      "layout": MixedLayout(joint_gains={2: (lam3, gamma3)}),
                                      "options": options(config.maxfev_4d)}
     return tasks
-
-
-def _landscapes(config: StudyConfig, arm, ref, tasks: dict, log) -> dict:
-    """The ITAE maps of Tables 3 (sign) and 4 (sat) over (lambda, gamma), one batched run each."""
-    from pinvsc.paper import data as P
-    from pinvsc.analyses.gain_map import DEFAULT_GRID, landscape
-
-    nl, ng = config.landscape_shape
-    lam = np.geomspace(DEFAULT_GRID["lam"][0], DEFAULT_GRID["lam"][-1], nl)
-    gam = np.geomspace(DEFAULT_GRID["gamma"][0], DEFAULT_GRID["gamma"][-1], ng)
-    out = {}
-    for table, switch, paper in (("T3", "sign", P.TABLE3), ("T4", "sat", P.TABLE4)):
-        land = landscape(arm, ref, "lam", "gamma", lam, gam, switch=switch,
-                         settings=study_settings(arm, config))
-        land.marks = {"non-optimal": (P.NONOPTIMAL["gains"]["lam"], P.NONOPTIMAL["gains"]["gamma"])}
-        opt = tasks.get(f"{table}-ITAE")
-        if opt is not None:
-            land.marks["our ITAE optimum"] = tuple(opt["x"])
-        land.marks["paper's ITAE optimum"] = (paper["ITAE"]["lam"], paper["ITAE"]["gamma"])
-        log(f"  landscape {table} ({switch}): {lam.size * gam.size} runs in {land.wall_time:.1f} s")
-        out[table] = land.to_json()
-    return out
-
-
-def _robustness(config: StudyConfig, arm, ref, tasks: dict, log) -> dict:
-    """Each controller at its optimum over perturbed plants, per payload level (figures, no verdicts)."""
-    from pinvsc.analyses.monte_carlo import Perturbations, robustness
-
-    ctls = {name: from_description(tasks[tid]["controller"]) for name, tid in ROBUST_CONTROLLERS if tid in tasks}
-    out = {}
-    for level in config.robustness_payloads:
-        p = Perturbations(payload=level, payload_frame="wrist_mass", **MODEL_ERROR)
-        rob = robustness(arm, ref, ctls, p, n=config.robustness_samples, seed=config.seed, progress=False,
-                         settings=study_settings(arm, config))
-        log(f"  robustness, payload +{level:.0%} m_3: " + ", ".join(
-            f"{k} {v['share_meeting_demand']:.0%}" for k, v in rob.summary.items()) + f" ({rob.wall_time:.1f} s)")
-        out[f"{level:g}"] = rob.to_json()
-    return out
-
-
-def _pareto(config: StudyConfig, arm, ref, tasks: dict, log) -> dict:
-    """The e_wmax-E front of the saturation VSC's shared (lambda, gamma), Table 4's optima marked."""
-    from pinvsc.analyses.tradeoff import pareto
-
-    budgets, grid, maxiter = config.pareto_shape
-    marks = {"non-optimal": paper_vsc("sat"), **{f"{c} optimum": from_description(tasks[f"T4-{c}"]["controller"])
-                                                 for c in config.criteria if f"T4-{c}" in tasks}}
-    front = pareto(arm, ref, switch="sat", budgets=budgets, grid=grid, maxiter=maxiter, marks=marks,
-                   progress=False, settings=study_settings(arm, config))
-    log(f"  Pareto front: {len(front.front)} of {len(front.points)} candidates ({front.wall_time:.1f} s)")
-    return front.to_json()
 
 
 def _bands(config: StudyConfig, arm, ref, results: dict, log, executor=None, max_workers=None) -> dict:
@@ -311,7 +254,10 @@ def _phases(results: dict, path: Path, config: StudyConfig, arm, ref, executor, 
 
         optimize_many([tasks[i] for i in ids], executor=executor, max_workers=max_workers,
                       progress=progress, on_result=keep)
-        log(f"phase {phase} done in {time.perf_counter() - t0:.1f} s")
+        seconds = time.perf_counter() - t0
+        results.setdefault("timings", {})[f"phase {phase}"] = {
+            "seconds": seconds, "runs": sum(results["tasks"][i]["nfev"] for i in ids)}
+        log(f"phase {phase} done in {seconds:.1f} s")
 
 
 def run_study(out_dir, quick: bool = False, resume: bool = False, executor=None,
@@ -377,14 +323,16 @@ def _run(out: Path, config: StudyConfig, results: dict, setup: tuple, executor, 
         write_json(path, results)
         log(f"interrupted: {len(results['tasks'])} optimisations kept in {path}; rerun with --resume to continue")
         raise
-    for key, make, wanted in (("landscapes", _landscapes, True),
-                              ("robustness", _robustness, config.robustness_samples > 0),
-                              ("pareto", _pareto, config.pareto_shape[0] > 0),
+    for key, make, wanted in (("landscapes", landscapes, True),
+                              ("robustness", robustness_runs, config.robustness_samples > 0),
+                              ("pareto", pareto_front, config.pareto_shape[0] > 0),
                               ("bands", partial(_bands, executor=executor, max_workers=max_workers),
                                config.band_samples > 0),
                               ("feedforward", partial(feedforward_runs, settings=study_settings(arm, config)), True)):
         if wanted and not results.get(key):
+            t0 = time.perf_counter()
             results[key] = make(config, arm, ref, results if key == "bands" else results["tasks"], log)
+            results.setdefault("timings", {})[key] = {"seconds": time.perf_counter() - t0}
             write_json(path, results)
     # total over this run and the runs it resumed
     results["wall_time_s"] = time.perf_counter() - t_start + results.get("wall_time_before_s", 0.0)
@@ -393,7 +341,9 @@ def _run(out: Path, config: StudyConfig, results: dict, setup: tuple, executor, 
     if all(f"T4c-{c}" in results["tasks"] for c in config.criteria):
         results["claims_no_chattering"] = [c for c in check_claims(results, sat_table="T4c", suffix="*")
                                            if c["id"] in ("C3*", "C4*", "C5*", "C6*", "C7*")]
+    t0 = time.perf_counter()
     results["figures"] = study_figures(out, results, arm, ref, study_settings(arm, config))
+    results.setdefault("timings", {})["figures"] = {"seconds": time.perf_counter() - t0}
     write_json(path, results)
     write_report(out, results, config)
     return results

@@ -214,14 +214,22 @@ class SimResult:
 
     def select(self, k: int) -> "SimResult":
         """Run k of the batch as a K = 1 result."""
-        sl = slice(k, k + 1)
+        return self.runs(k, k + 1, self.controller.select(k, self.arm.nv))
+
+    #: What :meth:`runs` hands on, already computed, to a sub-batch (``(K, ...)`` arrays: sliced).
+    DERIVED = ("tool", "ew", "er", "ep")
+
+    def runs(self, start: int, stop: int, controller: Controller) -> "SimResult":
+        """Runs ``[start, stop)`` of the batch as a result of their own, ``controller`` theirs (the gain
+        sets of those runs): what a search of a lock-step batch gets back
+        (:mod:`pinvsc.tuning.lockstep`). The derived arrays already computed here go with them."""
+        sl = slice(start, stop)
         per_run = {nm: getattr(self, nm)[sl] for nm in (
             "diverged", "diverged_at", "energy_per_motor", "signed_energy_per_motor",
             "resistive_loss", "friction_loss", "peak_voltage", "saturation_time", "reversals",
             "peak_current")}
-        return SimResult(
-            arm=self.arm, reference=self.reference,
-            controller=self.controller.select(k, self.arm.nv), sensor=self.sensor,
+        out = SimResult(
+            arm=self.arm, reference=self.reference, controller=controller, sensor=self.sensor,
             sim_settings=self.sim_settings, record=self.record,
             t=self.t, ref=self.ref, traces={nm: a[sl] for nm, a in self.traces.items()},
             final_state={nm: a[sl] for nm, a in self.final_state.items()},
@@ -230,6 +238,10 @@ class SimResult:
             path_accumulators=None if self.path_accumulators is None else self.path_accumulators[:, sl].copy(),
             **per_run,
         )
+        for name in self.DERIVED:
+            if name in self.__dict__:  # a cached_property computed here
+                out.__dict__[name] = self.__dict__[name][sl]
+        return out
 
     # ------------------------------------------------------ path and hold
     @property

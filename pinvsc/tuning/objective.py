@@ -20,7 +20,7 @@ from pinvsc.checks import is_real
 from pinvsc.control import Controller
 from pinvsc.sim.integrals import criteria, space_cost
 from pinvsc.errors import ParameterError
-from pinvsc.sim.loop import simulate
+from pinvsc.tuning.lockstep import simulate_metrics
 
 # Cost of a run that diverged (scored +inf for the record; the searches see
 # this large finite value so that simplex arithmetic stays finite).
@@ -130,8 +130,7 @@ class Objective:
     def raw(self, X: np.ndarray):
         """Criterion values (inf when diverged) and the metrics arrays of a population."""
         X = np.atleast_2d(X)
-        res = simulate(self.arm, self.ref, self.controller(X), settings=self.settings, sensor=self.sensor,
-                       record="metrics")
+        res = simulate_metrics(self.arm, self.ref, self.controller(X), settings=self.settings, sensor=self.sensor)
         m = res.metrics_arrays(self.demand_mm)
         self.nfev += X.shape[0]
         self.n_converged += int(np.sum(~m["diverged"]))

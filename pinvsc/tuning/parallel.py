@@ -102,6 +102,38 @@ def _optimize_task(kwargs: dict, criteria=()):
     return optimize(**_worker_kwargs(kwargs))
 
 
+def _optimize_bundle(bundle: list[dict], criteria=()):
+    """Several :func:`optimize` calls in one worker, in lock-step (:mod:`pinvsc.tuning.lockstep`):
+    their runs simulated together. Pickled as one object, the tasks keep sharing their arm and reference."""
+    from functools import partial
+
+    from pinvsc.sim.integrals import install_criteria
+    from pinvsc.tuning.lockstep import LockStep
+    from pinvsc.tuning.search import optimize
+
+    install_criteria(criteria)
+    return LockStep().run([partial(optimize, **_worker_kwargs(kwargs)) for kwargs in bundle])
+
+
+def bundles(tasks: list[dict]) -> list[list[int]]:
+    """The indices of ``tasks`` in lock-step bundles: tasks whose runs can share a batch (the same arm and
+    reference objects, equal settings and sensor, one law: :func:`pinvsc.tuning.lockstep.batch_key`)
+    together, in the order of their first task."""
+    from pinvsc.control.vsc import VSC
+    from pinvsc.tuning.lockstep import batch_key
+
+    groups: dict[tuple, list[int]] = {}
+    for i, t in enumerate(tasks):
+        arm = t.get("arm")
+        settings = t.get("settings") if t.get("settings") is not None else getattr(arm, "sim_settings", None)
+        try:
+            key = batch_key(arm, t.get("ref"), t.get("controller") or VSC(), settings, t.get("sensor"))
+        except (TypeError, AttributeError):  # not a controller pinvsc knows how to join: a bundle of its own
+            key = ("alone", i)
+        groups.setdefault(key, []).append(i)
+    return list(groups.values())
+
+
 def _worker_kwargs(kwargs: dict) -> dict:
     """A task's keywords as a worker runs them: one simulation thread (unless the task's ``settings``
     name a number) and no progress bar (unless its ``options`` ask for one)."""
@@ -122,7 +154,7 @@ def _worker_kwargs(kwargs: dict) -> dict:
 
 
 def optimize_many(tasks: list[dict], executor=None, max_workers: int | None = None,
-                  progress: bool | None = None, on_result=None):
+                  progress: bool | None = None, on_result=None, lockstep: bool | None = None):
     """Run several :func:`optimize` calls through a ``concurrent.futures.Executor``.
 
     Args:
@@ -133,7 +165,11 @@ def optimize_many(tasks: list[dict], executor=None, max_workers: int | None = No
             (spawned workers, one simulation thread each) on this machine.
         max_workers: for the default pool (default: the number of cores).
         progress: one bar over the tasks (default: when stderr is a terminal).
-        on_result: called as ``on_result(index, result)`` as each one finishes.
+        on_result: called as ``on_result(index, result)`` as each one finishes (with ``lockstep``, as
+            each bundle finishes).
+        lockstep: run the tasks whose runs can share a batch (:func:`bundles`) together in one worker,
+            in lock-step (:mod:`pinvsc.tuning.lockstep`; the same optima as one by one). Default: on
+            for the default process pool, off for another executor (a cluster spreads the tasks instead).
 
     Criteria added with :func:`pinvsc.sim.integrals.register_criterion` go with
     each task (by reference, ``"module:qualname"``: the worker imports the
@@ -172,16 +208,20 @@ def optimize_many(tasks: list[dict], executor=None, max_workers: int | None = No
     progress = sys.stderr.isatty() if progress is None else progress
     bar = progress_bar(progress, len(tasks), "optimisations")
     futures = []
+    groups = bundles(tasks) if (own if lockstep is None else lockstep) else [[i] for i in range(len(tasks))]
     try:
-        futures = [executor.submit(_optimize_task, t, criteria) for t in tasks]
-        index = {f: i for i, f in enumerate(futures)}
+        futures = [executor.submit(_optimize_bundle, [tasks[i] for i in g], criteria) if len(g) > 1
+                   else executor.submit(_optimize_task, tasks[g[0]], criteria) for g in groups]
+        members = {f: g for f, g in zip(futures, groups)}
         results = [None] * len(tasks)
         for f in cf.as_completed(futures):
-            results[index[f]] = f.result()
-            if on_result is not None:
-                on_result(index[f], results[index[f]])
-            if bar is not None:
-                bar.update(1)
+            out = f.result()
+            for i, r in zip(members[f], out if len(members[f]) > 1 else [out]):
+                results[i] = r
+                if on_result is not None:
+                    on_result(i, r)
+                if bar is not None:
+                    bar.update(1)
         return results
     except BaseException:
         if own:  # the finished results were handed to on_result; the running ones are given up

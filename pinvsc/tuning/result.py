@@ -13,7 +13,7 @@ from pinvsc.model.limits import limit_violations
 from pinvsc.model.robot import Robot
 from pinvsc.paths.reference import Reference
 from pinvsc.sim.integrals import space_cost
-from pinvsc.sim.loop import simulate
+from pinvsc.tuning.lockstep import simulate_metrics
 from pinvsc.tuning.evidence import checks_block
 from pinvsc.tuning.hints import infeasible_message
 from pinvsc.tuning.objective import STATUS_DIVERGED, STATUS_INFEASIBLE, at_supply, bounds_message, gains_on_bounds
@@ -102,7 +102,7 @@ class Problem:
 
     def run(self, controller):
         """The tuned controller's run (metrics only)."""
-        return simulate(self.arm, self.ref, controller, settings=self.settings, sensor=self.sensor, record="metrics")
+        return simulate_metrics(self.arm, self.ref, controller, settings=self.settings, sensor=self.sensor)
 
 
 def stage_result(p: Problem, obj, stage, search, sb, basin, t0) -> TuningResult:

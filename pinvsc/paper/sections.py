@@ -1,0 +1,69 @@
+"""The study's sections computed from its optima: the ITAE maps, robustness over perturbed plants, the
+e_wmax-E Pareto front (:func:`pinvsc.paper.study.run_study` runs them after the optimisations)."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+
+from pinvsc.control import from_description, paper_vsc
+from pinvsc.paper.config import MODEL_ERROR, ROBUST_CONTROLLERS, StudyConfig
+
+
+def study_settings(arm, config: StudyConfig):
+    """The simulation settings of the study's runs on ``arm``: its own, at the study's sample period if set."""
+    if config.sample_period is None:
+        return None
+    return replace(arm.sim_settings, sample_period=config.sample_period)
+
+
+def landscapes(config: StudyConfig, arm, ref, tasks: dict, log) -> dict:
+    """The ITAE maps of Tables 3 (sign) and 4 (sat) over (lambda, gamma), one batched run each."""
+    from pinvsc.paper import data as P
+    from pinvsc.analyses.gain_map import DEFAULT_GRID, landscape
+
+    nl, ng = config.landscape_shape
+    lam = np.geomspace(DEFAULT_GRID["lam"][0], DEFAULT_GRID["lam"][-1], nl)
+    gam = np.geomspace(DEFAULT_GRID["gamma"][0], DEFAULT_GRID["gamma"][-1], ng)
+    out = {}
+    for table, switch, paper in (("T3", "sign", P.TABLE3), ("T4", "sat", P.TABLE4)):
+        land = landscape(arm, ref, "lam", "gamma", lam, gam, switch=switch,
+                         settings=study_settings(arm, config))
+        land.marks = {"non-optimal": (P.NONOPTIMAL["gains"]["lam"], P.NONOPTIMAL["gains"]["gamma"])}
+        opt = tasks.get(f"{table}-ITAE")
+        if opt is not None:
+            land.marks["our ITAE optimum"] = tuple(opt["x"])
+        land.marks["paper's ITAE optimum"] = (paper["ITAE"]["lam"], paper["ITAE"]["gamma"])
+        log(f"  landscape {table} ({switch}): {lam.size * gam.size} runs in {land.wall_time:.1f} s")
+        out[table] = land.to_json()
+    return out
+
+
+def robustness_runs(config: StudyConfig, arm, ref, tasks: dict, log) -> dict:
+    """Each controller at its optimum over perturbed plants, per payload level (figures, no verdicts)."""
+    from pinvsc.analyses.monte_carlo import Perturbations, robustness
+
+    ctls = {name: from_description(tasks[tid]["controller"]) for name, tid in ROBUST_CONTROLLERS if tid in tasks}
+    out = {}
+    for level in config.robustness_payloads:
+        p = Perturbations(payload=level, payload_frame="wrist_mass", **MODEL_ERROR)
+        rob = robustness(arm, ref, ctls, p, n=config.robustness_samples, seed=config.seed, progress=False,
+                         settings=study_settings(arm, config))
+        log(f"  robustness, payload +{level:.0%} m_3: " + ", ".join(
+            f"{k} {v['share_meeting_demand']:.0%}" for k, v in rob.summary.items()) + f" ({rob.wall_time:.1f} s)")
+        out[f"{level:g}"] = rob.to_json()
+    return out
+
+
+def pareto_front(config: StudyConfig, arm, ref, tasks: dict, log) -> dict:
+    """The e_wmax-E front of the saturation VSC's shared (lambda, gamma), Table 4's optima marked."""
+    from pinvsc.analyses.tradeoff import pareto
+
+    budgets, grid, maxiter = config.pareto_shape
+    marks = {"non-optimal": paper_vsc("sat"), **{f"{c} optimum": from_description(tasks[f"T4-{c}"]["controller"])
+                                                 for c in config.criteria if f"T4-{c}" in tasks}}
+    front = pareto(arm, ref, switch="sat", budgets=budgets, grid=grid, maxiter=maxiter, marks=marks,
+                   progress=False, settings=study_settings(arm, config))
+    log(f"  Pareto front: {len(front.front)} of {len(front.points)} candidates ({front.wall_time:.1f} s)")
+    return front.to_json()

@@ -115,10 +115,14 @@ def _optimize_bundle(bundle: list[dict], criteria=()):
     return LockStep().run([partial(optimize, **_worker_kwargs(kwargs)) for kwargs in bundle])
 
 
-def bundles(tasks: list[dict]) -> list[list[int]]:
-    """The indices of ``tasks`` in lock-step bundles: tasks whose runs can share a batch (the same arm and
-    reference objects, equal settings and sensor, one law: :func:`pinvsc.tuning.lockstep.batch_key`)
-    together, in the order of their first task."""
+def bundles(tasks: list[dict], workers: int = 1) -> list[list[int]]:
+    """The indices of ``tasks`` in lock-step bundles, the costliest first.
+
+    Tasks whose runs can share a batch (the same arm and reference objects, equal settings and sensor,
+    one law: :func:`pinvsc.tuning.lockstep.batch_key`) go together, at most a ``2 * workers``-th of
+    the tasks in one bundle so that the pool's workers stay busy to the end (and a study keeps its
+    results as bundles finish); a bundle's cost is its tasks' evaluation budgets.
+    """
     from pinvsc.control.vsc import VSC
     from pinvsc.tuning.lockstep import batch_key
 
@@ -131,7 +135,17 @@ def bundles(tasks: list[dict]) -> list[list[int]]:
         except (TypeError, AttributeError):  # not a controller pinvsc knows how to join: a bundle of its own
             key = ("alone", i)
         groups.setdefault(key, []).append(i)
-    return list(groups.values())
+    cap = max(1, -(-len(tasks) // (2 * max(1, workers))))
+    out = [g[k::-(-len(g) // cap)] for g in groups.values() for k in range(-(-len(g) // cap))]
+    return sorted(out, key=lambda b: -sum(_budget(tasks[i]) for i in b))
+
+
+def _budget(task: dict) -> float:
+    """A task's evaluation budget, the cost :func:`bundles` balances (a per-loop layout: one per loop)."""
+    maxiter = (task.get("options") or {}).get("maxiter") or 400
+    layout = task.get("layout")
+    stages = getattr(task.get("arm"), "nv", 1) if layout == "joint-per-loop" else 1
+    return float(maxiter) * stages
 
 
 def _worker_kwargs(kwargs: dict) -> dict:
@@ -208,7 +222,9 @@ def optimize_many(tasks: list[dict], executor=None, max_workers: int | None = No
     progress = sys.stderr.isatty() if progress is None else progress
     bar = progress_bar(progress, len(tasks), "optimisations")
     futures = []
-    groups = bundles(tasks) if (own if lockstep is None else lockstep) else [[i] for i in range(len(tasks))]
+    n_workers = workers if own else (max_workers or os.cpu_count() or 1)
+    groups = (bundles(tasks, n_workers) if (own if lockstep is None else lockstep)
+              else [[i] for i in range(len(tasks))])
     try:
         futures = [executor.submit(_optimize_bundle, [tasks[i] for i in g], criteria) if len(g) > 1
                    else executor.submit(_optimize_task, tasks[g[0]], criteria) for g in groups]

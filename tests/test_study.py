@@ -191,7 +191,8 @@ def _numbers(results: dict) -> dict:
     def strip(v):
         if isinstance(v, dict):
             return {k: strip(x) for k, x in v.items()
-                    if k not in ("wall_time_s", "wall_time_before_s", "started", "versions", "wall_time")}
+                    if k not in ("wall_time_s", "wall_time_before_s", "started", "versions", "wall_time",
+                                 "timings")}
         if isinstance(v, list):
             return [strip(x) for x in v]
         return "nan" if isinstance(v, float) and math.isnan(v) else v

@@ -312,6 +312,7 @@ def _run(out: Path, config: StudyConfig, results: dict, setup: tuple, executor, 
     path = out / "results.json"
     arm, ref = setup
     t_start = time.perf_counter()
+    results["timings"] = {}  # this run's, section by section (a resumed section is not in it)
     if not results["baseline"]:
         _baseline(results, arm, ref, config)
         write_json(path, results)

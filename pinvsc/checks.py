@@ -176,3 +176,58 @@ def callable_or_none(name: str, value):
     if value is not None and not callable(value):
         raise ParameterError(f"{name}={value!r} must be a function or None", name=name, value=value)
     return value
+
+
+# What a TOML or JSON input may hold (issue 31): tables and lists nested at most this deep (a scenario
+# nests 4, a study's results.json 10), and text values (and keys) of at most this many characters
+# (a path on Linux is at most 4096 bytes). Deeper or longer is a typo or an attack, refused naming where.
+MAX_NESTING = 32
+MAX_TEXT = 4096
+
+
+def tree_fault(data, max_depth: int = MAX_NESTING, max_text: int = MAX_TEXT) -> tuple[list, str] | None:
+    """The first place where parsed TOML/JSON ``data`` nests deeper than ``max_depth`` or holds a text
+    (value or key) longer than ``max_text``: ``(keys to it, what is wrong)``, or None. Iterative: a
+    tree of any depth is walked without recursion."""
+    stack = [(data, [], 0)]
+    while stack:
+        node, keys, depth = stack.pop()
+        if isinstance(node, str) and len(node) > max_text:
+            return keys, f"is a text of {len(node)} characters; at most {max_text}"
+        if isinstance(node, (dict, list)):
+            if depth >= max_depth:
+                return keys, f"nests tables or lists deeper than {max_depth} levels"
+            items = node.items() if isinstance(node, dict) else enumerate(node)
+            for key, value in items:
+                if isinstance(key, str) and len(key) > max_text:
+                    return keys + [key[:40] + "..."], f"is a key of {len(key)} characters; at most {max_text}"
+                stack.append((value, keys + [key], depth + 1))
+    return None
+
+
+def key_path(keys) -> str:
+    """``keys`` as ``a.b[3].c``, each name cut to 40 characters."""
+    out = ""
+    for key in keys:
+        if isinstance(key, int):
+            out += f"[{key}]"
+        else:
+            text = str(key) if len(str(key)) <= 40 else str(key)[:40] + "..."
+            out += ("." if out else "") + text
+    return out
+
+
+def parse_bounded(parse, text):
+    """``parse(text)`` (``json.loads``, ``tomllib.loads``) of an input file, bounded: nesting that
+    exhausts Python's recursion, or deeper than :data:`MAX_NESTING`, and a text over :data:`MAX_TEXT`
+    characters are a ``ValueError`` saying where (the caller names the file)."""
+    try:
+        data = parse(text)
+    except RecursionError:
+        raise ValueError(f"it nests tables or lists deeper than {MAX_NESTING} levels (far deeper: Python's "
+                         "parser gave up)") from None
+    fault = tree_fault(data)
+    if fault is not None:
+        keys, what = fault
+        raise ValueError(f"{key_path(keys) or 'its top level'} {what}")
+    return data

@@ -20,8 +20,21 @@ class PinvscError(Exception):
     """Base class of every error pinvsc raises on purpose."""
 
 
+SHOWN_CHARACTERS = 200  # a value echoed in a message is cut to this many characters of its repr
+
+
+def shown(value: object, limit: int = SHOWN_CHARACTERS) -> str:
+    """``repr(value)``, cut to ``limit`` characters with the full length said: an error echoes what it got,
+    never 10 MB of it (a long string is named by its key and its size instead)."""
+    text = repr(value)
+    if len(text) <= limit:
+        return text
+    size = f" ({len(value)} characters)" if isinstance(value, str) else f" ({len(text)} characters as text)"
+    return text[:limit] + "..." + size
+
+
 def _choices(valid: Iterable[object]) -> str:
-    return ", ".join(repr(v) for v in valid)
+    return ", ".join(shown(v) for v in valid)
 
 
 class RobotFileError(PinvscError):
@@ -65,7 +78,7 @@ class _NotFound(_Picklable, PinvscError):
     def __init__(self, what: str, name: str, existing: Iterable[str], kind: str):
         self.name = name
         existing = list(existing)
-        super().__init__(f"{what} {name!r} does not exist in the model; {kind} that exist: {_choices(existing)}")
+        super().__init__(f"{what} {shown(name)} does not exist in the model; {kind} that exist: {_choices(existing)}")
         self._existing = existing
 
 
@@ -130,7 +143,7 @@ class ChoiceError(_Picklable, ParameterError):
 
     def __init__(self, parameter: str, value: object, valid: Iterable[object]):
         choices = list(valid)
-        super().__init__(f"{parameter}={value!r} is not valid; valid choices: {_choices(choices)}",
+        super().__init__(f"{parameter}={shown(value)} is not valid; valid choices: {_choices(choices)}",
                          name=parameter, value=value)
         self.choices = choices
 
@@ -184,6 +197,25 @@ class ScenarioError(PinvscError):
                  value: object = None):
         super().__init__(*args)
         self.file, self.section, self.key, self.value = file, section, key, value
+
+
+class NotOptedIn(_Picklable, ParameterError):
+    """A file names Python code (a module, a source file) that the caller did not opt into.
+
+    pinvsc runs no code on a file's own say-so: a scenario's ``"file.py:Class"`` and a description's
+    ``class`` and ``source`` load code only when the command line's ``--plugin`` (the API's ``plugins=``)
+    names it (docs/extending.md, "Loading a user's code").
+
+    Attributes:
+        name: the key that names the code (``source``, ``class``, ``[controller] type`` ...).
+        value: the value given there.
+        file: the Python file it names (None for a module name); module: the module it names (or None).
+    """
+
+    def __init__(self, *args, name: str | None = None, value: object = None, file: str | None = None,
+                 module: str | None = None):
+        super().__init__(*args, name=name, value=value)
+        self.file, self.module = file, module
 
 
 class ClusterError(PinvscError):

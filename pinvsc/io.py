@@ -294,3 +294,31 @@ def check_output_files(folder, names, flag: str = "--out") -> Path:
     for name in names:
         check_output_file(folder / name, flag)
     return folder
+
+
+def same_file(a, b) -> bool:
+    """Do paths ``a`` and ``b`` name one file: the same path once symbolic links are resolved, or (both
+    existing) the same inode (a hard link, a bind mount)?"""
+    try:
+        if os.path.realpath(a) == os.path.realpath(b):
+            return True
+        return os.path.exists(a) and os.path.exists(b) and os.path.samefile(a, b)
+    except (OSError, ValueError):
+        return False
+
+
+def refuse_inputs(outputs, inputs, flag: str = "--out") -> None:
+    """No output is an input: an :class:`~pinvsc.errors.OutputError` if one of ``outputs`` (paths) is
+    one of ``inputs`` (``(what, path)``: the scenario, the URDF, a mesh, a CSV, a controller file, user
+    code) by :func:`same_file`, before the work, so that a typo (``animate arm.toml --out arm.urdf``)
+    never replaces an input by a result (docs/output-safety.md)."""
+    from pinvsc.errors import OutputError
+
+    inputs = list(inputs)
+    for out in outputs:
+        for what, path in inputs:
+            if same_file(out, path):
+                via = "" if os.path.realpath(out) == os.path.abspath(out) else \
+                    f" (through a link, {os.path.realpath(out)!r})"
+                raise OutputError(f"{flag}: {str(out)!r}{via} is the input {what} {str(path)!r} of this command: "
+                                  "writing there would replace it by a result; choose another name")

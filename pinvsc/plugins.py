@@ -11,29 +11,29 @@ class name; a built-in also under its scenario name (``vsc``, ``encoder``,
 ``describe()`` names ``type`` (the class name), ``class``
 (``"module:QualName"``) and, for a class defined outside pinvsc, ``source``
 (the absolute path of its module's file), so that :meth:`Registry.resolve`
-rebuilds it in a fresh process: a registered class is used as is; else its
-module is imported by name, else its ``source`` file is loaded
-(:func:`importlib.util.spec_from_file_location`).
+rebuilds it in a fresh process: a registered class is used as is; else,
+only when the caller opted into that code (:mod:`pinvsc.optin`: ``--plugin``,
+``plugins=``), its module is imported by name, or its ``source`` file is
+loaded (:func:`importlib.util.spec_from_file_location`). A file's own word
+never loads code.
 
 The scenario and command-line layers read a registry with
 :meth:`Registry.lookup` (a name to a class, or None), :meth:`Registry.get`
 (the same, or a :class:`~pinvsc.errors.ChoiceError` naming the known
 types), :meth:`Registry.known_types` and :meth:`Registry.scenario_names`
 (the scenario names, a live view). Every class loaded from a user's Python
-file, from a scenario (``"file.py:ClassName"``) or a description's
-``source``, goes through one function, :meth:`Registry.load_module_file`.
+file, from a scenario (``"file.py:ClassName"``), a description's ``source``
+or ``--plugin``, goes through one function, :func:`load_file`.
 """
 
 from __future__ import annotations
 
-import hashlib
-import importlib
-import importlib.util
 import sys
 from collections.abc import Mapping
 from pathlib import Path
 
-from pinvsc.errors import ChoiceError, ParameterError, PinvscError
+from pinvsc.errors import ChoiceError, ParameterError, shown
+from pinvsc.optin import import_module, load_file  # noqa: F401 (the one loader of user code, here since before)
 
 DESCRIPTION_KEYS = ("type", "class", "source")  # a description's entries that are not fields
 
@@ -97,14 +97,11 @@ def describe_instance(obj, tuples_as_lists: bool = False) -> dict:
     return out
 
 
-def import_by_name(module_name: str):
-    """The module of that name, or None when it does not import here (``__main__`` never does)."""
-    if module_name == "__main__":
-        return None
+def _is_file(text) -> bool:
     try:
-        return importlib.import_module(module_name)
-    except Exception:  # not importable here: the source file is the next resort
-        return None
+        return isinstance(text, str) and Path(text).is_file()
+    except (OSError, ValueError):
+        return False
 
 
 class ScenarioNames(Mapping):
@@ -181,71 +178,82 @@ class Registry:
         return f"known types: {', '.join(self.known_types())}"
 
     def load_module_file(self, path: Path, module_name: str | None = None):
-        """Import a Python file as a module (its ``if __name__ == "__main__"`` part not run)."""
+        """Import a Python file as a module (:func:`load_file`): the caller's explicit call is its opt-in."""
         path = Path(path).resolve()
         what = f"{self.kind} source file {str(path)!r}"
         if not path.is_file():
-            raise ParameterError(f"{what} does not exist; {self._known()}")
-        if not module_name or module_name == "__main__" or module_name in sys.modules:
-            digest = hashlib.sha1(str(path).encode()).hexdigest()[:8]
-            module_name = f"pinvsc_user_{path.stem}_{digest}"
-        if module_name in sys.modules:
-            return sys.modules[module_name]
-        spec = importlib.util.spec_from_file_location(module_name, path)
-        if spec is None or spec.loader is None:
-            raise ParameterError(f"{what} is not a Python module")
-        module = importlib.util.module_from_spec(spec)
-        sys.modules[module_name] = module  # dataclasses look their module up while the class is built
-        try:
-            spec.loader.exec_module(module)
-        except PinvscError:
-            sys.modules.pop(module_name, None)
-            raise
-        except Exception as exc:
-            sys.modules.pop(module_name, None)
-            raise ParameterError(f"{what} failed to import: {type(exc).__name__}: {exc}") from exc
-        return module
+            raise ParameterError(f"{what} does not exist; {self._known()}", name="source", value=str(path))
+        return load_file(path, what, module_name)
 
     def class_from_file(self, path: Path, qualname: str, module_name: str | None = None):
         """The class ``qualname`` of this axis defined in the Python file ``path``."""
         cls = attribute(self.load_module_file(path, module_name), qualname)
         if not self.is_registered(cls):
             raise ParameterError(f"{self.kind} source file {str(Path(path).resolve())!r} defines no {self.base} "
-                                 f"class {qualname!r}; {self._known()}")
+                                 f"class {shown(qualname)}; {self._known()}", name="class", value=qualname)
         return cls
 
-    def resolve(self, d: dict):
-        """The class a description names: registered, importable by module name, or loaded from ``source``."""
+    def resolve(self, d: dict, plugins=None):
+        """The class a description names: a registered class (pinvsc's own, or one already loaded here),
+        else one of the code the caller opted into (``plugins``, :func:`pinvsc.optin.opt_in`): the
+        module ``class`` names, or the ``source`` file. A description never loads code by its own word:
+        a module or file not opted in is a :class:`~pinvsc.errors.NotOptedIn` naming the key."""
+        from pinvsc.optin import opt_in
+
+        allowed = opt_in(plugins)
         path, source = d.get("class"), d.get("source")
-        path = current_path(path) if isinstance(path, str) else path
-        cls = self.lookup(path) if isinstance(path, str) else None
-        if cls is not None and isinstance(source, str) and source_file(cls) != source and Path(source).is_file():
+        for key, value in (("class", path), ("source", source)):
+            if value is not None and not isinstance(value, str):
+                raise ParameterError(f"{self.kind} description: {key!r} = {shown(value)} must be text; "
+                                     f"{self._known()}", name=key, value=value)
+        path = current_path(path) if path is not None else None
+        cls = self.lookup(path) if path else None
+        if cls is not None and source is not None and source_file(cls) != source and _is_file(source):
             cls = None  # another class of that name (another script's __main__:PID): the described file's
-        if cls is None and isinstance(path, str) and ":" in path:
-            module_name, _, qualname = path.rpartition(":")
-            module = import_by_name(module_name)
-            found = attribute(module, qualname) if module is not None else None
+        elif cls is not None:
+            return cls
+        if path is None:
+            found = self.lookup(d.get("type")) if isinstance(d.get("type"), str) else None
+            if found is None:
+                raise ParameterError(f"{self.kind} description of class {shown(d.get('type'))} is unknown "
+                                     f"(and no source file to load it from); {self._known()}", name="type")
+            return found
+        return self._opted_in_class(path, source, allowed)
+
+    def _opted_in_class(self, path: str, source: str | None, allowed):
+        """The class ``path`` (``"module:QualName"``) from the opted-in module, else the opted-in ``source``."""
+        from pinvsc.errors import NotOptedIn
+        from pinvsc.optin import how_to_opt_in
+
+        module_name, _, qualname = path.rpartition(":")
+        if module_name and allowed.allows_module(module_name):
+            found = attribute(import_module(module_name, f"{self.kind} module {module_name!r}"), qualname)
             if self.is_registered(found):
                 return found
-            if isinstance(source, str):
-                return self.class_from_file(Path(source), qualname, module_name)
-        if cls is None and path is None:
-            cls = self.lookup(d.get("type")) if isinstance(d.get("type"), str) else None
-        if cls is None:
-            what = path if path is not None else d.get("type")
-            hint = "" if isinstance(source, str) else " (and no source file to load it from)"
-            raise ParameterError(f"{self.kind} description of class {what!r} is unknown{hint}; {self._known()}")
-        return cls
+        if source is not None and allowed.allows_file(source):  # under a module name of its own, not the file's
+            return self.class_from_file(Path(source), qualname)
+        if source is not None:
+            raise NotOptedIn(f"{self.kind} description: 'source' = {shown(source)} (class {shown(path)}) is a "
+                             "Python file this run did not opt into; pinvsc runs no code a file names by itself: "
+                             f"{how_to_opt_in(source)}", name="source", value=source, file=source)
+        if not module_name or module_name.split(".")[0] == "pinvsc" or module_name == "__main__":
+            raise ParameterError(f"{self.kind} description of class {shown(path)} is unknown (and no source file "
+                                 f"to load it from); {self._known()}", name="class", value=path)
+        raise NotOptedIn(f"{self.kind} description of class {shown(path)} is unknown: 'class' names no registered "
+                         f"{self.kind} class, and pinvsc imports no module a file names by itself (module "
+                         f"{shown(module_name)} is not opted in): {how_to_opt_in(module_name)}; {self._known()}",
+                         name="class", value=path, module=module_name)
 
-    def from_description(self, d, convert=None):
-        """The object a ``describe()`` dict describes: its class (:meth:`resolve`) called with its fields.
+    def from_description(self, d, convert=None, plugins=None):
+        """The object a ``describe()`` dict describes: its class (:meth:`resolve`, the code ``plugins``
+        opts into) called with its fields.
 
         ``convert(value)`` maps each field's value first (e.g. lists to arrays).
         """
         if not isinstance(d, dict):
             raise ParameterError(f"{self.kind} description of type {type(d).__name__!r} (not a table); "
                                  f"{self._known()}")
-        cls = self.resolve(d)
+        cls = self.resolve(d, plugins)
         kwargs = {k: (convert(v) if convert else v) for k, v in d.items() if k not in DESCRIPTION_KEYS}
         try:
             return cls(**kwargs)

@@ -13,7 +13,7 @@ sys.modules.setdefault("architecture", arch)  # its dataclasses look their modul
 _spec.loader.exec_module(arch)
 
 # Stage order (docs/architecture.md): a module may import its own stage or one below.
-RANK = {"errors": 0, "io": 0, "checks": 0, "plugins": 0, "model": 1, "paths": 2, "control": 3, "controllers": 3, "sim": 4,
+RANK = {"errors": 0, "io": 0, "checks": 0, "plugins": 0, "optin": 0, "progress": 0, "model": 1, "paths": 2, "control": 3, "controllers": 3, "sim": 4,
         "viz": 5, "animate": 5, "tuning": 6, "analyses": 7, "scenario": 8, "paper": 9, "cli": 10}
 # The upward imports docs/architecture.md names: the arm's digital controller, read from its URDF,
 # and SimResult.plot() calling viz.plotting (which imports no result module).

@@ -85,7 +85,10 @@ def test_worked_examples_run_from_a_scenario_file(tmp_path, registries):
         assert f'"{name}:' in text, name
         (tmp_path / name).write_text(examples()[axis])
     (tmp_path / "scenario.toml").write_text(text)
-    main(["simulate", str(tmp_path / "scenario.toml"), "--horizon", "0.4", "--out", str(tmp_path / "run")])
+    argv = ["simulate", str(tmp_path / "scenario.toml"), "--horizon", "0.4", "--out", str(tmp_path / "run")]
+    assert main(argv) == 2 and not (tmp_path / "run").exists()  # the scenario's word alone loads nothing
+    assert not any(getattr(m, "__file__", None) == str((tmp_path / "pid.py").resolve()) for m in list(sys.modules.values()))
+    assert main(argv + ["--plugin", str(tmp_path)]) in (0, 3)  # the folder opted in: its .py files may load
     (label, written), = json.loads((tmp_path / "run" / "metrics.json").read_text()).items()
     assert written["controller"]["type"] == "PID" and written["settings"]["sensor"]["type"] == "AveragedDifference"
 

@@ -4,7 +4,9 @@
 - an OSError while writing (disk full, no permission, read-only, I/O) is an OutputError naming the file, with no
   partial file, and ``optimize --out`` saves its result elsewhere (or prints it);
 - a closed pipe on stdout and an ASCII-only stdout end quietly;
-- Ctrl-C during ``optimize`` saves the best gains evaluated so far, marked interrupted, and exits 130.
+- Ctrl-C during ``optimize`` saves the best gains evaluated so far, marked interrupted, and exits 130;
+  they go to ``X.interrupted.json`` beside ``X.json``, so that a finished result (``X.json`` and ``X.toml``,
+  a pair that agrees) outlives an interrupted run (issue 31).
 """
 
 from __future__ import annotations
@@ -365,16 +367,42 @@ def _check_interrupted(result: dict, hook: _Interrupt, err: str) -> None:
     assert len(lines) == 1 and f"after {result['nfev']} runs" in lines[0] and "Traceback" not in err
 
 
-def test_ctrl_c_in_optimize_saves_the_best_so_far_to_out(tmp_path, monkeypatch, capsys):
+def test_ctrl_c_in_optimize_saves_the_best_so_far_beside_out(tmp_path, monkeypatch, capsys):
     hook = _Interrupt(monkeypatch, at=6)
     out = tmp_path / "x.json"
     assert main(["optimize", "--maxiter", "50", "--quiet", *FAST, "--out", str(out)]) == 130
-    result = json.loads(out.read_text())
-    _check_interrupted(result, hook, capsys.readouterr().err)
-    assert not out.with_suffix(".toml").exists()  # no tuned scenario from an unfinished search
+    saved = tmp_path / "x.interrupted.json"
+    result = json.loads(saved.read_text())
+    err = capsys.readouterr().err
+    _check_interrupted(result, hook, err)
+    assert f"saved to {saved}" in err
+    assert not out.exists() and not out.with_suffix(".toml").exists()  # no result, no tuned scenario: unfinished
     from pinvsc.cli.setup import controller_from_file
 
-    assert controller_from_file(str(out))[1].lam == pytest.approx([hook.best()[0]] * 3)
+    assert controller_from_file(str(saved))[1].lam == pytest.approx([hook.best()[0]] * 3)
+
+
+def test_a_finished_result_outlives_an_interrupted_run(tmp_path, monkeypatch, capsys):
+    """optimize --out fin.json finishes; a second run to the same name is stopped: fin.json (metrics,
+    checks) and fin.toml stay as they were, and agree; the best-so-far goes to fin.interrupted.json."""
+    import tomllib
+
+    out = tmp_path / "fin.json"
+    argv = ["optimize", "--maxiter", "4", "--quiet", *FAST, "--set", "optimize.basin_check=0", "--out", str(out)]
+    assert main(argv) in (0, 3)
+    capsys.readouterr()
+    finished, tuned = out.read_bytes(), out.with_suffix(".toml").read_bytes()
+    assert "metrics" in json.loads(finished) and "interrupted" not in json.loads(finished)
+    hook = _Interrupt(monkeypatch, at=3)
+    assert main(argv) == 130
+    err = capsys.readouterr().err
+    assert out.read_bytes() == finished and out.with_suffix(".toml").read_bytes() == tuned  # untouched
+    best = json.loads((tmp_path / "fin.interrupted.json").read_text())
+    assert best["interrupted"] is True and best["x"] == pytest.approx(hook.best(), rel=1e-12)
+    assert "kept as they were" in err and str(out) in err
+    # the pair agrees: the tuned scenario's controller is the finished result's
+    pair = tomllib.loads(tuned.decode())["controller"]
+    assert pair["lam"] == pytest.approx(json.loads(finished)["controller"]["lam"], rel=1e-12)
 
 
 def test_ctrl_c_in_optimize_without_out_prints_the_best_so_far(monkeypatch, capsys):
@@ -400,8 +428,8 @@ def test_a_stop_signal_during_optimize_saves_the_best_so_far(tmp_path, sig, code
     _, err = proc.communicate(timeout=120)
     err = err.decode()
     assert proc.returncode == code, err
-    result = json.loads(out.read_text())
-    assert result["interrupted"] is True and result["nfev"] >= 2 and "Traceback" not in err
+    result = json.loads((tmp_path / "x.interrupted.json").read_text())
+    assert result["interrupted"] is True and result["nfev"] >= 2 and "Traceback" not in err and not out.exists()
     assert f"pinvsc: optimize interrupted ({said}) after {result['nfev']} runs" in err
 
 
@@ -433,7 +461,7 @@ def test_ctrl_c_inside_an_exec_of_a_string_still_ends_with_130(tmp_path):
                            "--quiet", *FAST, "--out", str(out)], env=env, capture_output=True, timeout=240)
     err = proc.stderr.decode()
     assert proc.returncode == 130, err
-    assert json.loads(out.read_text())["interrupted"] is True and "Traceback" not in err
+    assert json.loads((tmp_path / "x.interrupted.json").read_text())["interrupted"] is True and "Traceback" not in err
 
 
 def test_ctrl_c_in_a_later_stage_keeps_the_finished_stages_optima(tmp_path, monkeypatch, capsys):
@@ -456,7 +484,7 @@ def test_ctrl_c_in_a_later_stage_keeps_the_finished_stages_optima(tmp_path, monk
     argv = ["optimize", "--layout", "joint-per-loop", "--space", "joint", "--maxiter", "8", "--quiet", *FAST]
     assert main([*argv, "--out", str(out)]) == 130
     capsys.readouterr()
-    result = json.loads(out.read_text())
+    result = json.loads((tmp_path / "x.interrupted.json").read_text())
     best = {loop: min(points, key=lambda p: p[1])[0] for loop, points in scored.items()}
     assert result["stages_done"] == 1 and result["stages"] == 3
     assert result["x"] == pytest.approx([*best[0], *best[1], 13.74, 3.837], rel=1e-12)

@@ -122,16 +122,20 @@ def test_user_controller_round_trips_in_a_fresh_process(tmp_path):
     assert desc["source"] == str((tmp_path / "mypid.py").resolve())
     elsewhere = tmp_path / "elsewhere"
     elsewhere.mkdir()  # not the script's folder: only the source path finds it
+    refused = ("import json; from pinvsc.control import from_description; from pinvsc.errors import NotOptedIn\n"
+               f"try:\n    from_description(json.loads({json.dumps(out.stdout)}))\n"
+               "except NotOptedIn as exc:\n    print(exc.name, exc.file)")
+    assert _python(refused, elsewhere).split() == ["source", desc["source"]]  # not without the opt-in
     code = ("import json, sys; from pinvsc.control import from_description; "
-            f"c = from_description(json.loads({json.dumps(out.stdout)})); "
+            f"c = from_description(json.loads({json.dumps(out.stdout)}), plugins=[{desc['source']!r}]); "
             "print(json.dumps([type(c).__name__, c.describe()]))")
     name, back = json.loads(_python(code, elsewhere))
     assert name == "PID" and back["source"] == desc["source"]
     assert {k: v for k, v in back.items() if k != "class"} == {k: v for k, v in desc.items() if k != "class"}
     assert back["kp"] == [1.5, 0.1 + 0.2, 1 / 3] and back["ki"] == 2.0 ** -30  # floats exactly
     code = ("import json; from pinvsc.control import from_description; "
-            f"print(from_description(json.loads({json.dumps(json.dumps(back))})).describe() == "
-            f"json.loads({json.dumps(json.dumps(back))}))")
+            f"print(from_description(json.loads({json.dumps(json.dumps(back))}), plugins={str(tmp_path)!r}).describe() "
+            f"== json.loads({json.dumps(json.dumps(back))}))")  # the folder opted in
     assert _python(code, elsewhere).strip() == "True"  # the rebuilt one's description loads again
 
 
@@ -143,18 +147,19 @@ def test_scenario_type_names_a_user_class_file(tmp_path):
     (tmp_path / "ctl" / "mypid.py").write_text(PID_SOURCE)
     body = '[arm]\nurdf = "paper_arm"\ntool_frame = "tool"\n[path]\nend = [0.2, 0.0, 0.4]\n'
     (tmp_path / "sc.toml").write_text(body + '[controller]\ntype = "ctl/mypid.py:PID"\nkp = [1.0, 2.0, 3.0]\n')
-    ctl = load_scenario(tmp_path / "sc.toml").controller
+    ctl_folder = [str(tmp_path / "ctl")]  # the opt-in: any .py file in that folder
+    ctl = load_scenario(tmp_path / "sc.toml", plugins=ctl_folder).controller
     assert type(ctl).__name__ == "PID" and ctl.kp.tolist() == [1.0, 2.0, 3.0] and float(ctl.ki) == 20.0
     tuned = tmp_path / "out" / "tuned.toml"
     tuned.parent.mkdir()
-    tuned.write_text(toml_text(tuned_scenario(load_scenario(tmp_path / "sc.toml"), ctl)))
-    assert load_scenario(tuned).controller.describe() == ctl.describe()
+    tuned.write_text(toml_text(tuned_scenario(load_scenario(tmp_path / "sc.toml", plugins=ctl_folder), ctl)))
+    assert load_scenario(tuned, plugins=ctl_folder).controller.describe() == ctl.describe()
     (tmp_path / "bad.toml").write_text(body + '[controller]\ntype = "ctl/mypid.py:PID"\nkq = 1.0\n')
     with pytest.raises(ScenarioError, match=r"kq.*not a parameter of PID.*kp, ki, kd"):
-        load_scenario(tmp_path / "bad.toml")
+        load_scenario(tmp_path / "bad.toml", plugins=ctl_folder)
     (tmp_path / "gone.toml").write_text(body + '[controller]\ntype = "ctl/nofile.py:PID"\n')
     with pytest.raises(ScenarioError, match=r"nofile\.py.*known types: vsc, pd, super-twisting"):
-        load_scenario(tmp_path / "gone.toml")
+        load_scenario(tmp_path / "gone.toml", plugins=ctl_folder)
     (tmp_path / "typo.toml").write_text(body + '[controller]\ntype = "vcs"\n')
     with pytest.raises(ScenarioError, match=r"'vcs'.*vsc, pd, super-twisting, path/to/file\.py:ClassName"):
         load_scenario(tmp_path / "typo.toml")
@@ -168,10 +173,11 @@ def test_unknown_or_unloadable_classes_are_parameter_errors(tmp_path):
         from_description({"type": "Nope", "class": "nomodule_xyz:Nope"})
     missing = tmp_path / "missing.py"
     with pytest.raises(ParameterError, match=rf"{missing}.*does not exist; known types"):
-        from_description({"type": "PID", "class": "__main__:PID", "source": str(missing)})
+        from_description({"type": "PID", "class": "__main__:PID", "source": str(missing)}, plugins=str(tmp_path))
     (tmp_path / "empty.py").write_text("X = 1\n")
     with pytest.raises(ParameterError, match=r"empty\.py.*no Controller class 'PID'.*known types"):
-        from_description({"type": "PID", "class": "__main__:PID", "source": str(tmp_path / "empty.py")})
+        from_description({"type": "PID", "class": "__main__:PID", "source": str(tmp_path / "empty.py")},
+                         plugins=str(tmp_path))
 
 
 def _bad_files(tmp_path) -> dict:
@@ -217,7 +223,7 @@ def test_a_registered_namesake_does_not_hide_the_described_file(tmp_path):
     namesake = type("PID", (Controller,), {"__module__": "__main__", "__qualname__": "PID", "law": None})
     try:  # this process's __main__ has a PID of its own; the description names another file's
         ctl = from_description({"type": "PID", "class": "__main__:PID", "source": str(tmp_path / "mypid.py"),
-                                "kp": 3.0})
+                                "kp": 3.0}, plugins=[tmp_path / "mypid.py"])
         assert type(ctl) is not namesake and float(ctl.kp) == 3.0
         assert ctl.describe()["source"] == str((tmp_path / "mypid.py").resolve())
     finally:

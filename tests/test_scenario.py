@@ -265,7 +265,8 @@ def test_a_sensor_section_names_its_type(tmp_path, arm, ref):
     encoder = load_scenario(_write(tmp_path, PAPER_TEXT + '\n[sensor]\ntype = "encoder"\ncounts_per_rev = 1024\n'))
     assert encoder.sensor == pinvsc.Sensor(counts_per_rev=1024)
     path = _write(tmp_path, PAPER_TEXT + '\n[sensor]\ntype = "my_sensor.py:ScaledRate"\ngain = 0.5\n', "u.toml")
-    sc = load_scenario(path)
+    mine = [str(tmp_path / "my_sensor.py")]  # opted in, as --plugin does
+    sc = load_scenario(path, plugins=mine)
     assert type(sc.sensor).__name__ == "ScaledRate" and sc.sensor.gain == 0.5
     a, r, ctl, settings = sc.build()
     kw = dict(settings=settings.replace(horizon=0.05), record="metrics")
@@ -275,11 +276,11 @@ def test_a_sensor_section_names_its_type(tmp_path, arm, ref):
     assert halved.sensor is sc.sensor and not np.array_equal(halved.traces["e"], perfect.traces["e"])
     np.testing.assert_array_equal(exact.traces["e"], perfect.traces["e"])
     with pytest.raises(ScenarioError, match=r"\[sensor\] gains: unknown key; valid: gain, type"):
-        load_scenario(path, {"sensor.gains": 2.0})
+        load_scenario(path, {"sensor.gains": 2.0}, plugins=mine)
     with pytest.raises(ScenarioError, match=r"\[sensor\] type = 'sonar'.*encoder"):
-        load_scenario(path, {"sensor.type": "sonar"})
+        load_scenario(path, {"sensor.type": "sonar"}, plugins=mine)
     with pytest.raises(ScenarioError, match=r"\[sensor\] type = 'my_sensor.py:Nothing'.*defines no SensorModel"):
-        load_scenario(path, {"sensor.type": "my_sensor.py:Nothing"})
+        load_scenario(path, {"sensor.type": "my_sensor.py:Nothing"}, plugins=mine)
 
 
 # values that simulate refuses: info refuses each with the same error class

@@ -1,5 +1,6 @@
 """A user's plug-ins (a path, a law, a sensor in the user's own .py file beside the scenario), named in the
-scenario, run through the command line (``pinvsc simulate``, ``pinvsc optimize``) with no change to pinvsc.
+scenario, run through the command line (``pinvsc simulate``, ``pinvsc optimize``) with no change to pinvsc,
+once the user opts into that file (``--plugin``, ``plugins=``): without it, nothing of it runs.
 
 The CLI's written metrics are compared with the same run made from Python with the user's classes
 themselves (bit for bit), and with the run of the built-in line and PD (which must differ): a scenario
@@ -139,6 +140,11 @@ def user_scenario(tmp_path):
     return path
 
 
+def _plugin(scenario):
+    """The user's file beside ``scenario``: what ``--plugin`` and ``plugins=`` opt into."""
+    return str(scenario.parent / "user_plugins.py")
+
+
 def _user_module(folder):
     """The module the scenario loaded the user's file as (the same classes the CLI ran)."""
     want = str((folder / "user_plugins.py").resolve())
@@ -147,7 +153,7 @@ def _user_module(folder):
 
 def test_user_path_law_and_sensor_run_from_the_cli(user_scenario, capsys):
     out = user_scenario.parent / "run"
-    code = main(["simulate", str(user_scenario), "--out", str(out)])
+    code = main(["simulate", str(user_scenario), "--out", str(out), "--plugin", _plugin(user_scenario)])
     assert code in (0, 3)  # ran (3: a verdict missed; the run is what is checked here)
     (label, written), = json.loads((out / "metrics.json").read_text()).items()
     assert label == "halfpd" and written["controller"]["type"] == "HalfPD"
@@ -182,14 +188,14 @@ def test_user_path_law_and_sensor_run_from_the_cli(user_scenario, capsys):
 def test_user_plugins_optimize_from_the_cli_and_write_back(user_scenario, tmp_path):
     out = tmp_path / "tuned" / "optimum.json"
     out.parent.mkdir()
-    main(["optimize", str(user_scenario), "--out", str(out)])
+    assert main(["optimize", str(user_scenario), "--out", str(out), "--plugin", _plugin(user_scenario)]) in (0, 3)
     result = json.loads(out.read_text())
     assert result["controller"]["type"] == "HalfPD" and result["nfev"] > 1
     tuned = tomllib.loads(out.with_suffix(".toml").read_text())
     # written back absolute, so that the tuned scenario runs from its own folder
     for section, key in (("path", "kind"), ("controller", "type"), ("sensor", "type")):
         assert tuned[section][key].startswith(str(user_scenario.parent.resolve())), (section, key)
-    back = load_scenario(out.with_suffix(".toml"))
+    back = load_scenario(out.with_suffix(".toml"), plugins=[_plugin(user_scenario)])
     assert type(back.path.shape).__name__ == "Hook" and back.path.shape.radius == 0.06
     assert type(back.controller).__name__ == "HalfPD" and type(back.sensor).__name__ == "LaggedRate"
 
@@ -197,13 +203,13 @@ def test_user_plugins_optimize_from_the_cli_and_write_back(user_scenario, tmp_pa
 def test_a_user_path_key_is_checked_by_its_class(user_scenario):
     with pytest.raises(ScenarioError, match=r"s.toml: \[path\] points: not a key of kind = 'user_plugins.py:Hook'; "
                                             r"kind = 'user_plugins.py:Hook' takes .*center, radius, sweep, tool_rpy$"):
-        load_scenario(user_scenario, {"path.points": [[0.0, 0.0, 0.0]]})
+        load_scenario(user_scenario, {"path.points": [[0.0, 0.0, 0.0]]}, plugins=[_plugin(user_scenario)])
     with pytest.raises(ScenarioError, match=r"s.toml: \[path\] bulge: unknown key; valid: start, end, .*sweep"):
-        load_scenario(user_scenario, {"path.bulge": 1.0})
+        load_scenario(user_scenario, {"path.bulge": 1.0}, plugins=[_plugin(user_scenario)])
     with pytest.raises(ScenarioError, match=r"\[path\] kind = 'user_plugins.py:Nothing': .*defines no Path class"):
-        load_scenario(user_scenario, {"path.kind": "user_plugins.py:Nothing"})
+        load_scenario(user_scenario, {"path.kind": "user_plugins.py:Nothing"}, plugins=[_plugin(user_scenario)])
     with pytest.raises(ScenarioError, match=r"\[path\] center has 2 values; give 3"):
-        load_scenario(user_scenario, {"path.center": [0.2, 0.1]})
+        load_scenario(user_scenario, {"path.center": [0.2, 0.1]}, plugins=[_plugin(user_scenario)])
 
 
 def test_a_kind_registered_from_python_is_a_scenario_choice(user_scenario, tmp_path):
@@ -213,7 +219,7 @@ def test_a_kind_registered_from_python_is_a_scenario_choice(user_scenario, tmp_p
     from pinvsc.paths import PATHS
     from pinvsc.scenario.schema import CONTROLLER_TYPES, PATH_KINDS
 
-    user = load_scenario(user_scenario)  # loads the user's file
+    user = load_scenario(user_scenario, plugins=[_plugin(user_scenario)])  # loads the user's file
     hook, law = type(user.path.shape), type(user.controller)
     saved = [(dict(r.classes), dict(r.names), list(r.aliases)) for r in (PATHS, CONTROLLERS)]
     try:
@@ -223,7 +229,8 @@ def test_a_kind_registered_from_python_is_a_scenario_choice(user_scenario, tmp_p
         from pinvsc.scenario import schema
 
         assert "half-pd" in schema.CONTROLLER_TYPES and "half-pd" not in CONTROLLER_TYPES  # computed at access
-        sc = load_scenario(user_scenario, {"path.kind": "hook", "controller.type": "half-pd"})
+        sc = load_scenario(user_scenario, {"path.kind": "hook", "controller.type": "half-pd"},
+                           plugins=[_plugin(user_scenario)])
         assert type(sc.path.shape) is hook and type(sc.controller) is law
     finally:
         for r, (classes, names, aliases) in zip((PATHS, CONTROLLERS), saved):
@@ -231,12 +238,13 @@ def test_a_kind_registered_from_python_is_a_scenario_choice(user_scenario, tmp_p
             r.names.clear(), r.names.update(names)
             r.aliases[:] = aliases
     with pytest.raises(ScenarioError, match=r"\[path\] kind = 'hook'; valid: line, .*path/to/file.py:ClassName"):
-        load_scenario(user_scenario, {"path.kind": "hook"})
+        load_scenario(user_scenario, {"path.kind": "hook"}, plugins=[_plugin(user_scenario)])
 
 
 def test_a_path_class_refusal_keeps_its_cause(user_scenario):
     from pinvsc.errors import ParameterError
 
     with pytest.raises(ScenarioError, match=r"\[path\] radius") as info:
-        load_scenario(user_scenario, {"path.kind": "circle", "path.radius": -1.0, "path.center": [0.2, 0.0, 0.1]})
+        load_scenario(user_scenario, {"path.kind": "circle", "path.radius": -1.0, "path.center": [0.2, 0.0, 0.1]},
+                      plugins=[_plugin(user_scenario)])
     assert isinstance(info.value.__cause__, ParameterError)

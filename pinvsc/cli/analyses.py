@@ -30,14 +30,16 @@ def cmd_robustness(args) -> int:
     from pinvsc.io import check_output_files, save_figure, write_json
     from pinvsc.analyses.monte_carlo import robustness
 
-    out = check_output_files(check_output_dir(args.out), ["robustness.json", "robustness.png"])
+    names = ["robustness.json", "robustness.png"]
+    out = check_output_files(check_output_dir(args.out), names)
     s = scenario_from_args(args)
+    s.refuse_outputs([out / n for n in names])
     controllers = {}
     for sw in switches_of(s, args.switch):
         ctl = s.controller if sw is None else s.controller.replace(switch=sw)
         controllers[sw or type(ctl).__name__.lower()] = ctl
     for path in args.controller:
-        name, ctl = controller_from_file(path, s.arm)
+        name, ctl = controller_from_file(path, s.arm, plugins=s.plugins)
         controllers[name] = ctl
     with executor_for(args.dask) as ex:
         rob = robustness(s.arm, s.ref, controllers, perturbations(args), n=args.samples, seed=args.seed,
@@ -59,11 +61,13 @@ def cmd_pareto(args) -> int:
     from pinvsc.io import check_output_files, save_figure, write_json
     from pinvsc.analyses.tradeoff import pareto
 
-    out = check_output_files(check_output_dir(args.out), ["pareto.json", "pareto.png"])
+    names = ["pareto.json", "pareto.png"]
+    out = check_output_files(check_output_dir(args.out), names)
     s = scenario_from_args(args)
+    s.refuse_outputs([out / n for n in names])
     marks = {"scenario gains" if not s.paper else "non-optimal (paper)": s.controller}
     for path in args.controller:
-        name, ctl = controller_from_file(path, s.arm)
+        name, ctl = controller_from_file(path, s.arm, plugins=s.plugins)
         marks[name] = ctl
     bounds = s.scenario.optimize.kwargs.get("bounds")
     front = pareto(s.arm, s.ref, controller=s.controller, bounds=bounds, budgets=args.budgets, grid=args.grid,

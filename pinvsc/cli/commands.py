@@ -12,9 +12,10 @@ import time
 from pathlib import Path
 
 from pinvsc.cli.setup import Setup, executor_for, scenario_from_args, switches_of, warn_limits, xacro_flags
-from pinvsc.errors import OutputError, ScenarioError
-from pinvsc.cli.exit_codes import EXIT_MISSED, Terminated
-from pinvsc.io import check_output_dir, check_output_file, check_output_files, json_text
+from pinvsc.errors import ScenarioError
+from pinvsc.cli.exit_codes import EXIT_MISSED
+from pinvsc.cli.optimize_files import optimize_outputs, save_interrupted, save_or_rescue
+from pinvsc.io import check_output_dir, check_output_file, check_output_files, json_text, refuse_inputs
 
 
 def cmd_init(args) -> int:
@@ -53,8 +54,9 @@ def cmd_simulate(args) -> int:
     s = scenario_from_args(args)
     results, summary, missed = {}, {}, False
     labels = [sw or type(s.controller).__name__.lower() for sw in switches_of(s, args.switch)]
-    check_output_files(out, ["metrics.json", *(f"figures_{k}.png" for k in labels)]
-                       + (["sign_vs_sat.png"] if len(labels) > 1 else []))
+    names = ["metrics.json", *(f"figures_{k}.png" for k in labels)] + (["sign_vs_sat.png"] if len(labels) > 1 else [])
+    check_output_files(out, names)
+    s.refuse_outputs([out / n for n in names])
     for sw in switches_of(s, args.switch):
         ctl = s.controller if sw is None else s.controller.replace(switch=sw)
         label = sw or type(ctl).__name__.lower()
@@ -101,7 +103,8 @@ def cmd_paper(args) -> int:
 
     checks.whole("--workers", args.workers, 1, 4096, allow_none=True, what="a whole number of processes")
     t0 = time.perf_counter()
-    check_output_files(check_output_dir(args.out), ["results.json", "report.md"])
+    out = check_output_files(check_output_dir(args.out), ["results.json", "report.md"])
+    refuse_inputs([out / "results.json", out / "report.md"], [("URDF", args.urdf)] if args.urdf else [])
     with executor_for(args.dask) as ex:
         results = run_study(args.out, quick=args.quick, resume=args.resume, force=args.force,
                             max_workers=args.workers, executor=ex, urdf=args.urdf)
@@ -195,34 +198,14 @@ def _report_optimum(opt) -> None:
         print("\n".join(format_block(opt.checks)))
 
 
-def optimize_outputs(out: str | None, scenario_path) -> tuple[Path, Path] | None:
-    """Where ``optimize --out`` writes: ``(X.json, X.toml)``, or ``(DIR/optimum.json, DIR/tuned.toml)``
-    for a name without ``.json``; checked before the search runs."""
-    from pinvsc.errors import OutputError
-
-    if out is None:
-        return None
-    if Path(out).suffix == ".json":
-        result, tuned = check_output_file(out), check_output_file(Path(out).with_suffix(".toml"), "--out")
-    else:
-        folder = check_output_dir(out)
-        result, tuned = folder / "optimum.json", folder / "tuned.toml"
-        for path in (result, tuned):
-            check_output_file(path)
-    if tuned.resolve() == Path(scenario_path).resolve():
-        raise OutputError(f"--out {out!r} would write the tuned scenario over the input scenario "
-                          f"{str(scenario_path)!r}; choose another name")
-    return result, tuned
-
-
 def cmd_optimize(args) -> int:
     from pinvsc.tuning.search import SearchInterrupted, optimize
     from pinvsc.tuning.parallel import optimize_many
-    from pinvsc.scenario.schema import bundled_scenario
     from pinvsc.scenario.write import toml_text, tuned_scenario
 
-    outs = optimize_outputs(args.out, args.scenario or bundled_scenario())
+    outs = optimize_outputs(args.out)
     s = scenario_from_args(args)
+    s.refuse_outputs(outs or [])
     kw = _optimize_args(args, s)
     try:
         with executor_for(args.dask) as ex:
@@ -231,7 +214,7 @@ def cmd_optimize(args) -> int:
             else:
                 (opt,) = optimize_many([{"arm": s.arm, "ref": s.ref, **kw}], executor=ex)
     except SearchInterrupted as stop:
-        return _save_interrupted(stop, outs)
+        return save_interrupted(stop, outs)
     _report_optimum(opt)
     if outs is not None:
         text = toml_text(tuned_scenario(s.scenario, opt.controller))  # before writing: all or nothing
@@ -239,46 +222,6 @@ def cmd_optimize(args) -> int:
         print(f"wrote {outs[0]} and the tuned scenario {outs[1]} "
               f"(pinvsc simulate {outs[1]}, or --controller {outs[0]})")
     return 0 if (opt.get("checks") or {}).get("verdict_meets_all", True) else EXIT_MISSED
-
-
-def save_or_rescue(files) -> None:
-    """Write each ``(path, text)``; if one cannot be written, save it (and the rest) in the system's
-    temporary folder, or print it in full on stdout, and raise the OutputError naming where it went."""
-    from pinvsc.io import rescue_text, write_text
-
-    for k, (path, text) in enumerate(files):
-        try:
-            write_text(path, text)
-        except OutputError as exc:
-            saved = []
-            for other, body in files[k:]:
-                rescued = rescue_text(body, Path(other).name)
-                if rescued is None:
-                    print(body)
-                    saved.append(f"{Path(other).name} printed above in full")
-                else:
-                    saved.append(f"{Path(other).name} saved as {rescued}")
-            raise OutputError(f"{exc}; the computed result is not lost: {'; '.join(saved)}") from exc
-
-
-def _save_interrupted(stop, outs) -> int:
-    """``optimize`` stopped by Ctrl-C (or SIGTERM): the best gains so far to ``--out``'s JSON (else stdout)."""
-    best = stop.best
-    text = json_text(best)
-    signal_name, code = ("SIGTERM", 143) if isinstance(stop.__cause__, Terminated) else ("Ctrl-C", 130)
-    where = "printed above"
-    if outs is None:
-        print(text, end="")
-    else:
-        try:
-            save_or_rescue([(outs[0], text)])
-            where = f"saved to {outs[0]}"
-        except OutputError as exc:
-            where = str(exc)
-    print(f"pinvsc: optimize interrupted ({signal_name}) after {best['nfev']} runs: the best gains so far "
-          f"({', '.join(f'{n} = {v:.4g}' for n, v in zip(best['x_names'], best['x']))}), marked interrupted, "
-          f"{where}", file=sys.stderr)
-    return code
 
 
 def _grid(text: str, name: str):
@@ -347,7 +290,9 @@ def cmd_landscape(args) -> int:
     xs, ys = landscape_grids(args, s)
     x, y = landscape_axes(s.controller)
     labels = [sw or type(s.controller).__name__.lower() for sw in switches_of(s, args.switch)]
-    check_output_files(out, [f"landscape_{k}.{e}" for k in labels for e in ("json", "png")])
+    names = [f"landscape_{k}.{e}" for k in labels for e in ("json", "png")]
+    check_output_files(out, names)
+    s.refuse_outputs([out / n for n in names])
     print(f"grid: {x} {xs[0]:.4g}-{xs[-1]:.4g} ({xs.size}), {y} {ys[0]:.4g}-{ys[-1]:.4g} ({ys.size})")
     with executor_for(args.dask) as ex:
         for sw in switches_of(s, args.switch):
@@ -381,6 +326,7 @@ def cmd_animate(args) -> int:
     checks.real("--speed", args.speed, 0.0, lo_open=True)
     checks.real("--magnify", args.magnify, 0.0, MAGNIFY_MAX, lo_open=True, allow_none=True)
     s = scenario_from_args(args)
+    s.refuse_outputs([args.out])
     (sw,) = switches_of(s, args.switch) if args.switch or not s.paper or s.controller_file else ["sat"]
     ctl = s.controller if sw is None else s.controller.replace(switch=sw)
     res = simulate(s.arm, s.ref, ctl, check_limits=False, **s.run)

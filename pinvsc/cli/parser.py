@@ -18,12 +18,13 @@ Nothing heavy is imported before the arguments are parsed (``pinvsc
 from __future__ import annotations
 
 import argparse
-import os
 import sys
 import warnings
 
 from pinvsc.cli.exit_codes import EXIT_BAD_INPUT, HELP as EXIT_HELP, Terminated
 from pinvsc.errors import PinvscError
+from pinvsc.cli.streams import (forget_interrupt_in_exec, format_warning, say, stdout_gone,
+                                tolerant_streams)
 
 # Choices the parser offers without importing the modules that define them;
 # tests/test_cli.py checks they equal pinvsc.tuning.search.SPACES etc.
@@ -48,6 +49,10 @@ def _add_scenario_args(p, urdf_overrides: bool = True, switch: str | None = None
     p.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE",
                    help="override any scenario field, VALUE in TOML syntax (repeatable), "
                         "e.g. --set path.duration=2.0 --set 'controller.lam=[20, 30, 40]'")
+    p.add_argument("--plugin", dest="plugins", action="append", default=[], metavar="FILE|DIR|MODULE",
+                   help="run this user code: a .py file (loaded), a folder of them, or a module (imported) "
+                        "that the scenario's 'file.py:Class' or a controller file's class/source may name "
+                        "(repeatable); nothing else is ever loaded (docs/extending.md)")
 
 
 # (flag, type, help) of the flags that override one scenario field each
@@ -293,81 +298,12 @@ def _on_sigterm(signum, frame):
     raise Terminated()
 
 
-def _tolerant_streams() -> list:
-    """stdout and stderr print any text (a non-ASCII path on an ASCII terminal as ``\\xe9``); the old settings."""
-    old = []
-    for stream in (sys.stdout, sys.stderr):
-        errors = getattr(stream, "errors", None)
-        if hasattr(stream, "reconfigure") and errors not in (None, "backslashreplace"):
-            try:
-                stream.reconfigure(errors="backslashreplace")
-                old.append((stream, errors))
-            except (ValueError, OSError, AttributeError):  # a stream that cannot change: leave it
-                pass
-    return old
-
-
-def _say(text: str) -> None:
-    """A line on stderr, even when stderr is a closed pipe (then nothing)."""
-    try:
-        print(text, file=sys.stderr)
-    except (OSError, ValueError):
-        pass
-
-
-def _stdout_gone() -> bool:
-    """Is stdout a pipe whose reader has gone (``pinvsc simulate | head -1``)? Then it is pointed at
-    /dev/null, so that the interpreter's last flush is quiet too (Python's documented recipe)."""
-    import select
-
-    try:
-        fd = sys.stdout.fileno()
-        poll = select.poll()
-        poll.register(fd, select.POLLOUT)
-        events = dict(poll.poll(0)).get(fd, 0)  # a pipe without reader: POLLERR; a socket: POLLHUP
-    except (OSError, ValueError, AttributeError):
-        return False
-    if not events & (select.POLLERR | select.POLLHUP):
-        return False
-    try:
-        devnull = os.open(os.devnull, os.O_WRONLY)
-        os.dup2(devnull, fd)
-        os.close(devnull)
-    except OSError:
-        pass
-    return True
-
-
-_PYTHON_FORMAT = warnings.formatwarning
-
-
-def _format_warning(message, category, filename, lineno, line=None) -> str:
-    """pinvsc's own warnings as ``pinvsc: warning: ...`` lines, like its errors; others as Python prints them."""
-    from pinvsc.errors import LimitWarning, MeshWarning, ParameterWarning
-
-    if issubclass(category, (ParameterWarning, LimitWarning, MeshWarning)):
-        return f"pinvsc: warning: {message}\n"
-    return _PYTHON_FORMAT(message, category, filename, lineno, line)
-
-
-def _forget_interrupt_in_exec() -> None:
-    """Clear CPython's "unhandled Ctrl-C" mark: every interrupt has been handled once ``main`` ends.
-
-    CPython marks an interrupt that escapes ``exec``/``eval`` of a string (a dataclass or a namedtuple
-    being made during a lazy import, scipy.stats' for one) as unhandled, even when a caller catches it;
-    at exit the interpreter then kills itself with SIGINT (status -2), after ``main`` has saved the
-    results and returned 130. The mark is reset at the start of each such ``exec``
-    (``run_eval_code_obj`` in CPython's pythonrun.c), so one empty ``exec`` of a string clears it.
-    """
-    exec("None")  # noqa: S102 -- a constant, for the side effect above
-
-
 def main(argv=None) -> int:
     import signal
 
-    old_streams = _tolerant_streams()
+    old_streams = tolerant_streams()
     args = build_parser().parse_args(argv)
-    warnings.formatwarning = _format_warning
+    warnings.formatwarning = format_warning
     try:
         previous = signal.signal(signal.SIGTERM, _on_sigterm)
     except ValueError:  # not the main thread: leave SIGTERM alone
@@ -381,20 +317,20 @@ def main(argv=None) -> int:
             sys.stdout.flush()
         return code
     except PinvscError as exc:
-        _say(f"pinvsc: error: {exc}")
+        say(f"pinvsc: error: {exc}")
         return EXIT_BAD_INPUT
     except BrokenPipeError as exc:
-        if _stdout_gone():  # the reader of our output left: stop quietly, as a program killed by SIGPIPE
+        if stdout_gone():  # the reader of our output left: stop quietly, as a program killed by SIGPIPE
             return 128 + signal.SIGPIPE
-        _say(f"pinvsc: error: a pipe closed while writing: {exc}")
+        say(f"pinvsc: error: a pipe closed while writing: {exc}")
         return 1
     except KeyboardInterrupt as exc:
         stop = exc.__cause__ if isinstance(exc.__cause__, KeyboardInterrupt) else exc
         what = "terminated (SIGTERM)" if isinstance(stop, Terminated) else "interrupted"
-        _say(f"pinvsc: {what}; workers stopped, files already written are complete")
+        say(f"pinvsc: {what}; workers stopped, files already written are complete")
         return 143 if isinstance(stop, Terminated) else 130
     finally:
-        _forget_interrupt_in_exec()
+        forget_interrupt_in_exec()
         if previous is not None:
             signal.signal(signal.SIGTERM, previous)
         for stream, errors in old_streams:

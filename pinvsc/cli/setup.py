@@ -6,11 +6,11 @@ import contextlib
 import json
 import sys
 import tomllib
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 from pinvsc.errors import ScenarioError
-from pinvsc.io import check_output_dir  # noqa: F401 (the commands' output check, with the setup)
+from pinvsc.io import check_output_dir, refuse_inputs  # noqa: F401 (the commands' output checks, with the setup)
 
 
 # flag -> scenario field it overrides
@@ -28,6 +28,9 @@ def _parse_set(item: str) -> tuple[str, object]:
         value = tomllib.loads(f"v = {text}")["v"]
     except tomllib.TOMLDecodeError:
         value = text  # a bare word is text
+    except RecursionError:
+        raise ScenarioError(f"--set {key.strip()}=...: the value nests lists or tables far deeper than a scenario "
+                            "takes", key="--set") from None
     return key.strip(), value
 
 
@@ -78,14 +81,25 @@ class Setup:
     sensor: object
     paper: bool
     controller_file: str | None = None  # --controller FILE: the controller came from it
+    inputs: list = field(default_factory=list)  # (what, path) of every file the command reads
 
     @property
     def run(self) -> dict:
         """``settings=`` and ``sensor=``, the keywords of every simulating call."""
         return {"settings": self.settings, "sensor": self.sensor}
 
+    @property
+    def plugins(self):
+        """The user code the command line opted into (``--plugin``, :class:`pinvsc.optin.OptIn`)."""
+        return self.scenario.plugins
 
-def file_controller(args, arm):
+    def refuse_outputs(self, outputs, flag: str = "--out") -> None:
+        """The one check every command makes of what it will write: no output is one of its inputs
+        (:func:`pinvsc.io.refuse_inputs`: the scenario, URDF, meshes, CSV, controller files, user code)."""
+        refuse_inputs(outputs, self.inputs, flag)
+
+
+def file_controller(args, arm, plugins=None):
     """The controller of ``--controller FILE`` (None without it), checked against the arm."""
 
     path = getattr(args, "controller_file", None)
@@ -95,22 +109,33 @@ def file_controller(args, arm):
     gains += [f"--set {item}" for item in getattr(args, "set", []) if item.strip().startswith("controller.")]
     if gains:
         raise ScenarioError(f"{', '.join(gains)} and --controller {path!r} both set the controller; give one")
-    return controller_from_file(path, arm)[1]
+    return controller_from_file(path, arm, plugins=plugins)[1]
+
+
+def controller_files(args) -> list[str]:
+    """The controller files of ``args``: ``--controller FILE`` (one, or repeated: robustness, pareto)."""
+    given = getattr(args, "controller_file", None)
+    return ([given] if given else []) + list(getattr(args, "controller", None) or [])
 
 
 def scenario_from_args(args) -> Setup:
     """The scenario of ``args`` (the given file, else the bundled paper scenario) with its flags applied,
-    read and checked once, then built: the arm (its URDF read once), the reference and the settings."""
+    read and checked once, then built: the arm (its URDF read once), the reference and the settings.
+    User code loads only from what ``--plugin`` names (:mod:`pinvsc.optin`)."""
+    from pinvsc.optin import opt_in
     from pinvsc.scenario.files import load_scenario
     from pinvsc.scenario.schema import bundled_scenario
 
     paper = args.scenario is None
-    sc = load_scenario(bundled_scenario() if paper else args.scenario, overrides(args))
+    allowed = opt_in(getattr(args, "plugins", None) or None)
+    sc = load_scenario(bundled_scenario() if paper else args.scenario, overrides(args), plugins=allowed)
+    inputs = sc.input_files() + [("controller file", Path(p)) for p in controller_files(args)]
     arm = sc.build_arm()
-    from_file = file_controller(args, arm)  # before the reference: a wrong file fails fast
+    from_file = file_controller(args, arm, allowed)  # before the reference: a wrong file fails fast
     ref = sc.build_reference(arm)
     ctl = sc.controller if from_file is None else from_file
-    return Setup(sc, arm, ref, ctl, sc.sim_settings(arm), sc.sensor, paper, getattr(args, "controller_file", None))
+    return Setup(sc, arm, ref, ctl, sc.sim_settings(arm), sc.sensor, paper, getattr(args, "controller_file", None),
+                 inputs)
 
 
 def warn_limits(arm, metrics, label: str = "") -> None:
@@ -144,15 +169,16 @@ def executor_for(address: str | None):
         yield ex
 
 
-def controller_from_description(d: dict, where: str):
-    """A controller from its :meth:`~pinvsc.control.Controller.describe` dict, errors naming ``where``."""
+def controller_from_description(d: dict, where: str, plugins=None):
+    """A controller from its :meth:`~pinvsc.control.Controller.describe` dict, errors naming ``where``;
+    a user's class only from the code ``plugins`` opts into (:func:`pinvsc.optin.opt_in`)."""
     from pinvsc.control import from_description
     from pinvsc.errors import PinvscError
 
     try:
-        return from_description(d)
+        return from_description(d, plugins=plugins)
     except PinvscError as exc:
-        raise ScenarioError(f"{where}: {exc}") from exc
+        raise ScenarioError(f"{where}: {exc}", key=getattr(exc, "name", None)) from exc
 
 
 def check_fits(ctl, arm, where: str) -> None:
@@ -168,11 +194,13 @@ def check_fits(ctl, arm, where: str) -> None:
                                 f"has {n} joints (a controller for another arm?)")
 
 
-def controller_from_file(path: str, arm=None, flag: str = "--controller"):
+def controller_from_file(path: str, arm=None, flag: str = "--controller", plugins=None):
     """``(name, controller)`` from an ``optimize --out`` JSON or a scenario's ``[controller]``.
 
-    With ``arm``, the controller's per-joint parameters must have its joint count.
+    With ``arm``, the controller's per-joint parameters must have its joint count. The file names
+    registered classes only, unless ``plugins`` (``--plugin``) opts into the code it names.
     """
+    from pinvsc import checks
     from pinvsc.errors import PinvscError
 
     p = Path(path)
@@ -183,19 +211,19 @@ def controller_from_file(path: str, arm=None, flag: str = "--controller"):
         from pinvsc.scenario.files import load_scenario
 
         try:
-            ctl = load_scenario(p).controller
+            ctl = load_scenario(p, plugins=plugins).controller
         except PinvscError as exc:
             raise ScenarioError(f"{where}: {exc}", file=path) from exc
     else:
         try:
-            data = json.loads(p.read_text(encoding="utf-8"))
+            data = checks.parse_bounded(json.loads, p.read_text(encoding="utf-8"))
         except (ValueError, UnicodeDecodeError) as exc:
-            raise ScenarioError(f"{where} is neither a scenario TOML (.toml) nor JSON ({exc}); "
+            raise ScenarioError(f"{where} is neither a scenario TOML (.toml) nor JSON that pinvsc reads ({exc}); "
                                 "give an `optimize --out` JSON or a scenario TOML", file=path) from exc
         if not isinstance(data, dict) or "controller" not in data:
             raise ScenarioError(f"{where} is JSON without a 'controller' entry; give an `optimize --out` "
                                 "JSON or a scenario TOML", file=path)
-        ctl = controller_from_description(data["controller"], where)
+        ctl = controller_from_description(data["controller"], where, plugins)
     if arm is not None:
         check_fits(ctl, arm, where)
     return p.stem, ctl

@@ -26,16 +26,18 @@ register(SuperTwisting, "super-twisting")
 SCENARIO_NAMES = CONTROLLERS.scenario_names()  # a live view of the registry: name -> class
 
 
-def from_description(d: dict):
+def from_description(d: dict, plugins=None):
     """The controller a :meth:`Controller.describe` dict (a TuningResult's ``controller``) describes.
 
-    The class is found by its ``class`` entry (``"module:QualName"``: registered,
-    importable, or loaded from the ``source`` file), else by ``type`` (a
-    registered class name, as in descriptions written before ``class`` existed).
+    The class is found by its ``class`` entry (``"module:QualName"``: registered, or, only from the
+    code ``plugins`` opts into (:func:`pinvsc.optin.opt_in`: ``.py`` files, folders, module names),
+    imported or loaded from the ``source`` file), else by ``type`` (a registered class name, as in
+    descriptions written before ``class`` existed). A description never loads code by its own word.
     """
     import numpy as np
 
-    return CONTROLLERS.from_description(d, lambda v: np.asarray(v, dtype=float) if isinstance(v, list) else v)
+    return CONTROLLERS.from_description(d, lambda v: np.asarray(v, dtype=float) if isinstance(v, list) else v,
+                                        plugins=plugins)
 
 
 __all__ = ["CONTROLLERS", "Controller", "PD", "from_description", "PAPER_DELTA", "PAPER_GAMMA", "PAPER_K_SIGMA",

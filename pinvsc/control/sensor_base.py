@@ -115,9 +115,10 @@ def check_sensor(sensor, argument: str = "sensor") -> None:
                              f"{', '.join(SENSORS.known_types())}), got {type(sensor).__name__}")
 
 
-def sensor_from_description(d: dict) -> SensorModel:
+def sensor_from_description(d: dict, plugins=None) -> SensorModel:
     """The sensor a ``describe()`` dict describes; one without ``type`` and ``class`` is the encoder's
-    (:meth:`pinvsc.Sensor.describe`, which keeps the fields alone)."""
+    (:meth:`pinvsc.Sensor.describe`, which keeps the fields alone). A user's class loads only from the
+    code ``plugins`` opts into (:func:`pinvsc.optin.opt_in`)."""
     if isinstance(d, dict) and "type" not in d and "class" not in d:
         d = {"type": "encoder", **d}
-    return SENSORS.from_description(d, lambda v: tuple(v) if isinstance(v, list) else v)
+    return SENSORS.from_description(d, lambda v: tuple(v) if isinstance(v, list) else v, plugins=plugins)

@@ -136,9 +136,10 @@ class Path(ABC):
         return describe_instance(self)
 
 
-def path_from_description(d: dict) -> Path:
-    """The path a :meth:`Path.describe` dict describes (lists become arrays)."""
-    return PATHS.from_description(d, _numbers)
+def path_from_description(d: dict, plugins=None) -> Path:
+    """The path a :meth:`Path.describe` dict describes (lists become arrays); a user's class loads only
+    from the code ``plugins`` opts into (:func:`pinvsc.optin.opt_in`)."""
+    return PATHS.from_description(d, _numbers, plugins=plugins)
 
 
 def _numbers(value):

@@ -13,7 +13,9 @@ from __future__ import annotations
 import tomllib
 from pathlib import Path
 
+from pinvsc import checks
 from pinvsc.errors import PinvscError, ScenarioError
+from pinvsc.optin import opt_in
 from pinvsc.scenario.path_section import path_spec
 from pinvsc.scenario.schema import (DRIVE_FIELDS, PAPER_ARM, PAYLOAD_KEYS, PAYLOAD_MAX_KG, ArmSpec, PayloadSpec,
                                      ScenarioFile, check_structure, number, vector)
@@ -21,8 +23,9 @@ from pinvsc.scenario.sections import controller_spec, optimize_spec, sensor_spec
 from pinvsc.scenario.spec import Scenario
 
 
-def read_file(path: str | Path, overrides: dict | None = None) -> ScenarioFile:
-    """The TOML tables of a scenario file with ``overrides`` (``"section.key" -> value``) applied, unchecked."""
+def read_file(path: str | Path, overrides: dict | None = None, plugins=None) -> ScenarioFile:
+    """The TOML tables of a scenario file with ``overrides`` (``"section.key" -> value``) applied, unchecked
+    but bounded (:func:`bounded`); ``plugins``: the user code the caller opted into (:func:`pinvsc.optin.opt_in`)."""
     path = Path(path)
     if not path.is_file():
         raise ScenarioError(f"scenario file {str(path)!r} does not exist or is not a file")
@@ -33,6 +36,9 @@ def read_file(path: str | Path, overrides: dict | None = None) -> ScenarioFile:
         raise ScenarioError(f"scenario file {str(path)!r} is not valid TOML: {exc}") from exc
     except UnicodeDecodeError as exc:
         raise ScenarioError(f"scenario file {str(path)!r} is not UTF-8 text: {exc}") from exc
+    except RecursionError:
+        raise ScenarioError(f"scenario file {str(path)!r} nests tables or lists deeper than "
+                            f"{checks.MAX_NESTING} levels (far deeper: the TOML reader gave up)", file=str(path)) from None
     for dotted, value in (overrides or {}).items():
         if value is None:
             continue
@@ -43,27 +49,48 @@ def read_file(path: str | Path, overrides: dict | None = None) -> ScenarioFile:
             if not isinstance(node, dict):
                 raise ScenarioError(f"override {dotted}: {part!r} is a value in {path.name}, not a section")
         node[key] = value
-    return ScenarioFile(path.resolve(), data)
+    return bounded(ScenarioFile(path.resolve(), data, opt_in(plugins)))
 
 
-def load_scenario(path: str | Path, overrides: dict | None = None) -> Scenario:
+def bounded(sc: ScenarioFile) -> ScenarioFile:
+    """``sc``, if its tables nest at most :data:`pinvsc.checks.MAX_NESTING` deep and its texts (and keys) are
+    at most :data:`pinvsc.checks.MAX_TEXT` characters; else a ScenarioError naming the section and key,
+    the value not echoed (a 10 MB frame name is named by its key and size)."""
+    fault = checks.tree_fault(sc.data)
+    if fault is None:
+        return sc
+    keys, what = fault
+    section = checks.key_path(keys[:1]) if keys else None
+    key = checks.key_path(keys[1:]) or None
+    place = sc.where(section, key) if section else f"{sc.source.name}: its top level"
+    raise ScenarioError(f"{place} {what}", file=str(sc.source), section=section, key=key)
+
+
+def load_scenario(path: str | Path, overrides: dict | None = None, plugins=None) -> Scenario:
     """Read a scenario file into a checked, typed :class:`~pinvsc.Scenario`.
 
     ``overrides`` maps ``"section.key"`` to a value (the command line's
-    flags and ``--set``). ``load_scenario(path).build()`` gives
+    flags and ``--set``). ``plugins``: the user code the scenario may load
+    (:func:`pinvsc.optin.opt_in`: ``.py`` files, folders of them, module
+    names; the command line's ``--plugin``): a ``"file.py:Class"`` value
+    loads that file only when it is opted in, never on the file's own word
+    (docs/extending.md). ``load_scenario(path).build()`` gives
     ``(arm, reference, controller, settings)``.
 
     Raises:
-        ScenarioError: the file is missing, not TOML, or a section, key or
-            value is not valid (the message names the section and key, and the
-            valid choices).
+        ScenarioError: the file is missing, not TOML, nests too deep, or a
+            section, key or value is not valid (the message names the section
+            and key, and the valid choices); a user's class not opted in
+            (its cause a :class:`~pinvsc.errors.NotOptedIn`).
     """
-    sc = read_file(path, overrides)
+    allowed = opt_in(plugins)
+    allowed.load()
+    sc = read_file(path, overrides, allowed)
     check_structure(sc)
     controller = controller_spec(sc)
     return Scenario(source=sc.source, arm=arm_spec(sc), path=path_spec(sc), controller=controller,
                     simulation=simulation_spec(sc), sensor=sensor_spec(sc), optimize=optimize_spec(sc, controller),
-                    data=sc.data)
+                    data=sc.data, plugins=allowed)
 
 
 def resolve_urdf(name: str, folder: Path, dirs: list[str], where: str) -> tuple[Path, list[str]]:

@@ -48,11 +48,13 @@ and a path end)::
 from __future__ import annotations
 
 import math
+import os
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
 
-from pinvsc.errors import PinvscError, ScenarioError
+from pinvsc.errors import PinvscError, ScenarioError, shown
+from pinvsc.optin import OptIn
 
 DRIVE_FIELDS = ("gear_ratio", "rotor_inertia", "resistance", "inductance", "torque_constant",
                 "back_emf_constant", "voltage_limit")
@@ -108,9 +110,11 @@ def plugin_class(sc: ScenarioFile, registry, section: str, key: str, value):
     """The class ``[section] key = value`` names in ``registry`` (a :class:`pinvsc.plugins.Registry`).
 
     ``value``: a scenario name of the registry (``vsc``, ``encoder``, ``circle``, or one a plug-in
-    registered), ``"module:ClassName"`` (an importable module), or ``"file.py:ClassName"``: the user's
-    Python file, relative to the scenario's folder, loaded here. This is the one place a scenario loads
-    user code (through :meth:`~pinvsc.plugins.Registry.class_from_file`), where an opt-in can gate it.
+    registered), ``"module:ClassName"`` (a registered class, or one of an opted-in module), or
+    ``"file.py:ClassName"``: the user's Python file, relative to the scenario's folder, loaded here
+    when the caller opted into it (``--plugin``, ``plugins=``: ``sc.plugins``, :mod:`pinvsc.optin`),
+    else a :class:`~pinvsc.errors.NotOptedIn` (as the cause of the ScenarioError). This is the one
+    place a scenario loads user code (through :meth:`~pinvsc.plugins.Registry.class_from_file`).
     """
     if isinstance(value, str) and ":" not in value and registry.lookup(value) is not None:
         return registry.lookup(value)  # a scenario name or a class name
@@ -119,11 +123,25 @@ def plugin_class(sc: ScenarioFile, registry, section: str, key: str, value):
     module, _, qualname = value.rpartition(":")
     try:
         if module.endswith(".py"):
-            return registry.class_from_file((sc.source.parent / module).expanduser(), qualname)
-        return registry.resolve({"class": value})
+            return registry.class_from_file(opted_in_file(sc, section, key, module), qualname)
+        return registry.resolve({"class": value}, sc.plugins)
     except PinvscError as exc:
-        raise ScenarioError(f"{sc.where(section, key)} = {value!r}: {exc}",
+        raise ScenarioError(f"{sc.where(section, key)} = {shown(value)}: {exc}",
                             file=str(sc.source), section=section, key=key) from exc
+
+
+def opted_in_file(sc: ScenarioFile, section: str, key: str, name: str) -> Path:
+    """The Python file ``[section] key`` names (relative to the scenario), if the caller opted into it."""
+    from pinvsc.errors import NotOptedIn
+    from pinvsc.optin import how_to_opt_in
+
+    file = (sc.source.parent / name).expanduser()
+    if not sc.plugins.allows_file(file):
+        shown_file = str(Path(os.path.realpath(file)))
+        raise NotOptedIn(f"the Python file {shown_file!r} is not opted in; pinvsc runs no code a scenario names "
+                         f"by itself: {how_to_opt_in(shown_file)}", name=f"[{section}] {key}", value=name,
+                         file=shown_file)
+    return file
 
 
 def bundled_scenario(name: str = "paper_arm") -> Path:
@@ -139,10 +157,13 @@ class ScenarioFile:
         source: the file it came from (relative paths in it are relative to
             its folder).
         data: the sections as read, with command-line overrides applied.
+        plugins: the user code the caller opted into (:class:`pinvsc.optin.OptIn`): the only Python
+            files and modules its ``"file.py:Class"`` and ``"module:Class"`` values may load.
     """
 
     source: Path
     data: dict = field(default_factory=dict)
+    plugins: OptIn = field(default_factory=OptIn)
 
     def section(self, name: str) -> dict:
         return dict(self.data.get(name, {}))
@@ -287,7 +308,7 @@ def drive_number(sc: ScenarioFile, section: str, key: str, value) -> float:
     try:
         return check_drive_field(key, value)
     except DriveError as exc:
-        raise ScenarioError(f"{sc.where(section, key)} = {value!r}: {exc}",
+        raise ScenarioError(f"{sc.where(section, key)} = {shown(value)}: {exc}",
                             file=str(sc.source), section=section, key=key) from exc
 
 
@@ -300,7 +321,7 @@ def number(sc: ScenarioFile, section: str, key: str, value, positive: bool = Tru
         ok = value > 0
     if not ok:
         kind = "a whole number" if integer else "a finite number"
-        raise ScenarioError(f"{sc.where(section, key)} = {value!r} must be {kind}"
+        raise ScenarioError(f"{sc.where(section, key)} = {shown(value)} must be {kind}"
                             + (" > 0" if positive else ""), file=str(sc.source), section=section, key=key)
     return int(value) if integer else float(value)
 
@@ -308,7 +329,7 @@ def number(sc: ScenarioFile, section: str, key: str, value, positive: bool = Tru
 def vector(sc: ScenarioFile, section: str, key: str, value, size: int | None = None) -> list[float]:
     """A list of finite numbers (of length ``size``), else :class:`ScenarioError`."""
     if not isinstance(value, list):
-        raise ScenarioError(f"{sc.where(section, key)} = {value!r} must be a list of numbers",
+        raise ScenarioError(f"{sc.where(section, key)} = {shown(value)} must be a list of numbers",
                             file=str(sc.source), section=section, key=key)
     out = [number(sc, section, key, v, positive=False) for v in value]
     if size is not None and len(out) != size:
@@ -319,6 +340,6 @@ def vector(sc: ScenarioFile, section: str, key: str, value, size: int | None = N
 
 def choice(sc: ScenarioFile, section: str, key: str, value, valid) -> str:
     if value not in valid:
-        raise ScenarioError(f"{sc.where(section, key)} = {value!r}; valid: {', '.join(map(str, valid))}",
+        raise ScenarioError(f"{sc.where(section, key)} = {shown(value)}; valid: {', '.join(map(str, valid))}",
                             file=str(sc.source), section=section, key=key)
     return value

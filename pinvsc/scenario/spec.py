@@ -14,6 +14,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from pinvsc.optin import OptIn
 from pinvsc.scenario.build import build_arm, build_reference
 from pinvsc.scenario.schema import ArmSpec, OptimizeSpec, PathSpec, where
 
@@ -36,6 +37,7 @@ class Scenario:
             ``optimize.kwargs`` are keyword arguments of :func:`pinvsc.optimize`).
         data: the file's tables as read, command-line overrides applied (what
             :mod:`pinvsc.scenario.write` writes back).
+        plugins: the user code it was loaded with (:class:`pinvsc.optin.OptIn`).
     """
 
     source: Path
@@ -46,6 +48,7 @@ class Scenario:
     sensor: object = None
     optimize: OptimizeSpec = field(default_factory=OptimizeSpec)
     data: dict = field(default_factory=dict, repr=False, compare=False)
+    plugins: OptIn = field(default_factory=OptIn, repr=False, compare=False)
 
     def where(self, section: str, key: str | None = None) -> str:
         """``"FILE: [section] key"``, as the scenario's errors name a value."""
@@ -67,8 +70,42 @@ class Scenario:
         """``arm``'s own :class:`~pinvsc.SimSettings` with the ``[simulation]`` fields."""
         return arm.sim_settings.replace(**self.simulation) if self.simulation else arm.sim_settings
 
+    def input_files(self) -> list[tuple[str, Path]]:
+        """The files the scenario reads, each with what it is: the scenario itself, the URDF (or xacro),
+        the meshes it names (visual and collision), the path's CSV, the user code it loaded (the opted-in
+        files and the files of its user classes). No output may be one of them (docs/output-safety.md)."""
+        from pinvsc.plugins import source_file
+
+        out = [("scenario", Path(self.source)), ("URDF", Path(self.arm.urdf))]
+        out += [("mesh", m) for m in mesh_files(self.arm.urdf, self.arm.package_dirs, self.arm.xacro_args)]
+        if self.path.file is not None:
+            out.append(("path file", Path(self.path.file)))
+        out += [("plugin", f) for f in self.plugins.files]
+        for obj in (self.controller, self.sensor, self.path.shape, self.path.path_type):
+            cls = obj if isinstance(obj, type) else type(obj)
+            if obj is not None and source_file(cls) is not None:
+                out.append(("user code", Path(source_file(cls))))
+        return out
+
     def build(self) -> tuple:
         """``(arm, reference, controller, settings)``: what :func:`pinvsc.simulate` takes
         (the sensor is :attr:`sensor`)."""
         arm = self.build_arm()
         return arm, self.build_reference(arm), self.controller, self.sim_settings(arm)
+
+
+def mesh_files(urdf: Path, package_dirs=(), xacro_args=None) -> list[Path]:
+    """The mesh files a URDF's ``<mesh filename=...>`` elements resolve to (the animation's rule,
+    :func:`pinvsc.model.packages.resolve_mesh`); none for a file that does not read (its errors are the
+    arm's to raise, when it is built)."""
+    from pinvsc.errors import PinvscError
+    from pinvsc.model.packages import resolve_mesh
+    from pinvsc.model.urdf import read_xml
+
+    try:
+        root = read_xml(Path(urdf), list(package_dirs), dict(xacro_args or {}))
+    except (PinvscError, OSError, ValueError):
+        return []
+    found = (resolve_mesh(m.get("filename"), Path(urdf), list(package_dirs))[0] for m in root.iter("mesh")
+             if m.get("filename"))
+    return list(dict.fromkeys(f for f in found if f is not None))

@@ -300,6 +300,15 @@ def check_init_path(path, length, direction) -> None:
                             "chosen by init (docs/bring-your-own-arm.md): edit its [path] keys instead")
 
 
+def refuse_urdf_as_output(out: Path, urdf_file: Path, package_dirs, xacro_args) -> None:
+    """``-o`` is not the URDF init reads, nor one of its meshes (:func:`pinvsc.io.refuse_inputs`)."""
+    from pinvsc.io import refuse_inputs
+    from pinvsc.scenario.spec import mesh_files
+
+    meshes = mesh_files(urdf_file, package_dirs, xacro_args)
+    refuse_inputs([out], [("URDF", urdf_file)] + [("mesh", m) for m in meshes], "-o")
+
+
 def init_scenario(urdf: str, tool_frame: str, out, drives: str = "file", locked=(), package_dirs=(),
                   q0=None, length: float | None = None, direction: str | None = None, log=print,
                   xacro_args=None, path: str = "line") -> Path:
@@ -336,6 +345,7 @@ def init_scenario(urdf: str, tool_frame: str, out, drives: str = "file", locked=
     out = Path(out)
     dirs = [str(Path(d).resolve()) for d in package_dirs]
     urdf_file, all_dirs = resolve_urdf(urdf, Path.cwd(), dirs, "--urdf")
+    refuse_urdf_as_output(out, urdf_file, all_dirs, xargs)
     check_meshes(read_xml(urdf_file, all_dirs, xargs), urdf_file, all_dirs)  # before any work
     full, _ = build_model(urdf_file, all_dirs, xargs)
     locked, auto = moving_chain(full, tool_frame, locked, log)

@@ -231,3 +231,16 @@ def parse_bounded(parse, text):
         keys, what = fault
         raise ValueError(f"{key_path(keys) or 'its top level'} {what}")
     return data
+
+
+def text(name: str, value, max_text: int = MAX_TEXT) -> str:
+    """``value``, a text of at most ``max_text`` characters (a name, a path), else a ParameterError naming
+    ``name`` and the size (the text itself is not echoed)."""
+    from pinvsc.errors import shown
+
+    if not isinstance(value, str):
+        raise ParameterError(f"{name}={shown(value)} must be text", name=name, value=value)
+    if len(value) > max_text:
+        raise ParameterError(f"{name} is a text of {len(value)} characters; at most {max_text}: {shown(value, 60)}",
+                             name=name)
+    return value

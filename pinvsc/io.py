@@ -229,7 +229,10 @@ def rescue_text(text: str, name: str) -> Path | None:
 
 
 def read_json(path):
-    """Read JSON written by :func:`write_json` ("inf" strings back to floats)."""
+    """Read JSON written by :func:`write_json` ("inf" strings back to floats); nesting deeper than
+    :data:`pinvsc.checks.MAX_NESTING` or a text over :data:`pinvsc.checks.MAX_TEXT` characters is a
+    ``ValueError`` (as a damaged file is), never a RecursionError."""
+    from pinvsc.checks import parse_bounded
 
     def back(obj):
         if isinstance(obj, dict):
@@ -240,7 +243,7 @@ def read_json(path):
             return float(obj)
         return obj
 
-    return back(json.loads(Path(path).read_text(encoding="utf-8")))
+    return back(parse_bounded(json.loads, Path(path).read_text(encoding="utf-8")))
 
 
 def _writable_ancestor(path: Path, flag: str) -> None:

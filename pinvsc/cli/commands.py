@@ -21,7 +21,11 @@ from pinvsc.io import check_output_dir, check_output_file, check_output_files, j
 def cmd_init(args) -> int:
     from pinvsc.scenario.starter import init_scenario
 
+    from pinvsc import checks
+
     check_output_file(args.out, "-o")
+    for flag in ("urdf", "tool_frame"):  # names, echoed by the errors below: bounded where they enter
+        checks.text(f"--{flag.replace('_', '-')}", getattr(args, flag))
     init_scenario(args.urdf, args.tool_frame, args.out, drives=args.drives, locked=args.lock,
                   package_dirs=args.package_dir, q0=args.q0, length=args.length, direction=args.direction,
                   xacro_args=xacro_flags(args.xacro_arg), path=args.path)

@@ -175,7 +175,7 @@ class Robot:
             payload_kg: a point mass [kg] added at ``payload_frame``'s origin
                 (default: the tool frame), >= 0.
             payload_offset: where the point mass sits in ``payload_frame``
-                [m], ``(3,)`` (default: its origin).
+                [m], ``(3,)`` (default: its origin), within :attr:`reach` of it.
             body_scale: a factor per driven joint's body, ``(n,)``: its mass
                 and rotational inertia (all links rigidly carried by that
                 joint, as Pinocchio merges them) are multiplied by it, > 0.
@@ -197,9 +197,7 @@ class Robot:
         for j in range(1, model.njoints):
             I = model.inertias[j]
             model.inertias[j] = pin.Inertia(I.mass * scale[j - 1], I.lever, I.inertia * scale[j - 1])
-        offset = np.zeros(3) if payload_offset is None else np.asarray(payload_offset, dtype=float)
-        if offset.shape != (3,) or not np.all(np.isfinite(offset)):
-            raise ParameterError(f"payload_offset={payload_offset!r} must be 3 finite numbers [m]")
+        offset = self._payload_offset(payload_offset)
         frame = model.frames[tool_frame_id(model, payload_frame or self.tool_frame)]
         if payload_kg > 0:
             point = frame.placement.act(offset)  # the offset in the frame, as a point of the parent joint
@@ -216,7 +214,29 @@ class Robot:
                      self.tool_frame, self.urdf_path, list(self.package_dirs), dict(self.locked_joints),
                      self.sim_settings, record, self.drive_sources, list(self.drive_notes), dict(self.xacro_args))
 
+    def _payload_offset(self, payload_offset) -> np.ndarray:
+        """``payload_offset`` as 3 finite numbers [m] no farther than :attr:`reach` from the frame's origin."""
+        from pinvsc.errors import ParameterError, shown
+
+        offset = np.zeros(3) if payload_offset is None else np.asarray(payload_offset, dtype=float)
+        if offset.shape != (3,) or not np.all(np.isfinite(offset)):
+            raise ParameterError(f"payload_offset={shown(payload_offset)} must be 3 finite numbers [m]",
+                                 name="payload_offset", value=payload_offset)
+        if np.linalg.norm(offset) > self.reach:
+            raise ParameterError(f"payload_offset={offset.tolist()} is {np.linalg.norm(offset):.4g} m from its frame, "
+                                 f"beyond the arm's reach of {self.reach:.4g} m (its links' lengths and its frames' "
+                                 "offsets added up): a payload the arm carries sits within it", name="payload_offset",
+                                 value=offset.tolist())
+        return offset
+
     # ------------------------------------------------------------- properties
+    @property
+    def reach(self) -> float:
+        """An upper bound of how far any point of the arm is from its base [m]: the lengths of every joint's
+        placement in its parent and the longest frame offset, added up (the bound a payload's offset keeps)."""
+        joints = sum(float(np.linalg.norm(p.translation)) for p in self.model.jointPlacements)
+        return joints + max(float(np.linalg.norm(f.placement.translation)) for f in self.model.frames)
+
     @property
     def nv(self) -> int:
         """Number of driven joints."""

@@ -1,13 +1,11 @@
-"""Inverse kinematics along a path: the joint knots and tangents the reference's spline interpolates.
+"""Inverse kinematics of the tool onto a path point: the solve each knot of the reference makes.
 
-At ``n_knots`` values of ``s`` the tool frame is solved onto the path
-(Pinocchio's frame Jacobian, damped least squares, warm-started along the
-path) with a constant tool orientation (``"hold"``), the path's own
-rotations (``"follow"``) or the position alone (``"free"``,
-:data:`ORIENTATIONS`); the joint tangent is ``q'(s) = J^+ x'(s)``, with
-``x'(s)`` the path's tangent and (when followed) angular rate. The knots are
-``n_knots`` evenly spaced values of ``s`` and the path's breakpoints (a
-blend's ends, a pose), so that no spline piece straddles a kink.
+At each knot (:mod:`pinvsc.paths.knots`: where they go and how many) the
+tool frame is solved onto the path (Pinocchio's frame Jacobian, damped least
+squares, warm-started along the path) with a constant tool orientation
+(``"hold"``), the path's own rotations (``"follow"``) or the position alone
+(``"free"``, :data:`ORIENTATIONS`); the joint tangent is ``q'(s) = J^+
+x'(s)``, with ``x'(s)`` the path's tangent and (when followed) angular rate.
 """
 
 from __future__ import annotations
@@ -135,55 +133,3 @@ def unreachable(point, where: str, pos, rot, pos_tol, orientation) -> Trajectory
         + f" (IK residuals: position {pos:.3g} m, tolerance {pos_tol:.3g} m; rotation {rot:.3g} rad"
         + (f", tolerance {IK_ROTATION_TOL:.3g} rad)" if held else ", not held)")
     )
-
-
-def path_knots(path, n_knots: int) -> np.ndarray:
-    """``n_knots`` evenly spaced values of ``s`` in [0, 1] and the path's breakpoints, sorted, distinct."""
-    s = np.union1d(np.linspace(0.0, 1.0, n_knots), np.clip(np.asarray(path.breakpoints(), float), 0.0, 1.0))
-    return s[np.concatenate([[True], np.diff(s) > 1e-12])]
-
-
-def joint_path(arm: Robot, path, q0, rotation, n_knots, orientation="hold"):
-    """IK along a :class:`~pinvsc.paths.protocol.Path`: joint knots, tangents and the orientation used.
-
-    The orientation is the path's ``R(s)`` with ``"follow"``, else
-    ``rotation`` (held), else the tool's at the start (held, or only
-    reported when ``"free"``). A path given in joint space
-    (:meth:`~pinvsc.paths.protocol.Path.joint_knots`) needs no IK.
-    """
-    given = path.joint_knots(arm, n_knots)
-    if given is not None:
-        s_knots, q_knots, dq_knots = given
-        return s_knots, q_knots, dq_knots, arm.tool_pose(q_knots[0]).rotation
-    q_guess = arm.neutral() if q0 is None else checks.array("q0", q0, (arm.model.nq,), what="numbers (joint angles)")
-    pos_tol = position_tolerance(path.length)
-    rotation = path_rotation(arm, path, q_guess, rotation, orientation, pos_tol)
-    rows = slice(0, 3) if orientation == "free" else slice(0, 6)
-    s_knots = path_knots(path, n_knots)
-    q_knots = np.empty((len(s_knots), arm.nv))
-    dq_knots = np.empty((len(s_knots), arm.nv))
-    q = q_guess
-    sigma_ref = None
-    for i, s in enumerate(s_knots):
-        point = path.position(s)
-        follow = orientation == "follow"
-        target = pin.SE3(np.asarray(path.rotation(s)) if follow else rotation, point)
-        q, pos, rot, ok = solve_point(arm, target, q, orientation, pos_tol)
-        if not ok:
-            raise unreachable(point, path.where(s), pos, rot, pos_tol, orientation)
-        J = arm.tool_jacobian(q)[rows]
-        sv = np.linalg.svd(J, compute_uv=False)
-        rank = int(np.sum(sv > 1e-9 * sv[0]))
-        if sigma_ref is None:
-            sigma_ref = (rank, sv[rank - 1] / sv[0])
-        elif rank < sigma_ref[0] or sv[sigma_ref[0] - 1] / sv[0] < 1e-3 * sigma_ref[1]:
-            raise TrajectoryError(
-                f"the tool path crosses a singularity near point {np.round(point, 6).tolist()} "
-                f"({path.where(s)}): the tool Jacobian loses rank there"
-            )
-        q_knots[i] = q
-        twist = np.concatenate([path.tangent(s), path.angular_rate(s) if follow else np.zeros(3)])[rows]
-        dq_knots[i] = np.linalg.lstsq(J, twist, rcond=None)[0]
-    if orientation == "free":
-        rotation = arm.tool_pose(q_knots[0]).rotation
-    return s_knots, q_knots, dq_knots, rotation

@@ -30,13 +30,13 @@ from pinvsc import checks
 from pinvsc.errors import ChoiceError, ParameterError, TrajectoryError
 from pinvsc.model.robot import Robot
 from pinvsc.paths.ik import (IK_POSITION_FLOOR, IK_POSITION_SHARE, IK_ROTATION_TOL, ORIENTATIONS,  # noqa: F401
-                             ik_residuals, joint_path, position_tolerance)
+                             ik_residuals, position_tolerance)
+from pinvsc.paths.knots import MAX_KNOTS, joint_path  # noqa: F401 (MAX_KNOTS re-exported)
 from pinvsc.paths.line import Line
 from pinvsc.paths.protocol import Path
 from pinvsc.paths.timing import (HOLD_MIN, HOLD_SHARE, MAX_DURATION, MAX_HOLD, PROFILES,  # noqa: F401 (re-exported)
                                  TIMED, default_hold, time_scaling)
 
-MAX_KNOTS = 100_000  # IK knots along a path (each is one IK solve)
 
 # Paper values (NOTES.md): A -> B in the vertical plane, Ts = 4.44 s.
 PAPER_START = (0.2, 0.0, 0.0)  # world (x, y, z) [m]; paper (x, y) = world (x, z)

@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from pinvsc.errors import DriveError, JointNotFound, ScenarioError
+from pinvsc.errors import DriveError, FrameNotFound, JointNotFound, ScenarioError, shown
 from pinvsc.scenario.schema import ArmSpec, PathSpec, PayloadSpec, where
 
 
@@ -36,10 +36,20 @@ def add_payload(payload: PayloadSpec | None, arm, source: Path):
     frames = [f.name for f in arm.model.frames]
     if payload.frame not in frames:
         near = difflib.get_close_matches(payload.frame, frames, n=5, cutoff=0.5)
-        raise ScenarioError(f"{where(source, 'arm', 'payload.frame')} = {payload.frame!r}: no such frame in the "
+        raise ScenarioError(f"{where(source, 'arm', 'payload.frame')} = {shown(payload.frame)}: no such frame in the "
                             "model; " + (f"nearest: {', '.join(near)}" if near else f"frames: {', '.join(frames)}"),
                             file=str(source), section='arm', key='payload.frame')
-    return arm.perturbed(payload_kg=payload.mass, payload_frame=payload.frame, payload_offset=list(payload.offset))
+    from pinvsc.errors import ParameterError
+
+    try:
+        return arm.perturbed(payload_kg=payload.mass, payload_frame=payload.frame, payload_offset=list(payload.offset))
+    except ParameterError as exc:
+        if exc.name != "payload_offset":
+            raise
+        raise ScenarioError(f"{where(source, 'arm', 'payload.offset')} = {list(payload.offset)}: it is "
+                            f"{np.linalg.norm(payload.offset):.4g} m from the frame {payload.frame!r}, beyond the "
+                            f"arm's reach of {arm.reach:.4g} m; give the offset [m] of where the payload sits",
+                            file=str(source), section="arm", key="payload.offset", value=list(payload.offset)) from exc
 
 
 def build_arm(spec: ArmSpec, source: Path):
@@ -50,6 +60,11 @@ def build_arm(spec: ArmSpec, source: Path):
         robot = load_robot(spec.urdf, tool_frame=spec.tool_frame, drives=drives_argument(spec),
                            locked_joints=spec.locked_joints or None, package_dirs=list(spec.package_dirs),
                            sim_settings=None, drive_label="scenario", xacro_args=spec.xacro_args)
+    except FrameNotFound as exc:
+        if exc.name != spec.tool_frame:
+            raise
+        raise ScenarioError(f"{where(source, 'arm', 'tool_frame')}: {exc}", file=str(source), section="arm",
+                            key="tool_frame", value=spec.tool_frame) from exc
     except JointNotFound as exc:
         if exc.name not in spec.joint_drives:
             raise

@@ -10,13 +10,13 @@ the arm's or the search box's; :func:`check_constraints` what it must meet.
 
 from __future__ import annotations
 
-import sys
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from pinvsc.checks import is_real
+from pinvsc.progress import progress_bar  # noqa: F401 (its home before; the searches import it from here)
 from pinvsc.control import Controller
 from pinvsc.sim.integrals import criteria, space_cost
 from pinvsc.errors import ParameterError
@@ -154,19 +154,6 @@ class Objective:
                 self.best = (c, np.array(x, dtype=float))
         self.history.append((self.nfev, float(self.best[0] * self.scale)))
         return out
-
-
-def progress_bar(enabled, total, desc):
-    """A tqdm bar of ``total`` steps on a terminal; in a log (stderr not a terminal) one plain line
-    saying the phase started, no carriage-return updates; None when not ``enabled``."""
-    if not enabled:
-        return None
-    if not sys.stderr.isatty():
-        print(f"{desc}: started ({total} at most)", file=sys.stderr, flush=True)
-        return None
-    from tqdm import tqdm
-
-    return tqdm(total=total, desc=desc, leave=False, file=sys.stderr, dynamic_ncols=True)
 
 
 def gains_on_bounds(x, names, bounds) -> list[str]:

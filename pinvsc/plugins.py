@@ -226,6 +226,9 @@ class Registry:
         from pinvsc.optin import how_to_opt_in
 
         module_name, _, qualname = path.rpartition(":")
+        own = sys.modules.get(module_name) if module_name.split(".")[0] == "pinvsc" else None
+        if self.is_registered(attribute(own, qualname) if own is not None else None):
+            return attribute(own, qualname)  # pinvsc's own class by another of its paths: nothing is imported
         if module_name and allowed.allows_module(module_name):
             found = attribute(import_module(module_name, f"{self.kind} module {module_name!r}"), qualname)
             if self.is_registered(found):

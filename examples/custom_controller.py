@@ -6,7 +6,8 @@ simulates it, batches it and tunes it by parameter name like its own
 controllers.
 
     python examples/custom_controller.py
-    pinvsc simulate --controller pid_tuned.json   # the tuned PID, reloaded from this file
+    pinvsc simulate --controller pid_tuned.json --plugin examples/custom_controller.py
+                                    # the tuned PID, reloaded from this file (opted in: a JSON alone runs no code)
 """
 
 import dataclasses
@@ -76,7 +77,7 @@ def main():
           f"E {m['energy_J']:.2f} J; on a bound: {opt.on_bounds or 'no'}; {opt.nfev} runs in {opt.wall_time:.1f} s")
     # the description names this file ("source"): any process rebuilds the tuned PID from the JSON
     pinvsc.io.write_json("pid_tuned.json", opt.to_json())
-    print("wrote pid_tuned.json; run it again: pinvsc simulate --controller pid_tuned.json"
+    print(f"wrote pid_tuned.json; run it again: pinvsc simulate --controller pid_tuned.json --plugin {__file__}"
           + (" --horizon 0.5" if quick else ""))
 
 

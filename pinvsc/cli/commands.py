@@ -223,8 +223,9 @@ def cmd_optimize(args) -> int:
     if outs is not None:
         text = toml_text(tuned_scenario(s.scenario, opt.controller))  # before writing: all or nothing
         save_or_rescue([(outs[0], json_text(opt.to_json())), (outs[1], text)])
+        flags = "".join(f" --plugin {p}" for p in (*s.plugins.paths, *s.plugins.modules))  # user code: named again
         print(f"wrote {outs[0]} and the tuned scenario {outs[1]} "
-              f"(pinvsc simulate {outs[1]}, or --controller {outs[0]})")
+              f"(pinvsc simulate {outs[1]}{flags}, or --controller {outs[0]}{flags})")
     return 0 if (opt.get("checks") or {}).get("verdict_meets_all", True) else EXIT_MISSED
 
 

@@ -8,8 +8,10 @@ class name; the built-ins also under their scenario names (``vsc``, ``pd``,
 name), ``class`` (``"module:QualName"``) and, for a class defined outside
 pinvsc, ``source`` (the absolute path of its module's file), so that
 :func:`from_description` rebuilds it in a fresh process: a registered class
-is used as is; else its module is imported by name, else its ``source``
-file is loaded (:func:`importlib.util.spec_from_file_location`).
+is used as is; else, only from the code the caller opted into
+(``plugins=``, ``--plugin``: :mod:`pinvsc.optin`), its module is imported
+by name or its ``source`` file loaded
+(:func:`importlib.util.spec_from_file_location`).
 
 The machinery is the generic :class:`pinvsc.plugins.Registry`; this module
 is its controller instance, ``CONTROLLERS``, and the functions below.

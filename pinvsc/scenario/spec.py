@@ -106,6 +106,25 @@ def mesh_files(urdf: Path, package_dirs=(), xacro_args=None) -> list[Path]:
         root = read_xml(Path(urdf), list(package_dirs), dict(xacro_args or {}))
     except (PinvscError, OSError, ValueError):
         return []
-    found = (resolve_mesh(m.get("filename"), Path(urdf), list(package_dirs))[0] for m in root.iter("mesh")
-             if m.get("filename"))
-    return list(dict.fromkeys(f for f in found if f is not None))
+    found = [resolve_mesh(m.get("filename"), Path(urdf), list(package_dirs))[0] for m in root.iter("mesh")
+             if m.get("filename")]
+    found = [f for f in found if f is not None]
+    return list(dict.fromkeys(found + [part for f in found if f.suffix == ".gltf" for part in gltf_parts(f)]))
+
+
+def gltf_parts(gltf: Path) -> list[Path]:
+    """The files a glTF mesh reads besides itself: its buffers' and images' relative URIs (none if it does
+    not read as glTF JSON)."""
+    import json
+
+    from pinvsc.checks import parse_bounded
+
+    try:
+        data = parse_bounded(json.loads, gltf.read_text(encoding="utf-8"))
+    except (OSError, ValueError, UnicodeDecodeError):
+        return []
+    if not isinstance(data, dict):
+        return []
+    uris = [item.get("uri") for key in ("buffers", "images") for item in (data.get(key) or [])
+            if isinstance(item, dict)]
+    return [gltf.parent / u for u in uris if isinstance(u, str) and u and ":" not in u and (gltf.parent / u).is_file()]

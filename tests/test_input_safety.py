@@ -251,3 +251,14 @@ def test_a_long_pose_path_shows_the_iks_progress(ur5, tmp_path, monkeypatch, cap
     assert len(ref.s_knots) >= 300
     err = capsys.readouterr().err
     assert "IK knots along the poses: started (" in err and "\r" not in err
+
+
+def test_a_descriptions_meshes_and_their_gltf_buffers_are_inputs():
+    """The Drake iiwa's visual meshes are glTF files that read .bin buffers: both are inputs."""
+    from pinvsc.scenario.spec import mesh_files
+
+    data = ROOT / "tests" / "data" / "drake_iiwa"
+    urdf = data / "drake_models" / "iiwa_description" / "urdf" / "iiwa14_no_collision.urdf"
+    meshes = {p.name for p in mesh_files(urdf, [str(data)])}
+    assert {"link_0.gltf", "link_0.bin", "link_3.gltf", "link_3.bin"} <= meshes
+    assert mesh_files(data / "missing.urdf") == []  # a file that does not read: the arm's errors, later

@@ -105,7 +105,7 @@ def test_a_class_naming_a_module_imports_nothing(attack, capfd):
         assert main(["simulate", "--controller", str(ctl), *QUICK, "--out", str(attack / "out")]) == 2
         out, err = capfd.readouterr()
         assert out == "" and "Traceback" not in err
-        assert f"--controller {str(ctl)!r}" in err and f"'class' names no registered controller class" in err
+        assert f"--controller {str(ctl)!r}" in err and "'class' names no registered controller class" in err
         assert f"--plugin {module}" in err  # how to opt in
     assert "evilmod" not in sys.modules and _markers(attack) == [] and not (attack / "out").exists()
 

@@ -59,6 +59,39 @@ class _Picklable:
         return (_rebuilt, (type(self), str(self), dict(self.__dict__)))
 
 
+class XacroExpressionError(_Picklable, RobotFileError):
+    """An expression of a xacro file (``${...}``, ``$(eval ...)``) is refused, or fails.
+
+    Attributes:
+        file: the file the expression is in (an included file, or the one loaded).
+        expression: the expression, as xacro gave it to be evaluated.
+        reason: what is not allowed (``refused``), or the evaluation's error.
+        refused: True when pinvsc's evaluator did not run it (it uses what is
+            not allowed, docs/bring-your-own-arm.md), False when it ran and failed.
+    """
+
+    def __init__(self, message: str, file: str | None, expression: str, reason: str, refused: bool):
+        super().__init__(message, file=file)
+        self.expression, self.reason, self.refused = expression, reason, refused
+
+
+class XacroArgumentMissing(_Picklable, RobotFileError):
+    """A xacro file uses a substitution argument (``$(arg NAME)``) that has no value.
+
+    Attributes:
+        file: the file loaded.
+        argument: the argument's name.
+        arguments: ``name -> default`` of the ``<xacro:arg>`` the file (and the
+            included files that could be read) declare, in order.
+        command: a command that expands the file with the argument given
+            (``VALUE`` stands for its value).
+    """
+
+    def __init__(self, message: str, file: str, argument: str, arguments: dict, command: str):
+        super().__init__(message, file=file)
+        self.argument, self.arguments, self.command = argument, dict(arguments), command
+
+
 class _NotFound(_Picklable, PinvscError):
     """A name that does not exist, with the names that do."""
 

@@ -43,13 +43,28 @@ def test_xacro_args_change_the_names_and_survive_pickling():
     assert pickle.loads(pickle.dumps(arm)).joint_names == arm.joint_names
 
 
-def test_xacro_namespace_without_the_suffix(tmp_path):
+def test_xacro_namespace_without_the_suffix_is_not_expanded_unless_asked(tmp_path):
+    """Issue 31: a .urdf whose root declares the xacro namespace is code only when the caller says so."""
     tree = tmp_path / "tree"
     shutil.copytree(DATA, tree)
     top = tree / PKG / "urdf" / "open_manipulator_x" / "omx.urdf"
     top.write_bytes(XACRO.read_bytes())
-    assert xacro_files.is_xacro(top)
-    assert list(build_model(top)[0].names)[1:] == ARM_JOINTS + GRIPPER  # $(find) through the parents
+    assert not xacro_files.is_xacro(top) and xacro_files.is_xacro(top, xacro=True)
+    with pytest.raises(RobotFileError, match=r"is not read as xacro: only files named \.xacro.*xacro=True") as err:
+        pinvsc.Robot.from_urdf(top, tool_frame="end_effector_link", drives="auto", locked_joints=GRIPPER)
+    assert err.value.file == str(top)
+    assert list(build_model(top, xacro=True)[0].names)[1:] == ARM_JOINTS + GRIPPER  # $(find) through the parents
+    arm = pinvsc.Robot.from_urdf(top, tool_frame="end_effector_link", drives="auto", locked_joints=GRIPPER,
+                                 xacro=True)
+    assert arm.xacro and arm.joint_names == ARM_JOINTS
+    import pickle
+
+    assert pickle.loads(pickle.dumps(arm)).joint_names == ARM_JOINTS  # the flag travels with the arm
+    plain = tree / "plain.urdf"  # an expanded URDF may keep the namespace declaration: it loads as a URDF
+    plain.write_bytes(xacro_files.expand(XACRO, [str(DATA)]).replace(b"<robot ", b'<robot xmlns:xacro='
+                                                                           b'"http://www.ros.org/wiki/xacro" ', 1))
+    assert pinvsc.Robot.from_urdf(plain, tool_frame="end_effector_link", drives="auto",
+                                  locked_joints=GRIPPER).joint_names == ARM_JOINTS
 
 
 def test_missing_xacro_package_says_how_to_expand(monkeypatch, tmp_path):

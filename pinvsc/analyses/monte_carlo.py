@@ -113,7 +113,7 @@ def _payload_mass(arm, p: Perturbations) -> float:
     from pinvsc.model.urdf import read_xml
 
     name = p.payload_frame or arm.tool_frame
-    for link in read_xml(arm.urdf_path).findall("link"):
+    for link in read_xml(arm.urdf_path, xacro=bool(getattr(arm, "xacro", False)) or None).findall("link"):
         mass = link.find("inertial/mass")
         if link.get("name") == name and mass is not None and float(mass.get("value", 0)) > 0:
             mass = float(mass.get("value"))

@@ -8,7 +8,8 @@
 ``pinvsc animate``   a scenario as a static browser animation (HTML);
 ``pinvsc robustness`` a Monte Carlo of the scenario's (or tuned) controllers over perturbed plants;
 ``pinvsc pareto``    the e_wmax-E Pareto front of the scenario's gains;
-``pinvsc paper``     the paper's whole study (Tables 1-6, claims, figures).
+``pinvsc paper``     the paper's whole study (Tables 1-6, claims, figures);
+``pinvsc expand``    the URDF pinvsc makes of a xacro file.
 
 Nothing heavy is imported before the arguments are parsed (``pinvsc
 --help`` stays fast); the commands themselves are in
@@ -23,6 +24,7 @@ import sys
 import warnings
 
 from pinvsc.cli.exit_codes import EXIT_BAD_INPUT, HELP as EXIT_HELP, Terminated, forget_interrupt_in_exec
+from pinvsc.cli.xacro_command import add_expand_parser, add_xacro_flags
 from pinvsc.errors import PinvscError
 
 # Choices the parser offers without importing the modules that define them;
@@ -105,11 +107,7 @@ def _parser_init(sub):
                    help="file: the URDF's <transmission> drive data; auto: derive drives from each joint's "
                         "effort and velocity limits (printed; rule in docs/bring-your-own-arm.md)")
     p.add_argument("--lock", action="append", default=[], metavar="JOINT", help="lock a joint (repeatable)")
-    p.add_argument("--package-dir", action="append", default=[], metavar="DIR",
-                   help="folder that contains the packages of package:// meshes and $(find PKG) "
-                        "(the folder holding PKG/; repeatable)")
-    p.add_argument("--xacro-arg", action="append", default=[], metavar="NAME:=VALUE",
-                   help="an argument of a xacro --urdf (repeatable), e.g. --xacro-arg prefix:=left_")
+    add_xacro_flags(p)  # --package-dir, --xacro-arg, --xacro
     p.add_argument("--q0", type=float, nargs="+", default=None, help="start posture [rad] (default: chosen)")
     p.add_argument("--path", choices=("line", "circle", "square"), default="line",
                    help="the tool path: line (default), circle (4 cm radius in 2 s) or square (4 cm waypoints, "
@@ -284,7 +282,7 @@ def build_parser() -> argparse.ArgumentParser:
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = parser.add_subparsers(dest="command", required=True)
     for add in (_parser_init, _parser_info, _parser_simulate, _parser_optimize, _parser_landscape,
-                _parser_animate, _parser_robustness, _parser_pareto, _parser_paper):
+                _parser_animate, _parser_robustness, _parser_pareto, _parser_paper, add_expand_parser):
         add(sub)
     return parser
 
@@ -351,6 +349,7 @@ def _format_warning(message, category, filename, lineno, line=None) -> str:
 
 
 def main(argv=None) -> int:
+    import importlib
     import signal
 
     old_streams = _tolerant_streams()
@@ -361,9 +360,8 @@ def main(argv=None) -> int:
     except ValueError:  # not the main thread: leave SIGTERM alone
         previous = None
     try:
-        from pinvsc.cli import commands as cli_commands, analyses as cli_robustness
-
-        module = cli_robustness if args.command_name in ("robustness", "pareto") else cli_commands
+        default = "pinvsc.cli.analyses" if args.command_name in ("robustness", "pareto") else "pinvsc.cli.commands"
+        module = importlib.import_module(getattr(args, "command_module", default))  # expand has its own
         code = getattr(module, f"cmd_{args.command_name}")(args)
         if sys.stdout is not None:  # flushed here, not at the interpreter's exit, so that a closed pipe is seen below
             sys.stdout.flush()

@@ -99,11 +99,11 @@ def _diagnostics(text: str) -> str:
 
 
 def build_model(path: str | Path, package_dirs: Sequence[str] | None = None,
-                xacro_args: Mapping[str, str] | None = None) -> tuple[pin.Model, list[str]]:
+                xacro_args: Mapping[str, str] | None = None, xacro: bool | None = None) -> tuple[pin.Model, list[str]]:
     """Pinocchio's model of a URDF with continuous joints as unlimited revolute ones.
 
     A xacro file is expanded first (:func:`pinvsc.model.urdf.urdf_bytes`, with
-    ``package_dirs`` and ``xacro_args``). urdfdom's diagnostics (written to stderr) are captured: a failure, or any
+    ``package_dirs``, ``xacro_args`` and ``xacro``). urdfdom's diagnostics (written to stderr) are captured: a failure, or any
     ``Error:`` line even when the parser went on (it drops an ``<inertial>``
     it cannot read), is a :class:`RobotFileError` quoting them.
 
@@ -114,7 +114,7 @@ def build_model(path: str | Path, package_dirs: Sequence[str] | None = None,
     from pinvsc.model.xacro_files import is_xacro
 
     failure = None
-    text = urdf_bytes(Path(path), package_dirs, xacro_args).decode("utf-8") if is_xacro(path) else None
+    text = urdf_bytes(Path(path), package_dirs, xacro_args, xacro).decode("utf-8") if is_xacro(path, xacro) else None
     with captured_stderr() as captured:
         try:
             full = pin.buildModelFromUrdf(str(path)) if text is None else pin.buildModelFromXML(text)
@@ -169,20 +169,24 @@ def robot_parts(path: str | Path, tool_frame: str = "tool", drives: DriveSpec = 
                 locked_joints: Sequence[str] | Mapping[str, float] | None = None,
                 friction: Friction | Mapping[str, Friction] | None = None,
                 package_dirs: Sequence[str] | None = None, sim_settings: SimSettings | None = None,
-                drive_label: str = "given", xacro_args: Mapping[str, str] | None = None) -> dict:
+                drive_label: str = "given", xacro_args: Mapping[str, str] | None = None,
+                xacro: bool | None = None) -> dict:
     """What :class:`~pinvsc.Robot` is built of, read and checked from a URDF file: its constructor's arguments.
 
     Args are those of :meth:`~pinvsc.Robot.from_urdf`; ``drive_label`` names the source of ``drives`` in
     ``Robot.drive_sources`` (``"scenario"`` for a scenario's ``[drives]``);
     ``xacro_args`` are the ``name:=value`` arguments of a
-    xacro file (:mod:`pinvsc.model.xacro_files`).
+    xacro file (:mod:`pinvsc.model.xacro_files`), ``xacro`` whether the file
+    is one (None: when its name ends in ``.xacro``).
     """
-    from pinvsc.model.xacro_files import xacro_arguments
+    from pinvsc.model.xacro_files import is_xacro, xacro_arguments
 
     path = Path(path)
     dirs = [str(d) for d in (package_dirs or [])]
     xargs = xacro_arguments(xacro_args)
-    root = read_xml(path, dirs, xargs)
+    if xacro is not None and not isinstance(xacro, bool):
+        raise RobotFileError(f"xacro must be True, False or None, got {xacro!r}", file=str(path))
+    root = read_xml(path, dirs, xargs, xacro)
     check_urdf(root)  # numbers, inertials, transmissions (pinvsc.model.validation)
     urdf_joints = read_joints(root)
     file_fields, transmissions, notes = read_drive_data(root)
@@ -197,7 +201,7 @@ def robot_parts(path: str | Path, tool_frame: str = "tool", drives: DriveSpec = 
         if uj.type in ("revolute", "prismatic") and not uj.has_limit:
             _no_limit(uj.name)
     check_meshes(root, path, dirs)
-    full, continuous = build_model(path, dirs, xargs)
+    full, continuous = build_model(path, dirs, xargs, xacro)
     locked = locked_positions(full, locked_joints)
     check_mimic(root, locked)
     model = reduced_model(full, locked)
@@ -218,7 +222,7 @@ def robot_parts(path: str | Path, tool_frame: str = "tool", drives: DriveSpec = 
         raise FrameNotFound(tool_frame, [f.name for f in model.frames])
     return dict(model=model, joint_names=joint_names, drives=motors, frictions=frictions, tool_frame=tool_frame,
                 urdf_path=path, package_dirs=dirs, locked_joints=locked, sim_settings=settings,
-                drive_sources=sources, drive_notes=notes, xacro_args=xargs)
+                drive_sources=sources, drive_notes=notes, xacro_args=xargs, xacro=is_xacro(path, xacro))
 
 
 def _no_limit(name: str) -> None:

@@ -32,11 +32,11 @@ BUNDLED_PAPER_ARM = "pinvsc:paper_arm.urdf"  # how a pickled Robot names the bun
 
 
 def _rebuild_bundled(path, tool_frame, drives, locked, frictions, package_dirs, sim_settings,
-                     perturbation=None, xacro_args=None) -> "Robot":
+                     perturbation=None, xacro_args=None, xacro=None) -> "Robot":
     # Target of Robot.__reduce__: the bundled arm by name, any other URDF by its path,
     # then the perturbation of the inertias (drives and friction are in the recipe).
     arm = rebuild_robot(str(paper_arm_urdf()) if path == BUNDLED_PAPER_ARM else path, tool_frame, drives,
-                         locked, frictions, package_dirs, sim_settings, xacro_args)
+                         locked, frictions, package_dirs, sim_settings, xacro_args, xacro)
     return _apply_perturbation(arm, perturbation) if perturbation else arm
 
 
@@ -71,6 +71,8 @@ class Robot:
         urdf_path: the file the model came from (for visual geometry).
         package_dirs: where ``package://`` meshes are looked up.
         xacro_args: the ``name:=value`` arguments a xacro file was expanded with.
+        xacro: whether the file was read as xacro (named ``.xacro``, or
+            ``xacro=True`` given).
         sim_settings: the arm's digital controller (sample period, delay,
             plant substeps), from the URDF's ``<pinvsc:controller>`` or
             :class:`SimSettings`' defaults; :func:`pinvsc.simulate` starts
@@ -98,6 +100,7 @@ class Robot:
     drive_sources: dict = field(default_factory=dict)
     drive_notes: list = field(default_factory=list)
     xacro_args: dict[str, str] = field(default_factory=dict)
+    xacro: bool = False
 
     def __post_init__(self) -> None:
         self.tool_frame_id = tool_frame_id(self.model, self.tool_frame)
@@ -116,7 +119,7 @@ class Robot:
                                    dict(self.locked_joints),
                                    dict(zip(self.joint_names, self.frictions)),
                                    list(self.package_dirs), self.sim_settings, dict(self.perturbation),
-                                   dict(self.xacro_args)))
+                                   dict(self.xacro_args), self.xacro))
 
     # ------------------------------------------------------------------ build
     @classmethod
@@ -131,6 +134,7 @@ class Robot:
         sim_settings: SimSettings | None = None,
         xacro_args: Mapping[str, str] | None = None,
         drive_label: str = "given",
+        xacro: bool | None = None,
     ) -> "Robot":
         """Load an arm from a URDF file: the one builder of a Robot (:func:`load_robot`,
         :func:`load_paper_arm` and unpickling all come here).
@@ -156,15 +160,18 @@ class Robot:
                 ``<pinvsc:controller>`` (default: the file's, else
                 :class:`SimSettings`' defaults).
             xacro_args: ``name -> value`` arguments (``name:=value``) of a
-                xacro file; a ``.xacro`` file (or one whose root declares the
-                xacro namespace) is expanded in memory, ``$(find PKG)`` and
-                ``package://PKG`` found in ``package_dirs``.
+                xacro file; a ``.xacro`` file is expanded in memory, with
+                pinvsc's restricted evaluator (docs/bring-your-own-arm.md, "A
+                xacro file is code"), ``$(find PKG)`` and ``package://PKG``
+                found in ``package_dirs``.
             drive_label: the source :attr:`drive_sources` gives ``drives`` (``"scenario"`` for a
                 scenario's ``[drives]``).
+            xacro: expand the file as xacro whatever its name (True), read
+                it as a URDF (False); None: xacro when its name ends in ``.xacro``.
         """
         # The reading and checking is pinvsc.model.loading.robot_parts.
         return cls(**robot_parts(path, tool_frame, drives, locked_joints, friction, package_dirs,
-                                 sim_settings, drive_label, xacro_args))
+                                 sim_settings, drive_label, xacro_args, xacro))
 
     def perturbed(self, payload_kg: float = 0.0, payload_frame: str | None = None, body_scale=None,
                   drives: Sequence[DCMotor] | None = None, frictions: Sequence[Friction] | None = None,
@@ -214,7 +221,8 @@ class Robot:
             record["before"] = dict(self.perturbation)
         return Robot(model, list(self.joint_names), drives, list(frictions or self.frictions),
                      self.tool_frame, self.urdf_path, list(self.package_dirs), dict(self.locked_joints),
-                     self.sim_settings, record, self.drive_sources, list(self.drive_notes), dict(self.xacro_args))
+                     self.sim_settings, record, self.drive_sources, list(self.drive_notes), dict(self.xacro_args),
+                     self.xacro)
 
     # ------------------------------------------------------------- properties
     @property
@@ -324,18 +332,19 @@ def load_robot(path: str | Path, tool_frame: str = "tool", drives: DriveSpec = N
                locked_joints: Sequence[str] | Mapping[str, float] | None = None,
                friction: Friction | Mapping[str, Friction] | None = None,
                package_dirs: Sequence[str] | None = None, sim_settings: SimSettings | None = None,
-               drive_label: str = "given", xacro_args: Mapping[str, str] | None = None) -> Robot:
+               drive_label: str = "given", xacro_args: Mapping[str, str] | None = None,
+               xacro: bool | None = None) -> Robot:
     """:meth:`Robot.from_urdf` (kept as a function: the scenario and the paper's tools call it)."""
     return Robot.from_urdf(path, tool_frame, drives, locked_joints, friction, package_dirs, sim_settings,
-                           xacro_args, drive_label)
+                           xacro_args, drive_label, xacro)
 
 
 def rebuild_robot(path, tool_frame, drives, locked, frictions, package_dirs, sim_settings=None,
-                  xacro_args=None) -> Robot:
+                  xacro_args=None, xacro=None) -> Robot:
     """A pickled Robot's recipe, rebuilt (the target of ``Robot.__reduce__``)."""
     return load_robot(path, tool_frame=tool_frame, drives=drives, locked_joints=locked or None,
                       friction=frictions, package_dirs=package_dirs, sim_settings=sim_settings,
-                      xacro_args=xacro_args)
+                      xacro_args=xacro_args, xacro=xacro)
 
 
 def load_paper_arm(**kwargs) -> Robot:

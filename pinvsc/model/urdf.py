@@ -40,7 +40,13 @@ from pinvsc.errors import DriveError, ParameterError, RobotFileError
 DRAKE_NS = "http://drake.mit.edu"
 PINVSC_NS = "https://github.com/pinvsc/pinvsc/xmlns/drive/1"
 
-XACRO_TAGS = ("{http://www.ros.org/wiki/xacro}", "{http://ros.org/wiki/xacro}")
+XACRO_TAGS = ("{http://www.ros.org/wiki/xacro}", "{http://ros.org/wiki/xacro}", "{http://wiki.ros.org/xacro}")
+NOT_READ_AS_XACRO = ("only files named .xacro (or .urdf.xacro) are expanded, a xacro file being code "
+                     "(docs/bring-your-own-arm.md, 'A xacro file is code'): rename it, or ask for it "
+                     "(Python: xacro=True; scenario: [arm] xacro = true; CLI: init --xacro, expand --xacro)")
+# a root that declares the xacro namespace and a ${...} or $(arg ...) in the text: an unexpanded xacro file
+_XACRO_ROOT = re.compile(rb"<robot\b[^>]*xmlns:xacro\s*=", re.S)
+_XACRO_USE = re.compile(rb"\$\{[^}]*\}|\$\(\s*(?:arg|find|eval|env|optenv|dirname)\b")
 MOTOR_ATTRIBUTES = ("resistance", "inductance", "torque_constant", "back_emf_constant", "voltage_limit")
 
 
@@ -85,43 +91,48 @@ def _checked_text(path: Path) -> bytes:
     return data
 
 
-def urdf_bytes(path: Path, package_dirs=None, xacro_args=None) -> bytes:
-    """The URDF text of ``path``: the file's bytes, or a xacro file's expansion (:mod:`pinvsc.model.xacro_files`)."""
+def urdf_bytes(path: Path, package_dirs=None, xacro_args=None, xacro: bool | None = None) -> bytes:
+    """The URDF text of ``path``: the file's bytes, or a xacro file's expansion (:mod:`pinvsc.model.xacro_files`).
+
+    ``xacro``: expand the file (True), read it as it is (False), or expand it
+    when its name ends in ``.xacro`` (None).
+    """
     from pinvsc.model.xacro_files import expand, is_xacro
 
     path = Path(path)
     if not path.is_file():
         raise RobotFileError(f"URDF file {str(path)!r} does not exist or is not a file", file=str(path))
-    if is_xacro(path):
+    if is_xacro(path, xacro):
         return expand(path, package_dirs, xacro_args)
     return _checked_text(path)
 
 
-def read_xml(path: Path, package_dirs=None, xacro_args=None) -> ET.Element:
+def read_xml(path: Path, package_dirs=None, xacro_args=None, xacro: bool | None = None) -> ET.Element:
     """Parse a URDF file, raising :class:`RobotFileError` with the reason.
 
     The file must be UTF-8 (an XML declaration may say ``utf-8`` or
     ``us-ascii``); any other declared or detected encoding is refused. A
-    xacro file is expanded first, with ``package_dirs`` and ``xacro_args``
-    (both None: the options it was last expanded with, see
-    :func:`pinvsc.model.xacro_files.expand`).
+    xacro file (``xacro``, see :func:`urdf_bytes`) is expanded first, with
+    ``package_dirs`` and ``xacro_args`` (both None: the options it was last
+    expanded with, see :func:`pinvsc.model.xacro_files.expand`).
     """
+    from pinvsc.model.xacro_files import is_xacro
+
     path = Path(path)
-    data = urdf_bytes(path, package_dirs, xacro_args)
+    data = urdf_bytes(path, package_dirs, xacro_args, xacro)
     try:
         root = ET.fromstring(data)
     except (ET.ParseError, ValueError, LookupError) as exc:
-        hint = ("; it looks like xacro (<xacro:...>): declare xmlns:xacro=\"http://www.ros.org/wiki/xacro\" "
-                "on its <robot> or name it .xacro" if b"<xacro:" in data else "")
+        hint = f"; it looks like xacro (<xacro:...>): {NOT_READ_AS_XACRO}" if b"<xacro:" in data else ""
         raise RobotFileError(f"URDF file {str(path)!r} is not well-formed XML: {exc}{hint}",
                              file=str(path)) from exc
     if root.tag != "robot":
         raise RobotFileError(f"URDF file {str(path)!r}: root element is <{root.tag}>, expected <robot>",
                              file=str(path))
-    if any(t.tag.startswith(XACRO_TAGS) for t in root.iter() if isinstance(t.tag, str)):
-        raise RobotFileError(f"URDF file {str(path)!r} has xacro elements (<xacro:...>) but is not read as "
-                             "xacro: name it .xacro (or .urdf.xacro) or declare xmlns:xacro=\"http://www.ros.org/"
-                             "wiki/xacro\" on its <robot>, or expand it by hand with `xacro FILE > FILE.urdf`",
+    if any(t.tag.startswith(XACRO_TAGS) for t in root.iter() if isinstance(t.tag, str)) or (
+            not is_xacro(path, xacro) and _XACRO_ROOT.search(data) and _XACRO_USE.search(data)):
+        raise RobotFileError(f"URDF file {str(path)!r} has xacro elements (<xacro:...>) or substitutions "
+                             f"(${{...}}, $(arg ...)) but is not read as xacro: {NOT_READ_AS_XACRO}",
                              file=str(path))
     return root
 

@@ -49,7 +49,8 @@ def build_arm(spec: ArmSpec, source: Path):
     try:
         robot = load_robot(spec.urdf, tool_frame=spec.tool_frame, drives=drives_argument(spec),
                            locked_joints=spec.locked_joints or None, package_dirs=list(spec.package_dirs),
-                           sim_settings=None, drive_label="scenario", xacro_args=spec.xacro_args)
+                           sim_settings=None, drive_label="scenario", xacro_args=spec.xacro_args,
+                           xacro=spec.xacro)
     except JointNotFound as exc:
         if exc.name not in spec.joint_drives:
             raise

@@ -101,6 +101,15 @@ def xacro_args(sc: ScenarioFile) -> dict[str, str]:
         raise ScenarioError(str(exc)) from exc
 
 
+def xacro_flag(sc: ScenarioFile) -> bool | None:
+    """``[arm] xacro``: true (expand as xacro), false (read as a URDF), absent: by the file's name."""
+    flag = sc.section("arm").get("xacro")
+    if flag is not None and not isinstance(flag, bool):
+        raise ScenarioError(f"{sc.where('arm', 'xacro')} = {flag!r} must be true or false (absent: a file "
+                            "named .xacro is xacro)", file=str(sc.source), section="arm", key="xacro", value=flag)
+    return flag
+
+
 def urdf_location(sc: ScenarioFile) -> tuple[Path, list[str]]:
     """The URDF file and package folders the scenario's ``[arm]`` names."""
     arm = sc.section("arm")
@@ -161,7 +170,7 @@ def arm_spec(sc: ScenarioFile) -> ArmSpec:
     drives = sc.section("drives")
     joints = drives.get("joints", {})
     return ArmSpec(urdf=urdf, tool_frame=sc.section("arm")["tool_frame"], package_dirs=tuple(dirs),
-                   xacro_args=xacro_args(sc), locked_joints=locked_joints(sc),
+                   xacro_args=xacro_args(sc), xacro=xacro_flag(sc), locked_joints=locked_joints(sc),
                    drives={k: float(drives[k]) for k in DRIVE_FIELDS if k in drives},
                    joint_drives={j: {k: float(v) for k, v in t.items()} for j, t in joints.items()},
                    payload=payload_spec(sc))

@@ -17,6 +17,7 @@ and a path end)::
 
     [arm]        urdf (a URDF or xacro file), package_dirs, tool_frame, locked_joints,
                  xacro_args = { name = "value" } (a xacro file's name:=value),
+                 xacro = true (expand a file not named .xacro as xacro),
                  payload = { frame, mass [kg], offset [m] in the frame }
     [drives]     the DCMotor fields for every joint, and
     [drives.joints.NAME]  per-joint overrides of any of them
@@ -60,7 +61,7 @@ DRIVE_FIELDS = ("gear_ratio", "rotor_inertia", "resistance", "inductance", "torq
 # from its registry (pinvsc.plugins.Registry): a [path] kind's Path.scenario_keys(), a law's parameters, a
 # sensor's fields (SECTIONS, PATH_KINDS and CONTROLLER_TYPES below are computed views of them).
 SECTION_KEYS = {
-    "arm": ("urdf", "package_dirs", "tool_frame", "locked_joints", "payload", "xacro_args"),
+    "arm": ("urdf", "package_dirs", "tool_frame", "locked_joints", "payload", "xacro_args", "xacro"),
     "drives": DRIVE_FIELDS + ("joints",),
     "path": None,  # kind + the kind's keys (Path.scenario_keys) + PATH_COMMON, checked by path_section
     "controller": None,  # type + the chosen controller's parameters, checked against it
@@ -173,6 +174,8 @@ class ArmSpec:
         urdf: the URDF or xacro file (resolved: a path, ``paper_arm`` or an
             example-robot-data name); package_dirs: where ``package://`` is resolved.
         tool_frame, xacro_args: the tool frame and a xacro file's ``name:=value`` arguments.
+        xacro: ``[arm] xacro``: expand the file as xacro (True) or read it as
+            a URDF (False) whatever its name; None: by its name (``.xacro``).
         locked_joints: names, or ``{name: position}``; empty: none.
         drives: the ``[drives]`` fields every joint gets; joint_drives:
             ``[drives.joints.NAME]`` overrides (joint names checked when built).
@@ -183,6 +186,7 @@ class ArmSpec:
     tool_frame: str
     package_dirs: tuple[str, ...] = ()
     xacro_args: dict = field(default_factory=dict)
+    xacro: bool | None = None
     locked_joints: tuple | dict = ()
     drives: dict = field(default_factory=dict)
     joint_drives: dict = field(default_factory=dict)

@@ -187,7 +187,7 @@ def _locked_comment(auto_locked: dict, tool_frame: str) -> str:
 
 def scenario_text(urdf: str, tool_frame: str, arm, ref, q0, drives: dict | None, package_dirs, locked,
                   direction: str, auto_locked: dict | None = None,
-                  xacro_args: dict | None = None, kind: str = "line") -> str:
+                  xacro_args: dict | None = None, kind: str = "line", xacro: bool | None = None) -> str:
     """The commented TOML of a scenario (drives written per joint when given).
 
     ``locked`` are all the locked joints, ``auto_locked`` (name -> position)
@@ -205,6 +205,8 @@ def scenario_text(urdf: str, tool_frame: str, arm, ref, q0, drives: dict | None,
              f"locked_joints = {toml_value(list(locked))}     # {_locked_comment(auto_locked or {}, tool_frame)}",
              *([f"xacro_args = {toml_value(dict(xacro_args))}     # the xacro file's name:=value arguments"]
                if xacro_args else []),
+             *(["xacro = true     # expand the file as xacro whatever its name (a xacro file is code: "
+                "docs/bring-your-own-arm.md)"] if xacro else []),
              f"# payload = {{ frame = {toml_value(tool_frame)}, mass = 0.5, offset = [0.0, 0.0, 0.0] }}"
              "   # a point mass [kg] at offset [m] in the frame", ""]
     if drives:
@@ -302,7 +304,7 @@ def check_init_path(path, length, direction) -> None:
 
 def init_scenario(urdf: str, tool_frame: str, out, drives: str = "file", locked=(), package_dirs=(),
                   q0=None, length: float | None = None, direction: str | None = None, log=print,
-                  xacro_args=None, path: str = "line") -> Path:
+                  xacro_args=None, path: str = "line", xacro: bool | None = None) -> Path:
     """Write a scenario for ``urdf`` to ``out`` and check that it runs as written.
 
     Args:
@@ -318,6 +320,7 @@ def init_scenario(urdf: str, tool_frame: str, out, drives: str = "file", locked=
             (default: the first feasible of :data:`DIRECTIONS`); ``path="line"`` only.
         xacro_args: ``name -> value`` arguments of a xacro ``urdf``, written
             to the scenario's ``[arm] xacro_args``.
+        xacro: expand ``urdf`` as xacro whatever its name (``[arm] xacro = true``).
         path: ``"line"``, ``"circle"`` (4 cm radius, 2 s) or ``"square"`` (4 cm
             waypoints, blended corners), :mod:`pinvsc.scenario.init_paths`.
     """
@@ -336,14 +339,14 @@ def init_scenario(urdf: str, tool_frame: str, out, drives: str = "file", locked=
     out = Path(out)
     dirs = [str(Path(d).resolve()) for d in package_dirs]
     urdf_file, all_dirs = resolve_urdf(urdf, Path.cwd(), dirs, "--urdf")
-    check_meshes(read_xml(urdf_file, all_dirs, xargs), urdf_file, all_dirs)  # before any work
-    full, _ = build_model(urdf_file, all_dirs, xargs)
+    check_meshes(read_xml(urdf_file, all_dirs, xargs, xacro), urdf_file, all_dirs)  # before any work
+    full, _ = build_model(urdf_file, all_dirs, xargs, xacro)
     locked, auto = moving_chain(full, tool_frame, locked, log)
     model = reduced_model(full, locked_positions(full, locked))
     names = list(model.names)[1:]
     written = None
     if drives == "file":
-        fields = read_drive_data(read_xml(urdf_file, all_dirs, xargs))[0]
+        fields = read_drive_data(read_xml(urdf_file, all_dirs, xargs, xacro))[0]
         missing = [n for n in names if len(fields.get(n, {})) < len(DRIVE_FIELD_NAMES)]
         if missing:
             raise ScenarioError(f"the URDF has no drive data (or not all of it) for joints {missing}: run "
@@ -351,7 +354,7 @@ def init_scenario(urdf: str, tool_frame: str, out, drives: str = "file", locked=
                                 "and velocity limits, or add <transmission> drive data "
                                 "(docs/urdf-drive-format.md), or --lock them")
     arm = load_robot(urdf_file, tool_frame, "auto" if drives == "auto" else None, locked or None, None, all_dirs,
-                     xacro_args=xargs)
+                     xacro_args=xargs, xacro=xacro)
     if drives == "auto":
         written = {n: {k: getattr(d, k) for k, src in arm.drive_sources[n].items() if src == "auto"}
                    for n, d in zip(arm.joint_names, arm.drives)}
@@ -367,7 +370,7 @@ def init_scenario(urdf: str, tool_frame: str, out, drives: str = "file", locked=
     name = urdf if Path(urdf_file) != (Path.cwd() / urdf).resolve() and not Path(urdf).is_file() else \
         _relative(urdf_file, out.parent)
     text = scenario_text(name, tool_frame, arm, ref, q, written, [_relative(d, out.parent) for d in dirs],
-                         locked, direction, auto, xargs, path)
+                         locked, direction, auto, xargs, path, xacro)
     trial = out.with_name(f".{out.name}.trial.toml")  # beside out: its relative paths hold
     write_text(trial, text)
     try:

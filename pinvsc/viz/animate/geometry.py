@@ -57,9 +57,10 @@ def visual_model(arm):
     urdf = Path(arm.urdf_path)
     dirs = [str(d) for d in arm.package_dirs] + [str(p) for p in urdf.resolve().parents]
     xargs = dict(getattr(arm, "xacro_args", {}) or {})
-    full, _ = build_model(urdf, arm.package_dirs, xargs)
+    xacro = bool(getattr(arm, "xacro", False)) or None  # read as the arm was (a .urdf expanded on request)
+    full, _ = build_model(urdf, arm.package_dirs, xargs, xacro)
     try:  # from the expanded text: a xacro file is URDF only after expansion
-        text = urdf_bytes(urdf, arm.package_dirs, xargs).decode("utf-8")
+        text = urdf_bytes(urdf, arm.package_dirs, xargs, xacro).decode("utf-8")
         geom = pin.buildGeomFromUrdfString(full, text, pin.GeometryType.VISUAL, package_dirs=dirs)
     except Exception as exc:  # urdfdom / mesh lookup errors carry a useful text
         raise RobotFileError(
@@ -85,7 +86,7 @@ def _check_mesh_paths(arm, geom) -> None:
 
     urdf = Path(arm.urdf_path)
     expected = set()
-    for _, filename in read_visual_meshes(read_xml(urdf)):
+    for _, filename in read_visual_meshes(read_xml(urdf, xacro=bool(getattr(arm, "xacro", False)) or None)):
         found, _ = resolve_mesh(filename, urdf, arm.package_dirs)
         if found is not None:
             expected.add(Path(found).resolve())

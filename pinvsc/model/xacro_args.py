@@ -122,6 +122,17 @@ def expansion_command(path: Path, args: Mapping[str, str], package_dirs: Sequenc
     return " ".join(shlex.quote(w) for w in words + ["-o", out])
 
 
+def _listed(items: list[str]) -> str:
+    return ", ".join(items[:MAX_LISTED]) + (f" and {len(items) - MAX_LISTED} more" if len(items) > MAX_LISTED else "")
+
+
+def arguments_note(declared: Mapping[str, str], given: Mapping[str, str]) -> str:
+    """``"; its xacro arguments: name='ur' (given), ur_type='ur5x' (default)"``, or "" when it has none."""
+    items = [f"{k}={v!r} (given)" for k, v in given.items()]
+    items += [f"{k}={v!r} (default)" for k, v in declared.items() if k not in given]
+    return f"; its xacro arguments: {_listed(items)} (--xacro-arg NAME:=VALUE)" if items else ""
+
+
 def missing_argument(path: Path, name: str, given: Mapping[str, str], declared: Mapping[str, str],
                      package_dirs: Sequence[str], forced: bool, on_root: bool) -> XacroArgumentMissing:
     """The error for ``$(arg name)`` without a value, naming the argument, the others and how to pass it."""
@@ -133,9 +144,7 @@ def missing_argument(path: Path, name: str, given: Mapping[str, str], declared: 
         why = "it is used before the <xacro:arg> that gives its default is read"
     else:
         why = "no <xacro:arg> declares it (in the file or the includes that could be read)"
-    listed = [f"{k} ({v!r})" for k, v in declared.items()]
-    others = ", ".join(listed[:MAX_LISTED]) + (f" and {len(listed) - MAX_LISTED} more"
-                                               if len(listed) > MAX_LISTED else "")
+    others = _listed([f"{k} ({v!r})" for k, v in declared.items()])
     command = expansion_command(path, {**given, name: "VALUE"}, package_dirs, forced)
     message = (f"xacro file {str(path)!r} needs the argument {name!r}, which has no value: {why}. Give it: "
                f"--xacro-arg {name}:=VALUE (scenario: [arm] xacro_args = {{ {name} = \"VALUE\" }}; "

@@ -223,7 +223,7 @@ def _refusal(path: Path, args, file, expression, reason) -> XacroExpressionError
 def _failure(path, given, dirs, args, trace: Trace, exc, said, declared) -> RobotFileError:
     from xacro.substitution_args import ArgException
 
-    from pinvsc.model.xacro_args import missing_argument
+    from pinvsc.model.xacro_args import arguments_note, missing_argument
 
     if trace.refused:
         return _refusal(path, args, *trace.refused[0])
@@ -244,7 +244,8 @@ def _failure(path, given, dirs, args, trace: Trace, exc, said, declared) -> Robo
         where = "" if file is None or Path(file).resolve() == path else f" in {file!r}"
         return XacroExpressionError(
             f"xacro file {str(path)!r} could not be expanded: the expression {_shown(expression)}{where} "
-            f"failed: {type(error).__name__}: {' '.join(str(error).split())} (xacro said: {detail})",
+            f"failed: {type(error).__name__}: {' '.join(str(error).split())} (xacro said: {detail})"
+            f"{arguments_note(declared, args)}",
             file if file is not None else str(path), expression, f"{type(error).__name__}: {error}", False)
-    return RobotFileError(f"xacro file {str(path)!r} could not be expanded: {detail}; "
-                          f"{_hand_expansion(path, args)}")
+    return RobotFileError(f"xacro file {str(path)!r} could not be expanded: {detail}"
+                          f"{arguments_note(declared, args)}; {_hand_expansion(path, args)}")

@@ -25,6 +25,11 @@ MAX_FILE_BYTES = 64 * 2**20  # the largest file a xacro run reads (include, YAML
 NOT_FOUND = "PINVSC-PACKAGE-NOT-FOUND:"  # what $(find PKG) gives for a package not found
 EVAL_BUILTINS = ("str", "int", "float", "bool", "abs", "min", "max", "round", "len")  # $(eval)'s few builtins
 EVAL_FUNCTIONS = ("arg", "dirname", "env", "optenv", "find")  # $(eval)'s own
+# what this module replaces or reads in xacro (2.x): without one of them, no expansion at all
+XACRO_NEEDS = ("safe_eval", "parse", "process_file", "_global_symbols", "NameSpace", "YamlDictWrapper",
+               "filestack", "abs_filename_spec", "XacroException", "root_dir", "all_includes",
+               "substitution_args_context")
+SUBST_NEEDS = ("_eval", "_eval_find", "_eval_dict", "convert_value", "_eval_arg", "_eval_dirname", "resolve_args")
 
 
 @dataclass
@@ -47,6 +52,7 @@ def run_xacro(path: Path, find, args: dict[str, str], trace: Trace) -> tuple[byt
     import xacro
     from xacro import substitution_args as subst
 
+    _check_version(xacro, subst)
     saved = (xacro.safe_eval, xacro.parse, subst._eval, subst._eval_find, subst._eval_dict.get("find"))
     functions = allowed_functions(xacro._global_symbols, {"": BUILTINS + math_names() + XACRO_FUNCTIONS,
                                                           "python": BUILTINS, "math": math_names(),
@@ -67,6 +73,24 @@ def run_xacro(path: Path, find, args: dict[str, str], trace: Trace) -> tuple[byt
     finally:
         xacro.safe_eval, xacro.parse, subst._eval, subst._eval_find, subst._eval_dict["find"] = saved
         xacro.substitution_args_context["arg"] = {}
+
+
+def _check_version(xacro, subst) -> None:
+    """Refuse a xacro whose internals differ from those replaced here: its own eval would run."""
+    from importlib import metadata
+
+    lacking = [f"xacro.{n}" for n in XACRO_NEEDS if not hasattr(xacro, n)]
+    lacking += [f"xacro.substitution_args.{n}" for n in SUBST_NEEDS if not hasattr(subst, n)]
+    if lacking:
+        from pinvsc.errors import RobotFileError
+
+        try:
+            version = metadata.version("xacro")
+        except metadata.PackageNotFoundError:
+            version = "unknown"
+        raise RobotFileError(f"the installed xacro ({version}) lacks {', '.join(lacking)}, which pinvsc replaces "
+                             "to evaluate xacro expressions without running code; install the xacro pinvsc "
+                             "was tested with: pip install 'xacro>=2.0,<3'")
 
 
 def _where(xacro) -> str | None:

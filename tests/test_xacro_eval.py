@@ -330,3 +330,20 @@ def test_a_xacro_without_what_pinvsc_replaces_is_refused(tmp_path, monkeypatch):
         xacro_files.expand(top)
     monkeypatch.undo()
     assert b'name="2"' in xacro_files.expand(top)
+
+
+def test_macros_that_double_each_level_are_stopped(tmp_path, monkeypatch):
+    """A 'billion laughs' of macros (2**30 links) stops at MAX_ELEMENTS, as does a run past its deadline."""
+    from pinvsc.model import xacro_run
+
+    assert xacro_run.MAX_ELEMENTS >= 20 * 908  # the franka multi-arm file, the largest vendor file tried, expands 908
+    monkeypatch.setattr(xacro_run, "MAX_ELEMENTS", 2000)  # the same stop, sooner
+    levels = "".join(f'<xacro:macro name="m{i}"><xacro:m{i + 1}/><xacro:m{i + 1}/></xacro:macro>' for i in range(30))
+    top = tmp_path / "laughs.urdf.xacro"
+    top.write_text(_robot(levels + '<xacro:macro name="m30"><link name="x"/></xacro:macro><xacro:m0/>'))
+    with pytest.raises(RobotFileError, match="more than 2000 elements"):
+        xacro_files.expand(top)
+    monkeypatch.setattr(xacro_run, "MAX_SECONDS", -1.0)  # every run is past its deadline at its first element
+    ok, _ = _case(tmp_path / "ok", "1 + 1", "attribute")
+    with pytest.raises(RobotFileError, match=r"its expansion took more than -1 s"):
+        xacro_files.expand(ok)

@@ -227,6 +227,8 @@ def _failure(path, given, dirs, args, trace: Trace, exc, said, declared) -> Robo
 
     if trace.refused:
         return _refusal(path, args, *trace.refused[0])
+    if trace.stopped:
+        return RobotFileError(f"xacro file {str(path)!r} was not expanded: {trace.stopped}", file=str(path))
     causes = _causes(exc)
     arg = next((c for c in causes if isinstance(c, ArgException)), None)
     if arg is not None and arg.args:

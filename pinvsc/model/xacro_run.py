@@ -6,7 +6,9 @@ lock): ``xacro.safe_eval`` (``${...}``, and YAML's ``!degrees`` values) and
 ``substitution_args._eval`` (``$(eval ...)``) are :func:`pinvsc.model.xacro_eval.evaluate`;
 ``$(find PKG)`` is answered from the package folders; ``xacro.parse`` and
 ``load_yaml`` read only regular files of at most :data:`MAX_FILE_BYTES`
-(``/dev/zero`` would never end). What each expression did goes to a
+(``/dev/zero`` would never end); ``handle_macro_call``, which xacro calls on
+every element, counts them: a run stops past :data:`MAX_ELEMENTS` elements or
+:data:`MAX_SECONDS`. What each expression did goes to a
 :class:`Trace`, so that an error names the file and the expression even
 where xacro's own message does not.
 """
@@ -15,6 +17,7 @@ from __future__ import annotations
 
 import builtins
 import os
+import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -22,11 +25,13 @@ from pinvsc.model.xacro_eval import (BUILTINS, XACRO_FUNCTIONS, ExpressionRefuse
                                      math_names)
 
 MAX_FILE_BYTES = 64 * 2**20  # the largest file a xacro run reads (include, YAML)
+MAX_ELEMENTS = 20_000  # elements one run may expand (the vendor arms: 200-900): macros that double stop here
+MAX_SECONDS = 120.0  # the longest one run may take (the vendor arms: < 0.3 s), a net under the limits above
 NOT_FOUND = "PINVSC-PACKAGE-NOT-FOUND:"  # what $(find PKG) gives for a package not found
 EVAL_BUILTINS = ("str", "int", "float", "bool", "abs", "min", "max", "round", "len")  # $(eval)'s few builtins
 EVAL_FUNCTIONS = ("arg", "dirname", "env", "optenv", "find")  # $(eval)'s own
 # what this module replaces or reads in xacro (2.x): without one of them, no expansion at all
-XACRO_NEEDS = ("safe_eval", "parse", "process_file", "_global_symbols", "NameSpace", "YamlDictWrapper",
+XACRO_NEEDS = ("safe_eval", "parse", "process_file", "handle_macro_call", "_global_symbols", "NameSpace", "YamlDictWrapper",
                "filestack", "abs_filename_spec", "XacroException", "root_dir", "all_includes",
                "substitution_args_context")
 SUBST_NEEDS = ("_eval", "_eval_find", "_eval_dict", "convert_value", "_eval_arg", "_eval_dirname", "resolve_args")
@@ -45,6 +50,20 @@ class Trace:
     missing: list[str] = field(default_factory=list)
     refused: list[tuple[str | None, str, str]] = field(default_factory=list)
     failed: list[tuple[str | None, str, BaseException]] = field(default_factory=list)
+    stopped: str | None = None  # why the run was stopped (too many elements, too long), else None
+    elements: int = 0
+    deadline: float = field(default_factory=lambda: time.monotonic() + MAX_SECONDS)
+
+    def spend(self, xacro) -> None:
+        """One element or expression more: stop the run past MAX_ELEMENTS or its deadline."""
+        self.elements += 1
+        if self.elements > MAX_ELEMENTS:
+            self.stopped = (f"it expands to more than {MAX_ELEMENTS} elements (macros that call each other "
+                            "more than once a level?)")
+        elif time.monotonic() > self.deadline:
+            self.stopped = f"its expansion took more than {MAX_SECONDS:g} s"
+        if self.stopped:
+            raise xacro.XacroException(f"stopped: {self.stopped}")
 
 
 def run_xacro(path: Path, find, args: dict[str, str], trace: Trace) -> tuple[bytes, list[str]]:
@@ -53,7 +72,8 @@ def run_xacro(path: Path, find, args: dict[str, str], trace: Trace) -> tuple[byt
     from xacro import substitution_args as subst
 
     _check_version(xacro, subst)
-    saved = (xacro.safe_eval, xacro.parse, subst._eval, subst._eval_find, subst._eval_dict.get("find"))
+    saved = (xacro.safe_eval, xacro.parse, subst._eval, subst._eval_find, subst._eval_dict.get("find"),
+             xacro.handle_macro_call)
     functions = allowed_functions(xacro._global_symbols, {"": BUILTINS + math_names() + XACRO_FUNCTIONS,
                                                           "python": BUILTINS, "math": math_names(),
                                                           "xacro": XACRO_FUNCTIONS})
@@ -66,12 +86,14 @@ def run_xacro(path: Path, find, args: dict[str, str], trace: Trace) -> tuple[byt
     xacro.parse = _parse_hook(xacro, saved[1])
     subst._eval = _eval_hook(xacro, subst, trace)
     subst._eval_find = subst._eval_dict["find"] = find
+    xacro.handle_macro_call = _counted(xacro, saved[5], trace)
     xacro.all_includes = []
     try:
         doc = xacro.process_file(str(path), mappings=dict(args))
         return doc.toxml().encode("utf-8"), [str(path)] + [str(f) for f in xacro.all_includes]
     finally:
-        xacro.safe_eval, xacro.parse, subst._eval, subst._eval_find, subst._eval_dict["find"] = saved
+        (xacro.safe_eval, xacro.parse, subst._eval, subst._eval_find, subst._eval_dict["find"],
+         xacro.handle_macro_call) = saved
         xacro.substitution_args_context["arg"] = {}
 
 
@@ -98,7 +120,18 @@ def _where(xacro) -> str | None:
     return None if stack[-1] is None else str(stack[-1])
 
 
+def _counted(xacro, handle_macro_call, trace: Trace):
+    """``xacro.handle_macro_call``, which xacro calls on every element it expands, with the run's budget."""
+
+    def counted(node, macros, symbols):
+        trace.spend(xacro)
+        return handle_macro_call(node, macros, symbols)
+
+    return counted
+
+
 def _traced(xacro, trace: Trace, expr: str, evaluate_it):
+    trace.spend(xacro)
     where = _where(xacro)
     try:
         return evaluate_it()

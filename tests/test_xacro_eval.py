@@ -347,3 +347,19 @@ def test_macros_that_double_each_level_are_stopped(tmp_path, monkeypatch):
     ok, _ = _case(tmp_path / "ok", "1 + 1", "attribute")
     with pytest.raises(RobotFileError, match=r"its expansion took more than -1 s"):
         xacro_files.expand(ok)
+
+
+def test_values_that_are_small_to_build_and_huge_to_print_are_refused(tmp_path):
+    """[p, p, p, p] ten levels deep is 10 lists and 4**10 items when xacro writes it; sum(..., []) is quadratic."""
+    chain = '<xacro:property name="p0" value="${[1, 2]}"/>' + "".join(
+        f'<xacro:property name="p{i + 1}" value="${{[p{i}, p{i}, p{i}, p{i}]}}"/>' for i in range(12))
+    top = tmp_path / "wide.urdf.xacro"
+    top.write_text(_robot(chain + '<link name="${python.len(p12)}"/>'))
+    with pytest.raises(XacroExpressionError, match="more than 1000000 items") as err:
+        xacro_files.expand(top)
+    assert err.value.refused
+    top.write_text(_robot('<link name="${python.sum([[1] * 999] * 999, [])}"/>'))
+    with pytest.raises(XacroExpressionError, match=r"sum\(\) of lists"):
+        xacro_files.expand(top)
+    top.write_text(_robot(chain.replace("range(12)", "") + '<link name="l${python.len(p9)}"/>'))  # 4**9 * 2: fine
+    assert b'name="l4"' in xacro_files.expand(top)

@@ -35,7 +35,9 @@ import operator
 import re
 from collections.abc import Callable, Mapping
 
-MAX_ITEMS = 1_000_000  # longest text, list or tuple an expression may build
+MAX_ITEMS = 1_000_000  # longest text, list or tuple an expression may build, and the most items and
+# characters any value may hold, counted through its nested lists, tuples, sets and dicts ([p, p, p, p] four
+# levels deep is small to build and 4**n to print)
 MAX_INT_BITS = 1_000_000  # largest integer an expression may build
 MAX_WIDTH = 10_000  # widest field of a format (%-formatting, f-string)
 MAX_DEPTH = 200  # deepest nesting of an expression
@@ -115,6 +117,14 @@ def _checked_range(f):
     return checked
 
 
+def _checked_sum(f):
+    def checked(items, *start):
+        if start and not isinstance(start[0], (int, float)):
+            raise ExpressionRefused("sum() of lists or texts (a start that is not a number) is not allowed")
+        return f(items, *start)
+    return checked
+
+
 def _checked_round(f):
     def checked(number, *ndigits):
         if ndigits and isinstance(ndigits[0], int) and abs(ndigits[0]) > MAX_WIDTH:
@@ -123,7 +133,9 @@ def _checked_round(f):
     return checked
 
 
-_GUARDS = {"range": _checked_range, "round": _checked_round}
+_GUARDS = {"range": _checked_range, "round": _checked_round, "sum": _checked_sum}
+_WEIGHED = ("Name", "Attribute", "Call", "BinOp", "List", "Tuple", "Set", "Dict", "JoinedStr")  # nodes whose
+# value is weighed (:func:`check_weight`); the others are parts of a weighed value, or numbers
 
 
 def evaluate(expr: str, lookup: Callable[[str], object], functions: Mapping[int, Callable],
@@ -155,10 +167,14 @@ class _Walk:
     def value(self, node, depth):
         if depth > MAX_DEPTH:
             raise ExpressionRefused(f"the expression nests deeper than {MAX_DEPTH} levels")
-        rule = getattr(self, "_" + type(node).__name__, None)
+        kind = type(node).__name__
+        rule = getattr(self, "_" + kind, None)
         if rule is None:
-            raise ExpressionRefused(f"{_WHAT.get(type(node), type(node).__name__)} is not allowed")
-        return rule(node, depth + 1)
+            raise ExpressionRefused(f"{_WHAT.get(type(node), kind)} is not allowed")
+        result = rule(node, depth + 1)
+        if kind in _WEIGHED:
+            check_weight(result)
+        return result
 
     def values(self, nodes, depth):
         return [self.value(n, depth) for n in nodes]
@@ -300,6 +316,27 @@ class _Walk:
         if any(int(n) > MAX_WIDTH for n in re.findall(r"\d+", spec)):
             raise ExpressionRefused(f"the format {spec!r} is wider than {MAX_WIDTH}")
         return format(value, spec)
+
+
+def check_weight(value) -> None:
+    """Refuse ``value`` if it holds more than MAX_ITEMS items and characters, each occurrence counted."""
+    count, todo = 0, [value]
+    while todo:
+        v = todo.pop()
+        if isinstance(v, str):
+            count += len(v)
+        elif isinstance(v, (list, tuple, set, frozenset)):
+            count += 1
+            todo.extend(v)
+        elif isinstance(v, dict):
+            count += 1
+            todo.extend(dict.keys(v))
+            todo.extend(dict.values(v))
+        else:
+            count += 1
+        if count > MAX_ITEMS:
+            raise ExpressionRefused(f"a value of more than {MAX_ITEMS} items and characters (nested lists, "
+                                    "tuples and dicts counted through) is not allowed")
 
 
 def _describe(obj) -> str:

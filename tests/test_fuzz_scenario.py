@@ -131,6 +131,7 @@ RANGES = {
     # [arm]: names and files the build resolves (a wrong one is an error naming it)
     ("arm", "urdf"): ANY, ("arm", "tool_frame"): ANY, ("arm", "package_dirs"): ANY,
     ("arm", "locked_joints"): ANY, ("arm", "payload"): ANY, ("arm", "xacro_args"): ANY,
+    ("arm", "xacro"): lambda x: isinstance(x, bool),
 }
 # [drives] and [drives.joints.NAME]: the drives' physical rules (docs/urdf-drive-format.md, "Physical
 # rules of drives and friction"; pinvsc.model.drives.DRIVE_RULES); one value alone is judged by its range

@@ -118,18 +118,20 @@ def _checked_range(f):
 
 
 def _checked_sum(f):
-    def checked(items, *start):
-        if start and not isinstance(start[0], (int, float)):
+    def checked(*args, **kwargs):
+        start = args[1] if len(args) > 1 else kwargs.get("start", 0)
+        if not isinstance(start, (int, float)):
             raise ExpressionRefused("sum() of lists or texts (a start that is not a number) is not allowed")
-        return f(items, *start)
+        return f(*args, **kwargs)
     return checked
 
 
 def _checked_round(f):
-    def checked(number, *ndigits):
-        if ndigits and isinstance(ndigits[0], int) and abs(ndigits[0]) > MAX_WIDTH:
-            raise ExpressionRefused(f"round(..., {ndigits[0]}): more than {MAX_WIDTH} digits")
-        return f(number, *ndigits)
+    def checked(*args, **kwargs):
+        ndigits = args[1] if len(args) > 1 else kwargs.get("ndigits")
+        if isinstance(ndigits, int) and abs(ndigits) > MAX_WIDTH:
+            raise ExpressionRefused(f"round(..., {ndigits}): more than {MAX_WIDTH} digits")
+        return f(*args, **kwargs)
     return checked
 
 
@@ -191,8 +193,9 @@ class _Walk:
             return self.lookup(node.id)
         except KeyError:
             if node.id in vars(builtins):  # open, eval, exec, getattr, compile ...: Python's, not the file's
+                hint = f"; xacro has it as python.{node.id}" if node.id in BUILTINS else ""
                 raise ExpressionRefused(f"the name {node.id!r} is not allowed (Python's builtins are not "
-                                        "available, only the functions xacro lists)") from None
+                                        f"available, only the functions xacro lists{hint})") from None
             raise NameError(f"name {node.id!r} is not defined") from None
 
     def _Attribute(self, node, depth):

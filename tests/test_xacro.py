@@ -177,3 +177,19 @@ def test_bad_xacro_arg_flag():
 
         xacro_flags(["prefix=left_"])
     assert main(["init", "--urdf", str(XACRO), "--tool-frame", "x", "--xacro-arg", "oops"]) != 0
+
+
+def test_an_expanded_urdf_keeping_the_namespace_and_commented_expressions_is_a_urdf(tmp_path):
+    """xacro's own output keeps xmlns:xacro and the comments, ${...} in them (example-robot-data's TALOS arm)."""
+    text = xacro_files.expand(XACRO, [str(DATA)]).replace(
+        b"<robot ", b'<robot xmlns:xacro="http://www.ros.org/wiki/xacro" ', 1).replace(
+        b"</robot>", b'<!-- <limit soft_lower_limit="${-140.0 * deg_to_rad}"/> $(arg x) --></robot>')
+    tree = tmp_path / "tree"  # the URDF beside its package folder: package:// found through the parents
+    shutil.copytree(DATA, tree)
+    (tree / "arm.urdf").write_bytes(text)
+    assert pinvsc.Robot.from_urdf(tree / "arm.urdf", tool_frame="end_effector_link", drives="auto",
+                                  locked_joints=GRIPPER).joint_names == ARM_JOINTS
+    (tree / "arm.urdf").write_bytes(text.replace(b'name="link5"', b'name="${prefix}link5"'))
+    with pytest.raises(RobotFileError, match="substitutions"):  # in an attribute: not a URDF
+        pinvsc.Robot.from_urdf(tree / "arm.urdf", tool_frame="end_effector_link", drives="auto",
+                               locked_joints=GRIPPER)

@@ -44,9 +44,10 @@ XACRO_TAGS = ("{http://www.ros.org/wiki/xacro}", "{http://ros.org/wiki/xacro}", 
 NOT_READ_AS_XACRO = ("only files named .xacro (or .urdf.xacro) are expanded, a xacro file being code "
                      "(docs/bring-your-own-arm.md, 'A xacro file is code'): rename it, or ask for it "
                      "(Python: xacro=True; scenario: [arm] xacro = true; CLI: init --xacro, expand --xacro)")
-# a root that declares the xacro namespace and a ${...} or $(arg ...) in the text: an unexpanded xacro file
+# a root that declares the xacro namespace and a ${...} or $(arg ...) in an attribute or a text (not a
+# comment: xacro's output keeps both the declaration and the comments): an unexpanded xacro file
 _XACRO_ROOT = re.compile(rb"<robot\b[^>]*xmlns:xacro\s*=", re.S)
-_XACRO_USE = re.compile(rb"\$\{[^}]*\}|\$\(\s*(?:arg|find|eval|env|optenv|dirname)\b")
+_XACRO_USE = re.compile(r"\$\{[^}]*\}|\$\(\s*(?:arg|find|eval|env|optenv|dirname)\b")
 MOTOR_ATTRIBUTES = ("resistance", "inductance", "torque_constant", "back_emf_constant", "voltage_limit")
 
 
@@ -130,7 +131,8 @@ def read_xml(path: Path, package_dirs=None, xacro_args=None, xacro: bool | None 
         raise RobotFileError(f"URDF file {str(path)!r}: root element is <{root.tag}>, expected <robot>",
                              file=str(path))
     if any(t.tag.startswith(XACRO_TAGS) for t in root.iter() if isinstance(t.tag, str)) or (
-            not is_xacro(path, xacro) and _XACRO_ROOT.search(data) and _XACRO_USE.search(data)):
+            not is_xacro(path, xacro) and _XACRO_ROOT.search(data) and any(
+                _XACRO_USE.search(text) for t in root.iter() for text in (t.text or "", *t.attrib.values()))):
         raise RobotFileError(f"URDF file {str(path)!r} has xacro elements (<xacro:...>) or substitutions "
                              f"(${{...}}, $(arg ...)) but is not read as xacro: {NOT_READ_AS_XACRO}",
                              file=str(path))

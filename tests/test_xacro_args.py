@@ -45,6 +45,9 @@ def test_ur_without_name_names_the_argument_and_how_to_pass_it(tmp_path):
         xacro_files.expand(UR, [], {"ur_type": "ur10e"})
     e, text = err.value, str(err.value)
     assert e.argument == "name" and e.file == str(UR.resolve())
+    import pickle
+
+    assert pickle.loads(pickle.dumps(e)).command == e.command
     assert "--xacro-arg name:=VALUE" in text and "xacro_args = { name = \"VALUE\" }" in text
     assert "root element" in text and "its default 'ur' does not apply there" in text
     assert e.arguments["ur_type"] == "ur5x" and "ur_type ('ur5x')" in text  # the others, with defaults

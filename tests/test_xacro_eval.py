@@ -249,6 +249,10 @@ def test_an_expression_that_fails_is_named_with_its_file(tmp_path):
     with pytest.raises(XacroExpressionError, match="ZeroDivisionError") as err:
         xacro_files.expand(top)
     assert not err.value.refused and err.value.expression == "1 / 0" and Path(err.value.file) == inside.resolve()
+    import pickle
+
+    back = pickle.loads(pickle.dumps(err.value))  # as a process pool sends it back
+    assert (back.file, back.expression, back.refused, str(back)) == (err.value.file, "1 / 0", False, str(err.value))
     top.write_text(_robot('<link name="${no_such_property}"/>'))
     with pytest.raises(XacroExpressionError, match="name 'no_such_property' is not defined") as err:
         xacro_files.expand(top)

@@ -77,7 +77,8 @@ class Scenario:
         from pinvsc.plugins import source_file
 
         out = [("scenario", Path(self.source)), ("URDF", Path(self.arm.urdf))]
-        out += [("mesh", m) for m in mesh_files(self.arm.urdf, self.arm.package_dirs, self.arm.xacro_args)]
+        out += [("mesh", m) for m in mesh_files(self.arm.urdf, self.arm.package_dirs, self.arm.xacro_args,
+                                                          self.arm.xacro)]
         if self.path.file is not None:
             out.append(("path file", Path(self.path.file)))
         out += [("plugin", f) for f in self.plugins.files]
@@ -94,7 +95,7 @@ class Scenario:
         return arm, self.build_reference(arm), self.controller, self.sim_settings(arm)
 
 
-def mesh_files(urdf: Path, package_dirs=(), xacro_args=None) -> list[Path]:
+def mesh_files(urdf: Path, package_dirs=(), xacro_args=None, xacro: bool | None = None) -> list[Path]:
     """The mesh files a URDF's ``<mesh filename=...>`` elements resolve to (the animation's rule,
     :func:`pinvsc.model.packages.resolve_mesh`); none for a file that does not read (its errors are the
     arm's to raise, when it is built)."""
@@ -103,7 +104,7 @@ def mesh_files(urdf: Path, package_dirs=(), xacro_args=None) -> list[Path]:
     from pinvsc.model.urdf import read_xml
 
     try:
-        root = read_xml(Path(urdf), list(package_dirs), dict(xacro_args or {}))
+        root = read_xml(Path(urdf), list(package_dirs), dict(xacro_args or {}), xacro)
     except (PinvscError, OSError, ValueError):
         return []
     found = [resolve_mesh(m.get("filename"), Path(urdf), list(package_dirs))[0] for m in root.iter("mesh")

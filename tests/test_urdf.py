@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import warnings
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
@@ -15,7 +16,7 @@ from pinvsc import DCMotor, Robot
 from pinvsc.model.drives import DRIVE_RULES
 from pinvsc.model.loading import example_robot
 from pinvsc.model.urdf import add_drives_to_urdf, read_drives, read_joints, read_xml
-from pinvsc.errors import PinvscError, RobotFileError
+from pinvsc.errors import MeshWarning, PinvscError, RobotFileError
 
 
 def _robots_dir() -> Path:
@@ -82,10 +83,12 @@ def test_drive_round_trip_ur5(tmp_path):
     path = tmp_path / "ur5_driven.urdf"
     path.write_text(text)
     assert read_drives(read_xml(path)) == motors
-    # a copied URDF finds its meshes only through package_dirs
-    with pytest.raises(RobotFileError, match="folders searched"):
+    # a copied URDF finds its meshes only through package_dirs (without them: a warning, the arm still loads)
+    with pytest.warns(MeshWarning, match="package 'example-robot-data' not found in the folders searched"):
         Robot.from_urdf(path, tool_frame="tool0")
-    robot = Robot.from_urdf(path, tool_frame="tool0", package_dirs=example_robot("ur5")[1])
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", MeshWarning)
+        robot = Robot.from_urdf(path, tool_frame="tool0", package_dirs=example_robot("ur5")[1])
     assert robot.drives == [motors[j] for j in robot.joint_names]
     np.testing.assert_allclose(robot.model.armature, [motors[j].armature for j in robot.joint_names])
     # the original ros_control transmissions are still there

@@ -5,6 +5,7 @@ from __future__ import annotations
 import builtins
 import shutil
 import tomllib
+import warnings
 from pathlib import Path
 
 import pytest
@@ -104,15 +105,21 @@ def _plain_urdf(tmp_path, mesh: str) -> Path:
 
 
 def test_mesh_package_one_level_off_differs_from_a_missing_mesh(tmp_path):
+    # meshes are needed only where something is drawn: a mesh not found is a warning (pinvsc.model.packages)
+    from pinvsc.errors import MeshWarning
+
     mesh = f"package://{PKG}/meshes/open_manipulator_x/link1.stl"
     urdf = _plain_urdf(tmp_path, mesh)
-    with pytest.raises(PackageNotFound, match=rf"i\.e\. {str(DATA.resolve())!r}"):
+    with pytest.warns(MeshWarning, match=rf"package {PKG!r} not found.*i\.e\. {str(DATA.resolve())!r}"):
         pinvsc.Robot.from_urdf(urdf, drives="auto", package_dirs=[str(DATA / PKG)])
-    assert pinvsc.Robot.from_urdf(urdf, drives="auto", package_dirs=[str(DATA)]).nv == 1
-    urdf = _plain_urdf(tmp_path, f"package://{PKG}/meshes/no_such.stl")
-    with pytest.raises(RobotFileError, match="has no such file") as err:
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", MeshWarning)
+        assert pinvsc.Robot.from_urdf(urdf, drives="auto", package_dirs=[str(DATA)]).nv == 1
+    (tmp_path / "b").mkdir()
+    urdf = _plain_urdf(tmp_path / "b", f"package://{PKG}/meshes/no_such.stl")
+    with pytest.warns(MeshWarning, match="has no such files") as said:
         pinvsc.Robot.from_urdf(urdf, drives="auto", package_dirs=[str(DATA)])
-    assert not isinstance(err.value, PackageNotFound)
+    assert "not found in the folders searched" not in str(said[0].message)
 
 
 def _init(tmp_path, *extra) -> Path:

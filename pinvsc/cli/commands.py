@@ -394,4 +394,6 @@ def cmd_animate(args) -> int:
           f"({report['bytes'] / 1e6:.2f} MB, view {view}; a static page: open it in any browser, no server needed)")
     for d in report["decimated"]:
         print(f"  decimated for display: {d['visual']} ({d['file']}): {d['faces']} -> {d['drawn']} triangles")
+    for d in report["stand_ins"]:
+        print(f"  drawn without its visual mesh: link {d['link']!r} ({', '.join(d['files'])}): {d['drawn']}")
     return 0

@@ -2,9 +2,10 @@
 
 :func:`robot_parts` (behind :meth:`pinvsc.Robot.from_urdf`) builds the model
 with :func:`build_model`, locks joints, resolves drives and friction
-(:mod:`.drive_spec`), checks limits and finds every visual mesh
-(:mod:`.packages`), so that a broken arm is an error when it is loaded, not
-after a simulation. Imports go one way, robot -> loading: this module returns
+(:mod:`.drive_spec`) and checks limits, so that a broken arm is an error when
+it is loaded, not after a simulation. Visual meshes are looked for too
+(:mod:`.packages`), but only warned about: a simulation draws nothing, and
+``pinvsc animate`` draws a stand-in for a mesh that is not there. Imports go one way, robot -> loading: this module returns
 the parts and :mod:`pinvsc.model.robot` builds the :class:`~pinvsc.Robot`.
 
 Continuous joints (URDF ``type="continuous"``) become revolute joints with

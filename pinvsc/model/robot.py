@@ -10,6 +10,7 @@ as in Pinocchio itself (one ``Data`` per worker).
 from __future__ import annotations
 
 import threading
+import warnings
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -17,6 +18,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
+from pinvsc.errors import MeshWarning
 from pinvsc.model.drives import DCMotor, DriveArrays, Friction, FrictionArrays, friction_torque
 from pinvsc.sim.settings import SimSettings
 from pinvsc.model.drive_spec import DriveSpec
@@ -35,8 +37,10 @@ def _rebuild_bundled(path, tool_frame, drives, locked, frictions, package_dirs, 
                      perturbation=None, xacro_args=None) -> "Robot":
     # Target of Robot.__reduce__: the bundled arm by name, any other URDF by its path,
     # then the perturbation of the inertias (drives and friction are in the recipe).
-    arm = rebuild_robot(str(paper_arm_urdf()) if path == BUNDLED_PAPER_ARM else path, tool_frame, drives,
-                         locked, frictions, package_dirs, sim_settings, xacro_args)
+    with warnings.catch_warnings():  # the sending process warned of missing meshes already
+        warnings.simplefilter("ignore", MeshWarning)
+        arm = rebuild_robot(str(paper_arm_urdf()) if path == BUNDLED_PAPER_ARM else path, tool_frame, drives,
+                            locked, frictions, package_dirs, sim_settings, xacro_args)
     return _apply_perturbation(arm, perturbation) if perturbation else arm
 
 

@@ -336,7 +336,7 @@ def init_scenario(urdf: str, tool_frame: str, out, drives: str = "file", locked=
     out = Path(out)
     dirs = [str(Path(d).resolve()) for d in package_dirs]
     urdf_file, all_dirs = resolve_urdf(urdf, Path.cwd(), dirs, "--urdf")
-    check_meshes(read_xml(urdf_file, all_dirs, xargs), urdf_file, all_dirs)  # before any work
+    check_meshes(read_xml(urdf_file, all_dirs, xargs), urdf_file, all_dirs)  # warned before any work
     full, _ = build_model(urdf_file, all_dirs, xargs)
     locked, auto = moving_chain(full, tool_frame, locked, log)
     model = reduced_model(full, locked_positions(full, locked))

@@ -100,9 +100,11 @@ def export_report(res, path, k: int = 0, fps: float = 30.0, speed: float = 1.0, 
     """:func:`export_html`, also returning what the page holds.
 
     Returns:
-        ``(path, report)``: the report has ``"bytes"`` (the page's size) and
+        ``(path, report)``: the report has ``"bytes"`` (the page's size),
         ``"decimated"`` (per decimated visual: ``visual``, ``file``,
-        ``faces`` in the file, ``drawn``).
+        ``faces`` in the file, ``drawn``) and ``"stand_ins"`` (per link whose
+        visual meshes are missing or Git LFS pointers: ``link``, ``files``,
+        ``drawn``, what is drawn instead; :mod:`pinvsc.viz.animate.stand_ins`).
     """
     import_meshcat()
     k, fps, speed, magnify = _check_args(res, k, fps, speed, magnify)
@@ -117,4 +119,4 @@ def export_report(res, path, k: int = 0, fps: float = 30.0, speed: float = 1.0, 
         raise ParameterError(f"path={str(path)!r} is a directory; give the .html file to write")
     scene = build_scene(res, k, fps, speed, magnify, loop, view, int(face_budget))
     out = write_page(path, page_html(res, k, scene, fps, speed, magnify, loop))
-    return out, {"bytes": out.stat().st_size, "decimated": scene.decimated}
+    return out, {"bytes": out.stat().st_size, "decimated": scene.decimated, "stand_ins": scene.stand_ins}

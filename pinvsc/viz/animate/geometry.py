@@ -30,7 +30,13 @@ MIN_ASPECT = 1.2  # width / height of the page's view, at least (a browser windo
 
 
 def visual_model(arm):
-    """The FULL model of the arm's URDF and its visual GeometryModel.
+    """The FULL model of the arm's URDF and its visual GeometryModel: :func:`visual_scene` without its stand-ins."""
+    full, geom, _ = visual_scene(arm)
+    return full, geom
+
+
+def visual_scene(arm):
+    """The FULL model of the arm's URDF, its visual GeometryModel, and the stand-ins drawn for missing meshes.
 
     The model is :func:`pinvsc.model.loading.build_model`'s, the one the arm was
     reduced from (continuous joints as unlimited revolute ones, nq = nv), so
@@ -38,54 +44,67 @@ def visual_model(arm):
     model; :func:`to_full_q` puts them at their locked positions, which
     places the geometry exactly as the reduced model the arm simulates with.
     Meshes are looked up by :func:`pinvsc.model.packages.resolve_mesh`'s rule (the
-    arm's ``package_dirs``, then the URDF's parent folders).
+    arm's ``package_dirs``, then the URDF's parent folders). A visual whose
+    mesh is not there, or is a Git LFS pointer, is replaced by its link's
+    stand-in (:mod:`pinvsc.viz.animate.stand_ins`; the
+    :class:`~pinvsc.errors.MeshWarning` of :func:`pinvsc.model.packages.check_meshes`
+    names the files, once).
 
     Args:
         arm: the :class:`pinvsc.Robot` of the result.
 
     Returns:
-        ``(full, geom)``: the full ``pin.Model`` and its visual
-        ``pin.GeometryModel``.
+        ``(full, geom, stand_ins)``: the full ``pin.Model``, its visual
+        ``pin.GeometryModel`` and :func:`~pinvsc.viz.animate.stand_ins.substitute`'s list.
 
     Raises:
         RobotFileError: the URDF or a mesh cannot be loaded, or Pinocchio
             found a mesh somewhere else than that rule says.
     """
+    import xml.etree.ElementTree as ET
+
     from pinvsc.model.loading import build_model
-    from pinvsc.model.urdf import urdf_bytes
+    from pinvsc.model.packages import check_meshes
+    from pinvsc.model.urdf import read_xml, urdf_bytes
+    from pinvsc.viz.animate.stand_ins import substitute
 
     urdf = Path(arm.urdf_path)
     dirs = [str(d) for d in arm.package_dirs] + [str(p) for p in urdf.resolve().parents]
     xargs = dict(getattr(arm, "xacro_args", {}) or {})
     full, _ = build_model(urdf, arm.package_dirs, xargs)
+    root = read_xml(urdf, arm.package_dirs, xargs)
+    check_meshes(root, urdf, arm.package_dirs)  # said once: at the load already, unless a file went since
+    stand_ins = substitute(root, urdf, arm.package_dirs)
     try:  # from the expanded text: a xacro file is URDF only after expansion
-        text = urdf_bytes(urdf, arm.package_dirs, xargs).decode("utf-8")
+        text = (ET.tostring(root, encoding="unicode") if stand_ins
+                else urdf_bytes(urdf, arm.package_dirs, xargs).decode("utf-8"))
         geom = pin.buildGeomFromUrdfString(full, text, pin.GeometryType.VISUAL, package_dirs=dirs)
     except Exception as exc:  # urdfdom / mesh lookup errors carry a useful text
         raise RobotFileError(
             f"the visual geometry of {str(urdf)!r} could not be loaded (package_dirs "
             f"searched: {dirs}): {exc}"
         ) from exc
-    _check_mesh_paths(arm, geom)
-    return full, geom
+    _check_mesh_paths(arm, geom, root)
+    return full, geom, stand_ins
 
 
-def _check_mesh_paths(arm, geom) -> None:
+def _check_mesh_paths(arm, geom, root) -> None:
     """Each mesh Pinocchio loaded is a file :func:`pinvsc.model.packages.resolve_mesh` finds.
 
     Pinocchio also searches ``ROS_PACKAGE_PATH`` and the like; a package
     found there but not by the rule would animate other meshes than the ones
-    the arm was checked with.
+    the arm was checked with. ``root``: the URDF the geometry was built from
+    (its stand-ins in).
 
     Raises:
         RobotFileError: a mesh of ``geom`` is not one the rule resolves.
     """
     from pinvsc.model.packages import resolve_mesh
-    from pinvsc.model.urdf import read_visual_meshes, read_xml
+    from pinvsc.model.urdf import read_visual_meshes
 
     urdf = Path(arm.urdf_path)
     expected = set()
-    for _, filename in read_visual_meshes(read_xml(urdf)):
+    for _, filename in read_visual_meshes(root):
         found, _ = resolve_mesh(filename, urdf, arm.package_dirs)
         if found is not None:
             expected.add(Path(found).resolve())

@@ -171,6 +171,9 @@ def _legend(res, k: int, scene: Scene, desc: dict, fps: float, speed: float,
     ]
     if bool(res.diverged[k]):
         legend.append(f"<b>run diverged at t = {float(res.diverged_at[k]):.4g} s</b>")
+    if scene.stand_ins:
+        names = ", ".join(_html.escape(s["link"]) for s in scene.stand_ins)
+        legend.append(f"drawn without their visual meshes (missing files): {names}")
     return legend
 
 
@@ -184,7 +187,7 @@ def _meta(res, k: int, scene: Scene, desc: dict, fps: float, speed: float, magni
         "t_start": frames.t0, "t_end": frames.t_end, "duration_s": float(frames.key_t[-1] / fps),
         "ew_max_mm": scene.ew_max_mm, "controller": desc, "nodes": scene.nodes, "loop": bool(loop),
         "diverged": bool(res.diverged[k]), "view": scene.view, "decimated": scene.decimated,
-        "triads": scene.triads,
+        "triads": scene.triads, "stand_ins": scene.stand_ins,
     }
 
 

@@ -22,7 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from pinvsc.errors import ParameterError
-from pinvsc.viz.animate.geometry import scene_camera, check_tool_frame, floor_grid, frame_placements, to_full_q, visual_model
+from pinvsc.viz.animate.geometry import scene_camera, check_tool_frame, floor_grid, frame_placements, to_full_q, visual_scene
 from pinvsc.viz.animate.meshes import load_arm, visual_meshes
 from pinvsc.viz.animate.mesh_files import FACE_BUDGET
 from pinvsc.viz.animate.recorder import SceneRecorder
@@ -115,6 +115,9 @@ class Scene:
         view: the camera's view (:data:`~pinvsc.viz.animate.geometry.VIEWS`).
         triads: the animated triad nodes, ``{"tool": node, "reference": node
             or None (orientation "free")}``, and their ``"length_m"``.
+        stand_ins: per link drawn without its visual meshes (missing, or Git
+            LFS pointers), ``{"link", "files", "drawn"}``
+            (:mod:`~pinvsc.viz.animate.stand_ins`).
     """
 
     commands: list[bytes]
@@ -125,6 +128,7 @@ class Scene:
     decimated: list
     view: str
     triads: dict
+    stand_ins: list
 
 
 def _run(res, k: int, magnify: float) -> Run:
@@ -335,7 +339,7 @@ def build_scene(res, k: int, fps: float, speed: float, magnify: float, loop: boo
     arm = res.arm
     run = _run(res, k, magnify)
     frames = _frames(run, fps, speed)
-    full, geom = visual_model(arm)
+    full, geom, stand_ins = visual_scene(arm)
     to_full = to_full_q(arm, full)
     meshes, decimated = visual_meshes(geom, face_budget)  # the drawn triangles, also for the camera
     placements, _, box_points = frame_placements(full, geom, to_full, frames.q, meshes)
@@ -355,4 +359,4 @@ def build_scene(res, k: int, fps: float, speed: float, magnify: float, loop: boo
     _draw_floor(vis, origin, half, cell)
     _aim_camera(vis, center, offset, axes=2 * cell)
     _animate(vis, nodes, placements, frames, fps, loop, poses)
-    return Scene(recorder.commands(), root, nodes, frames, run.ew_max_mm, decimated, view, triads)
+    return Scene(recorder.commands(), root, nodes, frames, run.ew_max_mm, decimated, view, triads, stand_ins)

@@ -18,7 +18,7 @@ SCENARIOS = sorted(p for p in ARMS.glob("*/*.toml") if p.stem == p.parent.name) 
 # the 6-DOF arms' path examples (examples/arms/write_path_examples.py): a circle, a square, poses
 PATH_EXAMPLES = sorted(p for p in ARMS.glob("*/*.toml") if p.stem != p.parent.name)
 # The gains `pinvsc optimize NAME.toml` returned with the default constraints (examples/arms/README.md)
-TUNED = {"ur5": (36.896560267754225, 22.388525495842302), "so101": (57.75298003327373, 2.924585531373996), "so100": (44.08870613574982, 12.0)}
+TUNED = {"ur5": (408.57921297167195, 48.0), "so101": (57.75298003327373, 2.924585531373996), "so100": (44.08870613574982, 12.0)}
 
 
 def test_the_four_arms_are_there():

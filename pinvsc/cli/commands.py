@@ -23,7 +23,7 @@ def cmd_init(args) -> int:
     check_output_file(args.out, "-o")
     init_scenario(args.urdf, args.tool_frame, args.out, drives=args.drives, locked=args.lock,
                   package_dirs=args.package_dir, q0=args.q0, length=args.length, direction=args.direction,
-                  xacro_args=xacro_flags(args.xacro_arg), path=args.path)
+                  xacro_args=xacro_flags(args.xacro_arg), path=args.path, srdf=args.srdf)
     print(f"next: pinvsc simulate {args.out}")
     return 0
 

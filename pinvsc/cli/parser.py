@@ -110,7 +110,9 @@ def _parser_init(sub):
                         "(the folder holding PKG/; repeatable)")
     p.add_argument("--xacro-arg", action="append", default=[], metavar="NAME:=VALUE",
                    help="an argument of a xacro --urdf (repeatable), e.g. --xacro-arg prefix:=left_")
-    p.add_argument("--q0", type=float, nargs="+", default=None, help="start posture [rad] (default: chosen)")
+    p.add_argument("--q0", type=float, nargs="+", default=None, help="start posture [rad] (default: --srdf's "
+                   "home/ready posture, else the tool above the base, away from limits and singularities)")
+    p.add_argument("--srdf", default=None, help="SRDF whose home/ready group state starts the path (default: one beside the URDF)")
     p.add_argument("--path", choices=("line", "circle", "square"), default="line",
                    help="the tool path: line (default), circle (4 cm radius in 2 s) or square (4 cm waypoints, "
                         "corners blended within 5 mm), from the tool at q0, in a plane the arm can follow")

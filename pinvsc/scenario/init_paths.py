@@ -168,9 +168,9 @@ def shape_lines(arm, ref, kind: str, label: str) -> list[str]:
             "its sides this far from it"]
 
 
-def path_lines(arm, ref, q0, kind: str, label: str) -> list[str]:
+def path_lines(arm, ref, q0, kind: str, label: str, posture_rule: str | None = None) -> list[str]:
     """The commented ``[path]`` section ``init`` writes for ``kind`` (``label``: the line's direction, the
-    shape's plane and side)."""
+    shape's plane and side; ``posture_rule``: how ``q0`` was chosen, :class:`pinvsc.scenario.posture.Posture`)."""
     noun = {"line": "line", "circle": "circle", "square": "square"}[kind]
     if kind == "line":
         head = f"[path]   # a straight tool line, {ORIENTATION_NOTE[ref.orientation]}"
@@ -181,7 +181,8 @@ def path_lines(arm, ref, q0, kind: str, label: str) -> list[str]:
     lines = [head] + ([] if kind == "line" else [
         f"kind = {toml_value(ref.path.kind)}     # line | waypoints | circle | poses | joints"])
     lines += [f"orientation = {toml_value(ref.orientation)}     # {orientation_comment(arm, ref, noun)}",
-              f"q0 = {toml_value(np.round(q0, 4).tolist())}     # start posture (IK seed)"]
+              f"q0 = {toml_value(np.round(q0, 4).tolist())}     # start posture (IK seed)"
+              + (f": {posture_rule}" if posture_rule else "")]
     if kind == "line":
         lines.append(f"offset = {toml_value(np.round(ref.end - ref.start, 6).tolist())}     # end - start [m] "
                      f"({label}); or start = [x, y, z] and end = [x, y, z]")

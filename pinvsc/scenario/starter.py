@@ -1,12 +1,12 @@
 """``pinvsc init``: a commented scenario for any URDF, that runs as written.
 
 The scenario's default path is a short straight tool line from a posture
-inside the workspace and the limits: the given ``q0``, else the best of the
-neutral posture, the middle of the limits and seeded random postures,
-scored by the manipulability of the tool Jacobian (the product of its
-largest ``min(n, 6)`` singular values: wrist singularities count) among
-those at least 10 % of each joint's range from its limits and needing at
-most half of each drive's stall torque to hold against gravity. The line
+inside the workspace and the limits (:mod:`pinvsc.scenario.posture`): the
+given ``q0``, else an SRDF's ``home``/``ready`` group state (beside the URDF,
+or ``--srdf``), else the most dexterous of the neutral posture, the middle of
+the limits and seeded random postures with the tool above the base plane,
+away from the joint limits and able to be held; the scenario's ``q0``
+comment says which. The line
 runs along the first of +y, -y, +x, -x, +z, -z that the tool can follow
 with its orientation held (then, none feasible, free: position-only IK;
 free from the start for fewer than 6 moving joints), without a singularity
@@ -64,67 +64,21 @@ from pinvsc.control.sampled_loop import (DAMPING_SHARE, LAMBDA, LAMBDA_I, LAMBDA
 from pinvsc.errors import PinvscError, ScenarioError
 from pinvsc.scenario.init_paths import (DIRECTIONS, INIT_PATHS, ORIENTATION_NOTE, default_shape,  # noqa: F401
                                         orientation_note, path_lines, path_orientation, path_summary, toml_value)
+from pinvsc.scenario.posture import (BASE_CLEARANCE, HOLD_SHARE, LIMIT_MARGIN, SAMPLES,  # noqa: F401 (init's rule)
+                                     given_posture, reach, rule_posture, start_posture)
 
-LIMIT_MARGIN = 0.1  # of each joint's range
-HOLD_SHARE = 0.4  # of the stall torque, at most, to hold the start posture (below gamma = U_max / 2)
 SAMPLE_PERIOD = 1e-3  # [s] the scenario's controller period
 DELAY = 1  # [samples] the scenario's computation delay
 
 
-def _sampling_box(arm):
-    lo, hi = arm.lower_limits, arm.upper_limits
-    lo = np.where(np.isfinite(lo), lo, -np.pi)
-    hi = np.where(np.isfinite(hi), hi, np.pi)
-    return lo, hi
-
-
-def _rows(orientation: str) -> int:
-    return 3 if orientation == "free" else 6  # a free orientation: the position Jacobian
-
-
-def _rank(arm, cands, orientation: str) -> int:
-    """The tool Jacobian's rank at its most dexterous candidate (a planar arm's position Jacobian: 2)."""
-    ranks = []
-    for q in cands:
-        sv = np.linalg.svd(arm.tool_jacobian(q)[:_rows(orientation)], compute_uv=False)
-        ranks.append(int(np.sum(sv > 1e-9 * max(sv[0], 1e-300))))
-    return max(ranks)
-
-
-def _score(arm, q, lo, hi, orientation: str = "hold", rank: int | None = None) -> float:
-    from pinvsc.model.limits import stall_torque
-
-    span = hi - lo
-    if np.any(q < lo + LIMIT_MARGIN * span) or np.any(q > hi - LIMIT_MARGIN * span):
-        return -1.0
-    if np.any(np.abs(arm.gravity(q)) > HOLD_SHARE * stall_torque(arm)):
-        return -1.0
-    rows = _rows(orientation)
-    sv = np.linalg.svd(arm.tool_jacobian(q)[:rows], compute_uv=False)
-    return float(np.prod(sv[:min(arm.nv, rows) if rank is None else rank]))
-
-
-def choose_posture(arm, seed: int = 0, samples: int = 200, orientation: str | None = None) -> np.ndarray:
-    """A start posture by the module's rule (the highest-scoring candidate).
+def choose_posture(arm, seed: int = 0, samples: int = SAMPLES, orientation: str | None = None) -> np.ndarray:
+    """A start posture by the rule of :mod:`pinvsc.scenario.posture` (the highest-scoring candidate).
 
     The arm's joints are its moving ones (locked joints are not in its
     model); ``orientation`` (default :func:`path_orientation`) ``"free"``
-    scores the position Jacobian (3 rows), ``"hold"`` the whole one: the
-    product of as many of its largest singular values as its rank at the
-    most dexterous candidate (a planar arm: 2 of the position Jacobian).
+    scores the position Jacobian (3 rows), ``"hold"`` the whole one.
     """
-    orientation = orientation or path_orientation(arm)
-    lo, hi = _sampling_box(arm)
-    rng = np.random.default_rng(seed)
-    cands = [np.clip(arm.neutral(), lo, hi), 0.5 * (lo + hi)] + list(rng.uniform(lo, hi, (samples, arm.nv)))
-    rank = _rank(arm, cands, orientation)
-    scores = [_score(arm, q, lo, hi, orientation, rank) for q in cands]
-    best = int(np.argmax(scores))
-    if scores[best] <= 0:
-        raise ScenarioError(
-            "no start posture found: every candidate is near a joint limit, singular, or needs more "
-            f"than {HOLD_SHARE:.0%} of a drive's stall torque against gravity; give one with --q0")
-    return np.round(cands[best], 4)
+    return rule_posture(arm, orientation or path_orientation(arm), seed, samples).q
 
 
 def default_line(arm, q0, length: float = 0.08, direction: str | None = None, orientation: str | None = None):
@@ -159,17 +113,6 @@ def _line(arm, q0, length, direction, orientation):
     return line_reference(arm, start, end, duration, q0=q0, orientation=orientation)
 
 
-def reach(arm) -> float:
-    """The arm's reach [m]: the joint offsets summed along the chain from the base to the tool frame."""
-    model = arm.model
-    frame = model.frames[arm.tool_frame_id]
-    total, j = float(np.linalg.norm(frame.placement.translation)), frame.parentJoint
-    while j > 0:
-        total += float(np.linalg.norm(model.jointPlacements[j].translation))
-        j = model.parents[j]
-    return total
-
-
 def default_demand_mm(arm) -> float:
     """The 1-2-5 step [mm] nearest (in log) 0.1 % of :func:`reach`."""
     want = max(reach(arm), 1e-3)  # 0.1 % of the reach in m is the reach in mm
@@ -187,7 +130,7 @@ def _locked_comment(auto_locked: dict, tool_frame: str) -> str:
 
 def scenario_text(urdf: str, tool_frame: str, arm, ref, q0, drives: dict | None, package_dirs, locked,
                   direction: str, auto_locked: dict | None = None,
-                  xacro_args: dict | None = None, kind: str = "line") -> str:
+                  xacro_args: dict | None = None, kind: str = "line", posture_rule: str | None = None) -> str:
     """The commented TOML of a scenario (drives written per joint when given).
 
     ``locked`` are all the locked joints, ``auto_locked`` (name -> position)
@@ -215,7 +158,7 @@ def scenario_text(urdf: str, tool_frame: str, arm, ref, q0, drives: dict | None,
         for name, values in drives.items():
             if values:
                 lines += [f"[drives.joints.{name}]"] + [f"{k} = {toml_value(v)}" for k, v in values.items()] + [""]
-    lines += path_lines(arm, ref, q0, kind, direction)
+    lines += path_lines(arm, ref, q0, kind, direction, posture_rule)
     lines += ["[controller]", 'type = "vsc"     # vsc | pd | super-twisting', 'switch = "sat"     # sat | sign']
     lines += [f"lam = {float(np.ravel(start.lam)[0])!r}     # [1/s]", f"gamma = {float(np.ravel(start.gamma)[0])!r}     # [V]",
               f"k_sigma = {toml_value(np.ravel(start.k_sigma).tolist())}     # per joint: K_d under a quarter "
@@ -291,6 +234,26 @@ def moving_chain(full, tool_frame: str, locked=(), log=print) -> tuple[list[str]
     return locked + off, auto
 
 
+def _posture_and_path(arm, q0, path: str, length, direction, where: dict):
+    """``(posture, direction, reference)``: ``--q0``, else the SRDF's posture, else the rule's, and the path
+    from it; an SRDF posture no path is feasible from gives way to the rule's (``where``: the start's sources)."""
+    orientation = path_orientation(arm)
+    posture = given_posture(arm, q0) if q0 is not None else start_posture(arm, orientation, **where)
+
+    def path_from(q):
+        return (default_line(arm, q, 0.08 if length is None else length, direction) if path == "line"
+                else default_shape(arm, q, path))
+
+    try:
+        return (posture, *path_from(posture.q))
+    except ScenarioError as exc:
+        if not posture.source.startswith("SRDF"):
+            raise
+        where["log"](f"{posture.rule}: no path is feasible from it ({str(exc)[:200]}...); init's rule instead")
+    posture = rule_posture(arm, orientation)
+    return (posture, *path_from(posture.q))
+
+
 def check_init_path(path, length, direction) -> None:
     """``--path`` is one of :data:`INIT_PATHS`, and ``--length``/``--direction`` are given for a line only."""
     if not isinstance(path, str) or path not in INIT_PATHS:
@@ -302,7 +265,7 @@ def check_init_path(path, length, direction) -> None:
 
 def init_scenario(urdf: str, tool_frame: str, out, drives: str = "file", locked=(), package_dirs=(),
                   q0=None, length: float | None = None, direction: str | None = None, log=print,
-                  xacro_args=None, path: str = "line") -> Path:
+                  xacro_args=None, path: str = "line", srdf=None) -> Path:
     """Write a scenario for ``urdf`` to ``out`` and check that it runs as written.
 
     Args:
@@ -313,13 +276,16 @@ def init_scenario(urdf: str, tool_frame: str, out, drives: str = "file", locked=
             (:mod:`pinvsc.model.autodrive`'s rule, printed through ``log``).
         locked, package_dirs: as in :meth:`pinvsc.Robot.from_urdf`; joints
             that cannot move the tool frame are locked besides (:func:`moving_chain`).
-        q0: the start posture (default: :func:`choose_posture`).
+        q0: the start posture (default: an SRDF's ``home``/``ready`` posture, else
+            init's rule; :mod:`pinvsc.scenario.posture`).
         length, direction: the tool line [m] (default 0.08) and its direction
             (default: the first feasible of :data:`DIRECTIONS`); ``path="line"`` only.
         xacro_args: ``name -> value`` arguments of a xacro ``urdf``, written
             to the scenario's ``[arm] xacro_args``.
         path: ``"line"``, ``"circle"`` (4 cm radius, 2 s) or ``"square"`` (4 cm
             waypoints, blended corners), :mod:`pinvsc.scenario.init_paths`.
+        srdf: an SRDF whose group state gives the start posture (default: the one
+            beside the URDF, if any; :func:`pinvsc.scenario.posture.srdf_beside`).
     """
     from pinvsc.io import write_text
     from pinvsc.model.loading import build_model, locked_positions, reduced_model
@@ -356,18 +322,14 @@ def init_scenario(urdf: str, tool_frame: str, out, drives: str = "file", locked=
         written = {n: {k: getattr(d, k) for k, src in arm.drive_sources[n].items() if src == "auto"}
                    for n, d in zip(arm.joint_names, arm.drives)}
     log(drive_report(arm, drives == "auto"))
-    if q0 is None:
-        q = choose_posture(arm)
-    else:
-        q = np.asarray(q0, dtype=float)
-        if q.shape != (arm.nv,):
-            raise ScenarioError(f"--q0 has {q.size} values; the arm has {arm.nv} joints: {arm.joint_names}")
-    direction, ref = (default_line(arm, q, 0.08 if length is None else length, direction) if path == "line"
-                      else default_shape(arm, q, path))
+    posture, direction, ref = _posture_and_path(arm, q0, path, length, direction,
+                                                dict(urdf=urdf_file, srdf=srdf, package_dirs=all_dirs,
+                                                     xacro_args=xargs, log=log))
+    q = posture.q
     name = urdf if Path(urdf_file) != (Path.cwd() / urdf).resolve() and not Path(urdf).is_file() else \
         _relative(urdf_file, out.parent)
     text = scenario_text(name, tool_frame, arm, ref, q, written, [_relative(d, out.parent) for d in dirs],
-                         locked, direction, auto, xargs, path)
+                         locked, direction, auto, xargs, path, posture.rule)
     trial = out.with_name(f".{out.name}.trial.toml")  # beside out: its relative paths hold
     write_text(trial, text)
     try:
@@ -375,6 +337,6 @@ def init_scenario(urdf: str, tool_frame: str, out, drives: str = "file", locked=
         trial.replace(out)
     finally:
         trial.unlink(missing_ok=True)
-    log(f"start posture q0 = {np.round(q, 4).tolist()}, {path_summary(path, direction, length)} in "
+    log(f"start posture q0 = {np.round(q, 4).tolist()} ({posture.summary}), {path_summary(path, direction, length)} in "
         f"{ref.duration:g} s, orientation {ref.orientation} ({orientation_note(ref.orientation, path)}); wrote {out}")
     return out

@@ -136,6 +136,13 @@ def sampling_box(arm) -> tuple[np.ndarray, np.ndarray]:
     return np.where(np.isfinite(lo), lo, -np.pi), np.where(np.isfinite(hi), hi, np.pi)
 
 
+def candidates(arm, seed: int = 0, samples: int = SAMPLES) -> list[np.ndarray]:
+    """The neutral posture, the middle of the limits and ``samples`` seeded uniform postures in the limits."""
+    lo, hi = sampling_box(arm)
+    rng = np.random.default_rng(seed)
+    return [np.clip(arm.neutral(), lo, hi), 0.5 * (lo + hi)] + list(rng.uniform(lo, hi, (samples, arm.nv)))
+
+
 def _holds(arm, q) -> bool:
     from pinvsc.model.limits import stall_torque
 
@@ -159,8 +166,7 @@ def rule_posture(arm, orientation: str, seed: int = 0, samples: int = SAMPLES) -
         ScenarioError: no candidate meets the conditions (give ``--q0``).
     """
     lo, hi = sampling_box(arm)
-    rng = np.random.default_rng(seed)
-    cands = [np.clip(arm.neutral(), lo, hi), 0.5 * (lo + hi)] + list(rng.uniform(lo, hi, (samples, arm.nv)))
+    cands = candidates(arm, seed, samples)
     rank = _rank(arm, cands, orientation)
     floor = BASE_CLEARANCE * reach(arm)
     scores = [_score(arm, q, lo, hi, orientation, rank, floor) for q in cands]
@@ -249,8 +255,7 @@ def srdf_posture(arm, srdf: Path, orientation: str, package_dirs=(), xacro_args=
     if not named:
         log(f"{str(srdf)!r} has no group state named {' or '.join(SRDF_STATES)}: init's rule chooses the start")
         return None
-    lo, hi = sampling_box(arm)
-    rank = _rank(arm, [np.clip(arm.neutral(), lo, hi), 0.5 * (lo + hi)], orientation)
+    rank = _rank(arm, candidates(arm, samples=20), orientation)  # the rank the arm reaches (its neutral may be singular)
     for name in named:
         given = states[name]
         missing = [j for j in arm.joint_names if j not in given]

@@ -33,7 +33,7 @@ import pinocchio as pin
 
 from pinvsc.sim import kernels as kern
 from pinvsc import checks
-from pinvsc.sim import feedforward, multirate, stepping
+from pinvsc.sim import compiling, feedforward, multirate
 from pinvsc.sim.plan import Recording, RunPlan, SampledReference
 from pinvsc.sim import state as loop_state
 from pinvsc.control import Controller
@@ -362,7 +362,7 @@ def _pinocchio_calls(arm, spec, state, threads):
 def _integrate(arm, law, sensor_law, spec, state, threads: int) -> None:
     """Run the whole simulation: the compiled loop, Pinocchio whenever it yields."""
     lin, calls = _pinocchio_calls(arm, spec, state, threads)
-    kernel = stepping.compiled_run()
+    kernel = compiling.compiled_run()  # says once when it compiles (the first run)
     try:  # the laws become a LAW_TYPE and a SENSOR_LAW_TYPE here: one of another shape is an error now
         steps = kernel(law, sensor_law, spec, state, lin)
     except Exception as exc:  # numba's typing errors share no public base with its TypeErrors

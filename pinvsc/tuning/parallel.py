@@ -78,7 +78,7 @@ def process_pool(workers: int):
     import multiprocessing as mp
     import os
 
-    from pinvsc.sim.multirate import compiled_run
+    from pinvsc.sim.compiling import compiled_run
 
     compiled_run()
     pool = cf.ProcessPoolExecutor(max_workers=max(1, workers), mp_context=mp.get_context("spawn"),
@@ -164,7 +164,7 @@ def optimize_many(tasks: list[dict], executor=None, max_workers: int | None = No
         if workers > 1:
             # Compile (or load) the simulation kernel here first: spawned workers then
             # load it from numba's cache instead of each compiling it at once.
-            from pinvsc.sim.multirate import compiled_run
+            from pinvsc.sim.compiling import compiled_run
 
             compiled_run()
         executor = cf.ProcessPoolExecutor(max_workers=max(1, workers), mp_context=mp.get_context("spawn"),

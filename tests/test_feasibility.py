@@ -146,9 +146,12 @@ def test_chattering_hints_name_the_law_s_own_remedy():
 
 
 def test_the_drive_limit_hint_knows_whether_limits_were_kept():
-    assert "--within-limits" in limit_advice({"ew_max_mm": 1.0})
-    kept = limit_advice({"current_ratio_max": 1.0, "effort_ratio_max": 1.0})
-    assert "--within-limits" not in kept and "stronger drive" in kept
+    # --within-limits only where the default constraints were off; a default switched off is named
+    assert "--within-limits" in limit_advice({"ew_max_mm": 1.0}, default_constraints=False)
+    off = limit_advice({"ew_max_mm": 1.0, "effort_ratio_max": 1.0}, "joint 'j': peak current 9 A exceeds ...")
+    assert "--within-limits" not in off and "--constraint current_ratio_max=off" in off
+    kept = limit_advice({"current_ratio_max": 1.0, "effort_ratio_max": 1.0}, "peak torque")
+    assert "--within-limits" not in kept and "kept this limit" in kept and "slower path" in kept
 
 
 def test_a_met_verdict_has_no_infeasible_message():

@@ -169,24 +169,12 @@ def _parse_bounds(item: str) -> tuple[str, tuple[float, float]]:
     return key.strip(), (lo, hi)
 
 
-def _report_optimum(opt) -> None:
-    from pinvsc.tuning.evidence import format_block
-    from pinvsc.tuning.hints import limit_advice
+def _report_optimum(opt, default_constraints: bool = True) -> None:
+    from pinvsc.tuning.evidence import format_block, optimum_warnings
 
     m = opt.metrics
-    if opt.get("status", 0) == 1:
-        print("pinvsc: warning: the search stopped on its evaluation budget, not on its tolerances: raise "
-              "--maxiter (or [optimize] maxiter) to let it finish", file=sys.stderr)
-    if opt.on_bounds:
-        print(f"pinvsc: warning: the optimum has {', '.join(opt.on_bounds)} on a search bound: the "
-              "answer is set by the box, not by the arm. Widen the bounds, or model what limits the "
-              "gains (the controller's --sample-period and --delay)", file=sys.stderr)
-    if opt.basin is not None and opt.basin["better_elsewhere"]:
-        print(f"pinvsc: warning: a coarse scan found a lower cost at {opt.basin['grid_best_x']}"
-              + (" in another basin" if opt.basin["other_basin"] else "")
-              + "; try --method differential-evolution", file=sys.stderr)
-    for text in opt.get("limits", []):
-        print(f"pinvsc: warning: at the optimum {text}; {limit_advice(opt.get('constraints', {}))}", file=sys.stderr)
+    for text in optimum_warnings(opt, default_constraints):
+        print(f"pinvsc: warning: {text}", file=sys.stderr)
     print(f"{opt.layout} {opt.criterion} ({opt.space} space) {opt.switch or ''}: "
           + ", ".join(f"{n} = {v:.4f}" for n, v in zip(opt.x_names, opt.x)))
     print(f"criterion {opt.fun:.5g}, e_wmax {m['ew_max_mm']:.4f} mm, E {m['energy_J']:.2f} J, "
@@ -232,7 +220,7 @@ def cmd_optimize(args) -> int:
                 (opt,) = optimize_many([{"arm": s.arm, "ref": s.ref, **kw}], executor=ex)
     except SearchInterrupted as stop:
         return _save_interrupted(stop, outs)
-    _report_optimum(opt)
+    _report_optimum(opt, kw.get("default_constraints", True))
     if outs is not None:
         text = toml_text(tuned_scenario(s.scenario, opt.controller))  # before writing: all or nothing
         save_or_rescue([(outs[0], json_text(opt.to_json())), (outs[1], text)])

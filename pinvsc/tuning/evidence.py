@@ -10,7 +10,7 @@ from __future__ import annotations
 import math
 
 from pinvsc.sim.acceptance import DEMAND_MM, verdict
-from pinvsc.tuning.hints import steady_error_note
+from pinvsc.tuning.hints import limit_advice, steady_error_note
 from pinvsc.tuning.objective import STATUS_TEXT
 
 
@@ -67,3 +67,33 @@ def format_block(block: dict) -> list[str]:
     lines += [f"  note: {n}" for n in block.get("notes", [])]
     lines.append(f"verdict: {block.get('verdict_text')}")
     return lines
+
+
+def optimum_warnings(opt, default_constraints: bool = True) -> list[str]:
+    """The warnings ``pinvsc optimize`` prints about a tuned result, each hint true of it.
+
+    The budget: raising ``--maxiter`` only where the search stopped on it (status 1). An optimum on a
+    search bound: widening the bounds; modelling the computation delay only where the run had none. A
+    lower cost the basin scan found: differential evolution only where the search was not one already.
+    A drive limit broken: :func:`pinvsc.tuning.hints.limit_advice` (``default_constraints``: whether the
+    search started from the default constraints).
+    """
+    out = []
+    if opt.get("status", 0) == 1:
+        out.append("the search stopped on its evaluation budget, not on its tolerances: raise --maxiter (or "
+                   "[optimize] maxiter) to let it finish")
+    if opt.on_bounds:
+        sim = (opt.get("settings") or {}).get("simulation")
+        delay = getattr(sim, "delay", None)
+        out.append(f"the optimum has {', '.join(opt.on_bounds)} on a search bound: the box, not the arm, sets the "
+                   "answer. Widen the bounds (--bounds NAME=LO,HI)"
+                   + (", or model what limits a real controller's gains: this run has no computation delay "
+                      "(--delay 1)" if delay == 0 else ""))
+    if opt.basin is not None and opt.basin["better_elsewhere"]:
+        other = " in another basin" if opt.basin["other_basin"] else ""
+        fix = ("raise --maxiter (the differential evolution stopped short of it)" if opt.get("method") ==
+               "differential-evolution" else "try --method differential-evolution")
+        out.append(f"a coarse scan found a lower cost at {opt.basin['grid_best_x']}{other}; {fix}")
+    for text in opt.get("limits", []):
+        out.append(f"at the optimum {text}; {limit_advice(opt.get('constraints', {}), text, default_constraints, opt.metrics)}")
+    return out

@@ -198,11 +198,13 @@ def at_supply(name: str, value: float, supply: float | None, voltages=("gamma",)
     return supply is not None and base_name(name) in voltages and value >= supply * (1 - 1e-3)
 
 
-def bounds_message(x, names, bounds, supply: float | None = None, voltages=("gamma",)) -> str:
+def bounds_message(x, names, bounds, supply: float | None = None, voltages=("gamma",), delay: int | None = None) -> str:
     """What an optimum on a bound means, and what to do.
 
     A voltage gain (a name of ``voltages``) at the strongest drive's U_max
     ``supply`` [V] is on a physical bound, not a search bound: it is named as the supply.
+    ``delay``: the run's computation delay [samples]; without one (0) the model lacks what limits the
+    gains of a real controller, and the message says so (with one, it does not suggest it).
     """
     parts, volts = [], []
     for name, v, (lo, hi) in zip(names, np.asarray(x, dtype=float), np.asarray(bounds, dtype=float)):
@@ -215,9 +217,10 @@ def bounds_message(x, names, bounds, supply: float | None = None, voltages=("gam
                          f"[{lo:g}, {hi:g}]")
     out = []
     if parts:
-        out.append("optimum on a search bound: " + ", ".join(parts) + ". The criterion still falls beyond "
-                   "the box: the answer is set by the bounds, not by the arm. Widen bounds={...} or model what "
-                   "limits the gains (the controller period, delay and plant step: pinvsc.SimSettings)")
+        model = ("; or model what limits a real controller's gains: this run has no computation delay "
+                 "(SimSettings(delay=1), [simulation] delay = 1)" if delay == 0 else "")
+        out.append("optimum on a search bound: " + ", ".join(parts) + ". The best point found is on the bound: "
+                   "the box, not the arm, sets the answer. Widen bounds={...}" + model)
     if volts:
         out.append(", ".join(volts) + f" is the strongest drive's supply voltage U_max = {supply:g} V: the law asks "
                    "for the full voltage, a physical bound that no wider box can lift (a stronger drive could)")

@@ -15,7 +15,7 @@ from pinvsc.paths.reference import Reference
 from pinvsc.sim.integrals import space_cost
 from pinvsc.sim.loop import simulate
 from pinvsc.tuning.evidence import checks_block
-from pinvsc.tuning.hints import infeasible_message
+from pinvsc.tuning.hints import holding_effort_ratio, infeasible_message
 from pinvsc.tuning.objective import STATUS_DIVERGED, STATUS_INFEASIBLE, at_supply, bounds_message, gains_on_bounds
 
 
@@ -121,7 +121,8 @@ def stage_result(p: Problem, obj, stage, search, sb, basin, t0) -> TuningResult:
                 f"{basin['fun']:.4g}) at {np.round(basin['grid_best_x'], 4).tolist()}"
                 + (", in another basin" if basin["other_basin"] else ""))
     if on_b:
-        msg += "; " + bounds_message(x, stage.names(), sb, supply, volts)
+        delay = (p.settings if p.settings is not None else arm.sim_settings).delay
+        msg += "; " + bounds_message(x, stage.names(), sb, supply, volts, delay)
         on_b = [nm for nm, v in zip(stage.names(), x) if nm in on_b and not at_supply(nm, v, supply, volts)]
     if m["diverged"]:
         ok, msg = False, msg + "; the run at the returned point diverged"
@@ -166,6 +167,7 @@ def final_result(p: Problem, stages, subs, start_base, base, t0) -> TuningResult
     feedforward = (p.settings if p.settings is not None else p.arm.sim_settings).feedforward
     supply = float(p.arm.drive_arrays.voltage_limit.max())
     at_u_max = [nm for nm, v in zip(x_names, x) if at_supply(nm, float(v), supply, p.controller.voltages)]
+    metrics = {**metrics, "holding_effort_ratio": holding_effort_ratio(p.arm, p.ref)}  # for the limit hints
     infeasible = infeasible_message(metrics, cons, base_ctl, scans, feedforward)
     if infeasible is not None:  # feasibility first: never a success at a point that misses a constraint
         success, message = False, f"{infeasible}; the search itself: {message}"

@@ -282,3 +282,20 @@ def test_the_basin_warning_suggests_differential_evolution_only_to_another_metho
     (de,) = optimum_warnings(_result(basin=basin, method="differential-evolution"))
     assert "try --method differential-evolution" in nm
     assert "try --method" not in de and "raise --maxiter" in de
+
+
+def test_the_evidence_notes_state_what_the_run_was():
+    from pinvsc.tuning.evidence import checks_block
+    from pinvsc.tuning.search import search_constraints
+
+    sign = pinvsc.paper_vsc("sign")
+    cons = search_constraints(sign, REF)
+    assert "chattering_max_hz" not in cons  # the sign law's chattering is reported, not constrained ...
+    block = checks_block(run(sign), cons, 0, [], sign, REF)
+    assert any("reverses by design, so chattering is reported, not constrained" in n for n in block["notes"])
+    assert "chattering_max_hz" in search_constraints(SAT, REF)  # ... and the sat law's is, without the note
+    assert not any("by design" in n for n in checks_block(run(SAT), search_constraints(SAT, REF), 0, [], SAT,
+                                                          REF)["notes"])
+    no_hold = pinvsc.paper_reference(ARM, duration=1.5)
+    assert no_hold.hold == 0
+    assert any(n.startswith("no hold phase") for n in checks_block(run(SAT, ref=no_hold), {}, 0, [], SAT, no_hold)["notes"])

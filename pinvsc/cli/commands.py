@@ -169,11 +169,11 @@ def _parse_bounds(item: str) -> tuple[str, tuple[float, float]]:
     return key.strip(), (lo, hi)
 
 
-def _report_optimum(opt, default_constraints: bool = True) -> None:
+def _report_optimum(opt, default_constraints: bool = True, holding: float | None = None) -> None:
     from pinvsc.tuning.evidence import format_block, optimum_warnings
 
     m = opt.metrics
-    for text in optimum_warnings(opt, default_constraints):
+    for text in optimum_warnings(opt, default_constraints, holding):
         print(f"pinvsc: warning: {text}", file=sys.stderr)
     print(f"{opt.layout} {opt.criterion} ({opt.space} space) {opt.switch or ''}: "
           + ", ".join(f"{n} = {v:.4f}" for n, v in zip(opt.x_names, opt.x)))
@@ -204,6 +204,7 @@ def optimize_outputs(out: str | None, scenario_path) -> tuple[Path, Path] | None
 
 
 def cmd_optimize(args) -> int:
+    from pinvsc.tuning.hints import holding_effort_ratio
     from pinvsc.tuning.search import SearchInterrupted, optimize
     from pinvsc.tuning.parallel import optimize_many
     from pinvsc.scenario.schema import bundled_scenario
@@ -220,7 +221,7 @@ def cmd_optimize(args) -> int:
                 (opt,) = optimize_many([{"arm": s.arm, "ref": s.ref, **kw}], executor=ex)
     except SearchInterrupted as stop:
         return _save_interrupted(stop, outs)
-    _report_optimum(opt, kw.get("default_constraints", True))
+    _report_optimum(opt, kw.get("default_constraints", True), holding_effort_ratio(s.arm, s.ref))
     if outs is not None:
         text = toml_text(tuned_scenario(s.scenario, opt.controller))  # before writing: all or nothing
         save_or_rescue([(outs[0], json_text(opt.to_json())), (outs[1], text)])

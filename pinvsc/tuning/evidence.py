@@ -69,14 +69,15 @@ def format_block(block: dict) -> list[str]:
     return lines
 
 
-def optimum_warnings(opt, default_constraints: bool = True) -> list[str]:
+def optimum_warnings(opt, default_constraints: bool = True, holding: float | None = None) -> list[str]:
     """The warnings ``pinvsc optimize`` prints about a tuned result, each hint true of it.
 
     The budget: raising ``--maxiter`` only where the search stopped on it (status 1). An optimum on a
     search bound: widening the bounds; modelling the computation delay only where the run had none. A
     lower cost the basin scan found: differential evolution only where the search was not one already.
     A drive limit broken: :func:`pinvsc.tuning.hints.limit_advice` (``default_constraints``: whether the
-    search started from the default constraints).
+    search started from the default constraints; ``holding``: the arm's
+    :func:`~pinvsc.tuning.hints.holding_effort_ratio` on the reference).
     """
     out = []
     if opt.get("status", 0) == 1:
@@ -94,6 +95,7 @@ def optimum_warnings(opt, default_constraints: bool = True) -> list[str]:
         fix = ("raise --maxiter (the differential evolution stopped short of it)" if opt.get("method") ==
                "differential-evolution" else "try --method differential-evolution")
         out.append(f"a coarse scan found a lower cost at {opt.basin['grid_best_x']}{other}; {fix}")
+    seen = {**(opt.get("metrics") or {}), **({} if holding is None else {"holding_effort_ratio": holding})}
     for text in opt.get("limits", []):
-        out.append(f"at the optimum {text}; {limit_advice(opt.get('constraints', {}), text, default_constraints, opt.metrics)}")
+        out.append(f"at the optimum {text}; {limit_advice(opt.get('constraints', {}), text, default_constraints, seen)}")
     return out

@@ -167,8 +167,8 @@ def final_result(p: Problem, stages, subs, start_base, base, t0) -> TuningResult
     feedforward = (p.settings if p.settings is not None else p.arm.sim_settings).feedforward
     supply = float(p.arm.drive_arrays.voltage_limit.max())
     at_u_max = [nm for nm, v in zip(x_names, x) if at_supply(nm, float(v), supply, p.controller.voltages)]
-    metrics = {**metrics, "holding_effort_ratio": holding_effort_ratio(p.arm, p.ref)}  # for the limit hints
-    infeasible = infeasible_message(metrics, cons, base_ctl, scans, feedforward)
+    seen = {**metrics, "holding_effort_ratio": holding_effort_ratio(p.arm, p.ref)}  # the limit hints read it
+    infeasible = infeasible_message(seen, cons, base_ctl, scans, feedforward)
     if infeasible is not None:  # feasibility first: never a success at a point that misses a constraint
         success, message = False, f"{infeasible}; the search itself: {message}"
         status = status if status == STATUS_DIVERGED else STATUS_INFEASIBLE

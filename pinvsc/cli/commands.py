@@ -28,7 +28,7 @@ def cmd_init(args) -> int:
         checks.text(f"--{flag.replace('_', '-')}", getattr(args, flag))
     init_scenario(args.urdf, args.tool_frame, args.out, drives=args.drives, locked=args.lock,
                   package_dirs=args.package_dir, q0=args.q0, length=args.length, direction=args.direction,
-                  xacro_args=xacro_flags(args.xacro_arg), path=args.path, xacro=args.xacro)
+                  xacro_args=xacro_flags(args.xacro_arg), path=args.path, xacro=args.xacro, srdf=args.srdf)
     print(f"next: pinvsc simulate {args.out}")
     return 0
 
@@ -176,24 +176,12 @@ def _parse_bounds(item: str) -> tuple[str, tuple[float, float]]:
     return key.strip(), (lo, hi)
 
 
-def _report_optimum(opt) -> None:
-    from pinvsc.tuning.evidence import format_block
-    from pinvsc.tuning.hints import limit_advice
+def _report_optimum(opt, default_constraints: bool = True, holding: float | None = None) -> None:
+    from pinvsc.tuning.evidence import format_block, optimum_warnings
 
     m = opt.metrics
-    if opt.get("status", 0) == 1:
-        print("pinvsc: warning: the search stopped on its evaluation budget, not on its tolerances: raise "
-              "--maxiter (or [optimize] maxiter) to let it finish", file=sys.stderr)
-    if opt.on_bounds:
-        print(f"pinvsc: warning: the optimum has {', '.join(opt.on_bounds)} on a search bound: the "
-              "answer is set by the box, not by the arm. Widen the bounds, or model what limits the "
-              "gains (the controller's --sample-period and --delay)", file=sys.stderr)
-    if opt.basin is not None and opt.basin["better_elsewhere"]:
-        print(f"pinvsc: warning: a coarse scan found a lower cost at {opt.basin['grid_best_x']}"
-              + (" in another basin" if opt.basin["other_basin"] else "")
-              + "; try --method differential-evolution", file=sys.stderr)
-    for text in opt.get("limits", []):
-        print(f"pinvsc: warning: at the optimum {text}; {limit_advice(opt.get('constraints', {}))}", file=sys.stderr)
+    for text in optimum_warnings(opt, default_constraints, holding):
+        print(f"pinvsc: warning: {text}", file=sys.stderr)
     print(f"{opt.layout} {opt.criterion} ({opt.space} space) {opt.switch or ''}: "
           + ", ".join(f"{n} = {v:.4f}" for n, v in zip(opt.x_names, opt.x)))
     print(f"criterion {opt.fun:.5g}, e_wmax {m['ew_max_mm']:.4f} mm, E {m['energy_J']:.2f} J, "
@@ -203,6 +191,7 @@ def _report_optimum(opt) -> None:
 
 
 def cmd_optimize(args) -> int:
+    from pinvsc.tuning.hints import holding_effort_ratio
     from pinvsc.tuning.search import SearchInterrupted, optimize
     from pinvsc.tuning.parallel import optimize_many
     from pinvsc.scenario.write import toml_text, tuned_scenario
@@ -219,7 +208,7 @@ def cmd_optimize(args) -> int:
                 (opt,) = optimize_many([{"arm": s.arm, "ref": s.ref, **kw}], executor=ex)
     except SearchInterrupted as stop:
         return save_interrupted(stop, outs)
-    _report_optimum(opt)
+    _report_optimum(opt, kw.get("default_constraints", True), holding_effort_ratio(s.arm, s.ref))
     if outs is not None:
         text = toml_text(tuned_scenario(s.scenario, opt.controller))  # before writing: all or nothing
         save_or_rescue([(outs[0], json_text(opt.to_json())), (outs[1], text)])
@@ -345,4 +334,6 @@ def cmd_animate(args) -> int:
           f"({report['bytes'] / 1e6:.2f} MB, view {view}; a static page: open it in any browser, no server needed)")
     for d in report["decimated"]:
         print(f"  decimated for display: {d['visual']} ({d['file']}): {d['faces']} -> {d['drawn']} triangles")
+    for d in report["stand_ins"]:
+        print(f"  drawn without its visual mesh: link {d['link']!r} ({', '.join(d['files'])}): {d['drawn']}")
     return 0

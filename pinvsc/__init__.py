@@ -12,6 +12,13 @@ numba and scipy.
 from __future__ import annotations
 
 import importlib
+import os
+
+# OpenMP's idle threads sleep instead of spinning (docs/simulation.md, "Threads on a busy machine"):
+# with GNU OpenMP's default spin, a batch split over 2 threads ran 8x SLOWER than on one thread while
+# another process kept the second core busy (7.8 s against 1.0 s, K = 32 UR5 runs); asleep, 0.53 s.
+# Read by libgomp when it loads (with Pinocchio or numba's threads): a value the user set is kept.
+os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 
 from pinvsc import errors
 from pinvsc.errors import PinvscError

@@ -181,3 +181,19 @@ def test_few_recorded_instants_warn(arm, ref):
     with warnings.catch_warnings():
         warnings.simplefilter("error", ParameterWarning)
         pinvsc.simulate(arm, ref, pinvsc.paper_vsc(), settings=st.replace(record_period=T), record="metrics")
+
+
+def test_openmp_threads_sleep_when_idle_unless_the_user_chose():
+    """pinvsc sets OMP_WAIT_POLICY=PASSIVE before libgomp loads (a spinning thread made a 2-thread batch
+    8x slower on a busy machine, docs/simulation.md); a policy the user set is kept."""
+    import os
+    import subprocess
+    import sys
+
+    code = "import os, pinvsc, pinocchio; print(os.environ['OMP_WAIT_POLICY'])"
+    env = {k: v for k, v in os.environ.items() if k != "OMP_WAIT_POLICY"}
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=120)
+    assert out.stdout.strip() == "PASSIVE", out.stderr
+    out = subprocess.run([sys.executable, "-c", code], env={**env, "OMP_WAIT_POLICY": "ACTIVE"},
+                         capture_output=True, text=True, timeout=120)
+    assert out.stdout.strip() == "ACTIVE", out.stderr

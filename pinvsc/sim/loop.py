@@ -364,7 +364,7 @@ def _integrate(arm, law, sensor_law, spec, state, threads: int) -> None:
     lin, calls = _pinocchio_calls(arm, spec, state, threads)
     kernel = stepping.compiled_run()
     try:  # the laws become a LAW_TYPE and a SENSOR_LAW_TYPE here: one of another shape is an error now
-        steps = kernel(law, sensor_law, spec, state, lin)
+        steps = kernel(law, sensor_law, spec, state, lin, stepping.compiled_linearise())
     except Exception as exc:  # numba's typing errors share no public base with its TypeErrors
         raise _law_error(law, sensor_law, exc) from exc
     for what in steps:

@@ -12,7 +12,9 @@ read):
   their copy at the path's end), the divergence flags and the recorded
   traces;
 * :data:`Linearisation`, the rigid-body model the multirate method reads
-  (kept up to date by :class:`pinvsc.sim.multirate.Dynamics`).
+  (set up by :class:`pinvsc.sim.multirate.Dynamics`, kept up to date by
+  :func:`pinvsc.sim.rigid.linearise` in the loop, or by Pinocchio from
+  Python for a model that one does not support).
 
 Field names and numba types are listed once, in ``SPEC_FIELDS`` and
 ``STATE_FIELDS`` (and ``LINEAR_FIELDS``); :func:`build` makes both at t = 0. The array layouts
@@ -87,9 +89,14 @@ LINEAR_FIELDS = {
     "q0": f8_2,  # (K, n) the point: joint positions
     "v0": f8_2,  # (K, n) velocities
     "tau0": f8_2,  # (K, n) and torques
+    "body": f8_2,  # (n, N_BODY) the rigid-body model, pinvsc.sim.rigid.export (empty: Pinocchio's, from Python)
+    "W": f8_3,  # the compiled linearisation's scratch, pinvsc.sim.rigid.work_shape (empty: Pinocchio's, from Python)
 }
 Linearisation = namedtuple("Linearisation", LINEAR_FIELDS)
 LINEAR_TYPE = types.NamedTuple(tuple(LINEAR_FIELDS.values()), Linearisation)
+# pinvsc.sim.rigid.linearise(lin, k) as the loop takes it: a first-class function, compiled (and cached) on its
+# own, not again as a part of each compiled caller (compile time)
+LINEARISE_TYPE = types.FunctionType(types.none(LINEAR_TYPE, types.int64))
 
 
 def no_linearisation() -> Linearisation:

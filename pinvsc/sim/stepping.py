@@ -7,11 +7,15 @@ sample's end: the divergence check. Each of these is written once, here,
 for one run (``r``); the two modes only order them differently and take
 the rigid-body accelerations from different places:
 
-* **multirate** (``Spec.every`` = m > 1): the generator yields
-  ``LINEARISE`` every m plant steps (and at the path's end), Python asks
-  Pinocchio for the linearised model (:class:`pinvsc.sim.multirate.Dynamics`),
-  and the m steps run compiled, each run through the whole segment in turn
-  (runs are independent: a batch is split among threads);
+* **multirate** (``Spec.every`` = m > 1): the plant steps run in segments
+  of m (one ends at the path's end), each run through the whole segment in
+  turn (runs are independent: a batch is split among threads), each from
+  its linearised model at the segment's start: computed here, run by run
+  before the steps, by the ``linearise`` argument
+  (:func:`pinvsc.sim.rigid.linearise`) when the
+  :data:`~pinvsc.sim.state.Linearisation` carries the model's body array,
+  else the generator yields ``LINEARISE`` before the segment and Python
+  asks Pinocchio for every run (:class:`pinvsc.sim.multirate.Dynamics`);
 * **the reference method** (``Spec.exact``, m = 1): at every plant step the
   generator does the first stage of every run and yields ``STAGE0``,
   Python calls Pinocchio's ``abaInParallel`` over the batch for the
@@ -24,7 +28,9 @@ minus the path's. The controller's law and the sensor's law
 (:mod:`pinvsc.control.sensor_base`; skipped for the perfect sensor,
 ``Spec.measured`` False, whose measurement is the state itself) are
 first-class function arguments, so the generator is compiled once (and
-cached) for every controller and sensor; resuming it
+cached) for every controller and sensor; so is ``linearise``, so that its
+code is compiled (and optimised) once, not again inside each compiled
+caller. Resuming the generator
 costs about 0.2 us, far less than a compiled call. What it reads and
 writes is named in :mod:`pinvsc.sim.state`; :func:`pinvsc.simulate`
 builds it and answers the generator's yields with Pinocchio's calls.
@@ -37,7 +43,8 @@ import numpy as np
 from numba import njit, prange
 
 from pinvsc.sim import kernels as kern
-from pinvsc.sim.state import LAW_TYPE, LINEAR_TYPE, SENSOR_LAW_TYPE, SPEC_TYPE, STATE_TYPE
+from pinvsc.sim import rigid
+from pinvsc.sim.state import LAW_TYPE, LINEAR_TYPE, LINEARISE_TYPE, SENSOR_LAW_TYPE, SPEC_TYPE, STATE_TYPE
 
 # What the generator yields for: Pinocchio's linearisation (multirate), ABA at the first or second stage (exact).
 LINEARISE, STAGE0, STAGE1 = 0, 1, 2
@@ -115,16 +122,22 @@ def _steps(k0, k1, p0, p1, parts, law, sensor, spec, state, lin):
 
 
 @njit(cache=True, parallel=True)
-def _steps_parallel(p0, p1, law, sensor, spec, state, lin):
-    """:func:`_steps` (whole steps) over the run chunks ``[chunks[c], chunks[c + 1])``, one thread each."""
+def _segment_parallel(p0, p1, law, sensor, spec, state, lin, linearise):
+    """A multirate segment, plant steps ``[p0, p1)``, over the run chunks ``[chunks[c], chunks[c + 1])``,
+    one thread each: each run's linearisation at the segment's start (``linearise``, unless Python gave
+    it: ``lin.body`` empty), then the chunk's steps (:func:`_steps`, whole steps)."""
     chunks = spec.chunks
     whole = np.int64(FIRST | SECOND | LAST)  # an int64, as in run: the same compiled _steps
+    ours = lin.body.shape[0] > 0
     for c in prange(chunks.shape[0] - 1):
+        if ours:
+            for r in range(chunks[c], chunks[c + 1]):
+                linearise(lin, r)
         _steps(chunks[c], chunks[c + 1], p0, p1, whole, law, sensor, spec, state, lin)
 
 
 @njit(cache=True)
-def run(law, sensor, spec, state, lin):
+def run(law, sensor, spec, state, lin, linearise):
     """The whole simulation as a generator; it yields what Pinocchio must compute next.
 
     Multirate segments are ``every`` plant steps long, except that one ends
@@ -135,7 +148,6 @@ def run(law, sensor, spec, state, lin):
     total = (spec.theta_r.shape[0] - 1) * spec.substeps
     # int64 arguments, not literals: one compiled _steps rather than one per constant (compile time)
     zero, first, second, last = np.int64(0), np.int64(FIRST), np.int64(SECOND), np.int64(LAST)
-    whole = first | second | last
     p0 = zero
     while p0 < total:
         if p0 == spec.split:
@@ -148,24 +160,29 @@ def run(law, sensor, spec, state, lin):
             _steps(zero, K, p0, p0 + 1, last, law, sensor, spec, state, lin)
             p0 += 1
         else:
-            yield LINEARISE
+            if lin.body.shape[0] == 0:  # no compiled model: Python asks Pinocchio
+                yield LINEARISE
             p1 = min(p0 + spec.every, total)
             if p0 < spec.split < p1:
                 p1 = spec.split
             if spec.chunks.shape[0] > 2:
-                _steps_parallel(p0, p1, law, sensor, spec, state, lin)
-            else:
-                _steps(zero, K, p0, p1, whole, law, sensor, spec, state, lin)
+                _segment_parallel(p0, p1, law, sensor, spec, state, lin, linearise)
+            else:  # the same, on this thread
+                for r in range(K if lin.body.shape[0] > 0 else 0):
+                    linearise(lin, r)
+                _steps(zero, K, p0, p1, first | second | last, law, sensor, spec, state, lin)
             p0 = p1
     if spec.split >= total:  # the path ends with the run (no hold)
         state.A_path[:] = state.A
 
 
-RUN_SIGNATURE = (LAW_TYPE, SENSOR_LAW_TYPE, SPEC_TYPE, STATE_TYPE, LINEAR_TYPE)
+RUN_SIGNATURE = (LAW_TYPE, SENSOR_LAW_TYPE, SPEC_TYPE, STATE_TYPE, LINEAR_TYPE, LINEARISE_TYPE)
 
 
 def compiled_run():
-    """:func:`run` compiled for ``RUN_SIGNATURE`` (from numba's cache after the first time), then locked."""
+    """:func:`run` compiled for ``RUN_SIGNATURE`` (from numba's cache after the first time), then locked;
+    so is the ``linearise`` it is passed (:func:`compiled_linearise`): the process pools call this before
+    they spawn their workers, which then load both from the cache."""
     if not run.signatures:
         # Start numba's threading layer first: the cached generator calls a parallel
         # function, whose scheduler symbols (allocate_sched ...) must be loaded before the
@@ -173,4 +190,14 @@ def compiled_run():
         numba.get_num_threads()
         run.compile(RUN_SIGNATURE)
         run.disable_compile()
+    compiled_linearise()
     return run
+
+
+def compiled_linearise():
+    """:func:`pinvsc.sim.rigid.linearise` compiled for ``LINEARISE_TYPE`` (cached likewise), then locked."""
+    fn = rigid.linearise
+    if not fn.signatures:
+        fn.compile(LINEARISE_TYPE.signature.args)
+        fn.disable_compile()
+    return fn

@@ -33,7 +33,7 @@ import pinocchio as pin
 
 from pinvsc.sim import kernels as kern
 from pinvsc import checks
-from pinvsc.sim import compiling, feedforward, multirate
+from pinvsc.sim import compiling, feedforward, multirate, stepping
 from pinvsc.sim.plan import Recording, RunPlan, SampledReference
 from pinvsc.sim import state as loop_state
 from pinvsc.control import Controller

@@ -7,7 +7,7 @@ import re
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 import pinvsc
@@ -156,6 +156,7 @@ def test_voltage_classes(effort, velocity, volts):
 
 @settings(max_examples=200, deadline=None)
 @given(effort=st.floats(0.1, 2000.0), velocity=st.floats(0.2, 20.0))
+@example(effort=356.5, velocity=15.0625)  # R = 0.3003 Ohm, just above the floor: once judged by the floor's branch
 def test_rule_stays_in_its_documented_ranges(effort, velocity):
     d = auto_drive(effort, velocity)
     p = effort * velocity
@@ -163,11 +164,12 @@ def test_rule_stays_in_its_documented_ranges(effort, velocity):
     assert GEAR_RANGE[0] <= d.gear_ratio <= GEAR_RANGE[1]
     assert d.torque_constant == d.back_emf_constant
     stall = d.gear_ratio * d.torque_constant * d.voltage_limit / d.resistance
-    if 0.7 * d.voltage_limit**2 / p >= MIN_RESISTANCE * 1.002:  # R = 0.7 U^2 / P, stall = effort
+    rule = 0.7 * d.voltage_limit**2 / p
+    if rule > MIN_RESISTANCE:  # R = 0.7 U^2 / P (to the gear's rounding), stall = effort
         assert stall == pytest.approx(effort, rel=2e-3)
-        assert d.resistance == pytest.approx(0.7 * d.voltage_limit**2 / p, rel=2e-3)
-    else:  # an effort beyond any small catalogue motor: R at its floor, the stall below the effort
-        assert d.resistance == MIN_RESISTANCE and stall < effort
+        assert d.resistance == pytest.approx(rule, rel=2e-3)
+    else:  # an effort beyond any small catalogue motor: R at its floor, the stall at most the effort
+        assert d.resistance == pytest.approx(MIN_RESISTANCE, rel=1e-12) and stall <= effort * (1 + 2e-3)
     lo, hi = RULE_RANGES["power"]
     if lo <= p <= hi:
         r_lo, r_hi = RULE_RANGES["resistance"]

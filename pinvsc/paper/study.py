@@ -255,7 +255,7 @@ def _phases(results: dict, path: Path, config: StudyConfig, arm, ref, executor, 
         optimize_many([tasks[i] for i in ids], executor=executor, max_workers=max_workers,
                       progress=progress, on_result=keep)
         seconds = time.perf_counter() - t0
-        results.setdefault("timings", {})[f"phase {phase}"] = {
+        results["timings"][f"phase {phase}"] = {
             "seconds": seconds, "runs": sum(results["tasks"][i]["nfev"] for i in ids)}
         log(f"phase {phase} done in {seconds:.1f} s")
 
@@ -333,7 +333,7 @@ def _run(out: Path, config: StudyConfig, results: dict, setup: tuple, executor, 
         if wanted and not results.get(key):
             t0 = time.perf_counter()
             results[key] = make(config, arm, ref, results if key == "bands" else results["tasks"], log)
-            results.setdefault("timings", {})[key] = {"seconds": time.perf_counter() - t0}
+            results["timings"][key] = {"seconds": time.perf_counter() - t0}
             write_json(path, results)
     # total over this run and the runs it resumed
     results["wall_time_s"] = time.perf_counter() - t_start + results.get("wall_time_before_s", 0.0)
@@ -344,7 +344,7 @@ def _run(out: Path, config: StudyConfig, results: dict, setup: tuple, executor, 
                                            if c["id"] in ("C3*", "C4*", "C5*", "C6*", "C7*")]
     t0 = time.perf_counter()
     results["figures"] = study_figures(out, results, arm, ref, study_settings(arm, config))
-    results.setdefault("timings", {})["figures"] = {"seconds": time.perf_counter() - t0}
+    results["timings"]["figures"] = {"seconds": time.perf_counter() - t0}
     write_json(path, results)
     write_report(out, results, config)
     return results

@@ -18,7 +18,7 @@ threads are never shared by two threads at once, and the search threads do scipy
 from __future__ import annotations
 
 import threading
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, fields
 
 import numpy as np
 
@@ -65,10 +65,10 @@ class _Request:
     controller: object
     settings: object
     sensor: object
+    key: tuple  # batch_key: requests with equal keys share one simulate call
     result: object = None
     error: BaseException | None = None
     done: bool = False
-    key: tuple = field(default=())
 
 
 class LockStep:
@@ -87,8 +87,7 @@ class LockStep:
     # ------------------------------------------------------ search threads
     def request(self, arm, ref, controller, settings, sensor):
         """A search's simulation (``record="metrics"``): queued, and waited for."""
-        req = _Request(arm, ref, controller, settings, sensor)
-        req.key = batch_key(arm, ref, controller, settings, sensor)
+        req = _Request(arm, ref, controller, settings, sensor, key=batch_key(arm, ref, controller, settings, sensor))
         with self._cond:
             if self._stopped:
                 raise KeyboardInterrupt("the lock-step was stopped")

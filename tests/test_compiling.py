@@ -23,7 +23,7 @@ def _python(code: str, cache: Path, timeout: float = 600):
 
 def test_an_empty_numba_cache_is_not_cached_and_this_one_is(tmp_path):
     proc = _python("from pinvsc.sim import compiling, stepping; "
-                   "print(compiling.kernels_cached(), len(stepping.run.signatures))", tmp_path)
+                   "print(compiling.kernels_cached(), len(stepping.run_serial.signatures))", tmp_path)
     assert proc.stdout.split() == ["False", "0"], proc.stderr  # told without compiling
     compiling.compiled_run()  # here: compiled or loaded
     assert compiling.kernels_cached() is True
@@ -32,7 +32,7 @@ def test_an_empty_numba_cache_is_not_cached_and_this_one_is(tmp_path):
 def test_the_note_is_said_once_before_a_compile(tmp_path):
     # stepping.compiled_run stubbed: the note's logic without the compile itself
     code = ("import sys; from pinvsc.sim import compiling, stepping; calls = []\n"
-            "stepping.compiled_run = lambda: (calls.append(1), print('compiling now', file=sys.stderr))\n"
+            "stepping.compiled_run = lambda kind='serial': (calls.append(1), print('compiling now', file=sys.stderr))\n"
             "compiling.compiled_run(); compiling.compiled_run(); print(len(calls))")
     proc = _python(code, tmp_path)
     lines = proc.stderr.splitlines()
@@ -41,14 +41,14 @@ def test_the_note_is_said_once_before_a_compile(tmp_path):
 
 
 def test_when_the_cache_cannot_be_read_a_slow_call_is_said(monkeypatch, capsys):
-    monkeypatch.setattr(compiling, "kernels_cached", lambda: None)
+    monkeypatch.setattr(compiling, "kernels_cached", lambda kind="serial": None)
     monkeypatch.setattr(compiling, "SAY_AFTER_S", 0.5)
     monkeypatch.setattr(compiling, "_said", False)
-    monkeypatch.setattr(stepping, "compiled_run", lambda: "fast")
+    monkeypatch.setattr(stepping, "compiled_run", lambda kind="serial": "fast")
     assert compiling.compiled_run() == "fast"
     time.sleep(0.7)  # the timer would have fired by now, had it not been cancelled
     assert "compiling the simulation kernels" not in capsys.readouterr().err
-    monkeypatch.setattr(stepping, "compiled_run", lambda: time.sleep(1.2) or "slow")
+    monkeypatch.setattr(stepping, "compiled_run", lambda kind="serial": time.sleep(1.2) or "slow")
     assert compiling.compiled_run() == "slow"
     assert capsys.readouterr().err.count("compiling the simulation kernels (first run only") == 1
 

@@ -34,15 +34,16 @@ NOTE = ("pinvsc: compiling the simulation kernels (first run only, about {s} s, 
 _said = False
 
 
-def kernels_cached() -> bool | None:
-    """Whether the loop is compiled in this process or in numba's cache for this machine and source.
+def kernels_cached(kind: str = "serial") -> bool | None:
+    """Whether the loop ``kind`` (:data:`pinvsc.sim.stepping.KERNELS`) is compiled in this process or in
+    numba's cache for this machine and source.
 
     Returns:
         True or False; None when numba's cache cannot be read (its internals changed).
     """
     from pinvsc.sim import stepping
 
-    run = stepping.run
+    run = stepping.KERNELS[kind]
     if run.signatures:
         return True
     try:
@@ -66,20 +67,20 @@ def say(stream=None) -> None:
         pass
 
 
-def compiled_run():
+def compiled_run(kind: str = "serial"):
     """:func:`pinvsc.sim.stepping.compiled_run`, saying first (once) when it is about to compile."""
     from pinvsc.sim import stepping
 
-    cached = kernels_cached()
+    cached = kernels_cached(kind)
     if cached:
-        return stepping.compiled_run()
+        return stepping.compiled_run(kind)
     if cached is False:
         say()
-        return stepping.compiled_run()
+        return stepping.compiled_run(kind)
     timer = threading.Timer(SAY_AFTER_S, say)  # cannot tell: say it if the call is slow
     timer.daemon = True
     timer.start()
     try:
-        return stepping.compiled_run()
+        return stepping.compiled_run(kind)
     finally:
         timer.cancel()

@@ -258,6 +258,17 @@ def linearised_accelerations(Minv, Aq, Av, a0, q0, v0, t0, Y, row_q, row_v, S, r
 
 
 @njit(cache=True, inline="always")
+def copy_runs(dst, src, k0, k1):
+    """``dst[:, k0:k1] = src[:, k0:k1]`` for two ``(rows, K, n)`` arrays, element by element: a slice
+    assignment from an array would compile numba's shape-mismatch message (string formatting, about
+    2 s of the first compile)."""
+    for a in range(src.shape[0]):
+        for b in range(k0, k1):
+            for c in range(src.shape[2]):
+                dst[a, b, c] = src[a, b, c]
+
+
+@njit(cache=True, inline="always")
 def keep_state(q0, v0, t0, X, S, k):
     """Run k's state and last torque, the point of the next linearisation."""
     for i in range(X.shape[2]):

@@ -362,12 +362,13 @@ def _pinocchio_calls(arm, spec, state, threads):
 def _integrate(arm, law, sensor_law, spec, state, threads: int) -> None:
     """Run the whole simulation: the compiled loop, Pinocchio whenever it yields."""
     lin, calls = _pinocchio_calls(arm, spec, state, threads)
-    kernel = compiling.compiled_run()  # says once when it compiles (the first run)
+    kind = stepping.kernel_kind(bool(spec.exact), lin.body.shape[0] > 0, spec.chunks.shape[0] > 2)
+    kernel = compiling.compiled_run(kind)  # says once when it compiles (the first run)
     try:  # the laws become a LAW_TYPE and a SENSOR_LAW_TYPE here: one of another shape is an error now
-        steps = kernel(law, sensor_law, spec, state, lin, stepping.compiled_linearise())
+        steps = kernel(law, sensor_law, spec, state, lin, stepping.compiled_linearise(), stepping.compiled_steps())
     except Exception as exc:  # numba's typing errors share no public base with its TypeErrors
         raise _law_error(law, sensor_law, exc) from exc
-    for what in steps:
+    for what in steps if kind == "generator" else ():  # a plain call has run the whole simulation
         calls[what]()
 
 

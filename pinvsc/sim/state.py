@@ -107,6 +107,9 @@ Spec = namedtuple("Spec", SPEC_FIELDS)
 State = namedtuple("State", STATE_FIELDS)
 SPEC_TYPE = types.NamedTuple(tuple(SPEC_FIELDS.values()), Spec)
 STATE_TYPE = types.NamedTuple(tuple(STATE_FIELDS.values()), State)
+# The loop's plant steps (pinvsc.sim.stepping._steps): steps(k0, k1, p0, p1, parts, law, sensor, spec, state, lin).
+STEPS_TYPE = types.FunctionType(types.none(types.int64, types.int64, types.int64, types.int64, types.int64, LAW_TYPE,
+                                           SENSOR_LAW_TYPE, SPEC_TYPE, STATE_TYPE, LINEAR_TYPE))
 
 # Where each trace is read: (kind, row); kind 0 the state X, 1 the signals C, 2 the law's traces O.
 TRACE_SOURCES = {"q": (0, kern.X_Q), "qd": (0, kern.X_V), "current": (0, kern.X_I),

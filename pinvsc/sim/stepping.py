@@ -44,7 +44,8 @@ from numba import njit, prange
 
 from pinvsc.sim import kernels as kern
 from pinvsc.sim import rigid
-from pinvsc.sim.state import LAW_TYPE, LINEAR_TYPE, LINEARISE_TYPE, SENSOR_LAW_TYPE, SPEC_TYPE, STATE_TYPE
+from pinvsc.sim.state import (LAW_TYPE, LINEAR_TYPE, LINEARISE_TYPE, SENSOR_LAW_TYPE, SPEC_TYPE, STATE_TYPE,
+                              STEPS_TYPE)
 
 # What the generator yields for: Pinocchio's linearisation (multirate), ABA at the first or second stage (exact).
 LINEARISE, STAGE0, STAGE1 = 0, 1, 2
@@ -121,28 +122,14 @@ def _steps(k0, k1, p0, p1, parts, law, sensor, spec, state, lin):
                 _sample(p1 // sub, r, law, sensor, measured, X, Mt, Z, LS, O, C, A, B, alive, Rec, spec)
 
 
-@njit(cache=True, parallel=True)
-def _segment_parallel(p0, p1, law, sensor, spec, state, lin, linearise):
-    """A multirate segment, plant steps ``[p0, p1)``, over the run chunks ``[chunks[c], chunks[c + 1])``,
-    one thread each: each run's linearisation at the segment's start (``linearise``, unless Python gave
-    it: ``lin.body`` empty), then the chunk's steps (:func:`_steps`, whole steps)."""
-    chunks = spec.chunks
-    whole = np.int64(FIRST | SECOND | LAST)  # an int64, as in run: the same compiled _steps
-    ours = lin.body.shape[0] > 0
-    for c in prange(chunks.shape[0] - 1):
-        if ours:
-            for r in range(chunks[c], chunks[c + 1]):
-                linearise(lin, r)
-        _steps(chunks[c], chunks[c + 1], p0, p1, whole, law, sensor, spec, state, lin)
-
-
 @njit(cache=True)
-def run(law, sensor, spec, state, lin, linearise):
+def run(law, sensor, spec, state, lin, linearise, steps):
     """The whole simulation as a generator; it yields what Pinocchio must compute next.
 
     Multirate segments are ``every`` plant steps long, except that one ends
     at plant step ``split`` (the path's end); the reference method yields
-    twice per plant step.
+    twice per plant step. All runs on this thread (a compiled model, no yields:
+    :func:`run_serial`, :func:`run_parallel`).
     """
     K = state.alive.shape[0]
     total = (spec.theta_r.shape[0] - 1) * spec.substeps
@@ -151,13 +138,13 @@ def run(law, sensor, spec, state, lin, linearise):
     p0 = zero
     while p0 < total:
         if p0 == spec.split:
-            state.A_path[:] = state.A
+            kern.copy_runs(state.A_path, state.A, zero, K)
         if spec.exact:
-            _steps(zero, K, p0, p0 + 1, first, law, sensor, spec, state, lin)
+            steps(zero, K, p0, p0 + 1, first, law, sensor, spec, state, lin)
             yield STAGE0
-            _steps(zero, K, p0, p0 + 1, second, law, sensor, spec, state, lin)
+            steps(zero, K, p0, p0 + 1, second, law, sensor, spec, state, lin)
             yield STAGE1
-            _steps(zero, K, p0, p0 + 1, last, law, sensor, spec, state, lin)
+            steps(zero, K, p0, p0 + 1, last, law, sensor, spec, state, lin)
             p0 += 1
         else:
             if lin.body.shape[0] == 0:  # no compiled model: Python asks Pinocchio
@@ -165,33 +152,102 @@ def run(law, sensor, spec, state, lin, linearise):
             p1 = min(p0 + spec.every, total)
             if p0 < spec.split < p1:
                 p1 = spec.split
-            if spec.chunks.shape[0] > 2:
-                _segment_parallel(p0, p1, law, sensor, spec, state, lin, linearise)
-            else:  # the same, on this thread
-                for r in range(K if lin.body.shape[0] > 0 else 0):
-                    linearise(lin, r)
-                _steps(zero, K, p0, p1, first | second | last, law, sensor, spec, state, lin)
+            for r in range(K if lin.body.shape[0] > 0 else 0):
+                linearise(lin, r)
+            steps(zero, K, p0, p1, first | second | last, law, sensor, spec, state, lin)
             p0 = p1
     if spec.split >= total:  # the path ends with the run (no hold)
-        state.A_path[:] = state.A
+        kern.copy_runs(state.A_path, state.A, zero, K)
 
 
-RUN_SIGNATURE = (LAW_TYPE, SENSOR_LAW_TYPE, SPEC_TYPE, STATE_TYPE, LINEAR_TYPE, LINEARISE_TYPE)
+@njit(cache=True)
+def run_serial(law, sensor, spec, state, lin, linearise, steps):
+    """The whole multirate simulation with a compiled linearisation (``lin.body`` set), on this thread, in
+    one plain call: what :func:`run` does, yielding nothing."""
+    K = state.alive.shape[0]
+    total = (spec.theta_r.shape[0] - 1) * spec.substeps
+    zero, whole = np.int64(0), np.int64(FIRST | SECOND | LAST)
+    p0 = zero
+    while p0 < total:
+        if p0 == spec.split:
+            kern.copy_runs(state.A_path, state.A, zero, K)
+        p1 = min(p0 + spec.every, total)  # a segment: every plant steps, or up to the path's end
+        if p0 < spec.split < p1:
+            p1 = spec.split
+        for r in range(K):
+            linearise(lin, r)
+        steps(zero, K, p0, p1, whole, law, sensor, spec, state, lin)
+        p0 = p1
+    if spec.split >= total:  # the path ends with the run (no hold)
+        kern.copy_runs(state.A_path, state.A, zero, K)
 
 
-def compiled_run():
-    """:func:`run` compiled for ``RUN_SIGNATURE`` (from numba's cache after the first time), then locked;
-    so is the ``linearise`` it is passed (:func:`compiled_linearise`): the process pools call this before
-    they spawn their workers, which then load both from the cache."""
-    if not run.signatures:
-        # Start numba's threading layer first: the cached generator calls a parallel
-        # function, whose scheduler symbols (allocate_sched ...) must be loaded before the
-        # cache is (else "LLVM ERROR: Symbol not found: allocate_sched", an abort).
-        numba.get_num_threads()
-        run.compile(RUN_SIGNATURE)
-        run.disable_compile()
+@njit(cache=True, parallel=True)
+def _segment_parallel(p0, p1, law, sensor, spec, state, lin, linearise):
+    """A multirate segment, plant steps ``[p0, p1)``, over the run chunks ``[chunks[c], chunks[c + 1])``,
+    one thread each: each run's linearisation at the segment's start, then the chunk's steps
+    (:func:`_steps`, whole steps; called, not passed: linked here it runs 6-8 % faster in batches)."""
+    chunks = spec.chunks
+    whole = np.int64(FIRST | SECOND | LAST)
+    for c in prange(chunks.shape[0] - 1):
+        for r in range(chunks[c], chunks[c + 1]):
+            linearise(lin, r)
+        _steps(chunks[c], chunks[c + 1], p0, p1, whole, law, sensor, spec, state, lin)
+
+
+@njit(cache=True)
+def run_parallel(law, sensor, spec, state, lin, linearise, steps):
+    """:func:`run_serial` with each segment's chunks of runs on threads of their own (``Spec.chunks``)."""
+    K = state.alive.shape[0]
+    total = (spec.theta_r.shape[0] - 1) * spec.substeps
+    zero = np.int64(0)
+    p0 = zero
+    while p0 < total:
+        if p0 == spec.split:
+            kern.copy_runs(state.A_path, state.A, zero, K)
+        p1 = min(p0 + spec.every, total)
+        if p0 < spec.split < p1:
+            p1 = spec.split
+        _segment_parallel(p0, p1, law, sensor, spec, state, lin, linearise)
+        p0 = p1
+    if spec.split >= total:
+        kern.copy_runs(state.A_path, state.A, zero, K)
+
+
+LOOP_ARGS = (LAW_TYPE, SENSOR_LAW_TYPE, SPEC_TYPE, STATE_TYPE, LINEAR_TYPE, LINEARISE_TYPE, STEPS_TYPE)
+# The forms of the loop (one signature). The generator is what any run can take; a multirate run with a
+# compiled model (nearly every run) takes a plain call instead, on this thread or with its runs split
+# among threads. Three functions, compiled as they are first needed, rather than one with branches: the
+# generator takes 3 s to compile, the serial loop 1 s; and a serial loop that could also call the parallel
+# function ran 15 % slower (K = 1: 12.2 against 10.6 ms).
+KERNELS = {"serial": run_serial, "parallel": run_parallel, "generator": run}
+RUN_SIGNATURE = LOOP_ARGS
+
+
+def kernel_kind(exact: bool, compiled_model: bool, parallel: bool) -> str:
+    """The loop a run takes (:data:`KERNELS`)."""
+    if exact or not compiled_model:
+        return "generator"
+    return "parallel" if parallel else "serial"
+
+
+def compiled_run(kind: str = "serial"):
+    """The loop ``kind`` (:data:`KERNELS`) compiled for its signature (from numba's cache after the first
+    time), then locked; so are the ``linearise`` and ``steps`` it is passed (:func:`compiled_linearise`,
+    :func:`compiled_steps`): the process pools call this before they spawn their workers, which then load
+    them from the cache."""
+    fn = KERNELS[kind]
+    if not fn.signatures:
+        if kind == "parallel":
+            # Start numba's threading layer first: the cached loop calls a parallel
+            # function, whose scheduler symbols (allocate_sched ...) must be loaded before the
+            # cache is (else "LLVM ERROR: Symbol not found: allocate_sched", an abort).
+            numba.get_num_threads()
+        fn.compile(RUN_SIGNATURE)
+        fn.disable_compile()
     compiled_linearise()
-    return run
+    compiled_steps()
+    return fn
 
 
 def compiled_linearise():
@@ -201,3 +257,13 @@ def compiled_linearise():
         fn.compile(LINEARISE_TYPE.signature.args)
         fn.disable_compile()
     return fn
+
+
+def compiled_steps():
+    """:func:`_steps` compiled for ``STEPS_TYPE`` (cached likewise), then locked: passed to :func:`run` as a
+    first-class function, so that its code is compiled and optimised once, not again inside each caller."""
+    if not _steps.signatures:
+        _steps.compile(STEPS_TYPE.signature.args)
+        _steps.disable_compile()
+    return _steps
+

@@ -1,19 +1,21 @@
 """The first run's note: the simulation kernels are compiled once, and the user is told so.
 
-:func:`pinvsc.sim.stepping.compiled_run` compiles the one simulation loop
-(and every kernel it calls) with numba, or loads it from numba's on-disk
-cache. The first time on a machine that takes about :data:`COMPILE_S`
-seconds, measured with an empty ``NUMBA_CACHE_DIR`` on a 2-core machine
-shared with other jobs: ``compiled_run`` alone 11.3 and 12.3 s (0.2 s once
-cached); the whole first ``pinvsc simulate`` of examples/arms/ur5/ur5.toml
-14.4 and 15.1 s against 1.8 s cached; the first ``pinvsc optimize`` of it
-23.0 and 27.9 s against 8.0 s (issue 32 saw 55 s on a busier machine).
-Without a word the user thinks it hangs, so :func:`compiled_run` wraps it:
-before a compile it says once on stderr ``pinvsc: compiling the simulation
-kernels (first run only, about 15 s, longer on a busy machine)...``.
+:func:`pinvsc.sim.stepping.compiled_run` compiles one form of the simulation
+loop (``stepping.KERNELS``: serial, parallel or the generator, each the
+first time a run needs it, with the kernels it calls) with numba, or loads
+it from numba's on-disk cache. The first time on a machine that takes
+about :data:`COMPILE_S` seconds, measured with an empty ``NUMBA_CACHE_DIR``
+on a quiet 2-core machine (2026-12-24, docs/simulation.md "The first
+compile, cut"): the whole first ``pinvsc simulate`` of the paper arm 8.4 and
+8.6 s (16.7 and 17.1 s before the cut), the first ``pinvsc optimize`` after
+it 6.2 s more (the parallel loop); a busy machine takes two or three times
+as long. Without a word the user thinks it hangs, so :func:`compiled_run`
+wraps it: before a compile it says once on stderr ``pinvsc: compiling the
+simulation kernels (first run only, about 10 s, longer on a busy
+machine)...``.
 
-"Not cached yet" is read from numba's own cache index of the loop (the
-``stepping.run-*.nbi`` file in its ``__pycache__`` or ``NUMBA_CACHE_DIR``):
+"Not cached yet" is read from numba's own cache index of the loop's form (e.g. the
+``stepping.run_serial-*.nbi`` file in its ``__pycache__`` or ``NUMBA_CACHE_DIR``):
 the entry for :data:`~pinvsc.sim.stepping.RUN_SIGNATURE`, this machine and
 this source, the key numba looks up itself. That is one small pickle read,
 and honest: a stale index (the source changed) has no entry. Should numba's
@@ -26,7 +28,7 @@ from __future__ import annotations
 import sys
 import threading
 
-COMPILE_S = 15  # [s] about how long the first compile takes (module doc)
+COMPILE_S = 10  # [s] about how long the first compile takes (module doc)
 SAY_AFTER_S = 1.0  # [s] the fallback: said when the call takes longer than this
 NOTE = ("pinvsc: compiling the simulation kernels (first run only, about {s} s, longer on a busy machine; "
         "later runs load them from numba's cache)...")

@@ -91,6 +91,37 @@ def test_a_sign_run_gets_an_ordered_band(arm, ref, short):
     assert json.loads(json.dumps(b)) == b  # stored in results.json as it is
 
 
+def test_bands_sharing_a_batch_are_the_bands_alone(arm, ref, short):
+    """study_bands simulates every band that can share a batch as one call (pinvsc.sim.batches): each
+    band's numbers are those of the band alone, to the last bit, and a sign band and a saturation band
+    (other laws) are two batches."""
+    from pinvsc.paper.bands import study_bands
+    from pinvsc.sim import batches
+
+    sat, sign = pinvsc.paper_vsc("sat").describe(), pinvsc.paper_vsc("sign").describe()
+    results = {"baseline": {"sign": {"controller": sign, "metrics": {"chattering_max_hz": 300.0}},
+                            "sat": {"controller": sat, "metrics": {"chattering_max_hz": 200.0}}},
+               "tasks": {f"T3-{c}": {"controller": {**sign, "lam": lam}, "x_names": ["lam", "gamma"],
+                                     "criterion": c, "space": "tool", "metrics": {}}
+                         for c, lam in (("ITAE", 20.0), ("IAE", 30.0))}}
+    calls = []
+    real = batches.simulate_group
+    batches_seen = lambda group: calls.append(len(group)) or real(group)  # noqa: E731
+    try:
+        batches.simulate_group = batches_seen
+        together = study_bands(results, {}, (arm, ref, short), n_sets=3, rel=0.01, seed=2, log=lambda *_: None)
+    finally:
+        batches.simulate_group = real
+    assert sorted(together) == ["T3-IAE", "T3-ITAE", "baseline/sat", "baseline/sign"]
+    assert sorted(calls) == [1, 3]  # the sat band alone, the three sign bands as one batch
+    for key, (ctl, crit) in {"baseline/sign": (sign, None), "baseline/sat": (sat, None),
+                             "T3-ITAE": (results["tasks"]["T3-ITAE"]["controller"], "ITAE"),
+                             "T3-IAE": (results["tasks"]["T3-IAE"]["controller"], "IAE")}.items():
+        alone = band(arm, ref, ctl, ["lam", "gamma"], short, n_sets=3, rel=0.01, seed=2, criterion=crit)
+        strip = lambda b: {k: v for k, v in b.items() if k != "wall_time_s"}  # noqa: E731
+        assert strip(together[key]) == strip(alone), key
+
+
 # ------------------------------------------------------------------ which runs get a band (fake results)
 def _metrics(ew, e, hz):
     return {"ew_max_mm": ew, "energy_J": e, "chattering_hz": hz, "chattering_max_hz": hz}

@@ -7,7 +7,8 @@ import pytest
 
 import pinvsc
 from pinvsc.errors import ParameterError
-from pinvsc.tuning.lockstep import LockStep, batch_key, merged
+from pinvsc.sim.batches import batch_key, merged
+from pinvsc.tuning.lockstep import LockStep
 from pinvsc.tuning.search import SearchInterrupted, optimize
 
 

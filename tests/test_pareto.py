@@ -85,3 +85,21 @@ def test_cli_pareto(tmp_path, capsys):
     assert "non-optimal (paper): E = " in out and ("dominated by the front" in out or "on the front" in out)
     data = json.loads((tmp_path / "pareto.json").read_text())
     assert data["front"] and (tmp_path / "pareto.png").stat().st_size > 10_000
+
+
+def test_the_budget_searches_in_lock_step_give_the_front_of_one_by_one(arm, monkeypatch):
+    """The budgets' searches run in lock-step (one batch per iteration); one after the other they give the
+    same points, to the last bit."""
+    from pinvsc.tuning import lockstep
+
+    class OneByOne:
+        def run(self, jobs, on_result=None):
+            return [job() for job in jobs]
+
+    ref, settings = pinvsc.paper_reference(arm), replace(arm.sim_settings, horizon=1.5)
+    together = pareto(arm, ref, switch="sat", settings=settings, **QUICK)
+    monkeypatch.setattr(lockstep, "LockStep", OneByOne)
+    alone = pareto(arm, ref, switch="sat", settings=settings, **QUICK)
+    searched = lambda f: [p for p in f.points if p["source"].startswith("E <=")]  # noqa: E731
+    assert len(searched(alone)) >= 2
+    assert searched(alone) == searched(together)

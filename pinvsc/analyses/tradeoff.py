@@ -130,9 +130,12 @@ def pareto(arm, ref, controller=None, switch: str = "sat", tune=("lam", "gamma")
         settings, sensor: of every run (:func:`pinvsc.simulate`'s; default the arm's settings,
             the perfect sensor).
     """
+    from functools import partial
+
     from pinvsc.control import paper_vsc
-    from pinvsc.tuning.search import optimize
     from pinvsc.sim.loop import simulate
+    from pinvsc.tuning.lockstep import LockStep
+    from pinvsc.tuning.search import optimize
 
     refuse_keywords("pareto", moved, ("settings", "sensor"))
     sim = {"settings": settings, "sensor": sensor}
@@ -168,16 +171,18 @@ def pareto(arm, ref, controller=None, switch: str = "sat", tune=("lam", "gamma")
         e_lo = min(p["energy_J"] for p in points if np.isfinite(p["energy_J"]))
         e_hi = free.metrics["energy_J"]
         levels = np.geomspace(e_lo, e_hi, budgets + 2)[1:-1] if e_hi > e_lo * 1.001 else []
+        searches = []  # one per budget, each from the best scan point inside it: independent of each other
         for level in levels:
             inside = [p for p in points if p["energy_J"] <= level and p["source"] == "scan"]
-            if not inside:
-                continue
-            start = min(inside, key=lambda p: p["ew_max_mm"])
-            opt = optimize(arm, ref, x0=[start["x"][n] for n in tune], constraints={"energy_J": float(level)},
-                           **common)
+            if inside:
+                start = min(inside, key=lambda p: p["ew_max_mm"])
+                searches.append((float(level), partial(optimize, arm, ref, x0=[start["x"][n] for n in tune],
+                                                       constraints={"energy_J": float(level)}, **common)))
+        # in lock-step: every search's runs of an iteration in one batch, the same optima as one by one
+        done = LockStep().run([job for _, job in searches],
+                              on_result=None if bar is None else (lambda i, r: bar.update(1)))
+        for (level, _), opt in zip(searches, done):
             points.append(_point(dict(zip(tune, opt.x)), opt.metrics, f"E <= {level:.4g} J"))
-            if bar is not None:
-                bar.update(1)
     if bar is not None:
         bar.close()
     return ParetoFront(points, non_dominated(points), mark_points, tune, time.perf_counter() - t0)

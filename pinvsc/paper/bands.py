@@ -23,7 +23,6 @@ import numpy as np
 
 from pinvsc.sim.acceptance import CHATTERING_HZ
 
-POOL_MIN_RUNS = 200  # runs from which a local pool pays for its start (spawned workers load pinvsc, ~5 s)
 BAND_METRICS = ("ew_max_mm", "energy_J", "ITAE", "criterion", "chattering_max_hz")
 QUANTILES = ("p10", "median", "p90")
 
@@ -70,6 +69,36 @@ def _quantiles(values) -> dict | None:
     return {"p10": float(p10), "median": float(median), "p90": float(p90)}
 
 
+def band_request(arm, ref, controller: dict, x_names, settings=None, n_sets: int = 15, rel: float = 0.01,
+                 seed: int = 0):
+    """The simulation a band needs: ``controller`` (a description) at ``n_sets`` neighbouring gain sets
+    (:func:`neighbour_gains`), as a :class:`pinvsc.sim.batches.Request`."""
+    from pinvsc.control import from_description
+    from pinvsc.sim.batches import Request
+
+    batch = from_description(controller).replace(
+        **neighbour_gains(controller, x_names, arm.nv, n_sets, rel, seed))
+    return Request(arm, ref, batch, settings)
+
+
+def band_summary(res, n_sets: int, rel: float, seed: int, criterion: str | None = None, space: str = "tool",
+                 loops=None) -> dict:
+    """A band's quantiles from its simulated gain sets ``res`` (a :class:`~pinvsc.sim.results.SimResult`)."""
+    from pinvsc.sim.integrals import space_cost
+
+    m = res.metrics_arrays()
+    values = {key: m[key] for key in BAND_METRICS if key in m}
+    if criterion is not None:
+        values["criterion"] = space_cost(m, criterion, space, loops)
+    out = {"n": int(n_sets), "rel": float(rel), "seed": int(seed),
+           "diverged": int(np.count_nonzero(np.asarray(m["diverged"], dtype=bool)))}
+    for key, v in values.items():
+        q = _quantiles(v)
+        if q is not None:
+            out[key] = q
+    return out
+
+
 def band(arm, ref, controller: dict, x_names, settings=None, n_sets: int = 15, rel: float = 0.01,
          seed: int = 0, criterion: str | None = None, space: str = "tool", loops=None) -> dict:
     """The band of one run: ``controller`` (a description) at ``n_sets`` neighbouring gain sets, one batch.
@@ -87,24 +116,11 @@ def band(arm, ref, controller: dict, x_names, settings=None, n_sets: int = 15, r
     """
     import time
 
-    from pinvsc.control import from_description
-    from pinvsc.sim.integrals import space_cost
-    from pinvsc.sim.loop import simulate
+    from pinvsc.sim.batches import simulate_batches
 
     t0 = time.perf_counter()
-    batch = from_description(controller).replace(
-        **neighbour_gains(controller, x_names, arm.nv, n_sets, rel, seed))
-    res = simulate(arm, ref, batch, settings, record="metrics")
-    m = res.metrics_arrays()
-    values = {key: m[key] for key in BAND_METRICS if key in m}
-    if criterion is not None:
-        values["criterion"] = space_cost(m, criterion, space, loops)
-    out = {"n": int(n_sets), "rel": float(rel), "seed": int(seed),
-           "diverged": int(np.count_nonzero(np.asarray(m["diverged"], dtype=bool)))}
-    for key, v in values.items():
-        q = _quantiles(v)
-        if q is not None:
-            out[key] = q
+    (res,) = simulate_batches([band_request(arm, ref, controller, x_names, settings, n_sets, rel, seed)])
+    out = band_summary(res, n_sets, rel, seed, criterion, space, loops)
     out["wall_time_s"] = time.perf_counter() - t0
     return out
 
@@ -177,13 +193,12 @@ def study_bands(results: dict, runs_on: dict, nominal: tuple, n_sets: int, rel: 
     ``runs_on``: ``{task id: (arm, ref, settings)}`` each task's run was
     simulated on (a sensitivity task's variant arm); ``nominal``: the same
     for the baseline and any task not in it.
-    The bands run through ``executor`` (any ``concurrent.futures.Executor``),
-    by default a process pool of ``max_workers`` (default: the cores; 1: here)
-    from :data:`POOL_MIN_RUNS` runs on (the quick study's few run here).
+    By default the bands run here, those that can share a batch (the same
+    arm, settings and law: :func:`pinvsc.sim.batches.batch_key`) as one
+    simulate call; with ``executor`` (any ``concurrent.futures.Executor``, a
+    cluster's), one chunk of bands per worker (``max_workers``, default the cores).
     """
     import time
-
-    from pinvsc.tuning.parallel import process_pool
 
     t0 = time.perf_counter()
     jobs = {}
@@ -192,20 +207,20 @@ def study_bands(results: dict, runs_on: dict, nominal: tuple, n_sets: int, rel: 
         run = target_run(results, target)
         jobs[key] = (arm, ref, run["controller"], run["x_names"], settings, n_sets, rel, seed,
                      run["criterion"], run["space"], run["loops"])
-    workers = min(max_workers or os.cpu_count() or 1, len(jobs))
-    if executor is None and n_sets * len(jobs) < POOL_MIN_RUNS:
-        workers = 1  # starting a pool costs more than it saves
-    # one chunk of jobs per worker: a chunk pickles each arm once, so its runs share the arm's caches
-    keys = list(jobs)
-    chunks = [[jobs[k] for k in keys[i::workers]] for i in range(workers)]
-    if executor is None and workers <= 1:
-        done = [_band_chunk(c) for c in chunks]
-    elif executor is None:
-        with process_pool(workers) as pool:
-            done = list(pool.map(_band_chunk, chunks))
+    if executor is None:  # here, every band's runs in the batches they can share (pinvsc.sim.batches)
+        from pinvsc.sim.batches import simulate_batches
+
+        keys = list(jobs)
+        results_of = simulate_batches([band_request(*jobs[k][:8]) for k in keys])
+        share = (time.perf_counter() - t0) / max(len(keys), 1)
+        out = {k: {**band_summary(res, *jobs[k][5:]), "wall_time_s": share} for k, res in zip(keys, results_of)}
     else:
+        workers = min(max_workers or os.cpu_count() or 1, len(jobs))
+        # one chunk of jobs per worker: a chunk pickles each arm once, so its runs share the arm's caches
+        keys = list(jobs)
+        chunks = [[jobs[k] for k in keys[i::workers]] for i in range(workers)]
         done = list(executor.map(_band_chunk, chunks))
-    out = {k: done[i % workers][i // workers] for i, k in enumerate(keys)}
+        out = {k: done[i % workers][i // workers] for i, k in enumerate(keys)}
     log(f"  bands: {len(out)} runs x {n_sets} neighbouring gain sets (rel {rel:g}) in "
         f"{time.perf_counter() - t0:.1f} s")
     return out

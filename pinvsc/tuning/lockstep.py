@@ -18,10 +18,9 @@ threads are never shared by two threads at once, and the search threads do scipy
 from __future__ import annotations
 
 import threading
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 
-import numpy as np
-
+from pinvsc.sim.batches import batch_key, simulate_group
 from pinvsc.sim.loop import simulate
 
 _local = threading.local()
@@ -38,24 +37,6 @@ def simulate_metrics(arm, ref, controller, settings=None, sensor=None):
     if lockstep is None:
         return simulate(arm, ref, controller, settings=settings, sensor=sensor, record="metrics")
     return lockstep.request(arm, ref, controller, settings, sensor)
-
-
-def batch_key(arm, ref, controller, settings, sensor) -> tuple:
-    """Requests with equal keys share one simulate call: the same arm, reference and sensor objects,
-    equal settings, and the same law (the controller's class and its fields other than gains)."""
-    options = tuple((f.name, repr(getattr(controller, f.name))) for f in fields(controller)
-                    if f.name not in controller.params)
-    return id(arm), id(ref), id(sensor), repr(settings), type(controller), options
-
-
-def merged(controllers: list, n: int):
-    """One controller of every run of ``controllers`` (same law), in order, and each one's batch size."""
-    gains = [c.gains(n) for c in controllers]
-    sizes = [g.shape[1] for g in gains]
-    first = controllers[0]
-    together = first.replace(**{name: np.concatenate([g[i] for g in gains], axis=0)
-                                for i, name in enumerate(first.params)})
-    return together, sizes
 
 
 @dataclass(eq=False)
@@ -190,18 +171,7 @@ class LockStep:
                     self._cond.notify_all()
 
     def _simulate(self, group: list[_Request]) -> None:
-        first = group[0]
-        together, sizes = (first.controller, None) if len(group) == 1 else merged([r.controller for r in group],
-                                                                                  first.arm.nv)
-        res = simulate(first.arm, first.ref, together, settings=first.settings, sensor=first.sensor,
-                       record="metrics")
-        for name in res.DERIVED:  # computed once over the batch (and here, not in the search threads)
-            getattr(res, name)
-        self.batches, self.runs = self.batches + 1, self.runs + res.K
-        if sizes is None:
-            first.result = res
-            return
-        start = 0
-        for req, size in zip(group, sizes):
-            req.result = res.runs(start, start + size, req.controller)
-            start += size
+        results = simulate_group(group)  # one call for the group (pinvsc.sim.batches)
+        self.batches, self.runs = self.batches + 1, self.runs + sum(r.K for r in results)
+        for req, res in zip(group, results):
+            req.result = res

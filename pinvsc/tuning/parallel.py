@@ -119,12 +119,12 @@ def bundles(tasks: list[dict], workers: int = 1) -> list[list[int]]:
     """The indices of ``tasks`` in lock-step bundles, the costliest first.
 
     Tasks whose runs can share a batch (the same arm and reference objects, equal settings and sensor,
-    one law: :func:`pinvsc.tuning.lockstep.batch_key`) go together, at most a ``2 * workers``-th of
+    one law: :func:`pinvsc.sim.batches.batch_key`) go together, at most a ``2 * workers``-th of
     the tasks in one bundle so that the pool's workers stay busy to the end (and a study keeps its
     results as bundles finish); a bundle's cost is its tasks' evaluation budgets.
     """
     from pinvsc.control.vsc import VSC
-    from pinvsc.tuning.lockstep import batch_key
+    from pinvsc.sim.batches import batch_key
 
     groups: dict[tuple, list[int]] = {}
     for i, t in enumerate(tasks):

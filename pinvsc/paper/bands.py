@@ -211,7 +211,7 @@ def study_bands(results: dict, runs_on: dict, nominal: tuple, n_sets: int, rel: 
         from pinvsc.sim.batches import simulate_batches
 
         keys = list(jobs)
-        results_of = simulate_batches([band_request(*jobs[k][:8]) for k in keys])
+        results_of = simulate_batches([band_request(*jobs[k][:8]) for k in keys], workers=max_workers or os.cpu_count() or 1)
         share = (time.perf_counter() - t0) / max(len(keys), 1)
         out = {k: {**band_summary(res, *jobs[k][5:]), "wall_time_s": share} for k, res in zip(keys, results_of)}
     else:

@@ -15,7 +15,7 @@ The lock-step searches (:mod:`pinvsc.tuning.lockstep`) and the study's bands
 
 from __future__ import annotations
 
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, fields, replace
 
 import numpy as np
 
@@ -84,10 +84,34 @@ def groups(requests: list) -> list[list[int]]:
     return list(by_key.values())
 
 
-def simulate_batches(requests: list) -> list:
-    """Each of ``requests`` (:class:`Request`) simulated, one call per :func:`batch_key`: their results in order."""
+def simulate_batches(requests: list, workers: int = 1) -> list:
+    """Each of ``requests`` (:class:`Request`) simulated, one call per :func:`batch_key`: their results in order.
+
+    ``workers`` > 1: that many batches at once, each on a Python thread of its own and on one simulation
+    thread (the compiled serial loop releases the GIL), the largest first. A batch split among threads
+    waits for all of them at every segment (2,220 times in a paper-arm run, about 80 us each), which at
+    K = 15 made two threads slower than one (0.25 against 0.13 s); whole batches side by side never wait.
+    The numbers are the same either way (each run is integrated on its own).
+    """
+    idx = groups(requests)
     out = [None] * len(requests)
-    for idx in groups(requests):
-        for i, res in zip(idx, simulate_group([requests[i] for i in idx])):
-            out[i] = res
+    if workers <= 1 or len(idx) <= 1:
+        for group in idx:
+            for i, res in zip(group, simulate_group([requests[i] for i in group])):
+                out[i] = res
+        return out
+    from concurrent.futures import ThreadPoolExecutor
+
+    from pinvsc.sim.loop import resolve_settings
+
+    def one_thread(group):
+        reqs = [replace(requests[i], settings=resolve_settings(requests[i].arm, requests[i].settings).replace(
+            threads=1)) for i in group]
+        return simulate_group(reqs)
+
+    idx.sort(key=lambda g: -sum(requests[i].controller.gains(requests[i].arm.nv).shape[1] for i in g))
+    with ThreadPoolExecutor(workers, thread_name_prefix="pinvsc-batches") as pool:
+        for group, results in zip(idx, pool.map(one_thread, idx)):
+            for i, res in zip(group, results):
+                out[i] = res
     return out

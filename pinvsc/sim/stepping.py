@@ -38,6 +38,8 @@ builds it and answers the generator's yields with Pinocchio's calls.
 
 from __future__ import annotations
 
+import threading
+
 import numba
 import numpy as np
 from numba import njit, prange
@@ -160,10 +162,11 @@ def run(law, sensor, spec, state, lin, linearise, steps):
         kern.copy_runs(state.A_path, state.A, zero, K)
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def run_serial(law, sensor, spec, state, lin, linearise, steps):
     """The whole multirate simulation with a compiled linearisation (``lin.body`` set), on this thread, in
-    one plain call: what :func:`run` does, yielding nothing."""
+    one plain call: what :func:`run` does, yielding nothing. Without the GIL: simulations of other
+    batches can run on other Python threads meanwhile (:func:`pinvsc.sim.batches.simulate_batches`)."""
     K = state.alive.shape[0]
     total = (spec.theta_r.shape[0] - 1) * spec.substeps
     zero, whole = np.int64(0), np.int64(FIRST | SECOND | LAST)
@@ -237,6 +240,17 @@ def compiled_run(kind: str = "serial"):
     :func:`compiled_steps`): the process pools call this before they spawn their workers, which then load
     them from the cache."""
     fn = KERNELS[kind]
+    with _COMPILING:  # threads that simulate at once: one compiles, the others then find it compiled
+        _compile(fn, kind)
+        compiled_linearise()
+        compiled_steps()
+    return fn
+
+
+_COMPILING = threading.RLock()
+
+
+def _compile(fn, kind: str) -> None:
     if not fn.signatures:
         if kind == "parallel":
             # Start numba's threading layer first: the cached loop calls a parallel
@@ -245,25 +259,24 @@ def compiled_run(kind: str = "serial"):
             numba.get_num_threads()
         fn.compile(RUN_SIGNATURE)
         fn.disable_compile()
-    compiled_linearise()
-    compiled_steps()
-    return fn
 
 
 def compiled_linearise():
     """:func:`pinvsc.sim.rigid.linearise` compiled for ``LINEARISE_TYPE`` (cached likewise), then locked."""
     fn = rigid.linearise
-    if not fn.signatures:
-        fn.compile(LINEARISE_TYPE.signature.args)
-        fn.disable_compile()
+    with _COMPILING:
+        if not fn.signatures:
+            fn.compile(LINEARISE_TYPE.signature.args)
+            fn.disable_compile()
     return fn
 
 
 def compiled_steps():
     """:func:`_steps` compiled for ``STEPS_TYPE`` (cached likewise), then locked: passed to :func:`run` as a
     first-class function, so that its code is compiled and optimised once, not again inside each caller."""
-    if not _steps.signatures:
-        _steps.compile(STEPS_TYPE.signature.args)
-        _steps.disable_compile()
+    with _COMPILING:
+        if not _steps.signatures:
+            _steps.compile(STEPS_TYPE.signature.args)
+            _steps.disable_compile()
     return _steps
 

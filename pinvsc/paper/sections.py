@@ -3,6 +3,8 @@ e_wmax-E Pareto front (:func:`pinvsc.paper.study.run_study` runs them after the 
 
 from __future__ import annotations
 
+import os
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import replace
 
 import numpy as np
@@ -42,18 +44,25 @@ def landscapes(config: StudyConfig, arm, ref, tasks: dict, log) -> dict:
 
 def robustness_runs(config: StudyConfig, arm, ref, tasks: dict, log) -> dict:
     """Each controller at its optimum over perturbed plants, per payload level (figures, no verdicts)."""
-    from pinvsc.analyses.monte_carlo import Perturbations, robustness
-
     ctls = {name: from_description(tasks[tid]["controller"]) for name, tid in ROBUST_CONTROLLERS if tid in tasks}
     out = {}
-    for level in config.robustness_payloads:
-        p = Perturbations(payload=level, payload_frame="wrist_mass", **MODEL_ERROR)
-        rob = robustness(arm, ref, ctls, p, n=config.robustness_samples, seed=config.seed, progress=False,
-                         settings=study_settings(arm, config))
-        log(f"  robustness, payload +{level:.0%} m_3: " + ", ".join(
-            f"{k} {v['share_meeting_demand']:.0%}" for k, v in rob.summary.items()) + f" ({rob.wall_time:.1f} s)")
-        out[f"{level:g}"] = rob.to_json()
+    # each (plant, controller) run is a K = 1 simulation of its own arm: on threads, one per core (the
+    # compiled loop releases the GIL; the same numbers, 4.1-4.4 s -> 2.15 s on the full study's)
+    with ThreadPoolExecutor(os.cpu_count() or 1, thread_name_prefix="pinvsc-robustness") as threads:
+        for level in config.robustness_payloads:
+            out[f"{level:g}"] = _robustness_level(config, arm, ref, ctls, level, threads, log)
     return out
+
+
+def _robustness_level(config: StudyConfig, arm, ref, ctls: dict, level: float, executor, log) -> dict:
+    from pinvsc.analyses.monte_carlo import Perturbations, robustness
+
+    p = Perturbations(payload=level, payload_frame="wrist_mass", **MODEL_ERROR)
+    rob = robustness(arm, ref, ctls, p, n=config.robustness_samples, seed=config.seed, progress=False,
+                     settings=study_settings(arm, config), executor=executor)
+    log(f"  robustness, payload +{level:.0%} m_3: " + ", ".join(
+        f"{k} {v['share_meeting_demand']:.0%}" for k, v in rob.summary.items()) + f" ({rob.wall_time:.1f} s)")
+    return rob.to_json()
 
 
 def pareto_front(config: StudyConfig, arm, ref, tasks: dict, log) -> dict:

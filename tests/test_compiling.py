@@ -63,3 +63,20 @@ def test_the_first_simulate_says_it_the_second_does_not(tmp_path):
     assert first.returncode == 0 and second.returncode == 0, first.stderr + second.stderr
     assert first.stderr.count("pinvsc: compiling the simulation kernels (first run only") == 1, first.stderr
     assert "compiling" not in second.stderr, second.stderr
+
+
+@pytest.mark.slow
+def test_a_second_process_compiles_nothing(tmp_path):
+    """Every kernel a simulate and a lock-step optimisation use comes from numba's cache the second time:
+    no closure or uncached function defeats it (numba's "numba:compile" events fire only for a compile)."""
+    code = ("import sys\nfrom numba.core import event as ev\n"
+            "rec = ev.RecordingListener(); ev.register('numba:compile', rec)\n"
+            "from pinvsc.cli.parser import main\n"
+            f"main(['simulate', '--horizon', '0.3', '--out', {str(tmp_path / 'sim')!r}])\n"
+            f"main(['optimize', '--horizon', '0.3', '--maxiter', '3', '--quiet', '--out', {str(tmp_path / 'o.json')!r}])\n"
+            "print(sorted({str(e.data.get('dispatcher'))[:80] for _, e in rec.buffer if e.is_start}))\n")
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    first = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=900, env=env)
+    second = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=900, env=env)
+    assert first.returncode == 0 and second.returncode == 0, first.stderr + second.stderr
+    assert second.stdout.strip().splitlines()[-1] == "[]", second.stdout

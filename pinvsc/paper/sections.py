@@ -21,17 +21,24 @@ def study_settings(arm, config: StudyConfig):
 
 
 def landscapes(config: StudyConfig, arm, ref, tasks: dict, log) -> dict:
-    """The ITAE maps of Tables 3 (sign) and 4 (sat) over (lambda, gamma), one batched run each."""
+    """The ITAE maps of Tables 3 (sign) and 4 (sat) over (lambda, gamma), one batched run each, the two side
+    by side on two threads, each on one simulation thread (pinvsc.sim.batches: a batch split among threads
+    waits at every segment; 2.2 s one after the other, each on two threads)."""
     from pinvsc.paper import data as P
     from pinvsc.analyses.gain_map import DEFAULT_GRID, landscape
+    from pinvsc.sim.loop import resolve_settings
 
     nl, ng = config.landscape_shape
     lam = np.geomspace(DEFAULT_GRID["lam"][0], DEFAULT_GRID["lam"][-1], nl)
     gam = np.geomspace(DEFAULT_GRID["gamma"][0], DEFAULT_GRID["gamma"][-1], ng)
+    one_thread = resolve_settings(arm, study_settings(arm, config)).replace(threads=1)
+    maps = (("T3", "sign", P.TABLE3), ("T4", "sat", P.TABLE4))
+    with ThreadPoolExecutor(len(maps), thread_name_prefix="pinvsc-maps") as pool:
+        lands = [pool.submit(landscape, arm, ref, "lam", "gamma", lam, gam, switch=switch, settings=one_thread)
+                 for _, switch, _ in maps]
+        lands = [f.result() for f in lands]
     out = {}
-    for table, switch, paper in (("T3", "sign", P.TABLE3), ("T4", "sat", P.TABLE4)):
-        land = landscape(arm, ref, "lam", "gamma", lam, gam, switch=switch,
-                         settings=study_settings(arm, config))
+    for (table, switch, paper), land in zip(maps, lands):
         land.marks = {"non-optimal": (P.NONOPTIMAL["gains"]["lam"], P.NONOPTIMAL["gains"]["gamma"])}
         opt = tasks.get(f"{table}-ITAE")
         if opt is not None:

@@ -6,6 +6,7 @@ Shapes are batch-first: ``(K, T, n)`` for runs x recorded instants x joints,
 
 from __future__ import annotations
 
+import threading
 from dataclasses import dataclass, field
 from functools import cached_property
 
@@ -153,11 +154,8 @@ class SimResult:
         Second-order expansion of the forward kinematics about the reference
         (exact FK for runs that stray more than ``TAYLOR_LIMIT`` rad).
         """
-        key = self._expansion_key("tool_expansion")
-        cache = self.reference.cache
-        if key not in cache:
-            cache[key] = tool_expansion(self.arm, self.ref["q"])
-        p, J, H = cache[key]
+        p, J, H = _cached(self.reference.cache, self._expansion_key("tool_expansion"),
+                          lambda: tool_expansion(self.arm, self.ref["q"]))
         dq = self._deviation()
         lin = np.einsum("tij,ktj->kti", J, dq)
         quad = 0.5 * np.einsum("ktj,tijl,ktl->kti", dq, H, dq)
@@ -186,17 +184,17 @@ class SimResult:
         ``TAYLOR_LIMIT`` rad (:mod:`pinvsc.sim.kinematics`).
         """
         key, cache = self._expansion_key("rotation_expansion"), self.reference.cache
-        if key not in cache:
+
+        def expansion():
             R, J, H = rotation_expansion(self.arm, self.ref["q"])
-            cache[key] = (R, contraction(J, H))
-        R, G = cache[key]
+            return R, contraction(J, H)
+
+        R, G = _cached(cache, key, expansion)
         R_ref = reference_rotations(self.reference, self.ref)
         rid = (None if R_ref is None else hash(np.ascontiguousarray(R_ref).tobytes()) if "R" in self.ref
                else ("constant", hash(np.asarray(self.reference.rotation, dtype=float).tobytes())))
         rkey = key + ("residuals", rid)
-        if rkey not in cache:
-            cache[rkey] = residuals(R_ref, R)
-        out = expanded_error(cache[rkey], G, self._deviation())
+        out = expanded_error(_cached(cache, rkey, lambda: residuals(R_ref, R)), G, self._deviation())
         for k in self.far_runs:
             out[k] = rotation_angle(np.einsum("tji,tjk->tik", R if R_ref is None else R_ref, self.exact_pose(k)[1]))
         return out
@@ -377,3 +375,16 @@ class SimResult:
         from pinvsc.viz.plotting import plot_result
 
         return plot_result(self, k, fig=fig, paper=paper)
+
+
+_FILLING = threading.Lock()
+
+
+def _cached(cache: dict, key, build):
+    """``cache[key]``, built by ``build()`` if missing: once, when results of one reference are read on
+    several threads at once (:func:`pinvsc.sim.batches.simulate_batches`)."""
+    if key not in cache:
+        with _FILLING:
+            if key not in cache:
+                cache[key] = build()
+    return cache[key]

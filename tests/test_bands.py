@@ -120,6 +120,12 @@ def test_bands_sharing_a_batch_are_the_bands_alone(arm, ref, short):
         alone = band(arm, ref, ctl, ["lam", "gamma"], short, n_sets=3, rel=0.01, seed=2, criterion=crit)
         strip = lambda b: {k: v for k, v in b.items() if k != "wall_time_s"}  # noqa: E731
         assert strip(together[key]) == strip(alone), key
+    from concurrent.futures import ThreadPoolExecutor  # through an executor (a cluster's): band by band
+
+    with ThreadPoolExecutor(2) as ex:
+        spread = study_bands(results, {}, (arm, ref, short), n_sets=3, rel=0.01, seed=2, log=lambda *_: None,
+                             executor=ex)
+    assert {k: strip(b) for k, b in spread.items()} == {k: strip(b) for k, b in together.items()}
 
 
 # ------------------------------------------------------------------ which runs get a band (fake results)

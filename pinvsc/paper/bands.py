@@ -24,6 +24,7 @@ import numpy as np
 from pinvsc.sim.acceptance import CHATTERING_HZ
 
 BAND_METRICS = ("ew_max_mm", "energy_J", "ITAE", "criterion", "chattering_max_hz")
+BAND_SUMMARY = ("criterion", "space", "loops")  # band's keywords that only its summary reads
 QUANTILES = ("p10", "median", "p90")
 
 
@@ -201,23 +202,25 @@ def study_bands(results: dict, runs_on: dict, nominal: tuple, n_sets: int, rel: 
     import time
 
     t0 = time.perf_counter()
-    jobs = {}
+    jobs = {}  # band's keywords (band(**job)): the request's, then the summary's (BAND_SUMMARY)
     for key, target in band_targets(results).items():
         arm, ref, settings = runs_on.get(target.get("task"), nominal)
         run = target_run(results, target)
-        jobs[key] = (arm, ref, run["controller"], run["x_names"], settings, n_sets, rel, seed,
-                     run["criterion"], run["space"], run["loops"])
+        jobs[key] = dict(arm=arm, ref=ref, controller=run["controller"], x_names=run["x_names"], settings=settings,
+                         n_sets=n_sets, rel=rel, seed=seed, criterion=run["criterion"], space=run["space"],
+                         loops=run["loops"])
+    keys = list(jobs)
     if executor is None:  # here, every band's runs in the batches they can share (pinvsc.sim.batches)
         from pinvsc.sim.batches import simulate_batches
 
-        keys = list(jobs)
-        results_of = simulate_batches([band_request(*jobs[k][:8]) for k in keys], workers=max_workers or os.cpu_count() or 1)
+        requests = [band_request(**{k: v for k, v in jobs[key].items() if k not in BAND_SUMMARY}) for key in keys]
+        done = simulate_batches(requests, workers=max_workers or os.cpu_count() or 1)
         share = (time.perf_counter() - t0) / max(len(keys), 1)
-        out = {k: {**band_summary(res, *jobs[k][5:]), "wall_time_s": share} for k, res in zip(keys, results_of)}
+        out = {key: {**band_summary(res, **{k: jobs[key][k] for k in ("n_sets", "rel", "seed", *BAND_SUMMARY)}),
+                     "wall_time_s": share} for key, res in zip(keys, done)}
     else:
         workers = min(max_workers or os.cpu_count() or 1, len(jobs))
         # one chunk of jobs per worker: a chunk pickles each arm once, so its runs share the arm's caches
-        keys = list(jobs)
         chunks = [[jobs[k] for k in keys[i::workers]] for i in range(workers)]
         done = list(executor.map(_band_chunk, chunks))
         out = {k: done[i % workers][i // workers] for i, k in enumerate(keys)}
@@ -227,7 +230,7 @@ def study_bands(results: dict, runs_on: dict, nominal: tuple, n_sets: int, rel: 
 
 
 def _band_chunk(jobs: list) -> list:
-    return [band(*job) for job in jobs]
+    return [band(**job) for job in jobs]
 
 
 def run_of(results: dict, key: str) -> dict | None:

@@ -26,12 +26,12 @@ def landscapes(config: StudyConfig, arm, ref, tasks: dict, log) -> dict:
     waits at every segment; 2.2 s one after the other, each on two threads)."""
     from pinvsc.paper import data as P
     from pinvsc.analyses.gain_map import DEFAULT_GRID, landscape
-    from pinvsc.sim.loop import resolve_settings
+    from pinvsc.sim.batches import one_thread_settings
 
     nl, ng = config.landscape_shape
     lam = np.geomspace(DEFAULT_GRID["lam"][0], DEFAULT_GRID["lam"][-1], nl)
     gam = np.geomspace(DEFAULT_GRID["gamma"][0], DEFAULT_GRID["gamma"][-1], ng)
-    one_thread = resolve_settings(arm, study_settings(arm, config)).replace(threads=1)
+    one_thread = one_thread_settings(arm, study_settings(arm, config))
     maps = (("T3", "sign", P.TABLE3), ("T4", "sat", P.TABLE4))
     with ThreadPoolExecutor(len(maps), thread_name_prefix="pinvsc-maps") as pool:
         lands = [pool.submit(landscape, arm, ref, "lam", "gamma", lam, gam, switch=switch, settings=one_thread)

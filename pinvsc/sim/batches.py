@@ -102,12 +102,9 @@ def simulate_batches(requests: list, workers: int = 1) -> list:
         return out
     from concurrent.futures import ThreadPoolExecutor
 
-    from pinvsc.sim.loop import resolve_settings
-
     def one_thread(group):
-        reqs = [replace(requests[i], settings=resolve_settings(requests[i].arm, requests[i].settings).replace(
-            threads=1)) for i in group]
-        return simulate_group(reqs)
+        return simulate_group([replace(requests[i], settings=one_thread_settings(requests[i].arm, requests[i].settings))
+                               for i in group])
 
     idx.sort(key=lambda g: -sum(requests[i].controller.gains(requests[i].arm.nv).shape[1] for i in g))
     with ThreadPoolExecutor(workers, thread_name_prefix="pinvsc-batches") as pool:
@@ -115,3 +112,10 @@ def simulate_batches(requests: list, workers: int = 1) -> list:
             for i, res in zip(group, results):
                 out[i] = res
     return out
+
+
+def one_thread_settings(arm, settings):
+    """``settings`` (None: the arm's own) on one simulation thread: a batch run beside others."""
+    from pinvsc.sim.loop import resolve_settings
+
+    return resolve_settings(arm, settings).replace(threads=1)

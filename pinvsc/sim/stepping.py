@@ -200,7 +200,8 @@ def _segment_parallel(p0, p1, law, sensor, spec, state, lin, linearise):
 
 @njit(cache=True)
 def run_parallel(law, sensor, spec, state, lin, linearise, steps):
-    """:func:`run_serial` with each segment's chunks of runs on threads of their own (``Spec.chunks``)."""
+    """:func:`run_serial` with each segment's chunks of runs on threads of their own (``Spec.chunks``);
+    ``steps`` is taken for the one signature, :func:`_segment_parallel` calls :func:`_steps` itself."""
     K = state.alive.shape[0]
     total = (spec.theta_r.shape[0] - 1) * spec.substeps
     zero = np.int64(0)
@@ -217,14 +218,15 @@ def run_parallel(law, sensor, spec, state, lin, linearise, steps):
         kern.copy_runs(state.A_path, state.A, zero, K)
 
 
-LOOP_ARGS = (LAW_TYPE, SENSOR_LAW_TYPE, SPEC_TYPE, STATE_TYPE, LINEAR_TYPE, LINEARISE_TYPE, STEPS_TYPE)
-# The forms of the loop (one signature). The generator is what any run can take; a multirate run with a
+RUN_SIGNATURE = (LAW_TYPE, SENSOR_LAW_TYPE, SPEC_TYPE, STATE_TYPE, LINEAR_TYPE, LINEARISE_TYPE, STEPS_TYPE)
+# The forms of the loop (one signature, RUN_SIGNATURE). The generator is what any run can take; a multirate run with a
 # compiled model (nearly every run) takes a plain call instead, on this thread or with its runs split
 # among threads. Three functions, compiled as they are first needed, rather than one with branches: the
-# generator takes 3 s to compile, the serial loop 1 s; and a serial loop that could also call the parallel
-# function ran 15 % slower (K = 1: 12.2 against 10.6 ms).
+# generator takes 3 s to compile beyond what the serial loop shares with it (_steps, linearise: 5.5 s in
+# all), the parallel one 4 s; and a serial loop that could also call the parallel function ran 15 %
+# slower (K = 1: 12.2 against 10.6 ms).
 KERNELS = {"serial": run_serial, "parallel": run_parallel, "generator": run}
-RUN_SIGNATURE = LOOP_ARGS
+_COMPILING = threading.RLock()  # threads that simulate at once: one compiles, the others find it compiled
 
 
 def kernel_kind(exact: bool, compiled_model: bool, parallel: bool) -> str:
@@ -240,17 +242,15 @@ def compiled_run(kind: str = "serial"):
     :func:`compiled_steps`): the process pools call this before they spawn their workers, which then load
     them from the cache."""
     fn = KERNELS[kind]
-    with _COMPILING:  # threads that simulate at once: one compiles, the others then find it compiled
+    with _COMPILING:
         _compile(fn, kind)
         compiled_linearise()
         compiled_steps()
     return fn
 
 
-_COMPILING = threading.RLock()
-
-
 def _compile(fn, kind: str) -> None:
+    """``fn`` (the loop ``kind``) compiled for :data:`RUN_SIGNATURE` unless it is, then locked."""
     if not fn.signatures:
         if kind == "parallel":
             # Start numba's threading layer first: the cached loop calls a parallel
